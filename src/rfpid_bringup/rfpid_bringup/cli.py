@@ -1,0 +1,114 @@
+"""The ``rfpid`` command.
+
+Subcommands print ``--help``; errors in input are one line on stderr with exit
+status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from rfpid_bringup.config_files import ConfigFileError, default_config_dir
+
+EXIT_BAD_INPUT = 2
+EXIT_FLIGHT_FAILED = 1
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that exits 2 with one line (its default), plus the usage hint."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def _add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config-dir", type=Path, default=None,
+                   help="folder holding uav.yaml, timing.yaml, controller.yaml, routes.yaml "
+                        "(default: $RFPID_CONFIG_DIR, else the installed share/rfpid_bringup/config)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from rfpid_bringup.headless_run import CASES, CONTROLLERS
+
+    parser = _Parser(
+        prog="rfpid",
+        description="Quadrotor route tracking with cascade PID, fuzzy PID (FPID) and RBF-fuzzy PID (RFPID), "
+                    "after 'Research on Route Tracking Controller of Quadrotor UAV Based on Fuzzy Logic and "
+                    "RBF Neural Network'.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    run = sub.add_parser(
+        "run", help="fly one route headless (no DDS) and print its metrics",
+        description="Fly one route in the simulator in this process, without ROS 2 communication, and print "
+                    "the flight's metrics: reference and flown path length and their ratio (the paper's "
+                    "Table 3), position RMSE per axis and 3-D, maximum error, attitude error ranges, control "
+                    "effort and time at saturation. Exit status: 0 flight ok, 1 flight failed (status says "
+                    "why), 2 bad input.")
+    run.add_argument("--case", required=True, choices=CASES, help="reference route: figure-8 eq. (28), saddle eq. (29), or urban (planned around obstacles)")
+    run.add_argument("--controller", default="pid", choices=CONTROLLERS, help="position-loop controller (default: pid)")
+    run.add_argument("--seed", type=int, default=0, help="seed of the random air-drag sequence (default: 0); same seed, same disturbance")
+    run.add_argument("--duration", type=float, default=None, metavar="S", help="flight time in sim seconds (default: the route's own length, take-off included)")
+    run.add_argument("--json", action="store_true", help="print one JSON object on stdout instead of a readable summary")
+    _add_common(run)
+    return parser
+
+
+def _print_summary(summary: dict) -> None:
+    print(f"case {summary['case']}, controller {summary['controller']}, seed {summary['seed']}: "
+          f"{summary['sim_duration_s']:.2f} s simulated, status: {summary['status']}")
+    if summary["status"] != "ok":
+        return
+    rx, ry, rz = summary["rmse_xyz_m"]
+    rows = [
+        ("reference path length", f"{summary['reference_length_m']:.3f} m"),
+        ("flown path length", f"{summary['flown_length_m']:.3f} m"),
+        ("length ratio (flown/ref)", f"{summary['length_ratio']:.4f}"),
+        ("position RMSE 3-D", f"{summary['rmse_m']:.4f} m"),
+        ("position RMSE x / y / z", f"{rx:.4f} / {ry:.4f} / {rz:.4f} m"),
+        ("max position error", f"{summary['max_error_m']:.4f} m"),
+    ]
+    for name, (lo, hi) in summary["attitude_error_range_rad"].items():
+        rows.append((f"{name} error range", f"[{lo:+.3f}, {hi:+.3f}] rad"))
+    rows += [
+        ("control effort (RMS rotor cmd - hover)", f"{summary['control_effort_rms_radps']:.2f} rad/s"),
+        ("time at saturation", f"{summary['saturation_time_s']:.3f} s"),
+    ]
+    width = max(len(n) for n, _ in rows)
+    for name, value in rows:
+        print(f"  {name:<{width}}  {value}")
+
+
+def cmd_run(args) -> int:
+    from rfpid_bringup.headless_run import run_flight
+
+    result = run_flight(args.config_dir or default_config_dir(), args.case, args.controller, args.seed, args.duration)
+    summary = result.summary()
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        _print_summary(summary)
+    return 0 if result.status == "ok" else EXIT_FLIGHT_FAILED
+
+
+COMMANDS = {"run": cmd_run}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except ConfigFileError as err:
+        print(f"rfpid {args.command}: error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"rfpid {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,105 @@
+"""Reading the YAML parameter files of ``config/`` the way ROS 2 nodes read them.
+
+A file maps node names to ``{ros__parameters: {...}}``; the node name ``/**``
+applies to every node. A node's parameters are the merge, in file order, of
+the ``/**`` sections and its own section of every file. Errors are one line
+that names the file and the key (:class:`ConfigFileError`).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import Any, Callable, Mapping, TypeVar
+
+import yaml
+
+from rfpid_sim.parameter_spec import ConfigError, flatten
+
+T = TypeVar("T")
+
+# The files of a run, in merge order, and the nodes that read them.
+PARAMETER_FILES = ("uav.yaml", "timing.yaml", "controller.yaml", "routes.yaml")
+NODES = ("plant", "trajectory", "position_loop", "attitude_loop")
+
+
+class ConfigFileError(Exception):
+    """A configuration file is missing, malformed or holds a refused value."""
+
+
+def default_config_dir() -> Path:
+    """``$RFPID_CONFIG_DIR``, else the installed share/rfpid_bringup/config, else the source tree's config/."""
+    env = os.environ.get("RFPID_CONFIG_DIR")
+    if env:
+        return Path(env)
+    installed = Path(sys.prefix) / "share" / "rfpid_bringup" / "config"
+    if installed.is_dir():
+        return installed
+    return Path(__file__).resolve().parents[3] / "config"
+
+
+def read_yaml(path: Path) -> Any:
+    """Parsed YAML of ``path``; a missing or malformed file is a ConfigFileError naming it."""
+    try:
+        text = Path(path).read_text()
+    except FileNotFoundError:
+        raise ConfigFileError(f"{path}: file not found") from None
+    except OSError as err:
+        raise ConfigFileError(f"{path}: cannot read ({err.strerror})") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise ConfigFileError(f"{path}: malformed YAML{where}: {problem}") from None
+
+
+def load_parameter_file(path: Path) -> dict[str, dict[str, Any]]:
+    """``{node_name: parameters}`` of one ROS 2 parameter file, structure checked."""
+    data = read_yaml(path)
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigFileError(f"{path}: expected a mapping of node names to ros__parameters")
+    nodes: dict[str, dict[str, Any]] = {}
+    for node, body in data.items():
+        if not isinstance(body, dict) or set(body) != {"ros__parameters"} or not isinstance(body["ros__parameters"], dict):
+            raise ConfigFileError(f"{path}: {node}: expected exactly one key 'ros__parameters' holding a mapping")
+        nodes[str(node).lstrip("/") if node != "/**" else "/**"] = body["ros__parameters"]
+    return nodes
+
+
+class ParameterSet:
+    """The parameters every node of a run reads, with the file each value came from."""
+
+    def __init__(self, config_dir: Path, files: tuple[str, ...] = PARAMETER_FILES):
+        self.config_dir = Path(config_dir)
+        self.files = [(self.config_dir / name, load_parameter_file(self.config_dir / name)) for name in files]
+
+    def node(self, name: str) -> dict[str, Any]:
+        """Flattened parameters of node ``name`` (``/**`` sections first, then its own)."""
+        merged: dict[str, Any] = {}
+        for _, sections in self.files:
+            for key in ("/**", name):
+                merged.update(flatten(sections.get(key, {})))
+        return merged
+
+    def source_of(self, node: str, key: str) -> Path | None:
+        """The last file that sets ``key`` for ``node`` (the one whose value is used)."""
+        found = None
+        for path, sections in self.files:
+            for section in ("/**", node):
+                if key in flatten(sections.get(section, {})):
+                    found = path
+        return found
+
+    def build(self, node: str, factory: Callable[[Mapping[str, Any]], T]) -> T:
+        """``factory(node parameters)``, with a ConfigError re-raised naming the file."""
+        try:
+            return factory(self.node(node))
+        except ConfigError as err:
+            source = self.source_of(node, err.key.split("[")[0])
+            where = source if source is not None else f"{self.config_dir} (default of node '{node}')"
+            raise ConfigFileError(f"{where}: {err}") from None

@@ -1,0 +1,63 @@
+"""Metrics of one flight, from its logged samples (no rclpy).
+
+The paper's Table 3 measure is the flown path length against the reference
+path length; beside it, the measures a control engineer trusts (DESIGN.md,
+"Table 3 metric"): position RMSE per axis and 3-D, maximum error, attitude
+tracking error ranges (Figs. 10, 13), control effort and time at saturation.
+Both lengths are polylines over the same samples, so their ratio compares like
+with like.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class FlightSamples:
+    """Arrays sampled once per control tick; N samples."""
+
+    t_s: np.ndarray                 # (N,)
+    position_m: np.ndarray          # (N, 3) flown, map ENU
+    reference_m: np.ndarray         # (N, 3) reference position at the same instants
+    euler_rad: np.ndarray           # (N, 3) roll, pitch, yaw
+    euler_setpoint_rad: np.ndarray  # (N, 3) attitude setpoint of the position loop
+    rotor_command_radps: np.ndarray  # (N, 4)
+    saturated: np.ndarray           # (N,) bool: mixer or thrust limit active
+
+
+def path_length_m(points: np.ndarray) -> float:
+    """Length of the polyline through ``points`` (N, 3) [m]."""
+    if len(points) < 2:
+        return 0.0
+    return float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+
+
+def wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def compute_metrics(s: FlightSamples, hover_rotor_speed_radps: float) -> dict:
+    """The metric set of ``rfpid run --json`` (lengths, errors, attitude, effort)."""
+    err = s.reference_m - s.position_m
+    dist = np.linalg.norm(err, axis=1)
+    ref_len = path_length_m(s.reference_m)
+    flown_len = path_length_m(s.position_m)
+    att_err = wrap(s.euler_setpoint_rad - s.euler_rad)
+    dt = float(np.median(np.diff(s.t_s))) if len(s.t_s) > 1 else 0.0
+    return {
+        "reference_length_m": ref_len,
+        "flown_length_m": flown_len,
+        "length_ratio": flown_len / ref_len if ref_len > 0 else float("nan"),
+        "rmse_m": float(np.sqrt(np.mean(dist ** 2))),
+        "rmse_xyz_m": [float(v) for v in np.sqrt(np.mean(err ** 2, axis=0))],
+        "max_error_m": float(np.max(dist)),
+        "attitude_error_range_rad": {
+            name: [float(att_err[:, i].min()), float(att_err[:, i].max())]
+            for i, name in enumerate(("roll", "pitch", "yaw"))
+        },
+        "control_effort_rms_radps": float(np.sqrt(np.mean((s.rotor_command_radps - hover_rotor_speed_radps) ** 2))),
+        "saturation_time_s": float(np.count_nonzero(s.saturated) * dt),
+    }

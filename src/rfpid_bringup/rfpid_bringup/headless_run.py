@@ -1,0 +1,176 @@
+"""A closed-loop flight without DDS: plant, route and cascade in one process.
+
+This is the reference schedule of a lockstep tick k (t_k = k · tick_s); the
+node graph reproduces it message by message:
+
+1. the plant's state at t_k is observed;
+2. every ``ticks_per_position_update`` ticks the position loop reads the
+   reference at t_k and the state, and updates the attitude setpoint;
+3. the attitude loop turns the state and the latest setpoint into rotor
+   speed commands;
+4. the plant holds that command for one tick (``physics_steps_per_tick`` RK4
+   steps) and reaches t_{k+1};
+5. the flight envelope is checked; a violation ends the run with its reason.
+
+Integrators are frozen while the vehicle rests on the ground (they would
+otherwise wind up before take-off).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from rfpid_bringup.config_files import ConfigFileError, ParameterSet
+from rfpid_bringup.flight_metrics import FlightSamples, compute_metrics
+from rfpid_control import attitude_loop, position_loop
+from rfpid_control.attitude_loop import AttitudeLoop, AttitudeLoopConfig
+from rfpid_control.position_loop import PositionLoop, PositionLoopConfig
+from rfpid_sim import flight_envelope, quadrotor_params, sim_timing
+from rfpid_sim.flight_envelope import FlightEnvelope
+from rfpid_sim.parameter_spec import ConfigError, reject_unknown
+from rfpid_sim.quadrotor_params import QuadrotorParams
+from rfpid_sim.quadrotor_plant import QuadrotorPlant, quaternion_to_euler
+from rfpid_sim.sim_timing import SimTiming
+from rfpid_trajectory import routes
+
+CASES = ("figure8", "saddle", "urban")
+CONTROLLERS = ("pid",)
+
+# Parameters every node receives through the `/**` sections.
+SHARED_SPECS = (quadrotor_params.SPECS, sim_timing.SPECS)
+NODE_SPECS = {
+    "plant": (flight_envelope.SPECS,),
+    "position_loop": (position_loop.SPECS,),
+    "attitude_loop": (attitude_loop.SPECS,),
+    "trajectory": (routes.SPECS,),
+}
+
+
+@dataclass(frozen=True)
+class RunSetup:
+    """Everything a flight needs, validated."""
+
+    case: str
+    controller: str
+    seed: int
+    duration_s: float
+    airframe: QuadrotorParams
+    timing: SimTiming
+    envelope: FlightEnvelope
+    position: PositionLoopConfig
+    attitude: AttitudeLoopConfig
+    route: Any  # rfpid_trajectory Route
+    config_dir: Path
+
+
+def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
+                   duration_s: float | None = None) -> RunSetup:
+    """Read and validate ``config_dir`` for one flight. Raises ConfigFileError (one line)."""
+    if case not in CASES:
+        raise ConfigFileError(f"case: unknown case {case!r} (expected one of {', '.join(CASES)})")
+    if controller not in CONTROLLERS:
+        raise ConfigFileError(f"controller: unknown controller {controller!r} (expected one of {', '.join(CONTROLLERS)})")
+    if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0.0):
+        raise ConfigFileError(f"duration: must be a positive number of seconds (got {duration_s!r})")
+    params = ParameterSet(config_dir)
+    for node, specs in NODE_SPECS.items():
+        params.build(node, lambda values, specs=specs: reject_unknown(values, *SHARED_SPECS, *specs))
+    airframe = params.build("plant", QuadrotorParams.from_params)
+    timing = params.build("plant", SimTiming.from_params)
+    route = params.build("trajectory", lambda values: routes.make_route(case, values, Path(config_dir)))
+    return RunSetup(
+        case=case, controller=controller, seed=int(seed),
+        duration_s=float(duration_s) if duration_s is not None else float(route.duration_s),
+        airframe=airframe, timing=timing,
+        envelope=params.build("plant", FlightEnvelope.from_params),
+        position=params.build("position_loop", PositionLoopConfig.from_params),
+        attitude=params.build("attitude_loop", AttitudeLoopConfig.from_params),
+        route=route, config_dir=Path(config_dir),
+    )
+
+
+@dataclass
+class RunResult:
+    setup: RunSetup
+    status: str                 # "ok", or why the flight failed
+    samples: FlightSamples
+    metrics: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        """The JSON object of ``rfpid run --json``; metrics are null when the flight failed."""
+        s = self.setup
+        out = {"case": s.case, "controller": s.controller, "seed": s.seed,
+               "sim_duration_s": float(self.samples.t_s[-1]) if len(self.samples.t_s) else 0.0,
+               "status": self.status}
+        keys = ("reference_length_m", "flown_length_m", "length_ratio", "rmse_m", "rmse_xyz_m", "max_error_m",
+                "attitude_error_range_rad", "control_effort_rms_radps", "saturation_time_s")
+        for k in keys:
+            out[k] = self.metrics.get(k) if self.status == "ok" else None
+        return out
+
+
+class ClosedLoop:
+    """Plant + route + cascade for one :class:`RunSetup`; ``run()`` flies it."""
+
+    def __init__(self, setup: RunSetup):
+        self.setup = setup
+        t = setup.timing
+        self.plant = QuadrotorPlant(setup.airframe, t.physics_rate_hz, seed=setup.seed)
+        self.position_loop = PositionLoop(setup.position, setup.airframe, 1.0 / t.position_rate_hz)
+        self.attitude_loop = AttitudeLoop(setup.attitude, setup.airframe, t.tick_s)
+        self.route = setup.route
+
+    def run(self, on_tick: Callable[[int, int], None] | None = None) -> RunResult:
+        s, plant = self.setup, self.plant
+        tick_s = s.timing.tick_s
+        every = s.timing.ticks_per_position_update
+        n_ticks = int(round(s.duration_s / tick_s))
+        f_max = s.airframe.max_thrust_n
+        thrust_lo, thrust_hi = s.position.thrust_min_fraction * f_max, s.position.thrust_max_fraction * f_max
+        log_t, log_p, log_ref, log_eul, log_sp, log_cmd, log_sat = [], [], [], [], [], [], []
+        status = "ok"
+        sp = None
+        for k in range(n_ticks + 1):
+            t_k = k * tick_s
+            x = plant.x
+            euler = quaternion_to_euler(x[6], x[7], x[8], x[9])
+            integrate = not plant.on_ground
+            if k % every == 0:
+                sp = self.position_loop.update(x[0:3], x[3:6], euler[2], self.route.sample(t_k), integrate)
+            cmd = self.attitude_loop.update(euler, x[10:13], sp, integrate)
+            log_t.append(t_k)
+            log_p.append(x[0:3])
+            log_ref.append(self.route.sample(t_k).position_m)
+            log_eul.append(euler)
+            log_sp.append((sp.roll_rad, sp.pitch_rad, sp.yaw_rad))
+            log_cmd.append(cmd)
+            log_sat.append(self.attitude_loop.mixer.saturated or not thrust_lo < sp.thrust_n < thrust_hi)
+            if k == n_ticks:
+                break
+            plant.advance(cmd, tick_s)
+            reason = s.envelope.violation(plant)
+            if reason is not None:
+                status = reason
+                break
+            if on_tick is not None:
+                on_tick(k + 1, n_ticks)
+        samples = FlightSamples(
+            t_s=np.array(log_t), position_m=np.array(log_p), reference_m=np.array(log_ref),
+            euler_rad=np.array(log_eul), euler_setpoint_rad=np.array(log_sp),
+            rotor_command_radps=np.array(log_cmd), saturated=np.array(log_sat, dtype=bool))
+        metrics = compute_metrics(samples, s.airframe.hover_rotor_speed_radps) if status == "ok" else {}
+        return RunResult(setup=s, status=status, samples=samples, metrics=metrics)
+
+
+def run_flight(config_dir: Path, case: str, controller: str, seed: int = 0,
+               duration_s: float | None = None) -> RunResult:
+    """Load, validate and fly one headless run."""
+    return ClosedLoop(load_run_setup(config_dir, case, controller, seed, duration_s)).run()
+
+
+__all__ = ["CASES", "CONTROLLERS", "ClosedLoop", "ConfigError", "RunResult", "RunSetup", "load_run_setup", "run_flight"]

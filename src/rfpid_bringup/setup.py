@@ -1,0 +1,36 @@
+"""ament_python package rfpid_bringup: The rfpid command: headless runs, launcher, recorder, replay, analysis."""
+
+import glob
+import os
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'rfpid_bringup'
+
+DATA_FILES = [
+    ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+    ('share/' + PACKAGE, ['package.xml']),
+]
+
+# The project's YAML configuration lives in the workspace's top-level config/
+# folder; it is installed with the `rfpid` command under share/rfpid_bringup/config.
+os.chdir(os.path.dirname(os.path.abspath(__file__)))
+DATA_FILES.append(('share/' + PACKAGE + '/config', sorted(glob.glob('../../config/*.yaml'))))
+
+# Executables: every node and tool has a console script; setup.cfg puts them in
+# lib/<package> so that `ros2 run rfpid_bringup <exe>` finds them after `colcon build`.
+CONSOLE_SCRIPTS = ['rfpid = rfpid_bringup.cli:main']
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=DATA_FILES,
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='RFPID maintainers',
+    maintainer_email='maintainers@rfpid.invalid',
+    description='The rfpid command: headless runs, launcher, recorder, replay, analysis',
+    license='Apache-2.0',
+    entry_points={'console_scripts': CONSOLE_SCRIPTS},
+)

@@ -1,0 +1,393 @@
+"""RBF neural-network online PID gain compensator (paper §IV, eq. 19–27, Fig. 7).
+
+One instance per axis of the position loop, called once per position-loop tick.
+The fuzzy scheduler gives (kp0, ki0, kd0); this module adds (kp1, ki1, kd1) and
+returns the gains used, k0 + k1 (end of §IV).
+
+What the identifier models
+--------------------------
+An RBF network with ``m`` Gaussian hidden nodes (eq. 19, 20)
+
+    h_j = exp(−‖x − c_j‖² / (2 b_j²)),    y_m = Σ_j w_j h_j
+
+is trained online to predict the plant's response on this axis one tick
+ahead. Its input is the five signals of eq. (26), each divided by a scale
+parameter and clipped to ±``input_clip``:
+
+    x = (p, i, d, e, y_out),   p = kp·e,  i = ki·∫e,  d = kd·ė
+
+taken at tick k−1; the target is the measured position y_out at tick k. The
+control of the position loop is the velocity setpoint u = p + i + d.
+
+Two departures from the letter of the paper, each for a reason:
+
+* The pair is (x(k−1), y_out(k)), not (x(k), y_out(k)): with y_out(k) among its
+  own inputs the network would learn the identity and its derivative with
+  respect to u would carry no information about the plant.
+* The network predicts the mean axis velocity over the tick, and the position
+  prediction is ŷ(k) = y_out(k−1) + T·y_m (T = tick period). The index is
+  still eq. (21), Υ = ½(y_out − ŷ)² = ½T²(v̄ − y_m)², v̄ = (y_out(k) − y_out(k−1))/T;
+  eight Gaussians cannot represent the identity map y(k) ≈ y(k−1) over an
+  80-m route, but they can represent the small, bounded velocity response.
+  ``identification_error`` is y_out − ŷ (m).
+* p, i, d are formed with the gains actually applied (k0 + k1, clipped), not
+  with k0 as eq. (26) writes: the plant responds to the applied command. While
+  k1 = 0 the two coincide.
+
+Identifier update (corrected eq. 22–24)
+---------------------------------------
+Gradient descent on Υ with err = v̄ − y_m (the constant T² is absorbed in μ):
+Δθ = −μ ∂Υ/∂θ = μ·err·∂y_m/∂θ, with
+
+    ∂y_m/∂w_j  = h_j                                            (22)
+    ∂y_m/∂b_j  = w_j h_j ‖x − c_j‖² / b_j³                        (23)
+    ∂y_m/∂c_ji = w_j h_j (x_i − c_ji) / b_j²                      (24)
+
+and momentum θ(t) = θ(t−1) + Δθ + α(θ(t−1) − θ(t−2)). Eq. (22) and (23) have
+the right sign in the paper; eq. (24) lacks the factor h_j and writes x_j for
+x_i. Guards:
+
+* Stability (normalised step): the a-posteriori error of one step is
+  err·(1 − μ‖g‖²), g = ∂y_m/∂θ over all of w, b, c, which diverges when
+  μ‖g‖² ≥ 2 (for w alone, μΣh_j² ≥ 2). The step uses μ_k = min(μ, s/‖g‖²)
+  with s = ``max_effective_step`` < 2, so μ_k‖g‖² ≤ s < 2 every tick (with
+  momentum α ≥ 0 the heavy-ball bound 2(1 + α) is only looser). The
+  learning error is also clipped to the divergence threshold, so one outlier
+  moves the parameters by a bounded amount.
+* Widths are kept ≥ ``min_width``; centres stay in the input box.
+* Symmetry: the weights start at zero (y_m = 0, hence no compensation until
+  something has been learned) and the centres on a seeded Latin hypercube
+  over the box ±``centre_spread``, so every centre differs from every other
+  in every coordinate (identical centres get identical updates forever).
+
+Jacobian (corrected eq. 25)
+---------------------------
+Differentiating eq. (20) with respect to input i:
+
+    ∂y_m/∂x_i = Σ_j w_j h_j (c_ji − x_i) / b_j²
+
+(eq. 25 writes Δu for x_i). The network has one output, y_m, so the Jacobian
+is a scalar; "5-8-3" of the paper can only mean that the three outputs of the
+*compensator* are kp1, ki1, kd1, computed from this one scalar by eq. (27).
+The sensitivity wanted is ∂y/∂u. The plant sees only u = p + i + d, so for
+the true map ∂y/∂p = ∂y/∂i = ∂y/∂d = ∂y/∂u, and a change δu split equally
+over the three terms gives dy_m = Σ_{i≤3} ∂y_m/∂x_i · δu/3; we take
+
+    ξ = (1/3) Σ_{i=1..3} ∂y_m/∂x_i      (chain rule through the input scale)
+
+evaluated at the current input x(k). y_m is a velocity, so ξ = ∂v̄/∂u is
+dimensionless and rate-independent; the paper's position Jacobian
+∂y(k+1)/∂u(k) is T·ξ. An identifier can report a tiny or wrong-signed ξ: ξ
+is bounded to |ξ| ≤ ``jacobian_max``, and with ``jacobian_sign_prior`` (the
+default) to [``jacobian_min``, ``jacobian_max``], because the position of an
+axis increases with its velocity command (∂y/∂u ≥ 0); a wrong sign would
+turn the gain descent into ascent. ``rbf_jacobian`` reports the bounded ξ.
+
+Gain compensation (eq. 27)
+--------------------------
+With e = r − y (desired − actual, as in :mod:`pid_axis`), E = ½e² and
+∂e/∂k = −∂y/∂u · ∂u/∂k, gradient descent gives
+
+    Δk = −η' ∂E/∂k = η' e (∂y/∂u) ∂u/∂k,   ∂u/∂(kp, ki, kd) = (e, ∫e, ė).
+
+Eq. (27) uses x_in instead of ∂u/∂k, i.e. x_in(1) = kp·e in place of e: the same
+descent direction (gains are ≥ 0) with a per-gain learning rate η'_p = η_p·kp,
+a relative step that keeps one η meaningful for gains of different sizes. We
+keep that form with the position Jacobian T·ξ:
+
+    Δk1 = (η_p, η_i, η_d) · T·e·ξ · (p, i, d)
+
+k1 *accumulates* (incremental, as the canonical RBF-PID of Liu Jinkun):
+eq. (27) is a gradient step, and recomputing k1 = Δk1 every tick would make it a
+memoryless cubic function of the error that vanishes at every zero crossing.
+Because e·p = kp·e² ≥ 0, kp1 can only grow under any persistent error; a leak
+k1 ← k1·exp(−σT) (σ = ``k1_leak_per_s``, σ-modification of adaptive control)
+lets the compensation decay back to the fuzzy gains once the disturbance is
+gone. k1 is clipped into [``k1_min``, ``k1_max``] (which contain 0) and does
+not integrate further into gain saturation; the gains used are
+clip(k0 + k1, 0, ``gain_max``).
+
+Divergence and bad inputs
+-------------------------
+Inputs are clipped after normalisation, so any finite input (also ±1e300)
+gives finite outputs. The identifier is reset to its initial state, with
+k1 = 0 (the gains fall back to the fuzzy k0), and ``resets`` is incremented,
+when a parameter or intermediate value is non-finite, when
+|identification_error| > ``divergence_error_m`` for ``divergence_ticks``
+consecutive ticks, or when an input (e, ∫e, ė, y_out) is inf or NaN — a
+sensor fault must not stop the loop, and no NaN is ever returned. k0 and
+dt_s come from our own scheduler and clock: a non-finite k0, or a dt_s that
+is not finite and positive, raises ValueError naming it. identification_error
+is 0.0 on ticks with no prediction (first tick, non-finite input).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_params
+
+N_INPUTS = 5  # eq. (26): p, i, d, e, y_out
+
+SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec("rbf.hidden_nodes", 8, "Gaussian hidden nodes m (paper: 8)", lo=1),
+    ParamSpec("rbf.learning_rate", 0.3, "identifier learning rate mu, eq. (22)-(24)", lo=0.0),
+    ParamSpec("rbf.momentum", 0.05, "momentum factor alpha, eq. (22)-(24)", lo=0.0, hi=1.0, hi_open=True),
+    ParamSpec("rbf.max_effective_step", 1.0,
+              "bound s on mu_k*|grad|^2 per step (normalised step, must be < 2)",
+              lo=0.0, hi=2.0, lo_open=True, hi_open=True),
+    ParamSpec("rbf.eta_p", 20.0, "kp gain learning rate eta_p, eq. (27) [1/(m^2 s)]", lo=0.0),
+    ParamSpec("rbf.eta_i", 5.0, "ki gain learning rate eta_i, eq. (27) [1/(m^2 s^2)]", lo=0.0),
+    ParamSpec("rbf.eta_d", 5.0, "kd gain learning rate eta_d, eq. (27) [1/m^2]", lo=0.0),
+    ParamSpec("rbf.error_scale_m", 1.0, "scale dividing e before the network", lo=0.0, lo_open=True),
+    ParamSpec("rbf.command_scale_mps", 2.0, "scale dividing each PID term (p, i, d) before the network",
+              lo=0.0, lo_open=True),
+    ParamSpec("rbf.position_scale_m", 20.0, "scale dividing y_out before the network", lo=0.0, lo_open=True),
+    ParamSpec("rbf.input_clip", 3.0, "normalised inputs are clipped to +-input_clip", lo=0.0, lo_open=True),
+    ParamSpec("rbf.centre_spread", 1.0, "initial centres span +-centre_spread (normalised units)",
+              lo=0.0, lo_open=True),
+    ParamSpec("rbf.initial_width", 1.0, "initial Gaussian width b_j (normalised units)", lo=0.0, lo_open=True),
+    ParamSpec("rbf.min_width", 0.2, "lower bound on every width b_j", lo=0.0, lo_open=True),
+    ParamSpec("rbf.jacobian_max", 1.0, "bound on |xi| = |d vbar / d u| (dimensionless)", lo=0.0, lo_open=True),
+    ParamSpec("rbf.jacobian_min", 0.0, "lower bound on xi when the sign prior is on", lo=0.0),
+    ParamSpec("rbf.jacobian_sign_prior", True, "clip xi to [jacobian_min, jacobian_max] (dy/du >= 0)"),
+    ParamSpec("rbf.k1_min", (-1.0, -0.5, -0.5), "lower bounds of (kp1, ki1, kd1)", hi=0.0, length=3),
+    ParamSpec("rbf.k1_max", (1.0, 0.5, 0.5), "upper bounds of (kp1, ki1, kd1)", lo=0.0, length=3),
+    ParamSpec("rbf.gain_max", (5.0, 2.0, 2.0), "maxima of the gains used (kp, ki, kd)",
+              lo=0.0, lo_open=True, length=3),
+    ParamSpec("rbf.k1_leak_per_s", 0.5, "leak rate sigma of k1 toward 0 [1/s]", lo=0.0),
+    ParamSpec("rbf.divergence_error_m", 0.5, "|identification_error| above this counts toward a reset [m]",
+              lo=0.0, lo_open=True),
+    ParamSpec("rbf.divergence_ticks", 10, "consecutive ticks above the threshold before a reset", lo=1),
+    ParamSpec("rbf.seed", 0, "seed of the initial centres", lo=0),
+)
+
+
+@dataclass(frozen=True)
+class RbfConfig:
+    """Parameters of :class:`RbfGainCompensator` (keys ``rbf.<field>``, see ``SPECS``)."""
+
+    hidden_nodes: int = 8
+    learning_rate: float = 0.3
+    momentum: float = 0.05
+    max_effective_step: float = 1.0
+    eta_p: float = 20.0
+    eta_i: float = 5.0
+    eta_d: float = 5.0
+    error_scale_m: float = 1.0
+    command_scale_mps: float = 2.0
+    position_scale_m: float = 20.0
+    input_clip: float = 3.0
+    centre_spread: float = 1.0
+    initial_width: float = 1.0
+    min_width: float = 0.2
+    jacobian_max: float = 1.0
+    jacobian_min: float = 0.0
+    jacobian_sign_prior: bool = True
+    k1_min: tuple[float, float, float] = (-1.0, -0.5, -0.5)
+    k1_max: tuple[float, float, float] = (1.0, 0.5, 0.5)
+    gain_max: tuple[float, float, float] = (5.0, 2.0, 2.0)
+    k1_leak_per_s: float = 0.5
+    divergence_error_m: float = 0.5
+    divergence_ticks: int = 10
+    seed: int = 0
+
+    @classmethod
+    def from_params(cls, mapping: Mapping[str, Any] | None) -> "RbfConfig":
+        """Validate ``{"rbf": {...}}`` (nested or dotted ``rbf.<key>``); raise ConfigError naming the key."""
+        p = parse_params(SPECS, mapping)
+        cfg = cls(**{k.split(".", 1)[1]: v for k, v in p.items()})
+        if cfg.min_width > cfg.initial_width:
+            raise ConfigError("rbf.min_width", f"must be <= rbf.initial_width ({cfg.initial_width:g})")
+        if cfg.jacobian_min > cfg.jacobian_max:
+            raise ConfigError("rbf.jacobian_min", f"must be <= rbf.jacobian_max ({cfg.jacobian_max:g})")
+        if cfg.centre_spread > cfg.input_clip:
+            raise ConfigError("rbf.centre_spread", f"must be <= rbf.input_clip ({cfg.input_clip:g})")
+        return cfg
+
+
+@dataclass(frozen=True, slots=True)
+class RbfStep:
+    """Result of one tick: compensation, gains used and identifier telemetry."""
+
+    k1: tuple[float, float, float]
+    gains: tuple[float, float, float]
+    rbf_jacobian: float
+    identification_error: float
+    resets: int
+
+
+def _clip(v: float, lo: float, hi: float) -> float:
+    return lo if v < lo else hi if v > hi else v
+
+
+class RbfGainCompensator:
+    """Online RBF identifier + eq. (27) gain compensation for one axis."""
+
+    def __init__(self, config: RbfConfig, seed: int | None = None):
+        self.config = config
+        self._seed = config.seed if seed is None else int(seed)
+        m, a = config.hidden_nodes, config.centre_spread
+        rng = np.random.default_rng(self._seed)
+        # Latin hypercube: per input, one point in each of m strata, strata shuffled per input.
+        strata = np.stack([rng.permutation(m) for _ in range(N_INPUTS)], axis=1)
+        unit = (strata + rng.uniform(0.0, 1.0, size=(m, N_INPUTS))) / m
+        self._c0 = a * (2.0 * unit - 1.0)
+        self._b0 = np.full(m, config.initial_width)
+        self.resets = 0
+        self.last_effective_step = 0.0  # mu_k * |d y_m / d theta|^2 of the last identifier update
+        self._restore()
+
+    # -- state ------------------------------------------------------------
+    def _restore(self) -> None:
+        m = self.config.hidden_nodes
+        self._w = np.zeros(m)
+        self._b = self._b0.copy()
+        self._c = self._c0.copy()
+        self._dw = np.zeros(m)
+        self._db = np.zeros(m)
+        self._dc = np.zeros_like(self._c0)
+        self._k1 = [0.0, 0.0, 0.0]
+        self._x_prev: np.ndarray | None = None
+        self._y_prev = 0.0
+        self._over = 0
+
+    def reset(self) -> None:
+        """Back to the initial state (new flight): identifier, k1 = 0, reset count 0."""
+        self._restore()
+        self.resets = 0
+        self.last_effective_step = 0.0
+
+    @property
+    def centres(self) -> np.ndarray:
+        return self._c.copy()
+
+    @property
+    def widths(self) -> np.ndarray:
+        return self._b.copy()
+
+    @property
+    def weights(self) -> np.ndarray:
+        return self._w.copy()
+
+    # -- one tick ---------------------------------------------------------
+    def step(self, e: float, e_integral: float, e_rate: float, y_out: float,
+             k0: Sequence[float], dt_s: float) -> RbfStep:
+        """Compensation for position error ``e`` (m), ``∫e`` (m s), ``ė`` (m/s), measured
+        position ``y_out`` (m), fuzzy gains ``k0 = (kp0, ki0, kd0)`` and tick period ``dt_s``."""
+        cfg = self.config
+        kp0, ki0, kd0 = (float(v) for v in k0)
+        k0t = (kp0, ki0, kd0)
+        for idx, v in enumerate(k0t):
+            if not math.isfinite(v):
+                raise ValueError(f"k0[{idx}] must be finite (got {v!r})")
+        dt = float(dt_s)
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt_s must be finite and positive (got {dt_s!r})")
+        gmax = cfg.gain_max
+        fallback = (_clip(kp0, 0.0, gmax[0]), _clip(ki0, 0.0, gmax[1]), _clip(kd0, 0.0, gmax[2]))
+        raw = (float(e), float(e_integral), float(e_rate), float(y_out))
+        if not all(math.isfinite(v) for v in raw):
+            return self._diverged(fallback, 0.0, None)
+
+        lim = cfg.input_clip
+        su, se, sy = cfg.command_scale_mps, cfg.error_scale_m, cfg.position_scale_m
+        yv = raw[3]
+        e_n = _clip(raw[0] / se, -lim, lim)
+        y_n = _clip(yv / sy, -lim, lim)
+        terms = (raw[0], raw[1], raw[2])
+
+        # 1. Identifier: learn the pair (x(k-1), y_out(k)).
+        id_err = 0.0
+        if self._x_prev is not None:
+            v_target = (yv - self._y_prev) / dt
+            x = self._x_prev
+            diff = x - self._c
+            d2 = np.einsum("ij,ij->i", diff, diff)
+            b = self._b
+            inv_b2 = 1.0 / (b * b)
+            h = np.exp(-0.5 * d2 * inv_b2)
+            wh = self._w * h
+            y_m = float(wh.sum())
+            err_v = v_target - y_m
+            id_err = dt * err_v
+            if not math.isfinite(id_err):
+                return self._diverged(fallback, 0.0, None)
+            if abs(id_err) > cfg.divergence_error_m:
+                self._over += 1
+                if self._over >= cfg.divergence_ticks:
+                    return self._diverged(fallback, id_err, self._make_x(fallback, terms, e_n, y_n), yv)
+            else:
+                self._over = 0
+            thr_v = cfg.divergence_error_m / dt
+            err_l = _clip(err_v, -thr_v, thr_v)
+            whb = wh * inv_b2
+            g_b = whb * d2 / b
+            g_c = whb[:, None] * diff
+            norm2 = float(h @ h + g_b @ g_b + np.einsum("ij,ij->", g_c, g_c))
+            mu = cfg.learning_rate
+            if mu * norm2 > cfg.max_effective_step:
+                mu = cfg.max_effective_step / norm2
+            self.last_effective_step = mu * norm2
+            s = mu * err_l
+            al = cfg.momentum
+            w_new = self._w + s * h + al * self._dw
+            b_new = np.maximum(b + s * g_b + al * self._db, cfg.min_width)
+            c_new = np.clip(self._c + s * g_c + al * self._dc, -lim, lim)
+            if not math.isfinite(float(w_new.sum() + b_new.sum() + c_new.sum())):
+                return self._diverged(fallback, id_err, None)
+            self._dw, self._db, self._dc = w_new - self._w, b_new - b, c_new - self._c
+            self._w, self._b, self._c = w_new, b_new, c_new
+
+        # 2. Jacobian at the current input, formed with the gains of the last tick (eq. 25).
+        k1 = self._k1
+        g_prev = (_clip(kp0 + k1[0], 0.0, gmax[0]), _clip(ki0 + k1[1], 0.0, gmax[1]),
+                  _clip(kd0 + k1[2], 0.0, gmax[2]))
+        x = self._make_x(g_prev, terms, e_n, y_n)
+        diff = x - self._c
+        d2 = np.einsum("ij,ij->i", diff, diff)
+        inv_b2 = 1.0 / (self._b * self._b)
+        whb = self._w * np.exp(-0.5 * d2 * inv_b2) * inv_b2
+        xi = -float(whb @ diff[:, :3].sum(axis=1)) / (3.0 * su)
+        if not math.isfinite(xi):
+            return self._diverged(fallback, id_err, None)
+        jmax = cfg.jacobian_max
+        xi = _clip(xi, cfg.jacobian_min if cfg.jacobian_sign_prior else -jmax, jmax)
+
+        # 3. Gain compensation, eq. (27): k1 accumulates, leaks, stays bounded.
+        e_c = e_n * se
+        common = dt * e_c * xi
+        etas = (cfg.eta_p, cfg.eta_i, cfg.eta_d)
+        leak = math.exp(-cfg.k1_leak_per_s * dt)
+        k1_new = [0.0, 0.0, 0.0]
+        gains = [0.0, 0.0, 0.0]
+        for n in range(3):
+            p_c = x[n] * su  # applied PID term, clipped like the network input
+            dk = etas[n] * common * p_c
+            if (dk > 0.0 and g_prev[n] >= gmax[n]) or (dk < 0.0 and g_prev[n] <= 0.0):
+                dk = 0.0  # no integration further into gain saturation
+            kn = _clip(k1[n] * leak + dk, cfg.k1_min[n], cfg.k1_max[n])
+            k1_new[n] = kn
+            gains[n] = _clip(k0t[n] + kn, 0.0, gmax[n])
+        self._k1 = k1_new
+        self._x_prev = self._make_x(gains, terms, e_n, y_n)
+        self._y_prev = yv
+        return RbfStep(tuple(k1_new), tuple(gains), xi, id_err, self.resets)
+
+    def _make_x(self, gains, terms, e_n: float, y_n: float) -> np.ndarray:
+        lim, su = self.config.input_clip, self.config.command_scale_mps
+        return np.array((_clip(gains[0] * terms[0] / su, -lim, lim),
+                         _clip(gains[1] * terms[1] / su, -lim, lim),
+                         _clip(gains[2] * terms[2] / su, -lim, lim), e_n, y_n))
+
+    def _diverged(self, fallback, id_err: float, x_next: np.ndarray | None, y: float = 0.0) -> RbfStep:
+        """Reset the identifier, count it, and fall back to the fuzzy gains (k1 = 0)."""
+        self._restore()
+        self.resets += 1
+        if x_next is not None:
+            self._x_prev, self._y_prev = x_next, y
+        return RbfStep((0.0, 0.0, 0.0), fallback, 0.0, id_err, self.resets)

@@ -1,0 +1,28 @@
+"""ament_python package rfpid_sim: Quadrotor plant simulator (paper eq. 1-5) and its ROS 2 node."""
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'rfpid_sim'
+
+DATA_FILES = [
+    ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+    ('share/' + PACKAGE, ['package.xml']),
+]
+
+# Executables: every node and tool has a console script; setup.cfg puts them in
+# lib/<package> so that `ros2 run rfpid_sim <exe>` finds them after `colcon build`.
+CONSOLE_SCRIPTS = []
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=DATA_FILES,
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='RFPID maintainers',
+    maintainer_email='maintainers@rfpid.invalid',
+    description='Quadrotor plant simulator (paper eq. 1-5) and its ROS 2 node',
+    license='Apache-2.0',
+    entry_points={'console_scripts': CONSOLE_SCRIPTS},
+)
