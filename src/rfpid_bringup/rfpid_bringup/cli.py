@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 from pathlib import Path
 
@@ -99,6 +100,8 @@ COMMANDS = {"run": cmd_run}
 
 
 def main(argv: list[str] | None = None) -> int:
+    if hasattr(signal, "SIGPIPE"):
+        signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # `rfpid ... | head` ends quietly
     args = build_parser().parse_args(argv)
     try:
         return COMMANDS[args.command](args)

@@ -32,7 +32,7 @@ from rfpid_control.attitude_loop import AttitudeLoop, AttitudeLoopConfig
 from rfpid_control.position_loop import PositionLoop, PositionLoopConfig
 from rfpid_sim import flight_envelope, quadrotor_params, sim_timing
 from rfpid_sim.flight_envelope import FlightEnvelope
-from rfpid_sim.parameter_spec import ConfigError, reject_unknown
+from rfpid_sim.parameter_spec import ConfigError, reject_unknown, select
 from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.quadrotor_plant import QuadrotorPlant, quaternion_to_euler
 from rfpid_sim.sim_timing import SimTiming
@@ -82,7 +82,7 @@ def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
         params.build(node, lambda values, specs=specs: reject_unknown(values, *SHARED_SPECS, *specs))
     airframe = params.build("plant", QuadrotorParams.from_params)
     timing = params.build("plant", SimTiming.from_params)
-    route = params.build("trajectory", lambda values: routes.make_route(case, values, Path(config_dir)))
+    route = params.build("trajectory", lambda values: routes.make_route(case, select(values, routes.SPECS), Path(config_dir)))
     return RunSetup(
         case=case, controller=controller, seed=int(seed),
         duration_s=float(duration_s) if duration_s is not None else float(route.duration_s),

@@ -24,12 +24,16 @@ Layout matched, with the rosbag2 source that fixes it:
 Departures from rosbag2, each on purpose: chunks are compressed (zstd by
 default; rosbag2's default is none) and carry CRCs (rosbag2 turns them off),
 because :mod:`mcap_recovery` uses them to tell a complete chunk from a
-damaged one; and the current chunk is flushed to the OS whenever
-``flush_interval_s`` of log time or ``flush_wall_interval_s`` of wall time
-have passed since the last flush, so a writer killed with SIGKILL loses at
-most that much. Flushing uses ``mcap.writer.Writer.flush()`` (mcap ≥ 1.3),
-which finishes the chunk in progress and flushes the stream; it does not
-fsync.
+damaged one; and besides closing a chunk once it exceeds ``chunk_size`` (the
+library's rule), the chunk in progress is flushed to the OS as soon as the
+oldest message in it is ``flush_interval_s`` older in log time than the newest,
+or ``flush_wall_interval_s`` old in wall time (checked on each write and by
+:meth:`Rosbag2McapWriter.flush_if_due`), so a writer killed with SIGKILL loses
+at most that much. Flushing uses the public ``mcap.writer.Writer.flush()``
+(mcap 1.6), which finishes the chunk in progress and flushes the stream; it
+does not fsync. The header's library string is mcap-python's, not libmcap's.
+Strings that a YAML reader would take for a number or a boolean are
+double-quoted (yaml-cpp leaves them plain; both read back as the same string).
 
 Not thread-safe: call :meth:`Rosbag2McapWriter.write` and ``close`` from one
 thread (e.g. the executor's); a signal handler should ask that thread to close.
@@ -37,13 +41,13 @@ thread (e.g. the executor's); a signal handler should ask that thread to close.
 
 from __future__ import annotations
 
-import json
 import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
+import yaml
 from mcap.writer import CompressionType, Writer
 
 from rfpid_bringup.message_definitions import definition_text, full_type_name, type_hash
@@ -63,8 +67,35 @@ INFINITE_DURATION = {"sec": 9223372036, "nsec": 854775807}
 
 # --------------------------------------------------------------------- YAML, yaml-cpp style
 
-_PLAIN = re.compile(r"^[A-Za-z_/][A-Za-z0-9_./-]*$")
+_PLAIN = re.compile(r"[A-Za-z_/][A-Za-z0-9_./-]*")
 _YAML_WORDS = {"true", "false", "yes", "no", "on", "off", "null", "y", "n"}
+
+
+def _printable(code: int) -> bool:
+    """May appear unescaped inside a YAML double-quoted scalar (no line breaks, no BOM)."""
+    return (
+        0x20 <= code <= 0x7E
+        or (0xA0 <= code <= 0xD7FF and code not in (0x2028, 0x2029))
+        or (0xE000 <= code <= 0xFFFD and code != 0xFEFF)
+        or 0x10000 <= code <= 0x10FFFF
+    )
+
+
+def _quoted(text: str) -> str:
+    out = []
+    for ch in text:
+        code = ord(ch)
+        if ch in '\\"':
+            out.append("\\" + ch)
+        elif _printable(code):
+            out.append(ch)
+        elif code <= 0xFF:
+            out.append(f"\\x{code:02x}")
+        elif code <= 0xFFFF:
+            out.append(f"\\u{code:04x}")
+        else:
+            out.append(f"\\U{code:08x}")
+    return '"' + "".join(out) + '"'
 
 
 def _scalar(value: Any) -> str:
@@ -79,9 +110,9 @@ def _scalar(value: Any) -> str:
     if isinstance(value, list) and not value:
         return "[]"
     if isinstance(value, str):
-        if _PLAIN.match(value) and value.lower() not in _YAML_WORDS:
+        if _PLAIN.fullmatch(value) and value.lower() not in _YAML_WORDS:
             return value
-        return json.dumps(value)  # a JSON string is a valid YAML double-quoted scalar
+        return _quoted(value)
     raise TypeError(f"cannot write {type(value).__name__} to YAML")
 
 
@@ -218,6 +249,7 @@ class _Topic:
     channel_id: int
     type_name: str
     qos_yaml: str
+    qos_profiles: list
     type_hash: str
     message_count: int = 0
 
@@ -228,9 +260,11 @@ class Rosbag2McapWriter:
     ``path`` must not exist. ``metadata``: string key/values stored in our own
     metadata record ``metadata_name`` and as rosbag2 ``custom_data``.
     ``compression``: ``'zstd'``, ``'lz4'`` or ``'none'``. A chunk is closed when
-    its uncompressed size exceeds ``chunk_size`` bytes, or when
-    ``flush_interval_s`` of log time or ``flush_wall_interval_s`` (default:
-    ``flush_interval_s``) of wall time have passed since the last flush.
+    its uncompressed size exceeds ``chunk_size`` bytes, and the chunk in progress
+    is flushed to the OS once its oldest message is ``flush_interval_s`` older in
+    log time than the newest, or ``flush_wall_interval_s`` (default:
+    ``flush_interval_s``) old in wall time. ``ros_distro`` goes into the
+    ``rosbag2`` record (rosbag2 takes it from ``$ROS_DISTRO``).
     """
 
     def __init__(
@@ -253,7 +287,14 @@ class Rosbag2McapWriter:
         for name, value in (("flush_interval_s", flush_interval_s), ("flush_wall_interval_s", wall_s)):
             if not isinstance(value, (int, float)) or isinstance(value, bool) or not value > 0:
                 raise ValueError(f"{name}: expected a positive number of seconds, got {value!r}")
-        self._custom = {str(k): str(v) for k, v in (metadata or {}).items()}
+        self._custom = dict(metadata or {})
+        for key, value in self._custom.items():
+            if not isinstance(key, str) or not isinstance(value, str):
+                raise TypeError(f"metadata: keys and values must be str, got {key!r}: {value!r}")
+            try:
+                (key + value).encode("utf-8")
+            except UnicodeEncodeError:
+                raise ValueError(f"metadata: {key!r} is not encodable as UTF-8") from None
         if metadata_name == ROSBAG2_METADATA_NAME:
             raise ValueError(f"metadata_name: {ROSBAG2_METADATA_NAME!r} is reserved for rosbag2")
 
@@ -267,8 +308,9 @@ class Rosbag2McapWriter:
         self._messages_flushed = 0
         self._start_ns: int | None = None
         self._end_ns = 0
-        self._last_flush_log_ns: int | None = None
-        self._last_flush_wall = time.monotonic()
+        # log time and wall time of the oldest message not flushed yet
+        self._pending_log_ns = 0
+        self._pending_wall = 0.0
         self._closed = False
 
         self._stream = open(self.path, "xb")
@@ -300,21 +342,27 @@ class Rosbag2McapWriter:
             return known.channel_id
         if not topic.startswith("/"):
             raise ValueError(f"topic name must be absolute (start with '/'): {topic!r}")
+        qos_yaml = RELIABLE_VOLATILE_QOS_YAML if qos_profiles_yaml is None else qos_profiles_yaml
+        try:
+            qos_profiles = yaml.safe_load(qos_yaml) or []
+        except yaml.YAMLError as err:
+            raise ValueError(f"qos_profiles_yaml of {topic!r} is not YAML: {err}") from None
+        if not isinstance(qos_profiles, list) or not all(isinstance(q, dict) for q in qos_profiles):
+            raise ValueError(f"qos_profiles_yaml of {topic!r} must be a YAML list of profiles")
+        hash_string = type_hash(type_name)
         schema_id = self._schemas.get(type_name)
         if schema_id is None:
             schema_id = self._writer.register_schema(
                 name=type_name, encoding=SCHEMA_ENCODING, data=definition_text(type_name).encode()
             )
             self._schemas[type_name] = schema_id
-        qos_yaml = RELIABLE_VOLATILE_QOS_YAML if qos_profiles_yaml is None else qos_profiles_yaml
-        hash_string = type_hash(type_name)
         channel_id = self._writer.register_channel(
             topic=topic,
             message_encoding=MESSAGE_ENCODING,
             schema_id=schema_id,
             metadata={"offered_qos_profiles": qos_yaml, "topic_type_hash": hash_string},
         )
-        self._topics[topic] = _Topic(channel_id, type_name, qos_yaml, hash_string)
+        self._topics[topic] = _Topic(channel_id, type_name, qos_yaml, qos_profiles, hash_string)
         return channel_id
 
     def write(self, topic: str, cdr: bytes, log_time_ns: int, sequence: int = 0) -> None:
@@ -329,6 +377,9 @@ class Rosbag2McapWriter:
             raise ValueError(f"log_time_ns must be in [0, 2**63 - 1], got {log_time_ns}")
         if not isinstance(sequence, int) or not 0 <= sequence < 2**32:
             raise ValueError(f"sequence must be a uint32, got {sequence!r}")
+        if self._messages_flushed == self._message_count:
+            self._pending_log_ns = log_time_ns
+            self._pending_wall = time.monotonic()
         self._writer.add_message(
             channel_id=entry.channel_id,
             log_time=log_time_ns,
@@ -340,21 +391,30 @@ class Rosbag2McapWriter:
         self._message_count += 1
         self._start_ns = log_time_ns if self._start_ns is None else min(self._start_ns, log_time_ns)
         self._end_ns = max(self._end_ns, log_time_ns)
-        if self._last_flush_log_ns is None:
-            self._last_flush_log_ns = log_time_ns
-        if (
-            abs(log_time_ns - self._last_flush_log_ns) >= self._flush_interval_ns
-            or time.monotonic() - self._last_flush_wall >= self._flush_wall_interval_s
-        ):
+        if abs(log_time_ns - self._pending_log_ns) >= self._flush_interval_ns:
             self.flush()
+        else:
+            self.flush_if_due()
+
+    def flush_if_due(self) -> bool:
+        """Flush if the oldest unflushed message is ``flush_wall_interval_s`` old in wall time.
+
+        :meth:`write` calls it; a recorder also calls it from a wall-clock timer
+        so that the last messages of a quiet graph do not stay in memory.
+        """
+        self._check_open()
+        if self._messages_flushed == self._message_count:
+            return False
+        if time.monotonic() - self._pending_wall < self._flush_wall_interval_s:
+            return False
+        self.flush()
+        return True
 
     def flush(self) -> None:
-        """Close the current chunk and hand everything written so far to the OS."""
+        """Close the current chunk and hand everything written so far to the OS (no fsync)."""
         self._check_open()
         self._writer.flush()
         self._messages_flushed = self._message_count
-        self._last_flush_log_ns = self._end_ns if self._message_count else None
-        self._last_flush_wall = time.monotonic()
 
     def close(self) -> None:
         """Write the final rosbag2 metadata, the summary and the footer. Safe to call twice."""
@@ -400,13 +460,11 @@ class Rosbag2McapWriter:
             raise ValueError(f"{self.path}: writer is closed")
 
     def _bag_metadata(self) -> str:
-        import yaml  # pyyaml; only to turn our QoS text back into the nested list rosbag2 embeds
-
         topics = [
             {
                 "name": name,
                 "type": t.type_name,
-                "offered_qos_profiles": yaml.safe_load(t.qos_yaml) or [],
+                "offered_qos_profiles": t.qos_profiles,
                 "type_description_hash": t.type_hash,
                 "message_count": t.message_count,
             }

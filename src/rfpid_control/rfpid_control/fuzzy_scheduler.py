@@ -4,7 +4,9 @@ Inputs are the position error ``e`` (m) and its rate ``ec`` (m/s). Eq. (18)
 maps them to the fuzzy universe [-p, p] (p = 5) by dividing by
 κ = q / p, with q = ``e_range_m`` or ``ec_range_mps``; values beyond ±q
 saturate at the universe edge, ±inf included, and NaN raises ``ValueError``
-naming the input (a NaN error is a fault upstream, not a zero error). The
+naming the input (a NaN error is a fault upstream, not a zero error).
+Defaults q_e = 2 m, q_ec = 2 m/s: tracking errors well under a metre then
+span the Z to PM sets, and a take-off transient of metres saturates at "big". The
 outputs kp0 [1/s], ki0 [1/s²], kd0 [-] come out on their fuzzy universes
 [0, 7], [0, 1], [0, 0.1] and are multiplied by the output factors
 ``kp_scale``, ``ki_scale``, ``kd_scale`` (1.0 by default, so the universes are
@@ -18,8 +20,8 @@ end sets shoulders reaching the universe edge (so saturated inputs are fully
 α = min(μ_e, μ_ec); each consequent set is clipped at α (min implication),
 the clipped sets are joined by max, and the crisp gain is the centroid of
 eq. (17), v = ∫x δ(x) dx / ∫δ(x) dx, by the trapezoid rule on a fixed grid of
-``GRID_POINTS`` samples per output universe (agrees with scikit-fuzzy to far
-better than 1e-3 of each range; see test_fuzzy_scheduler.py). An empty
+``GRID_POINTS`` samples per output universe (within 1e-4 of each range of
+scikit-fuzzy run on a fine grid; see test_fuzzy_scheduler.py). An empty
 aggregate (impossible when the input sets cover their universes, which the
 loader checks) gives the universe midpoint.
 
@@ -58,7 +60,7 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -70,7 +72,7 @@ from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_params
 
 INPUTS = ("e", "ec")
 OUTPUTS = ("kp0", "ki0", "kd0")
-GRID_POINTS = 241  # samples per output universe; 240 intervals put h/4 of the default sets on the grid
+GRID_POINTS = 481  # samples per output universe; centroid error < 1e-4 of the range with the default sets
 
 SPECS = (
     ParamSpec("e_range_m", 2.0, "position error q_e mapped to the edge of the e universe, eq. (18)",
@@ -243,6 +245,8 @@ def _load_variable(name: str, universes: Any, sets: Any, fail) -> FuzzyVariable:
             fail(key, f"a set must have non-zero width (got {pts!r})")
         if values[0] < lo or values[-1] > hi:
             fail(key, f"outside the universe [{lo:g}, {hi:g}] (got {pts!r})")
+        if name in OUTPUTS and values[-1] - values[0] < 4.0 * (hi - lo) / (GRID_POINTS - 1):
+            fail(key, f"narrower than 4 steps of the {GRID_POINTS}-point centroid grid (got {pts!r})")
         names.append(str(set_name))
         points.append(as_trapezoid(values))
     return FuzzyVariable(name, lo, hi, tuple(names), tuple(points))
@@ -275,22 +279,19 @@ class FuzzyGainScheduler:
         outs = [v[name] for name in OUTPUTS]
         n_sets = max(len(o.set_names) for o in outs)
         u = np.linspace(0.0, 1.0, GRID_POINTS)
-        # consequent[o, k, r] = 1 when rule r concludes set k of output o.
-        self._consequent = np.zeros((len(outs), n_sets, len(rule_base.rules)))
-        # grid_mu[o, k, :] = membership of set k of output o on the (normalised) grid.
+        # grid_mu[o, k, :] = membership of set k of output o on the grid (normalised to u in [0, 1]).
         self._grid_mu = np.zeros((len(outs), n_sets, GRID_POINTS))
         for o, var in enumerate(outs):
-            x = var.lo + (var.hi - var.lo) * u
             for k, pts in enumerate(var.set_points):
-                self._grid_mu[o, k] = trapezoid_grid(x, *pts)
-            for r, rule in enumerate(rule_base.rules):
-                self._consequent[o, var.index(getattr(rule, var.name)), r] = 1.0
+                self._grid_mu[o, k] = trapezoid_grid(var.lo + (var.hi - var.lo) * u, *pts)
+        # consequent[o, r] = index of the set that rule r gives output o.
+        self._consequent = np.array([[var.index(getattr(r, var.name)) for r in rule_base.rules] for var in outs])
+        self._rows = np.arange(len(outs))[:, None]
         w = np.full(GRID_POINTS, 1.0 / (GRID_POINTS - 1))
         w[[0, -1]] *= 0.5  # trapezoid-rule weights
         self._moments = np.stack([w * u, w], axis=1)  # aggregate @ moments = (∫uδ du, ∫δ du)
-        self._out_lo = np.array([o.lo for o in outs])
-        self._out_span = np.array([o.hi - o.lo for o in outs])
-        self._out_scale = np.array([self.config.kp_scale, self.config.ki_scale, self.config.kd_scale])
+        scales = (self.config.kp_scale, self.config.ki_scale, self.config.kd_scale)
+        self._out = [(var.lo, var.hi - var.lo, scale) for var, scale in zip(outs, scales)]
         self._activations = np.zeros(len(rule_base.rules))
         self._activations.flags.writeable = False
 
@@ -306,12 +307,20 @@ class FuzzyGainScheduler:
         alpha = np.array([min(mu_e[i], mu_ec[j]) for i, j in self._pairs])
         alpha.flags.writeable = False
         self._activations = alpha
-        strength = (self._consequent * alpha).max(axis=2)  # max over rules per output set
-        aggregate = np.minimum(strength[:, :, None], self._grid_mu).max(axis=1)
-        moment, area = (aggregate @ self._moments).T
-        centroid = np.divide(moment, area, out=np.full(len(area), 0.5), where=area > 0.0)
-        kp0, ki0, kd0 = (self._out_lo + self._out_span * centroid) * self._out_scale
-        return float(kp0), float(ki0), float(kd0)
+        fired = np.flatnonzero(alpha)
+        if fired.size:
+            # Clip each fired rule's consequent set at its α (min), join by max. Two rules
+            # naming the same set join as min(max α, μ), the same as clipping at the max.
+            clipped = np.minimum(alpha[fired][None, :, None], self._grid_mu[self._rows, self._consequent[:, fired]])
+            sums = (clipped.max(axis=1) @ self._moments).tolist()
+        else:
+            sums = [(0.0, 0.0)] * len(self._out)
+        gains = []
+        for (moment, area), (lo, span, scale) in zip(sums, self._out):
+            centroid = moment / area if area > 0.0 else 0.5  # eq. (17); empty aggregate -> midpoint
+            gains.append(scale * (lo + span * centroid))
+        kp0, ki0, kd0 = gains
+        return kp0, ki0, kd0
 
     @staticmethod
     def _fuzzify(value: float, name: str, spec) -> list[float]:

@@ -137,7 +137,7 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("rbf.hidden_nodes", 8, "Gaussian hidden nodes m (paper: 8)", lo=1),
     ParamSpec("rbf.learning_rate", 0.3, "identifier learning rate mu, eq. (22)-(24)", lo=0.0),
     ParamSpec("rbf.momentum", 0.05, "momentum factor alpha, eq. (22)-(24)", lo=0.0, hi=1.0, hi_open=True),
-    ParamSpec("rbf.max_effective_step", 1.0,
+    ParamSpec("rbf.max_effective_step", 0.5,
               "bound s on mu_k*|grad|^2 per step (normalised step, must be < 2)",
               lo=0.0, hi=2.0, lo_open=True, hi_open=True),
     ParamSpec("rbf.eta_p", 20.0, "kp gain learning rate eta_p, eq. (27) [1/(m^2 s)]", lo=0.0),
@@ -148,9 +148,9 @@ SPECS: tuple[ParamSpec, ...] = (
               lo=0.0, lo_open=True),
     ParamSpec("rbf.position_scale_m", 20.0, "scale dividing y_out before the network", lo=0.0, lo_open=True),
     ParamSpec("rbf.input_clip", 3.0, "normalised inputs are clipped to +-input_clip", lo=0.0, lo_open=True),
-    ParamSpec("rbf.centre_spread", 1.0, "initial centres span +-centre_spread (normalised units)",
+    ParamSpec("rbf.centre_spread", 0.7, "initial centres span +-centre_spread (normalised units)",
               lo=0.0, lo_open=True),
-    ParamSpec("rbf.initial_width", 1.0, "initial Gaussian width b_j (normalised units)", lo=0.0, lo_open=True),
+    ParamSpec("rbf.initial_width", 0.7, "initial Gaussian width b_j (normalised units)", lo=0.0, lo_open=True),
     ParamSpec("rbf.min_width", 0.2, "lower bound on every width b_j", lo=0.0, lo_open=True),
     ParamSpec("rbf.jacobian_max", 1.0, "bound on |xi| = |d vbar / d u| (dimensionless)", lo=0.0, lo_open=True),
     ParamSpec("rbf.jacobian_min", 0.0, "lower bound on xi when the sign prior is on", lo=0.0),
@@ -174,7 +174,7 @@ class RbfConfig:
     hidden_nodes: int = 8
     learning_rate: float = 0.3
     momentum: float = 0.05
-    max_effective_step: float = 1.0
+    max_effective_step: float = 0.5
     eta_p: float = 20.0
     eta_i: float = 5.0
     eta_d: float = 5.0
@@ -182,8 +182,8 @@ class RbfConfig:
     command_scale_mps: float = 2.0
     position_scale_m: float = 20.0
     input_clip: float = 3.0
-    centre_spread: float = 1.0
-    initial_width: float = 1.0
+    centre_spread: float = 0.7
+    initial_width: float = 0.7
     min_width: float = 0.2
     jacobian_max: float = 1.0
     jacobian_min: float = 0.0

@@ -167,6 +167,12 @@ def reject_unknown(values: Mapping[str, Any] | None, *spec_groups: Iterable[Para
             raise ConfigError(key, "unknown parameter")
 
 
+def select(values: Mapping[str, Any] | None, *spec_groups: Iterable[ParamSpec]) -> dict[str, Any]:
+    """The entries of ``values`` (flattened) that ``spec_groups`` declare; the rest dropped."""
+    known = {s.name for group in spec_groups for s in group}
+    return {k: v for k, v in flatten(values or {}).items() if k in known}
+
+
 def section(specs: Iterable[ParamSpec], prefix: str) -> tuple[ParamSpec, ...]:
     """The specs whose names start with ``prefix.`` (e.g. one route's parameters)."""
     return tuple(s for s in specs if s.name.startswith(prefix + "."))

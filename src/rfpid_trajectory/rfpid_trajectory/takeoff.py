@@ -8,7 +8,9 @@ curve between the two boundary states (p, v, a). At the origin v = a = 0; at the
 route's end of the climb v and a are the route's own initial velocity and
 acceleration: zero for the urban route, but 1.6 m/s for the figure-8, so a climb
 that ended at rest would leave a velocity step in the reference at the junction.
-The route's own clock starts when the climb ends.
+The price: to leave the origin at rest and reach the figure-8's start point at
+1.6 m/s, the default 2 s climb first backs off by up to 0.56 m in x. The route's
+own clock starts when the climb ends.
 """
 
 from __future__ import annotations

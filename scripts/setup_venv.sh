@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Create (or update) .venv with the pinned dependencies and install the four RFPID packages.
+#   scripts/setup_venv.sh         runtime dependencies
+#   scripts/setup_venv.sh --dev   plus the test dependencies (pytest, hypothesis, rosbags, scikit-fuzzy, colcon)
+# Needs python3 >= 3.10 with the venv module (Debian/Ubuntu: apt-get install python3-venv).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PYTHON=${PYTHON:-python3}
+REQ=requirements.txt
+[ "${1:-}" = "--dev" ] && REQ=requirements-dev.txt
+
+"$PYTHON" - <<'PY'
+import sys
+if sys.version_info < (3, 10):
+    sys.exit(f"RFPID needs Python 3.10 or newer; {sys.executable} is {sys.version.split()[0]}")
+PY
+if [ ! -x .venv/bin/python ]; then
+  echo "[setup] creating .venv with $("$PYTHON" --version)"
+  "$PYTHON" -m venv .venv
+fi
+echo "[setup] installing $REQ into .venv"
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -r "$REQ"
+echo "[setup] installing rfpid_sim, rfpid_control, rfpid_trajectory, rfpid_bringup"
+.venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation --force-reinstall \
+  ./src/rfpid_sim ./src/rfpid_control ./src/rfpid_trajectory ./src/rfpid_bringup
+echo "[setup] ready: .venv/bin/rfpid --help"

@@ -1,0 +1,115 @@
+"""Environment for an isolated ROS 2 graph on this host (no rclpy import).
+
+A graph started by ``rfpid launch`` or by a test must neither see nor disturb
+any other graph on the machine (other tests running in parallel, a user's own
+ROS 2 system). :func:`isolated_ros_env` returns a copy of an environment with:
+
+``ROS_DOMAIN_ID``
+    The DDS domain separates graphs: participants in different domains never
+    discover each other. Without an explicit id one is chosen from
+    :data:`CANDIDATE_DOMAIN_IDS` (16-101 and 215-232; 0 is the default every
+    unconfigured ROS 2 process uses, low ids are the ones people pick by hand,
+    and 102-214 put Fast DDS ports inside the Linux ephemeral range, which is
+    why ROS 2 documents 0-101 and 215-232 as the usable ids). The search starts
+    at an index derived from the pid, so processes started together (pytest
+    workers, parallel CI jobs: consecutive pids) start on different ids, and
+    it skips any id whose UDP port block (7400 + 250 * id .. + 250, the RTPS
+    well-known ports) already has a bound socket in ``/proc/net/udp{,6}``,
+    i.e. any domain in which a participant already runs on this host.
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``
+    Discovery stays on this host: no multicast onto the LAN, so a test graph
+    never talks to a robot on the same network and vice versa.
+``RMW_IMPLEMENTATION=rmw_fastrtps_cpp``
+    The only middleware installed from the wheels; pinning it keeps a user's
+    ``RMW_IMPLEMENTATION`` (e.g. CycloneDDS from a system install) from making
+    the child fail to load, and guarantees every node of the graph uses the
+    same middleware.
+
+It also removes ``ROS_LOCALHOST_ONLY`` (deprecated in Jazzy; when set it
+overrides the discovery range), ``ROS_STATIC_PEERS`` (would add peers beyond
+localhost) and ``ROS_DISCOVERY_SERVER`` (would route discovery through a
+server outside the graph).
+
+The PyPI wheels re-exec Python at interpreter start-up (a ``.pth`` hook) with
+``LD_LIBRARY_PATH`` set and ``_ROS_WHEELS_BOOTSTRAP_COMPLETE=1``; a child that
+inherits both starts directly, a child that has neither re-execs itself. A
+child with the guard but without ``LD_LIBRARY_PATH`` cannot import rclpy, so
+in that case the guard is dropped and the child bootstraps itself.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Mapping
+
+#: Domain ids valid for localhost discovery (ROS 2 documents 0-101 and 215-232).
+VALID_DOMAIN_IDS: tuple[int, ...] = tuple(range(0, 102)) + tuple(range(215, 233))
+
+#: Ids chosen automatically: the valid ones minus 0-15 (default and hand-picked).
+CANDIDATE_DOMAIN_IDS: tuple[int, ...] = tuple(range(16, 102)) + tuple(range(215, 233))
+
+_PORT_BASE = 7400
+_DOMAIN_GAIN = 250
+_REMOVED = ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVER")
+_BOOTSTRAP_GUARD = "_ROS_WHEELS_BOOTSTRAP_COMPLETE"
+
+
+def bound_udp_ports() -> set[int]:
+    """Local ports of all UDP sockets on this host (empty if /proc is unreadable)."""
+    ports: set[int] = set()
+    for path in ("/proc/net/udp", "/proc/net/udp6"):
+        try:
+            with open(path, encoding="ascii") as f:
+                lines = f.read().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            fields = line.split()
+            if len(fields) > 1:
+                ports.add(int(fields[1].rsplit(":", 1)[1], 16))
+    return ports
+
+
+def domain_in_use(domain_id: int, ports: set[int] | None = None) -> bool:
+    """True if a socket is bound in the RTPS port block of ``domain_id``."""
+    ports = bound_udp_ports() if ports is None else ports
+    lo = _PORT_BASE + _DOMAIN_GAIN * domain_id
+    return any(lo <= p < lo + _DOMAIN_GAIN for p in ports)
+
+
+def pick_domain_id(pid: int | None = None) -> int:
+    """A candidate domain id with no participant on this host, starting from ``pid``.
+
+    Deterministic for a given pid and set of bound ports. Falls back to the
+    pid-derived id when every candidate looks busy.
+    """
+    pid = os.getpid() if pid is None else pid
+    ports = bound_udp_ports()
+    n = len(CANDIDATE_DOMAIN_IDS)
+    start = pid % n
+    for k in range(n):
+        domain_id = CANDIDATE_DOMAIN_IDS[(start + k) % n]
+        if not domain_in_use(domain_id, ports):
+            return domain_id
+    return CANDIDATE_DOMAIN_IDS[start]
+
+
+def isolated_ros_env(domain_id: int | None = None, base: Mapping[str, str] = os.environ) -> dict[str, str]:
+    """Copy of ``base`` set up for an isolated localhost graph (see module docstring).
+
+    ``domain_id=None`` picks one with :func:`pick_domain_id`; an explicit id
+    must be in :data:`VALID_DOMAIN_IDS` (ValueError otherwise).
+    """
+    if domain_id is None:
+        domain_id = pick_domain_id()
+    elif isinstance(domain_id, bool) or not isinstance(domain_id, int) or domain_id not in VALID_DOMAIN_IDS:
+        raise ValueError(f"ROS_DOMAIN_ID: {domain_id!r} is not a valid localhost domain id (0-101, 215-232)")
+    env = dict(base)
+    for key in _REMOVED:
+        env.pop(key, None)
+    if _BOOTSTRAP_GUARD in env and not env.get("LD_LIBRARY_PATH"):
+        del env[_BOOTSTRAP_GUARD]
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
+    return env
