@@ -23,13 +23,13 @@ for sub in ("src/rfpid_sim", "src/rfpid_control", "test"):
 import numpy as np  # noqa: E402
 
 from rfpid_control.fuzzy_scheduler import (  # noqa: E402
-    OUTPUTS, FuzzyGainScheduler, FuzzySchedulerConfig, default_rules_path, load_rule_base)
+    OUTPUTS, FuzzyGainScheduler, FuzzySchedulerConfig, load_rule_base)
 from test_fuzzy_scheduler import IDENTITY, skfuzzy_simulation  # noqa: E402
 
 
 def main(points: int = 100) -> None:
     warnings.simplefilter("ignore", DeprecationWarning)  # inside skfuzzy 0.5
-    rule_base = load_rule_base(default_rules_path())
+    rule_base = load_rule_base(RULES)
     ours = FuzzyGainScheduler(rule_base, FuzzySchedulerConfig.from_params(IDENTITY))
     pts = np.random.default_rng(1).uniform(-5.0, 5.0, size=(points, 2)).tolist()
 
@@ -60,7 +60,7 @@ def main(points: int = 100) -> None:
     sim.compute()
     t_sk_array = (time.perf_counter() - start) / points
 
-    print(f"rule base: {default_rules_path()} ({len(rule_base.rules)} rules), {points} (e, ec) pairs")
+    print(f"rule base: {RULES} ({len(rule_base.rules)} rules), {points} (e, ec) pairs")
     print(f"ours (FuzzyGainScheduler.infer):          {t_ours * 1e6:10.1f} us/call")
     print(f"scikit-fuzzy ControlSystemSimulation:     {t_sk * 1e6:10.1f} us/call")
     print(f"scikit-fuzzy array mode (one compute):    {t_sk_array * 1e6:10.1f} us/point")

@@ -26,6 +26,69 @@ position_loop:
     acceleration_feedforward: false
     yaw_mode: hold                      # hold | track
 
+    # --- PID / FPID / RFPID (rfpid_control/gain_schedule.py) ---
+    controller: pid                     # pid | fpid | rfpid; `rfpid run --controller` overrides
+    scheduled_loops: [position]         # the paper schedules the position loop; may add velocity
+    adaptation_enabled: true            # RFPID: false freezes the RBF compensation at k1 = 0
+
+    # Mamdani fuzzy scheduler, paper §III (rules and membership functions: fuzzy_rules.yaml).
+    # Eq. (18): an actual error of +-e_range_m maps to the edge of the [-5, 5] universe; the
+    # outputs are the fuzzy universes times the *_scale factors (kp0 in [0, 7] 1/s, ki0 in
+    # [0, 1] 1/s^2, kd0 in [0, 0.1]).
+    fuzzy:
+      e_range_m: 2.0
+      ec_range_mps: 2.0
+      kp_scale: 1.0
+      ki_scale: 1.0
+      kd_scale: 1.0
+      rules_file: fuzzy_rules.yaml      # relative to this folder
+    # The same scheduler for the velocity loop, used only if scheduled_loops has velocity:
+    # errors in m/s, gains around the fixed velocity_kp above.
+    velocity_fuzzy:
+      e_range_m: 2.0                    # velocity error [m/s] at the universe edge
+      ec_range_mps: 10.0                # its rate [m/s^2]
+      kp_scale: 2.0
+      ki_scale: 2.0
+      kd_scale: 1.0
+      rules_file: fuzzy_rules.yaml
+
+    # RBF neural-network online PID gain compensator (paper §IV, eq. 19-27), one instance per axis
+    # of the position loop. Keys are `rbf.<name>` (RbfConfig.from_params reads this mapping; a node
+    # declares them as `rbf.<name>` parameters). Every double is written with a decimal point.
+    # Derivation, units and the reasons for each bound: rfpid_control/rbf_compensator.py.
+    rbf:
+      hidden_nodes: 8               # Gaussian hidden nodes (paper: "5-8-3", eight hidden nodes)
+      learning_rate: 0.3            # mu of eq. (22)-(24); >= 0 (0 freezes the identifier)
+      momentum: 0.05                # alpha of eq. (22)-(24); in [0, 1)
+      # Normalised step: mu is reduced each tick so that mu*|dy_m/dtheta|^2 <= this (< 2, the
+      # divergence bound of a gradient step on a linear-in-parameters error).
+      max_effective_step: 0.5
+      eta_p: 20.0                   # kp1 learning rate of eq. (27) [1/(m^2 s)]
+      eta_i: 5.0                    # ki1 learning rate [1/(m^2 s^2)]
+      eta_d: 5.0                    # kd1 learning rate [1/m^2]
+      # Input normalisation: each input is divided by its scale, then clipped to +-input_clip.
+      error_scale_m: 1.0            # e
+      command_scale_mps: 2.0        # each PID term kp*e, ki*int(e), kd*de/dt (a velocity setpoint)
+      position_scale_m: 20.0        # y_out
+      input_clip: 3.0
+      centre_spread: 0.7            # initial centres: seeded Latin hypercube over +-centre_spread
+      initial_width: 0.7            # initial b_j (normalised units)
+      min_width: 0.2                # b_j never falls below this
+      # Jacobian xi = d(axis velocity over one tick)/d(velocity command), dimensionless.
+      jacobian_max: 1.0
+      jacobian_min: 0.0
+      jacobian_sign_prior: true     # clip xi to [jacobian_min, jacobian_max]: position rises with u
+      # Compensation bounds, order (kp, ki, kd). Gains used = clip(k0 + k1, 0, gain_max).
+      k1_min: [-1.0, -0.2, -0.02]
+      k1_max: [1.0, 0.2, 0.02]
+      gain_max: [7.0, 1.0, 0.1]   # the fuzzy output universes
+      k1_leak_per_s: 0.5            # k1 decays toward 0 (the fuzzy gains) with this rate [1/s]
+      # Divergence: reset the identifier and fall back to k1 = 0 when the one-tick position
+      # prediction error exceeds divergence_error_m for divergence_ticks consecutive ticks.
+      divergence_error_m: 0.5
+      divergence_ticks: 10
+      seed: 0                       # seed of the initial centres
+
 attitude_loop:
   ros__parameters:
     angle_kp: [10.0, 10.0, 3.0]         # eq. (15) K_Theta, roll/pitch/yaw [1/s]

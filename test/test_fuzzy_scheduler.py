@@ -17,14 +17,13 @@ from rfpid_control.fuzzy_scheduler import (
     FuzzyGainScheduler,
     FuzzySchedulerConfig,
     RuleBase,
-    default_rules_path,
     load_rule_base,
 )
 from rfpid_sim.parameter_spec import ConfigError
 
-RULES = default_rules_path()
+RULES = Path(__file__).resolve().parents[1] / "config" / "fuzzy_rules.yaml"
 # Fuzzy units in = actual units in: q = p = 5 makes κ = 1 in eq. (18).
-IDENTITY = {"e_range_m": 5.0, "ec_range_mps": 5.0}
+IDENTITY = {"fuzzy.e_range_m": 5.0, "fuzzy.ec_range_mps": 5.0}
 RANGES = np.array([7.0, 1.0, 0.1])  # kp0, ki0, kd0 universes of the default rule base
 REACH_MARGIN = 0.035  # fraction of a range: a fully fired end set defuzzifies 3.24 % from the end
 
@@ -120,7 +119,7 @@ def test_symmetric_under_mirrored_error(identity):
 
 def test_scaling_factors_of_eq_18(rule_base, identity):
     config = FuzzySchedulerConfig.from_params(
-        {"e_range_m": 0.8, "ec_range_mps": 1.5, "kp_scale": 2.0, "ki_scale": 0.5, "kd_scale": 3.0})
+        {"fuzzy": {"e_range_m": 0.8, "ec_range_mps": 1.5, "kp_scale": 2.0, "ki_scale": 0.5, "kd_scale": 3.0}})
     scheduler = FuzzyGainScheduler(rule_base, config)
     for e, ec in [(0.3, -0.2), (-0.7, 1.1), (0.8, 1.5), (0.05, 0.0)]:
         fuzzy = identity.infer(e / 0.8 * 5.0, ec / 1.5 * 5.0)  # actual / κ, κ = q / 5
@@ -139,7 +138,7 @@ def test_nan_input_raises_naming_it(identity, e, ec, culprit):
         identity.infer(e, ec)
 
 
-SCALED = FuzzySchedulerConfig.from_params({"kp_scale": 1.5, "ki_scale": 0.2, "kd_scale": 4.0})
+SCALED = FuzzySchedulerConfig.from_params({"fuzzy": {"kp_scale": 1.5, "ki_scale": 0.2, "kd_scale": 4.0}})
 
 
 @settings(max_examples=300, deadline=None)
@@ -158,10 +157,10 @@ def test_outputs_finite_and_bounded_for_any_input(rule_base, e, ec):
 def test_config_defaults_and_validation():
     config = FuzzySchedulerConfig.from_params({})
     assert config == FuzzySchedulerConfig()
-    assert config.rules_path == RULES and RULES.is_file()
-    assert FuzzySchedulerConfig.from_params({"rules_file": "x.yaml"}).rules_path == Path("x.yaml")
-    for bad in ({"e_range_m": 2}, {"e_range_m": 0.0}, {"kd_scale": -1.0}, {"e_range": 2.0},
-                {"ec_range_mps": math.inf}):
+    assert config.rules_path(RULES.parent) == RULES and RULES.is_file()
+    assert FuzzySchedulerConfig.from_params({"fuzzy.rules_file": "/x.yaml"}).rules_path(RULES.parent) == Path("/x.yaml")
+    for bad in ({"fuzzy.e_range_m": 2}, {"fuzzy.e_range_m": 0.0}, {"fuzzy.kd_scale": -1.0}, {"fuzzy.e_range": 2.0},
+                {"fuzzy.ec_range_mps": math.inf}):
         with pytest.raises(ConfigError) as err:
             FuzzySchedulerConfig.from_params(bad)
         assert next(iter(bad)) in str(err.value)

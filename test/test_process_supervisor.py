@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -104,6 +105,8 @@ def test_ros_args_standard_syntax():
     for bad in (5e-324, "a\x00b", {1: 2}):
         with pytest.raises((ValueError, TypeError)):
             ros_args(params={"x": bad})
+    assert ros_args(params={"g": np.float64(2.0), "on": np.bool_(True), "k": np.int64(4)}) == [
+        "--ros-args", "-p", "g:=2.0", "-p", "on:=true", "-p", "k:=4", "--"]
     assert ros_args(remaps=[("a", "b"), ("c", "d")]) == ["--ros-args", "-r", "a:=b", "-r", "c:=d", "--"]
 
 
@@ -272,12 +275,14 @@ def test_grandchild_left_behind_by_exited_leader_is_killed(tmp_path):
 
 
 def test_context_manager_tears_down_on_keyboard_interrupt(tmp_path):
+    echoed = []
     with pytest.raises(KeyboardInterrupt):
-        with ProcessGroup(tmp_path) as group:
+        with ProcessGroup(tmp_path, echo=lambda name, line: echoed.append((name, line))) as group:
             node = group.start("sleeper", _sleeper())
             assert node.wait_for_output("ready", STARTUP_S)
             raise KeyboardInterrupt
     assert not alive(node.pid)
+    assert ("sleeper", "ready") in echoed
     assert group.returncodes == {"sleeper": -signal.SIGINT}
     with pytest.raises(RuntimeError):
         group.start("late", _sleeper())

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from rfpid_control.rbf_compensator import SPECS, RbfConfig, RbfGainCompensator, RbfStep
 from rfpid_sim.parameter_spec import ConfigError
 
-CONFIG = Path(__file__).resolve().parents[1] / "config" / "rbf.yaml"
+CONFIG = Path(__file__).resolve().parents[1] / "config" / "controller.yaml"
 DT = 0.02  # 50 Hz position loop (config/timing.yaml)
 
 
@@ -62,7 +62,7 @@ def test_dataclass_defaults_equal_spec_defaults():
 
 
 def test_yaml_parses_and_lists_every_parameter():
-    data = yaml.safe_load(CONFIG.read_text())
+    data = yaml.safe_load(CONFIG.read_text())["position_loop"]["ros__parameters"]
     cfg = RbfConfig.from_params(data)
     assert cfg.hidden_nodes == 8
     assert {f"rbf.{k}" for k in data["rbf"]} == {s.name for s in SPECS}

@@ -25,7 +25,23 @@ class FlightSamples:
     euler_rad: np.ndarray           # (N, 3) roll, pitch, yaw
     euler_setpoint_rad: np.ndarray  # (N, 3) attitude setpoint of the position loop
     rotor_command_radps: np.ndarray  # (N, 4)
-    saturated: np.ndarray           # (N,) bool: mixer or thrust limit active
+    thrust_setpoint_n: np.ndarray   # (N,) collective thrust command of the position loop
+
+
+@dataclass(frozen=True)
+class ActuatorLimits:
+    """Where a command counts as saturated: a rotor at 0 or its top speed, thrust at a bound."""
+
+    rotor_speed_max_radps: float
+    thrust_min_n: float
+    thrust_max_n: float
+    hover_rotor_speed_radps: float
+
+    def saturated(self, s: FlightSamples) -> np.ndarray:
+        eps = 1e-9
+        rotors = (s.rotor_command_radps <= eps).any(axis=1) | (s.rotor_command_radps >= self.rotor_speed_max_radps - eps).any(axis=1)
+        thrust = (s.thrust_setpoint_n <= self.thrust_min_n + eps) | (s.thrust_setpoint_n >= self.thrust_max_n - eps)
+        return rotors | thrust
 
 
 def path_length_m(points: np.ndarray) -> float:
@@ -39,8 +55,12 @@ def wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def compute_metrics(s: FlightSamples, hover_rotor_speed_radps: float) -> dict:
-    """The metric set of ``rfpid run --json`` (lengths, errors, attitude, effort)."""
+def compute_metrics(s: FlightSamples, limits: ActuatorLimits) -> dict:
+    """The metric set of ``rfpid run --json`` (lengths, errors, attitude, effort).
+
+    Time at saturation counts the ticks at which ``limits.saturated`` holds; on
+    the ground before take-off the rotors sit at 0 and the thrust at its floor, so
+    it includes the spin-up."""
     err = s.reference_m - s.position_m
     dist = np.linalg.norm(err, axis=1)
     ref_len = path_length_m(s.reference_m)
@@ -58,6 +78,6 @@ def compute_metrics(s: FlightSamples, hover_rotor_speed_radps: float) -> dict:
             name: [float(att_err[:, i].min()), float(att_err[:, i].max())]
             for i, name in enumerate(("roll", "pitch", "yaw"))
         },
-        "control_effort_rms_radps": float(np.sqrt(np.mean((s.rotor_command_radps - hover_rotor_speed_radps) ** 2))),
-        "saturation_time_s": float(np.count_nonzero(s.saturated) * dt),
+        "control_effort_rms_radps": float(np.sqrt(np.mean((s.rotor_command_radps - limits.hover_rotor_speed_radps) ** 2))),
+        "saturation_time_s": float(np.count_nonzero(limits.saturated(s)) * dt),
     }

@@ -12,8 +12,8 @@ node graph reproduces it message by message:
    steps) and reaches t_{k+1};
 5. the flight envelope is checked; a violation ends the run with its reason.
 
-Integrators are frozen while the vehicle rests on the ground (they would
-otherwise wind up before take-off).
+The controllers see the plant only through its odometry
+(:class:`~rfpid_sim.state_estimate.StateEstimate`), exactly as the nodes do.
 """
 
 from __future__ import annotations
@@ -26,26 +26,27 @@ from typing import Any, Callable
 import numpy as np
 
 from rfpid_bringup.config_files import ConfigFileError, ParameterSet
-from rfpid_bringup.flight_metrics import FlightSamples, compute_metrics
-from rfpid_control import attitude_loop, position_loop
+from rfpid_bringup.flight_metrics import ActuatorLimits, FlightSamples, compute_metrics
+from rfpid_control import attitude_loop, gain_schedule, position_loop
 from rfpid_control.attitude_loop import AttitudeLoop, AttitudeLoopConfig
+from rfpid_control.fuzzy_scheduler import RuleBase
+from rfpid_control.gain_schedule import CONTROLLERS, GainScheduleConfig, build_schedules, load_rule_bases
 from rfpid_control.position_loop import PositionLoop, PositionLoopConfig
 from rfpid_sim import flight_envelope, quadrotor_params, sim_timing
 from rfpid_sim.flight_envelope import FlightEnvelope
 from rfpid_sim.parameter_spec import ConfigError, reject_unknown, select
 from rfpid_sim.quadrotor_params import QuadrotorParams
-from rfpid_sim.quadrotor_plant import QuadrotorPlant, quaternion_to_euler
+from rfpid_sim.quadrotor_plant import QuadrotorPlant
 from rfpid_sim.sim_timing import SimTiming
 from rfpid_trajectory import routes
 
 CASES = ("figure8", "saddle", "urban")
-CONTROLLERS = ("pid",)
 
 # Parameters every node receives through the `/**` sections.
 SHARED_SPECS = (quadrotor_params.SPECS, sim_timing.SPECS)
 NODE_SPECS = {
     "plant": (flight_envelope.SPECS,),
-    "position_loop": (position_loop.SPECS,),
+    "position_loop": (position_loop.SPECS, gain_schedule.SPECS),
     "attitude_loop": (attitude_loop.SPECS,),
     "trajectory": (routes.SPECS,),
 }
@@ -63,6 +64,8 @@ class RunSetup:
     timing: SimTiming
     envelope: FlightEnvelope
     position: PositionLoopConfig
+    schedule: GainScheduleConfig
+    rule_bases: dict[str, RuleBase]
     attitude: AttitudeLoopConfig
     route: Any  # rfpid_trajectory Route
     config_dir: Path
@@ -83,12 +86,18 @@ def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
     airframe = params.build("plant", QuadrotorParams.from_params)
     timing = params.build("plant", SimTiming.from_params)
     route = params.build("trajectory", lambda values: routes.make_route(case, select(values, routes.SPECS), Path(config_dir)))
+    schedule = params.build("position_loop", GainScheduleConfig.from_params)
+    try:
+        rule_bases = load_rule_bases(schedule, config_dir)
+    except ConfigError as err:
+        raise ConfigFileError(str(err)) from None
     return RunSetup(
         case=case, controller=controller, seed=int(seed),
         duration_s=float(duration_s) if duration_s is not None else float(route.duration_s),
         airframe=airframe, timing=timing,
         envelope=params.build("plant", FlightEnvelope.from_params),
         position=params.build("position_loop", PositionLoopConfig.from_params),
+        schedule=schedule, rule_bases=rule_bases,
         attitude=params.build("attitude_loop", AttitudeLoopConfig.from_params),
         route=route, config_dir=Path(config_dir),
     )
@@ -122,6 +131,8 @@ class ClosedLoop:
         t = setup.timing
         self.plant = QuadrotorPlant(setup.airframe, t.physics_rate_hz, seed=setup.seed)
         self.position_loop = PositionLoop(setup.position, setup.airframe, 1.0 / t.position_rate_hz)
+        self.schedules = build_schedules(setup.schedule, setup.rule_bases, self.position_loop, setup.seed,
+                                         controller=setup.controller)
         self.attitude_loop = AttitudeLoop(setup.attitude, setup.airframe, t.tick_s)
         self.route = setup.route
 
@@ -130,26 +141,23 @@ class ClosedLoop:
         tick_s = s.timing.tick_s
         every = s.timing.ticks_per_position_update
         n_ticks = int(round(s.duration_s / tick_s))
-        f_max = s.airframe.max_thrust_n
-        thrust_lo, thrust_hi = s.position.thrust_min_fraction * f_max, s.position.thrust_max_fraction * f_max
-        log_t, log_p, log_ref, log_eul, log_sp, log_cmd, log_sat = [], [], [], [], [], [], []
+        log_t, log_p, log_ref, log_eul, log_sp, log_cmd, log_thrust = [], [], [], [], [], [], []
         status = "ok"
         sp = None
         for k in range(n_ticks + 1):
             t_k = k * tick_s
-            x = plant.x
-            euler = quaternion_to_euler(x[6], x[7], x[8], x[9])
-            integrate = not plant.on_ground
+            est = plant.estimate()
+            ref = self.route.sample(t_k)
             if k % every == 0:
-                sp = self.position_loop.update(x[0:3], x[3:6], euler[2], self.route.sample(t_k), integrate)
-            cmd = self.attitude_loop.update(euler, x[10:13], sp, integrate)
+                sp = self.position_loop.update(est, ref)
+            cmd = self.attitude_loop.update(est, sp)
             log_t.append(t_k)
-            log_p.append(x[0:3])
-            log_ref.append(self.route.sample(t_k).position_m)
-            log_eul.append(euler)
-            log_sp.append((sp.roll_rad, sp.pitch_rad, sp.yaw_rad))
+            log_p.append(est.position_m)
+            log_ref.append(ref.position_m)
+            log_eul.append(est.euler_rad)
+            log_sp.append(sp.euler_rad)
             log_cmd.append(cmd)
-            log_sat.append(self.attitude_loop.mixer.saturated or not thrust_lo < sp.thrust_n < thrust_hi)
+            log_thrust.append(sp.thrust_n)
             if k == n_ticks:
                 break
             plant.advance(cmd, tick_s)
@@ -162,9 +170,15 @@ class ClosedLoop:
         samples = FlightSamples(
             t_s=np.array(log_t), position_m=np.array(log_p), reference_m=np.array(log_ref),
             euler_rad=np.array(log_eul), euler_setpoint_rad=np.array(log_sp),
-            rotor_command_radps=np.array(log_cmd), saturated=np.array(log_sat, dtype=bool))
-        metrics = compute_metrics(samples, s.airframe.hover_rotor_speed_radps) if status == "ok" else {}
+            rotor_command_radps=np.array(log_cmd), thrust_setpoint_n=np.array(log_thrust))
+        metrics = compute_metrics(samples, actuator_limits(s)) if status == "ok" else {}
         return RunResult(setup=s, status=status, samples=samples, metrics=metrics)
+
+
+def actuator_limits(s: RunSetup) -> ActuatorLimits:
+    f_max = s.airframe.max_thrust_n
+    return ActuatorLimits(s.airframe.rotor_speed_max_radps, s.position.thrust_min_fraction * f_max,
+                          s.position.thrust_max_fraction * f_max, s.airframe.hover_rotor_speed_radps)
 
 
 def run_flight(config_dir: Path, case: str, controller: str, seed: int = 0,

@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import collections
 import json
+import numbers
 import os
 import re
 import signal
@@ -67,11 +68,12 @@ _YAML_ESCAPE = re.compile("[\x7f-\x9f\u2028\u2029\ufeff\ufffe\uffff]")
 
 def _param_value_text(value: Any) -> str:
     """A ``-p name:=value`` value as rcl's YAML parser reads it back to the same type."""
-    if isinstance(value, bool):
+    if isinstance(value, bool) or getattr(getattr(value, "dtype", None), "kind", "") == "b":  # numpy bool too
         return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        value = float(value)
         if 0.0 < abs(value) < sys.float_info.min:
             raise ValueError(f"subnormal double {value!r}: rcl's parser (strtod underflow) reads it as a string")
         return repr(value)  # always has '.', 'e', 'inf' or 'nan': stays a double

@@ -21,6 +21,7 @@ from rfpid_control.position_loop import AttitudeSetpoint
 from rfpid_sim.parameter_spec import ParamSpec, parse_params
 from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.rotor_mixing import RotorMixer
+from rfpid_sim.state_estimate import StateEstimate
 
 SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("angle_kp", (10.0, 10.0, 3.0), "angle P gain K_Theta for roll, pitch, yaw (eq. 15) [1/s]", lo=0.0, hi=1000.0, length=3),
@@ -74,13 +75,16 @@ class AttitudeLoop:
             pid.reset()
         self._last_rate = None
 
-    def update(self, euler_rad, angular_velocity_radps, sp: AttitudeSetpoint, integrate: bool = True) -> list[float]:
-        """Rotor speed commands [rad/s] for the attitude setpoint ``sp``."""
+    def update(self, est: StateEstimate, sp: AttitudeSetpoint) -> list[float]:
+        """Rotor speed commands [rad/s] for odometry ``est`` and attitude setpoint ``sp``.
+        Integrators are frozen while the vehicle rests on the ground."""
         c, dt = self.config, self.dt_s
-        w = [float(a) for a in angular_velocity_radps]
+        integrate = not est.on_ground
+        w = list(est.angular_velocity_radps)
         last = self._last_rate or w
-        errors = (sp.roll_rad - float(euler_rad[0]), sp.pitch_rad - float(euler_rad[1]),
-                  wrap_angle(sp.yaw_rad - float(euler_rad[2])))
+        euler = est.euler_rad
+        roll_sp, pitch_sp, yaw_sp = sp.euler_rad
+        errors = (roll_sp - euler[0], pitch_sp - euler[1], wrap_angle(yaw_sp - euler[2]))
         torque = [0.0, 0.0, 0.0]
         for i in range(3):
             lim = c.max_rate_radps[i]

@@ -50,8 +50,8 @@ not under e -> -e alone: the sign of e·ec tells growing from shrinking.
 
 Use::
 
-    config = FuzzySchedulerConfig.from_params({"e_range_m": 2.0})
-    scheduler = FuzzyGainScheduler(load_rule_base(config.rules_path), config)
+    config = FuzzySchedulerConfig.from_params({"fuzzy": {"e_range_m": 2.0}})
+    scheduler = FuzzyGainScheduler(load_rule_base(config.rules_path(config_dir)), config)
     kp0, ki0, kd0 = scheduler.infer(e, ec)
     scheduler.rule_activations   # 21 firing strengths, YAML rule order
 """
@@ -59,7 +59,6 @@ Use::
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -68,29 +67,22 @@ import numpy as np
 import yaml
 
 from rfpid_control.membership import as_trapezoid, trapezoid, trapezoid_grid
-from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_params
+from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_section, renamed_section
 
 INPUTS = ("e", "ec")
 OUTPUTS = ("kp0", "ki0", "kd0")
 GRID_POINTS = 481  # samples per output universe; centroid error < 1e-4 of the range with the default sets
 
 SPECS = (
-    ParamSpec("e_range_m", 2.0, "position error q_e mapped to the edge of the e universe, eq. (18)",
+    ParamSpec("fuzzy.e_range_m", 2.0, "position error q_e mapped to the edge of the e universe, eq. (18)",
               lo=0.0, lo_open=True),
-    ParamSpec("ec_range_mps", 2.0, "error rate q_ec mapped to the edge of the ec universe, eq. (18)",
+    ParamSpec("fuzzy.ec_range_mps", 2.0, "error rate q_ec mapped to the edge of the ec universe, eq. (18)",
               lo=0.0, lo_open=True),
-    ParamSpec("kp_scale", 1.0, "output factor: kp0 = kp_scale x fuzzy kp0 (1/s)", lo=0.0, lo_open=True),
-    ParamSpec("ki_scale", 1.0, "output factor: ki0 = ki_scale x fuzzy ki0 (1/s^2)", lo=0.0),
-    ParamSpec("kd_scale", 1.0, "output factor: kd0 = kd_scale x fuzzy kd0", lo=0.0),
-    ParamSpec("rules_file", "", "rule base YAML; empty = the bundled config/fuzzy_rules.yaml"),
+    ParamSpec("fuzzy.kp_scale", 1.0, "output factor: kp0 = kp_scale x fuzzy kp0 (1/s)", lo=0.0, lo_open=True),
+    ParamSpec("fuzzy.ki_scale", 1.0, "output factor: ki0 = ki_scale x fuzzy ki0 (1/s^2)", lo=0.0),
+    ParamSpec("fuzzy.kd_scale", 1.0, "output factor: kd0 = kd_scale x fuzzy kd0", lo=0.0),
+    ParamSpec("fuzzy.rules_file", "fuzzy_rules.yaml", "rule base YAML (membership functions and 21 rules); a relative path is taken from the config folder"),
 )
-
-
-def default_rules_path() -> Path:
-    """The bundled rule base: the source tree's ``config/``, else ``<prefix>/share/rfpid_control/config/``."""
-    in_tree = Path(__file__).resolve().parents[3] / "config" / "fuzzy_rules.yaml"
-    installed = Path(sys.prefix) / "share" / "rfpid_control" / "config" / "fuzzy_rules.yaml"
-    return installed if not in_tree.exists() and installed.exists() else in_tree
 
 
 @dataclass(frozen=True)
@@ -102,15 +94,18 @@ class FuzzySchedulerConfig:
     kp_scale: float = 1.0
     ki_scale: float = 1.0
     kd_scale: float = 1.0
-    rules_file: str = ""
+    rules_file: str = "fuzzy_rules.yaml"
 
     @classmethod
-    def from_params(cls, mapping: Mapping[str, Any] | None = None) -> "FuzzySchedulerConfig":
-        return cls(**parse_params(SPECS, mapping))
+    def from_params(cls, mapping: Mapping[str, Any] | None = None, section: str = "fuzzy") -> "FuzzySchedulerConfig":
+        """Validate the ``<section>.*`` keys of ``mapping`` (other keys belong to other configs)."""
+        specs = SPECS if section == "fuzzy" else renamed_section(SPECS, "fuzzy", section)
+        p = parse_section(specs, mapping, section)
+        return cls(**{k.split(".", 1)[1]: v for k, v in p.items()})
 
-    @property
-    def rules_path(self) -> Path:
-        return Path(self.rules_file) if self.rules_file else default_rules_path()
+    def rules_path(self, config_dir: str | Path) -> Path:
+        """``rules_file`` resolved against ``config_dir`` (an absolute path is kept)."""
+        return Path(config_dir) / self.rules_file
 
 
 @dataclass(frozen=True)

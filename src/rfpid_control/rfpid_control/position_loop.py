@@ -31,6 +31,7 @@ from typing import Any, Callable, Mapping
 from rfpid_control.pid_axis import PidAxis
 from rfpid_sim.parameter_spec import ParamSpec, parse_params
 from rfpid_sim.quadrotor_params import QuadrotorParams
+from rfpid_sim.state_estimate import StateEstimate, euler_to_quaternion, quaternion_to_euler
 
 AXES = ("x", "y", "z")
 
@@ -84,16 +85,19 @@ class PositionLoopConfig:
 
 @dataclass(frozen=True)
 class AttitudeSetpoint:
-    """Output of the position loop, input of the attitude loop."""
+    """Output of the position loop, input of the attitude loop: the desired attitude as a
+    quaternion (w, x, y, z) of map ← base_link, and the collective thrust along body z [N]."""
 
-    roll_rad: float
-    pitch_rad: float
-    yaw_rad: float
+    quaternion_wxyz: tuple[float, float, float, float]
     thrust_n: float
 
+    @property
+    def euler_rad(self) -> tuple[float, float, float]:
+        return quaternion_to_euler(*self.quaternion_wxyz)
 
-# A gain schedule maps (axis, e, ė, ∫e, y_out) to the position PID's (kp, ki, kd):
-# fixed gains for PID, fuzzy for FPID, fuzzy + RBF for RFPID.
+
+# A gain schedule maps (axis, e, ė, ∫e, y_out) to a PID's (kp, ki, kd): fixed gains for
+# PID, fuzzy for FPID, fuzzy + RBF for RFPID (rfpid_control.gain_schedule).
 GainSchedule = Callable[[int, float, float, float, float], tuple[float, float, float]]
 
 
@@ -111,7 +115,8 @@ class PositionLoop:
         self.velocity_pid = [PidAxis(c.velocity_kp[i], c.velocity_ki[i], c.velocity_kd[i],
                                      c.max_accel_z_mps2 if i == 2 else c.max_accel_xy_mps2,
                                      c.velocity_integral_limit_mps2) for i in range(3)]
-        self.gain_schedule: GainSchedule | None = None
+        self.gain_schedule: GainSchedule | None = None            # position PID gains (FPID/RFPID)
+        self.velocity_gain_schedule: GainSchedule | None = None   # velocity PID gains, if scheduled
         self.gains_in_use = [(c.position_kp[i], c.position_ki[i], c.position_kd[i]) for i in range(3)]
         self._last_velocity: list[float] | None = None
         self._hold_yaw: float | None = None
@@ -123,12 +128,16 @@ class PositionLoop:
             pid.reset()
         self._last_velocity = None
 
-    def update(self, position_m, velocity_mps, yaw_rad: float, ref, integrate: bool = True) -> AttitudeSetpoint:
-        """One position-loop tick. ``ref`` is a ReferenceSample-like object
-        (``position_m``, ``velocity_mps``, ``acceleration_mps2``, ``yaw_rad``)."""
+    def update(self, est: StateEstimate, ref) -> AttitudeSetpoint:
+        """One position-loop tick on odometry ``est``. ``ref`` is a ReferenceSample-like
+        object (``position_m``, ``velocity_mps``, ``acceleration_mps2``, ``yaw_rad``).
+        Integrators are frozen while the vehicle rests on the ground (no wind-up before
+        take-off)."""
         c, dt = self.config, self.dt_s
-        p = [float(a) for a in position_m]
-        v = [float(a) for a in velocity_mps]
+        integrate = not est.on_ground
+        p = list(est.position_m)
+        v = list(est.velocity_world_mps)
+        yaw_rad = est.euler_rad[2]
         p_ref, v_ref, a_ref = ref.position_m, ref.velocity_mps, ref.acceleration_mps2
         last_v = self._last_velocity or v
         a_sp = [0.0, 0.0, 0.0]
@@ -147,7 +156,12 @@ class PositionLoop:
                 v_sp[i] += float(v_ref[i])
             e_v = v_sp[i] - v[i]
             e_v_rate = -(v[i] - last_v[i]) / dt
-            a_sp[i] = self.velocity_pid[i].update(e_v, e_v_rate, dt, integrate)
+            vpid = self.velocity_pid[i]
+            if self.velocity_gain_schedule is not None:
+                a_sp[i] = vpid.update(e_v, e_v_rate, dt, integrate,
+                                      *self.velocity_gain_schedule(i, e_v, e_v_rate, vpid.integral, v[i]))
+            else:
+                a_sp[i] = vpid.update(e_v, e_v_rate, dt, integrate)
             if c.acceleration_feedforward:
                 a_sp[i] += float(a_ref[i])
         self._last_velocity = v
@@ -173,4 +187,4 @@ class PositionLoop:
         thrust = af.mass_kg * (g + a_sp[2]) / (math.cos(roll) * math.cos(pitch))
         f_max = af.max_thrust_n
         thrust = min(max(thrust, c.thrust_min_fraction * f_max), c.thrust_max_fraction * f_max)
-        return AttitudeSetpoint(roll, pitch, yaw_sp, thrust)
+        return AttitudeSetpoint(euler_to_quaternion(roll, pitch, yaw_sp), thrust)

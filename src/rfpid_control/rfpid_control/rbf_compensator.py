@@ -19,7 +19,7 @@ parameter and clipped to ±``input_clip``:
 taken at tick k−1; the target is the measured position y_out at tick k. The
 control of the position loop is the velocity setpoint u = p + i + d.
 
-Two departures from the letter of the paper, each for a reason:
+Three departures from the letter of the paper, each for a reason:
 
 * The pair is (x(k−1), y_out(k)), not (x(k), y_out(k)): with y_out(k) among its
   own inputs the network would learn the identity and its derivative with
@@ -53,7 +53,10 @@ x_i. Guards:
   with s = ``max_effective_step`` < 2, so μ_k‖g‖² ≤ s < 2 every tick (with
   momentum α ≥ 0 the heavy-ball bound 2(1 + α) is only looser). The
   learning error is also clipped to the divergence threshold, so one outlier
-  moves the parameters by a bounded amount.
+  moves the parameters by a bounded amount. In practice ‖g‖² is large once the
+  weights have grown, so s sets the learning speed: s near 1 re-fits every
+  sample (noisy, forgetful), a small s learns slowly; 0.5 gave the lowest
+  identification error on the maps of the tests.
 * Widths are kept ≥ ``min_width``; centres stay in the input box.
 * Symmetry: the weights start at zero (y_m = 0, hence no compensation until
   something has been learned) and the centres on a seeded Latin hypercube
@@ -83,6 +86,13 @@ default) to [``jacobian_min``, ``jacobian_max``], because the position of an
 axis increases with its velocity command (∂y/∂u ≥ 0); a wrong sign would
 turn the gain descent into ascent. ``rbf_jacobian`` reports the bounded ξ.
 
+What ξ can be, and what it cannot: the network sees no velocity state, and in
+closed loop u is correlated with the velocity it produces, so ξ mixes the
+one-tick response with the quasi-static gain v ≈ u. On an open-loop static map
+it follows the true slope closely (correlation 0.95 in the tests); in closed
+loop treat it as a bounded, positive, data-driven scale of the gain step, not
+as an exact derivative.
+
 Gain compensation (eq. 27)
 --------------------------
 With e = r − y (desired − actual, as in :mod:`pid_axis`), E = ½e² and
@@ -107,6 +117,11 @@ gone. k1 is clipped into [``k1_min``, ``k1_max``] (which contain 0) and does
 not integrate further into gain saturation; the gains used are
 clip(k0 + k1, 0, ``gain_max``).
 
+The tick period T is an argument of :meth:`RbfGainCompensator.step` (``dt_s``,
+as in ``PidAxis.update``), so the position-loop rate set in one place is the
+only source of T; T·ξ makes the per-tick step of k1 proportional to T, i.e.
+the adaptation speed per second does not depend on the loop rate.
+
 Divergence and bad inputs
 -------------------------
 Inputs are clipped after normalisation, so any finite input (also ±1e300)
@@ -129,7 +144,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_params
+from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_section, renamed_section
 
 N_INPUTS = 5  # eq. (26): p, i, d, e, y_out
 
@@ -197,16 +212,18 @@ class RbfConfig:
     seed: int = 0
 
     @classmethod
-    def from_params(cls, mapping: Mapping[str, Any] | None) -> "RbfConfig":
-        """Validate ``{"rbf": {...}}`` (nested or dotted ``rbf.<key>``); raise ConfigError naming the key."""
-        p = parse_params(SPECS, mapping)
+    def from_params(cls, mapping: Mapping[str, Any] | None, section: str = "rbf") -> "RbfConfig":
+        """Validate ``{"rbf": {...}}`` (nested or dotted ``rbf.<key>``); raise ConfigError naming the key.
+        ``section`` reads a second instance under another name (e.g. ``velocity_rbf``)."""
+        specs = SPECS if section == "rbf" else renamed_section(SPECS, "rbf", section)
+        p = parse_section(specs, mapping, section)
         cfg = cls(**{k.split(".", 1)[1]: v for k, v in p.items()})
         if cfg.min_width > cfg.initial_width:
-            raise ConfigError("rbf.min_width", f"must be <= rbf.initial_width ({cfg.initial_width:g})")
+            raise ConfigError(f"{section}.min_width", f"must be <= {section}.initial_width ({cfg.initial_width:g})")
         if cfg.jacobian_min > cfg.jacobian_max:
-            raise ConfigError("rbf.jacobian_min", f"must be <= rbf.jacobian_max ({cfg.jacobian_max:g})")
+            raise ConfigError(f"{section}.jacobian_min", f"must be <= {section}.jacobian_max ({cfg.jacobian_max:g})")
         if cfg.centre_spread > cfg.input_clip:
-            raise ConfigError("rbf.centre_spread", f"must be <= rbf.input_clip ({cfg.input_clip:g})")
+            raise ConfigError(f"{section}.centre_spread", f"must be <= {section}.input_clip ({cfg.input_clip:g})")
         return cfg
 
 
@@ -226,7 +243,12 @@ def _clip(v: float, lo: float, hi: float) -> float:
 
 
 class RbfGainCompensator:
-    """Online RBF identifier + eq. (27) gain compensation for one axis."""
+    """Online RBF identifier + eq. (27) gain compensation for one axis.
+
+    The parameters live in one flat vector θ = (w, b, c) so that the momentum
+    step of eq. (22)-(24) is a single vector operation (small-array numpy is
+    dominated by per-call overhead).
+    """
 
     def __init__(self, config: RbfConfig, seed: int | None = None):
         self.config = config
@@ -236,8 +258,13 @@ class RbfGainCompensator:
         # Latin hypercube: per input, one point in each of m strata, strata shuffled per input.
         strata = np.stack([rng.permutation(m) for _ in range(N_INPUTS)], axis=1)
         unit = (strata + rng.uniform(0.0, 1.0, size=(m, N_INPUTS))) / m
-        self._c0 = a * (2.0 * unit - 1.0)
-        self._b0 = np.full(m, config.initial_width)
+        self._theta0 = np.concatenate((np.zeros(m), np.full(m, config.initial_width),
+                                       (a * (2.0 * unit - 1.0)).ravel()))
+        self._g = np.zeros_like(self._theta0)  # d y_m / d theta, same layout
+        self._g_w = self._g[:m]
+        self._g_b = self._g[m:2 * m]
+        self._g_c = self._g[2 * m:].reshape(m, N_INPUTS)
+        self._sum3 = np.array((1.0, 1.0, 1.0, 0.0, 0.0))  # picks the three PID terms of x
         self.resets = 0
         self.last_effective_step = 0.0  # mu_k * |d y_m / d theta|^2 of the last identifier update
         self._restore()
@@ -245,13 +272,12 @@ class RbfGainCompensator:
     # -- state ------------------------------------------------------------
     def _restore(self) -> None:
         m = self.config.hidden_nodes
-        self._w = np.zeros(m)
-        self._b = self._b0.copy()
-        self._c = self._c0.copy()
-        self._dw = np.zeros(m)
-        self._db = np.zeros(m)
-        self._dc = np.zeros_like(self._c0)
-        self._k1 = [0.0, 0.0, 0.0]
+        self._theta = self._theta0.copy()
+        self._w = self._theta[:m]
+        self._b = self._theta[m:2 * m]
+        self._c = self._theta[2 * m:].reshape(m, N_INPUTS)
+        self._dtheta = np.zeros_like(self._theta0)  # theta(t-1) - theta(t-2), for the momentum
+        self._k1 = (0.0, 0.0, 0.0)
         self._x_prev: np.ndarray | None = None
         self._y_prev = 0.0
         self._over = 0
@@ -280,109 +306,107 @@ class RbfGainCompensator:
         """Compensation for position error ``e`` (m), ``∫e`` (m s), ``ė`` (m/s), measured
         position ``y_out`` (m), fuzzy gains ``k0 = (kp0, ki0, kd0)`` and tick period ``dt_s``."""
         cfg = self.config
-        kp0, ki0, kd0 = (float(v) for v in k0)
-        k0t = (kp0, ki0, kd0)
-        for idx, v in enumerate(k0t):
-            if not math.isfinite(v):
-                raise ValueError(f"k0[{idx}] must be finite (got {v!r})")
+        kp0, ki0, kd0 = k0
+        kp0, ki0, kd0 = float(kp0), float(ki0), float(kd0)
+        if not (math.isfinite(kp0) and math.isfinite(ki0) and math.isfinite(kd0)):
+            bad = next(i for i, v in enumerate((kp0, ki0, kd0)) if not math.isfinite(v))
+            raise ValueError(f"k0[{bad}] must be finite (got {(kp0, ki0, kd0)[bad]!r})")
         dt = float(dt_s)
-        if not (math.isfinite(dt) and dt > 0.0):
+        if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f"dt_s must be finite and positive (got {dt_s!r})")
-        gmax = cfg.gain_max
-        fallback = (_clip(kp0, 0.0, gmax[0]), _clip(ki0, 0.0, gmax[1]), _clip(kd0, 0.0, gmax[2]))
-        raw = (float(e), float(e_integral), float(e_rate), float(y_out))
-        if not all(math.isfinite(v) for v in raw):
+        gm_p, gm_i, gm_d = cfg.gain_max
+        fallback = (_clip(kp0, 0.0, gm_p), _clip(ki0, 0.0, gm_i), _clip(kd0, 0.0, gm_d))
+        e, e_integral, e_rate, yv = float(e), float(e_integral), float(e_rate), float(y_out)
+        if not (math.isfinite(e) and math.isfinite(e_integral) and math.isfinite(e_rate)
+                and math.isfinite(yv)):
             return self._diverged(fallback, 0.0, None)
 
         lim = cfg.input_clip
-        su, se, sy = cfg.command_scale_mps, cfg.error_scale_m, cfg.position_scale_m
-        yv = raw[3]
-        e_n = _clip(raw[0] / se, -lim, lim)
-        y_n = _clip(yv / sy, -lim, lim)
-        terms = (raw[0], raw[1], raw[2])
+        su, se = cfg.command_scale_mps, cfg.error_scale_m
+        e_n = _clip(e / se, -lim, lim)
+        y_n = _clip(yv / cfg.position_scale_m, -lim, lim)
 
-        # 1. Identifier: learn the pair (x(k-1), y_out(k)).
+        # 1. Identifier: learn the pair (x(k-1), y_out(k)), eq. (19)-(24).
         id_err = 0.0
+        theta, w, b, c = self._theta, self._w, self._b, self._c
         if self._x_prev is not None:
-            v_target = (yv - self._y_prev) / dt
-            x = self._x_prev
-            diff = x - self._c
-            d2 = np.einsum("ij,ij->i", diff, diff)
-            b = self._b
+            diff = self._x_prev - c
+            d2 = (diff * diff).sum(axis=1)
             inv_b2 = 1.0 / (b * b)
             h = np.exp(-0.5 * d2 * inv_b2)
-            wh = self._w * h
-            y_m = float(wh.sum())
-            err_v = v_target - y_m
+            y_m = float(w @ h)
+            err_v = (yv - self._y_prev) / dt - y_m
             id_err = dt * err_v
             if not math.isfinite(id_err):
                 return self._diverged(fallback, 0.0, None)
-            if abs(id_err) > cfg.divergence_error_m:
+            thr = cfg.divergence_error_m
+            if abs(id_err) > thr:
                 self._over += 1
                 if self._over >= cfg.divergence_ticks:
-                    return self._diverged(fallback, id_err, self._make_x(fallback, terms, e_n, y_n), yv)
+                    return self._diverged(fallback, id_err, self._make_x(fallback, e, e_integral, e_rate, e_n, y_n), yv)
             else:
                 self._over = 0
-            thr_v = cfg.divergence_error_m / dt
-            err_l = _clip(err_v, -thr_v, thr_v)
-            whb = wh * inv_b2
-            g_b = whb * d2 / b
-            g_c = whb[:, None] * diff
-            norm2 = float(h @ h + g_b @ g_b + np.einsum("ij,ij->", g_c, g_c))
+            whb = w * h * inv_b2
+            self._g_w[:] = h
+            np.multiply(whb * d2, 1.0 / b, out=self._g_b)
+            np.multiply(whb[:, None], diff, out=self._g_c)
+            g = self._g
+            norm2 = float(g @ g)
             mu = cfg.learning_rate
             if mu * norm2 > cfg.max_effective_step:
                 mu = cfg.max_effective_step / norm2
             self.last_effective_step = mu * norm2
-            s = mu * err_l
-            al = cfg.momentum
-            w_new = self._w + s * h + al * self._dw
-            b_new = np.maximum(b + s * g_b + al * self._db, cfg.min_width)
-            c_new = np.clip(self._c + s * g_c + al * self._dc, -lim, lim)
-            if not math.isfinite(float(w_new.sum() + b_new.sum() + c_new.sum())):
+            thr_v = thr / dt
+            old = theta.copy()
+            theta += (mu * _clip(err_v, -thr_v, thr_v)) * g + cfg.momentum * self._dtheta
+            np.maximum(b, cfg.min_width, out=b)
+            np.minimum(c, lim, out=c)
+            np.maximum(c, -lim, out=c)
+            if not math.isfinite(float(theta.sum())):
                 return self._diverged(fallback, id_err, None)
-            self._dw, self._db, self._dc = w_new - self._w, b_new - b, c_new - self._c
-            self._w, self._b, self._c = w_new, b_new, c_new
+            np.subtract(theta, old, out=self._dtheta)
 
-        # 2. Jacobian at the current input, formed with the gains of the last tick (eq. 25).
-        k1 = self._k1
-        g_prev = (_clip(kp0 + k1[0], 0.0, gmax[0]), _clip(ki0 + k1[1], 0.0, gmax[1]),
-                  _clip(kd0 + k1[2], 0.0, gmax[2]))
-        x = self._make_x(g_prev, terms, e_n, y_n)
-        diff = x - self._c
-        d2 = np.einsum("ij,ij->i", diff, diff)
-        inv_b2 = 1.0 / (self._b * self._b)
-        whb = self._w * np.exp(-0.5 * d2 * inv_b2) * inv_b2
-        xi = -float(whb @ diff[:, :3].sum(axis=1)) / (3.0 * su)
+        # 2. Jacobian at the current input, formed with the gains of the last tick (eq. 25):
+        #    xi = (1/3) sum_{i<=3} sum_j w_j h_j (c_ji - x_i) / b_j^2, chain rule through su.
+        k1p, k1i, k1d = self._k1
+        g_prev = (_clip(kp0 + k1p, 0.0, gm_p), _clip(ki0 + k1i, 0.0, gm_i), _clip(kd0 + k1d, 0.0, gm_d))
+        x = self._make_x(g_prev, e, e_integral, e_rate, e_n, y_n)
+        diff = x - c
+        d2 = (diff * diff).sum(axis=1)
+        inv_b2 = 1.0 / (b * b)
+        whb = w * np.exp(-0.5 * d2 * inv_b2) * inv_b2
+        xi = float(whb @ (c @ self._sum3)) - float(whb.sum()) * (x[0] + x[1] + x[2])
+        xi /= 3.0 * su
         if not math.isfinite(xi):
             return self._diverged(fallback, id_err, None)
         jmax = cfg.jacobian_max
         xi = _clip(xi, cfg.jacobian_min if cfg.jacobian_sign_prior else -jmax, jmax)
 
-        # 3. Gain compensation, eq. (27): k1 accumulates, leaks, stays bounded.
-        e_c = e_n * se
-        common = dt * e_c * xi
-        etas = (cfg.eta_p, cfg.eta_i, cfg.eta_d)
+        # 3. Gain compensation, eq. (27): k1 accumulates, leaks, stays bounded; the PID terms
+        #    are the applied ones, clipped like the network input.
+        common = dt * (e_n * se) * xi * su
         leak = math.exp(-cfg.k1_leak_per_s * dt)
-        k1_new = [0.0, 0.0, 0.0]
-        gains = [0.0, 0.0, 0.0]
-        for n in range(3):
-            p_c = x[n] * su  # applied PID term, clipped like the network input
-            dk = etas[n] * common * p_c
-            if (dk > 0.0 and g_prev[n] >= gmax[n]) or (dk < 0.0 and g_prev[n] <= 0.0):
+        lo, hi = cfg.k1_min, cfg.k1_max
+        k1 = []
+        gains = []
+        for n, (k1n, k0n, gp, gmax, eta) in enumerate(zip(
+                (k1p, k1i, k1d), (kp0, ki0, kd0), g_prev, cfg.gain_max, (cfg.eta_p, cfg.eta_i, cfg.eta_d))):
+            dk = eta * common * x[n]
+            if (dk > 0.0 and gp >= gmax) or (dk < 0.0 and gp <= 0.0):
                 dk = 0.0  # no integration further into gain saturation
-            kn = _clip(k1[n] * leak + dk, cfg.k1_min[n], cfg.k1_max[n])
-            k1_new[n] = kn
-            gains[n] = _clip(k0t[n] + kn, 0.0, gmax[n])
-        self._k1 = k1_new
-        self._x_prev = self._make_x(gains, terms, e_n, y_n)
+            kn = _clip(k1n * leak + dk, lo[n], hi[n])
+            k1.append(kn)
+            gains.append(_clip(k0n + kn, 0.0, gmax))
+        self._k1 = k1 = tuple(k1)
+        gains = tuple(gains)
+        self._x_prev = self._make_x(gains, e, e_integral, e_rate, e_n, y_n)
         self._y_prev = yv
-        return RbfStep(tuple(k1_new), tuple(gains), xi, id_err, self.resets)
+        return RbfStep(k1, gains, xi, id_err, self.resets)
 
-    def _make_x(self, gains, terms, e_n: float, y_n: float) -> np.ndarray:
+    def _make_x(self, gains, e: float, e_integral: float, e_rate: float, e_n: float, y_n: float) -> np.ndarray:
         lim, su = self.config.input_clip, self.config.command_scale_mps
-        return np.array((_clip(gains[0] * terms[0] / su, -lim, lim),
-                         _clip(gains[1] * terms[1] / su, -lim, lim),
-                         _clip(gains[2] * terms[2] / su, -lim, lim), e_n, y_n))
+        return np.array((_clip(gains[0] * e / su, -lim, lim), _clip(gains[1] * e_integral / su, -lim, lim),
+                         _clip(gains[2] * e_rate / su, -lim, lim), e_n, y_n))
 
     def _diverged(self, fallback, id_err: float, x_next: np.ndarray | None, y: float = 0.0) -> RbfStep:
         """Reset the identifier, count it, and fall back to the fuzzy gains (k1 = 0)."""

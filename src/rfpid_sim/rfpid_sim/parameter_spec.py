@@ -173,6 +173,22 @@ def select(values: Mapping[str, Any] | None, *spec_groups: Iterable[ParamSpec]) 
     return {k: v for k, v in flatten(values or {}).items() if k in known}
 
 
+def parse_section(specs: Iterable[ParamSpec], values: Mapping[str, Any] | None, prefix: str) -> dict[str, Any]:
+    """``parse_params`` over the keys under ``prefix.`` only; other keys are left to their owners.
+
+    Inside the section a typo is still refused, so a config that owns a
+    section (``fuzzy.*``, ``rbf.*``) can be parsed from a whole node's parameters.
+    """
+    flat = {k: v for k, v in flatten(values or {}).items() if k.startswith(prefix + ".")}
+    return parse_params(specs, flat)
+
+
+def renamed_section(specs: Iterable[ParamSpec], old: str, new: str) -> tuple[ParamSpec, ...]:
+    """The specs of section ``old.`` declared again under ``new.`` (a second instance of a config)."""
+    from dataclasses import replace
+    return tuple(replace(s, name=new + s.name[len(old):]) for s in specs if s.name.startswith(old + "."))
+
+
 def section(specs: Iterable[ParamSpec], prefix: str) -> tuple[ParamSpec, ...]:
     """The specs whose names start with ``prefix.`` (e.g. one route's parameters)."""
     return tuple(s for s in specs if s.name.startswith(prefix + "."))

@@ -42,6 +42,7 @@ import numpy as np
 from rfpid_sim.air_drag import DragSchedule
 from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.rotor_mixing import ROTOR_SPIN, RotorMixer
+from rfpid_sim.state_estimate import StateEstimate, euler_to_quaternion, quaternion_to_euler, rotate_to_body
 
 STATE_SIZE = 17
 
@@ -58,24 +59,6 @@ class PlantState:
     rotor_speed_radps: np.ndarray   # (4,)
     euler_rad: np.ndarray           # (3,) roll φ, pitch θ, yaw ψ (Z-Y-X), for reporting
     on_ground: bool
-
-
-def quaternion_to_euler(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float]:
-    """Z-Y-X Euler angles (roll φ, pitch θ, yaw ψ) [rad] of a unit quaternion."""
-    roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
-    s = 2.0 * (qw * qy - qz * qx)
-    pitch = math.asin(1.0 if s > 1.0 else -1.0 if s < -1.0 else s)
-    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    return roll, pitch, yaw
-
-
-def euler_to_quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    """Unit quaternion (w, x, y, z) of Z-Y-X Euler angles [rad]."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
 
 
 class QuadrotorPlant:
@@ -211,6 +194,12 @@ class QuadrotorPlant:
             euler_rad=np.array(quaternion_to_euler(*x[6:10])),
             on_ground=self.on_ground,
         )
+
+    def estimate(self) -> StateEstimate:
+        """The odometry of the current state (what the plant node publishes)."""
+        x = self.x
+        q = (x[6], x[7], x[8], x[9])
+        return StateEstimate(self.t_s, (x[0], x[1], x[2]), q, rotate_to_body(q, x[3:6]), (x[10], x[11], x[12]))
 
     def set_state(self, position_m=None, velocity_mps=None, quaternion_wxyz=None,
                   angular_velocity_radps=None, rotor_speed_radps=None) -> None:

@@ -1,0 +1,146 @@
+"""PID, FPID and RFPID under one interface: where the scheduled PID gains come from.
+
+- ``pid``: fixed gains from the config (the paper's baseline).
+- ``fpid``: (kp0, ki0, kd0) from the Mamdani fuzzy scheduler on (e, ec), §III, Fig. 3.
+- ``rfpid``: the fuzzy gains plus the RBF compensation (kp1, ki1, kd1), gains used
+  k0 + k1, §IV, Fig. 7.
+
+Which loops are scheduled is configuration (``scheduled_loops``): the paper
+schedules the position loop (e = position error, ec = its rate, y_out =
+position); the velocity loop can be scheduled too (e = velocity error, ec =
+−v̇, y_out = velocity), with its own scaling factors (``velocity_fuzzy.*``)
+and compensator (``velocity_rbf.*``). One fuzzy scheduler serves all axes of
+a loop; each axis has its own RBF network.
+
+Every call leaves its internals in :attr:`ChannelSchedule.last` so nodes can
+publish, and recorders keep, the gains in use, the fuzzy outputs and rule
+activations, and the RBF Jacobian and identification error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from rfpid_control.fuzzy_scheduler import FuzzyGainScheduler, FuzzySchedulerConfig, RuleBase, load_rule_base
+from rfpid_control.fuzzy_scheduler import SPECS as FUZZY_SPECS
+from rfpid_control.rbf_compensator import SPECS as RBF_SPECS
+from rfpid_control.rbf_compensator import RbfConfig, RbfGainCompensator
+from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_params, renamed_section
+
+CONTROLLERS = ("pid", "fpid", "rfpid")
+LOOPS = ("position", "velocity")
+SECTIONS = {"position": ("fuzzy", "rbf"), "velocity": ("velocity_fuzzy", "velocity_rbf")}
+
+SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec("controller", "pid", "gain source of the scheduled loops: pid (fixed), fpid (fuzzy), rfpid (fuzzy + RBF)",
+              choices=CONTROLLERS),
+    ParamSpec("scheduled_loops", ("position",), "loops whose PID gains FPID/RFPID schedule: position and/or velocity"),
+    ParamSpec("adaptation_enabled", True, "RFPID: let the RBF network learn and compensate (false freezes k1 at 0)"),
+) + FUZZY_SPECS + RBF_SPECS + renamed_section(FUZZY_SPECS, "fuzzy", "velocity_fuzzy") \
+  + renamed_section(RBF_SPECS, "rbf", "velocity_rbf")
+
+
+@dataclass(frozen=True)
+class GainScheduleConfig:
+    controller: str
+    scheduled_loops: tuple[str, ...]
+    adaptation_enabled: bool
+    fuzzy: dict[str, FuzzySchedulerConfig]   # per loop
+    rbf: dict[str, RbfConfig]                # per loop
+
+    @classmethod
+    def from_params(cls, values: Mapping[str, Any] | None = None) -> "GainScheduleConfig":
+        head = parse_params(SPECS[:3], {k: v for k, v in (values or {}).items() if k in {s.name for s in SPECS[:3]}})
+        loops = tuple(head["scheduled_loops"])
+        for loop in loops:
+            if loop not in LOOPS:
+                raise ConfigError("scheduled_loops", f"unknown loop {loop!r} (expected position and/or velocity)")
+        if len(set(loops)) != len(loops):
+            raise ConfigError("scheduled_loops", f"lists a loop twice ({list(loops)})")
+        fuzzy = {loop: FuzzySchedulerConfig.from_params(values, SECTIONS[loop][0]) for loop in LOOPS}
+        rbf = {loop: RbfConfig.from_params(values, SECTIONS[loop][1]) for loop in LOOPS}
+        return cls(head["controller"], loops, head["adaptation_enabled"], fuzzy, rbf)
+
+
+@dataclass
+class ChannelInternals:
+    """What one axis of a scheduled loop did at its last tick."""
+
+    gains: tuple[float, float, float] = (0.0, 0.0, 0.0)          # used: k0 (+ k1)
+    k0: tuple[float, float, float] = (0.0, 0.0, 0.0)             # fuzzy output
+    k1: tuple[float, float, float] = (0.0, 0.0, 0.0)             # RBF compensation
+    rule_activations: np.ndarray | None = None
+    rbf_jacobian: float = 0.0
+    identification_error: float = 0.0
+    rbf_resets: int = 0
+
+
+class ChannelSchedule:
+    """The gain schedule of one loop (three axes): a ``GainSchedule`` callable for PositionLoop."""
+
+    def __init__(self, loop: str, fixed_gains, fuzzy: FuzzyGainScheduler, rbf_config: RbfConfig,
+                 dt_s: float, seed: int):
+        self.loop = loop
+        self.fixed_gains = [tuple(float(g) for g in axis) for axis in fixed_gains]
+        self.fuzzy = fuzzy
+        self.rbf_config = rbf_config
+        self.dt_s = float(dt_s)
+        self.seed = int(seed)
+        self.mode = "pid"
+        self.adaptation_enabled = True
+        # Each axis's network gets its own centres, fixed by the config's seed and the run's seed.
+        self.rbf = [RbfGainCompensator(rbf_config, seed=rbf_config.seed * 1_000_003 + self.seed * 3 + axis)
+                    for axis in range(3)]
+        self.last = [ChannelInternals(gains=g) for g in self.fixed_gains]
+
+    def reset_rbf(self) -> None:
+        for net in self.rbf:
+            net.reset()
+
+    def __call__(self, axis: int, e: float, e_rate: float, e_integral: float, y_out: float) -> tuple[float, float, float]:
+        if self.mode == "pid":
+            gains = self.fixed_gains[axis]
+            self.last[axis] = ChannelInternals(gains=gains)
+            return gains
+        k0 = self.fuzzy.infer(e, e_rate)
+        info = ChannelInternals(gains=k0, k0=k0, rule_activations=self.fuzzy.rule_activations,
+                                rbf_resets=self.rbf[axis].resets)
+        if self.mode == "rfpid" and self.adaptation_enabled:
+            step = self.rbf[axis].step(e, e_integral, e_rate, y_out, k0, self.dt_s)
+            info.gains, info.k1 = step.gains, step.k1
+            info.rbf_jacobian, info.identification_error, info.rbf_resets = (
+                step.rbf_jacobian, step.identification_error, step.resets)
+        self.last[axis] = info
+        return info.gains
+
+
+def load_rule_bases(config: GainScheduleConfig, config_dir: str | Path) -> dict[str, RuleBase]:
+    """The fuzzy rule base of each scheduled loop (ConfigError naming the file if one is bad)."""
+    return {loop: load_rule_base(config.fuzzy[loop].rules_path(config_dir)) for loop in config.scheduled_loops}
+
+
+def build_schedules(config: GainScheduleConfig, rule_bases: Mapping[str, RuleBase], position_loop, seed: int,
+                    controller: str | None = None) -> dict[str, ChannelSchedule]:
+    """Attach a ChannelSchedule to each loop of ``position_loop`` (a PositionLoop) that the
+    config schedules, and return them by loop name. ``controller`` overrides the config's mode."""
+    mode = controller or config.controller
+    if mode not in CONTROLLERS:
+        raise ConfigError("controller", f"must be one of {', '.join(CONTROLLERS)} (got {mode!r})")
+    schedules = {}
+    pids = {"position": position_loop.position_pid, "velocity": position_loop.velocity_pid}
+    for loop in config.scheduled_loops:
+        fuzzy_cfg = config.fuzzy[loop]
+        scheduler = FuzzyGainScheduler(rule_bases[loop], fuzzy_cfg)
+        fixed = [(pid.kp, pid.ki, pid.kd) for pid in pids[loop]]
+        sched = ChannelSchedule(loop, fixed, scheduler, config.rbf[loop], position_loop.dt_s,
+                                seed=seed + (0 if loop == "position" else 1000))
+        sched.mode = mode
+        sched.adaptation_enabled = config.adaptation_enabled
+        schedules[loop] = sched
+    position_loop.gain_schedule = schedules.get("position")
+    position_loop.velocity_gain_schedule = schedules.get("velocity")
+    return schedules

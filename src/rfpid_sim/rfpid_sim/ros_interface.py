@@ -1,0 +1,160 @@
+"""The graph's topics: names, types, frames, units, QoS, and message ↔ array conversions.
+
+One module owns the contract between the nodes, the recorder and the
+analysis, so that a topic is named and converted in one place. It imports
+message classes (common_interfaces only) but not ``rclpy``; every conversion
+reads fields by attribute, so it also works on messages decoded from MCAP by
+``mcap_ros2`` or ``rosbags``.
+
+Timing: every stamp is the sim time of the lockstep tick it belongs to, an
+integer number of nanoseconds, ``k · tick_ns``. Tick indices are recovered
+exactly with :func:`tick_of`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rfpid_sim.state_estimate import StateEstimate
+
+ROTOR_NAMES = ("rotor_1", "rotor_2", "rotor_3", "rotor_4")
+AXES = ("x", "y", "z")
+
+
+@dataclass(frozen=True)
+class Topic:
+    name: str          # relative: resolved in the vehicle's namespace (except /clock)
+    type: str          # ROS 2 type, pkg/msg/Type
+    publisher: str     # node that publishes it
+    frame: str
+    units: str
+    rate: str
+    qos: str           # "reliable" (depth 100, volatile) or "latched" (reliable, transient local, depth 1)
+    description: str
+
+
+TOPICS: tuple[Topic, ...] = (
+    Topic("/clock", "rosgraph_msgs/msg/Clock", "plant", "-", "s", "every tick (250 Hz sim)", "reliable",
+          "sim time; the plant owns it"),
+    Topic("odom", "nav_msgs/msg/Odometry", "plant", "map → base_link", "m, m/s, rad/s", "every tick", "reliable",
+          "pose in map (ENU), twist in base_link (FLU); covariances unset"),
+    Topic("imu", "sensor_msgs/msg/Imu", "plant", "base_link", "rad/s, m/s^2", "every tick", "reliable",
+          "orientation, body rates, specific force (no noise)"),
+    Topic("rotor_speeds", "sensor_msgs/msg/JointState", "plant", "-", "rad/s", "every tick", "reliable",
+          "measured rotor speeds in `velocity`, names rotor_1..rotor_4 (eq. 3 numbering)"),
+    Topic("reference", "trajectory_msgs/msg/MultiDOFJointTrajectory", "trajectory", "map", "m, m/s, m/s^2, rad",
+          "every tick", "reliable",
+          "one point: transforms[0] position + yaw, velocities[0], accelerations[0] of the route at the stamp"),
+    Topic("route", "nav_msgs/msg/Path", "trajectory", "map", "m", "once", "latched",
+          "the whole reference route, sampled"),
+    Topic("obstacles", "visualization_msgs/msg/MarkerArray", "trajectory", "map", "m", "once (urban case)", "latched",
+          "box obstacles of the urban case"),
+    Topic("attitude_setpoint", "geometry_msgs/msg/QuaternionStamped", "position_loop", "map", "-",
+          "every position tick (50 Hz)", "reliable", "desired attitude, map ← base_link (eq. 12)"),
+    Topic("thrust_setpoint", "geometry_msgs/msg/Vector3Stamped", "position_loop", "base_link", "N",
+          "every position tick", "reliable", "collective thrust command along body z in vector.z (eq. 14)"),
+    Topic("position_loop/gains", "sensor_msgs/msg/JointState", "position_loop", "-", "1/s, 1/s^2, -",
+          "every position tick", "reliable", "position-PID gains in use, names x.kp, x.ki, x.kd, y.kp, ... in `position`"),
+    Topic("position_loop/fuzzy", "sensor_msgs/msg/JointState", "position_loop", "-", "-", "every position tick",
+          "reliable", "fuzzy outputs x.kp0, x.ki0, x.kd0, ... and rule activations x.rule_01..21 in `position`"),
+    Topic("position_loop/rbf", "sensor_msgs/msg/JointState", "position_loop", "-", "-", "every position tick",
+          "reliable", "RBF compensation x.kp1, x.ki1, x.kd1, x.rbf_jacobian, x.identification_error, x.resets"),
+    Topic("rotor_command", "sensor_msgs/msg/JointState", "attitude_loop", "-", "rad/s", "every tick", "reliable",
+          "rotor speed commands in `velocity`, names rotor_1..rotor_4"),
+)
+
+TOPIC_BY_NAME = {t.name: t for t in TOPICS}
+
+
+# ---------------------------------------------------------------- time
+def tick_ns(attitude_rate_hz: float) -> int:
+    """Length of one lockstep tick in integer nanoseconds."""
+    return int(round(1e9 / attitude_rate_hz))
+
+
+def stamp_ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def set_stamp(stamp, t_ns: int) -> None:
+    stamp.sec, stamp.nanosec = divmod(int(t_ns), 1_000_000_000)
+
+
+def tick_of(stamp, tick_length_ns: int) -> int:
+    """Tick index k of a stamp that is k · tick_ns (exact); -1 if it is not on a tick."""
+    t = stamp_ns(stamp)
+    k, rem = divmod(t, tick_length_ns)
+    return k if rem == 0 else -1
+
+
+# ---------------------------------------------------------------- odometry
+def fill_odometry(msg, t_ns: int, est: StateEstimate) -> None:
+    """Write ``est`` into a nav_msgs/Odometry (map → base_link)."""
+    set_stamp(msg.header.stamp, t_ns)
+    msg.header.frame_id = "map"
+    msg.child_frame_id = "base_link"
+    p, q, v, w = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear, msg.twist.twist.angular
+    p.x, p.y, p.z = est.position_m
+    q.w, q.x, q.y, q.z = est.quaternion_wxyz
+    v.x, v.y, v.z = est.velocity_body_mps
+    w.x, w.y, w.z = est.angular_velocity_radps
+
+
+def odometry_estimate(msg, t_s: float) -> StateEstimate:
+    """The StateEstimate an Odometry message carries (``t_s`` from its tick)."""
+    p, q, v, w = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear, msg.twist.twist.angular
+    return StateEstimate(t_s, (p.x, p.y, p.z), (q.w, q.x, q.y, q.z), (v.x, v.y, v.z), (w.x, w.y, w.z))
+
+
+# ---------------------------------------------------------------- reference
+@dataclass(frozen=True)
+class ReferencePoint:
+    """A reference as the position loop reads it (duck-types rfpid_trajectory's ReferenceSample)."""
+
+    position_m: tuple[float, float, float]
+    velocity_mps: tuple[float, float, float]
+    acceleration_mps2: tuple[float, float, float]
+    yaw_rad: float
+    yaw_rate_radps: float
+
+
+def fill_reference(msg, t_ns: int, sample, point_type, transform_type, twist_type) -> None:
+    """Write a ReferenceSample into a MultiDOFJointTrajectory with one point."""
+    set_stamp(msg.header.stamp, t_ns)
+    msg.header.frame_id = "map"
+    msg.joint_names = ["base_link"]
+    pt = point_type()
+    tf, vel, acc = transform_type(), twist_type(), twist_type()
+    tf.translation.x, tf.translation.y, tf.translation.z = (float(c) for c in sample.position_m)
+    half = 0.5 * float(sample.yaw_rad)
+    tf.rotation.w, tf.rotation.z = float(np.cos(half)), float(np.sin(half))
+    vel.linear.x, vel.linear.y, vel.linear.z = (float(c) for c in sample.velocity_mps)
+    vel.angular.z = float(sample.yaw_rate_radps)
+    acc.linear.x, acc.linear.y, acc.linear.z = (float(c) for c in sample.acceleration_mps2)
+    pt.transforms, pt.velocities, pt.accelerations = [tf], [vel], [acc]
+    msg.points = [pt]
+
+
+def reference_point(msg) -> ReferencePoint:
+    pt = msg.points[0]
+    tf, vel, acc = pt.transforms[0], pt.velocities[0], pt.accelerations[0]
+    yaw = 2.0 * float(np.arctan2(tf.rotation.z, tf.rotation.w))
+    return ReferencePoint((tf.translation.x, tf.translation.y, tf.translation.z),
+                          (vel.linear.x, vel.linear.y, vel.linear.z),
+                          (acc.linear.x, acc.linear.y, acc.linear.z), yaw, vel.angular.z)
+
+
+# ---------------------------------------------------------------- named arrays (JointState)
+def fill_joint_state(msg, t_ns: int, names, *, position=None, velocity=None) -> None:
+    set_stamp(msg.header.stamp, t_ns)
+    msg.name = list(names)
+    msg.position = [float(x) for x in position] if position is not None else []
+    msg.velocity = [float(x) for x in velocity] if velocity is not None else []
+    msg.effort = []
+
+
+def joint_values(msg, field: str = "position") -> dict[str, float]:
+    """``{name: value}`` of a JointState's ``field``."""
+    return dict(zip(msg.name, getattr(msg, field)))
