@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
+import time
 from pathlib import Path
 
 from rfpid_bringup.config_files import ConfigFileError, default_config_dir
@@ -56,6 +58,26 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=float, default=None, metavar="S", help="flight time in sim seconds (default: the route's own length, take-off included)")
     run.add_argument("--json", action="store_true", help="print one JSON object on stdout instead of a readable summary")
     _add_common(run)
+
+    cmp_ = sub.add_parser(
+        "compare", help="fly controllers x cases x seeds and write the paper's Table 3 comparison",
+        description="Reproduce the paper's experiment headless: every controller flies every route with the "
+                    "same seeds (a seed fixes the air-drag sequence, so the comparison is paired), in parallel "
+                    "on the available cores. Writes comparison.md (Table 3 beside the paper's, RMSE, max "
+                    "error, control effort as mean +- 95%% interval over seeds, and whether RFPID beat PID and "
+                    "FPID on each route) and comparison.json (every flight's metrics) to the output folder, and "
+                    "prints the Markdown.")
+    cmp_.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS, metavar="C",
+                      help=f"controllers to compare (default: {' '.join(CONTROLLERS)})")
+    cmp_.add_argument("--cases", nargs="+", default=list(CASES), choices=CASES, metavar="CASE",
+                      help=f"routes (default: {' '.join(CASES)})")
+    cmp_.add_argument("--seeds", type=int, default=10, metavar="N", help="seeds per controller and route (default: 10)")
+    cmp_.add_argument("--first-seed", type=int, default=0, metavar="S", help="seeds are S, S+1, ... (default: 0)")
+    cmp_.add_argument("--duration", type=float, default=None, metavar="S", help="flight time in sim seconds (default: each route's own)")
+    cmp_.add_argument("--workers", type=int, default=None, metavar="N", help="parallel worker processes (default: one per core)")
+    cmp_.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (default: results/compare-<UTC time>)")
+    cmp_.add_argument("--json", action="store_true", help="print the JSON document instead of the Markdown")
+    _add_common(cmp_)
     return parser
 
 
@@ -96,7 +118,38 @@ def cmd_run(args) -> int:
     return 0 if result.status == "ok" else EXIT_FLIGHT_FAILED
 
 
-COMMANDS = {"run": cmd_run}
+def cmd_compare(args) -> int:
+    from rfpid_bringup.comparison import FlightJob, markdown_report, run_grid, verdicts
+    from rfpid_bringup.headless_run import load_run_setup
+
+    if args.seeds < 1:
+        raise ConfigFileError(f"seeds: must be at least 1 (got {args.seeds})")
+    if args.workers is not None and args.workers < 1:
+        raise ConfigFileError(f"workers: must be at least 1 (got {args.workers})")
+    config_dir = args.config_dir or default_config_dir()
+    for case in args.cases:  # validate every configuration before starting anything
+        for ctrl in args.controllers:
+            load_run_setup(config_dir, case, ctrl, args.first_seed, args.duration)
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    jobs = [FlightJob(str(config_dir), case, ctrl, seed, args.duration)
+            for case in args.cases for seed in seeds for ctrl in args.controllers]
+    out = args.out or Path("results") / time.strftime("compare-%Y%m%dT%H%M%SZ", time.gmtime())
+    out.mkdir(parents=True, exist_ok=True)
+    from tqdm import tqdm
+
+    with tqdm(total=len(jobs), desc="flights", unit="flight", file=sys.stderr,
+              disable=not sys.stderr.isatty() and "RFPID_PROGRESS" not in os.environ) as bar:
+        results = run_grid(jobs, args.workers, on_done=lambda r: bar.update(1))
+    report = markdown_report(results)
+    document = {"config_dir": str(config_dir), "seeds": seeds, "results": results, "verdicts": verdicts(results)}
+    (out / "comparison.md").write_text(report)
+    (out / "comparison.json").write_text(json.dumps(document, indent=1))
+    print(json.dumps(document) if args.json else report)
+    print(f"rfpid compare: wrote {out / 'comparison.md'} and {out / 'comparison.json'}", file=sys.stderr)
+    return 0
+
+
+COMMANDS = {"run": cmd_run, "compare": cmd_compare}
 
 
 def main(argv: list[str] | None = None) -> int:

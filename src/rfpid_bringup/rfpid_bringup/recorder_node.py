@@ -1,0 +1,494 @@
+"""The ``recorder`` node: every message of a run into one MCAP file, like ``ros2 bag record``.
+
+Run it as ``python -m rfpid_bringup.recorder_node --ros-args -p output:=run.mcap
+-p use_sim_time:=true [-p topics:='["/clock", "/uav/odom"]'] [-p metadata_json:='{"seed": "3"}']``,
+or in-process with ``rfpid record``. Parameters (:data:`RECORDER_SPECS`, plus ``topics``):
+
+``output`` (string, required)
+    The MCAP file to write; it must not exist.
+``topics`` (string array, default empty)
+    Topics to record (relative names resolve in the recorder's namespace).
+    Empty: every topic of the graph, found by re-checking discovery every
+    ``discovery_interval_s``, except ``/rosout``, ``/parameter_events``, hidden
+    topics (a name part starting with ``_``) and the recorder's own topics.
+``metadata_json`` (string, default ``{}``)
+    A JSON object stored in the file's ``rfpid`` metadata record (and as
+    rosbag2 ``custom_data``); string values are kept, others are stored as
+    their JSON text.
+``compression`` (``zstd`` | ``lz4`` | ``none``), ``flush_interval_s`` (default 1.0)
+    Chunk compression, and the longest a message stays in memory before its
+    chunk reaches the OS (log time, and wall time by a steady-clock timer), so a
+    recorder killed with SIGKILL loses at most that much (``rfpid recover``).
+``discovery_interval_s`` (default 0.5), ``qos_depth`` (default 1000)
+    How often the graph is re-checked for topics not subscribed yet; history
+    depth of every subscription.
+
+How it subscribes. A topic is subscribed once a publisher of it is
+discovered (its type and offered QoS are known only then), with ``raw=True``,
+and the received CDR bytes go into the file unchanged. QoS is adapted to the
+offers as rosbag2 does: reliable if every publisher offers reliable, else best
+effort; transient local if every publisher offers transient local (so a
+recorder started late still receives latched messages such as the route), else
+volatile; keep-last ``qos_depth``. The offered profiles go into the channel's
+``offered_qos_profiles`` so that replay can offer the same.
+
+Log time is sim time, taken from the message itself where it carries one:
+
+* ``rosgraph_msgs/msg/Clock``: its own ``clock`` value (and it becomes the
+  latest clock value);
+* a type whose first field is ``std_msgs/Header``: ``header.stamp``;
+* any other type: the latest ``/clock`` value this node received (it
+  subscribes to ``/clock`` for that even when ``/clock`` is not recorded);
+  before the first one, the node clock (sim time 0 with ``use_sim_time:=true``,
+  wall time otherwise).
+
+The stamp is decoded from the bytes (:func:`leading_stamp_ns`): after the
+4-byte CDR encapsulation header, a ``builtin_interfaces/Time`` that starts a
+message is an int32 ``sec`` and a uint32 ``nanosec`` at offsets 4 and 8 (they
+are 4-byte aligned from the start of the payload, so no padding), in the byte
+order named by the header. For a type without header, "latest /clock" is exact
+only as far as the executor serves /clock before the messages published after
+it; every topic of our graph has a header.
+
+Supervision. ``~/ready`` (std_msgs/Bool, reliable, transient local): ``True``
+once every requested topic is subscribed (with ``topics`` empty: after the
+first discovery pass), so a launcher can start the flight only then.
+``~/recorded`` (std_msgs/UInt64, reliable, transient local): the number of
+messages written so far, published every 0.5 s of wall time and on close, so
+that a supervisor can wait until everything it published is in.
+
+Stopping. SIGINT and SIGTERM stop spinning (own handlers: the rclpy context
+stays valid), then messages already delivered are drained for up to
+:data:`DRAIN_S`, then the file is closed (summary, footer, final rosbag2
+metadata) and the process exits 0. A second signal skips the drain.
+
+Executor: ``rclpy.experimental.EventsExecutor`` driven by ``spin_once`` with
+a timeout (its calls without a timeout busy-loop in the Jazzy wheel); see
+``bench/bench_recorder.py`` for the throughput measured with it.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import signal
+import struct
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import Bool, UInt64
+
+from rfpid_bringup.mcap_writer import OfferedQos, Rosbag2McapWriter, qos_profiles_yaml
+from rfpid_bringup.message_definitions import DefinitionNotFoundError, definition_text, full_type_name
+from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_params
+
+NODE_NAME = "recorder"
+CLOCK_TOPIC = "/clock"
+CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+EXCLUDED_TOPICS = frozenset({"/rosout", "/parameter_events"})
+STATS_PERIOD_S = 0.5
+SPIN_TIMEOUT_S = 0.1
+DRAIN_S = 2.0  # longest drain after a stop signal
+DRAIN_QUIET_S = 0.2  # the drain ends after this long without a message
+
+RECORDER_SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec("output", "", "path of the MCAP file to write (must not exist)"),
+    ParamSpec("metadata_json", "{}", "JSON object of key/values stored in the file's rfpid metadata record"),
+    ParamSpec("compression", "zstd", "chunk compression", choices=("zstd", "lz4", "none")),
+    ParamSpec("flush_interval_s", 1.0, "longest time (log and wall) a message waits before its chunk reaches the OS",
+              lo=0.0, lo_open=True, hi=3600.0),
+    ParamSpec("discovery_interval_s", 0.5, "period of the re-check of the graph for new topics (wall time)",
+              lo=0.0, lo_open=True, hi=3600.0),
+    ParamSpec("qos_depth", 1000, "history depth of every subscription", lo=1, hi=1_000_000),
+)
+TOPICS_DESCRIPTION = "topics to record; empty: every topic of the graph (re-checked every discovery_interval_s)"
+
+_STAMP = {0: struct.Struct(">iI"), 1: struct.Struct("<iI")}  # CDR_BE, CDR_LE encapsulation ids
+_NS = 1_000_000_000
+
+
+# --------------------------------------------------------------------- config
+
+
+def metadata_from_json(text: str) -> dict[str, str]:
+    """The ``rfpid`` metadata of a ``metadata_json`` text: strings kept, other values as JSON text."""
+    try:
+        document = json.loads(text) if text.strip() else {}
+    except json.JSONDecodeError as err:
+        raise ConfigError("metadata_json", f"not valid JSON ({err.msg} at column {err.colno})") from None
+    if not isinstance(document, dict):
+        raise ConfigError("metadata_json", f"must be a JSON object, got {type(document).__name__}")
+    return {str(k): v if isinstance(v, str) else json.dumps(v) for k, v in document.items()}
+
+
+@dataclass(frozen=True)
+class RecorderConfig:
+    """The recorder's parameters, checked (see the module docstring)."""
+
+    output: Path
+    topics: tuple[str, ...]
+    metadata: dict[str, str]
+    compression: str
+    flush_interval_s: float
+    discovery_interval_s: float
+    qos_depth: int
+
+    @classmethod
+    def from_params(cls, mapping: Mapping[str, Any]) -> RecorderConfig:
+        values = dict(mapping)
+        topics = values.pop("topics", None)
+        p = parse_params(RECORDER_SPECS, values)
+        if topics is None:
+            topics = ()
+        if not isinstance(topics, (list, tuple)) or not all(isinstance(t, str) and t for t in topics):
+            raise ConfigError("topics", f"must be a list of topic names (got {topics!r})")
+        if not p["output"]:
+            raise ConfigError("output", "required: the path of the MCAP file to write")
+        output = Path(p["output"])
+        if output.exists():
+            raise ConfigError("output", f"{output} already exists; refusing to overwrite it")
+        if not output.parent.is_dir():
+            raise ConfigError("output", f"folder {output.parent} does not exist")
+        return cls(
+            output=output,
+            topics=tuple(dict.fromkeys(topics)),
+            metadata=metadata_from_json(p["metadata_json"]),
+            compression=p["compression"],
+            flush_interval_s=p["flush_interval_s"],
+            discovery_interval_s=p["discovery_interval_s"],
+            qos_depth=p["qos_depth"],
+        )
+
+
+# --------------------------------------------------------------------- time and types
+
+
+def leading_stamp_ns(cdr: bytes) -> int | None:
+    """The ``builtin_interfaces/Time`` that starts a CDR message, in ns; ``None`` if unreadable.
+
+    ``cdr`` is a whole serialised message: 2 bytes representation id (``00 00``
+    CDR big endian, ``00 01`` CDR little endian; other encodings give ``None``),
+    2 bytes options, then the payload, whose first field's ``sec`` (int32) and
+    ``nanosec`` (uint32) sit at offsets 4 and 8. Negative ``sec`` or
+    ``nanosec`` ≥ 1e9 (not a valid time) also gives ``None``.
+    """
+    if len(cdr) < 12 or cdr[0] != 0:
+        return None
+    layout = _STAMP.get(cdr[1])
+    if layout is None:
+        return None
+    sec, nanosec = layout.unpack_from(cdr, 4)
+    if sec < 0 or nanosec >= _NS:
+        return None
+    return sec * _NS + nanosec
+
+
+def message_class(type_name: str):
+    """The Python message class of ``pkg/msg/Type`` (ImportError/AttributeError if not installed)."""
+    package, namespace, name = full_type_name(type_name).split("/")
+    return getattr(importlib.import_module(f"{package}.{namespace}"), name)
+
+
+def stamp_source(type_name: str, cls) -> str:
+    """``'clock'`` for rosgraph_msgs/Clock, ``'header'`` if the first field is a std_msgs/Header,
+    else ``'latest_clock'``: where :class:`Recorder` takes the log time of this type from."""
+    if full_type_name(type_name) == CLOCK_TYPE:
+        return "clock"
+    fields = list(cls.get_fields_and_field_types().values())
+    return "header" if fields and fields[0] == "std_msgs/Header" else "latest_clock"
+
+
+def _policy_name(policy) -> str:
+    return policy.name.lower()
+
+
+def offered_qos(profile: QoSProfile) -> OfferedQos:
+    """A discovered publisher's QoS in rosbag2's words (deadline, lifespan, lease stay infinite)."""
+    return OfferedQos(
+        reliability=_policy_name(profile.reliability),
+        durability=_policy_name(profile.durability),
+        history=_policy_name(profile.history),
+        depth=int(profile.depth),
+        liveliness=_policy_name(profile.liveliness),
+    )
+
+
+def subscription_qos(offers: list[QoSProfile], depth: int) -> QoSProfile:
+    """rosbag2's adaptation: reliable / transient local only when every offer is."""
+    reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offers)
+    latched = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offers)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def _hidden(topic: str) -> bool:
+    return any(part.startswith("_") for part in topic.split("/"))
+
+
+# --------------------------------------------------------------------- node
+
+
+class Recorder(Node):
+    """The recorder node. Parameters come from the command line or ``parameter_overrides``;
+    a refused one raises :class:`~rfpid_sim.parameter_spec.ConfigError` (before the file is created)."""
+
+    def __init__(self, **node_kwargs):
+        super().__init__(NODE_NAME, **node_kwargs)
+        for name, default in [(s.name, s.default) for s in RECORDER_SPECS] + [("topics", Parameter.Type.STRING_ARRAY)]:
+            try:
+                self.declare_parameter(name, default)
+            except ParameterException as err:  # e.g. an integer given for a double
+                raise ConfigError(name, str(err).splitlines()[0]) from None
+        values = {spec.name: self.get_parameter(spec.name).value for spec in RECORDER_SPECS}
+        values["topics"] = self.get_parameter("topics").value
+        self.config = config = RecorderConfig.from_params(values)
+
+        self._own_topics = {self.resolve_topic_name("~/ready"), self.resolve_topic_name("~/recorded")}
+        self._requested = [self.resolve_topic_name(t) for t in config.topics]
+        self._subscriptions_by_topic: dict[str, Any] = {}
+        self._refused: set[str] = set()
+        self._latest_clock_ns: int | None = None
+        self._ready = False
+        self._closed = False
+        self._last_published_count = -1
+
+        self.writer = Rosbag2McapWriter(
+            config.output,
+            metadata=config.metadata,
+            compression=config.compression,
+            flush_interval_s=config.flush_interval_s,
+        )
+        self._ready_pub = self.create_publisher(Bool, "~/ready", LATCHED)
+        self._recorded_pub = self.create_publisher(UInt64, "~/recorded", LATCHED)
+        self._ready_pub.publish(Bool(data=False))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)  # never sim time: /clock may stop
+        self._timers = [
+            self.create_timer(config.flush_interval_s / 2, self._flush_if_due, clock=steady),
+            self.create_timer(config.discovery_interval_s, self.discover, clock=steady),
+            self.create_timer(STATS_PERIOD_S, self._publish_count, clock=steady),
+        ]
+        self.get_logger().info(
+            f"recording {'every topic' if not self._requested else ', '.join(self._requested)} to {config.output}"
+        )
+        self.discover()
+
+    # ------------------------------------------------------------------ public
+
+    @property
+    def ready(self) -> bool:
+        """Every requested topic is subscribed."""
+        return self._ready
+
+    @property
+    def message_count(self) -> int:
+        return self.writer.message_count
+
+    @property
+    def subscribed_topics(self) -> list[str]:
+        return sorted(self._subscriptions_by_topic)
+
+    def discover(self) -> None:
+        """Subscribe to every wanted topic that now has a publisher; publish ``~/ready`` when complete."""
+        if self._closed:
+            return
+        types = dict(self.get_topic_names_and_types())
+        if self._requested:
+            wanted = list(self._requested)
+        else:
+            wanted = [t for t in types if t not in EXCLUDED_TOPICS and t not in self._own_topics and not _hidden(t)]
+        record_clock = CLOCK_TOPIC in wanted
+        if not record_clock:
+            wanted.append(CLOCK_TOPIC)  # subscribed for the log time only
+        for topic in wanted:
+            if topic in self._subscriptions_by_topic or topic in self._refused or topic not in types:
+                continue
+            self._subscribe(topic, record=topic != CLOCK_TOPIC or record_clock)
+        if not self._ready and all(
+            t in self._subscriptions_by_topic or t in self._refused for t in self._requested
+        ):
+            self._ready = True
+            self._ready_pub.publish(Bool(data=True))
+            self.get_logger().info("ready: every requested topic is subscribed")
+
+    def close(self) -> None:
+        """Stop recording and finish the file. Safe to call twice."""
+        if self._closed:
+            return
+        self._closed = True
+        for timer in self._timers:
+            timer.cancel()
+        for sub in self._subscriptions_by_topic.values():
+            self.destroy_subscription(sub)
+        self._subscriptions_by_topic.clear()
+        self.writer.close()
+        self._publish_count()
+        counts = self.writer.message_counts
+        self.get_logger().info(
+            f"wrote {self.writer.message_count} messages on {len(counts)} topics to {self.config.output}"
+        )
+
+    # ------------------------------------------------------------------ internals
+
+    def _subscribe(self, topic: str, record: bool) -> None:
+        infos = self.get_publishers_info_by_topic(topic)
+        if not infos:
+            return  # only subscribers so far: type and offered QoS unknown
+        type_names = sorted({full_type_name(i.topic_type) for i in infos})
+        type_name = type_names[0]
+        if len(type_names) > 1:
+            self.get_logger().warning(f"{topic}: published with several types {type_names}; recording {type_name}")
+            infos = [i for i in infos if full_type_name(i.topic_type) == type_name]
+        try:
+            cls = message_class(type_name)
+            definition_text(type_name)
+        except (ImportError, AttributeError, DefinitionNotFoundError) as err:
+            self._refused.add(topic)
+            self.get_logger().error(f"{topic}: not recorded: type {type_name} is not installed here ({err})")
+            return
+        offers = [i.qos_profile for i in infos]
+        if record:
+            self.writer.add_topic(topic, type_name, qos_profiles_yaml([offered_qos(q) for q in offers]))
+        qos = subscription_qos(offers, self.config.qos_depth)
+        callback = self._callback(topic, stamp_source(type_name, cls), record)
+        self._subscriptions_by_topic[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
+        self.get_logger().info(
+            f"subscribed {topic} [{type_name}] {qos.reliability.name.lower()}/{qos.durability.name.lower()}"
+            + ("" if record else " (for the clock only)")
+        )
+
+    def _callback(self, topic: str, source: str, record: bool) -> Callable[[bytes], None]:
+        write = self.writer.write
+        now = self.get_clock().now
+
+        if source == "clock":
+            def on_clock(data: bytes) -> None:
+                t = leading_stamp_ns(data)
+                if t is not None:
+                    self._latest_clock_ns = t
+                if record:
+                    write(topic, data, self._fallback_ns(now) if t is None else t)
+            return on_clock
+        if source == "header":
+            def on_stamped(data: bytes) -> None:
+                t = leading_stamp_ns(data)
+                write(topic, data, self._fallback_ns(now) if t is None else t)
+            return on_stamped
+
+        def on_message(data: bytes) -> None:
+            write(topic, data, self._fallback_ns(now))
+        return on_message
+
+    def _fallback_ns(self, now) -> int:
+        if self._latest_clock_ns is not None:
+            return self._latest_clock_ns
+        return max(0, now().nanoseconds)
+
+    def _flush_if_due(self) -> None:
+        if not self._closed:
+            self.writer.flush_if_due()
+
+    def _publish_count(self) -> None:
+        count = self.writer.message_count
+        if count != self._last_published_count:
+            self._last_published_count = count
+            self._recorded_pub.publish(UInt64(data=count))
+
+
+# --------------------------------------------------------------------- running
+
+
+class StopFlag:
+    """Set by SIGINT/SIGTERM (installed with :meth:`install`); the second signal sets ``hurry``."""
+
+    def __init__(self):
+        self.stop = False
+        self.hurry = False
+        self._previous: dict[int, Any] = {}
+
+    def _handler(self, signum, frame) -> None:
+        if self.stop:
+            self.hurry = True
+        self.stop = True
+
+    def install(self) -> StopFlag:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            self._previous[signum] = signal.signal(signum, self._handler)
+        return self
+
+    def restore(self) -> None:
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+        self._previous.clear()
+
+
+def make_executor():
+    """The executor the recorder spins (EventsExecutor; see the module docstring)."""
+    from rclpy.experimental import EventsExecutor
+
+    return EventsExecutor()
+
+
+def spin_until_stopped(recorder: Recorder, stop: StopFlag, executor=None) -> None:
+    """Spin until ``stop.stop``, then drain delivered messages (≤ DRAIN_S, skipped on ``stop.hurry``)."""
+    executor = executor or make_executor()
+    executor.add_node(recorder)
+    try:
+        while not stop.stop and rclpy.ok(context=recorder.context):
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        deadline = time.monotonic() + DRAIN_S
+        quiet_since = time.monotonic()
+        count = recorder.message_count
+        while not stop.hurry and time.monotonic() < deadline and rclpy.ok(context=recorder.context):
+            executor.spin_once(timeout_sec=DRAIN_QUIET_S / 4)
+            if recorder.message_count != count:
+                count, quiet_since = recorder.message_count, time.monotonic()
+            elif time.monotonic() - quiet_since >= DRAIN_QUIET_S:
+                break
+    finally:
+        executor.remove_node(recorder)
+        shutdown = getattr(executor, "shutdown", None)
+        if shutdown is not None:
+            shutdown()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``recorder`` executable (``argv`` defaults to ``sys.argv``)."""
+    stop = StopFlag().install()  # before init: a signal during start-up still ends cleanly
+    args = sys.argv if argv is None else argv
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    recorder = None
+    try:
+        try:
+            recorder = Recorder()
+        except (ConfigError, OSError) as err:
+            print(f"recorder: error: {err}", file=sys.stderr)
+            return 2
+        spin_until_stopped(recorder, stop)
+        return 0
+    finally:
+        if recorder is not None:
+            recorder.close()
+            recorder.destroy_node()
+        rclpy.try_shutdown()
+        stop.restore()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,447 @@
+"""A recorded flight, read back from its MCAP file, and its metrics (no rclpy).
+
+:func:`load_flight` rebuilds from the recording alone the
+:class:`~rfpid_bringup.flight_metrics.FlightSamples` that ``rfpid run`` logs
+in :mod:`~rfpid_bringup.headless_run`, tick by tick, so that
+:func:`analyze` reuses :func:`~rfpid_bringup.flight_metrics.compute_metrics`
+and a recording of a flight gives the numbers of ``rfpid run --json`` for
+that flight. Sample k of the recording (the lockstep tick of stamp
+``k · tick_ns``, :func:`rfpid_sim.ros_interface.tick_of`) holds:
+
+* ``odom`` at tick k: position and Euler angles (the attitude from the same
+  ``quaternion_to_euler`` as the controllers);
+* ``reference`` at tick k (the trajectory node publishes it every tick);
+* ``attitude_setpoint`` and ``thrust_setpoint`` of the latest position tick
+  ≤ k (the position loop runs every ``ticks_per_position_update`` ticks and
+  the attitude loop holds its last setpoint, exactly as in the headless run);
+* ``rotor_command`` at tick k.
+
+Samples are aligned on the odometry ticks; a tick that lacks its reference
+or rotor command, or comes before the first setpoint, is left out and
+counted (``skipped_ticks``): a complete lockstep recording skips none, a
+recorder stopped mid-tick skips the last one.
+
+Beside the samples a :class:`RecordedFlight` holds the adaptive state the
+position loop publishes, when it is present: ``position_loop/gains`` (the
+PID gains in use), ``position_loop/fuzzy`` (kp0, ki0, kd0 and the rule
+activations of §III), ``position_loop/rbf`` (kp1, ki1, kd1, the Jacobian
+estimate ∂y/∂u of eq. (25), the identifier's error and its resets, §IV);
+and ``route`` and ``obstacles`` for drawing.
+
+Metadata: the launcher's ``rfpid`` metadata record, string key/values. The
+keys of :data:`REQUIRED_METADATA` must be present; ``status`` may be absent
+(status then reads ``"unknown"``), ``config_yaml`` is optional.
+
+Every problem with the input is a :class:`~rfpid_bringup.config_files.ConfigFileError`
+of one line that names the file.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from rfpid_bringup.config_files import ConfigFileError
+from rfpid_bringup.flight_metrics import ActuatorLimits, FlightSamples, compute_metrics, wrap
+from rfpid_sim.ros_interface import AXES, joint_values, odometry_estimate, reference_point, stamp_ns
+from rfpid_sim.state_estimate import quaternion_to_euler
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+METADATA_NAME = "rfpid"
+REQUIRED_METADATA = ("case", "controller", "seed", "tick_ns", "rotor_speed_max_radps", "thrust_min_n",
+                     "thrust_max_n", "hover_rotor_speed_radps")
+# Topics (relative to the vehicle's namespace) without which a flight cannot be analysed.
+REQUIRED_TOPICS = ("odom", "reference", "attitude_setpoint", "thrust_setpoint", "rotor_command")
+OPTIONAL_TOPICS = ("position_loop/gains", "position_loop/fuzzy", "position_loop/rbf", "route", "obstacles")
+EULER_NAMES = ("roll", "pitch", "yaw")
+GAIN_NAMES = ("kp", "ki", "kd")
+
+# Defaults of analyze(); see its docstring.
+ATTITUDE_SPLIT_S = 2.0
+SETTLING_BAND_FRACTION = 0.05
+SETTLING_BAND_MIN_M = 0.05
+
+_MARKER_CUBE = 1  # visualization_msgs/Marker.CUBE
+
+
+@dataclass(frozen=True)
+class NamedSeries:
+    """Named values over time, one row per message of a JointState topic (``position`` field)."""
+
+    t_s: np.ndarray               # (M,)
+    names: tuple[str, ...]
+    values: np.ndarray            # (M, len(names)); NaN where a message lacked the name
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.values[:, self.names.index(name)]
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.names
+
+    def last(self) -> dict[str, float]:
+        """The values of the last message."""
+        return {n: float(v) for n, v in zip(self.names, self.values[-1])}
+
+
+@dataclass(frozen=True)
+class ObstacleBox:
+    name: str
+    min_m: tuple[float, float, float]
+    max_m: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class RecordedFlight:
+    """One flight read from an MCAP recording (see the module docstring)."""
+
+    path: Path
+    namespace: str                # "" or "/name"
+    metadata: dict[str, str]
+    case: str
+    controller: str
+    seed: int
+    status: str                   # from the metadata, "unknown" when absent
+    tick_ns: int
+    limits: ActuatorLimits
+    samples: FlightSamples
+    ticks: np.ndarray             # (N,) tick index of each sample
+    skipped_ticks: int
+    gains: NamedSeries | None = None
+    fuzzy: NamedSeries | None = None
+    rbf: NamedSeries | None = None
+    route_m: np.ndarray | None = None          # (M, 3) from the route topic
+    obstacles: tuple[ObstacleBox, ...] = field(default_factory=tuple)
+
+    @property
+    def label(self) -> str:
+        return f"{self.controller} seed {self.seed}"
+
+
+# ------------------------------------------------------------------ reading
+
+def _normalise_namespace(namespace: str) -> str:
+    ns = "/" + namespace.strip().strip("/")
+    return "" if ns == "/" else ns
+
+
+def _mcap_file(path: Path) -> Path:
+    """``path`` itself, or the single ``.mcap`` file of a rosbag2 bag folder."""
+    if path.is_dir():
+        files = sorted(path.glob("*.mcap"))
+        if len(files) != 1:
+            raise ConfigFileError(f"{path}: a folder must hold exactly one .mcap file (found {len(files)})")
+        return files[0]
+    if not path.exists():
+        raise ConfigFileError(f"{path}: file not found")
+    return path
+
+
+def _check_framing(path: Path) -> None:
+    """Refuse, with a clear reason, what is not MCAP or has no footer (a writer that died)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(len(MCAP_MAGIC))
+            size = f.seek(0, 2)
+            f.seek(max(0, size - len(MCAP_MAGIC)))
+            tail = f.read(len(MCAP_MAGIC))
+    except OSError as err:
+        raise ConfigFileError(f"{path}: cannot read ({err.strerror})") from None
+    if head != MCAP_MAGIC:
+        raise ConfigFileError(f"{path}: not an MCAP file (it does not start with the MCAP magic)")
+    if size < 2 * len(MCAP_MAGIC) or tail != MCAP_MAGIC:
+        raise ConfigFileError(f"{path}: truncated MCAP file (no footer: the recorder did not finish); "
+                              f"rebuild it with rfpid_bringup.mcap_recovery.recover")
+
+
+def _parse_metadata(path: Path, md: dict[str, str] | None) -> tuple[dict[str, str], dict[str, Any]]:
+    if md is None:
+        raise ConfigFileError(f"{path}: no '{METADATA_NAME}' metadata record (the launcher writes it; "
+                              f"needed keys: {', '.join(REQUIRED_METADATA)})")
+    missing = [k for k in REQUIRED_METADATA if k not in md]
+    if missing:
+        raise ConfigFileError(f"{path}: metadata '{METADATA_NAME}' lacks key(s) {', '.join(missing)}")
+    out: dict[str, Any] = {"case": md["case"], "controller": md["controller"],
+                           "status": md.get("status", "unknown") or "unknown"}
+    for key in ("seed", "tick_ns"):
+        try:
+            out[key] = int(md[key])
+        except ValueError:
+            raise ConfigFileError(f"{path}: metadata key {key!r} is not an integer ({md[key]!r})") from None
+    if out["tick_ns"] <= 0:
+        raise ConfigFileError(f"{path}: metadata key 'tick_ns' must be positive (got {out['tick_ns']})")
+    for key in ("rotor_speed_max_radps", "thrust_min_n", "thrust_max_n", "hover_rotor_speed_radps"):
+        try:
+            value = float(md[key])
+        except ValueError:
+            value = math.nan
+        if not math.isfinite(value):
+            raise ConfigFileError(f"{path}: metadata key {key!r} is not a finite number ({md[key]!r})")
+        out[key] = value
+    return dict(md), out
+
+
+def _find_namespace(path: Path, topics: Iterable[str], namespace: str | None) -> str:
+    topics = set(topics)
+    if namespace is not None:
+        return _normalise_namespace(namespace)
+    candidates = sorted(t[: -len("/odom")] for t in topics if t.endswith("/odom"))
+    if len(candidates) > 1:
+        raise ConfigFileError(f"{path}: several namespaces have an odom topic ({', '.join(c or '/' for c in candidates)}); "
+                              f"choose one with --namespace")
+    return candidates[0] if candidates else ""
+
+
+def _named_series(path: Path, topic: str, msgs: list) -> NamedSeries | None:
+    if not msgs:
+        return None
+    names: list[str] = []
+    seen: set[str] = set()
+    rows = []
+    for m in msgs:
+        values = joint_values(m, "position")
+        for n in values:
+            if n not in seen:
+                seen.add(n)
+                names.append(n)
+        rows.append(values)
+    table = np.full((len(rows), len(names)), np.nan)
+    index = {n: j for j, n in enumerate(names)}
+    for i, values in enumerate(rows):
+        for n, v in values.items():
+            table[i, index[n]] = v
+    t = np.array([stamp_ns(m.header.stamp) for m in msgs], dtype=np.int64) / 1e9
+    return NamedSeries(t, tuple(names), table)
+
+
+def _obstacles(msg) -> tuple[ObstacleBox, ...]:
+    boxes = []
+    for m in msg.markers:
+        if int(m.type) != _MARKER_CUBE:
+            continue
+        c = (m.pose.position.x, m.pose.position.y, m.pose.position.z)
+        half = (0.5 * m.scale.x, 0.5 * m.scale.y, 0.5 * m.scale.z)
+        boxes.append(ObstacleBox(m.text or f"{m.ns}/{m.id}",
+                                 tuple(float(a - h) for a, h in zip(c, half)),
+                                 tuple(float(a + h) for a, h in zip(c, half))))
+    return tuple(boxes)
+
+
+def _read(path: Path, namespace: str | None):
+    """Metadata, namespace and the decoded messages by relative topic name, in log-time order."""
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        md = None
+        for record in reader.iter_metadata():
+            if record.name == METADATA_NAME:
+                md = dict(record.metadata)
+        summary = reader.get_summary()
+        channels = summary.channels.values() if summary is not None else ()
+        all_topics = {c.topic for c in channels}
+        ns = _find_namespace(path, all_topics, namespace)
+        wanted = {f"{ns}/{t}": t for t in REQUIRED_TOPICS + OPTIONAL_TOPICS}
+        missing = [t for t in REQUIRED_TOPICS if f"{ns}/{t}" not in all_topics]
+        if missing:
+            where = f" in namespace {ns}" if ns else ""
+            raise ConfigFileError(f"{path}: missing topic(s){where}: {', '.join(missing)}")
+        messages: dict[str, list] = {t: [] for t in wanted.values()}
+        for _schema, channel, _message, decoded in reader.iter_decoded_messages(
+                topics=[t for t in wanted if t in all_topics], log_time_order=True):
+            messages[wanted[channel.topic]].append(decoded)
+    return md, ns, messages
+
+
+def load_flight(path: str | Path, namespace: str | None = None) -> RecordedFlight:
+    """Read one recorded flight. ``namespace``: the vehicle's namespace (``"uav1"`` or
+    ``"/uav1"``; ``""`` for none); ``None`` finds the one namespace that has ``odom``.
+
+    Raises ConfigFileError (one line naming the file) for a missing, non-MCAP,
+    truncated or damaged file, missing metadata keys, missing topics, or a
+    recording without two complete ticks."""
+    path = _mcap_file(Path(path))
+    _check_framing(path)
+    try:
+        md, ns, msgs = _read(path, namespace)
+    except ConfigFileError:
+        raise
+    except (McapError, struct.error, EOFError, OSError, ValueError, RuntimeError) as err:
+        # Damaged inside (bad chunk, CRC, record length, undecodable message): one line, no traceback.
+        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise ConfigFileError(f"{path}: damaged MCAP file ({type(err).__name__}: {reason})") from None
+    raw_md, meta = _parse_metadata(path, md)
+    tick = meta["tick_ns"]
+
+    def by_tick(topic: str) -> dict[int, Any]:
+        out: dict[int, Any] = {}
+        for m in msgs[topic]:
+            t = stamp_ns(m.header.stamp)
+            if t % tick == 0:
+                out.setdefault(t // tick, m)  # the first message of a tick
+        return out
+
+    odom, ref, rotor = by_tick("odom"), by_tick("reference"), by_tick("rotor_command")
+    att, thrust = by_tick("attitude_setpoint"), by_tick("thrust_setpoint")
+    att_ticks, thrust_ticks = sorted(att), sorted(thrust)
+    tick_s = tick / 1e9
+    log_t, log_p, log_ref, log_eul, log_sp, log_cmd, log_thrust, kept = [], [], [], [], [], [], [], []
+    ia = it = -1
+    skipped = 0
+    for k in sorted(odom):
+        while ia + 1 < len(att_ticks) and att_ticks[ia + 1] <= k:
+            ia += 1
+        while it + 1 < len(thrust_ticks) and thrust_ticks[it + 1] <= k:
+            it += 1
+        if k not in ref or k not in rotor or ia < 0 or it < 0:
+            skipped += 1
+            continue
+        t_k = k * tick_s
+        est = odometry_estimate(odom[k], t_k)
+        q = att[att_ticks[ia]].quaternion
+        log_t.append(t_k)
+        log_p.append(est.position_m)
+        log_ref.append(reference_point(ref[k]).position_m)
+        log_eul.append(est.euler_rad)
+        log_sp.append(quaternion_to_euler(q.w, q.x, q.y, q.z))
+        log_cmd.append(tuple(rotor[k].velocity))
+        log_thrust.append(thrust[thrust_ticks[it]].vector.z)
+        kept.append(k)
+    if len(kept) < 2:
+        raise ConfigFileError(f"{path}: fewer than 2 complete ticks (odom with reference, rotor command and "
+                              f"an earlier setpoint): {len(kept)} of {len(odom)} odometry ticks")
+    samples = FlightSamples(
+        t_s=np.array(log_t), position_m=np.array(log_p), reference_m=np.array(log_ref),
+        euler_rad=np.array(log_eul), euler_setpoint_rad=np.array(log_sp),
+        rotor_command_radps=np.array(log_cmd), thrust_setpoint_n=np.array(log_thrust))
+    limits = ActuatorLimits(meta["rotor_speed_max_radps"], meta["thrust_min_n"], meta["thrust_max_n"],
+                            meta["hover_rotor_speed_radps"])
+    route = None
+    if msgs["route"]:
+        poses = msgs["route"][-1].poses
+        route = np.array([(p.pose.position.x, p.pose.position.y, p.pose.position.z) for p in poses]).reshape(-1, 3)
+    obstacles = _obstacles(msgs["obstacles"][-1]) if msgs["obstacles"] else ()
+    return RecordedFlight(
+        path=path, namespace=ns, metadata=raw_md, case=meta["case"], controller=meta["controller"],
+        seed=meta["seed"], status=meta["status"], tick_ns=tick, limits=limits, samples=samples,
+        ticks=np.array(kept, dtype=np.int64), skipped_ticks=skipped,
+        gains=_named_series(path, "position_loop/gains", msgs["position_loop/gains"]),
+        fuzzy=_named_series(path, "position_loop/fuzzy", msgs["position_loop/fuzzy"]),
+        rbf=_named_series(path, "position_loop/rbf", msgs["position_loop/rbf"]),
+        route_m=route, obstacles=obstacles)
+
+
+# ------------------------------------------------------------------ analysis
+
+def attitude_error_rad(s: FlightSamples) -> np.ndarray:
+    """(N, 3) roll, pitch, yaw tracking error: setpoint − actual, wrapped (as compute_metrics)."""
+    return wrap(s.euler_setpoint_rad - s.euler_rad)
+
+
+def _ranges(err: np.ndarray) -> dict[str, list[float]] | None:
+    if len(err) == 0:
+        return None
+    return {n: [float(err[:, i].min()), float(err[:, i].max())] for i, n in enumerate(EULER_NAMES)}
+
+
+def axis_extent_m(s: FlightSamples) -> np.ndarray:
+    """Per-axis extent of the route: range of the reference and the start position, (3,) [m]."""
+    pts = np.vstack([s.reference_m, s.position_m[:1]])
+    return pts.max(axis=0) - pts.min(axis=0)
+
+
+def settling_times_s(s: FlightSamples, band_m: np.ndarray) -> list[float | None]:
+    """Per axis: the first sample time from which |reference − flown| stays ≤ band to the end;
+    0.0 if it never leaves the band, None if the last sample is outside it."""
+    err = np.abs(s.reference_m - s.position_m)
+    out: list[float | None] = []
+    for i in range(3):
+        outside = np.flatnonzero(err[:, i] > band_m[i])
+        if len(outside) == 0:
+            out.append(0.0)
+        elif outside[-1] == len(err) - 1:
+            out.append(None)
+        else:
+            out.append(float(s.t_s[outside[-1] + 1]))
+    return out
+
+
+def overshoot_m(s: FlightSamples) -> np.ndarray:
+    """Per axis: how far the flown position leaves the route's range on that axis, (3,) [m].
+
+    The range is that of the reference and the start position (:func:`axis_extent_m`), so for a
+    step from rest to a set point it is the classical overshoot past the set point."""
+    pts = np.vstack([s.reference_m, s.position_m[:1]])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    return np.maximum(0.0, np.maximum(s.position_m.max(axis=0) - hi, lo - s.position_m.min(axis=0)))
+
+
+def _final_state(series: NamedSeries | None, keep) -> dict[str, dict[str, float]] | None:
+    if series is None:
+        return None
+    last = series.last()
+    out: dict[str, dict[str, float]] = {}
+    for name, value in last.items():
+        axis, _, key = name.partition(".")
+        if key and keep(key):
+            out.setdefault(axis, {})[key] = value
+    return out
+
+
+def analyze(flight: RecordedFlight, *, attitude_split_s: float = ATTITUDE_SPLIT_S,
+            settling_band_fraction: float = SETTLING_BAND_FRACTION,
+            settling_band_min_m: float = SETTLING_BAND_MIN_M) -> dict:
+    """Metrics of one recorded flight: the ``rfpid run --json`` object plus the following.
+
+    * Everything of :func:`~rfpid_bringup.flight_metrics.compute_metrics` (same samples, same numbers)
+      and ``case``, ``controller``, ``seed``, ``status``, ``sim_duration_s`` as in ``rfpid run --json``.
+      Metrics are computed whatever the status; a comparison leaves failed runs out.
+    * ``attitude_error_range_start_rad`` / ``attitude_error_range_rest_rad``: roll, pitch, yaw
+      tracking-error ranges [min, max] (setpoint − actual, wrapped) over t ∈ [0, ``attitude_split_s``]
+      and over t > ``attitude_split_s`` (None if the flight ends before), the two phases the paper
+      reads off Figs. 10 and 13 (take-off transient, then tracking).
+    * ``settling_band_m``, ``settling_time_s``: per axis, band = max(``settling_band_fraction`` ×
+      the axis extent of the route (:func:`axis_extent_m`), ``settling_band_min_m``) — 5 % of the
+      extent, at least 5 cm — and the time from which the position error stays inside it
+      (:func:`settling_times_s`; None: outside at the end).
+    * ``overshoot_m``, ``overshoot_percent``: per axis, :func:`overshoot_m`, and the same as a
+      percentage of the axis extent (None for an axis the route does not move along).
+    * ``final_adaptive_state``: last published gains in use (``{axis: {kp, ki, kd}}``), fuzzy
+      outputs kp0, ki0, kd0 (rule activations left out) and RBF state (kp1, ki1, kd1,
+      rbf_jacobian, identification_error, resets); None for a topic that was not recorded.
+    * ``file``, ``namespace``, ``samples`` (N) and ``skipped_ticks``.
+    """
+    s = flight.samples
+    out: dict[str, Any] = {
+        "file": str(flight.path), "namespace": flight.namespace, "case": flight.case,
+        "controller": flight.controller, "seed": flight.seed, "status": flight.status,
+        "sim_duration_s": float(s.t_s[-1]), "samples": int(len(s.t_s)), "skipped_ticks": flight.skipped_ticks,
+    }
+    out.update(compute_metrics(s, flight.limits))
+    err = attitude_error_rad(s)
+    start = s.t_s <= attitude_split_s
+    out["attitude_split_s"] = float(attitude_split_s)
+    out["attitude_error_range_start_rad"] = _ranges(err[start])
+    out["attitude_error_range_rest_rad"] = _ranges(err[~start])
+    extent = axis_extent_m(s)
+    band = np.maximum(settling_band_fraction * extent, settling_band_min_m)
+    out["settling_band_m"] = [float(b) for b in band]
+    out["settling_time_s"] = settling_times_s(s, band)
+    over = overshoot_m(s)
+    out["overshoot_m"] = [float(v) for v in over]
+    out["overshoot_percent"] = [float(100.0 * o / e) if e > 1e-9 else None for o, e in zip(over, extent)]
+    out["final_adaptive_state"] = {
+        "gains": _final_state(flight.gains, lambda k: k in GAIN_NAMES),
+        "fuzzy": _final_state(flight.fuzzy, lambda k: not k.startswith("rule")),
+        "rbf": _final_state(flight.rbf, lambda k: True),
+    }
+    return out
+
+
+__all__ = ["NamedSeries", "ObstacleBox", "RecordedFlight", "REQUIRED_METADATA", "REQUIRED_TOPICS",
+           "analyze", "attitude_error_rad", "axis_extent_m", "load_flight", "overshoot_m", "settling_times_s"]
