@@ -17,6 +17,7 @@ import warnings
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+RULES = ROOT / "config" / "fuzzy_rules.yaml"
 for sub in ("src/rfpid_sim", "src/rfpid_control", "test"):
     sys.path.insert(0, str(ROOT / sub))
 

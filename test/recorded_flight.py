@@ -50,11 +50,29 @@ class TickTrace:
     def __init__(self, loop: ClosedLoop):
         self.ticks: list[tuple[StateEstimate, object, list[float]]] = []
         self.position_ticks: list[tuple[object, tuple]] = []  # (setpoint, gains per axis)
+        # Per position tick, what position_loop/fuzzy and position_loop/rbf carry (FPID / RFPID only).
+        self.fuzzy: list[list[float]] = []
+        self.rbf: list[list[float]] = []
+        self.fuzzy_names: tuple[str, ...] = ()
+        self.rbf_names = tuple(f"{a}.{k}" for a in AXES
+                               for k in ("kp1", "ki1", "kd1", "rbf_jacobian", "identification_error", "resets"))
         position_update, attitude_update = loop.position_loop.update, loop.attitude_loop.update
+        schedule = loop.position_loop.gain_schedule
+        mode = getattr(schedule, "mode", "pid")
 
         def on_position(est, ref):
             sp = position_update(est, ref)
             self.position_ticks.append((sp, tuple(tuple(g) for g in loop.position_loop.gains_in_use)))
+            if mode in ("fpid", "rfpid"):
+                last = schedule.last
+                if not self.fuzzy_names:
+                    n_rules = len(last[0].rule_activations)
+                    self.fuzzy_names = tuple(f"{a}.{k}" for a in AXES for k in
+                                             ("kp0", "ki0", "kd0", *(f"rule_{r:02d}" for r in range(1, n_rules + 1))))
+                self.fuzzy.append([float(v) for c in last for v in (*c.k0, *c.rule_activations)])
+                if mode == "rfpid":
+                    self.rbf.append([float(v) for c in last for v in
+                                     (*c.k1, c.rbf_jacobian, c.identification_error, c.rbf_resets)])
             return sp
 
         def on_attitude(est, sp):
@@ -113,6 +131,11 @@ def write_recording(result: RunResult, path: str | Path, namespace: str = "", *,
         setpoints = [(t[1].quaternion_wxyz, t[1].thrust_n) for t in ticks]
         commands = [t[2] for t in ticks]
         gains = [g for _, g in trace.position_ticks]
+        extra_joint_states = dict(extra_joint_states or {})
+        if trace.fuzzy:
+            extra_joint_states.setdefault("position_loop/fuzzy", (trace.fuzzy_names, np.array(trace.fuzzy)))
+        if trace.rbf:
+            extra_joint_states.setdefault("position_loop/rbf", (trace.rbf_names, np.array(trace.rbf)))
     else:
         estimates = [StateEstimate(float(samples.t_s[k]), tuple(samples.position_m[k]),
                                    euler_to_quaternion(*samples.euler_rad[k]), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))

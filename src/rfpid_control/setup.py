@@ -11,7 +11,7 @@ DATA_FILES = [
 
 # Executables: every node and tool has a console script; setup.cfg puts them in
 # lib/<package> so that `ros2 run rfpid_control <exe>` finds them after `colcon build`.
-CONSOLE_SCRIPTS = []
+CONSOLE_SCRIPTS = ['rfpid_position_loop = rfpid_control.position_loop_node:main', 'rfpid_attitude_loop = rfpid_control.attitude_loop_node:main']
 
 setup(
     name=PACKAGE,

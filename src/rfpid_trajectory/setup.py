@@ -11,7 +11,7 @@ DATA_FILES = [
 
 # Executables: every node and tool has a console script; setup.cfg puts them in
 # lib/<package> so that `ros2 run rfpid_trajectory <exe>` finds them after `colcon build`.
-CONSOLE_SCRIPTS = []
+CONSOLE_SCRIPTS = ['rfpid_trajectory = rfpid_trajectory.trajectory_node:main']
 
 setup(
     name=PACKAGE,

@@ -78,10 +78,30 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (default: results/compare-<UTC time>)")
     cmp_.add_argument("--json", action="store_true", help="print the JSON document instead of the Markdown")
     _add_common(cmp_)
+
+    launch = sub.add_parser(
+        "launch", help="fly one route through the ROS 2 node graph (one process per node)",
+        description="Start the plant, trajectory, position-loop and attitude-loop nodes as separate processes "
+                    "in an isolated ROS_DOMAIN_ID with localhost-only discovery, fly the route in lockstep sim "
+                    "time (or paced to the wall clock with --real-time), print the same metrics as `rfpid run`, "
+                    "and tear the graph down. If a node dies, name it with its last log lines and exit 1. Node "
+                    "logs go to runs/logs/<time>/ (or --log-dir).")
+    launch.add_argument("--case", required=True, choices=CASES, help="reference route")
+    launch.add_argument("--controller", default="pid", choices=CONTROLLERS, help="position-loop controller (default: pid)")
+    launch.add_argument("--seed", type=int, default=0, help="seed of the air-drag sequence (vehicle i gets seed + i)")
+    launch.add_argument("--duration", type=float, default=None, metavar="S", help="flight time in sim seconds (default: the route's)")
+    launch.add_argument("--real-time", action="store_true", help="pace the plant to the wall clock; reports loop-period jitter and deadline misses")
+    launch.add_argument("--vehicles", type=int, default=1, metavar="N", help="fly N vehicles in one graph under namespaces /uav1 ... /uavN")
+    launch.add_argument("--domain-id", type=int, default=None, metavar="ID", help="ROS_DOMAIN_ID (default: a free one)")
+    launch.add_argument("--no-localhost-only", dest="localhost_only", action="store_false",
+                        help="let discovery leave this machine (default: localhost only)")
+    launch.add_argument("--log-dir", type=Path, default=None, metavar="DIR", help="node logs (default: runs/logs/<UTC time>)")
+    launch.add_argument("--json", action="store_true", help="print one JSON object (per vehicle: {\"vehicles\": [...]})")
+    _add_common(launch)
     return parser
 
 
-def _print_summary(summary: dict) -> None:
+def print_summary(summary: dict) -> None:
     print(f"case {summary['case']}, controller {summary['controller']}, seed {summary['seed']}: "
           f"{summary['sim_duration_s']:.2f} s simulated, status: {summary['status']}")
     if summary["status"] != "ok":
@@ -114,7 +134,7 @@ def cmd_run(args) -> int:
     if args.json:
         print(json.dumps(summary))
     else:
-        _print_summary(summary)
+        print_summary(summary)
     return 0 if result.status == "ok" else EXIT_FLIGHT_FAILED
 
 
@@ -149,7 +169,24 @@ def cmd_compare(args) -> int:
     return 0
 
 
-COMMANDS = {"run": cmd_run, "compare": cmd_compare}
+def cmd_launch(args) -> int:
+    from rfpid_bringup.launcher import LaunchError, launch_flight, print_launch
+
+    try:
+        result = launch_flight(args.config_dir or default_config_dir(), args.case, args.controller, args.seed,
+                               args.duration, real_time=args.real_time, vehicles=args.vehicles,
+                               log_dir=args.log_dir, domain_id=args.domain_id, localhost_only=args.localhost_only,
+                               progress=sys.stderr.isatty() or "RFPID_PROGRESS" in os.environ)
+    except LaunchError as err:
+        print(f"rfpid launch: error: {err}", file=sys.stderr)
+        if err.detail:
+            print(err.detail, file=sys.stderr)
+        return EXIT_FLIGHT_FAILED
+    print_launch(result, args.json)
+    return 0 if all(v.status == "ok" for v in result.vehicles) else EXIT_FLIGHT_FAILED
+
+
+COMMANDS = {"run": cmd_run, "compare": cmd_compare, "launch": cmd_launch}
 
 
 def main(argv: list[str] | None = None) -> int:

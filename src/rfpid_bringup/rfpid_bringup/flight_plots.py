@@ -35,6 +35,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from rfpid_bringup.run_analysis import ATTITUDE_SPLIT_S, EULER_NAMES, GAIN_NAMES, RecordedFlight, attitude_error_rad
 
@@ -87,7 +88,7 @@ def _legend(fig: Figure, flights: Sequence[RecordedFlight], reference: bool = Tr
     for c, runs in _by_controller(flights).items():
         handles.append(Line2D([], [], color=colours[c], linewidth=2.0, label=_legend_label(c, runs)))
     handles.extend(extra)
-    fig.legend(handles=handles, loc="upper center", ncol=min(len(handles), 4), frameon=False,
+    fig.legend(handles=handles, loc="upper center", ncol=min(len(handles), 5), frameon=False,
                bbox_to_anchor=(0.5, 0.965), fontsize=9)
 
 
@@ -102,14 +103,14 @@ def _save(fig: Figure, path: str | Path) -> Path:
     return path
 
 
-def _box_edges(lo, hi):
-    """The 12 edges of an axis-aligned box, as (2, 3) segments."""
+def _box_faces(lo, hi):
+    """The 6 faces of an axis-aligned box, as (4, 3) corner lists."""
     x0, y0, z0 = lo
     x1, y1, z1 = hi
     c = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
                   [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]])
-    pairs = [(0, 1), (1, 2), (2, 3), (3, 0), (4, 5), (5, 6), (6, 7), (7, 4), (0, 4), (1, 5), (2, 6), (3, 7)]
-    return [c[[a, b]] for a, b in pairs]
+    quads = [(0, 1, 2, 3), (4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
+    return [c[list(q)] for q in quads]
 
 
 def plot_routes(flights: Sequence[RecordedFlight], path: str | Path) -> Path:
@@ -122,9 +123,11 @@ def plot_routes(flights: Sequence[RecordedFlight], path: str | Path) -> Path:
     ref = flights[0].samples.reference_m
     obstacles = next((f.obstacles for f in flights if f.obstacles), ())
     extra = []
+    if obstacles:
+        ax3.add_collection3d(Poly3DCollection([face for b in obstacles for face in _box_faces(b.min_m, b.max_m)],
+                                              facecolor=(0.6, 0.6, 0.6, 0.18), edgecolor=(0.4, 0.4, 0.4, 0.5),
+                                              linewidth=0.5))
     for box in obstacles:
-        for seg in _box_edges(box.min_m, box.max_m):
-            ax3.plot(seg[:, 0], seg[:, 1], seg[:, 2], color="0.55", linewidth=0.6)
         top.add_patch(Rectangle(box.min_m[:2], box.max_m[0] - box.min_m[0], box.max_m[1] - box.min_m[1],
                                 facecolor="0.85", edgecolor="0.55", linewidth=0.6, zorder=0))
     if obstacles:
@@ -137,11 +140,12 @@ def plot_routes(flights: Sequence[RecordedFlight], path: str | Path) -> Path:
             p = f.samples.position_m
             ax3.plot(p[:, 0], p[:, 1], p[:, 2], color=colours[c], **style)
             top.plot(p[:, 0], p[:, 1], color=colours[c], zorder=2, **style)
-    start = flights[0].samples.position_m[0]
-    for ax in (ax3, top):
-        pt = start if ax is ax3 else start[:2]
-        ax.scatter(*pt, color="black", marker="o", s=25, zorder=4)
-    extra.append(Line2D([], [], color="black", marker="o", linestyle="none", markersize=5, label="take-off point"))
+    start, end = flights[0].samples.position_m[0], ref[-1]
+    for ax, n in ((ax3, 3), (top, 2)):
+        ax.scatter(*start[:n], color="black", marker="o", s=25, zorder=4)
+        ax.scatter(*end[:n], color="black", marker="s", s=25, zorder=4)
+    extra += [Line2D([], [], color="black", marker="o", linestyle="none", markersize=5, label="take-off point"),
+              Line2D([], [], color="black", marker="s", linestyle="none", markersize=5, label="reference end")]
     pts = np.vstack([ref] + [f.samples.position_m for f in flights])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     span = np.maximum(hi - lo, 1e-3)

@@ -51,7 +51,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 from rfpid_bringup.config_files import ConfigFileError
 from rfpid_bringup.flight_metrics import ActuatorLimits, FlightSamples, compute_metrics, wrap
-from rfpid_sim.ros_interface import AXES, joint_values, odometry_estimate, reference_point, stamp_ns
+from rfpid_sim.ros_interface import joint_values, odometry_estimate, reference_point, stamp_ns
 from rfpid_sim.state_estimate import quaternion_to_euler
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -70,6 +70,17 @@ SETTLING_BAND_FRACTION = 0.05
 SETTLING_BAND_MIN_M = 0.05
 
 _MARKER_CUBE = 1  # visualization_msgs/Marker.CUBE
+
+# What the mcap reader raises on a damaged file: its own errors (bad magic, record length, CRC,
+# undecodable message), short reads, and the decompressors' errors.
+_READ_ERRORS: tuple[type[BaseException], ...] = (McapError, struct.error, EOFError, OSError, ValueError,
+                                                  RuntimeError, KeyError, IndexError)
+try:
+    import zstandard
+
+    _READ_ERRORS += (zstandard.ZstdError,)
+except ImportError:  # pragma: no cover - mcap depends on it
+    pass
 
 
 @dataclass(frozen=True)
@@ -199,9 +210,10 @@ def _find_namespace(path: Path, topics: Iterable[str], namespace: str | None) ->
     return candidates[0] if candidates else ""
 
 
-def _named_series(path: Path, topic: str, msgs: list) -> NamedSeries | None:
+def _named_series(msgs: list) -> NamedSeries | None:
     if not msgs:
         return None
+    msgs = sorted(msgs, key=lambda m: stamp_ns(m.header.stamp))
     names: list[str] = []
     seen: set[str] = set()
     rows = []
@@ -235,15 +247,18 @@ def _obstacles(msg) -> tuple[ObstacleBox, ...]:
 
 
 def _read(path: Path, namespace: str | None):
-    """Metadata, namespace and the decoded messages by relative topic name, in log-time order."""
+    """Parsed metadata, namespace and the decoded messages by relative topic name, in file order."""
     with open(path, "rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
         md = None
         for record in reader.iter_metadata():
             if record.name == METADATA_NAME:
                 md = dict(record.metadata)
+        parsed = _parse_metadata(path, md)
         summary = reader.get_summary()
-        channels = summary.channels.values() if summary is not None else ()
+        if summary is None:
+            raise ConfigFileError(f"{path}: MCAP file without a summary section (cannot list its topics)")
+        channels = summary.channels.values()
         all_topics = {c.topic for c in channels}
         ns = _find_namespace(path, all_topics, namespace)
         wanted = {f"{ns}/{t}": t for t in REQUIRED_TOPICS + OPTIONAL_TOPICS}
@@ -252,10 +267,12 @@ def _read(path: Path, namespace: str | None):
             where = f" in namespace {ns}" if ns else ""
             raise ConfigFileError(f"{path}: missing topic(s){where}: {', '.join(missing)}")
         messages: dict[str, list] = {t: [] for t in wanted.values()}
+        # File order is enough (samples are indexed by tick, series sorted by stamp) and skips the
+        # reader's merge of overlapping chunks.
         for _schema, channel, _message, decoded in reader.iter_decoded_messages(
-                topics=[t for t in wanted if t in all_topics], log_time_order=True):
+                topics=[t for t in wanted if t in all_topics], log_time_order=False):
             messages[wanted[channel.topic]].append(decoded)
-    return md, ns, messages
+    return parsed, ns, messages
 
 
 def load_flight(path: str | Path, namespace: str | None = None) -> RecordedFlight:
@@ -268,14 +285,13 @@ def load_flight(path: str | Path, namespace: str | None = None) -> RecordedFligh
     path = _mcap_file(Path(path))
     _check_framing(path)
     try:
-        md, ns, msgs = _read(path, namespace)
+        (raw_md, meta), ns, msgs = _read(path, namespace)
     except ConfigFileError:
         raise
-    except (McapError, struct.error, EOFError, OSError, ValueError, RuntimeError) as err:
+    except _READ_ERRORS as err:
         # Damaged inside (bad chunk, CRC, record length, undecodable message): one line, no traceback.
         reason = str(err).splitlines()[0] if str(err) else type(err).__name__
         raise ConfigFileError(f"{path}: damaged MCAP file ({type(err).__name__}: {reason})") from None
-    raw_md, meta = _parse_metadata(path, md)
     tick = meta["tick_ns"]
 
     def by_tick(topic: str) -> dict[int, Any]:
@@ -330,9 +346,9 @@ def load_flight(path: str | Path, namespace: str | None = None) -> RecordedFligh
         path=path, namespace=ns, metadata=raw_md, case=meta["case"], controller=meta["controller"],
         seed=meta["seed"], status=meta["status"], tick_ns=tick, limits=limits, samples=samples,
         ticks=np.array(kept, dtype=np.int64), skipped_ticks=skipped,
-        gains=_named_series(path, "position_loop/gains", msgs["position_loop/gains"]),
-        fuzzy=_named_series(path, "position_loop/fuzzy", msgs["position_loop/fuzzy"]),
-        rbf=_named_series(path, "position_loop/rbf", msgs["position_loop/rbf"]),
+        gains=_named_series(msgs["position_loop/gains"]),
+        fuzzy=_named_series(msgs["position_loop/fuzzy"]),
+        rbf=_named_series(msgs["position_loop/rbf"]),
         route_m=route, obstacles=obstacles)
 
 

@@ -58,17 +58,22 @@ class AttitudeLoop:
     """Attitude and body-rate loops at ``attitude_rate_hz``; see the module docstring."""
 
     def __init__(self, config: AttitudeLoopConfig, airframe: QuadrotorParams, dt_s: float):
-        self.config = config
         self.dt_s = float(dt_s)
         self.inertia = tuple(airframe.inertia_kgm2)
         self.mixer = RotorMixer(airframe.arm_length_m, airframe.thrust_coefficient,
                                 airframe.torque_coefficient, airframe.rotor_speed_max_radps)
-        c = config
-        self.rate_pid = [PidAxis(c.rate_kp[i], c.rate_ki[i], c.rate_kd[i], c.max_angular_accel_radps2,
-                                 c.rate_integral_limit_radps2) for i in range(3)]
+        self.rate_pid = [PidAxis(0.0, 0.0, 0.0) for _ in range(3)]
+        self.apply_config(config)
         self._last_rate: list[float] | None = None
         self.rate_setpoint_radps = [0.0, 0.0, 0.0]
         self.torque_nm = [0.0, 0.0, 0.0]
+
+    def apply_config(self, c: AttitudeLoopConfig) -> None:
+        """Take the gains and limits of ``c`` (at start-up, or changed while flying; integrals kept)."""
+        self.config = c
+        for i, pid in enumerate(self.rate_pid):
+            pid.kp, pid.ki, pid.kd = c.rate_kp[i], c.rate_ki[i], c.rate_kd[i]
+            pid.output_limit, pid.integral_limit = c.max_angular_accel_radps2, c.rate_integral_limit_radps2
 
     def reset(self) -> None:
         for pid in self.rate_pid:

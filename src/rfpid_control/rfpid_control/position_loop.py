@@ -105,16 +105,12 @@ class PositionLoop:
     """Position and velocity loops at ``position_rate_hz``; see the module docstring."""
 
     def __init__(self, config: PositionLoopConfig, airframe: QuadrotorParams, dt_s: float):
-        self.config = config
         self.airframe = airframe
         self.dt_s = float(dt_s)
+        self.position_pid = [PidAxis(0.0, 0.0, 0.0) for _ in range(3)]
+        self.velocity_pid = [PidAxis(0.0, 0.0, 0.0) for _ in range(3)]
+        self.apply_config(config)
         c = config
-        self.position_pid = [PidAxis(c.position_kp[i], c.position_ki[i], c.position_kd[i],
-                                     c.max_speed_z_mps if i == 2 else c.max_speed_xy_mps,
-                                     c.position_integral_limit_mps) for i in range(3)]
-        self.velocity_pid = [PidAxis(c.velocity_kp[i], c.velocity_ki[i], c.velocity_kd[i],
-                                     c.max_accel_z_mps2 if i == 2 else c.max_accel_xy_mps2,
-                                     c.velocity_integral_limit_mps2) for i in range(3)]
         self.gain_schedule: GainSchedule | None = None            # position PID gains (FPID/RFPID)
         self.velocity_gain_schedule: GainSchedule | None = None   # velocity PID gains, if scheduled
         self.gains_in_use = [(c.position_kp[i], c.position_ki[i], c.position_kd[i]) for i in range(3)]
@@ -122,6 +118,17 @@ class PositionLoop:
         self._hold_yaw: float | None = None
         self.velocity_setpoint_mps = [0.0, 0.0, 0.0]
         self.accel_command_mps2 = [0.0, 0.0, 0.0]
+
+    def apply_config(self, c: PositionLoopConfig) -> None:
+        """Take the gains and limits of ``c`` (at start-up, or changed while flying; integrals kept)."""
+        self.config = c
+        for i in range(3):
+            p, v = self.position_pid[i], self.velocity_pid[i]
+            p.kp, p.ki, p.kd = c.position_kp[i], c.position_ki[i], c.position_kd[i]
+            v.kp, v.ki, v.kd = c.velocity_kp[i], c.velocity_ki[i], c.velocity_kd[i]
+            p.output_limit = c.max_speed_z_mps if i == 2 else c.max_speed_xy_mps
+            v.output_limit = c.max_accel_z_mps2 if i == 2 else c.max_accel_xy_mps2
+            p.integral_limit, v.integral_limit = c.position_integral_limit_mps, c.velocity_integral_limit_mps2
 
     def reset(self) -> None:
         for pid in self.position_pid + self.velocity_pid:

@@ -1,0 +1,261 @@
+"""``rfpid launch``: the node graph of one flight, each node its own process.
+
+What ``ros2 launch`` would do, for machines without it:
+
+1. validate the whole configuration as a headless run does (same files, same
+   errors) and write the run's overrides (case, controller, seed, duration,
+   mode) into a parameters file of its own, passed after ``config/*.yaml``;
+2. pick an isolated ``ROS_DOMAIN_ID`` with localhost-only discovery (unless
+   told otherwise) for the nodes and for this process;
+3. start the trajectory, position-loop and attitude-loop nodes of every
+   vehicle (namespaces ``uav1``, ``uav2``, … when ``vehicles > 1``) with
+   ``--ros-args`` (params files, namespace, ``use_sim_time``), then, once
+   their topics are up, the plants, which wait until every subscriber is
+   matched before tick 0;
+4. watch the flight (a :class:`FlightMonitor` per vehicle in this process),
+   showing progress, until each plant reports ``ok`` or ``failed``;
+5. tear everything down (SIGINT, then SIGTERM, then SIGKILL after timeouts).
+   If a node dies, say which, with its last log lines, stop the rest and fail.
+
+The metrics are computed from the published messages by the same function
+as ``rfpid run``; in lockstep the flight itself equals the headless one.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from rfpid_bringup.config_files import PARAMETER_FILES, ConfigFileError
+from rfpid_bringup.flight_metrics import FlightSamples, compute_metrics
+from rfpid_bringup.headless_run import RunSetup, actuator_limits, load_run_setup
+from rfpid_bringup.process_supervisor import NodeExit, ProcessGroup, ros_args
+from rfpid_bringup.ros_environment import isolated_ros_env, pick_domain_id
+from rfpid_sim.ros_interface import tick_ns
+
+NODE_MODULES = {  # node name → module run with ``python -m``
+    "trajectory": "rfpid_trajectory.trajectory_node",
+    "position_loop": "rfpid_control.position_loop_node",
+    "attitude_loop": "rfpid_control.attitude_loop_node",
+    "plant": "rfpid_sim.plant_node",
+}
+
+
+class LaunchError(Exception):
+    """The graph could not run: a node died or did not come up. One line plus context."""
+
+    def __init__(self, message: str, detail: str = ""):
+        super().__init__(message)
+        self.detail = detail
+
+
+@dataclass
+class VehicleResult:
+    namespace: str
+    status: str
+    samples: FlightSamples | None
+    metrics: dict = field(default_factory=dict)
+    plant_status: dict = field(default_factory=dict)
+
+
+@dataclass
+class LaunchResult:
+    setup: RunSetup
+    vehicles: list[VehicleResult]
+    log_dir: Path
+    domain_id: int
+    wall_s: float
+
+    def summaries(self) -> list[dict]:
+        """One ``rfpid run --json``-shaped object per vehicle (plus ``namespace``, ``mode``)."""
+        out = []
+        for i, v in enumerate(self.vehicles):
+            s = {"case": self.setup.case, "controller": self.setup.controller, "seed": self.setup.seed + i,
+                 "namespace": v.namespace or "/", "mode": "graph",
+                 "sim_duration_s": float(v.samples.t_s[-1]) if v.samples is not None else v.plant_status.get("t_s", 0.0),
+                 "status": v.status}
+            for k in ("reference_length_m", "flown_length_m", "length_ratio", "rmse_m", "rmse_xyz_m", "max_error_m",
+                      "attitude_error_range_rad", "control_effort_rms_radps", "saturation_time_s"):
+                s[k] = v.metrics.get(k) if v.status == "ok" else None
+            for k in ("period_p50_ms", "period_p99_ms", "period_max_ms", "deadline_misses", "bad_commands"):
+                if k in v.plant_status:
+                    s[k] = v.plant_status[k]
+            s["wall_s"] = self.wall_s
+            out.append(s)
+        return out
+
+
+def run_overrides(setup: RunSetup, real_time: bool, vehicle: int) -> dict:
+    """The ``ros__parameters`` this run sets on top of config/*.yaml, per node."""
+    config_dir = str(Path(setup.config_dir).resolve())
+    seed = setup.seed + vehicle
+    return {
+        "/**": {"ros__parameters": {"use_sim_time": True}},
+        "plant": {"ros__parameters": {"seed": seed, "duration_s": setup.duration_s, "real_time": real_time,
+                                      "publish_clock": vehicle == 0, "use_sim_time": False}},
+        "trajectory": {"ros__parameters": {"case": setup.case, "config_dir": config_dir}},
+        "position_loop": {"ros__parameters": {"controller": setup.controller, "seed": seed, "config_dir": config_dir,
+                                              "real_time": real_time}},
+        "attitude_loop": {"ros__parameters": {"real_time": real_time}},
+    }
+
+
+def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, duration_s: float | None = None,
+                  *, real_time: bool = False, vehicles: int = 1, log_dir: Path | None = None,
+                  domain_id: int | None = None, localhost_only: bool = True, progress: bool = True,
+                  extra_processes=(), startup_timeout_s: float = 30.0, stall_timeout_s: float = 30.0,
+                  on_group=None) -> LaunchResult:
+    """Run one flight through the node graph; see the module docstring.
+
+    ``extra_processes``: ``(name, argv)`` started with the graph before the
+    plants (e.g. a recorder); ``on_group(group, env)`` is called once they run.
+    """
+    import os
+
+    if vehicles < 1:
+        raise ConfigFileError(f"vehicles: must be at least 1 (got {vehicles})")
+    setup = load_run_setup(config_dir, case, controller, seed, duration_s)
+    log_dir = Path(log_dir or Path("runs") / "logs" / time.strftime("%Y%m%dT%H%M%SZ", time.gmtime()))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    domain = pick_domain_id() if domain_id is None else domain_id
+    env = isolated_ros_env(domain) if localhost_only else {**os.environ, "ROS_DOMAIN_ID": str(domain)}
+    namespaces = [""] if vehicles == 1 else [f"/uav{i + 1}" for i in range(vehicles)]
+    files = [str(Path(config_dir).resolve() / name) for name in PARAMETER_FILES]
+    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION"):
+        if key in env:
+            os.environ[key] = env[key]
+        else:
+            os.environ.pop(key, None)
+    import rclpy
+    from rclpy.node import Node
+
+    from rfpid_bringup.flight_monitor import FlightMonitor
+
+    t0 = time.monotonic()
+    timing = setup.timing
+    n_ticks = int(round(setup.duration_s / timing.tick_s))
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = Node("rfpid_launch", context=context)
+    monitors = [FlightMonitor(node, ns, tick_ns(timing.attitude_rate_hz), timing.ticks_per_position_update)
+                for ns in namespaces]
+    from rclpy.executors import SingleThreadedExecutor
+
+    executor = _Spinner(SingleThreadedExecutor(context=context))
+    executor.executor.add_node(node)
+    try:
+        with ProcessGroup(log_dir, env=env) as group:
+            for i, ns in enumerate(namespaces):
+                overrides = log_dir / f"run_overrides{ns.replace('/', '_')}.yaml"
+                overrides.write_text(yaml.safe_dump(run_overrides(setup, real_time, i)))
+                for name in ("trajectory", "position_loop", "attitude_loop"):
+                    group.start(_proc_name(name, ns), _node_argv(name, ns, files + [str(overrides)]))
+            for name, argv in extra_processes:
+                group.start(name, argv)
+            _wait(executor, group, lambda: all(m.connected() for m in monitors), startup_timeout_s,
+                  "the graph did not connect")
+            if on_group is not None:
+                on_group(group, env)
+            subscribers = 4 + len(extra_processes)  # trajectory, position, attitude, monitor, extras
+            for i, ns in enumerate(namespaces):
+                overrides = log_dir / f"run_overrides{ns.replace('/', '_')}.yaml"
+                group.start(_proc_name("plant", ns), _node_argv("plant", ns, files + [str(overrides)],
+                                                               {"start_when_subscribed": subscribers}))
+            _fly(executor, group, monitors, n_ticks, progress, stall_timeout_s, real_time)
+            results = []
+            for m in monitors:
+                state = m.status.get("state")
+                status = "ok" if state == "ok" else m.status.get("reason") or f"plant state {state}"
+                last = m.status.get("tick", n_ticks)
+                samples = None
+                if status == "ok":
+                    _wait(executor, group, lambda: m.missing(last) is None, 10.0,
+                          lambda: f"the monitor did not get every message ({m.missing(last)})")
+                    samples = m.samples(last, timing.tick_s)
+                metrics = compute_metrics(samples, actuator_limits(setup)) if samples is not None else {}
+                results.append(VehicleResult(m.ns, status, samples, metrics, dict(m.status)))
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    return LaunchResult(setup, results, log_dir, domain, time.monotonic() - t0)
+
+
+class _Spinner:
+    """``spin_for(t)``: run every ready callback for ``t`` seconds (spin_once runs just one)."""
+
+    def __init__(self, executor):
+        self.executor = executor
+
+    def spin_once(self, timeout_sec: float) -> None:
+        from rclpy.task import Future
+
+        self.executor.spin_until_future_complete(Future(), timeout_sec=timeout_sec)
+
+    def shutdown(self) -> None:
+        self.executor.shutdown()
+
+
+def _proc_name(name: str, ns: str) -> str:
+    return f"{ns.strip('/')}.{name}" if ns else name
+
+
+def _node_argv(name: str, ns: str, params_files: list[str], params: dict | None = None) -> list[str]:
+    return [sys.executable, "-m", NODE_MODULES[name],
+            *ros_args(params_files=params_files, namespace=ns or None, params=params)]
+
+
+def _check_group(group: ProcessGroup) -> None:
+    exits = group.exited()
+    if exits:
+        dead: NodeExit = exits[0]
+        raise LaunchError(f"node '{dead.name}' died ({dead.returncode})", str(dead))
+
+
+def _wait(executor, group, done, timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not done():
+        _check_group(group)
+        if time.monotonic() > deadline:
+            raise LaunchError(f"{what() if callable(what) else what} within {timeout_s:g} s")
+        executor.spin_once(timeout_sec=0.05)
+
+
+def _fly(executor, group, monitors, n_ticks: int, progress: bool, stall_timeout_s: float, real_time: bool) -> None:
+    from tqdm import tqdm
+
+    with tqdm(total=n_ticks, desc="sim ticks", unit="tick", file=sys.stderr, disable=not progress,
+              mininterval=0.5) as bar:
+        last_progress, last_tick = time.monotonic(), -1
+        while any(m.status.get("state") in ("starting", "running") for m in monitors):
+            _check_group(group)
+            executor.spin_once(timeout_sec=0.05)
+            tick = min(m.latest_tick for m in monitors)
+            if tick > last_tick:
+                bar.n = max(tick, 0)
+                bar.refresh()
+                last_tick, last_progress = tick, time.monotonic()
+            elif time.monotonic() - last_progress > stall_timeout_s:
+                raise LaunchError(f"the flight stalled at tick {last_tick} for {stall_timeout_s:g} s")
+
+
+def print_launch(result: LaunchResult, as_json: bool) -> None:
+    summaries = result.summaries()
+    if as_json:
+        print(json.dumps(summaries[0] if len(summaries) == 1 else {"vehicles": summaries}))
+        return
+    from rfpid_bringup.cli import print_summary
+
+    for s in summaries:
+        if len(summaries) > 1:
+            print(f"vehicle {s['namespace']}:")
+        print_summary(s)
+        if "period_p50_ms" in s:
+            print(f"  loop period p50 / p99 / max          {s['period_p50_ms']:.3f} / {s['period_p99_ms']:.3f} / "
+                  f"{s['period_max_ms']:.3f} ms, deadline misses {s['deadline_misses']}")
+    print(f"graph: domain {result.domain_id}, {result.wall_s:.1f} s wall, logs in {result.log_dir}", file=sys.stderr)

@@ -1,0 +1,150 @@
+"""Attitude-loop node: odometry + attitude/thrust setpoint → rotor speed commands.
+
+Thin adapter over :class:`rfpid_control.attitude_loop.AttitudeLoop`. Runs on
+every lockstep tick k: it waits for the odometry stamped k and for the
+setpoint of the latest position tick m ≤ k (m = k on a position tick), then
+publishes ``rotor_command`` stamped k. In real time it answers each odometry
+with the newest setpoint.
+
+Gains and limits can be changed at run time through the parameter services;
+``~/reset_integrators`` (std_srvs/Trigger) clears the rate integrators.
+
+Bad input: a setpoint with a non-finite value is replaced by the last valid
+one; odometry with a non-finite value, or a command that would not be finite,
+makes it repeat its last valid command. Each is logged once and counted; a
+non-finite command is never published.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from rfpid_control import attitude_loop
+from rfpid_control.attitude_loop import AttitudeLoop, AttitudeLoopConfig
+from rfpid_control.position_loop import AttitudeSetpoint
+from rfpid_sim import quadrotor_params, sim_timing
+from rfpid_sim.parameter_spec import ParamSpec
+from rfpid_sim.quadrotor_params import QuadrotorParams
+from rfpid_sim.ros_interface import ROTOR_NAMES, fill_joint_state, odometry_estimate, tick_ns, tick_of
+from rfpid_sim.ros_node_support import RELIABLE, CountedWarning, SpecParameters, TickInbox, run_node
+from rfpid_sim.sim_timing import SimTiming
+
+NODE_SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec("real_time", False, "use the newest inputs instead of waiting for each tick's"),
+)
+SPECS = quadrotor_params.SPECS + sim_timing.SPECS + attitude_loop.SPECS + NODE_SPECS
+STRUCTURAL = {s.name for s in quadrotor_params.SPECS + sim_timing.SPECS + NODE_SPECS}
+
+
+class AttitudeLoopNode(Node):
+    def __init__(self, args=None):
+        super().__init__("attitude_loop")
+        self.params = SpecParameters(self, SPECS, read_only=STRUCTURAL, validate=AttitudeLoopConfig.from_params,
+                                     on_change=self.on_params)
+        v = self.params.values
+        self.timing = SimTiming.from_params(v)
+        self.loop = AttitudeLoop(AttitudeLoopConfig.from_params(v), QuadrotorParams.from_params(v), self.timing.tick_s)
+        self.tick_ns = tick_ns(self.timing.attitude_rate_hz)
+        self.every = self.timing.ticks_per_position_update
+        self.real_time = v["real_time"]
+        self.odom = TickInbox()
+        self.attitude = TickInbox()
+        self.thrust = TickInbox()
+        self.setpoint: AttitudeSetpoint | None = None
+        self.setpoint_tick = -1
+        self.last_command: list[float] | None = None
+        self.bad_setpoint = CountedWarning(self, "setpoint with a non-finite value, last valid setpoint used")
+        self.bad_odom = CountedWarning(self, "odometry with a non-finite value, last command repeated")
+        self.bad_output = CountedWarning(self, "non-finite rotor command computed, last command repeated")
+        self.pub_cmd = self.create_publisher(JointState, "rotor_command", RELIABLE)
+        self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE)
+        self.create_subscription(QuaternionStamped, "attitude_setpoint", self.on_attitude, RELIABLE)
+        self.create_subscription(Vector3Stamped, "thrust_setpoint", self.on_thrust, RELIABLE)
+        self.create_service(Trigger, "~/reset_integrators", self.srv_reset_integrators)
+        self.msg = JointState()
+
+    def on_odom(self, msg: Odometry) -> None:
+        k = tick_of(msg.header.stamp, self.tick_ns)
+        if k < 0:
+            return
+        if k == self.odom.consumed and self.last_command is not None:
+            self.pub_cmd.publish(self.msg)  # the plant re-sent a tick: our answer may have been lost
+            return
+        if self.real_time:
+            self.odom.items.clear()
+        self.odom.put(k, msg)
+        self.try_compute()
+
+    def on_attitude(self, msg: QuaternionStamped) -> None:
+        self.attitude.put(tick_of(msg.header.stamp, self.tick_ns), msg)
+        self.try_compute()
+
+    def on_thrust(self, msg: Vector3Stamped) -> None:
+        self.thrust.put(tick_of(msg.header.stamp, self.tick_ns), msg)
+        self.try_compute()
+
+    def _take_setpoint(self, m: int) -> None:
+        q = self.attitude.take(m).quaternion
+        sp = AttitudeSetpoint((q.w, q.x, q.y, q.z), self.thrust.take(m).vector.z)
+        if all(math.isfinite(c) for c in sp.quaternion_wxyz + (sp.thrust_n,)):
+            self.setpoint = sp
+        else:
+            self.bad_setpoint(f"tick {m}")
+        self.setpoint_tick = m
+
+    def try_compute(self) -> None:
+        while self.odom.items:
+            k = min(self.odom.items)
+            if self.real_time:
+                common = set(self.attitude.items) & set(self.thrust.items)
+                if common:
+                    self._take_setpoint(max(common))
+            else:
+                m = k - k % self.every
+                if self.setpoint_tick != m:
+                    if not (self.attitude.has(m) and self.thrust.has(m)):
+                        return
+                    self._take_setpoint(m)
+            if self.setpoint is None:
+                return
+            self.compute(k, self.odom.take(k))
+
+    def compute(self, k: int, odom_msg) -> None:
+        est = odometry_estimate(odom_msg, k * self.timing.tick_s)
+        if all(math.isfinite(c) for c in est.position_m + est.quaternion_wxyz + est.velocity_body_mps + est.angular_velocity_radps):
+            command = self.loop.update(est, self.setpoint)
+            if not all(math.isfinite(c) for c in command):
+                self.bad_output(f"tick {k}")
+                command = self.last_command
+        else:
+            self.bad_odom(f"tick {k}")
+            command = self.last_command
+        if command is None:
+            return
+        self.last_command = command
+        fill_joint_state(self.msg, k * self.tick_ns, ROTOR_NAMES, velocity=command)
+        self.pub_cmd.publish(self.msg)
+
+    def on_params(self, names: list[str]) -> None:
+        self.loop.apply_config(AttitudeLoopConfig.from_params(self.params.values))
+        self.get_logger().info(f"parameters changed: {', '.join(names)}")
+
+    def srv_reset_integrators(self, request, response):
+        self.loop.reset()
+        response.success, response.message = True, "rate integrators reset"
+        return response
+
+
+def main(args=None) -> int:
+    return run_node(AttitudeLoopNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,257 @@
+"""Position-loop node: odometry + reference → attitude and thrust setpoint (FPID/RFPID gains).
+
+Thin adapter over :class:`rfpid_control.position_loop.PositionLoop` and
+:mod:`rfpid_control.gain_schedule`. Runs on position ticks (every
+``attitude_rate_hz / position_rate_hz`` lockstep ticks): in lockstep it waits
+for the odometry and the reference stamped with that tick; in real time it
+uses the newest of each.
+
+Publishes ``attitude_setpoint``, ``thrust_setpoint`` and the adaptive
+internals ``position_loop/gains``, ``position_loop/fuzzy`` (FPID, RFPID) and
+``position_loop/rbf`` (RFPID), all stamped with the tick.
+
+At run time, through the standard parameter services: ``controller``
+(pid/fpid/rfpid), every gain and limit, ``adaptation_enabled``, and the RBF
+learning rates. Services: ``~/reset_integrators``, ``~/reset_rbf``
+(std_srvs/Trigger), ``~/enable_adaptation`` (std_srvs/SetBool).
+
+Bad input: a reference with a non-finite value is replaced by the last valid
+one; odometry with a non-finite value, or (real time) odometry older than
+``odometry_timeout_s``, freezes the loop: it holds its last setpoint and does
+not integrate. Each is logged once and counted; nothing non-finite is
+published.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from rfpid_control import gain_schedule, position_loop
+from rfpid_control.gain_schedule import GainScheduleConfig, build_schedules, load_rule_bases
+from rfpid_control.position_loop import AttitudeSetpoint, PositionLoop, PositionLoopConfig
+from rfpid_sim import quadrotor_params, sim_timing
+from rfpid_sim.parameter_spec import ConfigError, ParamSpec
+from rfpid_sim.quadrotor_params import QuadrotorParams
+from rfpid_sim.ros_interface import AXES, fill_joint_state, odometry_estimate, reference_point, set_stamp, tick_ns, tick_of
+from rfpid_sim.ros_node_support import RELIABLE, CountedWarning, SpecParameters, StartupError, TickInbox, run_node
+from rfpid_sim.sim_timing import SimTiming
+
+NODE_SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec("config_dir", "", "folder that relative file parameters (fuzzy.rules_file) are taken from; empty: the working directory"),
+    ParamSpec("seed", 0, "run seed: fixes the RBF networks' initial centres with rbf.seed", lo=0, hi=2**31 - 1),
+    ParamSpec("real_time", False, "use the newest inputs instead of waiting for each tick's"),
+    ParamSpec("odometry_timeout_s", 0.1, "real time: odometry older than this freezes the loop [s]", lo=0.001, hi=60.0),
+)
+SPECS = quadrotor_params.SPECS + sim_timing.SPECS + position_loop.SPECS + gain_schedule.SPECS + NODE_SPECS
+# Fixed for a run: the airframe, the rates, the structure of the networks and rule bases.
+STRUCTURAL = {s.name for s in quadrotor_params.SPECS + sim_timing.SPECS + NODE_SPECS} | {
+    "scheduled_loops", "fuzzy.rules_file", "velocity_fuzzy.rules_file"} | {
+    f"{sec}.{k}" for sec in ("rbf", "velocity_rbf") for k in ("hidden_nodes", "centre_spread", "initial_width", "seed")}
+
+
+def _validate(values) -> None:
+    PositionLoopConfig.from_params(values)
+    GainScheduleConfig.from_params(values)
+
+
+class PositionLoopNode(Node):
+    def __init__(self, args=None):
+        super().__init__("position_loop")
+        self.params = SpecParameters(self, SPECS, read_only=STRUCTURAL, validate=_validate, on_change=self.on_params)
+        v = self.params.values
+        self.airframe = QuadrotorParams.from_params(v)
+        self.timing = SimTiming.from_params(v)
+        self.loop = PositionLoop(PositionLoopConfig.from_params(v), self.airframe, 1.0 / self.timing.position_rate_hz)
+        schedule = GainScheduleConfig.from_params(v)
+        try:
+            rule_bases = load_rule_bases(schedule, v["config_dir"] or ".")
+        except ConfigError as err:
+            raise StartupError(f"position_loop: {err}") from None
+        self.schedules = build_schedules(schedule, rule_bases, self.loop, v["seed"])
+        self.tick_ns = tick_ns(self.timing.attitude_rate_hz)
+        self.every = self.timing.ticks_per_position_update
+        self.odom = TickInbox()
+        self.refs = TickInbox()
+        self.last_ref = None
+        self.last_sp: AttitudeSetpoint | None = None
+        self.last_odom_wall = time.monotonic()
+        self.stale = False
+        self.bad_ref = CountedWarning(self, "reference with a non-finite value, last valid reference used")
+        self.bad_odom = CountedWarning(self, "odometry with a non-finite value, loop frozen")
+        self.stale_odom = CountedWarning(self, "odometry stale, loop frozen")
+        self.pub_att = self.create_publisher(QuaternionStamped, "attitude_setpoint", RELIABLE)
+        self.pub_thrust = self.create_publisher(Vector3Stamped, "thrust_setpoint", RELIABLE)
+        self.pub_gains = self.create_publisher(JointState, "position_loop/gains", RELIABLE)
+        self.pub_fuzzy = self.create_publisher(JointState, "position_loop/fuzzy", RELIABLE)
+        self.pub_rbf = self.create_publisher(JointState, "position_loop/rbf", RELIABLE)
+        self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE)
+        self.create_subscription(MultiDOFJointTrajectory, "reference", self.on_reference, RELIABLE)
+        self.create_service(Trigger, "~/reset_integrators", self.srv_reset_integrators)
+        self.create_service(Trigger, "~/reset_rbf", self.srv_reset_rbf)
+        self.create_service(SetBool, "~/enable_adaptation", self.srv_enable_adaptation)
+        if v["real_time"]:
+            self.create_timer(v["odometry_timeout_s"] / 2.0, self.check_stale)
+        self.msgs = (QuaternionStamped(), Vector3Stamped(), JointState(), JointState(), JointState())
+
+    # ------------------------------------------------------------ inputs
+    def on_odom(self, msg: Odometry) -> None:
+        k = tick_of(msg.header.stamp, self.tick_ns)
+        if k < 0 or k % self.every:
+            return
+        self.last_odom_wall = time.monotonic()
+        self.stale = False
+        if k == self.odom.consumed and self.last_sp is not None:
+            self.publish(k, self.last_sp)  # the plant re-sent a tick: our answer may have been lost
+            return
+        if self.params.values["real_time"]:
+            self.odom.items.clear()
+        self.odom.put(k, msg)
+        self.try_compute()
+
+    def on_reference(self, msg: MultiDOFJointTrajectory) -> None:
+        k = tick_of(msg.header.stamp, self.tick_ns)
+        if k < 0 or k % self.every:
+            return
+        if self.params.values["real_time"]:
+            self.refs.items.clear()
+        self.refs.put(k, msg)
+        self.try_compute()
+
+    def try_compute(self) -> None:
+        real_time = self.params.values["real_time"]
+        while self.odom.items:
+            k = min(self.odom.items)
+            if real_time:
+                ref_tick = max(self.refs.items) if self.refs.items else None
+                if ref_tick is None and self.last_ref is None:
+                    return
+            elif not self.refs.has(k):
+                return
+            else:
+                ref_tick = k
+            odom_msg = self.odom.take(k)
+            ref_msg = self.refs.take(ref_tick) if ref_tick is not None else None
+            self.compute(k, odom_msg, ref_msg)
+
+    def compute(self, k: int, odom_msg, ref_msg) -> None:
+        ref = reference_point(ref_msg) if ref_msg is not None else self.last_ref
+        if ref is not None and not _finite(ref.position_m + ref.velocity_mps + ref.acceleration_mps2 + (ref.yaw_rad,)):
+            self.bad_ref(f"tick {k}")
+            ref = self.last_ref
+        est = odometry_estimate(odom_msg, k * self.timing.tick_s)
+        odom_ok = _finite(est.position_m + est.quaternion_wxyz + est.velocity_body_mps + est.angular_velocity_radps)
+        if not odom_ok:
+            self.bad_odom(f"tick {k}")
+        if ref is None or not odom_ok:
+            sp = self.last_sp  # frozen: hold the last setpoint, integrate nothing
+            if sp is None:
+                return
+        else:
+            self.last_ref = ref
+            sp = self.loop.update(est, ref)
+            if not _finite(sp.quaternion_wxyz + (sp.thrust_n,)):
+                sp = self.last_sp
+                if sp is None:
+                    return
+        self.last_sp = sp
+        self.publish(k, sp)
+
+    def check_stale(self) -> None:
+        if time.monotonic() - self.last_odom_wall > self.params.values["odometry_timeout_s"] and not self.stale:
+            self.stale = True
+            self.stale_odom()
+
+    # ------------------------------------------------------------ outputs
+    def publish(self, k: int, sp: AttitudeSetpoint) -> None:
+        t_ns = k * self.tick_ns
+        att, thrust, gains, fuzzy, rbf = self.msgs
+        set_stamp(att.header.stamp, t_ns)
+        att.header.frame_id = "map"
+        q = att.quaternion
+        q.w, q.x, q.y, q.z = sp.quaternion_wxyz
+        set_stamp(thrust.header.stamp, t_ns)
+        thrust.header.frame_id = "base_link"
+        thrust.vector.x, thrust.vector.y, thrust.vector.z = 0.0, 0.0, sp.thrust_n
+        self.pub_att.publish(att)
+        self.pub_thrust.publish(thrust)
+        names, values = [], []
+        for axis, g in zip(AXES, self.loop.gains_in_use):
+            names += [f"{axis}.kp", f"{axis}.ki", f"{axis}.kd"]
+            values += list(g)
+        fill_joint_state(gains, t_ns, names, position=values)
+        self.pub_gains.publish(gains)
+        sched = self.schedules.get("position")
+        if sched is None or sched.mode == "pid":
+            return
+        names, values = [], []
+        for axis, info in zip(AXES, sched.last):
+            names += [f"{axis}.kp0", f"{axis}.ki0", f"{axis}.kd0"]
+            values += list(info.k0)
+            if info.rule_activations is not None:
+                names += [f"{axis}.rule_{i + 1:02d}" for i in range(len(info.rule_activations))]
+                values += info.rule_activations.tolist()
+        fill_joint_state(fuzzy, t_ns, names, position=values)
+        self.pub_fuzzy.publish(fuzzy)
+        if sched.mode != "rfpid":
+            return
+        names, values = [], []
+        for axis, info in zip(AXES, sched.last):
+            names += [f"{axis}.kp1", f"{axis}.ki1", f"{axis}.kd1", f"{axis}.rbf_jacobian",
+                      f"{axis}.identification_error", f"{axis}.resets"]
+            values += list(info.k1) + [info.rbf_jacobian, info.identification_error, float(info.rbf_resets)]
+        fill_joint_state(rbf, t_ns, names, position=values)
+        self.pub_rbf.publish(rbf)
+
+    # ------------------------------------------------------------ run-time changes
+    def on_params(self, names: list[str]) -> None:
+        v = self.params.values
+        self.loop.apply_config(PositionLoopConfig.from_params(v))
+        schedule = GainScheduleConfig.from_params(v)
+        for loop, sched in self.schedules.items():
+            pids = self.loop.position_pid if loop == "position" else self.loop.velocity_pid
+            sched.fixed_gains = [(pid.kp, pid.ki, pid.kd) for pid in pids]
+            sched.mode = schedule.controller
+            sched.adaptation_enabled = schedule.adaptation_enabled
+            sched.rbf_config = schedule.rbf[loop]
+            for net in sched.rbf:
+                net.config = schedule.rbf[loop]
+        self.get_logger().info(f"parameters changed: {', '.join(names)}")
+
+    def srv_reset_integrators(self, request, response):
+        self.loop.reset()
+        response.success, response.message = True, "position and velocity integrators reset"
+        return response
+
+    def srv_reset_rbf(self, request, response):
+        for sched in self.schedules.values():
+            sched.reset_rbf()
+        response.success, response.message = True, f"RBF networks reset ({len(self.schedules) * 3})"
+        return response
+
+    def srv_enable_adaptation(self, request, response):
+        from rclpy.parameter import Parameter
+
+        result = self.set_parameters([Parameter("adaptation_enabled", value=bool(request.data))])[0]
+        response.success, response.message = result.successful, result.reason or f"adaptation {'on' if request.data else 'off'}"
+        return response
+
+
+def _finite(values) -> bool:
+    return all(math.isfinite(float(c)) for c in values)
+
+
+def main(args=None) -> int:
+    return run_node(PositionLoopNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,240 @@
+"""Plant simulator node: owns sim time, publishes the vehicle's state, applies rotor commands.
+
+Thin adapter over :class:`rfpid_sim.quadrotor_plant.QuadrotorPlant` (topics and
+units: :mod:`rfpid_sim.ros_interface`).
+
+Lockstep (default): the plant publishes ``/clock``, ``odom``, ``imu`` and
+``rotor_speeds`` for tick k, then waits for the ``rotor_command`` stamped k;
+only then does it integrate one tick and publish k+1. Until the command
+arrives it re-sends tick k every ``lockstep_resend_s`` of wall time (so
+nodes that started late still get it; they drop duplicates by stamp).
+
+Real time (``real_time: true``): a wall-clock timer steps the plant once per
+tick with the latest valid command, whatever its stamp, and counts deadline
+misses (a step that starts more than one tick late).
+
+Bad commands: a command with a non-finite value or the wrong number of rotors
+is replaced by the last valid one; a command for another tick is ignored;
+each is logged once and counted. Failsafe: if no valid command has arrived
+for ``command_timeout_s`` of wall time (real-time mode), the rotors are set to
+``failsafe_rotor_fraction`` of the hover speed, a slow descent, until commands
+return.
+
+``plant/status`` (std_msgs/String, latched) carries a JSON object: ``state``
+(``running``, ``ok`` when ``duration_s`` is reached, ``failed``), ``reason``,
+``tick``, ``t_s`` and, in real-time mode, loop-period statistics.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+
+import numpy as np
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import String
+
+from rfpid_sim import flight_envelope, quadrotor_params, sim_timing
+from rfpid_sim.flight_envelope import FlightEnvelope
+from rfpid_sim.parameter_spec import ParamSpec
+from rfpid_sim.quadrotor_params import QuadrotorParams
+from rfpid_sim.quadrotor_plant import QuadrotorPlant
+from rfpid_sim.ros_interface import ROTOR_NAMES, fill_joint_state, fill_odometry, set_stamp, tick_ns, tick_of
+from rfpid_sim.ros_node_support import LATCHED, RELIABLE, CountedWarning, SpecParameters, run_node
+from rfpid_sim.sim_timing import SimTiming
+from rfpid_sim.state_estimate import rotate_to_body
+
+NODE_SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec("seed", 0, "seed of the air-drag sequence", lo=0, hi=2**31 - 1),
+    ParamSpec("duration_s", 0.0, "stop stepping after this much sim time and report ok (0: run until stopped) [s]", lo=0.0, hi=1.0e7),
+    ParamSpec("real_time", False, "pace the plant to the wall clock instead of lockstep"),
+    ParamSpec("publish_clock", True, "publish /clock (one plant per graph does)"),
+    ParamSpec("lockstep_resend_s", 0.5, "lockstep: re-send the current tick if its command has not come after this wall time [s]", lo=0.01, hi=60.0),
+    ParamSpec("command_timeout_s", 0.1, "real time: a command older than this triggers the failsafe [s]", lo=0.001, hi=60.0),
+    ParamSpec("failsafe_rotor_fraction", 0.95, "failsafe rotor speed as a fraction of the hover speed", lo=0.0, hi=1.0),
+    ParamSpec("start_when_subscribed", 0, "lockstep: publish tick 0 only once this many nodes subscribe to odom and a rotor_command publisher exists (0: at once)", lo=0, hi=1000),
+    ParamSpec("initial_position_m", (0.0, 0.0, 0.0), "start position in map [m] (the paper starts at the origin)", length=3, lo=-1.0e4, hi=1.0e4),
+)
+SPECS = quadrotor_params.SPECS + sim_timing.SPECS + flight_envelope.SPECS + NODE_SPECS
+
+
+def _validate(values) -> None:
+    QuadrotorParams.from_params(values)
+    SimTiming.from_params(values)
+    FlightEnvelope.from_params(values)
+
+
+class PlantNode(Node):
+    """The plant node (see the module docstring)."""
+
+    def __init__(self, args=None):
+        super().__init__("plant")
+        node = self
+        self.params = SpecParameters(node, SPECS, read_only=[s.name for s in SPECS], validate=_validate)
+        v = self.params.values
+        self.airframe = QuadrotorParams.from_params(v)
+        self.timing = SimTiming.from_params(v)
+        self.envelope = FlightEnvelope.from_params(v)
+        self.plant = QuadrotorPlant(self.airframe, self.timing.physics_rate_hz, seed=v["seed"],
+                                    initial_position_m=v["initial_position_m"])
+        self.tick_ns = tick_ns(self.timing.attitude_rate_hz)
+        self.tick_s = self.timing.tick_s
+        self.n_ticks = int(round(v["duration_s"] / self.tick_s)) if v["duration_s"] > 0.0 else None
+        self.k = 0
+        self.state = "running"
+        self.reason = ""
+        hover = self.airframe.hover_rotor_speed_radps
+        self.last_command = [0.0] * 4
+        self.failsafe_command = [v["failsafe_rotor_fraction"] * hover] * 4
+        self.last_command_wall = time.monotonic()
+        self.bad_command = CountedWarning(node, "rotor command with a non-finite value or not 4 rotors, last valid command used")
+        self.wrong_tick = CountedWarning(node, "rotor command for another tick ignored")
+        self.failsafe = CountedWarning(node, "no valid rotor command within command_timeout_s: failsafe descent")
+
+        self.pub_clock = node.create_publisher(Clock, "/clock", RELIABLE) if v["publish_clock"] else None
+        self.pub_odom = node.create_publisher(Odometry, "odom", RELIABLE)
+        self.pub_imu = node.create_publisher(Imu, "imu", RELIABLE)
+        self.pub_rotors = node.create_publisher(JointState, "rotor_speeds", RELIABLE)
+        self.pub_status = node.create_publisher(String, "plant/status", LATCHED)
+        node.create_subscription(JointState, "rotor_command", self.on_command, RELIABLE)
+        self.msgs = (Clock(), Odometry(), Imu(), JointState())
+        self.periods: list[float] = []
+        self.started = True
+        self.deadline_misses = 0
+        self._last_step_wall: float | None = None
+        self.publish_status()
+        if v["real_time"]:
+            self.step_timer = node.create_timer(self.tick_s, self.real_time_step)
+        else:
+            self.started = v["start_when_subscribed"] == 0
+            if self.started:
+                self.publish_tick()
+            self.step_timer = node.create_timer(0.01, self.resend)
+        self._sent_wall = time.monotonic()
+
+    # ------------------------------------------------------------ publishing
+    def publish_tick(self) -> None:
+        t_ns = self.k * self.tick_ns
+        clock, odom, imu, rotors = self.msgs
+        est = self.plant.estimate()
+        if self.pub_clock is not None:
+            set_stamp(clock.clock, t_ns)
+            self.pub_clock.publish(clock)
+        fill_odometry(odom, t_ns, est)
+        self.pub_odom.publish(odom)
+        x = self.plant.x
+        acc = self.plant.derivative(x, self.last_command, self.plant.drag.coefficient(self.plant.t_s))[3:6]
+        specific = rotate_to_body(est.quaternion_wxyz, (acc[0], acc[1], acc[2] + self.airframe.gravity_mps2))
+        set_stamp(imu.header.stamp, t_ns)
+        imu.header.frame_id = "base_link"
+        q = imu.orientation
+        q.w, q.x, q.y, q.z = est.quaternion_wxyz
+        w = imu.angular_velocity
+        w.x, w.y, w.z = est.angular_velocity_radps
+        a = imu.linear_acceleration
+        a.x, a.y, a.z = specific
+        self.pub_imu.publish(imu)
+        fill_joint_state(rotors, t_ns, ROTOR_NAMES, velocity=x[13:17])
+        self.pub_rotors.publish(rotors)
+        self._sent_wall = time.monotonic()
+
+    def publish_status(self) -> None:
+        status = {"state": self.state, "reason": self.reason, "tick": self.k, "t_s": self.k * self.tick_s}
+        if self.params.values["real_time"] and self.periods:
+            p = np.array(self.periods) * 1e3
+            status.update(period_p50_ms=float(np.percentile(p, 50)), period_p99_ms=float(np.percentile(p, 99)),
+                          period_max_ms=float(p.max()), deadline_misses=self.deadline_misses, steps=len(p))
+        status.update(bad_commands=self.bad_command.count, wrong_tick_commands=self.wrong_tick.count,
+                      failsafe_steps=self.failsafe.count)
+        self.pub_status.publish(String(data=json.dumps(status)))
+
+    # ------------------------------------------------------------ stepping
+    def valid(self, msg) -> list[float] | None:
+        values = list(msg.velocity)
+        if len(values) != 4 or not all(math.isfinite(c) for c in values):
+            self.bad_command(f"got {values}")
+            return None
+        return values
+
+    def on_command(self, msg: JointState) -> None:
+        if self.state != "running":
+            return
+        values = self.valid(msg)
+        if values is not None:
+            self.last_command = values
+            self.last_command_wall = time.monotonic()
+        if self.params.values["real_time"]:
+            return
+        tick = tick_of(msg.header.stamp, self.tick_ns)
+        if tick != self.k:
+            if tick < self.k:
+                return  # a duplicate of a tick already applied
+            self.wrong_tick(f"tick {tick} while waiting for {self.k}")
+            return
+        self.step(self.last_command)
+
+    def step(self, command: list[float]) -> None:
+        self.plant.advance(command, self.tick_s)
+        self.k += 1
+        reason = self.envelope.violation(self.plant)
+        if reason is not None:
+            self.finish("failed", reason)
+        elif self.n_ticks is not None and self.k >= self.n_ticks:
+            self.publish_tick()
+            self.finish("ok", "")
+        else:
+            self.publish_tick()
+
+    def finish(self, state: str, reason: str) -> None:
+        self.state, self.reason = state, reason
+        self.publish_status()
+        if state == "failed":
+            self.get_logger().error(f"flight stopped: {reason}")
+
+    def resend(self) -> None:
+        """Lockstep timer: start once the graph is connected; re-send a tick nobody answered."""
+        if self.state != "running":
+            return
+        if not self.started:
+            wanted = self.params.values["start_when_subscribed"]
+            if self.pub_odom.get_subscription_count() >= wanted and self.count_publishers("rotor_command") >= 1:
+                self.started = True
+                self.publish_tick()
+            return
+        if time.monotonic() - self._sent_wall >= self.params.values["lockstep_resend_s"]:
+            self.publish_tick()
+
+    def real_time_step(self) -> None:
+        if self.state != "running":
+            return
+        now = time.monotonic()
+        if self._last_step_wall is not None:
+            period = now - self._last_step_wall
+            self.periods.append(period)
+            if period > 2.0 * self.tick_s:
+                self.deadline_misses += 1
+        self._last_step_wall = now
+        command = self.last_command
+        if now - self.last_command_wall > self.params.values["command_timeout_s"]:
+            self.failsafe()
+            command = self.failsafe_command
+        self.step(command)
+        if self.k % int(self.timing.attitude_rate_hz) == 0:
+            self.publish_status()
+
+    def close(self) -> None:
+        if self.state == "running":
+            self.publish_status()
+
+
+def main(args=None) -> int:
+    return run_node(PlantNode, args)
+
+
+if __name__ == "__main__":
+    import sys
+    sys.exit(main())

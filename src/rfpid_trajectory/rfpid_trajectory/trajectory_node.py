@@ -1,0 +1,113 @@
+"""Trajectory node: publishes the reference of the selected route, tick by tick.
+
+Thin adapter over :func:`rfpid_trajectory.routes.make_route`.
+
+- ``reference`` (trajectory_msgs/MultiDOFJointTrajectory, one point) for
+  every lockstep tick, stamped with the tick's sim time. The reference does
+  not depend on the vehicle, so the node streams it ahead: on odometry of
+  tick k it makes sure ticks up to k + ``lookahead_ticks`` are out. A repeated
+  odometry stamp (the plant re-sending a tick nobody answered) makes it
+  re-send its window, for subscribers that joined late.
+- ``route`` (nav_msgs/Path) and, for the urban case, ``obstacles``
+  (visualization_msgs/MarkerArray), once, latched (transient local).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+from geometry_msgs.msg import PoseStamped, Transform, Twist
+from nav_msgs.msg import Odometry, Path as PathMsg
+from rclpy.node import Node
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+from visualization_msgs.msg import Marker, MarkerArray
+
+from rfpid_sim import quadrotor_params, sim_timing
+from rfpid_sim.parameter_spec import ConfigError, ParamSpec, select
+from rfpid_sim.ros_interface import fill_reference, set_stamp, tick_ns, tick_of
+from rfpid_sim.ros_node_support import LATCHED, RELIABLE, SpecParameters, StartupError, run_node
+from rfpid_sim.sim_timing import SimTiming
+from rfpid_trajectory import routes
+
+NODE_SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec("case", "figure8", "route: figure8 (eq. 28), saddle (eq. 29) or urban", choices=routes.CASES),
+    ParamSpec("config_dir", "", "folder that relative file parameters (urban.obstacles_file) are taken from; empty: the working directory"),
+    ParamSpec("lookahead_ticks", 25, "how many ticks of reference are streamed ahead of the odometry", lo=1, hi=100000),
+    ParamSpec("path_points", 2000, "samples of the route in the latched nav_msgs/Path", lo=2, hi=1000000),
+)
+SPECS = quadrotor_params.SPECS + sim_timing.SPECS + routes.SPECS + NODE_SPECS
+
+
+class TrajectoryNode(Node):
+    def __init__(self, args=None):
+        super().__init__("trajectory")
+        self.params = SpecParameters(self, SPECS, read_only=[s.name for s in SPECS])
+        v = self.params.values
+        self.timing = SimTiming.from_params(v)
+        try:
+            self.route = routes.make_route(v["case"], select(v, routes.SPECS), Path(v["config_dir"] or "."))
+        except ConfigError as err:
+            raise StartupError(f"trajectory: {err}") from None
+        self.tick_ns = tick_ns(self.timing.attitude_rate_hz)
+        self.lookahead = v["lookahead_ticks"]
+        self.sent_until = -1
+        self.pub_ref = self.create_publisher(MultiDOFJointTrajectory, "reference", RELIABLE)
+        self.pub_path = self.create_publisher(PathMsg, "route", LATCHED)
+        self.pub_obstacles = self.create_publisher(MarkerArray, "obstacles", LATCHED)
+        self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE)
+        self.last_odom_tick = -1
+        self.publish_route(v["path_points"])
+
+    def reference_msg(self, k: int) -> MultiDOFJointTrajectory:
+        msg = MultiDOFJointTrajectory()
+        fill_reference(msg, k * self.tick_ns, self.route.sample(k * self.timing.tick_s),
+                       MultiDOFJointTrajectoryPoint, Transform, Twist)
+        return msg
+
+    def on_odom(self, msg: Odometry) -> None:
+        k = tick_of(msg.header.stamp, self.tick_ns)
+        if k < 0:
+            return
+        start = self.sent_until + 1
+        if k <= self.last_odom_tick:  # a re-sent tick: someone may have missed our window
+            start = k
+        self.last_odom_tick = max(self.last_odom_tick, k)
+        for j in range(start, k + self.lookahead + 1):
+            self.pub_ref.publish(self.reference_msg(j))
+        self.sent_until = max(self.sent_until, k + self.lookahead)
+
+    def publish_route(self, n: int) -> None:
+        path = PathMsg()
+        path.header.frame_id = "map"
+        for point in self.route.path_points(n):
+            pose = PoseStamped()
+            pose.header.frame_id = "map"
+            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (float(c) for c in point)
+            pose.pose.orientation.w = 1.0
+            path.poses.append(pose)
+        self.pub_path.publish(path)
+        obstacle_map = getattr(self.route, "obstacle_map", None)
+        markers = MarkerArray()
+        if obstacle_map is not None:
+            for i, box in enumerate(obstacle_map.boxes):
+                m = Marker()
+                m.header.frame_id = "map"
+                m.ns, m.id, m.type, m.action = "obstacles", i, Marker.CUBE, Marker.ADD
+                centre, size = (box.min_m + box.max_m) / 2.0, box.max_m - box.min_m
+                m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(c) for c in centre)
+                m.pose.orientation.w = 1.0
+                m.scale.x, m.scale.y, m.scale.z = (float(c) for c in size)
+                m.color.r, m.color.g, m.color.b, m.color.a = 0.6, 0.6, 0.65, 0.8
+                m.text = box.name
+                markers.markers.append(m)
+        self.pub_obstacles.publish(markers)
+
+
+def main(args=None) -> int:
+    return run_node(TrajectoryNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
