@@ -11,7 +11,9 @@ Two ways in:
 
 * :func:`record_flight` flies a :class:`RunSetup` with a :class:`TickTrace`
   attached and writes exactly what the graph publishes (full odometry, the
-  setpoint quaternion, the gains in use at each position tick);
+  setpoint quaternion, the gains in use at each position tick and, for FPID
+  and RFPID, ``position_loop/fuzzy`` and ``position_loop/rbf`` from the gain
+  schedule's ``last`` internals);
 * :func:`write_recording` takes a finished :class:`RunResult` alone and rebuilds
   the messages from its samples (quaternions from the logged Euler angles, body
   velocities left at zero), for tests that only have a result.

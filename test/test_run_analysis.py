@@ -90,6 +90,16 @@ def test_namespace_found_or_given(recordings):
         load_flight(path, "uav9")
 
 
+def test_a_rosbag2_folder_with_one_file_is_read(recordings, tmp_path):
+    folder = tmp_path / "bag"
+    folder.mkdir()
+    (folder / "bag_0.mcap").write_bytes(recordings["pid"][1].read_bytes())
+    assert load_flight(folder).samples.t_s[-1] == pytest.approx(DURATION_S)
+    (folder / "bag_1.mcap").write_bytes(b"")
+    with pytest.raises(ConfigFileError, match="exactly one .mcap file"):
+        load_flight(folder)
+
+
 def test_two_namespaces_need_a_choice(recordings, tmp_path):
     path = tmp_path / "two.mcap"
     with Rosbag2McapWriter(path, metadata=metadata(recordings["pid"][0])) as w:

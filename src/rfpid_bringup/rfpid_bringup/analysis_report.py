@@ -275,8 +275,8 @@ def _attitude_section(case: str, analyses: list[dict]) -> list[str]:
                          _deg_range_cell(a["attitude_error_range_start_rad"]),
                          _deg_range_cell(a["attitude_error_range_rest_rad"])])
     lines = [f"Roll / pitch / yaw tracking error (setpoint − actual), ranges [min, max] in **degrees** (as in "
-             f"the figure; analysis.json holds radians) over t ≤ {split:g} s (take-off transient) and "
-             f"t > {split:g} s, the two phases the paper reads off Figs. 10 and 13.", "",
+             f"the figure; analysis.json holds radians) over t ≤ {split:g} s and "
+             f"t > {split:g} s (start window, then tracking), the two phases the paper reads off Figs. 10 and 13.", "",
              _markdown(("controller", "seed", f"roll / pitch / yaw, t ≤ {split:g} s [deg]",
                         f"roll / pitch / yaw, t > {split:g} s [deg]"), body, right_from=2)]
     paper = paper_attitude_error_ranges().get(case)

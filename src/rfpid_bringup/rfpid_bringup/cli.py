@@ -98,6 +98,10 @@ def build_parser() -> argparse.ArgumentParser:
     launch.add_argument("--log-dir", type=Path, default=None, metavar="DIR", help="node logs (default: runs/logs/<UTC time>)")
     launch.add_argument("--json", action="store_true", help="print one JSON object (per vehicle: {\"vehicles\": [...]})")
     _add_common(launch)
+
+    from rfpid_bringup import cli_analyze
+
+    cli_analyze.add_parsers(sub)
     return parser
 
 
@@ -186,7 +190,13 @@ def cmd_launch(args) -> int:
     return 0 if all(v.status == "ok" for v in result.vehicles) else EXIT_FLIGHT_FAILED
 
 
-COMMANDS = {"run": cmd_run, "compare": cmd_compare, "launch": cmd_launch}
+def cmd_analyze(args) -> int:
+    from rfpid_bringup import cli_analyze
+
+    return cli_analyze.cmd_analyze(args)
+
+
+COMMANDS = {"run": cmd_run, "compare": cmd_compare, "launch": cmd_launch, "analyze": cmd_analyze}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -16,6 +16,8 @@ import sys
 import time
 from pathlib import Path
 
+from rfpid_bringup.config_files import ConfigFileError
+
 DESCRIPTION = """\
 Analyse recorded flights (MCAP files written by `rfpid launch`/the recorder, or rosbag2 bag
 folders holding one .mcap) from the recordings alone: the metrics of `rfpid run` (reference and
@@ -79,7 +81,7 @@ def _print_table(analyses: list[dict], files: dict) -> None:
 
 
 def cmd_analyze(args) -> int:
-    from rfpid_bringup.analysis_report import jsonable, aggregate, write_report
+    from rfpid_bringup.analysis_report import aggregate, jsonable, write_report
     from rfpid_bringup.run_analysis import analyze, load_flight
 
     paths = list(args.recordings)
@@ -92,6 +94,8 @@ def cmd_analyze(args) -> int:
         flights.append(flight)
         analyses.append(analyze(flight))
     out = args.out if args.out is not None else _default_out()
+    if out.exists() and not out.is_dir():
+        raise ConfigFileError(f"{out}: --out must be a folder, and this is a file")
     if progress:
         print(f"writing figures and report into {out}", file=sys.stderr, flush=True)
     files = write_report(flights, out, analyses)

@@ -20,7 +20,9 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from rfpid_bringup.flight_metrics import FlightSamples
-from rfpid_sim.ros_interface import odometry_estimate, reference_point, stamp_ns
+from rclpy.serialization import deserialize_message
+
+from rfpid_sim.ros_interface import cdr_header_stamp_ns, odometry_estimate, reference_point
 from rfpid_sim.ros_node_support import LATCHED, RELIABLE_ALL
 from rfpid_sim.state_estimate import quaternion_to_euler
 
@@ -33,43 +35,24 @@ class FlightMonitor:
         self.ns = namespace.rstrip("/")
         self.tick_ns = tick_ns
         self.every = ticks_per_position_update
-        self.odom: dict[int, tuple] = {}
-        self.ref: dict[int, tuple] = {}
-        self.att: dict[int, tuple] = {}
-        self.thrust: dict[int, float] = {}
-        self.cmd: dict[int, tuple] = {}
         self.status: dict = {"state": "starting"}
         self.latest_tick = -1
         topic = lambda name: f"{self.ns}/{name}"  # noqa: E731
         self.topics = [topic(n) for n in ("odom", "reference", "attitude_setpoint", "thrust_setpoint", "rotor_command")]
-        node.create_subscription(Odometry, topic("odom"), self.on_odom, RELIABLE_ALL)
-        node.create_subscription(MultiDOFJointTrajectory, topic("reference"), self.on_ref, RELIABLE_ALL)
-        node.create_subscription(QuaternionStamped, topic("attitude_setpoint"), self.on_att, RELIABLE_ALL)
-        node.create_subscription(Vector3Stamped, topic("thrust_setpoint"), self.on_thrust, RELIABLE_ALL)
-        node.create_subscription(JointState, topic("rotor_command"), self.on_cmd, RELIABLE_ALL)
+        # Raw: bytes are kept by tick during the flight and decoded once it is over.
+        self.types = {"odom": Odometry, "reference": MultiDOFJointTrajectory, "attitude_setpoint": QuaternionStamped,
+                      "thrust_setpoint": Vector3Stamped, "rotor_command": JointState}
+        self.raw: dict[str, dict[int, bytes]] = {name: {} for name in self.types}
+        for name, mtype in self.types.items():
+            node.create_subscription(mtype, topic(name), lambda raw, store=self.raw[name]: self._keep(store, raw),
+                                     RELIABLE_ALL, raw=True)
         node.create_subscription(String, topic("plant/status"), self.on_status, LATCHED)
 
-    def _tick(self, stamp) -> int:
-        return stamp_ns(stamp) // self.tick_ns
-
-    def on_odom(self, msg) -> None:
-        k = self._tick(msg.header.stamp)
-        est = odometry_estimate(msg, 0.0)
-        self.odom[k] = (est.position_m, est.euler_rad)
-        self.latest_tick = max(self.latest_tick, k)
-
-    def on_ref(self, msg) -> None:
-        self.ref[self._tick(msg.header.stamp)] = reference_point(msg).position_m
-
-    def on_att(self, msg) -> None:
-        q = msg.quaternion
-        self.att[self._tick(msg.header.stamp)] = quaternion_to_euler(q.w, q.x, q.y, q.z)
-
-    def on_thrust(self, msg) -> None:
-        self.thrust[self._tick(msg.header.stamp)] = msg.vector.z
-
-    def on_cmd(self, msg) -> None:
-        self.cmd[self._tick(msg.header.stamp)] = tuple(msg.velocity)
+    def _keep(self, store: dict, raw: bytes) -> None:
+        k = cdr_header_stamp_ns(raw) // self.tick_ns
+        store[k] = raw
+        if store is self.raw["odom"] and k > self.latest_tick:
+            self.latest_tick = k
 
     def on_status(self, msg) -> None:
         self.status = json.loads(msg.data)
@@ -81,8 +64,9 @@ class FlightMonitor:
     def missing(self, last_tick: int) -> str | None:
         """None when every message of ticks 0..last_tick has arrived, else the first gap per topic."""
         gaps = []
-        for name, store, step in (("odom", self.odom, 1), ("reference", self.ref, 1), ("rotor_command", self.cmd, 1),
-                                  ("attitude_setpoint", self.att, self.every), ("thrust_setpoint", self.thrust, self.every)):
+        for name, step in (("odom", 1), ("reference", 1), ("rotor_command", 1),
+                           ("attitude_setpoint", self.every), ("thrust_setpoint", self.every)):
+            store = self.raw[name]
             lost = [k for k in range(0, last_tick + 1, step) if k not in store]
             if lost:
                 gaps.append(f"{self.ns}/{name}: {len(lost)} ticks missing from {lost[0]}")
@@ -91,17 +75,21 @@ class FlightMonitor:
     def samples(self, last_tick: int, tick_s: float) -> FlightSamples:
         """Samples for ticks 0..last_tick (all must have arrived: see :meth:`complete`)."""
         ticks = range(last_tick + 1)
+        msg = {name: {k: deserialize_message(raw, self.types[name]) for k, raw in store.items() if k <= last_tick}
+               for name, store in self.raw.items()}
+        odom = {k: odometry_estimate(m, 0.0) for k, m in msg["odom"].items()}
         att, thrust, cmd = [], [], []
         for k in ticks:
             m = k - k % self.every
-            att.append(self.att[m])
-            thrust.append(self.thrust[m])
-            cmd.append(self.cmd[k])
+            q = msg["attitude_setpoint"][m].quaternion
+            att.append(quaternion_to_euler(q.w, q.x, q.y, q.z))
+            thrust.append(msg["thrust_setpoint"][m].vector.z)
+            cmd.append(tuple(msg["rotor_command"][k].velocity))
         return FlightSamples(
             t_s=np.array([k * tick_s for k in ticks]),
-            position_m=np.array([self.odom[k][0] for k in ticks]),
-            reference_m=np.array([self.ref[k] for k in ticks]),
-            euler_rad=np.array([self.odom[k][1] for k in ticks]),
+            position_m=np.array([odom[k].position_m for k in ticks]),
+            reference_m=np.array([reference_point(msg["reference"][k]).position_m for k in ticks]),
+            euler_rad=np.array([odom[k].euler_rad for k in ticks]),
             euler_setpoint_rad=np.array(att),
             rotor_command_radps=np.array(cmd),
             thrust_setpoint_n=np.array(thrust),

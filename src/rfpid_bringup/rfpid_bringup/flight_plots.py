@@ -35,6 +35,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
+from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from rfpid_bringup.run_analysis import ATTITUDE_SPLIT_S, EULER_NAMES, GAIN_NAMES, RecordedFlight, attitude_error_rad
@@ -74,8 +75,9 @@ def _by_controller(flights: Sequence[RecordedFlight]) -> "OrderedDict[str, list[
 
 
 def _legend_label(controller: str, runs: list[RecordedFlight]) -> str:
-    seeds = ", ".join(str(f.seed) for f in runs)
-    return f"{display_name(controller)} (seed {seeds})" if len(runs) == 1 else f"{display_name(controller)} ({len(runs)} runs: seeds {seeds})"
+    if len(runs) == 1:
+        return f"{display_name(controller)} (seed {runs[0].seed})"
+    return f"{display_name(controller)} ({len(runs)} runs)"
 
 
 def _line_style(runs: list[RecordedFlight]) -> dict:
@@ -88,7 +90,7 @@ def _legend(fig: Figure, flights: Sequence[RecordedFlight], reference: bool = Tr
     for c, runs in _by_controller(flights).items():
         handles.append(Line2D([], [], color=colours[c], linewidth=2.0, label=_legend_label(c, runs)))
     handles.extend(extra)
-    fig.legend(handles=handles, loc="upper center", ncol=min(len(handles), 5), frameon=False,
+    fig.legend(handles=handles, loc="upper center", ncol=min(len(handles), 7), frameon=False,
                bbox_to_anchor=(0.5, 0.965), fontsize=9)
 
 
@@ -154,6 +156,8 @@ def plot_routes(flights: Sequence[RecordedFlight], path: str | Path) -> Path:
         hi = np.maximum(hi, np.max([b.max_m for b in obstacles], axis=0))
         span = hi - lo
     ax3.set_box_aspect(tuple(np.maximum(span, 0.25 * span.max())))
+    for axis in (ax3.xaxis, ax3.yaxis, ax3.zaxis):
+        axis.set_major_locator(MaxNLocator(5))
     ax3.set_xlabel("x [m]")
     ax3.set_ylabel("y [m]")
     ax3.set_zlabel("z [m]")
@@ -228,7 +232,7 @@ def plot_euler_error(flights: Sequence[RecordedFlight], path: str | Path, split_
             pad = max(0.1 * (rest_hi - rest_lo), 0.05)
             rest.set_ylim(rest_lo - pad, rest_hi + pad)
             rest.set_xlim(split_s, t_end)
-    axes[0, 0].set_title(f"whole flight (shaded: t ≤ {split_s:g} s, take-off)")
+    axes[0, 0].set_title(f"whole flight (shaded: start window t ≤ {split_s:g} s)")
     axes[0, 1].set_title(f"t > {split_s:g} s (own scale)")
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
@@ -298,6 +302,7 @@ def plot_rbf_state(flights: Sequence[RecordedFlight], path: str | Path) -> Path 
     fig.get_layout_engine().set(rect=(0, 0, 1, 0.94))
     axes = fig.subplots(len(RBF_ROWS), 3, sharex=True)
     colours = controller_colours({f.controller for f in flights})
+    any_reset = False
     for c, runs in _by_controller(with_rbf).items():
         style = _line_style(runs)
         for f in runs:
@@ -310,6 +315,7 @@ def plot_rbf_state(flights: Sequence[RecordedFlight], path: str | Path) -> Path 
                 if resets in f.rbf:
                     r = f.rbf[resets]
                     for t in f.rbf.t_s[1:][np.diff(r) > 0]:
+                        any_reset = True
                         for ax in axes[:, col]:
                             ax.axvline(t, color=colours[c], linewidth=0.8, linestyle="-.", alpha=0.6)
     for row, (_, label) in enumerate(RBF_ROWS):
@@ -321,7 +327,7 @@ def plot_rbf_state(flights: Sequence[RecordedFlight], path: str | Path) -> Path 
                 ax.set_title(f"{axis} axis")
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
-    extra = [Line2D([], [], color="0.3", linestyle="-.", linewidth=0.8, label="identifier reset")]
+    extra = [Line2D([], [], color="0.3", linestyle="-.", linewidth=0.8, label="identifier reset")] if any_reset else []
     _legend(fig, with_rbf, reference=False, extra=extra)
     _title(fig, flights, "RBF gain compensation")
     return _save(fig, path)

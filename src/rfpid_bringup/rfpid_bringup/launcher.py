@@ -82,7 +82,8 @@ class LaunchResult:
             for k in ("reference_length_m", "flown_length_m", "length_ratio", "rmse_m", "rmse_xyz_m", "max_error_m",
                       "attitude_error_range_rad", "control_effort_rms_radps", "saturation_time_s"):
                 s[k] = v.metrics.get(k) if v.status == "ok" else None
-            for k in ("period_p50_ms", "period_p99_ms", "period_max_ms", "deadline_misses", "bad_commands"):
+            for k in ("real_time_factor", "flight_wall_s", "period_p50_ms", "period_p99_ms", "period_max_ms",
+                      "deadline_misses", "bad_commands"):
                 if k in v.plant_status:
                     s[k] = v.plant_status[k]
             s["wall_s"] = self.wall_s
@@ -124,9 +125,12 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
     log_dir.mkdir(parents=True, exist_ok=True)
     domain = pick_domain_id() if domain_id is None else domain_id
     env = isolated_ros_env(domain) if localhost_only else {**os.environ, "ROS_DOMAIN_ID": str(domain)}
+    # Fast DDS publishes from the calling thread: a lockstep hop costs one thread switch less
+    # (measured: real-time factor 3.4 instead of 2.2 on the 20 s figure-8).
+    env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
     namespaces = [""] if vehicles == 1 else [f"/uav{i + 1}" for i in range(vehicles)]
     files = [str(Path(config_dir).resolve() / name) for name in PARAMETER_FILES]
-    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION"):
+    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION", "RMW_FASTRTPS_PUBLICATION_MODE"):
         if key in env:
             os.environ[key] = env[key]
         else:
@@ -144,9 +148,9 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
     node = Node("rfpid_launch", context=context)
     monitors = [FlightMonitor(node, ns, tick_ns(timing.attitude_rate_hz), timing.ticks_per_position_update)
                 for ns in namespaces]
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
 
-    executor = _Spinner(SingleThreadedExecutor(context=context))
+    executor = _Spinner(EventsExecutor(context=context))
     executor.executor.add_node(node)
     try:
         with ProcessGroup(log_dir, env=env) as group:
@@ -193,9 +197,9 @@ class _Spinner:
         self.executor = executor
 
     def spin_once(self, timeout_sec: float) -> None:
-        from rclpy.task import Future
-
-        self.executor.spin_until_future_complete(Future(), timeout_sec=timeout_sec)
+        end = time.monotonic() + timeout_sec
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=max(end - time.monotonic(), 0.001))
 
     def shutdown(self) -> None:
         self.executor.shutdown()

@@ -438,16 +438,16 @@ class StopFlag:
         self._previous.clear()
 
 
-def make_executor():
+def make_executor(context=None):
     """The executor the recorder spins (EventsExecutor; see the module docstring)."""
     from rclpy.experimental import EventsExecutor
 
-    return EventsExecutor()
+    return EventsExecutor(context=context)
 
 
 def spin_until_stopped(recorder: Recorder, stop: StopFlag, executor=None) -> None:
     """Spin until ``stop.stop``, then drain delivered messages (≤ DRAIN_S, skipped on ``stop.hurry``)."""
-    executor = executor or make_executor()
+    executor = executor or make_executor(recorder.context)
     executor.add_node(recorder)
     try:
         while not stop.stop and rclpy.ok(context=recorder.context):

@@ -31,6 +31,7 @@ import time
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -41,7 +42,8 @@ from rfpid_control.position_loop import AttitudeSetpoint, PositionLoop, Position
 from rfpid_sim import quadrotor_params, sim_timing
 from rfpid_sim.parameter_spec import ConfigError, ParamSpec
 from rfpid_sim.quadrotor_params import QuadrotorParams
-from rfpid_sim.ros_interface import AXES, fill_joint_state, odometry_estimate, reference_point, set_stamp, tick_ns, tick_of
+from rfpid_sim.ros_interface import (AXES, cdr_header_stamp_ns, fill_joint_state, odometry_estimate, reference_point,
+                                     set_stamp, tick_ns, tick_of_ns)
 from rfpid_sim.ros_node_support import RELIABLE, CountedWarning, SpecParameters, StartupError, TickInbox, run_node
 from rfpid_sim.sim_timing import SimTiming
 
@@ -93,8 +95,10 @@ class PositionLoopNode(Node):
         self.pub_gains = self.create_publisher(JointState, "position_loop/gains", RELIABLE)
         self.pub_fuzzy = self.create_publisher(JointState, "position_loop/fuzzy", RELIABLE)
         self.pub_rbf = self.create_publisher(JointState, "position_loop/rbf", RELIABLE)
-        self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE)
-        self.create_subscription(MultiDOFJointTrajectory, "reference", self.on_reference, RELIABLE)
+        # Raw: only every ``every``-th tick is a position tick; the others are dropped by
+        # their stamp without paying for deserialisation.
+        self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE, raw=True)
+        self.create_subscription(MultiDOFJointTrajectory, "reference", self.on_reference, RELIABLE, raw=True)
         self.create_service(Trigger, "~/reset_integrators", self.srv_reset_integrators)
         self.create_service(Trigger, "~/reset_rbf", self.srv_reset_rbf)
         self.create_service(SetBool, "~/enable_adaptation", self.srv_enable_adaptation)
@@ -103,10 +107,11 @@ class PositionLoopNode(Node):
         self.msgs = (QuaternionStamped(), Vector3Stamped(), JointState(), JointState(), JointState())
 
     # ------------------------------------------------------------ inputs
-    def on_odom(self, msg: Odometry) -> None:
-        k = tick_of(msg.header.stamp, self.tick_ns)
+    def on_odom(self, raw: bytes) -> None:
+        k = tick_of_ns(cdr_header_stamp_ns(raw), self.tick_ns)
         if k < 0 or k % self.every:
             return
+        msg = deserialize_message(raw, Odometry)
         self.last_odom_wall = time.monotonic()
         self.stale = False
         if k == self.odom.consumed and self.last_sp is not None:
@@ -117,10 +122,11 @@ class PositionLoopNode(Node):
         self.odom.put(k, msg)
         self.try_compute()
 
-    def on_reference(self, msg: MultiDOFJointTrajectory) -> None:
-        k = tick_of(msg.header.stamp, self.tick_ns)
+    def on_reference(self, raw: bytes) -> None:
+        k = tick_of_ns(cdr_header_stamp_ns(raw), self.tick_ns)
         if k < 0 or k % self.every:
             return
+        msg = deserialize_message(raw, MultiDOFJointTrajectory)
         if self.params.values["real_time"]:
             self.refs.items.clear()
         self.refs.put(k, msg)

@@ -53,6 +53,8 @@ NODE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("duration_s", 0.0, "stop stepping after this much sim time and report ok (0: run until stopped) [s]", lo=0.0, hi=1.0e7),
     ParamSpec("real_time", False, "pace the plant to the wall clock instead of lockstep"),
     ParamSpec("publish_clock", True, "publish /clock (one plant per graph does)"),
+    ParamSpec("clock_every_ticks", 5, "publish /clock every this many ticks: nodes with use_sim_time subscribe to it, "
+              "the lockstep itself runs on message stamps, so 50 Hz is plenty", lo=1, hi=100000),
     ParamSpec("lockstep_resend_s", 0.5, "lockstep: re-send the current tick if its command has not come after this wall time [s]", lo=0.01, hi=60.0),
     ParamSpec("command_timeout_s", 0.1, "real time: a command older than this triggers the failsafe [s]", lo=0.001, hi=60.0),
     ParamSpec("failsafe_rotor_fraction", 0.95, "failsafe rotor speed as a fraction of the hover speed", lo=0.0, hi=1.0),
@@ -104,6 +106,7 @@ class PlantNode(Node):
         self.msgs = (Clock(), Odometry(), Imu(), JointState())
         self.periods: list[float] = []
         self.started = True
+        self._start_wall: float | None = None
         self.deadline_misses = 0
         self._last_step_wall: float | None = None
         self.publish_status()
@@ -118,14 +121,17 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------ publishing
     def publish_tick(self) -> None:
+        if self._start_wall is None:
+            self._start_wall = time.monotonic()
         t_ns = self.k * self.tick_ns
         clock, odom, imu, rotors = self.msgs
         est = self.plant.estimate()
-        if self.pub_clock is not None:
-            set_stamp(clock.clock, t_ns)
-            self.pub_clock.publish(clock)
+        # Odometry first: the attitude loop waits for it, the rest can follow.
         fill_odometry(odom, t_ns, est)
         self.pub_odom.publish(odom)
+        if self.pub_clock is not None and self.k % self.params.values["clock_every_ticks"] == 0:
+            set_stamp(clock.clock, t_ns)
+            self.pub_clock.publish(clock)
         x = self.plant.x
         acc = self.plant.derivative(x, self.last_command, self.plant.drag.coefficient(self.plant.t_s))[3:6]
         specific = rotate_to_body(est.quaternion_wxyz, (acc[0], acc[1], acc[2] + self.airframe.gravity_mps2))
@@ -144,6 +150,9 @@ class PlantNode(Node):
 
     def publish_status(self) -> None:
         status = {"state": self.state, "reason": self.reason, "tick": self.k, "t_s": self.k * self.tick_s}
+        if self._start_wall is not None:
+            wall = time.monotonic() - self._start_wall
+            status.update(flight_wall_s=wall, real_time_factor=self.k * self.tick_s / wall if wall > 0 else None)
         if self.params.values["real_time"] and self.periods:
             p = np.array(self.periods) * 1e3
             status.update(period_p50_ms=float(np.percentile(p, 50)), period_p99_ms=float(np.percentile(p, 99)),

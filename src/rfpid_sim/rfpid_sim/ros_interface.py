@@ -13,6 +13,7 @@ exactly with :func:`tick_of`.
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,11 +83,25 @@ def set_stamp(stamp, t_ns: int) -> None:
     stamp.sec, stamp.nanosec = divmod(int(t_ns), 1_000_000_000)
 
 
+def cdr_header_stamp_ns(cdr: bytes) -> int:
+    """Stamp of a CDR-serialised message whose first field is a std_msgs/Header, without
+    deserialising it (4-byte encapsulation header, then int32 sec, uint32 nanosec)."""
+    if cdr[1] == 1:  # CDR little-endian
+        sec, nanosec = struct.unpack_from("<iI", cdr, 4)
+    else:
+        sec, nanosec = struct.unpack_from(">iI", cdr, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def tick_of_ns(t_ns: int, tick_length_ns: int) -> int:
+    """Tick index of a stamp in ns that is k · tick_ns; -1 if it is not on a tick."""
+    k, rem = divmod(int(t_ns), tick_length_ns)
+    return k if rem == 0 else -1
+
+
 def tick_of(stamp, tick_length_ns: int) -> int:
     """Tick index k of a stamp that is k · tick_ns (exact); -1 if it is not on a tick."""
-    t = stamp_ns(stamp)
-    k, rem = divmod(t, tick_length_ns)
-    return k if rem == 0 else -1
+    return tick_of_ns(stamp_ns(stamp), tick_length_ns)
 
 
 # ---------------------------------------------------------------- odometry

@@ -14,7 +14,6 @@ Thin adapter over :func:`rfpid_trajectory.routes.make_route`.
 
 from __future__ import annotations
 
-import math
 import sys
 from pathlib import Path
 
@@ -26,7 +25,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from rfpid_sim import quadrotor_params, sim_timing
 from rfpid_sim.parameter_spec import ConfigError, ParamSpec, select
-from rfpid_sim.ros_interface import fill_reference, set_stamp, tick_ns, tick_of
+from rfpid_sim.ros_interface import cdr_header_stamp_ns, fill_reference, tick_ns, tick_of_ns
 from rfpid_sim.ros_node_support import LATCHED, RELIABLE, SpecParameters, StartupError, run_node
 from rfpid_sim.sim_timing import SimTiming
 from rfpid_trajectory import routes
@@ -56,7 +55,7 @@ class TrajectoryNode(Node):
         self.pub_ref = self.create_publisher(MultiDOFJointTrajectory, "reference", RELIABLE)
         self.pub_path = self.create_publisher(PathMsg, "route", LATCHED)
         self.pub_obstacles = self.create_publisher(MarkerArray, "obstacles", LATCHED)
-        self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE)
+        self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE, raw=True)  # only its stamp is read
         self.last_odom_tick = -1
         self.publish_route(v["path_points"])
 
@@ -66,8 +65,8 @@ class TrajectoryNode(Node):
                        MultiDOFJointTrajectoryPoint, Transform, Twist)
         return msg
 
-    def on_odom(self, msg: Odometry) -> None:
-        k = tick_of(msg.header.stamp, self.tick_ns)
+    def on_odom(self, raw: bytes) -> None:
+        k = tick_of_ns(cdr_header_stamp_ns(raw), self.tick_ns)
         if k < 0:
             return
         start = self.sent_until + 1
