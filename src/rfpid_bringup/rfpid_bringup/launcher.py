@@ -9,7 +9,9 @@ What ``ros2 launch`` would do, for machines without it:
    told otherwise) for the nodes and for this process;
 3. start the trajectory, position-loop and attitude-loop nodes of every
    vehicle (namespaces ``uav1``, ``uav2``, … when ``vehicles > 1``) with
-   ``--ros-args`` (params files, namespace, ``use_sim_time``), then, once
+   ``--ros-args`` (its parameters file, written into the log folder:
+   config/*.yaml as the node reads them plus the run's overrides, keyed by
+   the node's full name; namespace; ``use_sim_time``), then, once
    their topics are up, the plants, which wait until every subscriber is
    matched before tick 0;
 4. watch the flight (a :class:`FlightMonitor` per vehicle in this process),
@@ -31,7 +33,7 @@ from pathlib import Path
 
 import yaml
 
-from rfpid_bringup.config_files import PARAMETER_FILES, ConfigFileError
+from rfpid_bringup.config_files import ConfigFileError, ParameterSet
 from rfpid_bringup.flight_metrics import FlightSamples, compute_metrics
 from rfpid_bringup.headless_run import RunSetup, actuator_limits, load_run_setup
 from rfpid_bringup.process_supervisor import NodeExit, ProcessGroup, ros_args
@@ -91,19 +93,34 @@ class LaunchResult:
         return out
 
 
-def run_overrides(setup: RunSetup, real_time: bool, vehicle: int) -> dict:
-    """The ``ros__parameters`` this run sets on top of config/*.yaml, per node."""
+def run_overrides(setup: RunSetup, real_time: bool, vehicle: int, observers: int) -> dict[str, dict]:
+    """The parameters this run sets on top of config/*.yaml, per node. ``observers``: nodes
+    besides the graph's own that subscribe to odometry (the plant waits for them all)."""
     config_dir = str(Path(setup.config_dir).resolve())
     seed = setup.seed + vehicle
     return {
-        "/**": {"ros__parameters": {"use_sim_time": True}},
-        "plant": {"ros__parameters": {"seed": seed, "duration_s": setup.duration_s, "real_time": real_time,
-                                      "publish_clock": vehicle == 0, "use_sim_time": False}},
-        "trajectory": {"ros__parameters": {"case": setup.case, "config_dir": config_dir}},
-        "position_loop": {"ros__parameters": {"controller": setup.controller, "seed": seed, "config_dir": config_dir,
-                                              "real_time": real_time}},
-        "attitude_loop": {"ros__parameters": {"real_time": real_time}},
+        "plant": {"seed": seed, "duration_s": setup.duration_s, "real_time": real_time,
+                  "publish_clock": vehicle == 0, "use_sim_time": False, "start_when_subscribed": 3 + observers},
+        "trajectory": {"case": setup.case, "config_dir": config_dir, "use_sim_time": True},
+        "position_loop": {"controller": setup.controller, "seed": seed, "config_dir": config_dir,
+                          "real_time": real_time, "use_sim_time": True},
+        "attitude_loop": {"real_time": real_time, "use_sim_time": True},
     }
+
+
+def write_params_file(path: Path, params: ParameterSet, node: str, namespace: str, overrides: dict) -> Path:
+    """One node's parameters file: config/*.yaml merged as the node reads them, plus this run's
+    overrides, keyed by the node's full name (so it applies inside a namespace too)."""
+    values = {**params.node(node), **overrides}
+    nested: dict = {}
+    for key, value in values.items():
+        *parents, leaf = key.split(".")
+        level = nested
+        for part in parents:
+            level = level.setdefault(part, {})
+        level[leaf] = list(value) if isinstance(value, tuple) else value
+    path.write_text(yaml.safe_dump({f"{namespace}/{node}": {"ros__parameters": nested}}, sort_keys=False))
+    return path
 
 
 def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, duration_s: float | None = None,
@@ -129,7 +146,7 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
     # (measured: real-time factor 3.4 instead of 2.2 on the 20 s figure-8).
     env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
     namespaces = [""] if vehicles == 1 else [f"/uav{i + 1}" for i in range(vehicles)]
-    files = [str(Path(config_dir).resolve() / name) for name in PARAMETER_FILES]
+    parameter_set = ParameterSet(config_dir)
     for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION", "RMW_FASTRTPS_PUBLICATION_MODE"):
         if key in env:
             os.environ[key] = env[key]
@@ -154,22 +171,21 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
     executor.executor.add_node(node)
     try:
         with ProcessGroup(log_dir, env=env) as group:
+            params_files = {}
             for i, ns in enumerate(namespaces):
-                overrides = log_dir / f"run_overrides{ns.replace('/', '_')}.yaml"
-                overrides.write_text(yaml.safe_dump(run_overrides(setup, real_time, i)))
+                for name, overrides in run_overrides(setup, real_time, i, 1 + len(extra_processes)).items():
+                    params_files[ns, name] = write_params_file(
+                        log_dir / f"{_proc_name(name, ns)}.params.yaml", parameter_set, name, ns, overrides)
                 for name in ("trajectory", "position_loop", "attitude_loop"):
-                    group.start(_proc_name(name, ns), _node_argv(name, ns, files + [str(overrides)]))
+                    group.start(_proc_name(name, ns), _node_argv(name, ns, [str(params_files[ns, name])]))
             for name, argv in extra_processes:
                 group.start(name, argv)
             _wait(executor, group, lambda: all(m.connected() for m in monitors), startup_timeout_s,
                   "the graph did not connect")
             if on_group is not None:
                 on_group(group, env)
-            subscribers = 4 + len(extra_processes)  # trajectory, position, attitude, monitor, extras
-            for i, ns in enumerate(namespaces):
-                overrides = log_dir / f"run_overrides{ns.replace('/', '_')}.yaml"
-                group.start(_proc_name("plant", ns), _node_argv("plant", ns, files + [str(overrides)],
-                                                               {"start_when_subscribed": subscribers}))
+            for ns in namespaces:
+                group.start(_proc_name("plant", ns), _node_argv("plant", ns, [str(params_files[ns, "plant"])]))
             _fly(executor, group, monitors, n_ticks, progress, stall_timeout_s, real_time)
             results = []
             for m in monitors:
@@ -209,9 +225,8 @@ def _proc_name(name: str, ns: str) -> str:
     return f"{ns.strip('/')}.{name}" if ns else name
 
 
-def _node_argv(name: str, ns: str, params_files: list[str], params: dict | None = None) -> list[str]:
-    return [sys.executable, "-m", NODE_MODULES[name],
-            *ros_args(params_files=params_files, namespace=ns or None, params=params)]
+def _node_argv(name: str, ns: str, params_files: list[str]) -> list[str]:
+    return [sys.executable, "-m", NODE_MODULES[name], *ros_args(params_files=params_files, namespace=ns or None)]
 
 
 def _check_group(group: ProcessGroup) -> None:

@@ -19,9 +19,9 @@ or in-process with ``rfpid record``. Parameters (:data:`RECORDER_SPECS`, plus ``
     Chunk compression, and the longest a message stays in memory before its
     chunk reaches the OS (log time, and wall time by a steady-clock timer), so a
     recorder killed with SIGKILL loses at most that much (``rfpid recover``).
-``discovery_interval_s`` (default 0.5), ``qos_depth`` (default 1000)
+``discovery_interval_s`` (default 0.5), ``qos_depth`` (default 1000), ``stats_interval_s`` (default 0.5)
     How often the graph is re-checked for topics not subscribed yet; history
-    depth of every subscription.
+    depth of every subscription; period of ``~/recorded``.
 
 How it subscribes. A topic is subscribed once a publisher of it is
 discovered (its type and offered QoS are known only then), with ``raw=True``,
@@ -54,7 +54,8 @@ Supervision. ``~/ready`` (std_msgs/Bool, reliable, transient local): ``True``
 once every requested topic is subscribed (with ``topics`` empty: after the
 first discovery pass), so a launcher can start the flight only then.
 ``~/recorded`` (std_msgs/UInt64, reliable, transient local): the number of
-messages written so far, published every 0.5 s of wall time and on close, so
+messages written so far, published every ``stats_interval_s`` of wall time (when it
+changed) and on close, so
 that a supervisor can wait until everything it published is in.
 
 Stopping. SIGINT and SIGTERM stop spinning (own handlers: the rclpy context
@@ -96,7 +97,6 @@ NODE_NAME = "recorder"
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 EXCLUDED_TOPICS = frozenset({"/rosout", "/parameter_events"})
-STATS_PERIOD_S = 0.5
 SPIN_TIMEOUT_S = 0.1
 DRAIN_S = 2.0  # longest drain after a stop signal
 DRAIN_QUIET_S = 0.2  # the drain ends after this long without a message
@@ -110,6 +110,8 @@ RECORDER_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("discovery_interval_s", 0.5, "period of the re-check of the graph for new topics (wall time)",
               lo=0.0, lo_open=True, hi=3600.0),
     ParamSpec("qos_depth", 1000, "history depth of every subscription", lo=1, hi=1_000_000),
+    ParamSpec("stats_interval_s", 0.5, "period of the ~/recorded message count (wall time)",
+              lo=0.0, lo_open=True, hi=3600.0),
 )
 TOPICS_DESCRIPTION = "topics to record; empty: every topic of the graph (re-checked every discovery_interval_s)"
 
@@ -142,6 +144,7 @@ class RecorderConfig:
     flush_interval_s: float
     discovery_interval_s: float
     qos_depth: int
+    stats_interval_s: float
 
     @classmethod
     def from_params(cls, mapping: Mapping[str, Any]) -> RecorderConfig:
@@ -167,6 +170,7 @@ class RecorderConfig:
             flush_interval_s=p["flush_interval_s"],
             discovery_interval_s=p["discovery_interval_s"],
             qos_depth=p["qos_depth"],
+            stats_interval_s=p["stats_interval_s"],
         )
 
 
@@ -251,13 +255,12 @@ class Recorder(Node):
 
     def __init__(self, **node_kwargs):
         super().__init__(NODE_NAME, **node_kwargs)
+        values = {}
         for name, default in [(s.name, s.default) for s in RECORDER_SPECS] + [("topics", Parameter.Type.STRING_ARRAY)]:
             try:
-                self.declare_parameter(name, default)
+                values[name] = self.declare_parameter(name, default).value  # None: topics not set
             except ParameterException as err:  # e.g. an integer given for a double
                 raise ConfigError(name, str(err).splitlines()[0]) from None
-        values = {spec.name: self.get_parameter(spec.name).value for spec in RECORDER_SPECS}
-        values["topics"] = self.get_parameter("topics").value
         self.config = config = RecorderConfig.from_params(values)
 
         self._own_topics = {self.resolve_topic_name("~/ready"), self.resolve_topic_name("~/recorded")}
@@ -282,7 +285,7 @@ class Recorder(Node):
         self._timers = [
             self.create_timer(config.flush_interval_s / 2, self._flush_if_due, clock=steady),
             self.create_timer(config.discovery_interval_s, self.discover, clock=steady),
-            self.create_timer(STATS_PERIOD_S, self._publish_count, clock=steady),
+            self.create_timer(config.stats_interval_s, self._publish_count, clock=steady),
         ]
         self.get_logger().info(
             f"recording {'every topic' if not self._requested else ', '.join(self._requested)} to {config.output}"

@@ -1,0 +1,264 @@
+"""The ROS 2 node graph over real DDS (isolated domain, localhost): launch, lockstep, params, bad input."""
+
+import math
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import QuaternionStamped, Transform, Twist, Vector3Stamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+from rfpid_bringup.headless_run import ClosedLoop, load_run_setup
+from rfpid_bringup.launcher import LaunchError, launch_flight
+from rfpid_sim.ros_interface import fill_odometry, fill_reference, joint_values, set_stamp, stamp_ns
+from rfpid_sim.ros_node_support import RELIABLE
+from rfpid_sim.state_estimate import StateEstimate, euler_to_quaternion
+from ros_graph import CONFIG_DIR, Probe, isolated_domain, nodes
+
+TICK_NS = 4_000_000  # 250 Hz
+HOVER_EST = StateEstimate(0.0, (0.0, 0.0, 1.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+
+@pytest.fixture(scope="module")
+def figure8_graph(tmp_path_factory):
+    """One launched RFPID figure-8 flight, shared by the tests that inspect it."""
+    return launch_flight(CONFIG_DIR, "figure8", "rfpid", seed=3, progress=False,
+                         log_dir=tmp_path_factory.mktemp("figure8"))
+
+
+def test_launched_graph_flies_figure8_and_equals_headless_to_1e9(figure8_graph):
+    graph = figure8_graph.vehicles[0]
+    assert graph.status == "ok"
+    headless = ClosedLoop(load_run_setup(CONFIG_DIR, "figure8", "rfpid", seed=3)).run()
+    assert headless.status == "ok"
+    assert graph.samples.position_m.shape == headless.samples.position_m.shape
+    assert np.max(np.abs(graph.samples.position_m - headless.samples.position_m)) <= 1e-9
+    assert np.max(np.abs(graph.samples.euler_rad - headless.samples.euler_rad)) <= 1e-9
+    assert np.max(np.abs(graph.samples.rotor_command_radps - headless.samples.rotor_command_radps)) <= 1e-9
+    for key in ("rmse_m", "length_ratio", "max_error_m"):
+        assert graph.metrics[key] == pytest.approx(headless.metrics[key], abs=1e-9)
+
+
+@pytest.mark.parametrize("case", ["saddle", "urban"])
+def test_launched_graph_flies_other_routes(case, tmp_path):
+    result = launch_flight(CONFIG_DIR, case, "pid", seed=1, progress=False, log_dir=tmp_path)
+    assert result.vehicles[0].status == "ok"
+    assert result.vehicles[0].metrics["rmse_m"] < {"saddle": 0.5, "urban": 2.0}[case]
+
+
+def test_two_vehicles_under_namespaces(tmp_path):
+    result = launch_flight(CONFIG_DIR, "figure8", "pid", seed=0, duration_s=3.0, vehicles=2, progress=False,
+                           log_dir=tmp_path)
+    assert [v.namespace for v in result.vehicles] == ["/uav1", "/uav2"]
+    assert all(v.status == "ok" for v in result.vehicles)
+    # Different seeds, different drag: not the same flight to the last bit.
+    assert not np.array_equal(result.vehicles[0].samples.position_m, result.vehicles[1].samples.position_m)
+
+
+def test_killing_a_node_makes_the_launcher_fail_naming_it(tmp_path):
+    def kill_later(group, env):
+        threading.Timer(1.5, lambda: group.nodes["attitude_loop"].signal_group(signal.SIGKILL)).start()
+
+    with pytest.raises(LaunchError) as err:
+        launch_flight(CONFIG_DIR, "figure8", "pid", progress=False, log_dir=tmp_path, on_group=kill_later)
+    assert "attitude_loop" in str(err.value)
+    assert "SIGKILL" in err.value.detail or "-9" in err.value.detail
+
+
+def test_switching_controller_mode_mid_flight_takes_effect(tmp_path):
+    with isolated_domain() as env:
+        domain = int(env["ROS_DOMAIN_ID"])
+        probe = Probe("mode_switcher")
+        gains = {}
+        probe.node.create_subscription(JointState, "/position_loop/gains",
+                                       lambda m: gains.__setitem__(stamp_ns(m.header.stamp), joint_values(m)), RELIABLE)
+        client = probe.node.create_client(SetParameters, "/position_loop/set_parameters")
+        outcome = {}
+
+        def fly():
+            try:
+                outcome["result"] = launch_flight(CONFIG_DIR, "figure8", "pid", duration_s=8.0, domain_id=domain,
+                                                  progress=False, log_dir=tmp_path)
+            except Exception as exc:  # reported by the assertions below
+                outcome["error"] = exc
+
+        thread = threading.Thread(target=fly)
+        thread.start()
+        try:
+            probe.spin_until(lambda: any(t > 1_000_000_000 for t in gains), 60.0, "1 s of flight")
+            switch_t = max(gains)
+            assert client.wait_for_service(timeout_sec=10.0)
+            future = client.call_async(SetParameters.Request(
+                parameters=[Parameter("controller", value="fpid").to_parameter_msg()]))
+            probe.spin_until(future.done, 10.0, "SetParameters")
+            assert future.result().results[0].successful
+            probe.spin_until(lambda: not thread.is_alive() or max(gains) > switch_t + 2_000_000_000, 60.0, "2 s more")
+        finally:
+            thread.join(timeout=120)
+            probe.close()
+    assert "error" not in outcome, outcome.get("error")
+    before = [g for t, g in gains.items() if t <= switch_t]
+    after = [g for t, g in gains.items() if t > switch_t + 500_000_000]
+    assert before and after
+    assert all(g["x.kp"] == 3.0 and g["x.ki"] == 0.0 for g in before)  # fixed PID gains
+    assert any(g["x.kp"] != 3.0 for g in after) and all(g["x.ki"] > 0.0 for g in after)  # fuzzy kp0/ki0
+
+
+def test_out_of_range_parameter_is_refused_over_the_service_with_a_reason(tmp_path):
+    with nodes(tmp_path, ("position_loop", {"config_dir": str(CONFIG_DIR)})) as (group, probe):
+        client = probe.node.create_client(SetParameters, "/position_loop/set_parameters")
+        assert client.wait_for_service(timeout_sec=20.0)
+        cases = [Parameter("max_tilt_rad", value=3.0), Parameter("controller", value="lqr"),
+                 Parameter("position_kp", value=[1.0, -1.0, 1.0]), Parameter("rbf.learning_rate", value=-0.5),
+                 Parameter("max_tilt_rad", value=2), Parameter("rbf.hidden_nodes", value=4)]
+        future = client.call_async(SetParameters.Request(parameters=[p.to_parameter_msg() for p in cases]))
+        probe.spin_until(future.done, 10.0, "SetParameters")
+        results = future.result().results
+        assert not any(r.successful for r in results)
+        reasons = [r.reason for r in results]
+        assert "max_tilt_rad" in reasons[0] and "1.5" in reasons[0]
+        assert "lqr" in reasons[1]
+        assert "position_kp[1]" in reasons[2]
+        assert "rbf.learning_rate" in reasons[3]
+        assert reasons[4]  # wrong type: an integer for a double
+        assert "read-only" in reasons[5] and "rbf.hidden_nodes" in reasons[5]
+        ok = client.call_async(SetParameters.Request(parameters=[Parameter("max_tilt_rad", value=0.5).to_parameter_msg()]))
+        probe.spin_until(ok.done, 10.0, "SetParameters")
+        assert ok.result().results[0].successful
+
+
+def test_out_of_range_parameter_at_startup_exits_2_with_one_line(tmp_path):
+    with nodes(tmp_path, ("position_loop", {"max_tilt_rad": 3.0})) as (group, probe):
+        exit_ = group.wait_any(timeout_s=30.0)
+    assert exit_ is not None and exit_.returncode == 2
+    assert any("max_tilt_rad" in line and "error" in line for line in exit_.tail)
+
+
+def make_ref(k: int, position=(0.0, 0.0, 1.0)) -> MultiDOFJointTrajectory:
+    from types import SimpleNamespace
+    msg = MultiDOFJointTrajectory()
+    sample = SimpleNamespace(position_m=position, velocity_mps=(0.0, 0.0, 0.0), acceleration_mps2=(0.0, 0.0, 0.0),
+                             yaw_rad=0.0, yaw_rate_radps=0.0)
+    fill_reference(msg, k * TICK_NS, sample, MultiDOFJointTrajectoryPoint, Transform, Twist)
+    return msg
+
+
+def make_odom(k: int, est: StateEstimate = HOVER_EST) -> Odometry:
+    msg = Odometry()
+    fill_odometry(msg, k * TICK_NS, est)
+    return msg
+
+
+def test_position_loop_alone_answers_odometry_and_reference_and_holds_on_nan(tmp_path):
+    with nodes(tmp_path, ("position_loop", {"config_dir": str(CONFIG_DIR)})) as (group, probe):
+        got = {}
+        probe.node.create_subscription(QuaternionStamped, "/attitude_setpoint",
+                                       lambda m: got.setdefault("att", {}).__setitem__(stamp_ns(m.header.stamp), m), RELIABLE)
+        probe.node.create_subscription(Vector3Stamped, "/thrust_setpoint",
+                                       lambda m: got.setdefault("thrust", {}).__setitem__(stamp_ns(m.header.stamp), m.vector.z), RELIABLE)
+        pub_odom = probe.node.create_publisher(Odometry, "/odom", RELIABLE)
+        pub_ref = probe.node.create_publisher(MultiDOFJointTrajectory, "/reference", RELIABLE)
+        probe.spin_until(lambda: pub_odom.get_subscription_count() and pub_ref.get_subscription_count()
+                         and probe.node.count_publishers("/thrust_setpoint"), 30.0, "position loop up")
+        time.sleep(0.5)
+        pub_ref.publish(make_ref(0, (1.0, 0.0, 2.0)))   # 1 m ahead in x, 1 m up
+        pub_odom.publish(make_odom(0))
+        probe.spin_until(lambda: 0 in got.get("thrust", {}), 10.0, "setpoint of tick 0")
+        assert got["thrust"][0] > 1.4 * 9.81            # climbs
+        q = got["att"][0].quaternion
+        assert q.y > 0.0                                # pitches nose down (ENU/FLU) to go +x
+        # A NaN reference at the next position tick: the last valid one is used, nothing NaN comes out.
+        pub_ref.publish(make_ref(5, (math.nan, 0.0, 2.0)))
+        pub_odom.publish(make_odom(5))
+        probe.spin_until(lambda: 5 * TICK_NS in got.get("thrust", {}), 10.0, "setpoint of tick 5")
+        q5 = got["att"][5 * TICK_NS].quaternion
+        assert all(math.isfinite(c) for c in (q5.w, q5.x, q5.y, q5.z, got["thrust"][5 * TICK_NS]))
+        assert q5.y > 0.0
+
+
+def test_attitude_loop_alone_answers_and_a_nan_setpoint_never_reaches_the_rotors(tmp_path):
+    with nodes(tmp_path, ("attitude_loop", None)) as (group, probe):
+        cmds = {}
+        probe.node.create_subscription(JointState, "/rotor_command",
+                                       lambda m: cmds.__setitem__(stamp_ns(m.header.stamp), list(m.velocity)), RELIABLE)
+        pub_odom = probe.node.create_publisher(Odometry, "/odom", RELIABLE)
+        pub_att = probe.node.create_publisher(QuaternionStamped, "/attitude_setpoint", RELIABLE)
+        pub_thrust = probe.node.create_publisher(Vector3Stamped, "/thrust_setpoint", RELIABLE)
+        probe.spin_until(lambda: pub_odom.get_subscription_count() and pub_att.get_subscription_count()
+                         and pub_thrust.get_subscription_count() and probe.node.count_publishers("/rotor_command"),
+                         30.0, "attitude loop up")
+        time.sleep(0.5)
+
+        def setpoint(k, roll, thrust):
+            a, t = QuaternionStamped(), Vector3Stamped()
+            set_stamp(a.header.stamp, k * TICK_NS)
+            set_stamp(t.header.stamp, k * TICK_NS)
+            a.quaternion.w, a.quaternion.x, a.quaternion.y, a.quaternion.z = euler_to_quaternion(roll, 0.0, 0.0)
+            t.vector.z = thrust
+            pub_att.publish(a)
+            pub_thrust.publish(t)
+
+        setpoint(0, 0.2, 14.0)
+        for k in range(5):
+            pub_odom.publish(make_odom(k))
+        probe.spin_until(lambda: 4 * TICK_NS in cmds, 10.0, "commands of ticks 0-4")
+        w = cmds[0]
+        assert all(0.0 < c < 1006.6 for c in w) and (w[0] + w[3]) > (w[1] + w[2])  # rolls right: left rotors faster
+        setpoint(5, math.nan, 14.0)
+        for k in range(5, 10):
+            pub_odom.publish(make_odom(k))
+        probe.spin_until(lambda: 9 * TICK_NS in cmds, 10.0, "commands of ticks 5-9")
+        assert all(math.isfinite(c) for v in cmds.values() for c in v)
+        assert (cmds[9 * TICK_NS][0] + cmds[9 * TICK_NS][3]) > (cmds[9 * TICK_NS][1] + cmds[9 * TICK_NS][2])
+
+
+def test_plant_alone_steps_only_on_the_command_of_its_tick(tmp_path):
+    with nodes(tmp_path, ("plant", None)) as (group, probe):
+        odom = {}
+        probe.node.create_subscription(Odometry, "/odom", lambda m: odom.__setitem__(stamp_ns(m.header.stamp), m), RELIABLE)
+        pub = probe.node.create_publisher(JointState, "/rotor_command", RELIABLE)
+        probe.spin_until(lambda: 0 in odom and pub.get_subscription_count(), 30.0, "tick 0")
+
+        def command(k, speeds):
+            msg = JointState()
+            set_stamp(msg.header.stamp, k * TICK_NS)
+            msg.name, msg.velocity = ["rotor_1", "rotor_2", "rotor_3", "rotor_4"], speeds
+            pub.publish(msg)
+
+        command(3, [700.0] * 4)                      # wrong tick: ignored
+        command(0, [math.nan, 700.0, 700.0, 700.0])  # NaN: last valid command (rotors stopped) used
+        probe.spin_until(lambda: TICK_NS in odom, 10.0, "tick 1")
+        assert odom[TICK_NS].pose.pose.position.z == 0.0
+        assert 2 * TICK_NS not in odom
+        command(1, [900.0] * 4)
+        probe.spin_until(lambda: 2 * TICK_NS in odom, 10.0, "tick 2")
+        for k in range(2, 60):
+            command(k, [900.0] * 4)
+        probe.spin_until(lambda: 60 * TICK_NS in odom, 10.0, "tick 60")
+        assert odom[60 * TICK_NS].pose.pose.position.z > 0.0   # full thrust: lifts off
+
+
+def test_trajectory_node_streams_the_reference_and_latches_the_route(tmp_path):
+    from nav_msgs.msg import Path as PathMsg
+    from visualization_msgs.msg import MarkerArray
+    from rfpid_sim.ros_node_support import LATCHED
+    with nodes(tmp_path, ("trajectory", {"case": "urban", "config_dir": str(CONFIG_DIR)})) as (group, probe):
+        refs, latched = {}, {}
+        probe.node.create_subscription(MultiDOFJointTrajectory, "/reference",
+                                       lambda m: refs.__setitem__(stamp_ns(m.header.stamp), m), RELIABLE)
+        probe.node.create_subscription(PathMsg, "/route", lambda m: latched.__setitem__("route", m), LATCHED)
+        probe.node.create_subscription(MarkerArray, "/obstacles", lambda m: latched.__setitem__("obstacles", m), LATCHED)
+        pub = probe.node.create_publisher(Odometry, "/odom", RELIABLE)
+        probe.spin_until(lambda: pub.get_subscription_count() and "route" in latched and "obstacles" in latched,
+                         30.0, "trajectory up")
+        time.sleep(0.3)
+        pub.publish(make_odom(0))
+        probe.spin_until(lambda: 25 * TICK_NS in refs, 10.0, "reference window")
+        assert refs[0].points[0].transforms[0].translation.z == 0.0   # starts at the origin
+        assert len(latched["obstacles"].markers) == 12 and len(latched["route"].poses) > 100
