@@ -1,17 +1,19 @@
 """Recorder throughput: Odometry messages per second recorded into MCAP, and how many were lost.
 
-    PYTHONPATH=src/rfpid_sim:src/rfpid_bringup .venv/bin/python bench/bench_recorder.py [--duration 3] [--rate 0]
+    PYTHONPATH=src/rfpid_sim:src/rfpid_bringup .venv/bin/python bench/bench_recorder.py [--duration 3] [--rates ...]
 
 Two processes over real DDS in an isolated localhost domain: the recorder node
 (``python -m rfpid_bringup.recorder_node``, topic /odom) and a publisher that,
 once the recorder is ready and matched, publishes nav_msgs/Odometry (stamped
 k * 4 ms, reliable, depth 100 like the graph) for ``--duration`` wall seconds,
-as fast as it can (``--rate 0``) or paced at ``--rate`` messages per second.
+paced at a target rate, or as fast as it can (rate 0); the sweep tries the
+``--rates`` in order and stops at the first run that loses a message.
 The publisher then watches ``/recorder/recorded`` (published every 20 ms here)
-until every message is in. Printed: published count and rate, messages in the
+until every message is in (or the count stays still for 1 s). Printed: published count and rate, messages in the
 finished file (read back with bag_reader), loss, and the recorder's sustained
 rate = messages recorded / (wall time from the first publish until the last
-one was recorded), with its ratio to the publishing rate.
+one was recorded), with its ratio to the publishing rate, for the fastest
+run without loss.
 """
 
 import argparse
@@ -65,9 +67,11 @@ while now < end:
         if wait > 0:
             time.sleep(wait)
 published_s = time.monotonic() - t0
-deadline = time.monotonic() + 60.0
-while state["recorded"] < k and time.monotonic() < deadline:
+last, changed = -1, time.monotonic()
+while state["recorded"] < k and time.monotonic() - changed < 1.0:  # a count still for 1 s: lost ones
     rclpy.spin_once(node, timeout_sec=0.01)
+    if state["recorded"] != last:
+        last, changed = state["recorded"], time.monotonic()
 done_s = time.monotonic() - t0
 print(json.dumps({"published": k, "published_s": published_s, "recorded_seen": state["recorded"], "done_s": done_s}))
 node.destroy_node()
@@ -75,20 +79,15 @@ rclpy.shutdown()
 """
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--duration", type=float, default=3.0, help="publishing time in wall seconds (default 3)")
-    ap.add_argument("--rate", type=float, default=0.0, help="messages per second; 0 = as fast as possible")
-    args = ap.parse_args()
-    env = isolated_ros_env()
-    env["PYTHONPATH"] = os.pathsep.join(sys.path)  # children import what this process imports
+def run_once(env: dict, duration_s: float, rate: float) -> dict:
+    """One recorder + publisher run; returns the counts and times (see the module docstring)."""
     with tempfile.TemporaryDirectory() as tmp:
         output = Path(tmp) / "bench.mcap"
         params = {"output": str(output), "topics": ["/odom"], "stats_interval_s": 0.02}
         recorder = subprocess.Popen([sys.executable, "-m", "rfpid_bringup.recorder_node", *ros_args(params=params)],
                                     env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         try:
-            out = subprocess.run([sys.executable, "-c", PUBLISHER, str(args.duration), str(args.rate)],
+            out = subprocess.run([sys.executable, "-c", PUBLISHER, str(duration_s), str(rate)],
                                  env=env, capture_output=True, text=True, timeout=120)
         finally:
             recorder.send_signal(signal.SIGINT)
@@ -97,18 +96,37 @@ def main() -> None:
             sys.exit(f"bench failed:\n{out.stderr}\n{err}")
         result = json.loads(out.stdout.strip().splitlines()[-1])
         in_file = open_summary(output).topics.get("/odom")
-        recorded = in_file.message_count if in_file else 0
-    published = result["published"]
-    pub_rate = published / result["published_s"]
-    complete = result["recorded_seen"] >= published
-    rec_rate = recorded / result["done_s"]
-    print(f"published {published} Odometry in {result['published_s']:.2f} s ({pub_rate:.0f} msg/s); "
-          f"recorded {recorded} in the file, lost {published - recorded}")
-    if complete:
-        print(f"recorder sustained {rec_rate:.0f} msg/s without loss "
-              f"= {rec_rate / pub_rate:.2f} x the publishing rate")
+    result["recorded"] = in_file.message_count if in_file else 0
+    result["published_rate"] = result["published"] / result["published_s"]
+    result["recorded_rate"] = result["recorded"] / result["done_s"]
+    result["lost"] = result["published"] - result["recorded"]
+    return result
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=3.0, help="publishing time per run, wall seconds (default 3)")
+    ap.add_argument("--rates", type=float, nargs="+", default=[5000.0, 10000.0, 15000.0, 20000.0, 0.0],
+                    help="publishing rates to try in order, msg/s, 0 = as fast as possible; "
+                         "the sweep stops at the first run that loses messages")
+    args = ap.parse_args()
+    env = isolated_ros_env()
+    env["PYTHONPATH"] = os.pathsep.join(sys.path)  # children import what this process imports
+    best = None
+    for rate in args.rates:
+        r = run_once(env, args.duration, rate)
+        target = "max" if rate <= 0 else f"{rate:.0f}"
+        print(f"target {target:>5} msg/s: published {r['published']} in {r['published_s']:.2f} s "
+              f"({r['published_rate']:.0f} msg/s), recorded {r['recorded']}, lost {r['lost']}"
+              + (f", recorder sustained {r['recorded_rate']:.0f} msg/s" if r["lost"] == 0 else ""))
+        if r["lost"]:
+            break
+        best = r
+    if best is None:
+        print("recorder lost messages at every rate tried")
     else:
-        print(f"recorder did not catch up within 60 s (saw {result['recorded_seen']} of {published})")
+        print(f"recorder sustained throughput without loss: {best['recorded_rate']:.0f} Odometry msg/s "
+              f"(ratio recorded/published rate {best['recorded_rate'] / best['published_rate']:.2f})")
 
 
 if __name__ == "__main__":

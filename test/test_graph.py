@@ -262,3 +262,35 @@ def test_trajectory_node_streams_the_reference_and_latches_the_route(tmp_path):
         probe.spin_until(lambda: 25 * TICK_NS in refs, 10.0, "reference window")
         assert refs[0].points[0].transforms[0].translation.z == 0.0   # starts at the origin
         assert len(latched["obstacles"].markers) == 12 and len(latched["route"].poses) > 100
+
+
+def test_real_time_mode_paces_the_plant_and_reports_jitter(tmp_path):
+    result = launch_flight(CONFIG_DIR, "figure8", "pid", duration_s=3.0, real_time=True, progress=False,
+                           log_dir=tmp_path)
+    vehicle = result.vehicles[0]
+    assert vehicle.status == "ok"
+    s = result.summaries()[0]
+    for key in ("period_p50_ms", "period_p99_ms", "deadline_misses"):
+        assert key in s
+    assert s["period_p50_ms"] == pytest.approx(4.0, abs=1.0)   # one 250 Hz tick, on the wall clock
+    assert s["flight_wall_s"] >= 3.0 * 0.95                     # not faster than real time
+
+
+def test_plant_failsafe_when_commands_go_stale(tmp_path):
+    """Real time, no controller at all: after command_timeout_s the plant holds the documented
+    failsafe (rotors at failsafe_rotor_fraction of hover: a slow descent), counts it, stays finite."""
+    from std_msgs.msg import String
+    import json
+    from rfpid_sim.ros_node_support import LATCHED
+    params = {"real_time": True, "initial_position_m": [0.0, 0.0, 5.0], "command_timeout_s": 0.1}
+    with nodes(tmp_path, ("plant", params)) as (group, probe):
+        rotors, status = {}, {}
+        probe.node.create_subscription(JointState, "/rotor_speeds",
+                                       lambda m: rotors.__setitem__(stamp_ns(m.header.stamp), list(m.velocity)), RELIABLE)
+        probe.node.create_subscription(String, "/plant/status", lambda m: status.update(json.loads(m.data)), LATCHED)
+        probe.node.create_publisher(JointState, "/rotor_command", RELIABLE)  # a publisher, never publishing
+        probe.spin_until(lambda: status.get("failsafe_steps", 0) > 0 and len(rotors) > 300, 30.0, "failsafe")
+    hover = math.sqrt(1.4 * 9.81 / (4 * 1.105e-5))
+    last = rotors[max(rotors)]
+    assert all(c == pytest.approx(0.95 * hover, rel=0.02) for c in last)
+    assert status["state"] == "running"

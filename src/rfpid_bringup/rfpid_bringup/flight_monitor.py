@@ -37,6 +37,7 @@ class FlightMonitor:
         self.every = ticks_per_position_update
         self.status: dict = {"state": "starting"}
         self.latest_tick = -1
+        self.skipped_ticks = 0
         topic = lambda name: f"{self.ns}/{name}"  # noqa: E731
         self.topics = [topic(n) for n in ("odom", "reference", "attitude_setpoint", "thrust_setpoint", "rotor_command")]
         # Raw: bytes are kept by tick during the flight and decoded once it is over.
@@ -72,25 +73,34 @@ class FlightMonitor:
                 gaps.append(f"{self.ns}/{name}: {len(lost)} ticks missing from {lost[0]}")
         return "; ".join(gaps) or None
 
-    def samples(self, last_tick: int, tick_s: float) -> FlightSamples:
-        """Samples for ticks 0..last_tick (all must have arrived: see :meth:`complete`)."""
-        ticks = range(last_tick + 1)
+    def samples(self, last_tick: int, tick_s: float, require_all: bool = True) -> FlightSamples:
+        """Samples for ticks 0..last_tick. Lockstep: every tick must be there (see :meth:`missing`).
+        Real time (``require_all=False``): ticks that lack odometry, reference or command are
+        skipped (counted in ``skipped_ticks``) and a tick uses the newest setpoint at or before it."""
         msg = {name: {k: deserialize_message(raw, self.types[name]) for k, raw in store.items() if k <= last_tick}
                for name, store in self.raw.items()}
-        odom = {k: odometry_estimate(m, 0.0) for k, m in msg["odom"].items()}
-        att, thrust, cmd = [], [], []
+        setpoint_ticks = sorted(set(msg["attitude_setpoint"]) & set(msg["thrust_setpoint"]))
+        ticks = [k for k in range(last_tick + 1)
+                 if k in msg["odom"] and k in msg["reference"] and k in msg["rotor_command"]
+                 and setpoint_ticks and setpoint_ticks[0] <= k]
+        if require_all and len(ticks) != last_tick + 1:
+            raise ValueError(f"{self.ns}: {last_tick + 1 - len(ticks)} ticks incomplete")
+        self.skipped_ticks = last_tick + 1 - len(ticks)
+        odom = {k: odometry_estimate(msg["odom"][k], 0.0) for k in ticks}
+        att, thrust, j = [], [], 0
         for k in ticks:
-            m = k - k % self.every
+            while j + 1 < len(setpoint_ticks) and setpoint_ticks[j + 1] <= k:
+                j += 1
+            m = setpoint_ticks[j]
             q = msg["attitude_setpoint"][m].quaternion
             att.append(quaternion_to_euler(q.w, q.x, q.y, q.z))
             thrust.append(msg["thrust_setpoint"][m].vector.z)
-            cmd.append(tuple(msg["rotor_command"][k].velocity))
         return FlightSamples(
             t_s=np.array([k * tick_s for k in ticks]),
             position_m=np.array([odom[k].position_m for k in ticks]),
             reference_m=np.array([reference_point(msg["reference"][k]).position_m for k in ticks]),
             euler_rad=np.array([odom[k].euler_rad for k in ticks]),
             euler_setpoint_rad=np.array(att),
-            rotor_command_radps=np.array(cmd),
+            rotor_command_radps=np.array([tuple(msg["rotor_command"][k].velocity) for k in ticks]),
             thrust_setpoint_n=np.array(thrust),
         )

@@ -63,6 +63,7 @@ class VehicleResult:
     samples: FlightSamples | None
     metrics: dict = field(default_factory=dict)
     plant_status: dict = field(default_factory=dict)
+    skipped_ticks: int = 0   # real time: ticks whose messages were not all seen
 
 
 @dataclass
@@ -85,9 +86,10 @@ class LaunchResult:
                       "attitude_error_range_rad", "control_effort_rms_radps", "saturation_time_s"):
                 s[k] = v.metrics.get(k) if v.status == "ok" else None
             for k in ("real_time_factor", "flight_wall_s", "period_p50_ms", "period_p99_ms", "period_max_ms",
-                      "deadline_misses", "bad_commands"):
+                      "deadline_misses", "bad_commands", "failsafe_steps"):
                 if k in v.plant_status:
                     s[k] = v.plant_status[k]
+            s["skipped_ticks"] = v.skipped_ticks
             s["wall_s"] = self.wall_s
             out.append(s)
         return out
@@ -194,11 +196,14 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                 last = m.status.get("tick", n_ticks)
                 samples = None
                 if status == "ok":
-                    _wait(executor, group, lambda: m.missing(last) is None, 10.0,
-                          lambda: f"the monitor did not get every message ({m.missing(last)})")
-                    samples = m.samples(last, timing.tick_s)
+                    if real_time:  # the last messages in flight may trail the status by a moment
+                        executor.spin_once(timeout_sec=0.5)
+                    else:
+                        _wait(executor, group, lambda: m.missing(last) is None, 10.0,
+                              lambda: f"the monitor did not get every message ({m.missing(last)})")
+                    samples = m.samples(last, timing.tick_s, require_all=not real_time)
                 metrics = compute_metrics(samples, actuator_limits(setup)) if samples is not None else {}
-                results.append(VehicleResult(m.ns, status, samples, metrics, dict(m.status)))
+                results.append(VehicleResult(m.ns, status, samples, metrics, dict(m.status), m.skipped_ticks))
     finally:
         executor.shutdown()
         node.destroy_node()

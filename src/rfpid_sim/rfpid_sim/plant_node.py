@@ -105,15 +105,14 @@ class PlantNode(Node):
         node.create_subscription(JointState, "rotor_command", self.on_command, RELIABLE)
         self.msgs = (Clock(), Odometry(), Imu(), JointState())
         self.periods: list[float] = []
-        self.started = True
         self._start_wall: float | None = None
         self.deadline_misses = 0
         self._last_step_wall: float | None = None
         self.publish_status()
+        self.started = v["start_when_subscribed"] == 0
         if v["real_time"]:
             self.step_timer = node.create_timer(self.tick_s, self.real_time_step)
         else:
-            self.started = v["start_when_subscribed"] == 0
             if self.started:
                 self.publish_tick()
             self.step_timer = node.create_timer(0.01, self.resend)
@@ -204,13 +203,17 @@ class PlantNode(Node):
         if state == "failed":
             self.get_logger().error(f"flight stopped: {reason}")
 
+    def graph_connected(self) -> bool:
+        """Are ``start_when_subscribed`` odometry subscribers and a rotor_command publisher there?"""
+        wanted = self.params.values["start_when_subscribed"]
+        return self.pub_odom.get_subscription_count() >= wanted and self.count_publishers("rotor_command") >= 1
+
     def resend(self) -> None:
         """Lockstep timer: start once the graph is connected; re-send a tick nobody answered."""
         if self.state != "running":
             return
         if not self.started:
-            wanted = self.params.values["start_when_subscribed"]
-            if self.pub_odom.get_subscription_count() >= wanted and self.count_publishers("rotor_command") >= 1:
+            if self.graph_connected():
                 self.started = True
                 self.publish_tick()
             return
@@ -219,6 +222,13 @@ class PlantNode(Node):
 
     def real_time_step(self) -> None:
         if self.state != "running":
+            return
+        if not self.started:
+            if not self.graph_connected():
+                return
+            self.started = True
+            self.publish_tick()
+            self.last_command_wall = time.monotonic()
             return
         now = time.monotonic()
         if self._last_step_wall is not None:
