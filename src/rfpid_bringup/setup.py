@@ -19,7 +19,7 @@ DATA_FILES.append(('share/' + PACKAGE + '/config', sorted(glob.glob('../../confi
 
 # Executables: every node and tool has a console script; setup.cfg puts them in
 # lib/<package> so that `ros2 run rfpid_bringup <exe>` finds them after `colcon build`.
-CONSOLE_SCRIPTS = ['rfpid = rfpid_bringup.cli:main']
+CONSOLE_SCRIPTS = ['rfpid = rfpid_bringup.cli:main', 'rfpid_recorder = rfpid_bringup.recorder_node:main']
 
 setup(
     name=PACKAGE,

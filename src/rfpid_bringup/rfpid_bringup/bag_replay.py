@@ -30,8 +30,8 @@ follow the recording. With ``loop`` the recording starts again after its last
 message (sim time then jumps back, as with ``ros2 bag play --loop``).
 
 DDS only delivers to subscribers it has discovered: ``wait_for_subscribers_s``
-waits (at most that long) until every publisher is matched by at least one
-subscription before the first message, and ``delay_s`` waits a fixed time
+waits (at most that long) until every publisher, the generated /clock
+included, is matched by at least one subscription before the first message, and ``delay_s`` waits a fixed time
 (rosbag2's ``--delay``). At the end, :func:`replay` waits up to
 :data:`ACK_TIMEOUT_S` until every subscriber acknowledged the reliable
 messages (rosbag2's ``--wait-for-all-acked``) before its publishers go away.

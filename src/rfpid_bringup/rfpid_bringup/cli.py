@@ -96,12 +96,16 @@ def build_parser() -> argparse.ArgumentParser:
     launch.add_argument("--no-localhost-only", dest="localhost_only", action="store_false",
                         help="let discovery leave this machine (default: localhost only)")
     launch.add_argument("--log-dir", type=Path, default=None, metavar="DIR", help="node logs (default: runs/logs/<UTC time>)")
+    launch.add_argument("--record", type=Path, default=None, metavar="PATH",
+                        help="MCAP file for the recording (default: runs/<UTC time>_<case>_<controller>_seed<N>.mcap)")
+    launch.add_argument("--no-record", dest="no_record", action="store_true", help="do not record the run")
     launch.add_argument("--json", action="store_true", help="print one JSON object (per vehicle: {\"vehicles\": [...]})")
     _add_common(launch)
 
-    from rfpid_bringup import cli_analyze
+    from rfpid_bringup import cli_analyze, cli_bags
 
     cli_analyze.add_parsers(sub)
+    cli_bags.add_parsers(sub)
     return parser
 
 
@@ -174,11 +178,12 @@ def cmd_compare(args) -> int:
 
 
 def cmd_launch(args) -> int:
-    from rfpid_bringup.launcher import LaunchError, launch_flight, print_launch
+    from rfpid_bringup.launcher import LaunchError, default_recording, launch_flight, print_launch
 
+    record = None if args.no_record else (args.record or default_recording(args.case, args.controller, args.seed))
     try:
         result = launch_flight(args.config_dir or default_config_dir(), args.case, args.controller, args.seed,
-                               args.duration, real_time=args.real_time, vehicles=args.vehicles,
+                               args.duration, real_time=args.real_time, vehicles=args.vehicles, record=record,
                                log_dir=args.log_dir, domain_id=args.domain_id, localhost_only=args.localhost_only,
                                progress=sys.stderr.isatty() or "RFPID_PROGRESS" in os.environ)
     except LaunchError as err:
@@ -196,7 +201,16 @@ def cmd_analyze(args) -> int:
     return cli_analyze.cmd_analyze(args)
 
 
-COMMANDS = {"run": cmd_run, "compare": cmd_compare, "launch": cmd_launch, "analyze": cmd_analyze}
+def _bags(name):
+    def handler(args) -> int:
+        from rfpid_bringup import cli_bags
+
+        return cli_bags.COMMANDS[name](args)
+    return handler
+
+
+COMMANDS = {"run": cmd_run, "compare": cmd_compare, "launch": cmd_launch, "analyze": cmd_analyze,
+            "record": _bags("record"), "replay": _bags("replay"), "recover": _bags("recover")}
 
 
 def main(argv: list[str] | None = None) -> int:

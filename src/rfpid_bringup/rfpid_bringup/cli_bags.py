@@ -71,7 +71,8 @@ def add_parsers(subparsers) -> None:
     replay.add_argument("--delay", type=float, default=0.0, metavar="S",
                         help="wait this long before the first message (default: 0)")
     replay.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
-                        help="before the first message, wait up to S seconds until every topic has a subscriber")
+                        help="before the first message, wait up to S seconds until every replayed topic "
+                             "(and a generated /clock) has a subscriber")
     replay.add_argument("--quiet", action="store_true", help="no progress bar")
     replay.set_defaults(handler=cmd_replay)
 
@@ -134,6 +135,8 @@ def _run_recorder(overrides) -> int:
             recorder = Recorder(parameter_overrides=overrides, context=context)
         except ConfigError as err:
             raise ConfigFileError(str(err)) from None
+        except OSError as err:
+            raise ConfigFileError(f"{err.filename or 'output'}: {err.strerror}") from None
         spin_until_stopped(recorder, stop)
     finally:
         if recorder is not None:
@@ -183,11 +186,19 @@ def cmd_replay(args) -> int:
     try:
         with tqdm(total=None if args.loop else total, unit="msg", file=sys.stderr, disable=args.quiet,
                   desc=args.bag.name, dynamic_ncols=True) as bar:
+            started = []
+
+            def progress(topic: str, log_time_ns: int) -> None:
+                if not started:  # time the bar from the first message, not from the waits before it
+                    started.append(True)
+                    bar.reset(total=bar.total)
+                bar.update()
+
             try:
                 report = replay(args.bag, rate=args.rate, topics=topics, loop=args.loop,
                                 publish_clock=not args.no_clock, delay_s=args.delay,
                                 wait_for_subscribers_s=args.wait_for_subscribers,
-                                stop=lambda: stop.stop, progress=lambda topic, t: bar.update(), context=context)
+                                stop=lambda: stop.stop, progress=progress, context=context)
             except BagError as err:
                 raise ConfigFileError(str(err)) from None
     finally:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -22,9 +21,8 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from rfpid_bringup.flight_metrics import FlightSamples
 from rclpy.serialization import deserialize_message
 
-from rfpid_sim.ros_interface import cdr_header_stamp_ns, odometry_estimate, reference_point
+from rfpid_sim.ros_interface import cdr_header_stamp_ns
 from rfpid_sim.ros_node_support import LATCHED, RELIABLE_ALL
-from rfpid_sim.state_estimate import quaternion_to_euler
 
 
 class FlightMonitor:
@@ -74,33 +72,16 @@ class FlightMonitor:
         return "; ".join(gaps) or None
 
     def samples(self, last_tick: int, tick_s: float, require_all: bool = True) -> FlightSamples:
-        """Samples for ticks 0..last_tick. Lockstep: every tick must be there (see :meth:`missing`).
-        Real time (``require_all=False``): ticks that lack odometry, reference or command are
-        skipped (counted in ``skipped_ticks``) and a tick uses the newest setpoint at or before it."""
+        """Samples for ticks 0..last_tick, built as ``rfpid analyze`` builds them from a recording
+        (:func:`rfpid_bringup.run_analysis.flight_samples`). Lockstep: every tick must be there
+        (see :meth:`missing`); real time (``require_all=False``): incomplete ticks are skipped and
+        counted in ``skipped_ticks``."""
+        from rfpid_bringup.run_analysis import flight_samples
+
         msg = {name: {k: deserialize_message(raw, self.types[name]) for k, raw in store.items() if k <= last_tick}
                for name, store in self.raw.items()}
-        setpoint_ticks = sorted(set(msg["attitude_setpoint"]) & set(msg["thrust_setpoint"]))
-        ticks = [k for k in range(last_tick + 1)
-                 if k in msg["odom"] and k in msg["reference"] and k in msg["rotor_command"]
-                 and setpoint_ticks and setpoint_ticks[0] <= k]
-        if require_all and len(ticks) != last_tick + 1:
-            raise ValueError(f"{self.ns}: {last_tick + 1 - len(ticks)} ticks incomplete")
-        self.skipped_ticks = last_tick + 1 - len(ticks)
-        odom = {k: odometry_estimate(msg["odom"][k], 0.0) for k in ticks}
-        att, thrust, j = [], [], 0
-        for k in ticks:
-            while j + 1 < len(setpoint_ticks) and setpoint_ticks[j + 1] <= k:
-                j += 1
-            m = setpoint_ticks[j]
-            q = msg["attitude_setpoint"][m].quaternion
-            att.append(quaternion_to_euler(q.w, q.x, q.y, q.z))
-            thrust.append(msg["thrust_setpoint"][m].vector.z)
-        return FlightSamples(
-            t_s=np.array([k * tick_s for k in ticks]),
-            position_m=np.array([odom[k].position_m for k in ticks]),
-            reference_m=np.array([reference_point(msg["reference"][k]).position_m for k in ticks]),
-            euler_rad=np.array([odom[k].euler_rad for k in ticks]),
-            euler_setpoint_rad=np.array(att),
-            rotor_command_radps=np.array([tuple(msg["rotor_command"][k].velocity) for k in ticks]),
-            thrust_setpoint_n=np.array(thrust),
-        )
+        samples, kept, self.skipped_ticks = flight_samples(msg["odom"], msg["reference"], msg["rotor_command"],
+                                                           msg["attitude_setpoint"], msg["thrust_setpoint"], tick_s)
+        if require_all and len(kept) != last_tick + 1:
+            raise ValueError(f"{self.ns}: {last_tick + 1 - len(kept)} ticks incomplete")
+        return samples

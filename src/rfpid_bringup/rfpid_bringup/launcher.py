@@ -26,6 +26,7 @@ as ``rfpid run``; in lockstep the flight itself equals the headless one.
 from __future__ import annotations
 
 import json
+import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -73,6 +74,7 @@ class LaunchResult:
     log_dir: Path
     domain_id: int
     wall_s: float
+    recording: Path | None = None
 
     def summaries(self) -> list[dict]:
         """One ``rfpid run --json``-shaped object per vehicle (plus ``namespace``, ``mode``)."""
@@ -128,12 +130,13 @@ def write_params_file(path: Path, params: ParameterSet, node: str, namespace: st
 def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, duration_s: float | None = None,
                   *, real_time: bool = False, vehicles: int = 1, log_dir: Path | None = None,
                   domain_id: int | None = None, localhost_only: bool = True, progress: bool = True,
-                  extra_processes=(), startup_timeout_s: float = 30.0, stall_timeout_s: float = 30.0,
+                  record: Path | None = None, startup_timeout_s: float = 30.0, stall_timeout_s: float = 30.0,
                   on_group=None) -> LaunchResult:
     """Run one flight through the node graph; see the module docstring.
 
-    ``extra_processes``: ``(name, argv)`` started with the graph before the
-    plants (e.g. a recorder); ``on_group(group, env)`` is called once they run.
+    ``record``: MCAP file to record every topic into (a recorder node joins the
+    graph before the plants start; the file is finished before teardown).
+    ``on_group(group, env)`` is called once the graph (without plants) runs.
     """
     import os
 
@@ -161,10 +164,29 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
 
     t0 = time.monotonic()
     timing = setup.timing
+    extra_processes = []
+    if record is not None:
+        record = Path(record)
+        if record.exists():
+            raise ConfigFileError(f"record: {record} exists already (one file per run)")
+        record.parent.mkdir(parents=True, exist_ok=True)
+        extra_processes.append(("recorder", [sys.executable, "-m", "rfpid_bringup.recorder_node", *ros_args(
+            params={"output": str(record.resolve()), "use_sim_time": True,
+                    "metadata_json": json.dumps(recording_metadata(setup, real_time, vehicles, log_dir))})]))
     n_ticks = int(round(setup.duration_s / timing.tick_s))
     context = rclpy.Context()
     rclpy.init(context=context)
     node = Node("rfpid_launch", context=context)
+    recorded = {"count": -1, "changed": time.monotonic()}
+    if record is not None:
+        from std_msgs.msg import UInt64
+
+        from rfpid_sim.ros_node_support import LATCHED
+
+        def on_recorded(msg) -> None:
+            if msg.data != recorded["count"]:
+                recorded.update(count=msg.data, changed=time.monotonic())
+        node.create_subscription(UInt64, "/recorder/recorded", on_recorded, LATCHED)
     monitors = [FlightMonitor(node, ns, tick_ns(timing.attitude_rate_hz), timing.ticks_per_position_update)
                 for ns in namespaces]
     from rclpy.experimental import EventsExecutor
@@ -204,11 +226,17 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                     samples = m.samples(last, timing.tick_s, require_all=not real_time)
                 metrics = compute_metrics(samples, actuator_limits(setup)) if samples is not None else {}
                 results.append(VehicleResult(m.ns, status, samples, metrics, dict(m.status), m.skipped_ticks))
+            if record is not None:  # let the recorder write what is still in flight, then stop it first
+                _wait(executor, group, lambda: time.monotonic() - recorded["changed"] > 1.0, 30.0,
+                      "the recorder did not settle")
+                group.nodes["recorder"].signal_group(signal.SIGINT)
+                _wait(executor, group_without(group, "recorder"), lambda: not group.nodes["recorder"].running, 30.0,
+                      "the recorder did not finish its file")
     finally:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-    return LaunchResult(setup, results, log_dir, domain, time.monotonic() - t0)
+    return LaunchResult(setup, results, log_dir, domain, time.monotonic() - t0, record)
 
 
 class _Spinner:
@@ -224,6 +252,55 @@ class _Spinner:
 
     def shutdown(self) -> None:
         self.executor.shutdown()
+
+
+def recording_metadata(setup: RunSetup, real_time: bool, vehicles: int, log_dir: Path) -> dict[str, str]:
+    """The ``rfpid`` metadata record of a launched run: what ``rfpid analyze`` needs, the
+    configuration as the nodes read it, and the code version."""
+    limits = actuator_limits(setup)
+    config = "\n".join(f"# {path.name}\n{path.read_text()}" for path in sorted(Path(setup.config_dir).glob("*.yaml")))
+    return {
+        "case": setup.case, "controller": setup.controller, "seed": str(setup.seed),
+        "duration_s": repr(setup.duration_s), "mode": "real_time" if real_time else "lockstep",
+        "vehicles": str(vehicles), "tick_ns": str(tick_ns(setup.timing.attitude_rate_hz)),
+        "rotor_speed_max_radps": repr(limits.rotor_speed_max_radps), "thrust_min_n": repr(limits.thrust_min_n),
+        "thrust_max_n": repr(limits.thrust_max_n), "hover_rotor_speed_radps": repr(limits.hover_rotor_speed_radps),
+        "config_dir": str(Path(setup.config_dir).resolve()), "config_yaml": config,
+        "code_version": code_version(), "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+
+
+def code_version() -> str:
+    """``rfpid <package version>`` plus ``git describe`` of the source tree when there is one."""
+    from importlib import metadata
+
+    try:
+        version = metadata.version("rfpid_bringup")
+    except metadata.PackageNotFoundError:
+        version = "source"
+    import subprocess
+
+    try:
+        described = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True,
+                                   timeout=5, cwd=Path(__file__).resolve().parent).stdout.strip()
+    except (OSError, subprocess.TimeoutExpired):
+        described = ""
+    return f"rfpid {version}" + (f" ({described})" if described else "")
+
+
+def default_recording(case: str, controller: str, seed: int, folder: Path = Path("runs")) -> Path:
+    """runs/<UTC time>_<case>_<controller>_seed<N>.mcap"""
+    return folder / f"{time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())}_{case}_{controller}_seed{seed}.mcap"
+
+
+class group_without:
+    """A view of a ProcessGroup whose ``exited()`` ignores one node (stopped on purpose)."""
+
+    def __init__(self, group: ProcessGroup, name: str):
+        self.group, self.name = group, name
+
+    def exited(self):
+        return [e for e in self.group.exited() if e.name != self.name]
 
 
 def _proc_name(name: str, ns: str) -> str:
@@ -282,4 +359,6 @@ def print_launch(result: LaunchResult, as_json: bool) -> None:
         if "period_p50_ms" in s:
             print(f"  loop period p50 / p99 / max          {s['period_p50_ms']:.3f} / {s['period_p99_ms']:.3f} / "
                   f"{s['period_max_ms']:.3f} ms, deadline misses {s['deadline_misses']}")
-    print(f"graph: domain {result.domain_id}, {result.wall_s:.1f} s wall, logs in {result.log_dir}", file=sys.stderr)
+    recorded = f", recorded to {result.recording}" if result.recording else ""
+    print(f"graph: domain {result.domain_id}, {result.wall_s:.1f} s wall, logs in {result.log_dir}{recorded}",
+          file=sys.stderr)

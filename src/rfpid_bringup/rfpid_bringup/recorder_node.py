@@ -1,7 +1,9 @@
 """The ``recorder`` node: every message of a run into one MCAP file, like ``ros2 bag record``.
 
 Run it as ``python -m rfpid_bringup.recorder_node --ros-args -p output:=run.mcap
--p use_sim_time:=true [-p topics:='["/clock", "/uav/odom"]'] [-p metadata_json:='{"seed": "3"}']``,
+-p use_sim_time:=true [-p 'topics:=["/clock", "/uav/odom"]'] [-p 'metadata_json:="{\"seed\": 3}"']``
+(rcl reads each ``-p`` value as YAML, so the JSON text must be a double-quoted
+YAML string; :func:`rfpid_bringup.process_supervisor.ros_args` writes it so),
 or in-process with ``rfpid record``. Parameters (:data:`RECORDER_SPECS`, plus ``topics``):
 
 ``output`` (string, required)
@@ -48,15 +50,20 @@ message is an int32 ``sec`` and a uint32 ``nanosec`` at offsets 4 and 8 (they
 are 4-byte aligned from the start of the payload, so no padding), in the byte
 order named by the header. For a type without header, "latest /clock" is exact
 only as far as the executor serves /clock before the messages published after
-it; every topic of our graph has a header.
+it; of our graph's topics only the latched ``obstacles`` (MarkerArray) has no header.
 
 Supervision. ``~/ready`` (std_msgs/Bool, reliable, transient local): ``True``
-once every requested topic is subscribed (with ``topics`` empty: after the
-first discovery pass), so a launcher can start the flight only then.
+once every requested topic is subscribed, so a launcher can start the flight
+only then (a requested topic that never gets a publisher keeps it ``False``).
+With ``topics`` empty it turns ``True`` after the first discovery pass; a topic
+that appears later is subscribed within ``discovery_interval_s``, and its
+volatile messages published before that are not recorded (as with
+``ros2 bag record -a``); a supervisor should then wait until its publishers
+are matched (``get_subscription_count()``) before publishing.
 ``~/recorded`` (std_msgs/UInt64, reliable, transient local): the number of
-messages written so far, published every ``stats_interval_s`` of wall time (when it
-changed) and on close, so
-that a supervisor can wait until everything it published is in.
+messages written so far, published every ``stats_interval_s`` of wall time
+(when it changed) and on close, so that a supervisor can wait until everything
+it published is in.
 
 Stopping. SIGINT and SIGTERM stop spinning (own handlers: the rclpy context
 stays valid), then messages already delivered are drained for up to
@@ -64,8 +71,12 @@ stays valid), then messages already delivered are drained for up to
 metadata) and the process exits 0. A second signal skips the drain.
 
 Executor: ``rclpy.experimental.EventsExecutor`` driven by ``spin_once`` with
-a timeout (its calls without a timeout busy-loop in the Jazzy wheel); see
-``bench/bench_recorder.py`` for the throughput measured with it.
+a timeout (its calls without a timeout busy-loop in the Jazzy wheel). Measured
+with ``bench/bench_recorder.py`` on the 2-core machine: about 14 000 Odometry
+messages/s recorded without loss, against under 5 000/s with the
+SingleThreadedExecutor (which lost messages already at 5 000/s). Above that
+rate the deep history only absorbs bursts: a publisher that stays faster than
+the recorder loses messages on its keep-last queues, as with rosbag2.
 """
 
 from __future__ import annotations
@@ -81,6 +92,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
@@ -256,9 +268,13 @@ class Recorder(Node):
     def __init__(self, **node_kwargs):
         super().__init__(NODE_NAME, **node_kwargs)
         values = {}
-        for name, default in [(s.name, s.default) for s in RECORDER_SPECS] + [("topics", Parameter.Type.STRING_ARRAY)]:
-            try:
-                values[name] = self.declare_parameter(name, default).value  # None: topics not set
+        declared = [(s.name, s.default, s.description + (f" ({s.range_text()})" if s.range_text() else ""))
+                    for s in RECORDER_SPECS]
+        for name, default, text in declared + [("topics", Parameter.Type.STRING_ARRAY, TOPICS_DESCRIPTION)]:
+            try:  # ranges and choices are checked by RecorderConfig.from_params, with one-line errors
+                values[name] = self.declare_parameter(
+                    name, default, ParameterDescriptor(description=text, read_only=True)
+                ).value  # None: topics not set
             except ParameterException as err:  # e.g. an integer given for a double
                 raise ConfigError(name, str(err).splitlines()[0]) from None
         self.config = config = RecorderConfig.from_params(values)

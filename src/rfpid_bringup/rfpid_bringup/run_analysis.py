@@ -38,11 +38,12 @@ of one line that names the file.
 
 from __future__ import annotations
 
+import json
 import math
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Mapping, Iterable
 
 import numpy as np
 from mcap.exceptions import McapError
@@ -60,7 +61,8 @@ REQUIRED_METADATA = ("case", "controller", "seed", "tick_ns", "rotor_speed_max_r
                      "thrust_max_n", "hover_rotor_speed_radps")
 # Topics (relative to the vehicle's namespace) without which a flight cannot be analysed.
 REQUIRED_TOPICS = ("odom", "reference", "attitude_setpoint", "thrust_setpoint", "rotor_command")
-OPTIONAL_TOPICS = ("position_loop/gains", "position_loop/fuzzy", "position_loop/rbf", "route", "obstacles")
+OPTIONAL_TOPICS = ("position_loop/gains", "position_loop/fuzzy", "position_loop/rbf", "route", "obstacles",
+                   "plant/status")
 EULER_NAMES = ("roll", "pitch", "yaw")
 GAIN_NAMES = ("kp", "ki", "kd")
 
@@ -275,6 +277,55 @@ def _read(path: Path, namespace: str | None):
     return parsed, ns, messages
 
 
+def _status(from_metadata: str, plant_status: list) -> str:
+    """The metadata's status, else the plant's last ``plant/status`` (``ok`` or its failure reason)."""
+    if from_metadata != "unknown" or not plant_status:
+        return from_metadata
+    try:
+        last = json.loads(plant_status[-1].data)
+    except (ValueError, AttributeError):
+        return "unknown"
+    if last.get("state") == "ok":
+        return "ok"
+    return last.get("reason") or f"plant state {last.get('state', 'unknown')}"
+
+
+def flight_samples(odom: Mapping[int, Any], ref: Mapping[int, Any], rotor: Mapping[int, Any],
+                   att: Mapping[int, Any], thrust: Mapping[int, Any], tick_s: float
+                   ) -> tuple[FlightSamples, list[int], int]:
+    """FlightSamples from messages indexed by tick, as a headless run logs them: at each
+    odometry tick k, the reference and rotor command of k and the newest setpoint at or
+    before k. Ticks lacking any of them are skipped. Returns (samples, kept ticks, skipped)."""
+    att_ticks, thrust_ticks = sorted(att), sorted(thrust)
+    log_t, log_p, log_ref, log_eul, log_sp, log_cmd, log_thrust, kept = [], [], [], [], [], [], [], []
+    ia = it = -1
+    skipped = 0
+    for k in sorted(odom):
+        while ia + 1 < len(att_ticks) and att_ticks[ia + 1] <= k:
+            ia += 1
+        while it + 1 < len(thrust_ticks) and thrust_ticks[it + 1] <= k:
+            it += 1
+        if k not in ref or k not in rotor or ia < 0 or it < 0:
+            skipped += 1
+            continue
+        t_k = k * tick_s
+        est = odometry_estimate(odom[k], t_k)
+        q = att[att_ticks[ia]].quaternion
+        log_t.append(t_k)
+        log_p.append(est.position_m)
+        log_ref.append(reference_point(ref[k]).position_m)
+        log_eul.append(est.euler_rad)
+        log_sp.append(quaternion_to_euler(q.w, q.x, q.y, q.z))
+        log_cmd.append(tuple(rotor[k].velocity))
+        log_thrust.append(thrust[thrust_ticks[it]].vector.z)
+        kept.append(k)
+    samples = FlightSamples(
+        t_s=np.array(log_t), position_m=np.array(log_p).reshape(-1, 3), reference_m=np.array(log_ref).reshape(-1, 3),
+        euler_rad=np.array(log_eul).reshape(-1, 3), euler_setpoint_rad=np.array(log_sp).reshape(-1, 3),
+        rotor_command_radps=np.array(log_cmd).reshape(-1, 4), thrust_setpoint_n=np.array(log_thrust))
+    return samples, kept, skipped
+
+
 def load_flight(path: str | Path, namespace: str | None = None) -> RecordedFlight:
     """Read one recorded flight. ``namespace``: the vehicle's namespace (``"uav1"`` or
     ``"/uav1"``; ``""`` for none); ``None`` finds the one namespace that has ``odom``.
@@ -302,39 +353,11 @@ def load_flight(path: str | Path, namespace: str | None = None) -> RecordedFligh
                 out.setdefault(t // tick, m)  # the first message of a tick
         return out
 
-    odom, ref, rotor = by_tick("odom"), by_tick("reference"), by_tick("rotor_command")
-    att, thrust = by_tick("attitude_setpoint"), by_tick("thrust_setpoint")
-    att_ticks, thrust_ticks = sorted(att), sorted(thrust)
-    tick_s = tick / 1e9
-    log_t, log_p, log_ref, log_eul, log_sp, log_cmd, log_thrust, kept = [], [], [], [], [], [], [], []
-    ia = it = -1
-    skipped = 0
-    for k in sorted(odom):
-        while ia + 1 < len(att_ticks) and att_ticks[ia + 1] <= k:
-            ia += 1
-        while it + 1 < len(thrust_ticks) and thrust_ticks[it + 1] <= k:
-            it += 1
-        if k not in ref or k not in rotor or ia < 0 or it < 0:
-            skipped += 1
-            continue
-        t_k = k * tick_s
-        est = odometry_estimate(odom[k], t_k)
-        q = att[att_ticks[ia]].quaternion
-        log_t.append(t_k)
-        log_p.append(est.position_m)
-        log_ref.append(reference_point(ref[k]).position_m)
-        log_eul.append(est.euler_rad)
-        log_sp.append(quaternion_to_euler(q.w, q.x, q.y, q.z))
-        log_cmd.append(tuple(rotor[k].velocity))
-        log_thrust.append(thrust[thrust_ticks[it]].vector.z)
-        kept.append(k)
+    samples, kept, skipped = flight_samples(by_tick("odom"), by_tick("reference"), by_tick("rotor_command"),
+                                            by_tick("attitude_setpoint"), by_tick("thrust_setpoint"), tick / 1e9)
     if len(kept) < 2:
         raise ConfigFileError(f"{path}: fewer than 2 complete ticks (odom with reference, rotor command and "
-                              f"an earlier setpoint): {len(kept)} of {len(odom)} odometry ticks")
-    samples = FlightSamples(
-        t_s=np.array(log_t), position_m=np.array(log_p), reference_m=np.array(log_ref),
-        euler_rad=np.array(log_eul), euler_setpoint_rad=np.array(log_sp),
-        rotor_command_radps=np.array(log_cmd), thrust_setpoint_n=np.array(log_thrust))
+                              f"an earlier setpoint): {len(kept)} of {len(kept) + skipped} odometry ticks")
     limits = ActuatorLimits(meta["rotor_speed_max_radps"], meta["thrust_min_n"], meta["thrust_max_n"],
                             meta["hover_rotor_speed_radps"])
     route = None
@@ -344,7 +367,7 @@ def load_flight(path: str | Path, namespace: str | None = None) -> RecordedFligh
     obstacles = _obstacles(msgs["obstacles"][-1]) if msgs["obstacles"] else ()
     return RecordedFlight(
         path=path, namespace=ns, metadata=raw_md, case=meta["case"], controller=meta["controller"],
-        seed=meta["seed"], status=meta["status"], tick_ns=tick, limits=limits, samples=samples,
+        seed=meta["seed"], status=_status(meta["status"], msgs["plant/status"]), tick_ns=tick, limits=limits, samples=samples,
         ticks=np.array(kept, dtype=np.int64), skipped_ticks=skipped,
         gains=_named_series(msgs["position_loop/gains"]),
         fuzzy=_named_series(msgs["position_loop/fuzzy"]),

@@ -37,16 +37,18 @@ class Topic:
 
 
 TOPICS: tuple[Topic, ...] = (
-    Topic("/clock", "rosgraph_msgs/msg/Clock", "plant", "-", "s", "every tick (250 Hz sim)", "reliable",
-          "sim time; the plant owns it"),
+    Topic("/clock", "rosgraph_msgs/msg/Clock", "plant", "-", "s", "every clock_every_ticks ticks (50 Hz sim)", "reliable",
+          "sim time; the plant owns it (the lockstep itself runs on message stamps)"),
     Topic("odom", "nav_msgs/msg/Odometry", "plant", "map → base_link", "m, m/s, rad/s", "every tick", "reliable",
           "pose in map (ENU), twist in base_link (FLU); covariances unset"),
     Topic("imu", "sensor_msgs/msg/Imu", "plant", "base_link", "rad/s, m/s^2", "every tick", "reliable",
           "orientation, body rates, specific force (no noise)"),
     Topic("rotor_speeds", "sensor_msgs/msg/JointState", "plant", "-", "rad/s", "every tick", "reliable",
           "measured rotor speeds in `velocity`, names rotor_1..rotor_4 (eq. 3 numbering)"),
+    Topic("plant/status", "std_msgs/msg/String", "plant", "-", "-", "on change, 1 Hz in real time", "latched",
+          "JSON: state (running/ok/failed), reason, tick, t_s, real-time factor, loop-period stats, bad-input counts"),
     Topic("reference", "trajectory_msgs/msg/MultiDOFJointTrajectory", "trajectory", "map", "m, m/s, m/s^2, rad",
-          "every tick", "reliable",
+          "every tick (streamed ahead)", "reliable",
           "one point: transforms[0] position + yaw, velocities[0], accelerations[0] of the route at the stamp"),
     Topic("route", "nav_msgs/msg/Path", "trajectory", "map", "m", "once", "latched",
           "the whole reference route, sampled"),
