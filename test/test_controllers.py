@@ -82,13 +82,12 @@ def test_compare_small_grid_fills_every_column(tmp_path, capsys, config_dir):
     report = (out / "comparison.md").read_text()
     doc = json.loads((out / "comparison.json").read_text())
     assert len(doc["results"]) == 6 and all(r["status"] == "ok" for r in doc["results"])
-    rows = [line for line in report.splitlines() if line.startswith("| figure8 |")]
-    assert len(rows) == 3 + 1 + 3  # Table 3 rows (3 controllers + INPUT), metric rows
-    for row in rows:
-        if "INPUT" in row:
-            continue
+    table3 = [line for line in report.splitlines() if line.split("|")[1:2] in ([" PID "], [" FPID "], [" RFPID "])]
+    metrics = [line for line in report.splitlines() if line.startswith("| figure8 |")]
+    assert len(table3) == 3 and len(metrics) == 3
+    for row in table3 + metrics:
         cells = [c.strip() for c in row.strip("|").split("|")]
-        assert all(c and c != "–" for c in cells), row
+        assert all(c and c not in ("–", "—", "nan") for c in cells), row
     assert "11.7091" in report  # the paper's Table 3 value beside ours
     assert any(v.startswith("figure8: RFPID") for v in doc["verdicts"]) and len(doc["verdicts"]) == 2
 

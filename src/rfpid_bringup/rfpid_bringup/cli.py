@@ -76,6 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--duration", type=float, default=None, metavar="S", help="flight time in sim seconds (default: each route's own)")
     cmp_.add_argument("--workers", type=int, default=None, metavar="N", help="parallel worker processes (default: one per core)")
     cmp_.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (default: results/compare-<UTC time>)")
+    cmp_.add_argument("--graph", action="store_true",
+                      help="fly every run through the launched ROS 2 node graph (one after the other), record each "
+                           "to <out>/runs/*.mcap and add the analysis report with figures in <out>/analysis/")
     cmp_.add_argument("--json", action="store_true", help="print the JSON document instead of the Markdown")
     _add_common(cmp_)
 
@@ -165,16 +168,54 @@ def cmd_compare(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     from tqdm import tqdm
 
-    with tqdm(total=len(jobs), desc="flights", unit="flight", file=sys.stderr,
-              disable=not sys.stderr.isatty() and "RFPID_PROGRESS" not in os.environ) as bar:
-        results = run_grid(jobs, args.workers, on_done=lambda r: bar.update(1))
-    report = markdown_report(results)
-    document = {"config_dir": str(config_dir), "seeds": seeds, "results": results, "verdicts": verdicts(results)}
+    show = sys.stderr.isatty() or "RFPID_PROGRESS" in os.environ
+    with tqdm(total=len(jobs), desc="flights", unit="flight", file=sys.stderr, disable=not show) as bar:
+        if args.graph:
+            results, recordings = _compare_through_graph(jobs, out, bar)
+        else:
+            results = run_grid(jobs, args.workers, on_done=lambda r: bar.update(1))
+    how = "Flights through the launched ROS 2 node graph (lockstep), each recorded" if args.graph else "Headless flights"
+    report = markdown_report(results, how=how)
+    document = {"config_dir": str(config_dir), "seeds": seeds, "mode": "graph" if args.graph else "headless",
+                "results": results, "verdicts": verdicts(results)}
+    if args.graph:
+        from rfpid_bringup.analysis_report import write_report
+        from rfpid_bringup.run_analysis import load_flight
+
+        flights = [load_flight(path) for path in recordings]
+        written = write_report(flights, out / "analysis")
+        document["analysis"] = {k: str(v) for k, v in written.items() if k != "figures"}
+        paths = [Path(p) for p in written.get("figures", [])]
+        document["figures"] = [str(p) for p in paths]
+        figures = "\n".join(f"![{p.stem}](analysis/{p.name})" for p in paths)
+        report += f"\n## Figures\n\nFrom the recordings (`rfpid analyze {out / 'runs'}/*.mcap`); full report: " \
+                  f"[analysis/report.md](analysis/report.md).\n\n{figures}\n"
     (out / "comparison.md").write_text(report)
     (out / "comparison.json").write_text(json.dumps(document, indent=1))
     print(json.dumps(document) if args.json else report)
     print(f"rfpid compare: wrote {out / 'comparison.md'} and {out / 'comparison.json'}", file=sys.stderr)
     return 0
+
+
+def _compare_through_graph(jobs, out: Path, bar) -> tuple[list[dict], list[Path]]:
+    """Fly ``jobs`` one by one through the launched graph, recording each; summaries + files."""
+    from rfpid_bringup.launcher import LaunchError, launch_flight
+
+    results, recordings = [], []
+    for job in jobs:
+        path = out / "runs" / f"{job.case}_{job.controller}_seed{job.seed}.mcap"
+        if path.exists():
+            path.unlink()
+        try:
+            launched = launch_flight(Path(job.config_dir), job.case, job.controller, job.seed, job.duration_s,
+                                     record=path, progress=False, log_dir=out / "logs" / path.stem)
+            summary = launched.summaries()[0]
+            recordings.append(path)
+        except LaunchError as err:
+            summary = {"case": job.case, "controller": job.controller, "seed": job.seed, "status": f"graph: {err}"}
+        results.append(summary)
+        bar.update(1)
+    return results, recordings
 
 
 def cmd_launch(args) -> int:

@@ -20,30 +20,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-# Two-sided 95 % Student t quantiles t_{0.975, df}, df = 1..30; beyond, the normal 1.96.
-_T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145,
-         2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048,
-         2.045, 2.042)
-
-# The paper's Table 3: flight distances [m] of the reference (INPUT) and each controller.
-PAPER_TABLE3 = {
-    "figure8": {"INPUT": 6.5860, "pid": 11.7091, "fpid": 13.2769, "rfpid": 9.8881},
-    "saddle": {"INPUT": 15.7399, "pid": 16.6184, "fpid": 17.8612, "rfpid": 16.0779},
-    "urban": {"INPUT": 92.3035, "pid": 104.2573, "fpid": 104.7670, "rfpid": 101.6529},
-}
-
-
-def mean_ci95(values: Iterable[float]) -> tuple[float, float]:
-    """Mean and half-width of its 95 % confidence interval (Student t; 0 for one value)."""
-    x = np.asarray(list(values), dtype=float)
-    if x.size == 0:
-        return math.nan, math.nan
-    if x.size == 1:
-        return float(x[0]), 0.0
-    df = x.size - 1
-    t = _T975[df - 1] if df <= len(_T975) else 1.96
-    return float(x.mean()), float(t * x.std(ddof=1) / math.sqrt(x.size))
-
+from rfpid_bringup.analysis_report import comparison_table, paper_comparison_table, summarise
 
 @dataclass(frozen=True)
 class FlightJob:
@@ -82,46 +59,6 @@ def run_grid(jobs: list[FlightJob], workers: int | None = None,
     return results  # type: ignore[return-value]
 
 
-# ---------------------------------------------------------------- tables
-def _fmt(mean: float, half: float, digits: int) -> str:
-    if math.isnan(mean):
-        return "–"
-    return f"{mean:.{digits}f} ± {half:.{digits}f}"
-
-
-def metric_columns() -> list[tuple[str, str, Callable[[dict], float], int]]:
-    """(column title, key, extractor, digits) of the comparison table."""
-    return [
-        ("reference length [m]", "reference_length_m", lambda r: r["reference_length_m"], 3),
-        ("flown length [m]", "flown_length_m", lambda r: r["flown_length_m"], 3),
-        ("length ratio", "length_ratio", lambda r: r["length_ratio"], 4),
-        ("RMSE 3-D [m]", "rmse_m", lambda r: r["rmse_m"], 4),
-        ("RMSE x [m]", "rmse_x_m", lambda r: r["rmse_xyz_m"][0], 4),
-        ("RMSE y [m]", "rmse_y_m", lambda r: r["rmse_xyz_m"][1], 4),
-        ("RMSE z [m]", "rmse_z_m", lambda r: r["rmse_xyz_m"][2], 4),
-        ("max error [m]", "max_error_m", lambda r: r["max_error_m"], 4),
-        ("control effort [rad/s]", "control_effort_rms_radps", lambda r: r["control_effort_rms_radps"], 2),
-        ("saturation [s]", "saturation_time_s", lambda r: r["saturation_time_s"], 3),
-    ]
-
-
-def aggregate(results: list[dict]) -> dict:
-    """{case: {controller: {n, failed, statuses, <key>: (mean, half_width)}}} over seeds."""
-    out: dict = {}
-    for r in results:
-        out.setdefault(r["case"], {}).setdefault(r["controller"], []).append(r)
-    table: dict = {}
-    for case, by_ctrl in out.items():
-        for ctrl, runs in by_ctrl.items():
-            ok = [r for r in runs if r["status"] == "ok"]
-            row = {"n": len(runs), "failed": len(runs) - len(ok),
-                   "failures": sorted({r["status"] for r in runs if r["status"] != "ok"})}
-            for _, key, get, _ in metric_columns():
-                row[key] = mean_ci95(get(r) for r in ok) if ok else (math.nan, math.nan)
-            table.setdefault(case, {})[ctrl] = row
-    return table
-
-
 def paired_rmse_difference(results: list[dict], case: str, a: str, b: str) -> dict | None:
     """RMSE(a) − RMSE(b) paired by seed on ``case``: mean ± 95 % interval, wins of a."""
     by = {(r["controller"], r["seed"]): r for r in results if r["case"] == case and r["status"] == "ok"}
@@ -129,7 +66,7 @@ def paired_rmse_difference(results: list[dict], case: str, a: str, b: str) -> di
     if not seeds:
         return None
     diffs = [by[(a, s)]["rmse_m"] - by[(b, s)]["rmse_m"] for s in seeds]
-    mean, half = mean_ci95(diffs)
+    mean, half = summarise(diffs)
     return {"n": len(seeds), "mean_m": mean, "half_width_m": half, "wins": sum(d < 0 for d in diffs),
             "relative": mean / np.mean([by[(b, s)]["rmse_m"] for s in seeds])}
 
@@ -148,9 +85,12 @@ def verdicts(results: list[dict]) -> list[str]:
                 lines.append(f"{case}: RFPID vs {other.upper()}: no pair of successful flights to compare.")
                 continue
             interval = f"{d['mean_m'] * 1000:+.1f} ± {d['half_width_m'] * 1000:.1f} mm ({d['relative'] * 100:+.1f} %)"
-            if d["mean_m"] + d["half_width_m"] < 0:
+            if not math.isfinite(d["half_width_m"]):
+                interval = f"{d['mean_m'] * 1000:+.1f} mm ({d['relative'] * 100:+.1f} %; one seed, no interval)"
+            half = d["half_width_m"] if math.isfinite(d["half_width_m"]) else math.inf  # one seed: no interval
+            if d["mean_m"] + half < 0:
                 verdict = "RFPID beat"
-            elif d["mean_m"] - d["half_width_m"] > 0:
+            elif d["mean_m"] - half > 0:
                 verdict = "RFPID did NOT beat (it was worse than)"
             else:
                 verdict = "RFPID did not clearly beat (no significant difference from)"
@@ -159,45 +99,24 @@ def verdicts(results: list[dict]) -> list[str]:
     return lines
 
 
-def markdown_report(results: list[dict], title: str = "Comparison of PID, FPID and RFPID") -> str:
-    """Table 3 beside ours, the metric table (mean ± 95 % interval over seeds), the verdicts."""
-    table = aggregate(results)
+def markdown_report(results: list[dict], title: str = "Comparison of PID, FPID and RFPID",
+                    how: str = "Headless flights") -> str:
+    """Table 3 beside ours per route, the metric table (mean ± 95 % interval over seeds), the verdicts."""
     seeds = sorted({r["seed"] for r in results})
+    cases = list(dict.fromkeys(r["case"] for r in results))
     lines = [f"# {title}", "",
-             f"Headless flights, seeds {seeds[0]}–{seeds[-1]} ({len(seeds)} per controller and route); the same seed "
-             "gives every controller the same air-drag sequence. Values are mean ± 95 % interval over seeds "
-             "(Student t).", ""]
-    lines += ["## Table 3: flight distance", "",
-              "The paper's lengths come from an unstated time scale of eq. (28)-(29) (see README), so compare the "
-              "ratio flown / reference, not the metres.", "",
-              "| route | controller | paper: flown [m] | paper: ratio | ours: reference [m] | ours: flown [m] | ours: ratio |",
-              "|---|---|---|---|---|---|---|"]
-    for case, by_ctrl in table.items():
-        paper = PAPER_TABLE3.get(case, {})
-        for ctrl in ("pid", "fpid", "rfpid"):
-            if ctrl not in by_ctrl:
-                continue
-            row = by_ctrl[ctrl]
-            p_flown = paper.get(ctrl)
-            p_ratio = f"{p_flown / paper['INPUT']:.4f}" if p_flown else "–"
-            lines.append(f"| {case} | {ctrl.upper()} | {p_flown if p_flown else '–'} | {p_ratio} | "
-                         f"{_fmt(*row['reference_length_m'], 3)} | {_fmt(*row['flown_length_m'], 3)} | "
-                         f"{_fmt(*row['length_ratio'], 4)} |")
-        if paper:
-            lines.append(f"| {case} | INPUT | {paper['INPUT']} | 1.0000 | | | |")
-    cols = metric_columns()
-    lines += ["", "## Tracking metrics", "",
-              "| route | controller | ok/flown | " + " | ".join(c[0] for c in cols[2:]) + " |",
-              "|---|---|---|" + "---|" * len(cols[2:])]
-    for case, by_ctrl in table.items():
-        for ctrl in ("pid", "fpid", "rfpid"):
-            if ctrl not in by_ctrl:
-                continue
-            row = by_ctrl[ctrl]
-            cells = " | ".join(_fmt(*row[key], digits) for _, key, _, digits in cols[2:])
-            lines.append(f"| {case} | {ctrl.upper()} | {row['n'] - row['failed']}/{row['n']} | {cells} |")
-    failures = [(case, ctrl, row["failures"]) for case, by in table.items() for ctrl, row in by.items() if row["failed"]]
-    if failures:
-        lines += ["", "Failed flights:"] + [f"- {case} {ctrl.upper()}: {'; '.join(f)}" for case, ctrl, f in failures]
-    lines += ["", "## Did RFPID beat PID and FPID?", ""] + [f"- {v}" for v in verdicts(results)]
+             f"{how}, seeds {seeds[0]}–{seeds[-1]} ({len(seeds)} per controller and route); the same seed gives "
+             "every controller the same air-drag sequence. Values are mean ± 95 % interval over seeds (Student t).",
+             "", "## Table 3: flight distance", "",
+             "The paper's lengths come from an unstated time scale of eq. (28)-(29) (see README), so compare the "
+             "ratio flown / reference, not the metres.", ""]
+    for case in cases:
+        lines += [f"### {case}", "", paper_comparison_table(results, case), ""]
+    lines += ["## Tracking metrics", "", comparison_table(results), ""]
+    failed = [r for r in results if r["status"] != "ok"]
+    if failed:
+        lines += ["Failed flights (left out of the tables):", ""]
+        lines += [f"- {r['case']} {r['controller'].upper()} seed {r['seed']}: {r['status']}" for r in failed]
+        lines.append("")
+    lines += ["## Did RFPID beat PID and FPID?", ""] + [f"- {v}" for v in verdicts(results)]
     return "\n".join(lines) + "\n"
