@@ -294,3 +294,26 @@ def test_plant_failsafe_when_commands_go_stale(tmp_path):
     last = rotors[max(rotors)]
     assert all(c == pytest.approx(0.95 * hover, rel=0.02) for c in last)
     assert status["state"] == "running"
+
+
+def test_position_loop_services_reset_and_switch_adaptation(tmp_path):
+    from rcl_interfaces.srv import GetParameters
+    from std_srvs.srv import SetBool, Trigger
+    with nodes(tmp_path, ("position_loop", {"config_dir": str(CONFIG_DIR), "controller": "rfpid"})) as (group, probe):
+        enable = probe.node.create_client(SetBool, "/position_loop/enable_adaptation")
+        reset_rbf = probe.node.create_client(Trigger, "/position_loop/reset_rbf")
+        reset_int = probe.node.create_client(Trigger, "/position_loop/reset_integrators")
+        get = probe.node.create_client(GetParameters, "/position_loop/get_parameters")
+        for client in (enable, reset_rbf, reset_int, get):
+            assert client.wait_for_service(timeout_sec=20.0)
+
+        def call(client, request):
+            future = client.call_async(request)
+            probe.spin_until(future.done, 10.0, "service")
+            return future.result()
+
+        assert call(enable, SetBool.Request(data=False)).success
+        value = call(get, GetParameters.Request(names=["adaptation_enabled"])).values[0].bool_value
+        assert value is False
+        assert call(reset_rbf, Trigger.Request()).success
+        assert call(reset_int, Trigger.Request()).success

@@ -152,7 +152,9 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
     env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
     namespaces = [""] if vehicles == 1 else [f"/uav{i + 1}" for i in range(vehicles)]
     parameter_set = ParameterSet(config_dir)
-    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION", "RMW_FASTRTPS_PUBLICATION_MODE"):
+    ros_keys = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION", "RMW_FASTRTPS_PUBLICATION_MODE")
+    saved_env = {key: os.environ.get(key) for key in ros_keys}
+    for key in ros_keys:  # this process joins the graph's domain for the monitor (restored at the end)
         if key in env:
             os.environ[key] = env[key]
         else:
@@ -172,7 +174,7 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
         record.parent.mkdir(parents=True, exist_ok=True)
         extra_processes.append(("recorder", [sys.executable, "-m", "rfpid_bringup.recorder_node", *ros_args(
             params={"output": str(record.resolve()), "use_sim_time": True,
-                    "metadata_json": json.dumps(recording_metadata(setup, real_time, vehicles, log_dir))})]))
+                    "metadata_json": json.dumps(recording_metadata(setup, real_time, vehicles))})]))
     n_ticks = int(round(setup.duration_s / timing.tick_s))
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -236,6 +238,11 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
+        for key, value in saved_env.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
     return LaunchResult(setup, results, log_dir, domain, time.monotonic() - t0, record)
 
 
@@ -254,7 +261,7 @@ class _Spinner:
         self.executor.shutdown()
 
 
-def recording_metadata(setup: RunSetup, real_time: bool, vehicles: int, log_dir: Path) -> dict[str, str]:
+def recording_metadata(setup: RunSetup, real_time: bool, vehicles: int) -> dict[str, str]:
     """The ``rfpid`` metadata record of a launched run: what ``rfpid analyze`` needs, the
     configuration as the nodes read it, and the code version."""
     limits = actuator_limits(setup)
