@@ -65,7 +65,7 @@ def main(points: int = 100) -> None:
     print(f"ours (FuzzyGainScheduler.infer):          {t_ours * 1e6:10.1f} us/call")
     print(f"scikit-fuzzy ControlSystemSimulation:     {t_sk * 1e6:10.1f} us/call")
     print(f"scikit-fuzzy array mode (one compute):    {t_sk_array * 1e6:10.1f} us/point")
-    print(f"max |ours - skfuzzy| / range (kp0, ki0, kd0): "
+    print("max |ours - skfuzzy| / range (kp0, ki0, kd0): "
           + ", ".join(f"{x:.1e}" for x in worst))
     print(f"ratio skfuzzy per-call / ours:  {t_sk / t_ours:8.0f}x  (target >= 200x)")
     print(f"ratio skfuzzy array mode / ours: {t_sk_array / t_ours:7.0f}x")

@@ -23,4 +23,5 @@ echo "[setup] installing $REQ into .venv"
 echo "[setup] installing rfpid_sim, rfpid_control, rfpid_trajectory, rfpid_bringup"
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation --force-reinstall \
   ./src/rfpid_sim ./src/rfpid_control ./src/rfpid_trajectory ./src/rfpid_bringup
+rm -rf src/*/build src/*/*.egg-info   # setuptools' in-tree leftovers
 echo "[setup] ready: .venv/bin/rfpid --help"

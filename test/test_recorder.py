@@ -11,7 +11,6 @@ AnyReader (types from the embedded definitions) and the ``mcap_ros2`` decoder.
 from __future__ import annotations
 
 import json
-import os
 import selectors
 import signal
 import subprocess

@@ -171,7 +171,7 @@ def _check_framing(path: Path) -> None:
         raise ConfigFileError(f"{path}: not an MCAP file (it does not start with the MCAP magic)")
     if size < 2 * len(MCAP_MAGIC) or tail != MCAP_MAGIC:
         raise ConfigFileError(f"{path}: truncated MCAP file (no footer: the recorder did not finish); "
-                              f"rebuild it with rfpid_bringup.mcap_recovery.recover")
+                              f"rebuild it with `rfpid recover BROKEN.mcap FIXED.mcap`")
 
 
 def _parse_metadata(path: Path, md: dict[str, str] | None) -> tuple[dict[str, str], dict[str, Any]]:
