@@ -28,6 +28,10 @@ def test_pid_flies_each_route_ok(case, config_dir):
     assert summary["rmse_m"] < RMSE_BOUNDS_M[case], summary
     assert summary["max_error_m"] < 2 * RMSE_BOUNDS_M[case]
     assert 0.9 < summary["length_ratio"] < 1.6
+    if case == "urban":  # the reference keeps 1 m clearance; the lagging vehicle must not hit a box
+        assert summary["min_obstacle_distance_m"] > 0.0
+    else:
+        assert summary["min_obstacle_distance_m"] is None
     # Ends near the route's end.
     assert abs(result.samples.position_m[-1] - result.samples.reference_m[-1]).max() < 0.5
 

@@ -48,7 +48,9 @@ def recordings(tmp_path_factory):
 
 
 def assert_close(a, b, tol=1e-12):
-    if isinstance(a, dict):
+    if a is None or b is None:
+        assert a is None and b is None, (a, b)
+    elif isinstance(a, dict):
         assert a.keys() == b.keys()
         for k in a:
             assert_close(a[k], b[k], tol)

@@ -132,6 +132,8 @@ def print_summary(summary: dict) -> None:
         ("control effort (RMS rotor cmd - hover)", f"{summary['control_effort_rms_radps']:.2f} rad/s"),
         ("time at saturation", f"{summary['saturation_time_s']:.3f} s"),
     ]
+    if summary.get("min_obstacle_distance_m") is not None:
+        rows.append(("closest approach to an obstacle", f"{summary['min_obstacle_distance_m']:.3f} m"))
     width = max(len(n) for n, _ in rows)
     for name, value in rows:
         print(f"  {name:<{width}}  {value}")

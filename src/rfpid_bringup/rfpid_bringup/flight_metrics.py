@@ -55,12 +55,14 @@ def wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def compute_metrics(s: FlightSamples, limits: ActuatorLimits) -> dict:
+def compute_metrics(s: FlightSamples, limits: ActuatorLimits, obstacle_boxes=None) -> dict:
     """The metric set of ``rfpid run --json`` (lengths, errors, attitude, effort).
 
     Time at saturation counts the ticks at which ``limits.saturated`` holds; on
     the ground before take-off the rotors sit at 0 and the thrust at its floor, so
-    it includes the spin-up."""
+    it includes the spin-up. ``obstacle_boxes`` ((min_m, max_m) corner pairs, urban case):
+    adds the closest approach of the flown path to any obstacle (0 inside one), since the
+    reference keeps its clearance but a lagging vehicle cuts corners."""
     err = s.reference_m - s.position_m
     dist = np.linalg.norm(err, axis=1)
     ref_len = path_length_m(s.reference_m)
@@ -80,4 +82,12 @@ def compute_metrics(s: FlightSamples, limits: ActuatorLimits) -> dict:
         },
         "control_effort_rms_radps": float(np.sqrt(np.mean((s.rotor_command_radps - limits.hover_rotor_speed_radps) ** 2))),
         "saturation_time_s": float(np.count_nonzero(limits.saturated(s)) * dt),
+        "min_obstacle_distance_m": _closest_approach_m(s.position_m, obstacle_boxes) if obstacle_boxes else None,
     }
+
+
+def _closest_approach_m(points: np.ndarray, boxes) -> float:
+    lows = np.array([b[0] for b in boxes], dtype=float)
+    highs = np.array([b[1] for b in boxes], dtype=float)
+    gap = np.maximum(np.maximum(lows[None] - points[:, None], points[:, None] - highs[None]), 0.0)
+    return float(np.sqrt((gap * gap).sum(axis=2)).min())

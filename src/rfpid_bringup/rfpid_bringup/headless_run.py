@@ -117,7 +117,7 @@ class RunResult:
                "sim_duration_s": float(self.samples.t_s[-1]) if len(self.samples.t_s) else 0.0,
                "status": self.status}
         keys = ("reference_length_m", "flown_length_m", "length_ratio", "rmse_m", "rmse_xyz_m", "max_error_m",
-                "attitude_error_range_rad", "control_effort_rms_radps", "saturation_time_s")
+                "attitude_error_range_rad", "control_effort_rms_radps", "saturation_time_s", "min_obstacle_distance_m")
         for k in keys:
             out[k] = self.metrics.get(k) if self.status == "ok" else None
         return out
@@ -171,8 +171,14 @@ class ClosedLoop:
             t_s=np.array(log_t), position_m=np.array(log_p), reference_m=np.array(log_ref),
             euler_rad=np.array(log_eul), euler_setpoint_rad=np.array(log_sp),
             rotor_command_radps=np.array(log_cmd), thrust_setpoint_n=np.array(log_thrust))
-        metrics = compute_metrics(samples, actuator_limits(s)) if status == "ok" else {}
+        metrics = compute_metrics(samples, actuator_limits(s), obstacle_boxes(s.route)) if status == "ok" else {}
         return RunResult(setup=s, status=status, samples=samples, metrics=metrics)
+
+
+def obstacle_boxes(route) -> list | None:
+    """(min, max) corners of the route's obstacles (urban), else None."""
+    obstacle_map = getattr(route, "obstacle_map", None)
+    return [(b.min_m, b.max_m) for b in obstacle_map.boxes] if obstacle_map is not None else None
 
 
 def actuator_limits(s: RunSetup) -> ActuatorLimits:

@@ -36,7 +36,7 @@ import yaml
 
 from rfpid_bringup.config_files import ConfigFileError, ParameterSet
 from rfpid_bringup.flight_metrics import FlightSamples, compute_metrics
-from rfpid_bringup.headless_run import RunSetup, actuator_limits, load_run_setup
+from rfpid_bringup.headless_run import RunSetup, actuator_limits, load_run_setup, obstacle_boxes
 from rfpid_bringup.process_supervisor import NodeExit, ProcessGroup, ros_args
 from rfpid_bringup.ros_environment import isolated_ros_env, pick_domain_id
 from rfpid_sim.ros_interface import tick_ns
@@ -85,7 +85,8 @@ class LaunchResult:
                  "sim_duration_s": float(v.samples.t_s[-1]) if v.samples is not None else v.plant_status.get("t_s", 0.0),
                  "status": v.status}
             for k in ("reference_length_m", "flown_length_m", "length_ratio", "rmse_m", "rmse_xyz_m", "max_error_m",
-                      "attitude_error_range_rad", "control_effort_rms_radps", "saturation_time_s"):
+                      "attitude_error_range_rad", "control_effort_rms_radps", "saturation_time_s",
+                      "min_obstacle_distance_m"):
                 s[k] = v.metrics.get(k) if v.status == "ok" else None
             for k in ("real_time_factor", "flight_wall_s", "period_p50_ms", "period_p99_ms", "period_max_ms",
                       "deadline_misses", "bad_commands", "failsafe_steps"):
@@ -226,7 +227,8 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                         _wait(executor, group, lambda: m.missing(last) is None, 10.0,
                               lambda: f"the monitor did not get every message ({m.missing(last)})")
                     samples = m.samples(last, timing.tick_s, require_all=not real_time)
-                metrics = compute_metrics(samples, actuator_limits(setup)) if samples is not None else {}
+                metrics = (compute_metrics(samples, actuator_limits(setup), obstacle_boxes(setup.route))
+                           if samples is not None else {})
                 results.append(VehicleResult(m.ns, status, samples, metrics, dict(m.status), m.skipped_ticks))
             if record is not None:  # let the recorder write what is still in flight, then stop it first
                 _wait(executor, group, lambda: time.monotonic() - recorded["changed"] > 1.0, 30.0,

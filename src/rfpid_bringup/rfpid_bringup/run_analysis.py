@@ -461,7 +461,7 @@ def analyze(flight: RecordedFlight, *, attitude_split_s: float = ATTITUDE_SPLIT_
         "controller": flight.controller, "seed": flight.seed, "status": flight.status,
         "sim_duration_s": float(s.t_s[-1]), "samples": int(len(s.t_s)), "skipped_ticks": flight.skipped_ticks,
     }
-    out.update(compute_metrics(s, flight.limits))
+    out.update(compute_metrics(s, flight.limits, [(b.min_m, b.max_m) for b in flight.obstacles] or None))
     err = attitude_error_rad(s)
     start = s.t_s <= attitude_split_s
     out["attitude_split_s"] = float(attitude_split_s)
