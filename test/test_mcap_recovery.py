@@ -18,7 +18,7 @@ from rosbags.highlevel import AnyReader, AnyReaderError
 from rfpid_bringup.mcap_recovery import NotMcapError, recover
 from rfpid_bringup.mcap_writer import TRANSIENT_LOCAL_QOS_YAML, Rosbag2McapWriter
 
-pytest.importorskip("rclpy")
+import rclpy  # noqa: E402,F401 - a runtime dependency: no skip
 from builtin_interfaces.msg import Time  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402

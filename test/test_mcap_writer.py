@@ -36,7 +36,7 @@ from rfpid_bringup.mcap_writer import (
     qos_profiles_yaml,
 )
 
-rclpy = pytest.importorskip("rclpy")
+import rclpy  # noqa: E402 - a runtime dependency: no skip
 from builtin_interfaces.msg import Time  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402

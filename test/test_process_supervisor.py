@@ -78,13 +78,11 @@ def test_picked_domain_is_a_candidate_and_skips_a_busy_one():
     # Occupy the RTPS port of the domain this pid would start from: the picker must move on.
     pid = 4242
     first = CANDIDATE_DOMAIN_IDS[pid % len(CANDIDATE_DOMAIN_IDS)]
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        sock.bind(("127.0.0.1", 7400 + 250 * first + 13))
-    except OSError:
-        sock.close()
-        pytest.skip("port already bound by someone else (then the domain is busy anyway)")
-    with sock:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        try:
+            sock.bind(("127.0.0.1", 7400 + 250 * first + 13))
+        except OSError:
+            pass  # already bound by another participant: the domain is busy either way
         assert domain_in_use(first)
         assert pick_domain_id(pid) != first
 

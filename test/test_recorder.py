@@ -33,7 +33,6 @@ from rfpid_bringup.process_supervisor import ros_args
 from rfpid_bringup.ros_environment import isolated_ros_env
 from rfpid_sim.parameter_spec import ConfigError
 
-rclpy = pytest.importorskip("rclpy")
 from builtin_interfaces.msg import Time  # noqa: E402
 from nav_msgs.msg import Odometry, Path as PathMsg  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402

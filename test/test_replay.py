@@ -37,7 +37,6 @@ from rfpid_bringup.mcap_recovery import NotMcapError
 from rfpid_bringup.mcap_writer import TRANSIENT_LOCAL_QOS_YAML, OfferedQos, Rosbag2McapWriter, qos_profiles_yaml
 from rfpid_bringup.ros_environment import isolated_ros_env
 
-rclpy = pytest.importorskip("rclpy")
 from builtin_interfaces.msg import Time  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from nav_msgs.msg import Odometry, Path as PathMsg  # noqa: E402
