@@ -13,12 +13,13 @@ from hypothesis import strategies as st
 from rfpid_sim.parameter_spec import ConfigError
 from rfpid_trajectory.figure8 import Figure8Config, Figure8Route
 from rfpid_trajectory.reference import ReferenceSample
-from rfpid_trajectory.routes import CASES, SPECS, load_route_params, make_route
+from rfpid_bringup.config_files import load_parameter_file
+from rfpid_trajectory.routes import CASES, SPECS, make_route
 from rfpid_trajectory.saddle import SaddleConfig, SaddleRoute
 from rfpid_trajectory.takeoff import TakeoffRoute, quintic_coefficients
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
-PARAMS = load_route_params(CONFIG_DIR / "routes.yaml")
+PARAMS = load_parameter_file(CONFIG_DIR / "routes.yaml")["trajectory"]
 TAKEOFF_S = PARAMS["takeoff_s"]
 
 

@@ -14,12 +14,13 @@ from hypothesis import strategies as st
 from rfpid_sim.parameter_spec import ConfigError
 from rfpid_trajectory.obstacles import load_obstacle_map, parse_obstacle_map
 from rfpid_trajectory.planner import PlanningError, plan_waypoints
-from rfpid_trajectory.routes import load_route_params, make_route
+from rfpid_bringup.config_files import load_parameter_file
+from rfpid_trajectory.routes import make_route
 from rfpid_trajectory.time_parameterisation import time_parameterise
 from rfpid_trajectory.urban import UrbanConfig, UrbanRoute
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
-PARAMS = load_route_params(CONFIG_DIR / "routes.yaml")
+PARAMS = load_parameter_file(CONFIG_DIR / "routes.yaml")["trajectory"]
 CFG = UrbanConfig.from_params(PARAMS)
 START, GOAL = np.array([4.0, 4.0, 2.0]), np.array([60.0, 70.0, 15.0])
 

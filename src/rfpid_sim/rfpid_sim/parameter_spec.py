@@ -187,8 +187,3 @@ def renamed_section(specs: Iterable[ParamSpec], old: str, new: str) -> tuple[Par
     """The specs of section ``old.`` declared again under ``new.`` (a second instance of a config)."""
     from dataclasses import replace
     return tuple(replace(s, name=new + s.name[len(old):]) for s in specs if s.name.startswith(old + "."))
-
-
-def section(specs: Iterable[ParamSpec], prefix: str) -> tuple[ParamSpec, ...]:
-    """The specs whose names start with ``prefix.`` (e.g. one route's parameters)."""
-    return tuple(s for s in specs if s.name.startswith(prefix + "."))

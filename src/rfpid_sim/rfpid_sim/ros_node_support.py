@@ -170,9 +170,6 @@ class TickInbox:
         self.consumed = tick
         return item
 
-    def latest(self):
-        return self.items[max(self.items)] if self.items else None
-
 
 class CountedWarning:
     """Logs a kind of bad input once, then counts it (``count``); ``summary()`` for shutdown."""

@@ -9,8 +9,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Mapping
 
-import yaml
-
 from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_params
 
 from . import figure8, saddle, takeoff, urban
@@ -39,17 +37,3 @@ def make_route(case: str, params: Mapping[str, Any] | None, config_dir: str | Pa
     if case == "saddle":
         return TakeoffRoute(SaddleRoute(SaddleConfig.from_params(values)), takeoff_s)
     return UrbanRoute.plan(UrbanConfig.from_params(values), config_dir, takeoff_s)
-
-
-def load_route_params(path: str | Path, node: str = "trajectory") -> dict[str, Any]:
-    """The ``<node>.ros__parameters`` mapping of a parameter file (empty if absent)."""
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except (OSError, yaml.YAMLError) as err:
-        raise ConfigError(str(path), f"cannot read parameter file: {err}") from None
-    section = data.get(node, {}) if isinstance(data, dict) else None
-    params = section.get("ros__parameters", {}) if isinstance(section, dict) else None
-    if not isinstance(params, dict):
-        raise ConfigError(f"{node}.ros__parameters", f"must be a mapping (in {path})")
-    return params
