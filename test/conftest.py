@@ -11,3 +11,13 @@ CONFIG_DIR = REPO / "config"
 @pytest.fixture
 def config_dir() -> Path:
     return CONFIG_DIR
+
+
+@pytest.fixture
+def ros_env() -> dict[str, str]:
+    """Environment for child processes: an isolated localhost DDS domain, unbuffered output."""
+    from rfpid_bringup.ros_environment import isolated_ros_env
+
+    env = isolated_ros_env()
+    env["PYTHONUNBUFFERED"] = "1"
+    return env

@@ -10,6 +10,7 @@ import tempfile
 from pathlib import Path
 
 import pytest
+from bag_helpers import read_all
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
@@ -52,13 +53,6 @@ for k in range(10**6):
     time.sleep(0.0005)
 """
 
-
-def read_all(path: Path) -> dict[str, list[tuple[int, object]]]:
-    out: dict[str, list[tuple[int, object]]] = {}
-    with AnyReader([path]) as reader:
-        for connection, timestamp, raw in reader.messages():
-            out.setdefault(connection.topic, []).append((timestamp, reader.deserialize(raw, connection.msgtype)))
-    return out
 
 
 def read_raw(path: Path) -> list[tuple[str, int, bytes]]:

@@ -11,7 +11,6 @@ AnyReader (types from the embedded definitions) and the ``mcap_ros2`` decoder.
 from __future__ import annotations
 
 import json
-import selectors
 import signal
 import subprocess
 import sys
@@ -19,18 +18,17 @@ import time
 from pathlib import Path
 
 import pytest
+from bag_helpers import TIMEOUT_S, read_all, read_line
 import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from rosbags.highlevel import AnyReader
 
 from rfpid_bringup import cli_bags
 from rfpid_bringup.bag_reader import TruncatedBagError, open_summary, read_messages
 from rfpid_bringup.mcap_recovery import recover
 from rfpid_bringup.process_supervisor import ros_args
-from rfpid_bringup.ros_environment import isolated_ros_env
 from rfpid_sim.parameter_spec import ConfigError
 
 from builtin_interfaces.msg import Time  # noqa: E402
@@ -51,7 +49,6 @@ from rfpid_bringup.recorder_node import (  # noqa: E402
 PY = sys.executable
 STEP_NS = 4_000_000
 ROUTE_STAMP_NS = 500_000_000
-TIMEOUT_S = 60.0  # upper bound for start-up and discovery on a loaded 2-core machine
 TOPICS = ["/odom", "/clock", "/route", "/joints", "/gains"]
 
 # argv: N, recorder node (fully qualified). Publishes the latched route, prints "latched",
@@ -120,22 +117,6 @@ sys.stdin.readline()  # stay alive (publishers matched) until the test closes st
 # --------------------------------------------------------------------------- helpers
 
 
-@pytest.fixture
-def ros_env() -> dict[str, str]:
-    env = isolated_ros_env()
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
-
-
-def read_line(proc: subprocess.Popen, timeout: float = TIMEOUT_S) -> str:
-    """Next stdout line of ``proc`` ('' if it ended); fails the test on timeout."""
-    with selectors.DefaultSelector() as sel:
-        sel.register(proc.stdout, selectors.EVENT_READ)
-        if not sel.select(timeout):
-            proc.kill()
-            pytest.fail(f"no output from {proc.args[:3]} within {timeout} s")
-    return proc.stdout.readline().strip()
-
 
 def start_talker(env: dict, n: int, recorder: str = "/recorder") -> subprocess.Popen:
     proc = subprocess.Popen([PY, "-c", TALKER, str(n), recorder], env=env, text=True,
@@ -171,13 +152,6 @@ def end(proc: subprocess.Popen, signum: int) -> tuple[int, str]:
     out, _ = proc.communicate(timeout=TIMEOUT_S)
     return proc.returncode, out
 
-
-def read_all(path: Path) -> dict[str, list[tuple[int, object]]]:
-    out: dict[str, list[tuple[int, object]]] = {}
-    with AnyReader([path]) as reader:
-        for connection, timestamp, raw in reader.messages():
-            out.setdefault(connection.topic, []).append((timestamp, reader.deserialize(raw, connection.msgtype)))
-    return out
 
 
 def stamp_of(msg) -> int:

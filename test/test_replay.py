@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import json
 import math
-import selectors
 import signal
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from bag_helpers import TIMEOUT_S, read_line
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from rosbags.highlevel import AnyReader
@@ -35,7 +35,6 @@ from rfpid_bringup.bag_reader import (
 )
 from rfpid_bringup.mcap_recovery import NotMcapError
 from rfpid_bringup.mcap_writer import TRANSIENT_LOCAL_QOS_YAML, OfferedQos, Rosbag2McapWriter, qos_profiles_yaml
-from rfpid_bringup.ros_environment import isolated_ros_env
 
 from builtin_interfaces.msg import Time  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
@@ -49,7 +48,6 @@ from rfpid_bringup.bag_replay import VOLATILE_DEPTH, publisher_qos, replay  # no
 PY = sys.executable
 STEP_NS = 4_000_000
 ROUTE_STAMP_NS = 501_000_000  # not on a 4 ms tick: its own /clock value when generated
-TIMEOUT_S = 60.0
 METADATA = {"seed": "5", "controller": "fpid"}
 
 # argv: JSON {topic: [type, count, latched]}. Prints "listening", then, once every topic
@@ -151,21 +149,6 @@ def write_with_rosbags(folder: Path, n: int) -> Path:
         writer.close()
     return folder / f"{folder.name}.mcap"
 
-
-@pytest.fixture
-def ros_env() -> dict[str, str]:
-    env = isolated_ros_env()
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
-
-
-def read_line(proc: subprocess.Popen, timeout: float = TIMEOUT_S) -> str:
-    with selectors.DefaultSelector() as sel:
-        sel.register(proc.stdout, selectors.EVENT_READ)
-        if not sel.select(timeout):
-            proc.kill()
-            pytest.fail(f"no output from {proc.args[:3]} within {timeout} s")
-    return proc.stdout.readline().strip()
 
 
 def start_listener(env: dict, spec: dict) -> subprocess.Popen:

@@ -33,6 +33,20 @@ def _add_common(p: argparse.ArgumentParser) -> None:
                         "(default: $RFPID_CONFIG_DIR, else the installed share/rfpid_bringup/config)")
 
 
+def _add_flight(p: argparse.ArgumentParser) -> None:
+    """The arguments of one flight, shared by ``run`` and ``launch``."""
+    from rfpid_bringup.headless_run import CASES, CONTROLLERS
+
+    p.add_argument("--case", required=True, choices=CASES,
+                   help="reference route: figure-8 eq. (28), saddle eq. (29), or urban (planned around obstacles)")
+    p.add_argument("--controller", default="pid", choices=CONTROLLERS, help="position-loop controller (default: pid)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the random air-drag sequence (default: 0); same seed, same disturbance "
+                        "(with --vehicles N, vehicle i gets seed + i)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="flight time in sim seconds (default: the route's own length, take-off included)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from rfpid_bringup.headless_run import CASES, CONTROLLERS
 
@@ -52,10 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "Table 3), position RMSE per axis and 3-D, maximum error, attitude error ranges, control "
                     "effort and time at saturation. Exit status: 0 flight ok, 1 flight failed (status says "
                     "why), 2 bad input.")
-    run.add_argument("--case", required=True, choices=CASES, help="reference route: figure-8 eq. (28), saddle eq. (29), or urban (planned around obstacles)")
-    run.add_argument("--controller", default="pid", choices=CONTROLLERS, help="position-loop controller (default: pid)")
-    run.add_argument("--seed", type=int, default=0, help="seed of the random air-drag sequence (default: 0); same seed, same disturbance")
-    run.add_argument("--duration", type=float, default=None, metavar="S", help="flight time in sim seconds (default: the route's own length, take-off included)")
+    _add_flight(run)
     run.add_argument("--json", action="store_true", help="print one JSON object on stdout instead of a readable summary")
     _add_common(run)
 
@@ -89,10 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "time (or paced to the wall clock with --real-time), print the same metrics as `rfpid run`, "
                     "and tear the graph down. If a node dies, name it with its last log lines and exit 1. Node "
                     "logs go to runs/logs/<time>/ (or --log-dir).")
-    launch.add_argument("--case", required=True, choices=CASES, help="reference route")
-    launch.add_argument("--controller", default="pid", choices=CONTROLLERS, help="position-loop controller (default: pid)")
-    launch.add_argument("--seed", type=int, default=0, help="seed of the air-drag sequence (vehicle i gets seed + i)")
-    launch.add_argument("--duration", type=float, default=None, metavar="S", help="flight time in sim seconds (default: the route's)")
+    _add_flight(launch)
     launch.add_argument("--real-time", action="store_true", help="pace the plant to the wall clock; reports loop-period jitter and deadline misses")
     launch.add_argument("--vehicles", type=int, default=1, metavar="N", help="fly N vehicles in one graph under namespaces /uav1 ... /uavN")
     launch.add_argument("--domain-id", type=int, default=None, metavar="ID", help="ROS_DOMAIN_ID (default: a free one)")
@@ -238,22 +246,11 @@ def cmd_launch(args) -> int:
     return 0 if all(v.status == "ok" for v in result.vehicles) else EXIT_FLIGHT_FAILED
 
 
-def cmd_analyze(args) -> int:
-    from rfpid_bringup import cli_analyze
+def _commands() -> dict:
+    from rfpid_bringup import cli_analyze, cli_bags
 
-    return cli_analyze.cmd_analyze(args)
-
-
-def _bags(name):
-    def handler(args) -> int:
-        from rfpid_bringup import cli_bags
-
-        return cli_bags.COMMANDS[name](args)
-    return handler
-
-
-COMMANDS = {"run": cmd_run, "compare": cmd_compare, "launch": cmd_launch, "analyze": cmd_analyze,
-            "record": _bags("record"), "replay": _bags("replay"), "recover": _bags("recover")}
+    return {"run": cmd_run, "compare": cmd_compare, "launch": cmd_launch, "analyze": cli_analyze.cmd_analyze,
+            **cli_bags.COMMANDS}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -261,7 +258,7 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # `rfpid ... | head` ends quietly
     args = build_parser().parse_args(argv)
     try:
-        return COMMANDS[args.command](args)
+        return _commands()[args.command](args)
     except ConfigFileError as err:
         print(f"rfpid {args.command}: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT

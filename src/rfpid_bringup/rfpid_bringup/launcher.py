@@ -249,7 +249,8 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
 
 
 class _Spinner:
-    """``spin_for(t)``: run every ready callback for ``t`` seconds (spin_once runs just one)."""
+    """``spin_once(t)`` that runs every ready callback for ``t`` seconds (the executor's own runs
+    just one), with the timeout the wheel's EventsExecutor needs."""
 
     def __init__(self, executor):
         self.executor = executor
