@@ -98,14 +98,16 @@ class LaunchResult:
         return out
 
 
-def run_overrides(setup: RunSetup, real_time: bool, vehicle: int, observers: int) -> dict[str, dict]:
-    """The parameters this run sets on top of config/*.yaml, per node. ``observers``: nodes
-    besides the graph's own that subscribe to odometry (the plant waits for them all)."""
+def run_overrides(setup: RunSetup, real_time: bool, vehicle: int, recorders: int) -> dict[str, dict]:
+    """The parameters this run sets on top of config/*.yaml, per node. The plant starts once
+    the graph's nodes, the monitor and ``recorders`` subscribe to odometry, and the recorders
+    to its other per-tick topics too."""
     config_dir = str(Path(setup.config_dir).resolve())
     seed = setup.seed + vehicle
     return {
         "plant": {"seed": seed, "duration_s": setup.duration_s, "real_time": real_time,
-                  "publish_clock": vehicle == 0, "use_sim_time": False, "start_when_subscribed": 3 + observers},
+                  "publish_clock": vehicle == 0, "use_sim_time": False, "start_when_subscribed": 4 + recorders,
+                  "start_when_observed": recorders},
         "trajectory": {"case": setup.case, "config_dir": config_dir, "use_sim_time": True},
         "position_loop": {"controller": setup.controller, "seed": seed, "config_dir": config_dir,
                           "real_time": real_time, "use_sim_time": True},
@@ -200,7 +202,7 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
         with ProcessGroup(log_dir, env=env) as group:
             params_files = {}
             for i, ns in enumerate(namespaces):
-                for name, overrides in run_overrides(setup, real_time, i, 1 + len(extra_processes)).items():
+                for name, overrides in run_overrides(setup, real_time, i, len(extra_processes)).items():
                     params_files[ns, name] = write_params_file(
                         log_dir / f"{_proc_name(name, ns)}.params.yaml", parameter_set, name, ns, overrides)
                 for name in ("trajectory", "position_loop", "attitude_loop"):

@@ -59,6 +59,8 @@ NODE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("command_timeout_s", 0.1, "real time: a command older than this triggers the failsafe [s]", lo=0.001, hi=60.0),
     ParamSpec("failsafe_rotor_fraction", 0.95, "failsafe rotor speed as a fraction of the hover speed", lo=0.0, hi=1.0),
     ParamSpec("start_when_subscribed", 0, "lockstep: publish tick 0 only once this many nodes subscribe to odom and a rotor_command publisher exists (0: at once)", lo=0, hi=1000),
+    ParamSpec("start_when_observed", 0, "lockstep: also wait until imu and rotor_speeds have this many subscribers "
+              "(recorders: so they miss no message of tick 0)", lo=0, hi=1000),
     ParamSpec("initial_position_m", (0.0, 0.0, 0.0), "start position in map [m] (the paper starts at the origin)", length=3, lo=-1.0e4, hi=1.0e4),
 )
 SPECS = quadrotor_params.SPECS + sim_timing.SPECS + flight_envelope.SPECS + NODE_SPECS
@@ -204,9 +206,13 @@ class PlantNode(Node):
             self.get_logger().error(f"flight stopped: {reason}")
 
     def graph_connected(self) -> bool:
-        """Are ``start_when_subscribed`` odometry subscribers and a rotor_command publisher there?"""
-        wanted = self.params.values["start_when_subscribed"]
-        return self.pub_odom.get_subscription_count() >= wanted and self.count_publishers("rotor_command") >= 1
+        """Are ``start_when_subscribed`` odometry subscribers, ``start_when_observed`` subscribers of
+        the other per-tick outputs and a rotor_command publisher there?"""
+        v = self.params.values
+        return (self.pub_odom.get_subscription_count() >= v["start_when_subscribed"]
+                and min(self.pub_imu.get_subscription_count(), self.pub_rotors.get_subscription_count())
+                >= v["start_when_observed"]
+                and self.count_publishers("rotor_command") >= 1)
 
     def resend(self) -> None:
         """Lockstep timer: start once the graph is connected; re-send a tick nobody answered."""
