@@ -1,6 +1,9 @@
 """A launched run recorded to MCAP: independent readers, no loss, analysis equals the launcher."""
 
 import json
+import signal
+import threading
+import time
 
 import pytest
 from mcap.reader import make_reader
@@ -72,3 +75,46 @@ def test_analyze_of_the_recording_equals_what_the_launcher_printed(recorded):
         assert analysed[key] == printed[key], key
     assert analysed["rmse_xyz_m"] == printed["rmse_xyz_m"]
     assert json.loads(json.dumps(analysed["attitude_error_range_rad"])) == printed["attitude_error_range_rad"]
+
+
+def test_a_recorder_frozen_mid_flight_still_records_every_message(tmp_path):
+    """SIGSTOP the recorder for 4 s while the graph flies on (≈4000 ticks at lockstep speed): DDS
+    delivers the backlog once it thaws and nothing is lost. With the former 100-deep publisher
+    history this lost 2536 of the 6001 odometry messages; the same mechanism (first delivery
+    failed, repair after the writer had dropped the sample) lost ticks of a CPU-starved
+    launcher monitor in CI."""
+    duration_s, freeze_s = 24.0, 4.0
+    ticks = int(duration_s * 250)
+    froze = {}
+
+    def freeze_recorder_mid_flight(group, _env):
+        recorder = group.nodes["recorder"]
+
+        def freeze():
+            if not recorder.wait_for_output("subscribed /rotor_speeds", 30.0):  # the plant publishes
+                return
+            time.sleep(0.3)
+            froze["at"] = time.monotonic()
+            recorder.signal_group(signal.SIGSTOP)
+            time.sleep(freeze_s)
+            recorder.signal_group(signal.SIGCONT)
+            froze["for"] = time.monotonic() - froze["at"]
+        threading.Thread(target=freeze, daemon=True).start()
+
+    path = tmp_path / "frozen.mcap"
+    result = launch_flight(CONFIG_DIR, "figure8", "pid", seed=0, duration_s=duration_s, record=path,
+                           progress=False, log_dir=tmp_path / "logs", on_group=freeze_recorder_mid_flight)
+    vehicle = result.vehicles[0]
+    assert vehicle.status == "ok"
+    assert froze["for"] >= freeze_s
+    # The flight outlasted the moment of the freeze, so the recorder missed live ticks.
+    assert vehicle.plant_status["flight_wall_s"] > 0.3
+    resends = vehicle.plant_status["resends"]
+    stamps = {}
+    with AnyReader([path]) as reader:
+        for conn, t_ns, _raw in reader.messages():
+            stamps.setdefault(conn.topic, []).append(t_ns)
+    for topic in ("/odom", "/imu", "/rotor_speeds"):
+        assert len(stamps[topic]) == ticks + 1 + resends, topic
+        assert sorted(set(stamps[topic])) == [k * 4_000_000 for k in range(ticks + 1)], topic
+    assert set(range(0, ticks * 4_000_000, 4_000_000)) <= set(stamps["/rotor_command"])

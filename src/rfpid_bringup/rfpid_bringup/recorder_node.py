@@ -21,7 +21,8 @@ or in-process with ``rfpid record``. Parameters (:data:`RECORDER_SPECS`, plus ``
     Chunk compression, and the longest a message stays in memory before its
     chunk reaches the OS (log time, and wall time by a steady-clock timer), so a
     recorder killed with SIGKILL loses at most that much (``rfpid recover``).
-``discovery_interval_s`` (default 0.5), ``qos_depth`` (default 1000), ``stats_interval_s`` (default 0.5)
+``discovery_interval_s`` (default 0.5), ``qos_depth`` (default 10000, as deep as the
+    publishers' history: :data:`rfpid_sim.ros_node_support.STREAM_HISTORY_DEPTH`), ``stats_interval_s`` (default 0.5)
     How often the graph is re-checked for topics not subscribed yet; history
     depth of every subscription; period of ``~/recorded``.
 
@@ -104,6 +105,7 @@ from std_msgs.msg import Bool, UInt64
 from rfpid_bringup.mcap_writer import OfferedQos, Rosbag2McapWriter, qos_profiles_yaml
 from rfpid_bringup.message_definitions import DefinitionNotFoundError, definition_text, full_type_name
 from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_params
+from rfpid_sim.ros_node_support import STREAM_HISTORY_DEPTH
 
 NODE_NAME = "recorder"
 CLOCK_TOPIC = "/clock"
@@ -121,7 +123,7 @@ RECORDER_SPECS: tuple[ParamSpec, ...] = (
               lo=0.0, lo_open=True, hi=3600.0),
     ParamSpec("discovery_interval_s", 0.5, "period of the re-check of the graph for new topics (wall time)",
               lo=0.0, lo_open=True, hi=3600.0),
-    ParamSpec("qos_depth", 1000, "history depth of every subscription", lo=1, hi=1_000_000),
+    ParamSpec("qos_depth", STREAM_HISTORY_DEPTH, "history depth of every subscription (messages received, not yet written)", lo=1, hi=1_000_000),
     ParamSpec("stats_interval_s", 0.5, "period of the ~/recorded message count (wall time)",
               lo=0.0, lo_open=True, hi=3600.0),
 )

@@ -22,7 +22,8 @@ return.
 
 ``plant/status`` (std_msgs/String, latched) carries a JSON object: ``state``
 (``running``, ``ok`` when ``duration_s`` is reached, ``failed``), ``reason``,
-``tick``, ``t_s`` and, in real-time mode, loop-period statistics.
+``tick``, ``t_s``, counts of bad commands and (lockstep) ``resends``, and in
+real-time mode loop-period statistics.
 """
 
 from __future__ import annotations
@@ -109,6 +110,7 @@ class PlantNode(Node):
         self.periods: list[float] = []
         self._start_wall: float | None = None
         self.deadline_misses = 0
+        self.resends = 0  # lockstep ticks published again because their command was late
         self._last_step_wall: float | None = None
         self.publish_status()
         self.started = v["start_when_subscribed"] == 0
@@ -159,7 +161,7 @@ class PlantNode(Node):
             status.update(period_p50_ms=float(np.percentile(p, 50)), period_p99_ms=float(np.percentile(p, 99)),
                           period_max_ms=float(p.max()), deadline_misses=self.deadline_misses, steps=len(p))
         status.update(bad_commands=self.bad_command.count, wrong_tick_commands=self.wrong_tick.count,
-                      failsafe_steps=self.failsafe.count)
+                      failsafe_steps=self.failsafe.count, resends=self.resends)
         self.pub_status.publish(String(data=json.dumps(status)))
 
     # ------------------------------------------------------------ stepping
@@ -224,6 +226,7 @@ class PlantNode(Node):
                 self.publish_tick()
             return
         if time.monotonic() - self._sent_wall >= self.params.values["lockstep_resend_s"]:
+            self.resends += 1
             self.publish_tick()
 
     def real_time_step(self) -> None:

@@ -29,12 +29,18 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from rfpid_sim.parameter_spec import ConfigError, ParamSpec
 
-# Lockstep tolerates no loss: reliable, deep enough for every message of a few ticks in flight.
-RELIABLE = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
-# Observers that must not lose a message (monitor, recorder): the publisher waits for them.
-RELIABLE_ALL = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
+# Every per-tick stream is reliable and keeps STREAM_HISTORY_DEPTH samples on the publisher side.
+# A sample whose first delivery fails (a reader's shared-memory port or socket buffer full while
+# its process is starved of CPU) is repaired only after the reader's NACK answers the writer's
+# next heartbeat (Fast DDS: every 3 s), and only while the writer still holds it. At ~1000
+# ticks per wall second a 100-deep history lost ticks under load (seen in CI); 10000 covers
+# the heartbeat period with room to spare (a few MB per topic).
+STREAM_HISTORY_DEPTH = 10_000
+RELIABLE = QoSProfile(depth=STREAM_HISTORY_DEPTH, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+# Readers that must not drop what they have not taken yet (the launcher's monitor).
+RELIABLE_ALL = QoSProfile(depth=STREAM_HISTORY_DEPTH, history=HistoryPolicy.KEEP_ALL,
+                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
