@@ -29,7 +29,7 @@ def recorded(tmp_path_factory):
 
 
 def test_rosbags_reads_every_message_and_nothing_was_lost(recorded):
-    _, path = recorded
+    result, path = recorded
     counts, types = {}, {}
     with AnyReader([path]) as reader:
         for conn, _t, raw in reader.messages():
@@ -39,10 +39,12 @@ def test_rosbags_reads_every_message_and_nothing_was_lost(recorded):
     assert types["/odom"] == "nav_msgs/msg/Odometry"
     assert types["/reference"] == "trajectory_msgs/msg/MultiDOFJointTrajectory"
     assert types["/position_loop/rbf"] == "sensor_msgs/msg/JointState"
-    # Lockstep publishes exactly one odometry, IMU and rotor-speed message per tick 0..TICKS and one
-    # command per tick; the recorder must have every one of them.
+    # Lockstep publishes exactly one odometry, IMU and rotor-speed message per tick 0..TICKS (plus
+    # one per re-sent tick, if a command was ever late) and one command per tick; the recorder
+    # must have every one of them.
+    resends = result.vehicles[0].plant_status["resends"]
     for topic in ("/odom", "/imu", "/rotor_speeds"):
-        assert counts[topic] == TICKS + 1, topic
+        assert counts[topic] == TICKS + 1 + resends, topic
     assert counts["/rotor_command"] >= TICKS
     assert counts["/attitude_setpoint"] >= TICKS // 5 and counts["/thrust_setpoint"] == counts["/attitude_setpoint"]
     assert counts["/position_loop/gains"] == counts["/attitude_setpoint"]

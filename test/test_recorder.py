@@ -80,7 +80,8 @@ for i in range(5):
     route.poses.append(pose)
 route_pub = node.create_publisher(Path, "/route", latched)
 route_pub.publish(route)
-pubs = {name: node.create_publisher(cls, name, 100) for name, cls in
+from rfpid_sim.ros_node_support import RELIABLE  # as the graph's nodes publish
+pubs = {name: node.create_publisher(cls, name, RELIABLE) for name, cls in
         [("/odom", Odometry), ("/clock", Clock), ("/joints", JointState), ("/gains", Float64MultiArray)]}
 print("latched", flush=True)
 state = {"ready": False, "recorded": -1}

@@ -25,7 +25,7 @@ policies) are read too.
 are re-published as they are. Otherwise, with ``publish_clock``, a
 ``rosgraph_msgs/Clock`` carrying the log time is published just before each
 message whose log time differs from the last one published (reliable,
-volatile, depth 100, as the graph's /clock), so nodes with ``use_sim_time``
+volatile, as deep as the graph's /clock), so nodes with ``use_sim_time``
 follow the recording. With ``loop`` the recording starts again after its last
 message (sim time then jumps back, as with ``ros2 bag play --loop``).
 
@@ -59,10 +59,11 @@ from rosgraph_msgs.msg import Clock
 from rfpid_bringup.bag_reader import BagError, open_summary, read_messages
 from rfpid_bringup.message_definitions import full_type_name, type_hash
 from rfpid_bringup.recorder_node import CLOCK_TOPIC, message_class
+from rfpid_sim.ros_node_support import RELIABLE, STREAM_HISTORY_DEPTH
 
 NODE_NAME = "bag_replay"
-VOLATILE_DEPTH = 1000
-CLOCK_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+VOLATILE_DEPTH = STREAM_HISTORY_DEPTH  # as deep as the graph's own streams
+CLOCK_QOS = RELIABLE  # as the graph's /clock
 ACK_TIMEOUT_S = 5.0
 _SLEEP_SLICE_S = 0.1  # longest sleep between two checks of ``stop``
 _NS = 1_000_000_000
