@@ -123,7 +123,8 @@ RECORDER_SPECS: tuple[ParamSpec, ...] = (
               lo=0.0, lo_open=True, hi=3600.0),
     ParamSpec("discovery_interval_s", 0.5, "period of the re-check of the graph for new topics (wall time)",
               lo=0.0, lo_open=True, hi=3600.0),
-    ParamSpec("qos_depth", STREAM_HISTORY_DEPTH, "history depth of every subscription (messages received, not yet written)", lo=1, hi=1_000_000),
+    ParamSpec("qos_depth", STREAM_HISTORY_DEPTH, "history depth of every subscription (received, not yet written)",
+              lo=1, hi=1_000_000),
     ParamSpec("stats_interval_s", 0.5, "period of the ~/recorded message count (wall time)",
               lo=0.0, lo_open=True, hi=3600.0),
 )
