@@ -16,10 +16,12 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectory
 
 from rfpid_bringup.headless_run import ClosedLoop, load_run_setup
 from rfpid_bringup.launcher import LaunchError, launch_flight
-from rfpid_sim.ros_interface import fill_odometry, fill_reference, joint_values, set_stamp, stamp_ns
+from rfpid_sim.ros_interface import (fill_odometry, fill_reference, joint_values, set_stamp, stamp_ns,
+                                     topics_markdown_table)
 from rfpid_sim.ros_node_support import RELIABLE
 from rfpid_sim.state_estimate import StateEstimate, euler_to_quaternion
 from ros_graph import CONFIG_DIR, Probe, isolated_domain, nodes
+from conftest import REPO
 
 TICK_NS = 4_000_000  # 250 Hz
 HOVER_EST = StateEstimate(0.0, (0.0, 0.0, 1.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
@@ -317,3 +319,8 @@ def test_position_loop_services_reset_and_switch_adaptation(tmp_path):
         assert value is False
         assert call(reset_rbf, Trigger.Request()).success
         assert call(reset_int, Trigger.Request()).success
+
+
+def test_readme_topic_table_is_the_contract():
+    """The README documents the topics exactly as ``ros_interface.TOPICS`` declares them."""
+    assert topics_markdown_table() in (REPO / "README.md").read_text()

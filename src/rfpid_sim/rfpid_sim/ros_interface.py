@@ -32,7 +32,7 @@ class Topic:
     frame: str
     units: str
     rate: str
-    qos: str           # "reliable" (depth 100, volatile) or "latched" (reliable, transient local, depth 1)
+    qos: str           # "reliable" (volatile, keep-last STREAM_HISTORY_DEPTH) or "latched" (transient local, depth 1)
     description: str
 
 
@@ -46,7 +46,8 @@ TOPICS: tuple[Topic, ...] = (
     Topic("rotor_speeds", "sensor_msgs/msg/JointState", "plant", "-", "rad/s", "every tick", "reliable",
           "measured rotor speeds in `velocity`, names rotor_1..rotor_4 (eq. 3 numbering)"),
     Topic("plant/status", "std_msgs/msg/String", "plant", "-", "-", "on change, 1 Hz in real time", "latched",
-          "JSON: state (running/ok/failed), reason, tick, t_s, real-time factor, loop-period stats, bad-input counts"),
+          "JSON: state (running/ok/failed), reason, tick, t_s, real-time factor, loop-period stats, bad-input counts, "
+          "lockstep re-sends"),
     Topic("reference", "trajectory_msgs/msg/MultiDOFJointTrajectory", "trajectory", "map", "m, m/s, m/s^2, rad",
           "every tick (streamed ahead)", "reliable",
           "one point: transforms[0] position + yaw, velocities[0], accelerations[0] of the route at the stamp"),
@@ -69,6 +70,15 @@ TOPICS: tuple[Topic, ...] = (
 )
 
 TOPIC_BY_NAME = {t.name: t for t in TOPICS}
+_QOS_WORDS = {"reliable": "reliable, volatile", "latched": "reliable, transient local (latched)"}
+
+
+def topics_markdown_table(topics: tuple[Topic, ...] = TOPICS) -> str:
+    """The README's topic table, rendered from the contract (a test keeps the README equal to it)."""
+    lines = ["| topic | type | publisher | frame | units | rate | QoS | content |", "|---|---|---|---|---|---|---|---|"]
+    lines += [f"| `{t.name}` | `{t.type}` | {t.publisher} | {t.frame} | {t.units} | {t.rate} | {_QOS_WORDS[t.qos]} | "
+              f"{t.description} |" for t in topics]
+    return "\n".join(lines)
 
 
 # ---------------------------------------------------------------- time
