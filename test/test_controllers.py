@@ -56,6 +56,28 @@ def test_fpid_gains_follow_the_fuzzy_scheduler(config_dir):
         assert sched.last[axis].k1 == (0.0, 0.0, 0.0)
 
 
+def test_schedule_takes_changed_fuzzy_ranges_and_pid_gains_while_flying(config_dir):
+    """What a run-time parameter change does (``ChannelSchedule.apply_config``, called by the
+    position-loop node): the new eq. (18) ranges and scales are used from the next step on,
+    and PID mode uses the PIDs' current gains."""
+    from dataclasses import replace
+
+    from rfpid_control.fuzzy_scheduler import FuzzyGainScheduler
+
+    setup = load_run_setup(config_dir, "figure8", "fpid", seed=0, duration_s=1.0)
+    loop = ClosedLoop(setup)
+    sched = loop.schedules["position"]
+    wider = replace(setup.schedule.fuzzy["position"], e_range_m=4.0, kp_scale=0.5)
+    changed = replace(setup.schedule, fuzzy={**setup.schedule.fuzzy, "position": wider})
+    before = sched(0, 1.0, 0.3, 0.0, 0.0)
+    sched.apply_config(changed, mode="fpid")  # the YAML's controller is pid; the run's is fpid
+    after = sched(0, 1.0, 0.3, 0.0, 0.0)
+    assert after == FuzzyGainScheduler(sched.rule_base, wider).infer(1.0, 0.3) != before
+    sched.apply_config(changed, mode="pid")
+    loop.position_loop.position_pid[0].kp = 2.5
+    assert sched(0, 1.0, 0.3, 0.0, 0.0) == (2.5, 0.0, 0.0)
+
+
 def test_velocity_loop_can_be_scheduled_too(tmp_path, config_dir):
     cfg = tmp_path / "config"
     shutil.copytree(config_dir, cfg)

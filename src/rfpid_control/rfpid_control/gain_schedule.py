@@ -35,12 +35,13 @@ CONTROLLERS = ("pid", "fpid", "rfpid")
 LOOPS = ("position", "velocity")
 SECTIONS = {"position": ("fuzzy", "rbf"), "velocity": ("velocity_fuzzy", "velocity_rbf")}
 
-SPECS: tuple[ParamSpec, ...] = (
+HEAD_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("controller", "pid", "gain source of the scheduled loops: pid (fixed), fpid (fuzzy), rfpid (fuzzy + RBF)",
               choices=CONTROLLERS),
     ParamSpec("scheduled_loops", ("position",), "loops whose PID gains FPID/RFPID schedule: position and/or velocity"),
     ParamSpec("adaptation_enabled", True, "RFPID: let the RBF network learn and compensate (false freezes k1 at 0)"),
-) + FUZZY_SPECS + RBF_SPECS + renamed_section(FUZZY_SPECS, "fuzzy", "velocity_fuzzy") \
+)
+SPECS: tuple[ParamSpec, ...] = HEAD_SPECS + FUZZY_SPECS + RBF_SPECS + renamed_section(FUZZY_SPECS, "fuzzy", "velocity_fuzzy") \
   + renamed_section(RBF_SPECS, "rbf", "velocity_rbf")
 
 
@@ -54,7 +55,7 @@ class GainScheduleConfig:
 
     @classmethod
     def from_params(cls, values: Mapping[str, Any] | None = None) -> "GainScheduleConfig":
-        head = parse_params(SPECS[:3], {k: v for k, v in (values or {}).items() if k in {s.name for s in SPECS[:3]}})
+        head = parse_params(HEAD_SPECS, values, allow_unknown=True)
         loops = tuple(head["scheduled_loops"])
         for loop in loops:
             if loop not in LOOPS:
@@ -80,22 +81,36 @@ class ChannelInternals:
 
 
 class ChannelSchedule:
-    """The gain schedule of one loop (three axes): a ``GainSchedule`` callable for PositionLoop."""
+    """The gain schedule of one loop (three axes): a ``GainSchedule`` callable for PositionLoop.
 
-    def __init__(self, loop: str, fixed_gains, fuzzy: FuzzyGainScheduler, rbf_config: RbfConfig,
+    ``pids`` are the loop's own PidAxis objects: in PID mode their gains are the ones used."""
+
+    def __init__(self, loop: str, pids, rule_base: RuleBase, config: GainScheduleConfig, mode: str,
                  dt_s: float, seed: int):
         self.loop = loop
-        self.fixed_gains = [tuple(float(g) for g in axis) for axis in fixed_gains]
-        self.fuzzy = fuzzy
-        self.rbf_config = rbf_config
+        self.pids = pids
+        self.rule_base = rule_base
         self.dt_s = float(dt_s)
-        self.seed = int(seed)
-        self.mode = "pid"
-        self.adaptation_enabled = True
+        rbf_config = config.rbf[loop]
         # Each axis's network gets its own centres, fixed by the config's seed and the run's seed.
-        self.rbf = [RbfGainCompensator(rbf_config, seed=rbf_config.seed * 1_000_003 + self.seed * 3 + axis)
+        self.rbf = [RbfGainCompensator(rbf_config, seed=rbf_config.seed * 1_000_003 + int(seed) * 3 + axis)
                     for axis in range(3)]
-        self.last = [ChannelInternals(gains=g) for g in self.fixed_gains]
+        self.apply_config(config, mode)
+        self.last = [ChannelInternals(gains=self._pid_gains(axis)) for axis in range(3)]
+
+    def apply_config(self, config: GainScheduleConfig, mode: str | None = None) -> None:
+        """Take what may change while flying: the mode (``mode`` overrides the config's), adaptation,
+        the fuzzy ranges and scales of eq. (18), the RBF rates and bounds. The rule base and the
+        networks' structure are fixed for a run."""
+        self.mode = mode or config.controller
+        self.adaptation_enabled = config.adaptation_enabled
+        self.fuzzy = FuzzyGainScheduler(self.rule_base, config.fuzzy[self.loop])
+        for net in self.rbf:
+            net.config = config.rbf[self.loop]
+
+    def _pid_gains(self, axis: int) -> tuple[float, float, float]:
+        pid = self.pids[axis]
+        return (pid.kp, pid.ki, pid.kd)
 
     def reset_rbf(self) -> None:
         for net in self.rbf:
@@ -103,7 +118,7 @@ class ChannelSchedule:
 
     def __call__(self, axis: int, e: float, e_rate: float, e_integral: float, y_out: float) -> tuple[float, float, float]:
         if self.mode == "pid":
-            gains = self.fixed_gains[axis]
+            gains = self._pid_gains(axis)
             self.last[axis] = ChannelInternals(gains=gains)
             return gains
         k0 = self.fuzzy.infer(e, e_rate)
@@ -133,14 +148,8 @@ def build_schedules(config: GainScheduleConfig, rule_bases: Mapping[str, RuleBas
     schedules = {}
     pids = {"position": position_loop.position_pid, "velocity": position_loop.velocity_pid}
     for loop in config.scheduled_loops:
-        fuzzy_cfg = config.fuzzy[loop]
-        scheduler = FuzzyGainScheduler(rule_bases[loop], fuzzy_cfg)
-        fixed = [(pid.kp, pid.ki, pid.kd) for pid in pids[loop]]
-        sched = ChannelSchedule(loop, fixed, scheduler, config.rbf[loop], position_loop.dt_s,
-                                seed=seed + (0 if loop == "position" else 1000))
-        sched.mode = mode
-        sched.adaptation_enabled = config.adaptation_enabled
-        schedules[loop] = sched
+        schedules[loop] = ChannelSchedule(loop, pids[loop], rule_bases[loop], config, mode, position_loop.dt_s,
+                                          seed=seed + (0 if loop == "position" else 1000))
     position_loop.gain_schedule = schedules.get("position")
     position_loop.velocity_gain_schedule = schedules.get("velocity")
     return schedules

@@ -222,14 +222,8 @@ class PositionLoopNode(Node):
         v = self.params.values
         self.loop.apply_config(PositionLoopConfig.from_params(v))
         schedule = GainScheduleConfig.from_params(v)
-        for loop, sched in self.schedules.items():
-            pids = self.loop.position_pid if loop == "position" else self.loop.velocity_pid
-            sched.fixed_gains = [(pid.kp, pid.ki, pid.kd) for pid in pids]
-            sched.mode = schedule.controller
-            sched.adaptation_enabled = schedule.adaptation_enabled
-            sched.rbf_config = schedule.rbf[loop]
-            for net in sched.rbf:
-                net.config = schedule.rbf[loop]
+        for sched in self.schedules.values():
+            sched.apply_config(schedule)
         self.get_logger().info(f"parameters changed: {', '.join(names)}")
 
     def srv_reset_integrators(self, request, response):
