@@ -56,6 +56,21 @@ def test_starts_at_rest_on_the_ground_rotors_stopped():
     assert s.on_ground and np.allclose(s.position_m, 0.0) and np.allclose(s.rotor_speed_radps, 0.0)
 
 
+def test_accelerometer_reads_g_up_in_hover_and_at_rest_and_zero_in_free_fall():
+    p = no_drag_params()
+    w = p.hover_rotor_speed_radps
+    hover = QuadrotorPlant(p, 1000.0, initial_position_m=(0.0, 0.0, 5.0))
+    hover.set_state(rotor_speed_radps=[w] * 4)
+    hover.on_ground = False
+    assert np.allclose(hover.specific_force_body([w] * 4), [0.0, 0.0, G], atol=1e-9)
+    falling = QuadrotorPlant(p, 1000.0, initial_position_m=(0.0, 0.0, 5.0))
+    falling.on_ground = False
+    assert np.allclose(falling.specific_force_body([0.0] * 4), 0.0, atol=1e-12)
+    resting = QuadrotorPlant(p, 1000.0)
+    assert resting.on_ground and np.allclose(resting.specific_force_body([0.0] * 4), [0.0, 0.0, G])
+    assert resting.rotor_speeds_radps == [0.0] * 4
+
+
 def test_air_drag_opposes_velocity_quadratically():
     p = QuadrotorParams.from_params({"drag_coefficient_range": [0.07, 0.07]})
     plant = QuadrotorPlant(p, 1000.0, initial_position_m=(0.0, 0.0, 10.0))

@@ -47,7 +47,6 @@ from rfpid_sim.quadrotor_plant import QuadrotorPlant
 from rfpid_sim.ros_interface import ROTOR_NAMES, fill_joint_state, fill_odometry, set_stamp, tick_ns, tick_of
 from rfpid_sim.ros_node_support import LATCHED, RELIABLE, CountedWarning, SpecParameters, run_node
 from rfpid_sim.sim_timing import SimTiming
-from rfpid_sim.state_estimate import rotate_to_body
 
 NODE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("seed", 0, "seed of the air-drag sequence", lo=0, hi=2**31 - 1),
@@ -135,9 +134,7 @@ class PlantNode(Node):
         if self.pub_clock is not None and self.k % self.params.values["clock_every_ticks"] == 0:
             set_stamp(clock.clock, t_ns)
             self.pub_clock.publish(clock)
-        x = self.plant.x
-        acc = self.plant.derivative(x, self.last_command, self.plant.drag.coefficient(self.plant.t_s))[3:6]
-        specific = rotate_to_body(est.quaternion_wxyz, (acc[0], acc[1], acc[2] + self.airframe.gravity_mps2))
+        specific = self.plant.specific_force_body(self.last_command)
         set_stamp(imu.header.stamp, t_ns)
         imu.header.frame_id = "base_link"
         q = imu.orientation
@@ -147,7 +144,7 @@ class PlantNode(Node):
         a = imu.linear_acceleration
         a.x, a.y, a.z = specific
         self.pub_imu.publish(imu)
-        fill_joint_state(rotors, t_ns, ROTOR_NAMES, velocity=x[13:17])
+        fill_joint_state(rotors, t_ns, ROTOR_NAMES, velocity=self.plant.rotor_speeds_radps)
         self.pub_rotors.publish(rotors)
         self._sent_wall = time.monotonic()
 

@@ -201,6 +201,22 @@ class QuadrotorPlant:
         q = (x[6], x[7], x[8], x[9])
         return StateEstimate(self.t_s, (x[0], x[1], x[2]), q, rotate_to_body(q, x[3:6]), (x[10], x[11], x[12]))
 
+    @property
+    def rotor_speeds_radps(self) -> list[float]:
+        """Measured rotor speeds ϖ_1..ϖ_4 [rad/s], eq. (3) numbering."""
+        return self.x[13:17]
+
+    def specific_force_body(self, rotor_cmd_radps) -> tuple[float, float, float]:
+        """What an ideal accelerometer reads [m/s^2, body FLU]: R(q)ᵀ (v̇ + g e_z), with v̇ of eq. (1)
+        under ``rotor_cmd_radps`` and the current drag; at rest on the ground v̇ = 0 (the ground
+        carries the weight), so it reads +g up."""
+        x = self.x
+        if self.on_ground:
+            acc = (0.0, 0.0, 0.0)
+        else:
+            acc = self.derivative(x, list(rotor_cmd_radps), self.drag.coefficient(self.t_s))[3:6]
+        return rotate_to_body((x[6], x[7], x[8], x[9]), (acc[0], acc[1], acc[2] + self.params.gravity_mps2))
+
     def set_state(self, position_m=None, velocity_mps=None, quaternion_wxyz=None,
                   angular_velocity_radps=None, rotor_speed_radps=None) -> None:
         """Overwrite parts of the state (tests and scenario set-up)."""
