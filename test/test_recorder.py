@@ -39,12 +39,8 @@ from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
-from rfpid_bringup.recorder_node import (  # noqa: E402
-    RecorderConfig,
-    leading_stamp_ns,
-    metadata_from_json,
-    stamp_source,
-)
+from rfpid_bringup.recorder_node import RecorderConfig, metadata_from_json, stamp_source  # noqa: E402
+from rfpid_sim.ros_interface import leading_stamp_ns  # noqa: E402
 
 PY = sys.executable
 STEP_NS = 4_000_000

@@ -21,7 +21,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from rfpid_bringup.flight_metrics import FlightSamples
 from rclpy.serialization import deserialize_message
 
-from rfpid_sim.ros_interface import cdr_header_stamp_ns
+from rfpid_sim.ros_interface import cdr_tick
 from rfpid_sim.ros_node_support import LATCHED, RELIABLE_ALL
 
 
@@ -48,7 +48,9 @@ class FlightMonitor:
         node.create_subscription(String, topic("plant/status"), self.on_status, LATCHED)
 
     def _keep(self, store: dict, raw: bytes) -> None:
-        k = cdr_header_stamp_ns(raw) // self.tick_ns
+        k = cdr_tick(raw, self.tick_ns)
+        if k < 0:
+            return
         store[k] = raw
         if store is self.raw["odom"] and k > self.latest_tick:
             self.latest_tick = k

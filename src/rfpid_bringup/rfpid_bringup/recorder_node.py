@@ -45,7 +45,7 @@ Log time is sim time, taken from the message itself where it carries one:
   before the first one, the node clock (sim time 0 with ``use_sim_time:=true``,
   wall time otherwise).
 
-The stamp is decoded from the bytes (:func:`leading_stamp_ns`): after the
+The stamp is decoded from the bytes (:func:`rfpid_sim.ros_interface.leading_stamp_ns`): after the
 4-byte CDR encapsulation header, a ``builtin_interfaces/Time`` that starts a
 message is an int32 ``sec`` and a uint32 ``nanosec`` at offsets 4 and 8 (they
 are 4-byte aligned from the start of the payload, so no padding), in the byte
@@ -85,7 +85,6 @@ from __future__ import annotations
 import importlib
 import json
 import signal
-import struct
 import sys
 import time
 from dataclasses import dataclass
@@ -105,6 +104,7 @@ from std_msgs.msg import Bool, UInt64
 from rfpid_bringup.mcap_writer import OfferedQos, Rosbag2McapWriter, qos_profiles_yaml
 from rfpid_bringup.message_definitions import DefinitionNotFoundError, definition_text, full_type_name
 from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_params
+from rfpid_sim.ros_interface import leading_stamp_ns
 from rfpid_sim.ros_node_support import STREAM_HISTORY_DEPTH
 
 NODE_NAME = "recorder"
@@ -130,8 +130,6 @@ RECORDER_SPECS: tuple[ParamSpec, ...] = (
 )
 TOPICS_DESCRIPTION = "topics to record; empty: every topic of the graph (re-checked every discovery_interval_s)"
 
-_STAMP = {0: struct.Struct(">iI"), 1: struct.Struct("<iI")}  # CDR_BE, CDR_LE encapsulation ids
-_NS = 1_000_000_000
 
 
 # --------------------------------------------------------------------- config
@@ -190,26 +188,6 @@ class RecorderConfig:
 
 
 # --------------------------------------------------------------------- time and types
-
-
-def leading_stamp_ns(cdr: bytes) -> int | None:
-    """The ``builtin_interfaces/Time`` that starts a CDR message, in ns; ``None`` if unreadable.
-
-    ``cdr`` is a whole serialised message: 2 bytes representation id (``00 00``
-    CDR big endian, ``00 01`` CDR little endian; other encodings give ``None``),
-    2 bytes options, then the payload, whose first field's ``sec`` (int32) and
-    ``nanosec`` (uint32) sit at offsets 4 and 8. Negative ``sec`` or
-    ``nanosec`` ≥ 1e9 (not a valid time) also gives ``None``.
-    """
-    if len(cdr) < 12 or cdr[0] != 0:
-        return None
-    layout = _STAMP.get(cdr[1])
-    if layout is None:
-        return None
-    sec, nanosec = layout.unpack_from(cdr, 4)
-    if sec < 0 or nanosec >= _NS:
-        return None
-    return sec * _NS + nanosec
 
 
 def message_class(type_name: str):

@@ -42,8 +42,8 @@ from rfpid_control.position_loop import AttitudeSetpoint, PositionLoop, Position
 from rfpid_sim import quadrotor_params, sim_timing
 from rfpid_sim.parameter_spec import ConfigError, ParamSpec
 from rfpid_sim.quadrotor_params import QuadrotorParams
-from rfpid_sim.ros_interface import (AXES, cdr_header_stamp_ns, fill_joint_state, odometry_estimate, reference_point,
-                                     set_stamp, tick_ns, tick_of_ns)
+from rfpid_sim.ros_interface import (AXES, cdr_tick, fill_joint_state, odometry_estimate, reference_point,
+                                     set_stamp, tick_ns)
 from rfpid_sim.ros_node_support import RELIABLE, CountedWarning, SpecParameters, StartupError, TickInbox, run_node
 from rfpid_sim.sim_timing import SimTiming
 
@@ -108,7 +108,7 @@ class PositionLoopNode(Node):
 
     # ------------------------------------------------------------ inputs
     def on_odom(self, raw: bytes) -> None:
-        k = tick_of_ns(cdr_header_stamp_ns(raw), self.tick_ns)
+        k = cdr_tick(raw, self.tick_ns)
         if k < 0 or k % self.every:
             return
         msg = deserialize_message(raw, Odometry)
@@ -123,7 +123,7 @@ class PositionLoopNode(Node):
         self.try_compute()
 
     def on_reference(self, raw: bytes) -> None:
-        k = tick_of_ns(cdr_header_stamp_ns(raw), self.tick_ns)
+        k = cdr_tick(raw, self.tick_ns)
         if k < 0 or k % self.every:
             return
         msg = deserialize_message(raw, MultiDOFJointTrajectory)

@@ -95,14 +95,34 @@ def set_stamp(stamp, t_ns: int) -> None:
     stamp.sec, stamp.nanosec = divmod(int(t_ns), 1_000_000_000)
 
 
-def cdr_header_stamp_ns(cdr: bytes) -> int:
-    """Stamp of a CDR-serialised message whose first field is a std_msgs/Header, without
-    deserialising it (4-byte encapsulation header, then int32 sec, uint32 nanosec)."""
-    if cdr[1] == 1:  # CDR little-endian
-        sec, nanosec = struct.unpack_from("<iI", cdr, 4)
-    else:
-        sec, nanosec = struct.unpack_from(">iI", cdr, 4)
+_CDR_STAMP = {0: struct.Struct(">iI"), 1: struct.Struct("<iI")}  # CDR_BE, CDR_LE encapsulation ids
+
+
+def leading_stamp_ns(cdr: bytes) -> int | None:
+    """The ``builtin_interfaces/Time`` that starts a CDR message (a header stamp, a Clock), in ns,
+    without deserialising it; ``None`` if unreadable.
+
+    ``cdr`` is a whole serialised message: 2 bytes representation id (``00 00``
+    CDR big endian, ``00 01`` CDR little endian; other encodings give ``None``),
+    2 bytes options, then the payload, whose first field's ``sec`` (int32) and
+    ``nanosec`` (uint32) sit at offsets 4 and 8. Negative ``sec`` or
+    ``nanosec`` ≥ 1e9 (not a valid time) also gives ``None``.
+    """
+    if len(cdr) < 12 or cdr[0] != 0:
+        return None
+    layout = _CDR_STAMP.get(cdr[1])
+    if layout is None:
+        return None
+    sec, nanosec = layout.unpack_from(cdr, 4)
+    if sec < 0 or nanosec >= 1_000_000_000:
+        return None
     return sec * 1_000_000_000 + nanosec
+
+
+def cdr_tick(cdr: bytes, tick_length_ns: int) -> int:
+    """Tick index of a raw stamped message; -1 if its stamp is unreadable or not on a tick."""
+    t_ns = leading_stamp_ns(cdr)
+    return -1 if t_ns is None else tick_of_ns(t_ns, tick_length_ns)
 
 
 def tick_of_ns(t_ns: int, tick_length_ns: int) -> int:

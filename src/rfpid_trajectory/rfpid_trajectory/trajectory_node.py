@@ -25,7 +25,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from rfpid_sim import quadrotor_params, sim_timing
 from rfpid_sim.parameter_spec import ConfigError, ParamSpec, select
-from rfpid_sim.ros_interface import cdr_header_stamp_ns, fill_reference, tick_ns, tick_of_ns
+from rfpid_sim.ros_interface import cdr_tick, fill_reference, tick_ns
 from rfpid_sim.ros_node_support import LATCHED, RELIABLE, SpecParameters, StartupError, run_node
 from rfpid_sim.sim_timing import SimTiming
 from rfpid_trajectory import routes
@@ -66,7 +66,7 @@ class TrajectoryNode(Node):
         return msg
 
     def on_odom(self, raw: bytes) -> None:
-        k = tick_of_ns(cdr_header_stamp_ns(raw), self.tick_ns)
+        k = cdr_tick(raw, self.tick_ns)
         if k < 0:
             return
         start = self.sent_until + 1
