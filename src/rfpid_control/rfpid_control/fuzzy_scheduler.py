@@ -100,8 +100,7 @@ class FuzzySchedulerConfig:
     def from_params(cls, mapping: Mapping[str, Any] | None = None, section: str = "fuzzy") -> "FuzzySchedulerConfig":
         """Validate the ``<section>.*`` keys of ``mapping`` (other keys belong to other configs)."""
         specs = SPECS if section == "fuzzy" else renamed_section(SPECS, "fuzzy", section)
-        p = parse_section(specs, mapping, section)
-        return cls(**{k.split(".", 1)[1]: v for k, v in p.items()})
+        return cls(**parse_section(specs, mapping, section))
 
     def rules_path(self, config_dir: str | Path) -> Path:
         """``rules_file`` resolved against ``config_dir`` (an absolute path is kept)."""

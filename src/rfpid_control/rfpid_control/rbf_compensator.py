@@ -216,8 +216,7 @@ class RbfConfig:
         """Validate ``{"rbf": {...}}`` (nested or dotted ``rbf.<key>``); raise ConfigError naming the key.
         ``section`` reads a second instance under another name (e.g. ``velocity_rbf``)."""
         specs = SPECS if section == "rbf" else renamed_section(SPECS, "rbf", section)
-        p = parse_section(specs, mapping, section)
-        cfg = cls(**{k.split(".", 1)[1]: v for k, v in p.items()})
+        cfg = cls(**parse_section(specs, mapping, section))
         if cfg.min_width > cfg.initial_width:
             raise ConfigError(f"{section}.min_width", f"must be <= {section}.initial_width ({cfg.initial_width:g})")
         if cfg.jacobian_min > cfg.jacobian_max:

@@ -175,12 +175,14 @@ def select(values: Mapping[str, Any] | None, *spec_groups: Iterable[ParamSpec]) 
 
 def parse_section(specs: Iterable[ParamSpec], values: Mapping[str, Any] | None, prefix: str) -> dict[str, Any]:
     """``parse_params`` over the keys under ``prefix.`` only; other keys are left to their owners.
+    Returns the values by field name (``prefix.`` removed), ready for a config dataclass.
 
-    Inside the section a typo is still refused, so a config that owns a
-    section (``fuzzy.*``, ``rbf.*``) can be parsed from a whole node's parameters.
+    Inside the section a typo is still refused (errors name the full key), so a
+    config that owns a section (``fuzzy.*``, ``rbf.*``, ``urban.*``) can be
+    parsed from a whole node's parameters.
     """
     flat = {k: v for k, v in flatten(values or {}).items() if k.startswith(prefix + ".")}
-    return parse_params(specs, flat)
+    return {k[len(prefix) + 1:]: v for k, v in parse_params(specs, flat).items()}
 
 
 def renamed_section(specs: Iterable[ParamSpec], old: str, new: str) -> tuple[ParamSpec, ...]:

@@ -16,7 +16,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from rfpid_sim.parameter_spec import ParamSpec, flatten, parse_params
+from rfpid_sim.parameter_spec import ParamSpec, parse_section
 
 from .reference import ReferenceSample, Route
 
@@ -43,9 +43,7 @@ class Figure8Config:
     @classmethod
     def from_params(cls, values: Mapping[str, Any] | None = None) -> "Figure8Config":
         """From a ``ros__parameters`` mapping (keys outside ``figure8.`` are ignored)."""
-        own = {k: v for k, v in flatten(values or {}).items() if k.startswith("figure8.")}
-        p = parse_params(SPECS, own)
-        return cls(**{k.split(".", 1)[1]: v for k, v in p.items()})
+        return cls(**parse_section(SPECS, values, "figure8"))
 
 
 class Figure8Route(Route):

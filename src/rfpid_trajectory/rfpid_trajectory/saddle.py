@@ -23,7 +23,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from rfpid_sim.parameter_spec import ConfigError, ParamSpec, flatten, parse_params
+from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_section
 
 from .reference import ReferenceSample, Route
 
@@ -54,13 +54,12 @@ class SaddleConfig:
     @classmethod
     def from_params(cls, values: Mapping[str, Any] | None = None) -> "SaddleConfig":
         """From a ``ros__parameters`` mapping (keys outside ``saddle.`` are ignored)."""
-        own = {k: v for k, v in flatten(values or {}).items() if k.startswith("saddle.")}
-        p = parse_params(SPECS, own)
-        if p["saddle.altitude_m"] <= p["saddle.z_amplitude_m"]:
+        p = parse_section(SPECS, values, "saddle")
+        if p["altitude_m"] <= p["z_amplitude_m"]:
             raise ConfigError("saddle.altitude_m",
-                              f"must exceed saddle.z_amplitude_m ({p['saddle.z_amplitude_m']}) "
-                              f"so that the route stays above the ground (got {p['saddle.altitude_m']})")
-        return cls(**{k.split(".", 1)[1]: v for k, v in p.items()})
+                              f"must exceed saddle.z_amplitude_m ({p['z_amplitude_m']}) "
+                              f"so that the route stays above the ground (got {p['altitude_m']})")
+        return cls(**p)
 
 
 class SaddleRoute(Route):

@@ -24,7 +24,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from rfpid_sim.parameter_spec import ParamSpec, flatten, parse_params
+from rfpid_sim.parameter_spec import ParamSpec, parse_section
 
 from .obstacles import ObstacleMap, load_obstacle_map
 from .planner import PlanningError, plan_waypoints
@@ -61,9 +61,7 @@ class UrbanConfig:
     @classmethod
     def from_params(cls, values: Mapping[str, Any] | None = None) -> "UrbanConfig":
         """From a ``ros__parameters`` mapping (keys outside ``urban.`` are ignored)."""
-        own = {k: v for k, v in flatten(values or {}).items() if k.startswith("urban.")}
-        p = parse_params(SPECS, own)
-        return cls(**{k.split(".", 1)[1]: v for k, v in p.items()})
+        return cls(**parse_section(SPECS, values, "urban"))
 
 
 def _clearance_test(obstacle_map: ObstacleMap, clearance_m: float):
