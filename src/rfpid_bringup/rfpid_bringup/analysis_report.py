@@ -26,8 +26,9 @@ from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 from rfpid_bringup import flight_plots
+from rfpid_bringup.flight_metrics import EULER_NAMES
 from rfpid_bringup.flight_plots import controller_order, display_name
-from rfpid_bringup.run_analysis import EULER_NAMES, RecordedFlight, analyze
+from rfpid_bringup.run_analysis import RecordedFlight, analyze
 
 CASE_ORDER = ("figure8", "saddle", "urban")
 CASE_TITLES = {"figure8": "Case 1 — figure-8 (eq. 28)", "saddle": "Case 2 — saddle (eq. 29)",

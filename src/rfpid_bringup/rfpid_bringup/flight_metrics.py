@@ -14,6 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rfpid_trajectory.obstacles import distance_to_boxes_m
+
+EULER_NAMES = ("roll", "pitch", "yaw")
+# The metric keys of ``rfpid run --json`` (and of each vehicle of a launch), in order.
+METRIC_KEYS = ("reference_length_m", "flown_length_m", "length_ratio", "rmse_m", "rmse_xyz_m", "max_error_m",
+               "attitude_error_range_rad", "control_effort_rms_radps", "saturation_time_s",
+               "min_obstacle_distance_m")
+
 
 @dataclass(frozen=True)
 class FlightSamples:
@@ -67,7 +75,6 @@ def compute_metrics(s: FlightSamples, limits: ActuatorLimits, obstacle_boxes=Non
     dist = np.linalg.norm(err, axis=1)
     ref_len = path_length_m(s.reference_m)
     flown_len = path_length_m(s.position_m)
-    att_err = wrap(s.euler_setpoint_rad - s.euler_rad)
     dt = float(np.median(np.diff(s.t_s))) if len(s.t_s) > 1 else 0.0
     return {
         "reference_length_m": ref_len,
@@ -76,18 +83,22 @@ def compute_metrics(s: FlightSamples, limits: ActuatorLimits, obstacle_boxes=Non
         "rmse_m": float(np.sqrt(np.mean(dist ** 2))),
         "rmse_xyz_m": [float(v) for v in np.sqrt(np.mean(err ** 2, axis=0))],
         "max_error_m": float(np.max(dist)),
-        "attitude_error_range_rad": {
-            name: [float(att_err[:, i].min()), float(att_err[:, i].max())]
-            for i, name in enumerate(("roll", "pitch", "yaw"))
-        },
+        "attitude_error_range_rad": error_ranges(attitude_error_rad(s)),
         "control_effort_rms_radps": float(np.sqrt(np.mean((s.rotor_command_radps - limits.hover_rotor_speed_radps) ** 2))),
         "saturation_time_s": float(np.count_nonzero(limits.saturated(s)) * dt),
-        "min_obstacle_distance_m": _closest_approach_m(s.position_m, obstacle_boxes) if obstacle_boxes else None,
+        "min_obstacle_distance_m": (
+            float(distance_to_boxes_m(s.position_m, [b[0] for b in obstacle_boxes], [b[1] for b in obstacle_boxes]).min())
+            if obstacle_boxes else None),
     }
 
 
-def _closest_approach_m(points: np.ndarray, boxes) -> float:
-    lows = np.array([b[0] for b in boxes], dtype=float)
-    highs = np.array([b[1] for b in boxes], dtype=float)
-    gap = np.maximum(np.maximum(lows[None] - points[:, None], points[:, None] - highs[None]), 0.0)
-    return float(np.sqrt((gap * gap).sum(axis=2)).min())
+def attitude_error_rad(s: FlightSamples) -> np.ndarray:
+    """(N, 3) roll, pitch, yaw tracking error: setpoint − actual, wrapped to [−π, π)."""
+    return wrap(s.euler_setpoint_rad - s.euler_rad)
+
+
+def error_ranges(err: np.ndarray) -> dict[str, list[float]] | None:
+    """[min, max] of each column of an (N, 3) roll/pitch/yaw error; None for no samples."""
+    if len(err) == 0:
+        return None
+    return {n: [float(err[:, i].min()), float(err[:, i].max())] for i, n in enumerate(EULER_NAMES)}

@@ -38,7 +38,8 @@ from matplotlib.patches import Rectangle
 from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-from rfpid_bringup.run_analysis import ATTITUDE_SPLIT_S, EULER_NAMES, GAIN_NAMES, RecordedFlight, attitude_error_rad
+from rfpid_bringup.flight_metrics import EULER_NAMES, attitude_error_rad
+from rfpid_bringup.run_analysis import ATTITUDE_SPLIT_S, GAIN_NAMES, RecordedFlight
 
 KNOWN_COLOURS = {"pid": "#1f77b4", "fpid": "#ff7f0e", "rfpid": "#2ca02c"}
 _SPARE_COLOURS = ("#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f")
@@ -210,6 +211,7 @@ def plot_euler_error(flights: Sequence[RecordedFlight], path: str | Path, split_
     axes = fig.subplots(3, 2, sharex="col")
     colours = controller_colours({f.controller for f in flights})
     t_end = max(float(f.samples.t_s[-1]) for f in flights)
+    error_deg = {id(f): np.degrees(attitude_error_rad(f.samples)) for f in flights}
     for i, name in enumerate(EULER_NAMES):
         full, rest = axes[i]
         rest_lo, rest_hi = np.inf, -np.inf
@@ -217,7 +219,7 @@ def plot_euler_error(flights: Sequence[RecordedFlight], path: str | Path, split_
             style = _line_style(runs)
             for f in runs:
                 t = f.samples.t_s
-                e = np.degrees(attitude_error_rad(f.samples)[:, i])
+                e = error_deg[id(f)][:, i]
                 full.plot(t, e, color=colours[c], **style)
                 later = t > split_s
                 rest.plot(t[later], e[later], color=colours[c], **style)

@@ -26,7 +26,7 @@ from typing import Any, Callable
 import numpy as np
 
 from rfpid_bringup.config_files import ConfigFileError, ParameterSet
-from rfpid_bringup.flight_metrics import ActuatorLimits, FlightSamples, compute_metrics
+from rfpid_bringup.flight_metrics import METRIC_KEYS, ActuatorLimits, FlightSamples, compute_metrics
 from rfpid_control import attitude_loop, gain_schedule, position_loop
 from rfpid_control.attitude_loop import AttitudeLoop, AttitudeLoopConfig
 from rfpid_control.fuzzy_scheduler import RuleBase
@@ -116,9 +116,7 @@ class RunResult:
         out = {"case": s.case, "controller": s.controller, "seed": s.seed,
                "sim_duration_s": float(self.samples.t_s[-1]) if len(self.samples.t_s) else 0.0,
                "status": self.status}
-        keys = ("reference_length_m", "flown_length_m", "length_ratio", "rmse_m", "rmse_xyz_m", "max_error_m",
-                "attitude_error_range_rad", "control_effort_rms_radps", "saturation_time_s", "min_obstacle_distance_m")
-        for k in keys:
+        for k in METRIC_KEYS:
             out[k] = self.metrics.get(k) if self.status == "ok" else None
         return out
 

@@ -35,7 +35,7 @@ from pathlib import Path
 import yaml
 
 from rfpid_bringup.config_files import ConfigFileError, ParameterSet
-from rfpid_bringup.flight_metrics import FlightSamples, compute_metrics
+from rfpid_bringup.flight_metrics import METRIC_KEYS, FlightSamples, compute_metrics
 from rfpid_bringup.headless_run import RunSetup, actuator_limits, load_run_setup, obstacle_boxes
 from rfpid_bringup.process_supervisor import NodeExit, ProcessGroup, ros_args
 from rfpid_bringup.ros_environment import isolated_ros_env, pick_domain_id
@@ -84,9 +84,7 @@ class LaunchResult:
                  "namespace": v.namespace or "/", "mode": "graph",
                  "sim_duration_s": float(v.samples.t_s[-1]) if v.samples is not None else v.plant_status.get("t_s", 0.0),
                  "status": v.status}
-            for k in ("reference_length_m", "flown_length_m", "length_ratio", "rmse_m", "rmse_xyz_m", "max_error_m",
-                      "attitude_error_range_rad", "control_effort_rms_radps", "saturation_time_s",
-                      "min_obstacle_distance_m"):
+            for k in METRIC_KEYS:
                 s[k] = v.metrics.get(k) if v.status == "ok" else None
             for k in ("real_time_factor", "flight_wall_s", "period_p50_ms", "period_p99_ms", "period_max_ms",
                       "deadline_misses", "bad_commands", "failsafe_steps"):

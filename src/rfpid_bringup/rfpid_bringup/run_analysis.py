@@ -51,7 +51,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from rfpid_bringup.config_files import ConfigFileError
-from rfpid_bringup.flight_metrics import ActuatorLimits, FlightSamples, compute_metrics, wrap
+from rfpid_bringup.flight_metrics import ActuatorLimits, FlightSamples, attitude_error_rad, compute_metrics, error_ranges
 from rfpid_sim.ros_interface import joint_values, odometry_estimate, reference_point, stamp_ns
 from rfpid_sim.state_estimate import quaternion_to_euler
 
@@ -63,7 +63,6 @@ REQUIRED_METADATA = ("case", "controller", "seed", "tick_ns", "rotor_speed_max_r
 REQUIRED_TOPICS = ("odom", "reference", "attitude_setpoint", "thrust_setpoint", "rotor_command")
 OPTIONAL_TOPICS = ("position_loop/gains", "position_loop/fuzzy", "position_loop/rbf", "route", "obstacles",
                    "plant/status")
-EULER_NAMES = ("roll", "pitch", "yaw")
 GAIN_NAMES = ("kp", "ki", "kd")
 
 # Defaults of analyze(); see its docstring.
@@ -377,17 +376,6 @@ def load_flight(path: str | Path, namespace: str | None = None) -> RecordedFligh
 
 # ------------------------------------------------------------------ analysis
 
-def attitude_error_rad(s: FlightSamples) -> np.ndarray:
-    """(N, 3) roll, pitch, yaw tracking error: setpoint − actual, wrapped (as compute_metrics)."""
-    return wrap(s.euler_setpoint_rad - s.euler_rad)
-
-
-def _ranges(err: np.ndarray) -> dict[str, list[float]] | None:
-    if len(err) == 0:
-        return None
-    return {n: [float(err[:, i].min()), float(err[:, i].max())] for i, n in enumerate(EULER_NAMES)}
-
-
 def axis_extent_m(s: FlightSamples) -> np.ndarray:
     """Per-axis extent of the route: range of the reference and the start position, (3,) [m]."""
     pts = np.vstack([s.reference_m, s.position_m[:1]])
@@ -465,8 +453,8 @@ def analyze(flight: RecordedFlight, *, attitude_split_s: float = ATTITUDE_SPLIT_
     err = attitude_error_rad(s)
     start = s.t_s <= attitude_split_s
     out["attitude_split_s"] = float(attitude_split_s)
-    out["attitude_error_range_start_rad"] = _ranges(err[start])
-    out["attitude_error_range_rest_rad"] = _ranges(err[~start])
+    out["attitude_error_range_start_rad"] = error_ranges(err[start])
+    out["attitude_error_range_rest_rad"] = error_ranges(err[~start])
     extent = axis_extent_m(s)
     band = np.maximum(settling_band_fraction * extent, settling_band_min_m)
     out["settling_band_m"] = [float(b) for b in band]
@@ -483,4 +471,4 @@ def analyze(flight: RecordedFlight, *, attitude_split_s: float = ATTITUDE_SPLIT_
 
 
 __all__ = ["NamedSeries", "ObstacleBox", "RecordedFlight", "REQUIRED_METADATA", "REQUIRED_TOPICS",
-           "analyze", "attitude_error_rad", "axis_extent_m", "load_flight", "overshoot_m", "settling_times_s"]
+           "analyze", "axis_extent_m", "load_flight", "overshoot_m", "settling_times_s"]

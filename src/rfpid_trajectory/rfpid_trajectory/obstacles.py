@@ -37,6 +37,18 @@ class Box:
     max_m: np.ndarray
 
 
+def distance_to_boxes_m(points, lows, highs) -> np.ndarray:
+    """Euclidean distance from each of the (n, 3) points to the nearest of the axis-aligned boxes
+    with (k, 3) corners ``lows``, ``highs`` (0 inside one; inf when there is no box)."""
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    lows = np.asarray(lows, dtype=float).reshape(-1, 3)
+    highs = np.asarray(highs, dtype=float).reshape(-1, 3)
+    if len(lows) == 0:
+        return np.full(len(p), math.inf)
+    gap = np.maximum(np.maximum(lows[None] - p[:, None], p[:, None] - highs[None]), 0.0)
+    return np.sqrt((gap * gap).sum(axis=2)).min(axis=1)
+
+
 @dataclass(frozen=True, eq=False)
 class ObstacleMap:
     space_min_m: np.ndarray
@@ -54,11 +66,7 @@ class ObstacleMap:
 
     def distance_m(self, points) -> np.ndarray:
         """Euclidean distance from each of the (n, 3) points to the nearest box (0 inside one)."""
-        p = np.asarray(points, dtype=float).reshape(-1, 3)
-        if not self.boxes:
-            return np.full(len(p), math.inf)
-        gap = np.maximum(np.maximum(self.lows[None] - p[:, None], p[:, None] - self.highs[None]), 0.0)
-        return np.sqrt((gap * gap).sum(axis=2)).min(axis=1)
+        return distance_to_boxes_m(points, self.lows, self.highs)
 
     def box_containing(self, point, inflation_m: float = 0.0) -> Box | None:
         """The first box that, grown by ``inflation_m`` on every side, contains ``point``."""
