@@ -57,8 +57,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 
 from rfpid_bringup.bag_reader import BagError, open_summary, read_messages
-from rfpid_bringup.message_definitions import full_type_name, type_hash
-from rfpid_bringup.recorder_node import CLOCK_TOPIC, message_class
+from rfpid_bringup.message_definitions import full_type_name, message_class, type_hash
+from rfpid_bringup.recorder_node import CLOCK_TOPIC
 from rfpid_sim.ros_node_support import RELIABLE, STREAM_HISTORY_DEPTH
 
 NODE_NAME = "bag_replay"

@@ -26,8 +26,8 @@ import sys
 from pathlib import Path
 
 from rfpid_bringup.config_files import ConfigFileError
+from rfpid_bringup.mcap_writer import COMPRESSIONS
 
-COMPRESSIONS = ("zstd", "lz4", "none")
 
 
 def add_parsers(subparsers) -> None:

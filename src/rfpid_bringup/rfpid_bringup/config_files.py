@@ -19,9 +19,8 @@ from rfpid_sim.parameter_spec import ConfigError, flatten
 
 T = TypeVar("T")
 
-# The files of a run, in merge order, and the nodes that read them.
+# The files of a run, in merge order.
 PARAMETER_FILES = ("uav.yaml", "timing.yaml", "controller.yaml", "routes.yaml")
-NODES = ("plant", "trajectory", "position_loop", "attitude_loop")
 
 
 class ConfigFileError(Exception):

@@ -50,11 +50,12 @@ from mcap.records import (
     Schema,
 )
 from mcap.stream_reader import StreamReader, breakup_chunk
-from mcap.writer import CompressionType, Writer
+from mcap.writer import Writer
+
+from rfpid_bringup.mcap_writer import COMPRESSION_TYPES
 
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD_PREFIX = struct.Struct("<BQ")  # opcode, body length
-_COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 _KNOWN_OPCODES = frozenset(int(op) for op in Opcode)
 
 
@@ -99,7 +100,7 @@ class _Copier:
     """Re-writes the records it is given into a new file, renumbering schemas and channels."""
 
     def __init__(self, stream: BinaryIO, header: Header, compression: str):
-        self._writer = Writer(stream, compression=_COMPRESSION[compression])
+        self._writer = Writer(stream, compression=COMPRESSION_TYPES[compression])
         self._writer.start(profile=header.profile, library=header.library)
         self._schema_ids: dict[int, int] = {0: 0}
         self._channels: dict[int, tuple[int, str]] = {}  # old id -> (new id, topic)
@@ -140,8 +141,8 @@ def recover(broken: str | Path, fixed: str | Path, *, compression: str = "zstd")
 
     Raises :class:`NotMcapError` (a ``ValueError``) if ``broken`` is not MCAP.
     """
-    if compression not in _COMPRESSION:
-        raise ValueError(f"compression: expected one of {sorted(_COMPRESSION)}, got {compression!r}")
+    if compression not in COMPRESSION_TYPES:
+        raise ValueError(f"compression: expected one of {sorted(COMPRESSION_TYPES)}, got {compression!r}")
     broken, fixed = Path(broken), Path(fixed)
     if fixed.exists() and broken.resolve() == fixed.resolve():
         raise ValueError(f"{fixed}: recovering a file onto itself is refused")

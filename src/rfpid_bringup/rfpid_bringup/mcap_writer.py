@@ -59,7 +59,9 @@ SCHEMA_ENCODING = "ros2msg"
 MESSAGE_ENCODING = "cdr"
 ROSBAG2_METADATA_NAME = "rosbag2"
 MAX_TIME_NS = 2**63 - 1  # std::chrono::nanoseconds::max(), rosbag2's "no message yet" start time
-_COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+# Chunk compressions by the name users give (recorder parameter, CLI flags, recover).
+COMPRESSION_TYPES = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+COMPRESSIONS = tuple(COMPRESSION_TYPES)
 
 # RMW_DURATION_INFINITE as rosbag2 writes it ({sec, nsec}); also what Fast DDS reports.
 INFINITE_DURATION = {"sec": 9223372036, "nsec": 854775807}
@@ -248,7 +250,6 @@ def bag_metadata_yaml(
 class _Topic:
     channel_id: int
     type_name: str
-    qos_yaml: str
     qos_profiles: list
     type_hash: str
     message_count: int = 0
@@ -279,8 +280,8 @@ class Rosbag2McapWriter:
         metadata_name: str = "rfpid",
         ros_distro: str = ROS_DISTRO,
     ):
-        if compression not in _COMPRESSION:
-            raise ValueError(f"compression: expected one of {sorted(_COMPRESSION)}, got {compression!r}")
+        if compression not in COMPRESSION_TYPES:
+            raise ValueError(f"compression: expected one of {sorted(COMPRESSION_TYPES)}, got {compression!r}")
         if not isinstance(chunk_size, int) or isinstance(chunk_size, bool) or chunk_size < 1:
             raise ValueError(f"chunk_size: expected a positive int of bytes, got {chunk_size!r}")
         wall_s = flush_interval_s if flush_wall_interval_s is None else flush_wall_interval_s
@@ -315,7 +316,7 @@ class Rosbag2McapWriter:
 
         self._stream = open(self.path, "xb")
         try:
-            self._writer = Writer(self._stream, chunk_size=chunk_size, compression=_COMPRESSION[compression])
+            self._writer = Writer(self._stream, chunk_size=chunk_size, compression=COMPRESSION_TYPES[compression])
             self._writer.start(profile=PROFILE)
             self._writer.add_metadata(ROSBAG2_METADATA_NAME, {"serialized_metadata": self._bag_metadata()})
             if metadata is not None:
@@ -362,10 +363,10 @@ class Rosbag2McapWriter:
             schema_id=schema_id,
             metadata={"offered_qos_profiles": qos_yaml, "topic_type_hash": hash_string},
         )
-        self._topics[topic] = _Topic(channel_id, type_name, qos_yaml, qos_profiles, hash_string)
+        self._topics[topic] = _Topic(channel_id, type_name, qos_profiles, hash_string)
         return channel_id
 
-    def write(self, topic: str, cdr: bytes, log_time_ns: int, sequence: int = 0) -> None:
+    def write(self, topic: str, cdr: bytes, log_time_ns: int) -> None:
         """Append one serialised message; log time = publish time = ``log_time_ns`` (sim time)."""
         self._check_open()
         entry = self._topics.get(topic)
@@ -375,8 +376,6 @@ class Rosbag2McapWriter:
             raise ValueError(f"log_time_ns must be an int of nanoseconds, got {log_time_ns!r}")
         if not 0 <= log_time_ns <= MAX_TIME_NS:
             raise ValueError(f"log_time_ns must be in [0, 2**63 - 1], got {log_time_ns}")
-        if not isinstance(sequence, int) or not 0 <= sequence < 2**32:
-            raise ValueError(f"sequence must be a uint32, got {sequence!r}")
         if self._messages_flushed == self._message_count:
             self._pending_log_ns = log_time_ns
             self._pending_wall = time.monotonic()
@@ -385,7 +384,7 @@ class Rosbag2McapWriter:
             log_time=log_time_ns,
             data=bytes(cdr),
             publish_time=log_time_ns,
-            sequence=sequence,
+            sequence=0,
         )
         entry.message_count += 1
         self._message_count += 1

@@ -32,6 +32,7 @@ middleware reports as ``topic_type_hash`` for a publisher of that type.
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import re
@@ -68,6 +69,12 @@ def split_type_name(type_name: str) -> tuple[str, str, str]:
 def full_type_name(type_name: str) -> str:
     """The ``pkg/msg/Type`` form (schema name and topic type in rosbag2)."""
     return "/".join(split_type_name(type_name))
+
+
+def message_class(type_name: str):
+    """The Python message class of a type name (ImportError/AttributeError if not installed)."""
+    package, namespace, name = split_type_name(type_name)
+    return getattr(importlib.import_module(f"{package}.{namespace}"), name)
 
 
 def ament_prefixes() -> list[Path]:

@@ -82,7 +82,6 @@ the recorder loses messages on its keep-last queues, as with rosbag2.
 
 from __future__ import annotations
 
-import importlib
 import json
 import signal
 import sys
@@ -101,11 +100,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Bool, UInt64
 
-from rfpid_bringup.mcap_writer import OfferedQos, Rosbag2McapWriter, qos_profiles_yaml
-from rfpid_bringup.message_definitions import DefinitionNotFoundError, definition_text, full_type_name
+from rfpid_bringup.mcap_writer import COMPRESSIONS, OfferedQos, Rosbag2McapWriter, qos_profiles_yaml
+from rfpid_bringup.message_definitions import DefinitionNotFoundError, definition_text, full_type_name, message_class
 from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_params
 from rfpid_sim.ros_interface import leading_stamp_ns
-from rfpid_sim.ros_node_support import STREAM_HISTORY_DEPTH
+from rfpid_sim.ros_node_support import LATCHED, STREAM_HISTORY_DEPTH
 
 NODE_NAME = "recorder"
 CLOCK_TOPIC = "/clock"
@@ -118,7 +117,7 @@ DRAIN_QUIET_S = 0.2  # the drain ends after this long without a message
 RECORDER_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("output", "", "path of the MCAP file to write (must not exist)"),
     ParamSpec("metadata_json", "{}", "JSON object of key/values stored in the file's rfpid metadata record"),
-    ParamSpec("compression", "zstd", "chunk compression", choices=("zstd", "lz4", "none")),
+    ParamSpec("compression", "zstd", "chunk compression", choices=COMPRESSIONS),
     ParamSpec("flush_interval_s", 1.0, "longest time (log and wall) a message waits before its chunk reaches the OS",
               lo=0.0, lo_open=True, hi=3600.0),
     ParamSpec("discovery_interval_s", 0.5, "period of the re-check of the graph for new topics (wall time)",
@@ -190,12 +189,6 @@ class RecorderConfig:
 # --------------------------------------------------------------------- time and types
 
 
-def message_class(type_name: str):
-    """The Python message class of ``pkg/msg/Type`` (ImportError/AttributeError if not installed)."""
-    package, namespace, name = full_type_name(type_name).split("/")
-    return getattr(importlib.import_module(f"{package}.{namespace}"), name)
-
-
 def stamp_source(type_name: str, cls) -> str:
     """``'clock'`` for rosgraph_msgs/Clock, ``'header'`` if the first field is a std_msgs/Header,
     else ``'latest_clock'``: where :class:`Recorder` takes the log time of this type from."""
@@ -230,9 +223,6 @@ def subscription_qos(offers: list[QoSProfile], depth: int) -> QoSProfile:
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
     )
-
-
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def _hidden(topic: str) -> bool:
@@ -292,17 +282,8 @@ class Recorder(Node):
     # ------------------------------------------------------------------ public
 
     @property
-    def ready(self) -> bool:
-        """Every requested topic is subscribed."""
-        return self._ready
-
-    @property
     def message_count(self) -> int:
         return self.writer.message_count
-
-    @property
-    def subscribed_topics(self) -> list[str]:
-        return sorted(self._subscriptions_by_topic)
 
     def discover(self) -> None:
         """Subscribe to every wanted topic that now has a publisher; publish ``~/ready`` when complete."""
@@ -438,16 +419,11 @@ class StopFlag:
         self._previous.clear()
 
 
-def make_executor(context=None):
-    """The executor the recorder spins (EventsExecutor; see the module docstring)."""
-    from rclpy.experimental import EventsExecutor
-
-    return EventsExecutor(context=context)
-
-
-def spin_until_stopped(recorder: Recorder, stop: StopFlag, executor=None) -> None:
+def spin_until_stopped(recorder: Recorder, stop: StopFlag) -> None:
     """Spin until ``stop.stop``, then drain delivered messages (≤ DRAIN_S, skipped on ``stop.hurry``)."""
-    executor = executor or make_executor(recorder.context)
+    from rclpy.experimental import EventsExecutor  # see the module docstring
+
+    executor = EventsExecutor(context=recorder.context)
     executor.add_node(recorder)
     try:
         while not stop.stop and rclpy.ok(context=recorder.context):
@@ -463,9 +439,7 @@ def spin_until_stopped(recorder: Recorder, stop: StopFlag, executor=None) -> Non
                 break
     finally:
         executor.remove_node(recorder)
-        shutdown = getattr(executor, "shutdown", None)
-        if shutdown is not None:
-            shutdown()
+        executor.shutdown()
 
 
 def main(argv: list[str] | None = None) -> int:

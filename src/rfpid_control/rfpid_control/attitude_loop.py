@@ -65,8 +65,6 @@ class AttitudeLoop:
         self.rate_pid = [PidAxis(0.0, 0.0, 0.0) for _ in range(3)]
         self.apply_config(config)
         self._last_rate: list[float] | None = None
-        self.rate_setpoint_radps = [0.0, 0.0, 0.0]
-        self.torque_nm = [0.0, 0.0, 0.0]
 
     def apply_config(self, c: AttitudeLoopConfig) -> None:
         """Take the gains and limits of ``c`` (at start-up, or changed while flying; integrals kept)."""
@@ -94,9 +92,7 @@ class AttitudeLoop:
         for i in range(3):
             lim = c.max_rate_radps[i]
             w_sp = min(max(c.angle_kp[i] * errors[i], -lim), lim)
-            self.rate_setpoint_radps[i] = w_sp
             alpha = self.rate_pid[i].update(w_sp - w[i], -(w[i] - last[i]) / dt, dt, integrate)
             torque[i] = self.inertia[i] * alpha
         self._last_rate = w
-        self.torque_nm = torque
         return self.mixer.rotor_speeds(sp.thrust_n, torque[0], torque[1], torque[2])

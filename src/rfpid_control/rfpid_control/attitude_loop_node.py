@@ -118,7 +118,7 @@ class AttitudeLoopNode(Node):
 
     def compute(self, k: int, odom_msg) -> None:
         est = odometry_estimate(odom_msg, k * self.timing.tick_s)
-        if all(math.isfinite(c) for c in est.position_m + est.quaternion_wxyz + est.velocity_body_mps + est.angular_velocity_radps):
+        if est.is_finite:
             command = self.loop.update(est, self.setpoint)
             if not all(math.isfinite(c) for c in command):
                 self.bad_output(f"tick {k}")

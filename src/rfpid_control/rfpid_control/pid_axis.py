@@ -26,7 +26,7 @@ import math
 class PidAxis:
     """PID on one scalar error with clamping anti-windup."""
 
-    __slots__ = ("kp", "ki", "kd", "output_limit", "integral_limit", "integral", "saturated")
+    __slots__ = ("kp", "ki", "kd", "output_limit", "integral_limit", "integral")
 
     def __init__(self, kp: float, ki: float, kd: float, output_limit: float = math.inf,
                  integral_limit: float = math.inf):
@@ -34,11 +34,9 @@ class PidAxis:
         self.output_limit = float(output_limit)
         self.integral_limit = float(integral_limit)
         self.integral = 0.0          # ∫e dt
-        self.saturated = False
 
     def reset(self) -> None:
         self.integral = 0.0
-        self.saturated = False
 
     def update(self, e: float, e_rate: float, dt_s: float, integrate: bool = True,
                kp: float | None = None, ki: float | None = None, kd: float | None = None) -> float:
@@ -62,5 +60,4 @@ class PidAxis:
         self.integral = integral
         u = p_d + ki * integral
         lim = self.output_limit
-        self.saturated = abs(u) > lim
         return lim if u > lim else -lim if u < -lim else u

@@ -33,8 +33,6 @@ from rfpid_sim.parameter_spec import ParamSpec, parse_params
 from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.state_estimate import StateEstimate, euler_to_quaternion, quaternion_to_euler
 
-AXES = ("x", "y", "z")
-
 SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("position_kp", (3.0, 3.0, 3.0), "position PID kp per axis x, y, z (eq. 10, 13) [1/s]", lo=0.0, hi=100.0, length=3),
     ParamSpec("position_ki", (0.0, 0.0, 0.0), "position PID ki per axis [1/s^2]", lo=0.0, hi=100.0, length=3),
@@ -116,8 +114,6 @@ class PositionLoop:
         self.gains_in_use = [(c.position_kp[i], c.position_ki[i], c.position_kd[i]) for i in range(3)]
         self._last_velocity: list[float] | None = None
         self._hold_yaw: float | None = None
-        self.velocity_setpoint_mps = [0.0, 0.0, 0.0]
-        self.accel_command_mps2 = [0.0, 0.0, 0.0]
 
     def apply_config(self, c: PositionLoopConfig) -> None:
         """Take the gains and limits of ``c`` (at start-up, or changed while flying; integrals kept)."""
@@ -172,8 +168,6 @@ class PositionLoop:
             if c.acceleration_feedforward:
                 a_sp[i] += float(a_ref[i])
         self._last_velocity = v
-        self.velocity_setpoint_mps = v_sp
-        self.accel_command_mps2 = a_sp
         return self._attitude_and_thrust(a_sp, yaw_rad, ref.yaw_rad)
 
     def _attitude_and_thrust(self, a_sp: list[float], yaw_rad: float, ref_yaw_rad: float) -> AttitudeSetpoint:

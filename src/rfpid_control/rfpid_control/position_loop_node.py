@@ -154,7 +154,7 @@ class PositionLoopNode(Node):
             self.bad_ref(f"tick {k}")
             ref = self.last_ref
         est = odometry_estimate(odom_msg, k * self.timing.tick_s)
-        odom_ok = _finite(est.position_m + est.quaternion_wxyz + est.velocity_body_mps + est.angular_velocity_radps)
+        odom_ok = est.is_finite
         if not odom_ok:
             self.bad_odom(f"tick {k}")
         if ref is None or not odom_ok:

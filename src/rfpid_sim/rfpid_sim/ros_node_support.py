@@ -45,10 +45,6 @@ LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=Relia
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-def qos_for(kind: str) -> QoSProfile:
-    return LATCHED if kind == "latched" else RELIABLE
-
-
 class StartupError(Exception):
     """A node cannot start: one line naming the parameter and the reason."""
 

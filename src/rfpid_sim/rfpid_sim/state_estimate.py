@@ -63,6 +63,12 @@ class StateEstimate:
         return rotate_to_world(self.quaternion_wxyz, self.velocity_body_mps)
 
     @property
+    def is_finite(self) -> bool:
+        """Every number of the sample is finite (a node holds its last output otherwise)."""
+        return all(math.isfinite(c) for c in self.position_m + self.quaternion_wxyz + self.velocity_body_mps
+                   + self.angular_velocity_radps)
+
+    @property
     def on_ground(self) -> bool:
         """Resting on the ground: the plant puts a grounded vehicle at exactly z = 0."""
         return self.position_m[2] <= 0.0
