@@ -53,8 +53,8 @@ def _g1(tau: float) -> float:
     return 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau)
 
 
-def _G(tau: float) -> float:
-    """∫₀^τ g = τ⁴ (2.5 − 3τ + τ²); G(1) = 1/2."""
+def _G(tau):
+    """∫₀^τ g = τ⁴ (2.5 − 3τ + τ²); G(1) = 1/2 (τ a float or an array)."""
     return tau ** 4 * (2.5 + tau * (-3.0 + tau))
 
 
@@ -71,25 +71,33 @@ def corner_points(waypoint, u_in, u_out, speed_mps: float, max_accel_mps2: float
     d = 0.5 * speed_mps * T
     q = np.asarray(waypoint) - d * np.asarray(u_in)
     taus = np.linspace(0.0, 1.0, n)
-    G = taus ** 4 * (2.5 + taus * (-3.0 + taus))
-    return q + T * (speed_mps * np.outer(taus, u_in) + np.outer(G, dv))
+    return q + T * (speed_mps * np.outer(taus, u_in) + np.outer(_G(taus), dv))
+
+
+def _phases_end_m(phases, start_m) -> np.ndarray:
+    """Where the phases (t0, T, start, v_a, v_b) end: a blend from v_a to v_b covers T (v_a + v_b) / 2."""
+    if not phases:
+        return np.array(start_m, dtype=float)
+    _, T, start, v_a, v_b = phases[-1]
+    return start + T * 0.5 * (np.asarray(v_a) + np.asarray(v_b))
 
 
 class TimedPath(Route):
     """A reference along ``waypoints_m`` (from rest to rest), built by ``time_parameterise``.
 
-    ``phases`` is a list of (t0_s, duration_s, start_m, v_a_mps, v_b_mps).
+    ``phases`` is a list of (t0_s, duration_s, start_m, v_a_mps, v_b_mps); ``end_m``, where the
+    vehicle rests after the last phase, defaults to where the phases end.
     """
 
-    def __init__(self, waypoints_m: np.ndarray, phases, corner_speeds_mps: np.ndarray, yaw_rad: float = 0.0):
+    def __init__(self, waypoints_m: np.ndarray, phases, corner_speeds_mps: np.ndarray, yaw_rad: float = 0.0,
+                 end_m=None):
         self.waypoints_m = np.asarray(waypoints_m, dtype=float)
         self.corner_speeds_mps = np.asarray(corner_speeds_mps, dtype=float)
         self.phases = phases
         self.yaw_rad = float(yaw_rad)
         self._t0 = [p[0] for p in phases]
         self.duration_s = phases[-1][0] + phases[-1][1] if phases else 0.0
-        self._end = phases[-1][2] + phases[-1][1] * 0.5 * (phases[-1][3] + phases[-1][4]) if phases \
-            else self.waypoints_m[0].copy()
+        self._end = _phases_end_m(phases, self.waypoints_m[0]) if end_m is None else np.array(end_m, dtype=float)
 
     def breakpoints_s(self) -> tuple[float, ...]:
         return tuple(self._t0) + (self.duration_s,)
@@ -198,8 +206,7 @@ def time_parameterise(waypoints_m, max_speed_mps: float, max_accel_mps2: float,
         # Re-anchor on the polyline to stop rounding drift: the next segment's
         # speed change starts half(j + 1) past its waypoint.
         q = W[j + 1] + half(j + 1) * u[j + 1] if j + 1 < N else q
-    path = TimedPath(W, phases, w)
-    if np.linalg.norm(path._end - W[-1]) > 1e-6:
-        raise AssertionError(f"time parameterisation missed the last waypoint by {np.linalg.norm(path._end - W[-1])} m")
-    path._end = W[-1].copy()
-    return path
+    miss_m = float(np.linalg.norm(_phases_end_m(phases, W[0]) - W[-1]))
+    if miss_m > 1e-6:
+        raise AssertionError(f"time parameterisation missed the last waypoint by {miss_m} m")
+    return TimedPath(W, phases, w, end_m=W[-1])
