@@ -29,8 +29,9 @@ from rfpid_bringup import flight_plots
 from rfpid_bringup.flight_metrics import EULER_NAMES
 from rfpid_bringup.flight_plots import controller_order, display_name
 from rfpid_bringup.run_analysis import RecordedFlight, analyze
+from rfpid_trajectory.routes import CASES
 
-CASE_ORDER = ("figure8", "saddle", "urban")
+CASE_ORDER = CASES
 CASE_TITLES = {"figure8": "Case 1 — figure-8 (eq. 28)", "saddle": "Case 2 — saddle (eq. 29)",
                "urban": "Case 3 — urban route (after the paper's ref. [32])"}
 USABLE_STATUSES = ("ok", "unknown")

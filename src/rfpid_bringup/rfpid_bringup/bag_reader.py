@@ -69,7 +69,7 @@ class BagSummary:
         return self.end_ns - self.start_ns
 
 
-def _check_file(path: Path) -> None:
+def check_mcap_file(path: Path) -> None:
     """Raise a BagError unless ``path`` starts and ends with the MCAP magic."""
     try:
         size = path.stat().st_size
@@ -111,7 +111,7 @@ def read_messages(
     while iterating raises BagError too.
     """
     path = Path(path)
-    _check_file(path)
+    check_mcap_file(path)
     wanted = None if topics is None else list(topics)
     stream = open(path, "rb")
     try:
@@ -139,7 +139,7 @@ def _iterate(path, stream, reader, topics) -> Iterator[tuple[str, str, int, byte
 def open_summary(path: str | os.PathLike) -> BagSummary:
     """Topics, types, counts, time range and metadata of ``path`` (BagError if unreadable)."""
     path = Path(path)
-    _check_file(path)
+    check_mcap_file(path)
     try:
         with open(path, "rb") as stream:
             reader = make_reader(stream)

@@ -127,6 +127,18 @@ def check_rate(rate: float) -> float:
     return float(rate)
 
 
+def select_topics(summary, topics: Iterable[str] | None) -> list[str]:
+    """The topics of ``summary`` (a BagSummary) to replay: all, or ``topics`` (absolute names,
+    duplicates dropped); a BagError names the ones the file does not have."""
+    if topics is None:
+        return list(summary.topics)
+    selected = list(dict.fromkeys(topics))
+    missing = [t for t in selected if t not in summary.topics]
+    if missing:
+        raise BagError(f"{summary.path}: has no topic {', '.join(missing)} (it has {', '.join(summary.topics) or 'none'})")
+    return selected
+
+
 def _sleep_until(target: float, stop: Callable[[], bool] | None) -> bool:
     """Sleep until monotonic ``target``; False if ``stop()`` turned true meanwhile."""
     while True:
@@ -166,15 +178,7 @@ def replay(
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
             raise ValueError(f"{name}: must be a finite number >= 0 (got {value!r})")
     summary = open_summary(path)
-    if topics is None:
-        selected = list(summary.topics)
-    else:
-        selected = list(dict.fromkeys(topics))
-        missing = [t for t in selected if t not in summary.topics]
-        if missing:
-            raise BagError(
-                f"{summary.path}: has no topic {', '.join(missing)} (it has {', '.join(summary.topics) or 'none'})"
-            )
+    selected = select_topics(summary, topics)
 
     report = ReplayReport()
     node = rclpy.create_node(node_name, context=context)

@@ -140,10 +140,7 @@ def _run_recorder(overrides) -> int:
         spin_until_stopped(recorder, stop)
     finally:
         if recorder is not None:
-            recorder.close()
-            counts = recorder.writer.message_counts
-            print(f"rfpid record: wrote {recorder.writer.message_count} messages on {len(counts)} topics "
-                  f"to {recorder.config.output}", file=sys.stderr)
+            recorder.close()  # logs what it wrote
             recorder.destroy_node()
         rclpy.try_shutdown(context=context)
         stop.restore()
@@ -155,6 +152,7 @@ def _run_recorder(overrides) -> int:
 
 def cmd_replay(args) -> int:
     from rfpid_bringup.bag_reader import BagError, open_summary
+    from rfpid_bringup.bag_replay import replay, select_topics
 
     if not math.isfinite(args.rate) or args.rate <= 0:
         raise ConfigFileError(f"--rate: must be a finite number > 0 (got {args.rate:g})")
@@ -163,21 +161,15 @@ def cmd_replay(args) -> int:
             raise ConfigFileError(f"{flag}: must be a finite number >= 0 (got {value:g})")
     try:
         summary = open_summary(args.bag)
+        topics = select_topics(summary, args.topics)
     except BagError as err:
         raise ConfigFileError(str(err)) from None
-    topics = args.topics
-    if topics is not None:
-        missing = [t for t in topics if t not in summary.topics]
-        if missing:
-            raise ConfigFileError(f"{args.bag}: has no topic {', '.join(missing)} "
-                                  f"(it has {', '.join(summary.topics) or 'none'})")
-    total = sum(t.message_count for name, t in summary.topics.items() if topics is None or name in topics)
+    total = sum(summary.topics[name].message_count for name in topics)
 
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     from tqdm import tqdm
 
-    from rfpid_bringup.bag_replay import replay
     from rfpid_bringup.recorder_node import StopFlag
 
     stop = StopFlag().install()

@@ -39,8 +39,8 @@ from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.quadrotor_plant import QuadrotorPlant
 from rfpid_sim.sim_timing import SimTiming
 from rfpid_trajectory import routes
+from rfpid_trajectory.routes import CASES
 
-CASES = ("figure8", "saddle", "urban")
 
 # Parameters every node receives through the `/**` sections.
 SHARED_SPECS = (quadrotor_params.SPECS, sim_timing.SPECS)

@@ -50,12 +50,12 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
+from rfpid_bringup.bag_reader import BagError, check_mcap_file
 from rfpid_bringup.config_files import ConfigFileError
 from rfpid_bringup.flight_metrics import ActuatorLimits, FlightSamples, attitude_error_rad, compute_metrics, error_ranges
 from rfpid_sim.ros_interface import joint_values, odometry_estimate, reference_point, stamp_ns
 from rfpid_sim.state_estimate import quaternion_to_euler
 
-MCAP_MAGIC = b"\x89MCAP0\r\n"
 METADATA_NAME = "rfpid"
 REQUIRED_METADATA = ("case", "controller", "seed", "tick_ns", "rotor_speed_max_radps", "thrust_min_n",
                      "thrust_max_n", "hover_rotor_speed_radps")
@@ -159,18 +159,9 @@ def _mcap_file(path: Path) -> Path:
 def _check_framing(path: Path) -> None:
     """Refuse, with a clear reason, what is not MCAP or has no footer (a writer that died)."""
     try:
-        with open(path, "rb") as f:
-            head = f.read(len(MCAP_MAGIC))
-            size = f.seek(0, 2)
-            f.seek(max(0, size - len(MCAP_MAGIC)))
-            tail = f.read(len(MCAP_MAGIC))
-    except OSError as err:
-        raise ConfigFileError(f"{path}: cannot read ({err.strerror})") from None
-    if head != MCAP_MAGIC:
-        raise ConfigFileError(f"{path}: not an MCAP file (it does not start with the MCAP magic)")
-    if size < 2 * len(MCAP_MAGIC) or tail != MCAP_MAGIC:
-        raise ConfigFileError(f"{path}: truncated MCAP file (no footer: the recorder did not finish); "
-                              f"rebuild it with `rfpid recover BROKEN.mcap FIXED.mcap`")
+        check_mcap_file(path)
+    except BagError as err:
+        raise ConfigFileError(str(err)) from None
 
 
 def _parse_metadata(path: Path, md: dict[str, str] | None) -> tuple[dict[str, str], dict[str, Any]]:
