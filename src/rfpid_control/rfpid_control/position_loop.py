@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, Callable, Mapping
 
 from rfpid_control.pid_axis import PidAxis
@@ -89,8 +90,9 @@ class AttitudeSetpoint:
     quaternion_wxyz: tuple[float, float, float, float]
     thrust_n: float
 
-    @property
+    @cached_property
     def euler_rad(self) -> tuple[float, float, float]:
+        """Roll, pitch, yaw of the setpoint (computed once: the attitude loop reads it every tick)."""
         return quaternion_to_euler(*self.quaternion_wxyz)
 
 
