@@ -17,9 +17,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "test"))
 
 from recorded_flight import record_flight  # noqa: E402
-from rfpid_bringup.analysis_report import write_report  # noqa: E402
-from rfpid_bringup.headless_run import CONTROLLERS, load_run_setup  # noqa: E402
-from rfpid_bringup.run_analysis import analyze, load_flight  # noqa: E402
+from rfpid_experiments.analysis_report import write_report  # noqa: E402
+from rfpid_experiments.headless_run import CONTROLLERS, load_run_setup  # noqa: E402
+from rfpid_experiments.run_analysis import analyze, load_flight  # noqa: E402
 
 
 def main() -> None:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RULES = ROOT / "config" / "fuzzy_rules.yaml"
-for sub in ("src/rfpid_sim", "src/rfpid_control", "test"):
+for sub in ("src/rfpid_common", "src/rfpid_sim", "src/rfpid_control", "test"):
     sys.path.insert(0, str(ROOT / sub))
 
 import numpy as np  # noqa: E402

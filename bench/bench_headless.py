@@ -10,7 +10,7 @@ import argparse
 import time
 from pathlib import Path
 
-from rfpid_bringup.headless_run import ClosedLoop, load_run_setup
+from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
 

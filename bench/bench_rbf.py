@@ -3,7 +3,7 @@
 Prints the mean time per ``RbfGainCompensator.step`` call, and in the same run its ratio
 to a plain ``PidAxis.update`` call, to the 100 µs target and to the tick budget at 250 Hz.
 
-    PYTHONPATH=src/rfpid_sim:src/rfpid_control python bench/bench_rbf.py [calls]
+    .venv/bin/python bench/bench_rbf.py [calls]
 """
 
 from __future__ import annotations

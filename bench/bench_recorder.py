@@ -1,9 +1,9 @@
 """Recorder throughput: Odometry messages per second recorded into MCAP, and how many were lost.
 
-    PYTHONPATH=src/rfpid_sim:src/rfpid_bringup .venv/bin/python bench/bench_recorder.py [--duration 3] [--rates ...]
+    .venv/bin/python bench/bench_recorder.py [--duration 3] [--rates ...]
 
 Two processes over real DDS in an isolated localhost domain: the recorder node
-(``python -m rfpid_bringup.recorder_node``, topic /odom) and a publisher that,
+(``python -m rfpid_recording.recorder_node``, topic /odom) and a publisher that,
 once the recorder is ready and matched, publishes nav_msgs/Odometry (stamped
 k * 4 ms, reliable, depth 100 like the graph) for ``--duration`` wall seconds,
 paced at a target rate, or as fast as it can (rate 0); the sweep tries the
@@ -25,9 +25,9 @@ import sys
 import tempfile
 from pathlib import Path
 
-from rfpid_bringup.bag_reader import open_summary
 from rfpid_bringup.process_supervisor import ros_args
 from rfpid_bringup.ros_environment import isolated_ros_env
+from rfpid_recording.bag_reader import open_summary
 
 PUBLISHER = r"""
 import json, sys, time
@@ -83,7 +83,7 @@ def run_once(env: dict, duration_s: float, rate: float) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         output = Path(tmp) / "bench.mcap"
         params = {"output": str(output), "topics": ["/odom"], "stats_interval_s": 0.02}
-        recorder = subprocess.Popen([sys.executable, "-m", "rfpid_bringup.recorder_node", *ros_args(params=params)],
+        recorder = subprocess.Popen([sys.executable, "-m", "rfpid_recording.recorder_node", *ros_args(params=params)],
                                     env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         try:
             out = subprocess.run([sys.executable, "-c", PUBLISHER, str(duration_s), str(rate)],

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Create (or update) .venv with the pinned dependencies and install the four RFPID packages.
+# Create (or update) .venv with the pinned dependencies and install the seven RFPID packages.
 #   scripts/setup_venv.sh         runtime dependencies
 #   scripts/setup_venv.sh --dev   plus the test dependencies (pytest, hypothesis, rosbags, scikit-fuzzy, colcon)
 # Needs python3 >= 3.10 with the venv module (Debian/Ubuntu: apt-get install python3-venv).
@@ -20,8 +20,9 @@ if [ ! -x .venv/bin/python ]; then
 fi
 echo "[setup] installing $REQ into .venv"
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r "$REQ"
-echo "[setup] installing rfpid_sim, rfpid_control, rfpid_trajectory, rfpid_bringup"
+PACKAGES="rfpid_common rfpid_sim rfpid_control rfpid_trajectory rfpid_recording rfpid_experiments rfpid_bringup"
+echo "[setup] installing $PACKAGES"
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation --force-reinstall \
-  ./src/rfpid_sim ./src/rfpid_control ./src/rfpid_trajectory ./src/rfpid_bringup
+  $(for p in $PACKAGES; do echo ./src/$p; done)
 rm -rf src/*/build src/*/*.egg-info   # setuptools' in-tree leftovers
 echo "[setup] ready: .venv/bin/rfpid --help"

@@ -1,10 +1,10 @@
 """Test helper: turn a headless flight into the MCAP recording the node graph would leave.
 
-No DDS: every tick of a :class:`~rfpid_bringup.headless_run.ClosedLoop` run is
-converted into the messages of :mod:`rfpid_sim.ros_interface` (real message
+No DDS: every tick of a :class:`~rfpid_experiments.headless_run.ClosedLoop` run is
+converted into the messages of :mod:`rfpid_common.ros_interface` (real message
 classes from the ROS 2 wheels, ``fill_*`` functions, serialised with
 ``rclpy.serialization.serialize_message``) and written with
-:class:`~rfpid_bringup.mcap_writer.Rosbag2McapWriter`, with the launcher's
+:class:`~rfpid_recording.mcap_writer.Rosbag2McapWriter`, with the launcher's
 ``rfpid`` metadata record.
 
 Two ways in:
@@ -35,11 +35,11 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
-from rfpid_bringup.headless_run import ClosedLoop, RunResult, RunSetup, actuator_limits
-from rfpid_bringup.mcap_writer import TRANSIENT_LOCAL_QOS_YAML, Rosbag2McapWriter
-from rfpid_sim.ros_interface import (AXES, ROTOR_NAMES, ReferencePoint, TOPIC_BY_NAME, fill_joint_state,
-                                     fill_odometry, fill_reference, set_stamp)
-from rfpid_sim.state_estimate import StateEstimate, euler_to_quaternion
+from rfpid_common.ros_interface import (AXES, ROTOR_NAMES, ReferencePoint, TOPIC_BY_NAME, fill_joint_state,
+                                        fill_odometry, fill_reference, set_stamp)
+from rfpid_common.state_estimate import StateEstimate, euler_to_quaternion
+from rfpid_experiments.headless_run import ClosedLoop, RunResult, RunSetup, actuator_limits
+from rfpid_recording.mcap_writer import TRANSIENT_LOCAL_QOS_YAML, Rosbag2McapWriter
 
 GAIN_NAMES = tuple(f"{a}.{g}" for a in AXES for g in ("kp", "ki", "kd"))
 

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import yaml
 
-from rfpid_bringup.config_files import PARAMETER_FILES
-from rfpid_bringup.launcher import NODE_MODULES
+from rfpid_bringup.graph_description import EXECUTABLES
 from rfpid_bringup.process_supervisor import ProcessGroup, ros_args
 from rfpid_bringup.ros_environment import isolated_ros_env, pick_domain_id
+from rfpid_common.config_files import PARAMETER_FILES
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
 PARAMS_FILES = [str(CONFIG_DIR / f) for f in PARAMETER_FILES]
@@ -44,7 +44,7 @@ def node_argv(name: str, params: dict | None, tmp_path: Path) -> list[str]:
         extra = tmp_path / f"{name}.test_params.yaml"
         extra.write_text(yaml.safe_dump({name: {"ros__parameters": params}}))
         files.append(str(extra))
-    return [sys.executable, "-m", NODE_MODULES[name], *ros_args(params_files=files)]
+    return [sys.executable, "-m", EXECUTABLES[name].module, *ros_args(params_files=files)]
 
 
 class Probe:

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from rfpid_bringup.cli import main
-from rfpid_bringup.comparison import FlightJob, run_grid
-from rfpid_bringup.headless_run import ClosedLoop, load_run_setup
+from rfpid_experiments.comparison import FlightJob, run_grid
+from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
 
 SEEDS = range(10)
 

@@ -11,15 +11,15 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rfpid_common.parameter_spec import ConfigError
 from rfpid_control.fuzzy_scheduler import (
-    INPUTS,
-    OUTPUTS,
-    FuzzyGainScheduler,
-    FuzzySchedulerConfig,
-    RuleBase,
-    load_rule_base,
-)
-from rfpid_sim.parameter_spec import ConfigError
+                                           INPUTS,
+                                           OUTPUTS,
+                                           FuzzyGainScheduler,
+                                           FuzzySchedulerConfig,
+                                           RuleBase,
+                                           load_rule_base,
+                                           )
 
 RULES = Path(__file__).resolve().parents[1] / "config" / "fuzzy_rules.yaml"
 # Fuzzy units in = actual units in: q = p = 5 makes κ = 1 in eq. (18).

@@ -14,12 +14,12 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from rfpid_bringup.headless_run import ClosedLoop, load_run_setup
 from rfpid_bringup.launcher import LaunchError, launch_flight
-from rfpid_sim.ros_interface import (fill_odometry, fill_reference, joint_values, set_stamp, stamp_ns,
-                                     topics_markdown_table)
-from rfpid_sim.ros_node_support import RELIABLE
-from rfpid_sim.state_estimate import StateEstimate, euler_to_quaternion
+from rfpid_common.ros_interface import (fill_odometry, fill_reference, joint_values, set_stamp, stamp_ns,
+                                        topics_markdown_table)
+from rfpid_common.ros_node_support import RELIABLE
+from rfpid_common.state_estimate import StateEstimate, euler_to_quaternion
+from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
 from ros_graph import CONFIG_DIR, Probe, isolated_domain, nodes
 from conftest import REPO
 
@@ -249,7 +249,7 @@ def test_plant_alone_steps_only_on_the_command_of_its_tick(tmp_path):
 def test_trajectory_node_streams_the_reference_and_latches_the_route(tmp_path):
     from nav_msgs.msg import Path as PathMsg
     from visualization_msgs.msg import MarkerArray
-    from rfpid_sim.ros_node_support import LATCHED
+    from rfpid_common.ros_node_support import LATCHED
     with nodes(tmp_path, ("trajectory", {"case": "urban", "config_dir": str(CONFIG_DIR)})) as (group, probe):
         refs, latched = {}, {}
         probe.node.create_subscription(MultiDOFJointTrajectory, "/reference",
@@ -283,7 +283,7 @@ def test_plant_failsafe_when_commands_go_stale(tmp_path):
     failsafe (rotors at failsafe_rotor_fraction of hover: a slow descent), counts it, stays finite."""
     from std_msgs.msg import String
     import json
-    from rfpid_sim.ros_node_support import LATCHED
+    from rfpid_common.ros_node_support import LATCHED
     params = {"real_time": True, "initial_position_m": [0.0, 0.0, 5.0], "command_timeout_s": 0.1}
     with nodes(tmp_path, ("plant", params)) as (group, probe):
         rotors, status = {}, {}

@@ -16,15 +16,15 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader, AnyReaderError
 
-from rfpid_bringup.mcap_recovery import NotMcapError, recover
-from rfpid_bringup.mcap_writer import TRANSIENT_LOCAL_QOS_YAML, Rosbag2McapWriter
+from rfpid_recording.mcap_recovery import NotMcapError, recover
+from rfpid_recording.mcap_writer import TRANSIENT_LOCAL_QOS_YAML, Rosbag2McapWriter
 
 import rclpy  # noqa: E402,F401 - a runtime dependency: no skip
 from builtin_interfaces.msg import Time  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
-SRC = Path(__file__).resolve().parents[1] / "src" / "rfpid_bringup"
+SRC = Path(__file__).resolve().parents[1] / "src" / "rfpid_recording"
 STEP_NS = 10_000_000
 METADATA = {"seed": "7", "code_version": "test"}
 
@@ -36,7 +36,7 @@ from rclpy.serialization import serialize_message
 from builtin_interfaces.msg import Time
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
-from rfpid_bringup.mcap_writer import Rosbag2McapWriter, TRANSIENT_LOCAL_QOS_YAML
+from rfpid_recording.mcap_writer import Rosbag2McapWriter, TRANSIENT_LOCAL_QOS_YAML
 
 writer = Rosbag2McapWriter(sys.argv[1], metadata={"seed": "7", "code_version": "test"},
                            chunk_size=2**30, flush_interval_s=0.1, flush_wall_interval_s=3600.0)

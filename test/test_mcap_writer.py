@@ -21,20 +21,20 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from rfpid_bringup.message_definitions import (
-    DELIMITER,
-    DefinitionNotFoundError,
-    definition_text,
-    msg_file_text,
-    type_hash,
-)
-from rfpid_bringup.mcap_writer import (
-    RELIABLE_VOLATILE_QOS_YAML,
-    TRANSIENT_LOCAL_QOS_YAML,
-    OfferedQos,
-    Rosbag2McapWriter,
-    qos_profiles_yaml,
-)
+from rfpid_recording.mcap_writer import (
+                                         RELIABLE_VOLATILE_QOS_YAML,
+                                         TRANSIENT_LOCAL_QOS_YAML,
+                                         OfferedQos,
+                                         Rosbag2McapWriter,
+                                         qos_profiles_yaml,
+                                         )
+from rfpid_recording.message_definitions import (
+                                                 DELIMITER,
+                                                 DefinitionNotFoundError,
+                                                 definition_text,
+                                                 msg_file_text,
+                                                 type_hash,
+                                                 )
 
 import rclpy  # noqa: E402 - a runtime dependency: no skip
 from builtin_interfaces.msg import Time  # noqa: E402

@@ -11,8 +11,8 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rfpid_common.parameter_spec import ConfigError
 from rfpid_control.rbf_compensator import SPECS, RbfConfig, RbfGainCompensator, RbfStep
-from rfpid_sim.parameter_spec import ConfigError
 
 CONFIG = Path(__file__).resolve().parents[1] / "config" / "controller.yaml"
 DT = 0.02  # 50 Hz position loop (config/timing.yaml)

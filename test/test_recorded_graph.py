@@ -11,7 +11,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
 from rfpid_bringup.launcher import launch_flight
-from rfpid_bringup.run_analysis import analyze, load_flight
+from rfpid_experiments.run_analysis import analyze, load_flight
 from ros_graph import CONFIG_DIR
 
 DURATION_S = 4.0

@@ -26,10 +26,10 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from rfpid_bringup import cli_bags
-from rfpid_bringup.bag_reader import TruncatedBagError, open_summary, read_messages
-from rfpid_bringup.mcap_recovery import recover
 from rfpid_bringup.process_supervisor import ros_args
-from rfpid_sim.parameter_spec import ConfigError
+from rfpid_common.parameter_spec import ConfigError
+from rfpid_recording.bag_reader import TruncatedBagError, open_summary, read_messages
+from rfpid_recording.mcap_recovery import recover
 
 from builtin_interfaces.msg import Time  # noqa: E402
 from nav_msgs.msg import Odometry, Path as PathMsg  # noqa: E402
@@ -39,8 +39,8 @@ from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
-from rfpid_bringup.recorder_node import RecorderConfig, metadata_from_json, stamp_source  # noqa: E402
-from rfpid_sim.ros_interface import leading_stamp_ns  # noqa: E402
+from rfpid_common.ros_interface import leading_stamp_ns  # noqa: E402
+from rfpid_recording.recorder_node import RecorderConfig, metadata_from_json, stamp_source  # noqa: E402
 
 PY = sys.executable
 STEP_NS = 4_000_000
@@ -76,7 +76,7 @@ for i in range(5):
     route.poses.append(pose)
 route_pub = node.create_publisher(Path, "/route", latched)
 route_pub.publish(route)
-from rfpid_sim.ros_node_support import RELIABLE  # as the graph's nodes publish
+from rfpid_common.ros_node_support import RELIABLE  # as the graph's nodes publish
 pubs = {name: node.create_publisher(cls, name, RELIABLE) for name, cls in
         [("/odom", Odometry), ("/clock", Clock), ("/joints", JointState), ("/gains", Float64MultiArray)]}
 print("latched", flush=True)
@@ -140,7 +140,7 @@ def stop_talker(proc: subprocess.Popen) -> None:
 
 def start_recorder(env: dict, output: Path, **params) -> subprocess.Popen:
     params = {"output": str(output), "use_sim_time": True, **params}
-    return subprocess.Popen([PY, "-m", "rfpid_bringup.recorder_node", *ros_args(params=params)],
+    return subprocess.Popen([PY, "-m", "rfpid_recording.recorder_node", *ros_args(params=params)],
                             env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
 
 

@@ -26,15 +26,15 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from rfpid_bringup import cli_bags
-from rfpid_bringup.bag_reader import (
-    BagError,
-    BagNotMcapError,
-    TruncatedBagError,
-    open_summary,
-    read_messages,
-)
-from rfpid_bringup.mcap_recovery import NotMcapError
-from rfpid_bringup.mcap_writer import TRANSIENT_LOCAL_QOS_YAML, OfferedQos, Rosbag2McapWriter, qos_profiles_yaml
+from rfpid_recording.bag_reader import (
+                                        BagError,
+                                        BagNotMcapError,
+                                        TruncatedBagError,
+                                        open_summary,
+                                        read_messages,
+                                        )
+from rfpid_recording.mcap_recovery import NotMcapError
+from rfpid_recording.mcap_writer import TRANSIENT_LOCAL_QOS_YAML, OfferedQos, Rosbag2McapWriter, qos_profiles_yaml
 
 from builtin_interfaces.msg import Time  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
@@ -43,7 +43,7 @@ from rclpy.qos import DurabilityPolicy, ReliabilityPolicy  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from rfpid_bringup.bag_replay import VOLATILE_DEPTH, publisher_qos, replay  # noqa: E402
+from rfpid_recording.bag_replay import VOLATILE_DEPTH, publisher_qos, replay  # noqa: E402
 
 PY = sys.executable
 STEP_NS = 4_000_000

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from rfpid_bringup.cli import main
-from rfpid_bringup.headless_run import run_flight
+from rfpid_experiments.headless_run import run_flight
 
 # RMSE bounds for plain cascade PID with the paper's structure (no feedforward): the position loop
 # is a P controller (kp = 3 1/s), so a reference moving at speed v is followed with a lag of about

@@ -10,10 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rfpid_sim.parameter_spec import ConfigError
+from rfpid_common.config_files import load_parameter_file
+from rfpid_common.parameter_spec import ConfigError
 from rfpid_trajectory.figure8 import Figure8Config, Figure8Route
 from rfpid_trajectory.reference import ReferenceSample
-from rfpid_bringup.config_files import load_parameter_file
 from rfpid_trajectory.routes import CASES, SPECS, make_route
 from rfpid_trajectory.saddle import SaddleConfig, SaddleRoute
 from rfpid_trajectory.takeoff import TakeoffRoute, quintic_coefficients
@@ -47,7 +47,7 @@ def saddle():
 def test_yaml_defaults_match_the_specs():
     # routes.yaml states every default explicitly; they must equal the code's.
     values = {s.name: s.default for s in SPECS}
-    from rfpid_sim.parameter_spec import flatten
+    from rfpid_common.parameter_spec import flatten
     assert flatten(PARAMS) == values
 
 

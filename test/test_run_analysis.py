@@ -19,14 +19,14 @@ from scipy import stats
 
 from conftest import CONFIG_DIR
 from recorded_flight import metadata, record_flight, write_recording
-from rfpid_bringup.analysis_report import (aggregate, comparison_table, paper_comparison_table, paper_table3,
-                                           summarise, t_quantile_975, write_report)
 from rfpid_bringup.cli_analyze import add_parsers
-from rfpid_bringup.config_files import ConfigFileError
-from rfpid_bringup.flight_metrics import FlightSamples
-from rfpid_bringup.headless_run import load_run_setup, run_flight
-from rfpid_bringup.mcap_writer import Rosbag2McapWriter
-from rfpid_bringup.run_analysis import analyze, load_flight, overshoot_m, settling_times_s
+from rfpid_common.config_files import ConfigFileError
+from rfpid_experiments.analysis_report import (aggregate, comparison_table, paper_comparison_table, paper_table3,
+                                               summarise, t_quantile_975, write_report)
+from rfpid_experiments.flight_metrics import FlightSamples
+from rfpid_experiments.headless_run import load_run_setup, run_flight
+from rfpid_experiments.run_analysis import analyze, load_flight, overshoot_m, settling_times_s
+from rfpid_recording.mcap_writer import Rosbag2McapWriter
 
 DURATION_S = 3.0
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

@@ -11,10 +11,10 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rfpid_sim.parameter_spec import ConfigError
+from rfpid_common.config_files import load_parameter_file
+from rfpid_common.parameter_spec import ConfigError
 from rfpid_trajectory.obstacles import load_obstacle_map, parse_obstacle_map
 from rfpid_trajectory.planner import PlanningError, plan_waypoints
-from rfpid_bringup.config_files import load_parameter_file
 from rfpid_trajectory.routes import make_route
 from rfpid_trajectory.time_parameterisation import time_parameterise
 from rfpid_trajectory.urban import UrbanConfig, UrbanRoute

@@ -8,7 +8,7 @@ import zipfile
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-PACKAGES = ("rfpid_sim", "rfpid_control", "rfpid_trajectory", "rfpid_bringup")
+PACKAGES = tuple(sorted(p.name for p in (REPO / "src").iterdir() if (p / "package.xml").exists()))
 COLCON = Path(sys.executable).with_name("colcon")
 
 

@@ -1,4 +1,4 @@
-"""ament_python package rfpid_bringup: The rfpid command: headless runs, launcher, recorder, replay, analysis."""
+"""ament_python package rfpid_bringup: The rfpid command, the launcher and its process supervisor, the isolated ROS environment and the launch file of the node graph; installs the parameter files."""
 
 import glob
 import os
@@ -13,13 +13,16 @@ DATA_FILES = [
 ]
 
 # The project's YAML configuration lives in the workspace's top-level config/
-# folder; it is installed with the `rfpid` command under share/rfpid_bringup/config.
+# folder; it is installed under
+# share/rfpid_bringup/config, where rfpid_common.config_files finds it through
+# the ament index. The launch files install under share/rfpid_bringup/launch.
 os.chdir(os.path.dirname(os.path.abspath(__file__)))
 DATA_FILES.append(('share/' + PACKAGE + '/config', sorted(glob.glob('../../config/*.yaml'))))
+DATA_FILES.append(('share/' + PACKAGE + '/launch', sorted(glob.glob('launch/*.launch.py'))))
 
 # Executables: every node and tool has a console script; setup.cfg puts them in
 # lib/<package> so that `ros2 run rfpid_bringup <exe>` finds them after `colcon build`.
-CONSOLE_SCRIPTS = ['rfpid = rfpid_bringup.cli:main', 'rfpid_recorder = rfpid_bringup.recorder_node:main']
+CONSOLE_SCRIPTS = ['rfpid = rfpid_bringup.cli:main']
 
 setup(
     name=PACKAGE,
@@ -30,7 +33,7 @@ setup(
     zip_safe=True,
     maintainer='RFPID maintainers',
     maintainer_email='maintainers@rfpid.invalid',
-    description='The rfpid command: headless runs, launcher, recorder, replay, analysis',
+    description='The rfpid command, the launcher and its process supervisor, the isolated ROS environment and the launch file of the node graph; installs the parameter files',
     license='Apache-2.0',
     entry_points={'console_scripts': CONSOLE_SCRIPTS},
 )

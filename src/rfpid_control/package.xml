@@ -3,19 +3,20 @@
 <package format="3">
   <name>rfpid_control</name>
   <version>0.1.0</version>
-  <description>Cascade PID, Mamdani fuzzy gain scheduler and RBF gain compensator (FPID/RFPID) and their ROS 2 nodes</description>
+  <description>Cascade PID, Mamdani fuzzy gain scheduler and RBF gain compensator (FPID/RFPID) and the position-loop and attitude-loop ROS 2 nodes</description>
   <maintainer email="maintainers@rfpid.invalid">RFPID maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>rfpid_common</exec_depend>
   <exec_depend>rfpid_sim</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

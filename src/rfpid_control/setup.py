@@ -1,4 +1,4 @@
-"""ament_python package rfpid_control: Cascade PID, fuzzy gain scheduler and RBF gain compensator and their ROS 2 nodes."""
+"""ament_python package rfpid_control: Cascade PID, Mamdani fuzzy gain scheduler and RBF gain compensator (FPID/RFPID) and the position-loop and attitude-loop ROS 2 nodes."""
 
 from setuptools import find_packages, setup
 
@@ -22,7 +22,7 @@ setup(
     zip_safe=True,
     maintainer='RFPID maintainers',
     maintainer_email='maintainers@rfpid.invalid',
-    description='Cascade PID, fuzzy gain scheduler and RBF gain compensator and their ROS 2 nodes',
+    description='Cascade PID, Mamdani fuzzy gain scheduler and RBF gain compensator (FPID/RFPID) and the position-loop and attitude-loop ROS 2 nodes',
     license='Apache-2.0',
     entry_points={'console_scripts': CONSOLE_SCRIPTS},
 )

@@ -3,18 +3,17 @@
 <package format="3">
   <name>rfpid_sim</name>
   <version>0.1.0</version>
-  <description>Quadrotor plant simulator (paper eq. 1-5) and its ROS 2 node</description>
+  <description>The quadrotor plant of the paper (eq. 1-5): dynamics, rotor mixing, air drag, flight envelope, sim timing, and the plant ROS 2 node</description>
   <maintainer email="maintainers@rfpid.invalid">RFPID maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>rfpid_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -14,18 +14,8 @@ import sys
 import time
 from pathlib import Path
 
-from rfpid_bringup.config_files import ConfigFileError, default_config_dir
-
-EXIT_BAD_INPUT = 2
-EXIT_FLIGHT_FAILED = 1
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse that exits 2 with one line (its default), plus the usage hint."""
-
-    def error(self, message: str):  # noqa: D401 - argparse API
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see --help)\n")
-
+from rfpid_bringup.cli_support import EXIT_BAD_INPUT, EXIT_FLIGHT_FAILED, Parser, print_summary
+from rfpid_common.config_files import ConfigFileError, default_config_dir
 
 def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config-dir", type=Path, default=None,
@@ -35,7 +25,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
 
 def _add_flight(p: argparse.ArgumentParser) -> None:
     """The arguments of one flight, shared by ``run`` and ``launch``."""
-    from rfpid_bringup.headless_run import CASES, CONTROLLERS
+    from rfpid_experiments.headless_run import CASES, CONTROLLERS
 
     p.add_argument("--case", required=True, choices=CASES,
                    help="reference route: figure-8 eq. (28), saddle eq. (29), or urban (planned around obstacles)")
@@ -48,15 +38,15 @@ def _add_flight(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from rfpid_bringup.headless_run import CASES, CONTROLLERS
+    from rfpid_experiments.headless_run import CASES, CONTROLLERS
 
-    parser = _Parser(
+    parser = Parser(
         prog="rfpid",
         description="Quadrotor route tracking with cascade PID, fuzzy PID (FPID) and RBF-fuzzy PID (RFPID), "
                     "after 'Research on Route Tracking Controller of Quadrotor UAV Based on Fuzzy Logic and "
                     "RBF Neural Network'.",
     )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
 
     run = sub.add_parser(
@@ -120,35 +110,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def print_summary(summary: dict) -> None:
-    print(f"case {summary['case']}, controller {summary['controller']}, seed {summary['seed']}: "
-          f"{summary['sim_duration_s']:.2f} s simulated, status: {summary['status']}")
-    if summary["status"] != "ok":
-        return
-    rx, ry, rz = summary["rmse_xyz_m"]
-    rows = [
-        ("reference path length", f"{summary['reference_length_m']:.3f} m"),
-        ("flown path length", f"{summary['flown_length_m']:.3f} m"),
-        ("length ratio (flown/ref)", f"{summary['length_ratio']:.4f}"),
-        ("position RMSE 3-D", f"{summary['rmse_m']:.4f} m"),
-        ("position RMSE x / y / z", f"{rx:.4f} / {ry:.4f} / {rz:.4f} m"),
-        ("max position error", f"{summary['max_error_m']:.4f} m"),
-    ]
-    for name, (lo, hi) in summary["attitude_error_range_rad"].items():
-        rows.append((f"{name} error range", f"[{lo:+.3f}, {hi:+.3f}] rad"))
-    rows += [
-        ("control effort (RMS rotor cmd - hover)", f"{summary['control_effort_rms_radps']:.2f} rad/s"),
-        ("time at saturation", f"{summary['saturation_time_s']:.3f} s"),
-    ]
-    if summary.get("min_obstacle_distance_m") is not None:
-        rows.append(("closest approach to an obstacle", f"{summary['min_obstacle_distance_m']:.3f} m"))
-    width = max(len(n) for n, _ in rows)
-    for name, value in rows:
-        print(f"  {name:<{width}}  {value}")
-
-
 def cmd_run(args) -> int:
-    from rfpid_bringup.headless_run import run_flight
+    from rfpid_experiments.headless_run import run_flight
 
     result = run_flight(args.config_dir or default_config_dir(), args.case, args.controller, args.seed, args.duration)
     summary = result.summary()
@@ -160,8 +123,8 @@ def cmd_run(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from rfpid_bringup.comparison import FlightJob, markdown_report, run_grid, verdicts
-    from rfpid_bringup.headless_run import load_run_setup
+    from rfpid_experiments.comparison import FlightJob, markdown_report, run_grid, verdicts
+    from rfpid_experiments.headless_run import load_run_setup
 
     if args.seeds < 1:
         raise ConfigFileError(f"seeds: must be at least 1 (got {args.seeds})")
@@ -189,8 +152,8 @@ def cmd_compare(args) -> int:
     document = {"config_dir": str(config_dir), "seeds": seeds, "mode": "graph" if args.graph else "headless",
                 "results": results, "verdicts": verdicts(results)}
     if args.graph:
-        from rfpid_bringup.analysis_report import write_report
-        from rfpid_bringup.run_analysis import load_flight
+        from rfpid_experiments.analysis_report import write_report
+        from rfpid_experiments.run_analysis import load_flight
 
         flights = [load_flight(path) for path in recordings]
         written = write_report(flights, out / "analysis")

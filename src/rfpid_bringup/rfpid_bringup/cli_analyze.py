@@ -4,7 +4,7 @@ Wiring into :mod:`rfpid_bringup.cli`: call :func:`add_parsers` with the
 subparsers object in ``build_parser`` and register ``COMMANDS["analyze"] =
 cmd_analyze`` (the parser also sets ``handler=cmd_analyze``). The handler
 returns the exit code; bad input raises
-:class:`~rfpid_bringup.config_files.ConfigFileError`, which ``cli.main``
+:class:`~rfpid_common.config_files.ConfigFileError`, which ``cli.main``
 prints as one line with exit status 2.
 """
 
@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from rfpid_bringup.config_files import ConfigFileError
+from rfpid_common.config_files import ConfigFileError
 
 DESCRIPTION = """\
 Analyse recorded flights (MCAP files written by `rfpid launch`/the recorder, or rosbag2 bag
@@ -81,8 +81,8 @@ def _print_table(analyses: list[dict], files: dict) -> None:
 
 
 def cmd_analyze(args) -> int:
-    from rfpid_bringup.analysis_report import aggregate, jsonable, write_report
-    from rfpid_bringup.run_analysis import analyze, load_flight
+    from rfpid_experiments.analysis_report import aggregate, jsonable, write_report
+    from rfpid_experiments.run_analysis import analyze, load_flight
 
     paths = list(args.recordings)
     progress = len(paths) > 1

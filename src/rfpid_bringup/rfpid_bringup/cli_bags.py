@@ -7,7 +7,7 @@ Wiring into the main command (:mod:`rfpid_bringup.cli`)::
     COMMANDS.update(cli_bags.COMMANDS)
 
 Each handler takes the parsed ``args``, returns an exit code, and raises
-:class:`~rfpid_bringup.config_files.ConfigFileError` (one line) for bad input:
+:class:`~rfpid_common.config_files.ConfigFileError` (one line) for bad input:
 a missing file, a file that is not MCAP or is truncated, a replay rate ≤ 0,
 an output that already exists. ``record`` and ``replay`` initialise and shut
 down rclpy themselves and install their own SIGINT/SIGTERM handlers: Ctrl-C
@@ -25,8 +25,9 @@ import math
 import sys
 from pathlib import Path
 
-from rfpid_bringup.config_files import ConfigFileError
-from rfpid_bringup.mcap_writer import COMPRESSIONS
+from rfpid_bringup.cli_support import EXIT_BAD_INPUT, Parser
+from rfpid_common.config_files import ConfigFileError
+from rfpid_recording.mcap_writer import COMPRESSIONS
 
 
 
@@ -93,8 +94,8 @@ def add_parsers(subparsers) -> None:
 def cmd_record(args) -> int:
     from rclpy.parameter import Parameter
 
-    from rfpid_bringup.recorder_node import RecorderConfig
-    from rfpid_sim.parameter_spec import ConfigError
+    from rfpid_common.parameter_spec import ConfigError
+    from rfpid_recording.recorder_node import RecorderConfig
 
     values = {
         "output": str(args.output),
@@ -123,8 +124,9 @@ def _run_recorder(overrides) -> int:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from rfpid_bringup.recorder_node import Recorder, StopFlag, spin_until_stopped
-    from rfpid_sim.parameter_spec import ConfigError
+    from rfpid_common.parameter_spec import ConfigError
+    from rfpid_common.ros_node_support import StopFlag
+    from rfpid_recording.recorder_node import Recorder, spin_until_stopped
 
     stop = StopFlag().install()
     context = rclpy.Context()
@@ -151,8 +153,8 @@ def _run_recorder(overrides) -> int:
 
 
 def cmd_replay(args) -> int:
-    from rfpid_bringup.bag_reader import BagError, open_summary
-    from rfpid_bringup.bag_replay import replay, select_topics
+    from rfpid_recording.bag_reader import BagError, open_summary
+    from rfpid_recording.bag_replay import replay, select_topics
 
     if not math.isfinite(args.rate) or args.rate <= 0:
         raise ConfigFileError(f"--rate: must be a finite number > 0 (got {args.rate:g})")
@@ -170,7 +172,7 @@ def cmd_replay(args) -> int:
     from rclpy.signals import SignalHandlerOptions
     from tqdm import tqdm
 
-    from rfpid_bringup.recorder_node import StopFlag
+    from rfpid_common.ros_node_support import StopFlag
 
     stop = StopFlag().install()
     context = rclpy.Context()
@@ -207,7 +209,7 @@ def cmd_replay(args) -> int:
 
 
 def cmd_recover(args) -> int:
-    from rfpid_bringup.mcap_recovery import NotMcapError, recover
+    from rfpid_recording.mcap_recovery import NotMcapError, recover
 
     broken, fixed = Path(args.broken), Path(args.fixed)
     if not broken.is_file():
@@ -236,10 +238,8 @@ COMMANDS = {"record": cmd_record, "replay": cmd_replay, "recover": cmd_recover}
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m rfpid_bringup.cli_bags record|replay|recover ...`` (same behaviour as ``rfpid``)."""
-    from rfpid_bringup.cli import EXIT_BAD_INPUT, _Parser
-
-    parser = _Parser(prog="rfpid", description="Record, replay and recover MCAP runs.")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    parser = Parser(prog="rfpid", description="Record, replay and recover MCAP runs.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
     add_parsers(sub)
     args = parser.parse_args(argv)

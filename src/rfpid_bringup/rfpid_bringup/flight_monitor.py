@@ -4,7 +4,7 @@ The launcher uses it to show progress, to learn the plant's status and to
 compute the same metrics as a headless run from what the graph published:
 at tick k, ``odom`` k, ``reference`` k, the setpoint of the latest position
 tick ≤ k and ``rotor_command`` k — the very samples
-:class:`rfpid_bringup.headless_run.ClosedLoop` logs.
+:class:`rfpid_experiments.headless_run.ClosedLoop` logs.
 """
 
 from __future__ import annotations
@@ -18,11 +18,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from rfpid_bringup.flight_metrics import FlightSamples
+from rfpid_experiments.flight_metrics import FlightSamples
 from rclpy.serialization import deserialize_message
 
-from rfpid_sim.ros_interface import cdr_tick
-from rfpid_sim.ros_node_support import LATCHED, RELIABLE_ALL
+from rfpid_common.ros_interface import cdr_tick
+from rfpid_common.ros_node_support import LATCHED, RELIABLE_ALL
 
 
 class FlightMonitor:
@@ -75,10 +75,10 @@ class FlightMonitor:
 
     def samples(self, last_tick: int, tick_s: float, require_all: bool = True) -> FlightSamples:
         """Samples for ticks 0..last_tick, built as ``rfpid analyze`` builds them from a recording
-        (:func:`rfpid_bringup.run_analysis.flight_samples`). Lockstep: every tick must be there
+        (:func:`rfpid_experiments.run_analysis.flight_samples`). Lockstep: every tick must be there
         (see :meth:`missing`); real time (``require_all=False``): incomplete ticks are skipped and
         counted in ``skipped_ticks``."""
-        from rfpid_bringup.run_analysis import flight_samples
+        from rfpid_experiments.run_analysis import flight_samples
 
         msg = {name: {k: deserialize_message(raw, self.types[name]) for k, raw in store.items() if k <= last_tick}
                for name, store in self.raw.items()}

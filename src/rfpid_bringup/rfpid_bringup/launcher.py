@@ -3,8 +3,9 @@
 What ``ros2 launch`` would do, for machines without it:
 
 1. validate the whole configuration as a headless run does (same files, same
-   errors) and write the run's overrides (case, controller, seed, duration,
-   mode) into a parameters file of its own, passed after ``config/*.yaml``;
+   errors) and take the graph's nodes and their parameters from
+   :mod:`rfpid_bringup.graph_description` (which ``launch/rfpid.launch.py``
+   hands to ``ros2 launch`` too);
 2. pick an isolated ``ROS_DOMAIN_ID`` with localhost-only discovery (unless
    told otherwise) for the nodes and for this process;
 3. start the trajectory, position-loop and attitude-loop nodes of every
@@ -32,22 +33,14 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
-from rfpid_bringup.config_files import ConfigFileError, ParameterSet
-from rfpid_bringup.flight_metrics import METRIC_KEYS, FlightSamples, compute_metrics
-from rfpid_bringup.headless_run import RunSetup, actuator_limits, load_run_setup, obstacle_boxes
+from rfpid_bringup.cli_support import print_summary
+from rfpid_bringup.graph_description import GraphNode, graph_nodes, namespaces
 from rfpid_bringup.process_supervisor import NodeExit, ProcessGroup, ros_args
 from rfpid_bringup.ros_environment import isolated_ros_env, pick_domain_id
-from rfpid_sim.ros_interface import tick_ns
-
-NODE_MODULES = {  # node name → module run with ``python -m``
-    "trajectory": "rfpid_trajectory.trajectory_node",
-    "position_loop": "rfpid_control.position_loop_node",
-    "attitude_loop": "rfpid_control.attitude_loop_node",
-    "plant": "rfpid_sim.plant_node",
-}
-
+from rfpid_common.config_files import ConfigFileError
+from rfpid_common.ros_interface import tick_ns
+from rfpid_experiments.flight_metrics import METRIC_KEYS, FlightSamples, compute_metrics
+from rfpid_experiments.headless_run import RunSetup, actuator_limits, load_run_setup, obstacle_boxes
 
 class LaunchError(Exception):
     """The graph could not run: a node died or did not come up. One line plus context."""
@@ -96,38 +89,6 @@ class LaunchResult:
         return out
 
 
-def run_overrides(setup: RunSetup, real_time: bool, vehicle: int, recorders: int) -> dict[str, dict]:
-    """The parameters this run sets on top of config/*.yaml, per node. The plant starts once
-    the graph's nodes, the monitor and ``recorders`` subscribe to odometry, and the recorders
-    to its other per-tick topics too."""
-    config_dir = str(Path(setup.config_dir).resolve())
-    seed = setup.seed + vehicle
-    return {
-        "plant": {"seed": seed, "duration_s": setup.duration_s, "real_time": real_time,
-                  "publish_clock": vehicle == 0, "use_sim_time": False, "start_when_subscribed": 4 + recorders,
-                  "start_when_observed": recorders},
-        "trajectory": {"case": setup.case, "config_dir": config_dir, "use_sim_time": True},
-        "position_loop": {"controller": setup.controller, "seed": seed, "config_dir": config_dir,
-                          "real_time": real_time, "use_sim_time": True},
-        "attitude_loop": {"real_time": real_time, "use_sim_time": True},
-    }
-
-
-def write_params_file(path: Path, params: ParameterSet, node: str, namespace: str, overrides: dict) -> Path:
-    """One node's parameters file: config/*.yaml merged as the node reads them, plus this run's
-    overrides, keyed by the node's full name (so it applies inside a namespace too)."""
-    values = {**params.node(node), **overrides}
-    nested: dict = {}
-    for key, value in values.items():
-        *parents, leaf = key.split(".")
-        level = nested
-        for part in parents:
-            level = level.setdefault(part, {})
-        level[leaf] = list(value) if isinstance(value, tuple) else value
-    path.write_text(yaml.safe_dump({f"{namespace}/{node}": {"ros__parameters": nested}}, sort_keys=False))
-    return path
-
-
 def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, duration_s: float | None = None,
                   *, real_time: bool = False, vehicles: int = 1, log_dir: Path | None = None,
                   domain_id: int | None = None, localhost_only: bool = True, progress: bool = True,
@@ -151,8 +112,6 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
     # Fast DDS publishes from the calling thread: a lockstep hop costs one thread switch less
     # (measured: real-time factor 3.4 instead of 2.2 on the 20 s figure-8).
     env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
-    namespaces = [""] if vehicles == 1 else [f"/uav{i + 1}" for i in range(vehicles)]
-    parameter_set = ParameterSet(config_dir)
     ros_keys = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION", "RMW_FASTRTPS_PUBLICATION_MODE")
     saved_env = {key: os.environ.get(key) for key in ros_keys}
     for key in ros_keys:  # this process joins the graph's domain for the monitor (restored at the end)
@@ -167,15 +126,12 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
 
     t0 = time.monotonic()
     timing = setup.timing
-    extra_processes = []
     if record is not None:
         record = Path(record)
         if record.exists():
             raise ConfigFileError(f"record: {record} exists already (one file per run)")
         record.parent.mkdir(parents=True, exist_ok=True)
-        extra_processes.append(("recorder", [sys.executable, "-m", "rfpid_bringup.recorder_node", *ros_args(
-            params={"output": str(record.resolve()), "use_sim_time": True,
-                    "metadata_json": json.dumps(recording_metadata(setup, real_time, vehicles))})]))
+    graph = graph_nodes(setup, real_time=real_time, vehicles=vehicles, record=record)
     n_ticks = int(round(setup.duration_s / timing.tick_s))
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -184,35 +140,31 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
     if record is not None:
         from std_msgs.msg import UInt64
 
-        from rfpid_sim.ros_node_support import LATCHED
+        from rfpid_common.ros_node_support import LATCHED
 
         def on_recorded(msg) -> None:
             if msg.data != recorded["count"]:
                 recorded.update(count=msg.data, changed=time.monotonic())
         node.create_subscription(UInt64, "/recorder/recorded", on_recorded, LATCHED)
     monitors = [FlightMonitor(node, ns, tick_ns(timing.attitude_rate_hz), timing.ticks_per_position_update)
-                for ns in namespaces]
+                for ns in namespaces(vehicles)]
     from rclpy.experimental import EventsExecutor
 
     executor = _Spinner(EventsExecutor(context=context))
     executor.executor.add_node(node)
     try:
         with ProcessGroup(log_dir, env=env) as group:
-            params_files = {}
-            for i, ns in enumerate(namespaces):
-                for name, overrides in run_overrides(setup, real_time, i, len(extra_processes)).items():
-                    params_files[ns, name] = write_params_file(
-                        log_dir / f"{_proc_name(name, ns)}.params.yaml", parameter_set, name, ns, overrides)
-                for name in ("trajectory", "position_loop", "attitude_loop"):
-                    group.start(_proc_name(name, ns), _node_argv(name, ns, [str(params_files[ns, name])]))
-            for name, argv in extra_processes:
-                group.start(name, argv)
+            argvs = [(gn, _node_argv(gn, gn.write_params_file(log_dir))) for gn in graph]
+            for graph_node, argv in argvs:
+                if not graph_node.starts_last:
+                    group.start(graph_node.process_name, argv)
             _wait(executor, group, lambda: all(m.connected() for m in monitors), startup_timeout_s,
                   "the graph did not connect")
             if on_group is not None:
                 on_group(group, env)
-            for ns in namespaces:
-                group.start(_proc_name("plant", ns), _node_argv("plant", ns, [str(params_files[ns, "plant"])]))
+            for graph_node, argv in argvs:
+                if graph_node.starts_last:
+                    group.start(graph_node.process_name, argv)
             _fly(executor, group, monitors, n_ticks, progress, stall_timeout_s, real_time)
             results = []
             for m in monitors:
@@ -264,40 +216,6 @@ class _Spinner:
         self.executor.shutdown()
 
 
-def recording_metadata(setup: RunSetup, real_time: bool, vehicles: int) -> dict[str, str]:
-    """The ``rfpid`` metadata record of a launched run: what ``rfpid analyze`` needs, the
-    configuration as the nodes read it, and the code version."""
-    limits = actuator_limits(setup)
-    config = "\n".join(f"# {path.name}\n{path.read_text()}" for path in sorted(Path(setup.config_dir).glob("*.yaml")))
-    return {
-        "case": setup.case, "controller": setup.controller, "seed": str(setup.seed),
-        "duration_s": repr(setup.duration_s), "mode": "real_time" if real_time else "lockstep",
-        "vehicles": str(vehicles), "tick_ns": str(tick_ns(setup.timing.attitude_rate_hz)),
-        "rotor_speed_max_radps": repr(limits.rotor_speed_max_radps), "thrust_min_n": repr(limits.thrust_min_n),
-        "thrust_max_n": repr(limits.thrust_max_n), "hover_rotor_speed_radps": repr(limits.hover_rotor_speed_radps),
-        "config_dir": str(Path(setup.config_dir).resolve()), "config_yaml": config,
-        "code_version": code_version(), "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-    }
-
-
-def code_version() -> str:
-    """``rfpid <package version>`` plus ``git describe`` of the source tree when there is one."""
-    from importlib import metadata
-
-    try:
-        version = metadata.version("rfpid_bringup")
-    except metadata.PackageNotFoundError:
-        version = "source"
-    import subprocess
-
-    try:
-        described = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True,
-                                   timeout=5, cwd=Path(__file__).resolve().parent).stdout.strip()
-    except (OSError, subprocess.TimeoutExpired):
-        described = ""
-    return f"rfpid {version}" + (f" ({described})" if described else "")
-
-
 def default_recording(case: str, controller: str, seed: int, folder: Path = Path("runs")) -> Path:
     """runs/<UTC time>_<case>_<controller>_seed<N>.mcap"""
     return folder / f"{time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())}_{case}_{controller}_seed{seed}.mcap"
@@ -313,12 +231,9 @@ class group_without:
         return [e for e in self.group.exited() if e.name != self.name]
 
 
-def _proc_name(name: str, ns: str) -> str:
-    return f"{ns.strip('/')}.{name}" if ns else name
-
-
-def _node_argv(name: str, ns: str, params_files: list[str]) -> list[str]:
-    return [sys.executable, "-m", NODE_MODULES[name], *ros_args(params_files=params_files, namespace=ns or None)]
+def _node_argv(node: GraphNode, params_file: Path) -> list[str]:
+    return [sys.executable, "-m", node.executable.module,
+            *ros_args(params_files=[str(params_file)], namespace=node.namespace or None)]
 
 
 def _check_group(group: ProcessGroup) -> None:
@@ -360,8 +275,6 @@ def print_launch(result: LaunchResult, as_json: bool) -> None:
     if as_json:
         print(json.dumps(summaries[0] if len(summaries) == 1 else {"vehicles": summaries}))
         return
-    from rfpid_bringup.cli import print_summary
-
     for s in summaries:
         if len(summaries) > 1:
             print(f"vehicle {s['namespace']}:")

@@ -16,12 +16,12 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+from rfpid_common.parameter_spec import ParamSpec, parse_params
+from rfpid_common.state_estimate import StateEstimate
 from rfpid_control.pid_axis import PidAxis
 from rfpid_control.position_loop import AttitudeSetpoint
-from rfpid_sim.parameter_spec import ParamSpec, parse_params
 from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.rotor_mixing import RotorMixer
-from rfpid_sim.state_estimate import StateEstimate
 
 SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("angle_kp", (10.0, 10.0, 3.0), "angle P gain K_Theta for roll, pitch, yaw (eq. 15) [1/s]", lo=0.0, hi=1000.0, length=3),

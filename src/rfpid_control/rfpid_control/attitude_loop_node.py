@@ -26,14 +26,14 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from rfpid_common.parameter_spec import ParamSpec
+from rfpid_common.ros_interface import ROTOR_NAMES, fill_joint_state, odometry_estimate, tick_ns, tick_of
+from rfpid_common.ros_node_support import RELIABLE, CountedWarning, SpecParameters, TickInbox, run_node
 from rfpid_control import attitude_loop
 from rfpid_control.attitude_loop import AttitudeLoop, AttitudeLoopConfig
 from rfpid_control.position_loop import AttitudeSetpoint
 from rfpid_sim import quadrotor_params, sim_timing
-from rfpid_sim.parameter_spec import ParamSpec
 from rfpid_sim.quadrotor_params import QuadrotorParams
-from rfpid_sim.ros_interface import ROTOR_NAMES, fill_joint_state, odometry_estimate, tick_ns, tick_of
-from rfpid_sim.ros_node_support import RELIABLE, CountedWarning, SpecParameters, TickInbox, run_node
 from rfpid_sim.sim_timing import SimTiming
 
 NODE_SPECS: tuple[ParamSpec, ...] = (

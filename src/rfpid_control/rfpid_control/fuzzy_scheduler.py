@@ -66,8 +66,8 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
+from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_section, renamed_section
 from rfpid_control.membership import as_trapezoid, trapezoid, trapezoid_grid
-from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_section, renamed_section
 
 INPUTS = ("e", "ec")
 OUTPUTS = ("kp0", "ki0", "kd0")

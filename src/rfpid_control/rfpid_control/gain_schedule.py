@@ -25,11 +25,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_params, renamed_section
 from rfpid_control.fuzzy_scheduler import FuzzyGainScheduler, FuzzySchedulerConfig, RuleBase, load_rule_base
 from rfpid_control.fuzzy_scheduler import SPECS as FUZZY_SPECS
 from rfpid_control.rbf_compensator import SPECS as RBF_SPECS
 from rfpid_control.rbf_compensator import RbfConfig, RbfGainCompensator
-from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_params, renamed_section
 
 CONTROLLERS = ("pid", "fpid", "rfpid")
 LOOPS = ("position", "velocity")

@@ -29,10 +29,10 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Any, Callable, Mapping
 
+from rfpid_common.parameter_spec import ParamSpec, parse_params
+from rfpid_common.state_estimate import StateEstimate, euler_to_quaternion, quaternion_to_euler
 from rfpid_control.pid_axis import PidAxis
-from rfpid_sim.parameter_spec import ParamSpec, parse_params
 from rfpid_sim.quadrotor_params import QuadrotorParams
-from rfpid_sim.state_estimate import StateEstimate, euler_to_quaternion, quaternion_to_euler
 
 SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("position_kp", (3.0, 3.0, 3.0), "position PID kp per axis x, y, z (eq. 10, 13) [1/s]", lo=0.0, hi=100.0, length=3),

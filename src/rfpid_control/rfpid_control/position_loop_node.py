@@ -36,19 +36,20 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from rfpid_common.config_files import default_config_dir
+from rfpid_common.parameter_spec import ConfigError, ParamSpec
+from rfpid_common.ros_interface import (AXES, cdr_tick, fill_joint_state, odometry_estimate, reference_point,
+                                        set_stamp, tick_ns)
+from rfpid_common.ros_node_support import RELIABLE, CountedWarning, SpecParameters, StartupError, TickInbox, run_node
 from rfpid_control import gain_schedule, position_loop
 from rfpid_control.gain_schedule import GainScheduleConfig, build_schedules, load_rule_bases
 from rfpid_control.position_loop import AttitudeSetpoint, PositionLoop, PositionLoopConfig
 from rfpid_sim import quadrotor_params, sim_timing
-from rfpid_sim.parameter_spec import ConfigError, ParamSpec
 from rfpid_sim.quadrotor_params import QuadrotorParams
-from rfpid_sim.ros_interface import (AXES, cdr_tick, fill_joint_state, odometry_estimate, reference_point,
-                                     set_stamp, tick_ns)
-from rfpid_sim.ros_node_support import RELIABLE, CountedWarning, SpecParameters, StartupError, TickInbox, run_node
 from rfpid_sim.sim_timing import SimTiming
 
 NODE_SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec("config_dir", "", "folder that relative file parameters (fuzzy.rules_file) are taken from; empty: the working directory"),
+    ParamSpec("config_dir", "", "folder that relative file parameters (fuzzy.rules_file) are taken from; empty: the installed config (ament index)"),
     ParamSpec("seed", 0, "run seed: fixes the RBF networks' initial centres with rbf.seed", lo=0, hi=2**31 - 1),
     ParamSpec("real_time", False, "use the newest inputs instead of waiting for each tick's"),
     ParamSpec("odometry_timeout_s", 0.1, "real time: odometry older than this freezes the loop [s]", lo=0.001, hi=60.0),
@@ -75,7 +76,7 @@ class PositionLoopNode(Node):
         self.loop = PositionLoop(PositionLoopConfig.from_params(v), self.airframe, 1.0 / self.timing.position_rate_hz)
         schedule = GainScheduleConfig.from_params(v)
         try:
-            rule_bases = load_rule_bases(schedule, v["config_dir"] or ".")
+            rule_bases = load_rule_bases(schedule, v["config_dir"] or default_config_dir())
         except ConfigError as err:
             raise StartupError(f"position_loop: {err}") from None
         self.schedules = build_schedules(schedule, rule_bases, self.loop, v["seed"])

@@ -144,7 +144,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_section, renamed_section
+from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_section, renamed_section
 
 N_INPUTS = 5  # eq. (26): p, i, d, e, y_out
 

@@ -1,5 +1,6 @@
 """rfpid_sim: the quadrotor plant of the paper (eq. 1-5) and its ROS 2 node.
 
-Core modules (no rclpy): parameter_spec, quadrotor_params, rotor_mixing,
-air_drag, quadrotor_plant, flight_envelope.
+Core modules (no rclpy): quadrotor_params, rotor_mixing (eq. 3), air_drag,
+quadrotor_plant (eq. 1-2, 4-5), flight_envelope, sim_timing.
+Node: plant_node (``rfpid_plant``).
 """

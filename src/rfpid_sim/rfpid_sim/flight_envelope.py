@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_params
+from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_params
 from rfpid_sim.quadrotor_plant import QuadrotorPlant
 
 SPECS: tuple[ParamSpec, ...] = (

@@ -1,7 +1,7 @@
 """Plant simulator node: owns sim time, publishes the vehicle's state, applies rotor commands.
 
 Thin adapter over :class:`rfpid_sim.quadrotor_plant.QuadrotorPlant` (topics and
-units: :mod:`rfpid_sim.ros_interface`).
+units: :mod:`rfpid_common.ros_interface`).
 
 Lockstep (default): the plant publishes ``/clock``, ``odom``, ``imu`` and
 ``rotor_speeds`` for tick k, then waits for the ``rotor_command`` stamped k;
@@ -39,13 +39,13 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 
+from rfpid_common.parameter_spec import ParamSpec
+from rfpid_common.ros_interface import ROTOR_NAMES, fill_joint_state, fill_odometry, set_stamp, tick_ns, tick_of
+from rfpid_common.ros_node_support import LATCHED, RELIABLE, CountedWarning, SpecParameters, run_node
 from rfpid_sim import flight_envelope, quadrotor_params, sim_timing
 from rfpid_sim.flight_envelope import FlightEnvelope
-from rfpid_sim.parameter_spec import ParamSpec
 from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.quadrotor_plant import QuadrotorPlant
-from rfpid_sim.ros_interface import ROTOR_NAMES, fill_joint_state, fill_odometry, set_stamp, tick_ns, tick_of
-from rfpid_sim.ros_node_support import LATCHED, RELIABLE, CountedWarning, SpecParameters, run_node
 from rfpid_sim.sim_timing import SimTiming
 
 NODE_SPECS: tuple[ParamSpec, ...] = (

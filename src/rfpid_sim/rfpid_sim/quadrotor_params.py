@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_params
+from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_params
 
 SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("mass_kg", 1.4, "vehicle mass m [kg] (Table 2 says 15 kg, which cannot hover: F450 mass used)", lo=0.0, lo_open=True, hi=100.0),

@@ -39,10 +39,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rfpid_common.state_estimate import StateEstimate, euler_to_quaternion, quaternion_to_euler, rotate_to_body
 from rfpid_sim.air_drag import DragSchedule
 from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.rotor_mixing import ROTOR_SPIN, RotorMixer
-from rfpid_sim.state_estimate import StateEstimate, euler_to_quaternion, quaternion_to_euler, rotate_to_body
 
 STATE_SIZE = 17
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_params
+from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_params
 
 SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("physics_rate_hz", 1000.0, "plant RK4 integration rate [Hz]", lo=1.0, hi=1.0e5),

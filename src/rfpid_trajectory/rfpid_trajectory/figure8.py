@@ -16,7 +16,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from rfpid_sim.parameter_spec import ParamSpec, parse_section
+from rfpid_common.parameter_spec import ParamSpec, parse_section
 
 from .reference import ReferenceSample, Route
 

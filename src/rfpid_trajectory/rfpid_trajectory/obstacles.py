@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from rfpid_sim.parameter_spec import ConfigError
+from rfpid_common.parameter_spec import ConfigError
 
 
 @dataclass(frozen=True, eq=False)

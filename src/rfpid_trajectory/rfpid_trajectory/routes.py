@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Mapping
 
-from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_params
+from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_params
 
 from . import figure8, saddle, takeoff, urban
 from .figure8 import Figure8Config, Figure8Route

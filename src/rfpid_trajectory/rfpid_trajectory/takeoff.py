@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rfpid_sim.parameter_spec import ParamSpec
+from rfpid_common.parameter_spec import ParamSpec
 
 from .reference import ReferenceSample, Route
 

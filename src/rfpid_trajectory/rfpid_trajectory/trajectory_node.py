@@ -23,16 +23,17 @@ from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
+from rfpid_common.config_files import default_config_dir
+from rfpid_common.parameter_spec import ConfigError, ParamSpec, select
+from rfpid_common.ros_interface import cdr_tick, fill_reference, tick_ns
+from rfpid_common.ros_node_support import LATCHED, RELIABLE, SpecParameters, StartupError, run_node
 from rfpid_sim import quadrotor_params, sim_timing
-from rfpid_sim.parameter_spec import ConfigError, ParamSpec, select
-from rfpid_sim.ros_interface import cdr_tick, fill_reference, tick_ns
-from rfpid_sim.ros_node_support import LATCHED, RELIABLE, SpecParameters, StartupError, run_node
 from rfpid_sim.sim_timing import SimTiming
 from rfpid_trajectory import routes
 
 NODE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("case", "figure8", "route: figure8 (eq. 28), saddle (eq. 29) or urban", choices=routes.CASES),
-    ParamSpec("config_dir", "", "folder that relative file parameters (urban.obstacles_file) are taken from; empty: the working directory"),
+    ParamSpec("config_dir", "", "folder that relative file parameters (urban.obstacles_file) are taken from; empty: the installed config (ament index)"),
     ParamSpec("lookahead_ticks", 25, "how many ticks of reference are streamed ahead of the odometry", lo=1, hi=100000),
     ParamSpec("path_points", 2000, "samples of the route in the latched nav_msgs/Path", lo=2, hi=1000000),
 )
@@ -46,7 +47,7 @@ class TrajectoryNode(Node):
         v = self.params.values
         self.timing = SimTiming.from_params(v)
         try:
-            self.route = routes.make_route(v["case"], select(v, routes.SPECS), Path(v["config_dir"] or "."))
+            self.route = routes.make_route(v["case"], select(v, routes.SPECS), Path(v["config_dir"] or default_config_dir()))
         except ConfigError as err:
             raise StartupError(f"trajectory: {err}") from None
         self.tick_ns = tick_ns(self.timing.attitude_rate_hz)

@@ -24,7 +24,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from rfpid_sim.parameter_spec import ParamSpec, parse_section
+from rfpid_common.parameter_spec import ParamSpec, parse_section
 
 from .obstacles import ObstacleMap, load_obstacle_map
 from .planner import PlanningError, plan_waypoints

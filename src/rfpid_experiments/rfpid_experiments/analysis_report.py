@@ -25,10 +25,10 @@ from collections import OrderedDict
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-from rfpid_bringup import flight_plots
-from rfpid_bringup.flight_metrics import EULER_NAMES
-from rfpid_bringup.flight_plots import controller_order, display_name
-from rfpid_bringup.run_analysis import RecordedFlight, analyze
+from rfpid_experiments import flight_plots
+from rfpid_experiments.flight_metrics import EULER_NAMES
+from rfpid_experiments.flight_plots import controller_order, display_name
+from rfpid_experiments.run_analysis import RecordedFlight, analyze
 from rfpid_trajectory.routes import CASES
 
 CASE_ORDER = CASES
@@ -343,7 +343,7 @@ def write_report(flights: Sequence[RecordedFlight], out_dir: str | Path,
                  analyses: Sequence[dict] | None = None) -> dict[str, Any]:
     """Write ``report.md``, ``analysis.json`` and the PNG figures of every case into ``out_dir``.
 
-    ``analyses``: :func:`~rfpid_bringup.run_analysis.analyze` of each flight, computed if None.
+    ``analyses``: :func:`~rfpid_experiments.run_analysis.analyze` of each flight, computed if None.
     Returns ``{"report": path, "json": path, "figures": [paths]}``; links in the report are relative."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

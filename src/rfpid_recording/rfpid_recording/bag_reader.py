@@ -1,13 +1,13 @@
 """Reading a recorded run: messages in log-time order and the file's summary (no rclpy).
 
-Works on our files (:mod:`rfpid_bringup.mcap_writer`) and on any rosbag2 MCAP
+Works on our files (:mod:`rfpid_recording.mcap_writer`) and on any rosbag2 MCAP
 file (profile ``ros2``, schemas ``ros2msg``, messages ``cdr``): it relies on the
 MCAP summary section (chunk indexes, statistics, metadata index) that both
 write. Messages come out as raw CDR, exactly the bytes that were recorded.
 
 Every problem with the file is a :class:`BagError` (a ``ValueError``) whose
 message is one line naming the file and what is wrong: missing, not MCAP
-(:class:`BagNotMcapError`, also an :class:`~rfpid_bringup.mcap_recovery.NotMcapError`),
+(:class:`BagNotMcapError`, also an :class:`~rfpid_recording.mcap_recovery.NotMcapError`),
 cut short (:class:`TruncatedBagError`, e.g. a recorder killed with SIGKILL:
 ``rfpid recover`` rebuilds it) or damaged inside. The checks on header and
 footer are made when :func:`read_messages` or :func:`open_summary` is called,
@@ -23,7 +23,7 @@ from typing import Iterable, Iterator
 
 from mcap.reader import make_reader
 
-from rfpid_bringup.mcap_recovery import MAGIC, NotMcapError
+from rfpid_recording.mcap_recovery import MAGIC, NotMcapError
 
 _FOOTER_RECORD_SIZE = 1 + 8 + 8 + 8 + 4  # opcode, length, summary start, summary offset start, crc
 

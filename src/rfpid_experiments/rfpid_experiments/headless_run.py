@@ -13,7 +13,7 @@ node graph reproduces it message by message:
 5. the flight envelope is checked; a violation ends the run with its reason.
 
 The controllers see the plant only through its odometry
-(:class:`~rfpid_sim.state_estimate.StateEstimate`), exactly as the nodes do.
+(:class:`~rfpid_common.state_estimate.StateEstimate`), exactly as the nodes do.
 """
 
 from __future__ import annotations
@@ -25,16 +25,16 @@ from typing import Any, Callable
 
 import numpy as np
 
-from rfpid_bringup.config_files import ConfigFileError, ParameterSet
-from rfpid_bringup.flight_metrics import METRIC_KEYS, ActuatorLimits, FlightSamples, compute_metrics
+from rfpid_common.config_files import ConfigFileError, ParameterSet
+from rfpid_common.parameter_spec import ConfigError, reject_unknown, select
 from rfpid_control import attitude_loop, gain_schedule, position_loop
 from rfpid_control.attitude_loop import AttitudeLoop, AttitudeLoopConfig
 from rfpid_control.fuzzy_scheduler import RuleBase
 from rfpid_control.gain_schedule import CONTROLLERS, GainScheduleConfig, build_schedules, load_rule_bases
 from rfpid_control.position_loop import PositionLoop, PositionLoopConfig
+from rfpid_experiments.flight_metrics import METRIC_KEYS, ActuatorLimits, FlightSamples, compute_metrics
 from rfpid_sim import flight_envelope, quadrotor_params, sim_timing
 from rfpid_sim.flight_envelope import FlightEnvelope
-from rfpid_sim.parameter_spec import ConfigError, reject_unknown, select
 from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.quadrotor_plant import QuadrotorPlant
 from rfpid_sim.sim_timing import SimTiming

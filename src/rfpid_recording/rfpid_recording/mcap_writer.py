@@ -50,7 +50,7 @@ from typing import Any, Mapping
 import yaml
 from mcap.writer import CompressionType, Writer
 
-from rfpid_bringup.message_definitions import definition_text, full_type_name, type_hash
+from rfpid_recording.message_definitions import definition_text, full_type_name, type_hash
 
 ROS_DISTRO = "jazzy"
 BAG_METADATA_VERSION = 9  # rosbag2_storage BagMetadata version of Jazzy

@@ -15,7 +15,7 @@ from typing import Any, Callable, Mapping, TypeVar
 
 import yaml
 
-from rfpid_sim.parameter_spec import ConfigError, flatten
+from rfpid_common.parameter_spec import ConfigError, flatten
 
 T = TypeVar("T")
 
@@ -27,12 +27,31 @@ class ConfigFileError(Exception):
     """A configuration file is missing, malformed or holds a refused value."""
 
 
+CONFIG_PACKAGE = "rfpid_bringup"  # the package that installs config/ as share/rfpid_bringup/config
+
+
 def default_config_dir() -> Path:
-    """``$RFPID_CONFIG_DIR``, else the installed share/rfpid_bringup/config, else the source tree's config/."""
+    """Where the parameter files are, first match wins.
+
+    1. ``$RFPID_CONFIG_DIR``;
+    2. ``share/rfpid_bringup/config`` of the ament index (``AMENT_PREFIX_PATH``, set by a sourced
+       ``install/setup.bash`` or a ROS 2 install);
+    3. ``share/rfpid_bringup/config`` of this Python's prefix (the venv pip installed into);
+    4. ``config/`` of the source tree this file lies in.
+    """
     env = os.environ.get("RFPID_CONFIG_DIR")
     if env:
         return Path(env)
-    installed = Path(sys.prefix) / "share" / "rfpid_bringup" / "config"
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    except ImportError:  # ament_index_python comes with rclpy; a core-only install may lack it
+        pass
+    else:
+        try:
+            return Path(get_package_share_directory(CONFIG_PACKAGE)) / "config"
+        except (PackageNotFoundError, OSError):  # not indexed, or AMENT_PREFIX_PATH unset
+            pass
+    installed = Path(sys.prefix) / "share" / CONFIG_PACKAGE / "config"
     if installed.is_dir():
         return installed
     return Path(__file__).resolve().parents[3] / "config"

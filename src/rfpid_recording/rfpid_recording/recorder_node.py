@@ -1,6 +1,6 @@
 """The ``recorder`` node: every message of a run into one MCAP file, like ``ros2 bag record``.
 
-Run it as ``python -m rfpid_bringup.recorder_node --ros-args -p output:=run.mcap
+Run it as ``python -m rfpid_recording.recorder_node --ros-args -p output:=run.mcap
 -p use_sim_time:=true [-p 'topics:=["/clock", "/uav/odom"]'] [-p 'metadata_json:="{\"seed\": 3}"']``
 (rcl reads each ``-p`` value as YAML, so the JSON text must be a double-quoted
 YAML string; :func:`rfpid_bringup.process_supervisor.ros_args` writes it so),
@@ -22,7 +22,7 @@ or in-process with ``rfpid record``. Parameters (:data:`RECORDER_SPECS`, plus ``
     chunk reaches the OS (log time, and wall time by a steady-clock timer), so a
     recorder killed with SIGKILL loses at most that much (``rfpid recover``).
 ``discovery_interval_s`` (default 0.5), ``qos_depth`` (default 10000, as deep as the
-    publishers' history: :data:`rfpid_sim.ros_node_support.STREAM_HISTORY_DEPTH`), ``stats_interval_s`` (default 0.5)
+    publishers' history: :data:`rfpid_common.ros_node_support.STREAM_HISTORY_DEPTH`), ``stats_interval_s`` (default 0.5)
     How often the graph is re-checked for topics not subscribed yet; history
     depth of every subscription; period of ``~/recorded``.
 
@@ -45,7 +45,7 @@ Log time is sim time, taken from the message itself where it carries one:
   before the first one, the node clock (sim time 0 with ``use_sim_time:=true``,
   wall time otherwise).
 
-The stamp is decoded from the bytes (:func:`rfpid_sim.ros_interface.leading_stamp_ns`): after the
+The stamp is decoded from the bytes (:func:`rfpid_common.ros_interface.leading_stamp_ns`): after the
 4-byte CDR encapsulation header, a ``builtin_interfaces/Time`` that starts a
 message is an int32 ``sec`` and a uint32 ``nanosec`` at offsets 4 and 8 (they
 are 4-byte aligned from the start of the payload, so no padding), in the byte
@@ -83,7 +83,6 @@ the recorder loses messages on its keep-last queues, as with rosbag2.
 from __future__ import annotations
 
 import json
-import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -100,11 +99,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Bool, UInt64
 
-from rfpid_bringup.mcap_writer import COMPRESSIONS, OfferedQos, Rosbag2McapWriter, qos_profiles_yaml
-from rfpid_bringup.message_definitions import DefinitionNotFoundError, definition_text, full_type_name, message_class
-from rfpid_sim.parameter_spec import ConfigError, ParamSpec, parse_params
-from rfpid_sim.ros_interface import leading_stamp_ns
-from rfpid_sim.ros_node_support import LATCHED, STREAM_HISTORY_DEPTH
+from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_params
+from rfpid_common.ros_interface import leading_stamp_ns
+from rfpid_common.ros_node_support import LATCHED, STREAM_HISTORY_DEPTH, StopFlag
+from rfpid_recording.mcap_writer import COMPRESSIONS, OfferedQos, Rosbag2McapWriter, qos_profiles_yaml
+from rfpid_recording.message_definitions import DefinitionNotFoundError, definition_text, full_type_name, message_class
 
 NODE_NAME = "recorder"
 CLOCK_TOPIC = "/clock"
@@ -234,7 +233,7 @@ def _hidden(topic: str) -> bool:
 
 class Recorder(Node):
     """The recorder node. Parameters come from the command line or ``parameter_overrides``;
-    a refused one raises :class:`~rfpid_sim.parameter_spec.ConfigError` (before the file is created)."""
+    a refused one raises :class:`~rfpid_common.parameter_spec.ConfigError` (before the file is created)."""
 
     def __init__(self, **node_kwargs):
         super().__init__(NODE_NAME, **node_kwargs)
@@ -393,30 +392,6 @@ class Recorder(Node):
 
 
 # --------------------------------------------------------------------- running
-
-
-class StopFlag:
-    """Set by SIGINT/SIGTERM (installed with :meth:`install`); the second signal sets ``hurry``."""
-
-    def __init__(self):
-        self.stop = False
-        self.hurry = False
-        self._previous: dict[int, Any] = {}
-
-    def _handler(self, signum, frame) -> None:
-        if self.stop:
-            self.hurry = True
-        self.stop = True
-
-    def install(self) -> StopFlag:
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            self._previous[signum] = signal.signal(signum, self._handler)
-        return self
-
-    def restore(self) -> None:
-        for signum, handler in self._previous.items():
-            signal.signal(signum, handler)
-        self._previous.clear()
 
 
 def spin_until_stopped(recorder: Recorder, stop: StopFlag) -> None:

@@ -1,6 +1,6 @@
 """PNG figures of recorded flights of one case, after the paper's Figs. 8–15 (matplotlib, Agg).
 
-Each function takes the :class:`~rfpid_bringup.run_analysis.RecordedFlight` s
+Each function takes the :class:`~rfpid_experiments.run_analysis.RecordedFlight` s
 of one case (one or several controllers, one or several seeds each) and an
 output path, draws, saves a PNG and returns its path (None when there is
 nothing to draw):
@@ -38,8 +38,8 @@ from matplotlib.patches import Rectangle
 from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-from rfpid_bringup.flight_metrics import EULER_NAMES, attitude_error_rad
-from rfpid_bringup.run_analysis import ATTITUDE_SPLIT_S, GAIN_NAMES, RecordedFlight
+from rfpid_experiments.flight_metrics import EULER_NAMES, attitude_error_rad
+from rfpid_experiments.run_analysis import ATTITUDE_SPLIT_S, GAIN_NAMES, RecordedFlight
 
 KNOWN_COLOURS = {"pid": "#1f77b4", "fpid": "#ff7f0e", "rfpid": "#2ca02c"}
 _SPARE_COLOURS = ("#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f")

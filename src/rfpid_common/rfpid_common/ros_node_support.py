@@ -17,6 +17,7 @@ nodes spin it with ``spin_once(timeout_sec=...)`` in a loop.
 from __future__ import annotations
 
 import math
+import signal
 import sys
 from collections import OrderedDict
 from typing import Any, Callable, Iterable
@@ -26,8 +27,9 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
-from rfpid_sim.parameter_spec import ConfigError, ParamSpec
+from rfpid_common.parameter_spec import ConfigError, ParamSpec
 
 # Every per-tick stream is reliable and keeps STREAM_HISTORY_DEPTH samples on the publisher side.
 # A sample whose first delivery fails (a reader's shared-memory port or socket buffer full while
@@ -188,36 +190,68 @@ class CountedWarning:
         return f"{self.what}: {self.count}"
 
 
-def spin(node: Node) -> None:
-    """Spin ``node`` on the EventsExecutor (with the timeout loop this wheel needs)."""
+class StopFlag:
+    """Set by SIGINT/SIGTERM (installed with :meth:`install`); the second signal sets ``hurry``."""
+
+    def __init__(self):
+        self.stop = False
+        self.hurry = False
+        self._previous: dict[int, Any] = {}
+
+    def _handler(self, signum, frame) -> None:
+        if self.stop:
+            self.hurry = True
+        self.stop = True
+
+    def install(self) -> StopFlag:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            self._previous[signum] = signal.signal(signum, self._handler)
+        return self
+
+    def restore(self) -> None:
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+        self._previous.clear()
+
+
+def spin(node: Node, stop: StopFlag) -> None:
+    """Spin ``node`` on the EventsExecutor (with the timeout loop this wheel needs) until ``stop``."""
     from rclpy.experimental import EventsExecutor
 
     executor = EventsExecutor()
     executor.add_node(node)
     try:
-        while rclpy.ok():
+        while not stop.stop and rclpy.ok():
             executor.spin_once(timeout_sec=0.2)
     finally:
         executor.remove_node(node)
+        executor.shutdown()
 
 
 def run_node(factory: Callable[[list[str] | None], Node], args: list[str] | None = None) -> int:
-    """``main()`` of a node: init, build (a StartupError is one line and exit 2), spin, clean shutdown."""
-    rclpy.init(args=args)
+    """``main()`` of a node: init, build (a StartupError is one line and exit 2), spin, clean shutdown.
+
+    SIGINT and SIGTERM end the spin (rclpy's own handlers are off: they would shut the context
+    down first), then the node's ``close()`` runs while the context is still up (the plant
+    publishes its last status there), and the node exits 0 without a traceback.
+    """
+    stop = StopFlag().install()  # before init: a signal during start-up still ends cleanly
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         node = factory(args)
-        spin(node)
+        spin(node, stop)
     except StartupError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:
         pass
     finally:
         if node is not None:
             close = getattr(node, "close", None)
-            if close is not None:
+            if close is not None and rclpy.ok():
                 close()
             node.destroy_node()
         rclpy.try_shutdown()
+        stop.restore()
     return 0

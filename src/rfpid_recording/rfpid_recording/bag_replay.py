@@ -1,7 +1,7 @@
 """Replay a recorded run onto the graph, like ``ros2 bag play`` (node ``bag_replay``).
 
 :func:`replay` reads an MCAP file (ours or any rosbag2 MCAP file) with
-:mod:`rfpid_bringup.bag_reader`, creates one publisher per recorded topic with
+:mod:`rfpid_recording.bag_reader`, creates one publisher per recorded topic with
 the recorded type and the QoS recorded in ``offered_qos_profiles``, and
 publishes the recorded CDR bytes unchanged, in log-time order.
 
@@ -56,10 +56,10 @@ from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from rfpid_bringup.bag_reader import BagError, open_summary, read_messages
-from rfpid_bringup.message_definitions import full_type_name, message_class, type_hash
-from rfpid_bringup.recorder_node import CLOCK_TOPIC
-from rfpid_sim.ros_node_support import RELIABLE, STREAM_HISTORY_DEPTH
+from rfpid_common.ros_node_support import RELIABLE, STREAM_HISTORY_DEPTH
+from rfpid_recording.bag_reader import BagError, open_summary, read_messages
+from rfpid_recording.message_definitions import full_type_name, message_class, type_hash
+from rfpid_recording.recorder_node import CLOCK_TOPIC
 
 NODE_NAME = "bag_replay"
 VOLATILE_DEPTH = STREAM_HISTORY_DEPTH  # as deep as the graph's own streams

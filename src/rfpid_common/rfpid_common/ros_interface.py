@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rfpid_sim.state_estimate import StateEstimate
+from rfpid_common.state_estimate import StateEstimate
 
 ROTOR_NAMES = ("rotor_1", "rotor_2", "rotor_3", "rotor_4")
 AXES = ("x", "y", "z")

@@ -38,21 +38,21 @@ from typing import BinaryIO, Iterator
 
 from mcap.opcode import Opcode
 from mcap.records import (
-    Attachment,
-    Channel,
-    Chunk,
-    DataEnd,
-    Footer,
-    Header,
-    McapRecord,
-    Message,
-    Metadata,
-    Schema,
-)
+                          Attachment,
+                          Channel,
+                          Chunk,
+                          DataEnd,
+                          Footer,
+                          Header,
+                          McapRecord,
+                          Message,
+                          Metadata,
+                          Schema,
+                          )
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import Writer
 
-from rfpid_bringup.mcap_writer import COMPRESSION_TYPES
+from rfpid_recording.mcap_writer import COMPRESSION_TYPES
 
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD_PREFIX = struct.Struct("<BQ")  # opcode, body length

@@ -1,12 +1,12 @@
 """A recorded flight, read back from its MCAP file, and its metrics (no rclpy).
 
 :func:`load_flight` rebuilds from the recording alone the
-:class:`~rfpid_bringup.flight_metrics.FlightSamples` that ``rfpid run`` logs
-in :mod:`~rfpid_bringup.headless_run`, tick by tick, so that
-:func:`analyze` reuses :func:`~rfpid_bringup.flight_metrics.compute_metrics`
+:class:`~rfpid_experiments.flight_metrics.FlightSamples` that ``rfpid run`` logs
+in :mod:`~rfpid_experiments.headless_run`, tick by tick, so that
+:func:`analyze` reuses :func:`~rfpid_experiments.flight_metrics.compute_metrics`
 and a recording of a flight gives the numbers of ``rfpid run --json`` for
 that flight. Sample k of the recording (the lockstep tick of stamp
-``k · tick_ns``, :func:`rfpid_sim.ros_interface.tick_of`) holds:
+``k · tick_ns``, :func:`rfpid_common.ros_interface.tick_of`) holds:
 
 * ``odom`` at tick k: position and Euler angles (the attitude from the same
   ``quaternion_to_euler`` as the controllers);
@@ -32,7 +32,7 @@ Metadata: the launcher's ``rfpid`` metadata record, string key/values. The
 keys of :data:`REQUIRED_METADATA` must be present; ``status`` may be absent
 (status then reads ``"unknown"``), ``config_yaml`` is optional.
 
-Every problem with the input is a :class:`~rfpid_bringup.config_files.ConfigFileError`
+Every problem with the input is a :class:`~rfpid_common.config_files.ConfigFileError`
 of one line that names the file.
 """
 
@@ -50,11 +50,11 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from rfpid_bringup.bag_reader import BagError, check_mcap_file
-from rfpid_bringup.config_files import ConfigFileError
-from rfpid_bringup.flight_metrics import ActuatorLimits, FlightSamples, attitude_error_rad, compute_metrics, error_ranges
-from rfpid_sim.ros_interface import joint_values, odometry_estimate, reference_point, stamp_ns
-from rfpid_sim.state_estimate import quaternion_to_euler
+from rfpid_common.config_files import ConfigFileError
+from rfpid_common.ros_interface import joint_values, odometry_estimate, reference_point, stamp_ns
+from rfpid_common.state_estimate import quaternion_to_euler
+from rfpid_experiments.flight_metrics import ActuatorLimits, FlightSamples, attitude_error_rad, compute_metrics, error_ranges
+from rfpid_recording.bag_reader import BagError, check_mcap_file
 
 METADATA_NAME = "rfpid"
 REQUIRED_METADATA = ("case", "controller", "seed", "tick_ns", "rotor_speed_max_radps", "thrust_min_n",
@@ -416,7 +416,7 @@ def analyze(flight: RecordedFlight, *, attitude_split_s: float = ATTITUDE_SPLIT_
             settling_band_min_m: float = SETTLING_BAND_MIN_M) -> dict:
     """Metrics of one recorded flight: the ``rfpid run --json`` object plus the following.
 
-    * Everything of :func:`~rfpid_bringup.flight_metrics.compute_metrics` (same samples, same numbers)
+    * Everything of :func:`~rfpid_experiments.flight_metrics.compute_metrics` (same samples, same numbers)
       and ``case``, ``controller``, ``seed``, ``status``, ``sim_duration_s`` as in ``rfpid run --json``.
       Metrics are computed whatever the status; a comparison leaves failed runs out.
     * ``attitude_error_range_start_rad`` / ``attitude_error_range_rest_rad``: roll, pitch, yaw

@@ -20,7 +20,7 @@ from typing import Callable
 
 import numpy as np
 
-from rfpid_bringup.analysis_report import comparison_table, paper_comparison_table, summarise
+from rfpid_experiments.analysis_report import comparison_table, paper_comparison_table, summarise
 
 @dataclass(frozen=True)
 class FlightJob:
@@ -33,7 +33,7 @@ class FlightJob:
 
 def fly(job: FlightJob) -> dict:
     """One headless flight → its ``rfpid run --json`` summary (runs in a worker process)."""
-    from rfpid_bringup.headless_run import run_flight
+    from rfpid_experiments.headless_run import run_flight
 
     return run_flight(Path(job.config_dir), job.case, job.controller, job.seed, job.duration_s).summary()
 

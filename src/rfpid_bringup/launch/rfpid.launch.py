@@ -1,0 +1,62 @@
+"""ROS 2 launch file of the RFPID node graph, for a full ROS 2 Jazzy install.
+
+    ros2 launch rfpid_bringup rfpid.launch.py case:=figure8 controller:=rfpid seed:=0 \\
+        [duration:=S] [real_time:=true] [record:=/path/run.mcap]
+
+It starts what ``rfpid launch`` starts (plant, trajectory, position loop, attitude loop
+and, with ``record``, the recorder), from the same description
+(:func:`rfpid_bringup.graph_description.graph_nodes`) with the same parameters files,
+validated the same way. Unlike ``rfpid launch`` it keeps the domain and discovery range
+of the calling shell, does not monitor the flight or compute its metrics (analyse the
+recording with ``rfpid analyze``), and leaves the nodes running after the plant reports
+the end of the flight (Ctrl-C ends them).
+
+Written for machines with the ``launch`` and ``launch_ros`` packages; the wheels this
+project installs into a venv do not include them, so it was not run there (its node list
+is tested against ``rfpid launch``'s).
+"""
+
+import tempfile
+from pathlib import Path
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch_ros.actions import Node
+
+from rfpid_bringup.graph_description import graph_nodes
+from rfpid_common.config_files import default_config_dir
+from rfpid_experiments.headless_run import load_run_setup
+
+ARGUMENTS = {  # name: (default, description)
+    "case": ("figure8", "reference route: figure8, saddle or urban"),
+    "controller": ("pid", "position-loop controller: pid, fpid or rfpid"),
+    "seed": ("0", "seed of the air-drag sequence and the RBF initial centres"),
+    "duration": ("", "flight time in sim seconds (empty: the route's own length)"),
+    "real_time": ("false", "pace the plant to the wall clock instead of lockstep"),
+    "record": ("", "MCAP file to record every topic into (empty: no recording)"),
+}
+
+
+def launch_nodes(values: dict, params_dir: Path) -> list[dict]:
+    """The keyword arguments of one ``launch_ros.actions.Node`` per graph node, from the
+    launch arguments' string values; the parameters files are written into ``params_dir``."""
+    duration = float(values["duration"]) if values["duration"] else None
+    setup = load_run_setup(default_config_dir(), values["case"], values["controller"], int(values["seed"]), duration)
+    record = Path(values["record"]) if values["record"] else None
+    real_time = values["real_time"].lower() in ("true", "1", "yes")
+    return [dict(package=node.executable.package, executable=node.executable.executable, name=node.name,
+                 namespace=node.namespace or None, parameters=[str(node.write_params_file(params_dir))],
+                 output="screen")
+            for node in graph_nodes(setup, real_time=real_time, record=record)]
+
+
+def _nodes(context, *args, **kwargs):
+    values = {name: context.launch_configurations[name] for name in ARGUMENTS}
+    return [Node(**kwargs) for kwargs in launch_nodes(values, Path(tempfile.mkdtemp(prefix="rfpid_params_")))]
+
+
+def generate_launch_description():
+    return LaunchDescription(
+        [DeclareLaunchArgument(name, default_value=default, description=text)
+         for name, (default, text) in ARGUMENTS.items()]
+        + [OpaqueFunction(function=_nodes)])

@@ -1,0 +1,164 @@
+"""The node graph of one flight: which nodes, from which package, with which parameters.
+
+One description serves both ways of bringing the graph up:
+
+- ``rfpid launch`` (:mod:`rfpid_bringup.launcher`) starts each :class:`GraphNode` as
+  ``python -m <module>`` with its parameters file, here and without ``ros2``;
+- ``launch/rfpid.launch.py`` hands the same nodes to ``ros2 launch`` on a full ROS 2
+  install (``launch_ros.actions.Node(package, executable, name, namespace,
+  parameters=[params file])``).
+
+A node's parameters file holds the configuration files as that node reads them (the
+``/**`` sections, then its own, in :data:`~rfpid_common.config_files.PARAMETER_FILES`
+order) plus the run's overrides (case, controller, seed, duration, mode), keyed by the
+node's full name: a ``-p`` override or a second file would lose to a node-specific entry
+of ``config/*.yaml`` (rcl applies ``-p`` under ``/**``), and a short name would not
+match inside a namespace.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import time
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from rfpid_common.config_files import ParameterSet
+from rfpid_common.ros_interface import tick_ns
+from rfpid_experiments.headless_run import RunSetup, actuator_limits
+
+
+@dataclass(frozen=True)
+class NodeExecutable:
+    package: str
+    executable: str   # console script: ``ros2 run <package> <executable>``
+    module: str       # the same entry point, ``python -m <module>``
+
+
+EXECUTABLES: dict[str, NodeExecutable] = {  # node name → where it lives
+    "trajectory": NodeExecutable("rfpid_trajectory", "rfpid_trajectory", "rfpid_trajectory.trajectory_node"),
+    "position_loop": NodeExecutable("rfpid_control", "rfpid_position_loop", "rfpid_control.position_loop_node"),
+    "attitude_loop": NodeExecutable("rfpid_control", "rfpid_attitude_loop", "rfpid_control.attitude_loop_node"),
+    "plant": NodeExecutable("rfpid_sim", "rfpid_plant", "rfpid_sim.plant_node"),
+    "recorder": NodeExecutable("rfpid_recording", "rfpid_recorder", "rfpid_recording.recorder_node"),
+}
+
+VEHICLE_NODES = ("trajectory", "position_loop", "attitude_loop", "plant")  # per vehicle, in start order
+
+
+@dataclass(frozen=True)
+class GraphNode:
+    """One node of the graph and everything needed to start it."""
+
+    name: str
+    namespace: str                  # "" (one vehicle) or "/uavN"
+    parameters: dict[str, Any]      # flattened keys ("rbf.eta_p"), as the node reads them
+
+    @property
+    def executable(self) -> NodeExecutable:
+        return EXECUTABLES[self.name]
+
+    @property
+    def full_name(self) -> str:
+        return f"{self.namespace}/{self.name}"
+
+    @property
+    def process_name(self) -> str:
+        """Name of its process and log file: ``plant``, ``uav2.plant``."""
+        return f"{self.namespace.strip('/')}.{self.name}" if self.namespace else self.name
+
+    @property
+    def starts_last(self) -> bool:
+        """The plants start once the rest of the graph is up (they own sim time)."""
+        return self.name == "plant"
+
+    def params_document(self) -> dict:
+        """The ROS 2 parameters file of this node: nested ``ros__parameters`` under its full name."""
+        nested: dict = {}
+        for key, value in self.parameters.items():
+            *parents, leaf = key.split(".")
+            level = nested
+            for part in parents:
+                level = level.setdefault(part, {})
+            level[leaf] = list(value) if isinstance(value, tuple) else value
+        return {self.full_name: {"ros__parameters": nested}}
+
+    def write_params_file(self, folder: Path) -> Path:
+        path = Path(folder) / f"{self.process_name}.params.yaml"
+        path.write_text(yaml.safe_dump(self.params_document(), sort_keys=False))
+        return path
+
+
+def namespaces(vehicles: int) -> list[str]:
+    return [""] if vehicles == 1 else [f"/uav{i + 1}" for i in range(vehicles)]
+
+
+def run_overrides(setup: RunSetup, real_time: bool, vehicle: int, recorders: int) -> dict[str, dict]:
+    """The parameters this run sets on top of config/*.yaml, per vehicle node. The plant starts
+    once the graph's nodes, the monitor and ``recorders`` subscribe to odometry, and the
+    recorders to its other per-tick topics too."""
+    config_dir = str(Path(setup.config_dir).resolve())
+    seed = setup.seed + vehicle
+    return {
+        "trajectory": {"case": setup.case, "config_dir": config_dir, "use_sim_time": True},
+        "position_loop": {"controller": setup.controller, "seed": seed, "config_dir": config_dir,
+                          "real_time": real_time, "use_sim_time": True},
+        "attitude_loop": {"real_time": real_time, "use_sim_time": True},
+        "plant": {"seed": seed, "duration_s": setup.duration_s, "real_time": real_time,
+                  "publish_clock": vehicle == 0, "use_sim_time": False, "start_when_subscribed": 4 + recorders,
+                  "start_when_observed": recorders},
+    }
+
+
+def graph_nodes(setup: RunSetup, *, real_time: bool = False, vehicles: int = 1,
+                record: Path | None = None) -> list[GraphNode]:
+    """Every node of the flight ``setup`` describes, in start order (the recorder, when
+    ``record`` names an MCAP file, before the plants)."""
+    parameter_set = ParameterSet(setup.config_dir)
+    recorders = 0 if record is None else 1
+    nodes: list[GraphNode] = []
+    plants: list[GraphNode] = []
+    for i, ns in enumerate(namespaces(vehicles)):
+        for name, overrides in run_overrides(setup, real_time, i, recorders).items():
+            node = GraphNode(name, ns, {**parameter_set.node(name), **overrides})
+            (plants if node.starts_last else nodes).append(node)
+    if record is not None:
+        nodes.append(GraphNode("recorder", "", {
+            "output": str(Path(record).resolve()), "use_sim_time": True,
+            "metadata_json": json.dumps(recording_metadata(setup, real_time, vehicles))}))
+    return nodes + plants
+
+
+def recording_metadata(setup: RunSetup, real_time: bool, vehicles: int) -> dict[str, str]:
+    """The ``rfpid`` metadata record of a launched run: what ``rfpid analyze`` needs, the
+    configuration as the nodes read it, and the code version."""
+    limits = actuator_limits(setup)
+    config = "\n".join(f"# {path.name}\n{path.read_text()}" for path in sorted(Path(setup.config_dir).glob("*.yaml")))
+    return {
+        "case": setup.case, "controller": setup.controller, "seed": str(setup.seed),
+        "duration_s": repr(setup.duration_s), "mode": "real_time" if real_time else "lockstep",
+        "vehicles": str(vehicles), "tick_ns": str(tick_ns(setup.timing.attitude_rate_hz)),
+        "rotor_speed_max_radps": repr(limits.rotor_speed_max_radps), "thrust_min_n": repr(limits.thrust_min_n),
+        "thrust_max_n": repr(limits.thrust_max_n), "hover_rotor_speed_radps": repr(limits.hover_rotor_speed_radps),
+        "config_dir": str(Path(setup.config_dir).resolve()), "config_yaml": config,
+        "code_version": code_version(), "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+
+
+def code_version() -> str:
+    """``rfpid <package version>`` plus ``git describe`` of the source tree when there is one."""
+    try:
+        version = metadata.version("rfpid_bringup")
+    except metadata.PackageNotFoundError:
+        version = "source"
+    try:
+        described = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True,
+                                   timeout=5, cwd=Path(__file__).resolve().parent).stdout.strip()
+    except (OSError, subprocess.TimeoutExpired):
+        described = ""
+    return f"rfpid {version}" + (f" ({described})" if described else "")

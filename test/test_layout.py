@@ -1,0 +1,131 @@
+"""The package graph: dependencies point down, no import circles, manifests declare every import.
+
+    common ← sim ← control, trajectory ← recording ← experiments ← bringup
+
+(docs/architecture.md, "Packages"). Read from the source with ``ast``: every ``import``,
+also those inside functions, counts.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+# Level of each package; a package may import only packages of a lower level (or its own).
+LEVEL = {"rfpid_common": 0, "rfpid_sim": 1, "rfpid_control": 2, "rfpid_trajectory": 2,
+         "rfpid_recording": 3, "rfpid_experiments": 4, "rfpid_bringup": 5}
+
+# Import name → the key a package.xml declares for it (ROS package or rosdep key).
+ROSDEP_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml", "matplotlib": "python3-matplotlib",
+               "mpl_toolkits": "python3-matplotlib", "tqdm": "python3-tqdm", "zstandard": "python3-zstandard",
+               "mcap": "python3-mcap", "mcap_ros2": "python3-mcap-ros2-support"}
+ROS_PACKAGES = {"rclpy", "rcl_interfaces", "ament_index_python", "builtin_interfaces", "std_msgs", "std_srvs",
+                "geometry_msgs", "nav_msgs", "sensor_msgs", "rosgraph_msgs", "trajectory_msgs", "visualization_msgs",
+                "launch", "launch_ros"}
+
+
+def packages() -> list[str]:
+    return sorted(p.name for p in SRC.iterdir() if (p / "package.xml").exists())
+
+
+def module_files(pkg: str) -> dict[str, Path]:
+    """``{dotted module name: file}`` of a package's Python modules (launch files included)."""
+    out = {f"{pkg}.{f.stem}": f for f in (SRC / pkg / pkg).glob("*.py") if f.stem != "__init__"}
+    out.update({f"{pkg}.launch.{f.name}": f for f in (SRC / pkg / "launch").glob("*.py")})
+    return out
+
+
+def imports_of(path: Path) -> set[str]:
+    """Absolute module names ``path`` imports (``from a.b import c`` gives ``a.b`` and ``a.b.c``)."""
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module)
+            names |= {f"{node.module}.{a.name}" for a in node.names}
+    return names
+
+
+def exec_depends(pkg: str) -> set[str]:
+    root = ET.parse(SRC / pkg / "package.xml").getroot()
+    return {e.text.strip() for e in root if e.tag in ("exec_depend", "depend")}
+
+
+def test_every_package_is_placed_in_the_graph():
+    assert set(packages()) == set(LEVEL)
+
+
+@pytest.mark.parametrize("pkg", sorted(LEVEL))
+def test_no_package_imports_one_above_it(pkg):
+    upward = []
+    for module, path in module_files(pkg).items():
+        for name in imports_of(path):
+            top = name.split(".")[0]
+            if top in LEVEL and top != pkg and LEVEL[top] >= LEVEL[pkg]:
+                upward.append(f"{module} imports {name}")
+    assert not upward
+
+
+def test_no_import_circle_between_modules():
+    modules = {m: p for pkg in packages() for m, p in module_files(pkg).items()}
+    edges = {m: {n for n in imports_of(p) if n in modules and n != m} for m, p in modules.items()}
+    state: dict[str, int] = {}
+    circles = []
+
+    def visit(m: str, stack: list[str]) -> None:
+        state[m] = 1
+        for n in sorted(edges[m]):
+            if state.get(n) == 1:
+                circles.append(" -> ".join(stack[stack.index(n):] + [n]) if n in stack else f"{m} -> {n}")
+            elif n not in state:
+                visit(n, stack + [n])
+        state[m] = 2
+
+    for m in sorted(modules):
+        if m not in state:
+            visit(m, [m])
+    assert not circles
+
+
+def test_the_graph_checker_sees_an_upward_import(tmp_path):
+    """The checker itself: an inverted import is found (so the tests above can fail)."""
+    bad = tmp_path / "bad.py"
+    bad.write_text("def f():\n    from rfpid_bringup.cli import main\n")
+    assert "rfpid_bringup.cli" in imports_of(bad)
+
+
+@pytest.mark.parametrize("pkg", sorted(LEVEL))
+def test_package_xml_declares_every_import(pkg):
+    declared = exec_depends(pkg)
+    missing = []
+    for module, path in module_files(pkg).items():
+        for name in imports_of(path):
+            top = name.split(".")[0]
+            if top in sys.stdlib_module_names or top == pkg:
+                continue
+            key = ROSDEP_KEYS.get(top, top)
+            if top not in LEVEL and top not in ROS_PACKAGES and top not in ROSDEP_KEYS:
+                missing.append(f"{module}: import {top} has no known package key (add it to this test's tables)")
+            elif key not in declared:
+                missing.append(f"{module}: import {top} needs <exec_depend>{key}</exec_depend>")
+    assert not sorted(set(missing))
+
+
+def test_bringup_declares_the_packages_whose_executables_it_starts():
+    from rfpid_bringup.graph_description import EXECUTABLES
+
+    assert {e.package for e in EXECUTABLES.values()} <= exec_depends("rfpid_bringup")
+
+
+@pytest.mark.parametrize("pkg", sorted(LEVEL))
+def test_each_package_says_in_one_sentence_what_lives_there(pkg):
+    description = ET.parse(SRC / pkg / "package.xml").getroot().findtext("description").strip()
+    assert description and "\n" not in description and not re.search(r"\.\s+[A-Z]", description)
