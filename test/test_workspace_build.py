@@ -1,11 +1,15 @@
 """The workspace builds with colcon for `ros2 run`, and installs with pip into a venv."""
 
+import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import zipfile
 from pathlib import Path
+
+import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = tuple(sorted(p.name for p in (REPO / "src").iterdir() if (p / "package.xml").exists()))
@@ -22,21 +26,98 @@ def console_scripts(pkg: str) -> list[str]:
     return [entry.split("=")[0].strip() for entry in namespace["CONSOLE_SCRIPTS"]]
 
 
-def test_colcon_build_puts_executables_where_ros2_run_looks(tmp_path):
-    ws = tmp_path / "ws"
-    shutil.copytree(REPO / "src", ws / "src")
-    shutil.copytree(REPO / "config", ws / "config")
-    shutil.copy(REPO / "colcon.meta", ws / "colcon.meta")
+@pytest.fixture(scope="module")
+def colcon_workspace(tmp_path_factory) -> Path:
+    """A clean workspace holding a copy of this repository as a clone has it (the files git
+    tracks plus new ones it does not ignore), built with ``colcon build``."""
+    ws = tmp_path_factory.mktemp("ws")
+    files = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"], cwd=REPO,
+                           capture_output=True, text=True, check=True).stdout.split("\0")
+    for name in filter(None, files):
+        if (REPO / name).is_file():
+            (ws / "src" / "rfpid" / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(REPO / name, ws / "src" / "rfpid" / name)
     proc = subprocess.run([str(COLCON), "build", "--event-handlers", "console_direct-"], cwd=ws,
-                          capture_output=True, text=True, timeout=600, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+                          capture_output=True, text=True, timeout=900, env={**os.environ, "PYTHONWARNINGS": "ignore"})
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return ws
+
+
+def test_colcon_build_puts_executables_where_ros2_run_looks(colcon_workspace):
+    ws = colcon_workspace
     for pkg in PACKAGES:
         prefix = ws / "install" / pkg
         assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / pkg).exists()
         assert (prefix / "share" / pkg / "package.xml").exists()
         for exe in console_scripts(pkg):
             assert os.access(prefix / "lib" / pkg / exe, os.X_OK), f"{pkg}/{exe} not in lib/{pkg}"
-    assert (ws / "install" / "rfpid_bringup" / "share" / "rfpid_bringup" / "config" / "uav.yaml").exists()
+    share = ws / "install" / "rfpid_bringup" / "share" / "rfpid_bringup"
+    assert (share / "config" / "uav.yaml").exists()
+    assert (share / "launch" / "rfpid.launch.py").exists()
+
+
+def sourced(ws: Path, command: str, cwd: Path, env: dict | None = None, timeout: float = 300):
+    """``command`` in bash after ``source install/setup.sh`` (what a user types), run in ``cwd``
+    (outside the source tree), with no RFPID_CONFIG_DIR."""
+    env = {k: v for k, v in (env or os.environ).items() if k not in ("RFPID_CONFIG_DIR", "PYTHONPATH")}
+    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"  # the venv's python3
+    script = f". {ws / 'install' / 'setup.sh'} && {command}"
+    return subprocess.Popen(["bash", "-c", script], cwd=cwd, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def test_installed_workspace_runs_from_install_with_its_installed_config(colcon_workspace, tmp_path):
+    ws = colcon_workspace
+    install = ws / "install"
+    where = sourced(ws, "python3 -c 'import rfpid_common, rfpid_experiments;"
+                        "from rfpid_common.config_files import default_config_dir;"
+                        "print(rfpid_common.__file__); print(rfpid_experiments.__file__); print(default_config_dir())'",
+                    tmp_path)
+    out, err = where.communicate(timeout=60)
+    assert where.returncode == 0, err
+    common, experiments, config = out.split()
+    assert Path(common).is_relative_to(install) and Path(experiments).is_relative_to(install)
+    assert Path(config) == install / "rfpid_bringup" / "share" / "rfpid_bringup" / "config"
+    run = sourced(ws, "rfpid run --case figure8 --controller rfpid --duration 2 --json", tmp_path)
+    out, err = run.communicate(timeout=300)
+    assert run.returncode == 0, err
+    assert json.loads(out)["status"] == "ok"
+
+
+def test_each_node_alone_from_install_reads_the_installed_config(colcon_workspace, tmp_path, ros_env):
+    """Started with only ``--ros-args --params-file <installed file>``, outside the source tree:
+    each node comes up and ends cleanly on SIGINT; the position loop and the trajectory node
+    read their rule and obstacle files from the installed config (a damaged installed copy is
+    refused, naming it)."""
+    ws = colcon_workspace
+    config = ws / "install" / "rfpid_bringup" / "share" / "rfpid_bringup" / "config"
+    files = " ".join(f"--params-file {config / f}" for f in ("uav.yaml", "timing.yaml", "controller.yaml", "routes.yaml"))
+    nodes = {"rfpid_sim": ["rfpid_plant"], "rfpid_control": ["rfpid_position_loop", "rfpid_attitude_loop"],
+             "rfpid_trajectory": ["rfpid_trajectory"]}
+    for pkg, executables in nodes.items():
+        for exe in executables:
+            proc = sourced(ws, f"exec {ws / 'install' / pkg / 'lib' / pkg / exe} --ros-args {files}", tmp_path, ros_env)
+            try:
+                out, err = proc.communicate(timeout=4)
+                raise AssertionError(f"{exe} exited ({proc.returncode}): {err[-2000:]}")
+            except subprocess.TimeoutExpired:  # still running: it started
+                pass
+            proc.send_signal(signal.SIGINT)
+            out, err = proc.communicate(timeout=30)
+            assert proc.returncode == 0 and "Traceback" not in err, f"{exe}: {err[-2000:]}"
+    damaged = {"fuzzy_rules.yaml": ("rfpid_control", "rfpid_position_loop", "-p controller:=fpid"),
+               "urban_obstacles.yaml": ("rfpid_trajectory", "rfpid_trajectory", "-p case:=urban")}
+    for name, (pkg, exe, extra) in damaged.items():
+        original = (config / name).read_text()
+        (config / name).write_text("{ not yaml")
+        try:
+            proc = sourced(ws, f"exec {ws / 'install' / pkg / 'lib' / pkg / exe} --ros-args {files} {extra}",
+                           tmp_path, ros_env)
+            out, err = proc.communicate(timeout=60)
+        finally:
+            (config / name).write_text(original)
+        assert proc.returncode == 2, f"{exe}: {err[-2000:]}"
+        assert str(config / name) in err and "Traceback" not in err
 
 
 def test_pip_wheels_carry_console_scripts_package_index_and_config(tmp_path):

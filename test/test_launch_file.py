@@ -1,0 +1,117 @@
+"""launch/rfpid.launch.py starts what `rfpid launch` starts: same nodes, executables and parameters files.
+
+The ``launch`` and ``launch_ros`` packages are not on this machine's package index, so the
+launch file's own code runs here against small stand-ins for those two libraries that only
+record what the file asks of them (``DeclareLaunchArgument``, ``OpaqueFunction``, ``Node``).
+What it asks for is compared with a real ``rfpid launch`` of the same flight: the processes it
+started (their log files) and the parameters files it wrote.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import re
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import yaml
+
+from rfpid_bringup.graph_description import EXECUTABLES
+
+REPO = Path(__file__).resolve().parents[1]
+LAUNCH_FILE = REPO / "src" / "rfpid_bringup" / "launch" / "rfpid.launch.py"
+
+
+class _Recorded:
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
+
+
+def load_launch_file(monkeypatch):
+    """The launch file as a module, with stand-ins for launch / launch.actions / launch_ros.actions."""
+    launch = types.ModuleType("launch")
+    launch.LaunchDescription = type("LaunchDescription", (_Recorded,), {})
+    actions = types.ModuleType("launch.actions")
+    actions.DeclareLaunchArgument = type("DeclareLaunchArgument", (_Recorded,), {})
+    actions.OpaqueFunction = type("OpaqueFunction", (_Recorded,), {})
+    launch_ros = types.ModuleType("launch_ros")
+    ros_actions = types.ModuleType("launch_ros.actions")
+    ros_actions.Node = type("Node", (_Recorded,), {})
+    for name, module in {"launch": launch, "launch.actions": actions, "launch_ros": launch_ros,
+                         "launch_ros.actions": ros_actions}.items():
+        monkeypatch.setitem(sys.modules, name, module)
+    spec = importlib.util.spec_from_file_location("rfpid_launch_file", LAUNCH_FILE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def launch_file_nodes(monkeypatch, **arguments) -> tuple[set[str], list]:
+    """(declared argument names, Node actions) of ``ros2 launch rfpid_bringup rfpid.launch.py`` + arguments."""
+    module = load_launch_file(monkeypatch)
+    (entities,) = module.generate_launch_description().args
+    declared = {e.args[0]: e.kwargs["default_value"] for e in entities if type(e).__name__ == "DeclareLaunchArgument"}
+    opaque = [e for e in entities if type(e).__name__ == "OpaqueFunction"]
+    assert len(opaque) == 1
+    context = types.SimpleNamespace(launch_configurations={**declared, **arguments})
+    return set(declared), opaque[0].kwargs["function"](context)
+
+
+def console_script_modules() -> dict[tuple[str, str], str]:
+    """``{(package, executable): module}`` from every package's setup.py."""
+    out = {}
+    for setup in (REPO / "src").glob("*/setup.py"):
+        text = setup.read_text()
+        for exe, module in re.findall(r"'(\w+) = ([\w.]+):main'", text):
+            out[setup.parent.name, exe] = module
+    return out
+
+
+def test_launch_file_declares_the_issue_arguments(monkeypatch):
+    declared, _ = launch_file_nodes(monkeypatch)
+    assert declared == {"case", "controller", "seed", "duration", "real_time", "record"}
+
+
+def test_launch_file_nodes_equal_what_rfpid_launch_starts(monkeypatch, tmp_path, ros_env):
+    record = tmp_path / "run.mcap"
+    _, actions = launch_file_nodes(monkeypatch, case="urban", controller="rfpid", seed="3", duration="1.0",
+                                   record=str(record))
+    launched = [a.kwargs for a in actions]
+    # ros2 launch: package + executable must be a console script of that package, the same
+    # entry point rfpid launch runs with `python -m`.
+    scripts = console_script_modules()
+    for node in launched:
+        assert scripts[node["package"], node["executable"]] == EXECUTABLES[node["name"]].module
+    # the real rfpid launch of the same flight (it records to the same path)
+    logs = tmp_path / "logs"
+    proc = subprocess.run([str(Path(sys.executable).with_name("rfpid")), "launch", "--case", "urban",
+                           "--controller", "rfpid", "--seed", "3", "--duration", "1.0", "--record", str(record),
+                           "--log-dir", str(logs), "--json"], env=ros_env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert json.loads(proc.stdout)["status"] == "ok"
+    started = sorted(p.stem for p in logs.glob("*.log") if not p.stem.startswith("python_"))  # not rcl's own logs
+    assert sorted(n["name"] for n in launched) == started == ["attitude_loop", "plant", "position_loop",
+                                                              "recorder", "trajectory"]
+
+    def params(path: str | Path) -> dict:
+        document = yaml.safe_load(Path(path).read_text())
+        for body in document.values():
+            metadata = body["ros__parameters"].get("metadata_json")
+            if metadata is not None:  # the recording's metadata: equal but for its creation time
+                body["ros__parameters"]["metadata_json"] = {k: v for k, v in json.loads(metadata).items()
+                                                            if k != "created_utc"}
+        return document
+
+    for node in launched:
+        assert node["namespace"] is None
+        (file,) = node["parameters"]
+        assert params(file) == params(logs / f"{node['name']}.params.yaml"), node["name"]
+
+
+def test_launch_file_is_installed_where_ros2_launch_looks():
+    """pip (like colcon) installs it into share/rfpid_bringup/launch of the prefix."""
+    installed = Path(sys.prefix) / "share" / "rfpid_bringup" / "launch" / "rfpid.launch.py"
+    assert installed.read_text() == LAUNCH_FILE.read_text()
