@@ -129,3 +129,20 @@ def test_bringup_declares_the_packages_whose_executables_it_starts():
 def test_each_package_says_in_one_sentence_what_lives_there(pkg):
     description = ET.parse(SRC / pkg / "package.xml").getroot().findtext("description").strip()
     assert description and "\n" not in description and not re.search(r"\.\s+[A-Z]", description)
+
+
+# The rclpy side: nodes and the tools that are nodes (docs/architecture.md, "Layers"). Every
+# other module is core and must not import rclpy, not even inside a function.
+RCLPY_MODULES = {"rfpid_common.ros_node_support", "rfpid_recording.recorder_node", "rfpid_recording.bag_replay",
+                 "rfpid_bringup.launcher", "rfpid_bringup.flight_monitor", "rfpid_bringup.cli_bags"}
+
+
+def test_core_modules_import_no_rclpy():
+    offenders = []
+    for pkg in packages():
+        for module, path in module_files(pkg).items():
+            if module.endswith("_node") or module in RCLPY_MODULES or ".launch." in module:
+                continue
+            if any(name.split(".")[0] == "rclpy" for name in imports_of(path)):
+                offenders.append(module)
+    assert not offenders

@@ -8,8 +8,9 @@ Reusable pieces (``rfpid compare`` builds its tables from headless runs with the
   ``rfpid run --json``) by case and controller and summarise each metric;
 * :func:`paper_table3` and :func:`paper_comparison_table` — the paper's flight distances and
   their ratio to the INPUT distance beside our flown / reference ratio. The paper's INPUT
-  lengths cannot all be matched by one time scale of eqs. (28)–(29) (DESIGN.md), so ratios
-  are compared, never raw metres.
+  lengths cannot all be matched by one time scale of eqs. (28)–(29) (docs/architecture.md,
+  "Departures from the paper", Time scale of eq. (28)–(29)), so ratios are compared, never raw
+  metres.
 
 Which runs count: a run whose ``status`` is ``"ok"`` or ``"unknown"`` (a recording without a
 status) and whose metrics are present; failed runs (any other status) are listed but left out

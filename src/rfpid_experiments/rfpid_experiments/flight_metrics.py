@@ -1,8 +1,8 @@
 """Metrics of one flight, from its logged samples (no rclpy).
 
 The paper's Table 3 measure is the flown path length against the reference
-path length; beside it, the measures a control engineer trusts (DESIGN.md,
-"Table 3 metric"): position RMSE per axis and 3-D, maximum error, attitude
+path length; beside it, the measures a control engineer trusts (docs/architecture.md,
+"Departures from the paper", Table 3 metric): position RMSE per axis and 3-D, maximum error, attitude
 tracking error ranges (Figs. 10, 13), control effort and time at saturation.
 Both lengths are polylines over the same samples, so their ratio compares like
 with like.

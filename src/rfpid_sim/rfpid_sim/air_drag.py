@@ -3,8 +3,8 @@
 The quadratic drag coefficient k_d [N/(m/s)²] is drawn uniformly from
 ``drag_coefficient_range`` (Table 2: 0.07–0.075) and redrawn every
 ``drag_redraw_interval_s`` of sim time. The sequence depends only on the seed,
-so controllers flown with the same seed meet the same disturbance (DESIGN.md,
-"Air resistance").
+so controllers flown with the same seed meet the same disturbance
+(docs/architecture.md, "Departures from the paper", Air resistance).
 """
 
 from __future__ import annotations

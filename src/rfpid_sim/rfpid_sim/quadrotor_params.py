@@ -6,7 +6,7 @@ default, unit, range) so a headless run and the plant node accept the same.
 Departure from the paper: Table 2 gives a mass of 15 kg, but at 15 kg the
 four rotors (≈11.2 N each at the 1006.6 rad/s limit) cannot hover; every other
 parameter is the RflySim F450 model, whose mass is 1.4 kg, so 1.4 kg is the
-default (DESIGN.md, "Mass").
+default (docs/architecture.md, "Departures from the paper", Mass).
 """
 
 from __future__ import annotations

@@ -3,7 +3,8 @@
     x(s) = A sin(20π/7 · s),  y(s) = A sin(10π/7 · s),  s = t_route / time_scale_s
 
 Taken literally (s = t), x has a 0.7 s period, far too fast for the paper's 20 s
-flights (DESIGN.md). The paper's Fig. 9(b) reports the y sign changes at
+flights (docs/architecture.md, "Departures from the paper", Time scale of eq. (28)–(29)).
+The paper's Fig. 9(b) reports the y sign changes at
 t = 2.5, 7, 12, 15.5 s; a least-squares fit of their spacing (4.4 s = 0.7·T)
 gives T = 6.29 s, so the default time scale is 2π s (x period 4.4 s, y 8.8 s).
 """
