@@ -37,23 +37,13 @@ def test_each_step_exposes_gains_fuzzy_activations_and_rbf_internals(config_dir)
         info = sched.last[axis]
         assert info.rule_activations is not None and len(info.rule_activations) == 21
         assert 0.0 < info.rule_activations.max() <= 1.0
-        assert np.allclose(info.gains, np.clip(np.add(info.k0, info.k1), 0.0, [7.0, 1.0, 0.1]))
         assert np.isfinite(info.rbf_jacobian) and np.isfinite(info.identification_error)
-        assert loop.position_loop.gains_in_use[axis] == info.gains
+    # What the gains are (fuzzy inference, k0 + k1) is checked against independent expectations
+    # in test_adaptive_closed_loop.py.
     # PID: fixed gains from the config, no schedule internals.
     pid = ClosedLoop(load_run_setup(config_dir, "figure8", "pid", seed=3, duration_s=1.0))
     pid.run()
     assert pid.position_loop.gains_in_use[0] == (3.0, 0.0, 0.0)
-
-
-def test_fpid_gains_follow_the_fuzzy_scheduler(config_dir):
-    setup = load_run_setup(config_dir, "urban", "fpid", seed=0, duration_s=6.0)
-    loop = ClosedLoop(setup)
-    assert loop.run().status == "ok"
-    sched = loop.schedules["position"]
-    for axis in range(3):
-        assert sched.last[axis].gains == sched.last[axis].k0
-        assert sched.last[axis].k1 == (0.0, 0.0, 0.0)
 
 
 def test_schedule_takes_changed_fuzzy_ranges_and_pid_gains_while_flying(config_dir):

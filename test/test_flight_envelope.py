@@ -1,0 +1,92 @@
+"""Each flight-failure status is triggered by a scenario built for it, and a sane flight next to
+it is not (rfpid_sim.flight_envelope; defaults: volume [-20, 100] x [-20, 100] x [0, 40] m, tilt
+90 deg, hard landing 2 m/s)."""
+
+import math
+
+import pytest
+
+from rfpid_common.state_estimate import euler_to_quaternion
+from rfpid_sim.flight_envelope import FlightEnvelope
+from rfpid_sim.quadrotor_params import QuadrotorParams
+from rfpid_sim.quadrotor_plant import QuadrotorPlant
+
+ENVELOPE = FlightEnvelope.from_params({})
+PARAMS = QuadrotorParams.from_params({"drag_coefficient_range": [0.0, 0.0]})
+HOVER = PARAMS.hover_rotor_speed_radps
+
+
+def airborne(z_m: float, **state) -> QuadrotorPlant:
+    """A plant in the air at height ``z_m`` with its rotors at hover (weight carried)."""
+    plant = QuadrotorPlant(PARAMS, 1000.0, seed=0, initial_position_m=(0.0, 0.0, z_m))
+    plant.set_state(rotor_speed_radps=[HOVER] * 4, **state)
+    plant.on_ground = False
+    return plant
+
+
+def first_violation(plant: QuadrotorPlant, steps: int) -> str | None:
+    for _ in range(steps):
+        plant.advance([HOVER] * 4)
+        reason = ENVELOPE.violation(plant)
+        if reason is not None:
+            return reason
+    return None
+
+
+def test_a_sane_hover_violates_nothing():
+    assert first_violation(airborne(5.0), 200) is None
+
+
+@pytest.mark.parametrize("sink_mps, crash", [(3.0, True), (1.0, False)])
+def test_hard_landing_is_a_crash_and_a_soft_one_is_not(sink_mps, crash):
+    """Sinking at 3 m/s (hover thrust cancels gravity, no drag: the speed holds) from 1 cm: the
+    vehicle is airborne for the first steps, then meets the ground at 3.00 m/s > 2 m/s. At 1 m/s
+    it lands softly and rests."""
+    plant = airborne(0.01, velocity_mps=(0.0, 0.0, -sink_mps))
+    reason = first_violation(plant, 50)
+    if crash:
+        assert reason is not None and reason.startswith("crashed: hit the ground at 3.00 m/s"), reason
+    else:
+        assert reason is None
+        assert plant.touchdown_speed_mps == pytest.approx(1.0, abs=1e-6)
+
+
+@pytest.mark.parametrize("axis, position, text", [
+    (0, (100.5, 0.0, 5.0), "x=100.50 m outside [-20, 100]"),
+    (1, (0.0, -20.5, 5.0), "y=-20.50 m outside [-20, 100]"),
+    (2, (0.0, 0.0, 40.5), "z=40.50 m outside [0, 40]"),
+])
+def test_leaving_the_flight_volume_names_the_axis(axis, position, text):
+    plant = airborne(5.0)
+    plant.set_state(position_m=position)
+    reason = ENVELOPE.violation(plant)
+    assert reason is not None and reason.startswith(f"left the flight volume: {text}"), reason
+    inside = list(position)
+    inside[axis] = 99.5 if axis == 0 else (-19.5 if axis == 1 else 39.5)
+    plant.set_state(position_m=inside)
+    assert ENVELOPE.violation(plant) is None
+
+
+@pytest.mark.parametrize("tilt_deg, lost", [(100.0, True), (80.0, False)])
+def test_tilt_past_ninety_degrees_loses_the_attitude(tilt_deg, lost):
+    """Tilt = angle between body z and world z: a roll of 100 deg is lost, 80 deg is not."""
+    plant = airborne(5.0, quaternion_wxyz=euler_to_quaternion(math.radians(tilt_deg), 0.0, 0.3))
+    reason = ENVELOPE.violation(plant)
+    if lost:
+        assert reason is not None and reason.startswith("lost attitude: tilt 100 deg"), reason
+    else:
+        assert reason is None
+
+
+@pytest.mark.parametrize("part", ["position_m", "velocity_mps", "angular_velocity_radps"])
+def test_a_non_finite_state_is_a_divergence(part):
+    plant = airborne(5.0, **{part: (0.0, float("nan"), 5.0)})
+    reason = ENVELOPE.violation(plant)
+    assert reason is not None and reason.startswith("diverged: non-finite state"), reason
+
+
+def test_volume_corners_must_be_ordered():
+    from rfpid_common.parameter_spec import ConfigError
+
+    with pytest.raises(ConfigError, match="volume_max_m"):
+        FlightEnvelope.from_params({"envelope.volume_min_m": [0.0, 0.0, 0.0], "envelope.volume_max_m": [1.0, 0.0, 1.0]})
