@@ -154,3 +154,170 @@ def test_same_seed_same_drag_sequence_different_seed_different():
     assert seq_a != [c.coefficient(t) for t in ts]
     assert all(0.07 <= k <= 0.075 for k in seq_a)
     assert len(set(seq_a)) > 10  # redrawn during the flight
+
+
+# ------------------------------------------- rotational dynamics away from hover
+# Expectations below are computed with numpy from the equations of the module
+# docstring and docs/architecture.md ("Departures from the paper: Rigid-body
+# equations"), not with the plant's code:
+#     J ω̇ = τ − ω × (J ω) − ω × (J_r Ω_r e_z) − k_ω ⊙ |ω| ⊙ ω,   Ω_r = ϖ1 − ϖ2 + ϖ3 − ϖ4
+#     q̇ = ½ q ⊗ (0, ω)   (ω in the body frame)
+
+def bare_params(**over) -> QuadrotorParams:
+    """No drag, no damping torque, no rotor inertia unless asked for."""
+    values = {"drag_coefficient_range": [0.0, 0.0], "damping_torque_coefficients": [0.0, 0.0, 0.0],
+              "rotor_inertia_kgm2": 0.0}
+    values.update(over)
+    return QuadrotorParams.from_params(values)
+
+
+def airborne_state(q=(1.0, 0.0, 0.0, 0.0), w=(0.0, 0.0, 0.0), rotors=(0.0, 0.0, 0.0, 0.0)):
+    return [0.0, 0.0, 50.0, 0.0, 0.0, 0.0, *q, *w, *rotors]
+
+
+def hand_torque(p: QuadrotorParams, rotors):
+    """Eq. (3) in FLU from the design document."""
+    s1, s2, s3, s4 = (r * r for r in rotors)
+    k = math.sqrt(2.0) / 2.0 * p.arm_length_m * p.thrust_coefficient
+    return np.array([k * (s1 - s2 - s3 + s4), k * (-s1 - s2 + s3 + s4), p.torque_coefficient * (-s1 + s2 - s3 + s4)])
+
+
+def qmul(a, b):
+    aw, av = a[0], np.asarray(a[1:])
+    bw, bv = b[0], np.asarray(b[1:])
+    return np.concatenate([[aw * bw - av @ bv], aw * bv + bw * av + np.cross(av, bv)])
+
+
+def axis_angle_quaternion(axis, angle):
+    n = np.asarray(axis, float) / np.linalg.norm(axis)
+    return np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * n])
+
+
+def rodrigues(axis, angle):
+    n = np.asarray(axis, float) / np.linalg.norm(axis)
+    k = np.array([[0, -n[2], n[1]], [n[2], 0, -n[0]], [-n[1], n[0], 0]])
+    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+
+
+@pytest.mark.parametrize("w", [(1.5, -2.0, 0.0), (0.8, 1.1, -0.6)])
+def test_euler_coupling_omega_cross_j_omega(w):
+    j = np.array([0.01, 0.02, 0.04])
+    plant = QuadrotorPlant(bare_params(inertia_kgm2=list(j)), 1000.0)
+    xdot = plant.derivative(airborne_state(w=w), [0.0] * 4, 0.0)
+    w = np.array(w)
+    expected = -np.cross(w, j * w) / j
+    assert np.allclose(xdot[10:13], expected, rtol=1e-12, atol=1e-15)
+    assert np.linalg.norm(expected) > 0.5
+
+
+def test_euler_coupling_hand_value():
+    # ω = (1.5, −2, 0), J = diag(0.01, 0.02, 0.04): Jω = (0.015, −0.04, 0),
+    # ω × Jω = (0, 0, 1.5·(−0.04) − (−2)·0.015) = (0, 0, −0.03), so ω̇_z = 0.03 / 0.04.
+    plant = QuadrotorPlant(bare_params(inertia_kgm2=[0.01, 0.02, 0.04]), 1000.0)
+    xdot = plant.derivative(airborne_state(w=(1.5, -2.0, 0.0)), [0.0] * 4, 0.0)
+    assert xdot[10:13] == pytest.approx([0.0, 0.0, 0.75], abs=1e-12)
+
+
+def test_rotor_gyroscopic_torque_alone():
+    """Symmetric J (no ω × Jω) and ϖ = (a, b, a, b) (no roll or pitch torque, only
+    τ_z = 2 c_M (b² − a²)): about x and y only the rotors' angular momentum
+    h = J_r (ϖ1 − ϖ2 + ϖ3 − ϖ4) e_z acts, J ω̇ = τ − ω × h."""
+    jr, j = 1.287e-4, 0.02
+    p = bare_params(inertia_kgm2=[j, j, j], rotor_inertia_kgm2=jr)
+    rotors = (600.0, 400.0, 600.0, 400.0)
+    tau = hand_torque(p, rotors)
+    assert np.allclose(tau[:2], 0.0, atol=1e-15)
+    assert tau[2] == pytest.approx(2 * p.torque_coefficient * (400.0 ** 2 - 600.0 ** 2))
+    plant = QuadrotorPlant(p, 1000.0)
+    w = np.array([0.8, -0.5, 0.3])
+    xdot = plant.derivative(airborne_state(w=w, rotors=rotors), list(rotors), 0.0)
+    h = jr * (600.0 - 400.0 + 600.0 - 400.0)            # 1.287e-4 · 400 along +z
+    expected = (tau - np.cross(w, [0.0, 0.0, h])) / j
+    # By hand: −ω × h e_z = (−ω_y h, ω_x h, 0) = (0.5, 0.8, 0)·h.
+    assert np.allclose(expected[:2], np.array([0.5, 0.8]) * h / j)
+    assert np.allclose(xdot[10:13], expected, rtol=1e-12, atol=1e-15)
+    assert abs(xdot[10]) > 1.0                           # not a negligible term here
+
+
+def test_full_rotational_equation_at_nonzero_rates_with_every_torque():
+    p = no_drag_params()                                  # Table 2: J, J_r, c_M, damping
+    plant = QuadrotorPlant(p, 1000.0)
+    rotors = np.array([580.0, 540.0, 600.0, 520.0])
+    w = np.array([0.9, -1.3, 0.7])
+    q = axis_angle_quaternion([0.3, -1.0, 0.4], 0.6)
+    xdot = plant.derivative(airborne_state(q=q, w=w, rotors=rotors), list(rotors), 0.0)
+    j = np.array(p.inertia_kgm2)
+    h = np.array([0.0, 0.0, p.rotor_inertia_kgm2 * (rotors[0] - rotors[1] + rotors[2] - rotors[3])])
+    k_w = np.array(p.damping_torque_coefficients)
+    expected = (hand_torque(p, rotors) - np.cross(w, j * w) - np.cross(w, h) - k_w * np.abs(w) * w) / j
+    assert np.allclose(xdot[10:13], expected, rtol=1e-12, atol=1e-14)
+
+
+def test_quaternion_kinematics_constant_body_rate_closed_form():
+    """With zero torque and symmetric J, ω stays constant; then q(T) = q0 ⊗ exp(ωT/2),
+    exp(0, v) = (cos|v|, v̂ sin|v|). q0 and ω are not parallel, so the product order matters."""
+    p = bare_params(inertia_kgm2=[0.02, 0.02, 0.02])
+    plant = QuadrotorPlant(p, 1000.0, initial_position_m=(0.0, 0.0, 50.0))
+    plant.on_ground = False
+    q0 = axis_angle_quaternion([1.0, 2.0, -1.0], 0.9)
+    w = np.array([0.7, -0.4, 1.1])
+    plant.set_state(quaternion_wxyz=q0, angular_velocity_radps=w)
+    T = 0.5
+    plant.advance([0.0] * 4, T)
+    half = w * T / 2
+    exp_half = np.concatenate([[math.cos(np.linalg.norm(half))], half / np.linalg.norm(half) * math.sin(np.linalg.norm(half))])
+    expected = qmul(q0, exp_half)
+    got = np.array(plant.x[6:10])
+    assert np.allclose(plant.x[10:13], w, atol=1e-14)
+    assert np.allclose(got, expected, atol=1e-10)
+    # The other order (rates taken in the world frame) is far away.
+    assert np.linalg.norm(qmul(exp_half, q0) - expected) > 0.05
+
+
+def test_thrust_rotates_into_the_world_at_a_tilted_attitude():
+    p = no_drag_params()
+    plant = QuadrotorPlant(p, 1000.0)
+    w = 650.0
+    f = 4.0 * p.thrust_coefficient * w * w
+    # Roll +30° about body x (FLU): body z tips towards world −y.
+    q = axis_angle_quaternion([1.0, 0.0, 0.0], math.radians(30.0))
+    xdot = plant.derivative(airborne_state(q=q, rotors=[w] * 4), [w] * 4, 0.0)
+    assert xdot[3:6] == pytest.approx([0.0, -f / 1.4 * 0.5, f / 1.4 * math.sqrt(3) / 2 - G], abs=1e-12)
+    # Pitch +20° about body y (left): body z tips towards world +x.
+    q = axis_angle_quaternion([0.0, 1.0, 0.0], math.radians(20.0))
+    xdot = plant.derivative(airborne_state(q=q, rotors=[w] * 4), [w] * 4, 0.0)
+    s, c = math.sin(math.radians(20.0)), math.cos(math.radians(20.0))
+    assert xdot[3:6] == pytest.approx([f / 1.4 * s, 0.0, f / 1.4 * c - G], abs=1e-12)
+    # A general attitude: a = (f/m) R e_z − g e_z, R from Rodrigues' formula.
+    axis, angle = [0.4, -0.7, 0.5], 1.1
+    xdot = plant.derivative(airborne_state(q=axis_angle_quaternion(axis, angle), rotors=[w] * 4), [w] * 4, 0.0)
+    expected = f / 1.4 * rodrigues(axis, angle)[:, 2] - np.array([0.0, 0.0, G])
+    assert np.allclose(xdot[3:6], expected, atol=1e-12)
+
+
+def test_lift_off_from_the_ground_when_thrust_exceeds_weight():
+    p = no_drag_params()
+    w = 1.2 * p.hover_rotor_speed_radps
+    plant = QuadrotorPlant(p, 1000.0)
+    assert plant.on_ground and not plant.airborne_once
+    plant.set_state(rotor_speed_radps=[w] * 4)
+    plant.advance([w] * 4, 0.5)
+    a = 4.0 * p.thrust_coefficient * w * w / 1.4 - G        # = 0.44 g
+    s = plant.state()
+    assert not s.on_ground and plant.airborne_once
+    assert s.position_m[2] == pytest.approx(0.5 * a * 0.5 ** 2, rel=1e-9)
+    assert s.velocity_mps[2] == pytest.approx(a * 0.5, rel=1e-9)
+
+
+def test_touchdown_rests_level_with_yaw_kept():
+    p = no_drag_params()
+    plant = QuadrotorPlant(p, 1000.0, initial_position_m=(0.0, 0.0, 0.05))
+    plant.on_ground = False
+    plant.set_state(quaternion_wxyz=euler_to_quaternion(0.2, -0.1, 1.0), velocity_mps=[1.0, 0.0, -1.0])
+    plant.advance([0.0] * 4, 0.2)
+    s = plant.state()
+    assert s.on_ground and s.position_m[2] == 0.0
+    assert np.allclose(s.velocity_mps, 0.0) and np.allclose(s.angular_velocity_radps, 0.0)
+    assert s.euler_rad == pytest.approx([0.0, 0.0, 1.0], abs=1e-12)
+    # Touch-down speed: v_z² = 1 + 2 g · 0.05, read at the first step below ground (1 ms steps).
+    assert plant.touchdown_speed_mps == pytest.approx(math.sqrt(1.0 + 2 * G * 0.05), abs=G * 1e-3)

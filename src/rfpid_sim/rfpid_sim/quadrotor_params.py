@@ -21,7 +21,7 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("mass_kg", 1.4, "vehicle mass m [kg] (Table 2 says 15 kg, which cannot hover: F450 mass used)", lo=0.0, lo_open=True, hi=100.0),
     ParamSpec("arm_length_m", 0.225, "fuselage radius r: motor to centre distance [m]", lo=0.0, lo_open=True, hi=5.0),
     ParamSpec("thrust_coefficient", 1.105e-5, "rotor thrust coefficient c_T, U_i = c_T w_i^2 [N/(rad/s)^2]", lo=0.0, lo_open=True, hi=1.0),
-    ParamSpec("torque_coefficient", 1.779e-7, "rotor reaction-torque coefficient c_M, M_i = c_M w_i^2 [N m/(rad/s)^2]", lo=0.0, hi=1.0),
+    ParamSpec("torque_coefficient", 1.779e-7, "rotor reaction-torque coefficient c_M, M_i = c_M w_i^2 [N m/(rad/s)^2] (> 0: eq. (3) must be invertible)", lo=0.0, lo_open=True, hi=1.0),
     ParamSpec("inertia_kgm2", (2.11e-2, 2.19e-2, 3.66e-2), "principal moments of inertia Jxx, Jyy, Jzz [kg m^2]", lo=0.0, lo_open=True, hi=100.0, length=3),
     ParamSpec("motor_time_constant_s", 0.02, "first-order motor lag time constant T_m [s]", lo=0.0, lo_open=True, hi=10.0),
     ParamSpec("rotor_inertia_kgm2", 1.287e-4, "moment of inertia of motor and propeller J_r [kg m^2] (gyroscopic torque)", lo=0.0, hi=1.0),

@@ -1,0 +1,210 @@
+"""PositionLoop, eq. (10)–(14): position PID → velocity PID → attitude and thrust setpoint.
+
+With unit P gains and no I/D, v_sp = e_p and a_sp = v_sp − v, so the commanded
+acceleration is chosen by hand through the reference. The expectations come from the
+design document ("Paper equations in the code", (12) and (14); position_loop docstring):
+
+    θ_d = (a_x cosψ + a_y sinψ)/g,  φ_d = (a_x sinψ − a_y cosψ)/g,  tilt clipped to max_tilt_rad
+    f = m (g + a_z) / (cos φ cos θ),  clipped to [thrust_min_fraction, thrust_max_fraction]·f_max
+
+The attitude is read back with a rotation matrix written out here from the quaternion
+(body FLU → world ENU), not with the loop's own conversions.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from rfpid_common.state_estimate import StateEstimate, euler_to_quaternion
+from rfpid_control.position_loop import PositionLoop, PositionLoopConfig
+from rfpid_sim.quadrotor_params import QuadrotorParams
+
+AF = QuadrotorParams.from_params({})
+M, G = 1.4, 9.81
+F_MAX = 4.0 * 1.105e-5 * 1006.6 ** 2          # four rotors at the speed limit, Table 2
+DT = 0.02
+
+
+@dataclass
+class Ref:
+    position_m: tuple = (0.0, 0.0, 5.0)
+    velocity_mps: tuple = (0.0, 0.0, 0.0)
+    acceleration_mps2: tuple = (0.0, 0.0, 0.0)
+    yaw_rad: float = 0.0
+
+
+def make_loop(**over) -> PositionLoop:
+    values = {"position_kp": [1.0, 1.0, 1.0], "position_ki": [0.0, 0.0, 0.0], "position_kd": [0.0, 0.0, 0.0],
+              "velocity_kp": [1.0, 1.0, 1.0], "velocity_ki": [0.0, 0.0, 0.0], "velocity_kd": [0.0, 0.0, 0.0],
+              "max_speed_xy_mps": 100.0, "max_speed_z_mps": 100.0,
+              "max_accel_xy_mps2": 100.0, "max_accel_z_mps2": 100.0, "max_tilt_rad": 1.4,
+              "thrust_min_fraction": 0.0, "thrust_max_fraction": 1.0}
+    values.update(over)
+    return PositionLoop(PositionLoopConfig.from_params(values), AF, DT)
+
+
+def state(position=(0.0, 0.0, 5.0), yaw=0.0, velocity_world=(0.0, 0.0, 0.0)) -> StateEstimate:
+    """Level at heading ``yaw``; the body velocity is the world velocity rotated by −yaw."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    vx, vy, vz = velocity_world
+    body = (c * vx + s * vy, -s * vx + c * vy, vz)
+    return StateEstimate(0.0, tuple(position), euler_to_quaternion(0.0, 0.0, yaw), body, (0.0, 0.0, 0.0))
+
+
+def rotation(q) -> np.ndarray:
+    w, x, y, z = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def roll_pitch_yaw(q):
+    """Z-Y-X angles from the rotation matrix: R = Rz(ψ) Ry(θ) Rx(φ)."""
+    r = rotation(q)
+    return math.atan2(r[2, 1], r[2, 2]), -math.asin(r[2, 0]), math.atan2(r[1, 0], r[0, 0])
+
+
+def command(a, hover_z=5.0):
+    """A reference whose position error gives a_sp = a with unit gains and v = 0."""
+    return Ref(position_m=(a[0], a[1], hover_z + a[2]))
+
+
+def test_level_hover_thrust_is_weight():
+    sp = make_loop().update(state(), Ref())
+    assert sp.thrust_n == pytest.approx(M * G, rel=1e-12)
+    assert np.allclose(rotation(sp.quaternion_wxyz), np.eye(3), atol=1e-12)
+
+
+def test_pitch_and_roll_from_acceleration_at_yaw_zero():
+    sp = make_loop().update(state(), command((2.0, -1.0, 0.0)))
+    roll, pitch, yaw = roll_pitch_yaw(sp.quaternion_wxyz)
+    # ENU/FLU: +a_x needs nose down = +pitch about y (left); +a_y needs −roll.
+    assert pitch == pytest.approx(2.0 / G, rel=1e-9)
+    assert roll == pytest.approx(1.0 / G, rel=1e-9)
+    assert yaw == pytest.approx(0.0, abs=1e-12)
+
+
+def test_thrust_is_divided_by_cos_roll_cos_pitch_so_its_vertical_part_is_m_g_plus_az():
+    yaw = 0.4
+    a = (4.0, -3.0, 1.0)
+    loop = make_loop()
+    sp = loop.update(state(yaw=yaw), Ref(position_m=(a[0], a[1], 5.0 + a[2])))
+    roll, pitch, yaw_sp = roll_pitch_yaw(sp.quaternion_wxyz)
+    assert yaw_sp == pytest.approx(yaw, abs=1e-12)                 # hold: the initial heading
+    c, s = math.cos(yaw), math.sin(yaw)
+    assert pitch == pytest.approx((a[0] * c + a[1] * s) / G, rel=1e-9)
+    assert roll == pytest.approx((a[0] * s - a[1] * c) / G, rel=1e-9)
+    thrust_world = rotation(sp.quaternion_wxyz) @ np.array([0.0, 0.0, sp.thrust_n])
+    assert thrust_world[2] == pytest.approx(M * (G + a[2]), rel=1e-12)
+    # The uncompensated thrust m(g + a_z) would fall short by the factor cos φ cos θ (≈ 0.875 here).
+    assert sp.thrust_n == pytest.approx(M * (G + a[2]) / (math.cos(roll) * math.cos(pitch)), rel=1e-12)
+    assert sp.thrust_n > 1.1 * M * (G + a[2])
+
+
+def test_tilt_clipped_to_max_tilt_keeping_its_direction():
+    loop = make_loop(max_tilt_rad=0.3)
+    a = (0.6 * G, -0.8 * G, 0.0)          # unclipped: pitch 0.6, roll 0.8 rad, tilt 1.0 rad
+    sp = loop.update(state(), command(a))
+    roll, pitch, _ = roll_pitch_yaw(sp.quaternion_wxyz)
+    assert pitch == pytest.approx(0.18, rel=1e-9)
+    assert roll == pytest.approx(0.24, rel=1e-9)
+    assert math.hypot(roll, pitch) == pytest.approx(0.3, rel=1e-9)
+    # The thrust compensates the clipped tilt.
+    assert sp.thrust_n == pytest.approx(M * G / (math.cos(0.24) * math.cos(0.18)), rel=1e-9)
+
+
+def test_tilt_below_the_bound_is_not_clipped():
+    sp = make_loop(max_tilt_rad=0.3).update(state(), command((0.2 * G, 0.0, 0.0)))
+    assert roll_pitch_yaw(sp.quaternion_wxyz)[1] == pytest.approx(0.2, rel=1e-9)
+
+
+@pytest.mark.parametrize("a_z, fraction", [(50.0, 0.9), (-9.81, 0.05), (-30.0, 0.05)])
+def test_thrust_clipped_into_its_fractions_of_the_maximum_thrust(a_z, fraction):
+    loop = make_loop(thrust_min_fraction=0.05, thrust_max_fraction=0.9)
+    sp = loop.update(state(), command((0.0, 0.0, a_z)))
+    assert sp.thrust_n == pytest.approx(fraction * F_MAX, rel=1e-12)
+
+
+def test_thrust_inside_the_fractions_is_not_clipped():
+    loop = make_loop(thrust_min_fraction=0.05, thrust_max_fraction=0.9)
+    assert loop.update(state(), command((0.0, 0.0, 2.0))).thrust_n == pytest.approx(M * (G + 2.0), rel=1e-12)
+
+
+def test_yaw_hold_keeps_the_first_heading_and_track_follows_the_reference():
+    hold = make_loop(yaw_mode="hold")
+    assert roll_pitch_yaw(hold.update(state(yaw=0.4), Ref(yaw_rad=1.0)).quaternion_wxyz)[2] == pytest.approx(0.4)
+    assert roll_pitch_yaw(hold.update(state(yaw=0.7), Ref(yaw_rad=1.2)).quaternion_wxyz)[2] == pytest.approx(0.4)
+    track = make_loop(yaw_mode="track")
+    assert roll_pitch_yaw(track.update(state(yaw=0.4), Ref(yaw_rad=1.0)).quaternion_wxyz)[2] == pytest.approx(1.0)
+    assert roll_pitch_yaw(track.update(state(yaw=0.7), Ref(yaw_rad=-1.2)).quaternion_wxyz)[2] == pytest.approx(-1.2)
+
+
+def test_tilt_is_computed_in_the_heading_of_the_yaw_setpoint():
+    """Tracking yaw π/2 (nose along +y): an acceleration along world +y is a pure pitch."""
+    sp = make_loop(yaw_mode="track").update(state(), Ref(position_m=(0.0, 1.0, 5.0), yaw_rad=math.pi / 2))
+    body_z = rotation(sp.quaternion_wxyz)[:, 2]
+    assert body_z[0] == pytest.approx(0.0, abs=1e-12) and body_z[1] > 0.0
+    roll, pitch, _ = roll_pitch_yaw(sp.quaternion_wxyz)
+    assert pitch == pytest.approx(1.0 / G, rel=1e-9) and roll == pytest.approx(0.0, abs=1e-12)
+
+
+def _accel_x_from_pitch(sp):
+    return G * roll_pitch_yaw(sp.quaternion_wxyz)[1]
+
+
+def _accel_z_from_thrust(sp):
+    roll, pitch, _ = roll_pitch_yaw(sp.quaternion_wxyz)
+    return sp.thrust_n * math.cos(roll) * math.cos(pitch) / M - G
+
+
+def test_velocity_feedforward_adds_kv_times_v_ref_to_the_acceleration():
+    ref = Ref(position_m=(0.5, 0.0, 5.3), velocity_mps=(0.4, 0.0, -0.2))
+    off = make_loop(velocity_kp=[2.0, 2.0, 2.0]).update(state(), ref)
+    on = make_loop(velocity_kp=[2.0, 2.0, 2.0], velocity_feedforward=True).update(state(), ref)
+    # off: a = 2·(0.5) = 1.0 (x), 2·0.3 = 0.6 (z). on: v_sp += v_ref, so a += 2·v_ref.
+    assert _accel_x_from_pitch(off) == pytest.approx(1.0, rel=1e-9)
+    assert _accel_x_from_pitch(on) == pytest.approx(1.0 + 2.0 * 0.4, rel=1e-9)
+    assert _accel_z_from_thrust(off) == pytest.approx(0.6, rel=1e-9)
+    assert _accel_z_from_thrust(on) == pytest.approx(0.6 + 2.0 * -0.2, rel=1e-9)
+
+
+def test_acceleration_feedforward_adds_a_ref_to_the_acceleration():
+    ref = Ref(position_m=(0.5, 0.0, 5.3), acceleration_mps2=(0.7, 0.0, 1.5))
+    loop_kw = {"velocity_kp": [2.0, 2.0, 2.0]}
+    off = make_loop(**loop_kw).update(state(), ref)
+    on = make_loop(**loop_kw, acceleration_feedforward=True).update(state(), ref)
+    assert _accel_x_from_pitch(off) == pytest.approx(1.0, rel=1e-9)
+    assert _accel_x_from_pitch(on) == pytest.approx(1.0 + 0.7, rel=1e-9)
+    assert _accel_z_from_thrust(off) == pytest.approx(0.6, rel=1e-9)
+    assert _accel_z_from_thrust(on) == pytest.approx(0.6 + 1.5, rel=1e-9)
+
+
+def test_velocity_pid_derivative_is_on_the_measured_velocity():
+    """ė_v = −Δv/dt: a position-reference step gives no kick, a velocity change gives −kd·Δv/dt."""
+    loop = make_loop(velocity_kd=[0.5, 0.5, 0.5])
+    loop.update(state(), Ref())
+    step = loop.update(state(), Ref(position_m=(1.0, 0.0, 5.0)))       # reference step, v unchanged
+    assert _accel_x_from_pitch(step) == pytest.approx(1.0, rel=1e-9)
+    moved = loop.update(state(velocity_world=(0.1, 0.0, 0.0)), Ref(position_m=(1.0, 0.0, 5.0)))
+    # a_x = (1.0 − 0.1) + 0.5·(−0.1/0.02) = 0.9 − 2.5
+    assert _accel_x_from_pitch(moved) == pytest.approx(0.9 - 2.5, rel=1e-9)
+
+
+def test_measured_velocity_is_rotated_to_the_world():
+    """Odometry carries the body velocity; the loop must compare the world velocity."""
+    sp = make_loop().update(state(yaw=1.0, velocity_world=(0.5, 0.0, 0.0)), Ref())
+    # hold yaw 1.0: a = (−0.5, 0, 0) → θ = −0.5 cos1/g, φ = −0.5 sin1/g
+    roll, pitch, _ = roll_pitch_yaw(sp.quaternion_wxyz)
+    assert pitch == pytest.approx(-0.5 * math.cos(1.0) / G, rel=1e-9)
+    assert roll == pytest.approx(-0.5 * math.sin(1.0) / G, rel=1e-9)
+
+
+def test_speed_and_acceleration_setpoints_bounded():
+    loop = make_loop(max_speed_xy_mps=2.0, max_accel_xy_mps2=1.5, velocity_kp=[1.0, 1.0, 1.0])
+    sp = loop.update(state(), Ref(position_m=(10.0, 0.0, 5.0)))     # v_sp = 10 → 2, a = 2 → 1.5
+    assert _accel_x_from_pitch(sp) == pytest.approx(1.5, rel=1e-9)
+    loop = make_loop(max_speed_xy_mps=2.0, velocity_kp=[0.5, 0.5, 0.5])
+    sp = loop.update(state(), Ref(position_m=(10.0, 0.0, 5.0)))     # v_sp → 2, a = 0.5·2
+    assert _accel_x_from_pitch(sp) == pytest.approx(1.0, rel=1e-9)
