@@ -78,6 +78,9 @@ position_loop:
       jacobian_max: 1.0
       jacobian_min: 0.0
       jacobian_sign_prior: true     # clip xi to [jacobian_min, jacobian_max]: position rises with u
+      # Ablation (variant rfpid_const_jacobian): xi = constant_jacobian, the identifier bypassed.
+      jacobian_source: identifier   # identifier | constant
+      constant_jacobian: 0.1
       # Compensation bounds, order (kp, ki, kd). Gains used = clip(k0 + k1, 0, gain_max).
       k1_min: [-1.0, -0.2, -0.02]
       k1_max: [1.0, 0.2, 0.02]

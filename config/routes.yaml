@@ -10,6 +10,10 @@ trajectory:
     # The urban climb (6 m in 2 s) peaks at 5.6 m/s and 8.7 m/s^2, above the urban limits
     # below, which bind the planned part only: lengthen takeoff_s for a gentler start.
     takeoff_s: 2.0
+    # A route still moving at its end (figure-8, saddle, Lissajous) comes to rest with a quintic of
+    # stop_s from its end state, instead of a velocity step that spikes the attitude setpoint (and
+    # the reported attitude error range) in the last samples. 0.0 gives the paper's step.
+    stop_s: 2.0
     figure8:                    # case 1, eq. (28)
       # Eq. (28) taken literally (t in s) has a 0.7 s period. A least-squares fit of the y sign
       # changes the paper reports (t = 2.5, 7, 12, 15.5 s, Fig. 9(b)) gives 6.29 s: 2*pi.
@@ -49,3 +53,54 @@ trajectory:
       # take several seconds). A gap narrower than 2 * (clearance_m + corner_margin_m) plus
       # one cell is closed to the planner.
       grid_resolution_m: 1.0
+    # Training routes (rfpid_trajectory.training): the controllers are tuned on these, never on
+    # the three test routes above. Together they span the test routes' range after the climb
+    # (figure8 1.6 m/s peak, 2.1 m/s^2; saddle 1.55 m/s, 1.9 m/s^2; urban 5 m/s, 2.5 m/s^2,
+    # 5 m/s^3, climbs at 2.3 m/s) with other shapes: no 2:1 figure-8, no saddle, no obstacles.
+    train_steps:                # rest-to-rest moves between hover points, a hold after each
+      # x, y, z of each hover point [m]. (0, 0, 2): the climb ends straight above the origin at
+      # the urban start's height. Then +8 m in x (the longest move: 3.3 m/s under the limits
+      # below), +5 m in y, +6 m in z (a climb at 2.8 m/s, above the urban climb's 2.3 m/s), a
+      # 5.8 m diagonal descent in x, y and z, and a small 2 m step in x (1.5 m/s): large and
+      # small steps on every axis, 24.8 s in all with the holds.
+      hover_points_m: [0.0, 0.0, 2.0, 8.0, 0.0, 2.0, 8.0, 5.0, 2.0, 8.0, 5.0, 8.0, 4.0, 2.0, 5.0, 2.0, 2.0, 5.0]
+      # 1 s of hover after each move: the step response's settling is flown and scored, and
+      # the five moves still fit in 25 s.
+      hold_s: 1.0
+      # The urban route's limits (see urban above), so that the moves accelerate, brake and
+      # jerk exactly as hard as the planned urban route does; 8 m is too short to reach 5 m/s.
+      max_speed_mps: 5.0
+      max_accel_mps2: 2.5
+      max_jerk_mps3: 5.0
+    train_circle:               # horizontal circle, counter-clockwise, from above the origin
+      # 10 m at 5 m/s: the urban route's top speed with a centripetal 5^2/10 = 2.5 m/s^2, its
+      # acceleration limit, held for 12 s instead of a few seconds per corner. The circle
+      # spans x in [-10, 10], y in [0, 20]: 10 m inside the flight volume.
+      radius_m: 10.0
+      speed_mps: 5.0
+      # The urban start's height; the climb to it is vertical and rest to rest.
+      altitude_m: 2.0
+      # 4 s ramps from and back to rest: the tangential peak (1.875 * 5 / 4 = 2.3 m/s^2, at half
+      # speed) plus the growing centripetal part never exceeds the cruise's 2.5 m/s^2, and the
+      # ramps' jerk (3.2 m/s^3) stays under the urban limit of 5 m/s^3; 3 s would not.
+      ramp_s: 4.0
+      # 4 s up, 12 s at 5 m/s, 4 s down: 80 m, 1.3 laps.
+      duration_s: 20.0
+    train_lissajous:            # 3-D Lissajous curve, x:y:z = 3:2:1 cycles per period
+      # 16 s per period with 1.5 m amplitudes: peak 2.2 m/s (RMS 1.5) and 2.2 m/s^2 (RMS 1.6),
+      # just above the figure-8's 1.6 m/s and 2.1 m/s^2, so the slow periodic regime is
+      # covered, with a curvature that changes along the curve.
+      period_s: 16.0
+      # 3:2 in x:y: not eq. (28)'s 2:1 (refused), a different crossing pattern (three lobes
+      # along y, two along x); one slow z cycle per period.
+      x_cycles: 3
+      y_cycles: 2
+      z_cycles: 1
+      x_amplitude_m: 1.5
+      y_amplitude_m: 1.5
+      # +-1 m of height at 0.4 m/s peak (the saddle's z moves at 0.3 m/s).
+      z_amplitude_m: 1.0
+      # Centre at 2 m: the lowest point is 1 m, out of ground effect.
+      altitude_m: 2.0
+      # One whole period: every part of the curve is flown once, and it closes at its start.
+      duration_s: 16.0

@@ -14,6 +14,17 @@ def config_dir() -> Path:
 
 
 @pytest.fixture
+def untuned_config_dir(tmp_path) -> Path:
+    """The shipped configuration without config/tuned/: every variant flies controller.yaml's values
+    (for tests whose expectations are those values)."""
+    import shutil
+
+    copy = tmp_path / "config_untuned"
+    shutil.copytree(CONFIG_DIR, copy, ignore=shutil.ignore_patterns("tuned"))
+    return copy
+
+
+@pytest.fixture
 def ros_env() -> dict[str, str]:
     """Environment for child processes: an isolated localhost DDS domain, unbuffered output."""
     from rfpid_bringup.ros_environment import isolated_ros_env

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from rfpid_bringup.cli import main
-from rfpid_experiments.comparison import FlightJob, run_grid
+from rfpid_experiments.flights import FlightSpec, fly_grid
 from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
 
 SEEDS = range(10)
@@ -18,8 +18,9 @@ SEEDS = range(10)
 
 @pytest.mark.parametrize("controller", ["fpid", "rfpid"])
 def test_adaptive_controllers_fly_every_route_on_ten_seeds(controller, config_dir):
-    jobs = [FlightJob(str(config_dir), case, controller, seed) for case in ("figure8", "saddle", "urban") for seed in SEEDS]
-    results = run_grid(jobs, workers=2)
+    specs = [FlightSpec(case, controller, seed, config_dir=str(config_dir))
+             for case in ("figure8", "saddle", "urban") for seed in SEEDS]
+    results = [f.summary for f in fly_grid(specs, workers=2)]
     bad = [(r["case"], r["seed"], r["status"]) for r in results if r["status"] != "ok"]
     assert not bad, bad
     # Same sanity bounds as plain PID (test_rfpid_run.py): adaptive gains must not make it worse than that.
@@ -94,14 +95,20 @@ def test_compare_small_grid_fills_every_column(tmp_path, capsys, config_dir):
     report = (out / "comparison.md").read_text()
     doc = json.loads((out / "comparison.json").read_text())
     assert len(doc["results"]) == 6 and all(r["status"] == "ok" for r in doc["results"])
-    table3 = [line for line in report.splitlines() if line.split("|")[1:2] in ([" PID "], [" FPID "], [" RFPID "])]
-    metrics = [line for line in report.splitlines() if line.startswith("| figure8 |")]
-    assert len(table3) == 3 and len(metrics) == 3
-    for row in table3 + metrics:
+    sections = {s.split("\n", 1)[0]: s for s in report.split("\n## ")[1:]}
+    table3 = [line for line in sections["Table 3: flight distance"].splitlines()
+              if line.split("|")[1:2] in ([" PID "], [" FPID "], [" RFPID "])]
+    metrics = [line for line in sections["Tracking metrics"].splitlines() if line.startswith("| figure8 |")]
+    paired = [line for line in sections["Paired comparisons"].splitlines() if line.startswith("| figure8 |")]
+    assert len(table3) == 3 and len(metrics) == 3 and len(paired) == 3
+    for row in table3 + metrics + paired:
         cells = [c.strip() for c in row.strip("|").split("|")]
         assert all(c and c not in ("–", "—", "nan") for c in cells), row
     assert "11.7091" in report  # the paper's Table 3 value beside ours
-    assert any(v.startswith("figure8: RFPID") for v in doc["verdicts"]) and len(doc["verdicts"]) == 2
+    # FPID vs PID, RFPID vs FPID, RFPID vs PID; two seeds: exact p ≥ 2/2² = 0.5, never significant
+    assert [v.split(":")[1].strip() for v in doc["verdicts"]] == ["FPID vs PID", "RFPID vs FPID", "RFPID vs PID"]
+    assert all(v.startswith("figure8: ") and "no significant difference" in v and "/2 seeds" in v
+               for v in doc["verdicts"])
 
 
 def rfpid_cli(*args):

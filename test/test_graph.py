@@ -47,6 +47,19 @@ def test_launched_graph_flies_figure8_and_equals_headless_to_1e9(figure8_graph):
         assert graph.metrics[key] == pytest.approx(headless.metrics[key], abs=1e-9)
 
 
+def test_a_variant_with_its_overrides_and_split_seeds_flies_the_graph_equal_to_headless(tmp_path):
+    """The variant's overrides and tuned file reach the nodes' parameters, and the two seed streams
+    reach the plant (disturbance) and the position loop (RBF initialisation) as headless."""
+    args = dict(case="urban", controller="rfpid_const_jacobian_ff", seed=2, duration_s=8.0)
+    graph = launch_flight(CONFIG_DIR, args["case"], args["controller"], args["seed"], args["duration_s"], init_seed=5,
+                          progress=False, log_dir=tmp_path).vehicles[0]
+    headless = ClosedLoop(load_run_setup(CONFIG_DIR, args["case"], args["controller"], args["seed"], args["duration_s"],
+                                         init_seed=5)).run()
+    assert graph.status == headless.status == "ok"
+    assert np.max(np.abs(graph.samples.position_m - headless.samples.position_m)) <= 1e-9
+    assert np.max(np.abs(graph.samples.rotor_command_radps - headless.samples.rotor_command_radps)) <= 1e-9
+
+
 @pytest.mark.parametrize("case", ["saddle", "urban"])
 def test_launched_graph_flies_other_routes(case, tmp_path):
     result = launch_flight(CONFIG_DIR, case, "pid", seed=1, progress=False, log_dir=tmp_path)
@@ -276,6 +289,17 @@ def test_real_time_mode_paces_the_plant_and_reports_jitter(tmp_path):
         assert key in s
     assert s["period_p50_ms"] == pytest.approx(4.0, abs=1.0)   # one 250 Hz tick, on the wall clock
     assert s["flight_wall_s"] >= 3.0 * 0.95                     # not faster than real time
+
+
+def test_real_time_flies_the_lockstep_controller(tmp_path):
+    """Real time differs from lockstep only by real latency (measured: 0.2 mm of RMSE on the
+    figure-8), not by pairing odometry with a reference streamed ahead (that lead of 80-100 ms made
+    the real-time RMSE 25 % lower, 0.27 against 0.36 m)."""
+    vehicle = launch_flight(CONFIG_DIR, "figure8", "pid", duration_s=10.0, real_time=True, progress=False,
+                            log_dir=tmp_path).vehicles[0]
+    headless = ClosedLoop(load_run_setup(CONFIG_DIR, "figure8", "pid", duration_s=10.0)).run()
+    assert vehicle.status == headless.status == "ok"
+    assert vehicle.metrics["rmse_m"] == pytest.approx(headless.metrics["rmse_m"], abs=0.01)
 
 
 def test_plant_failsafe_when_commands_go_stale(tmp_path):

@@ -25,7 +25,8 @@ LEVEL = {"rfpid_common": 0, "rfpid_sim": 1, "rfpid_control": 2, "rfpid_trajector
 # Import name → the key a package.xml declares for it (ROS package or rosdep key).
 ROSDEP_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml", "matplotlib": "python3-matplotlib",
                "mpl_toolkits": "python3-matplotlib", "tqdm": "python3-tqdm", "zstandard": "python3-zstandard",
-               "mcap": "python3-mcap", "mcap_ros2": "python3-mcap-ros2-support"}
+               "mcap": "python3-mcap", "mcap_ros2": "python3-mcap-ros2-support", "scipy": "python3-scipy",
+               "optuna": "python3-optuna"}
 ROS_PACKAGES = {"rclpy", "rcl_interfaces", "ament_index_python", "builtin_interfaces", "std_msgs", "std_srvs",
                 "geometry_msgs", "nav_msgs", "sensor_msgs", "rosgraph_msgs", "trajectory_msgs", "visualization_msgs",
                 "launch", "launch_ros"}

@@ -14,13 +14,14 @@ from rfpid_common.config_files import load_parameter_file
 from rfpid_common.parameter_spec import ConfigError
 from rfpid_trajectory.figure8 import Figure8Config, Figure8Route
 from rfpid_trajectory.reference import ReferenceSample
-from rfpid_trajectory.routes import CASES, SPECS, make_route
+from rfpid_trajectory.routes import CASES, SPECS, TEST_CASES, make_route
 from rfpid_trajectory.saddle import SaddleConfig, SaddleRoute
 from rfpid_trajectory.takeoff import TakeoffRoute, quintic_coefficients
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
 PARAMS = load_parameter_file(CONFIG_DIR / "routes.yaml")["trajectory"]
 TAKEOFF_S = PARAMS["takeoff_s"]
+STOP_S = PARAMS["stop_s"]
 
 
 def eq28(t_route, T=2.0 * math.pi, A=1.0, h=1.0):
@@ -103,21 +104,33 @@ def test_quintic_meets_its_boundary_states():
         np.testing.assert_allclose(got, want, atol=1e-12)
 
 
-def test_zero_takeoff_is_the_papers_step():
-    route = make_route("figure8", {"takeoff_s": 0.0}, CONFIG_DIR)
+def test_zero_takeoff_and_stop_are_the_papers_steps():
+    route = make_route("figure8", {"takeoff_s": 0.0, "stop_s": 0.0}, CONFIG_DIR)
     np.testing.assert_allclose(route.sample(0.0).position_m, [0.0, 0.0, 1.0], atol=1e-12)
     assert route.duration_s == pytest.approx(20.0)
+    assert np.linalg.norm(route.sample(20.0 - 1e-9).velocity_mps) > 1.0   # a step down to rest at 20 s
 
 
 @pytest.mark.parametrize("case", ["figure8", "saddle"])
-def test_past_the_end_holds_at_rest(case, figure8, saddle):
+def test_the_route_comes_to_rest_smoothly_then_holds(case, figure8, saddle):
+    """The quintic stop: continuous position, velocity and acceleration where the route's shape ends
+    (t = takeoff + 20 s), rest at the end of stop_s, at the point v·stop_s/2 beyond the shape's end."""
     route = {"figure8": figure8, "saddle": saddle}[case]
-    assert route.duration_s == pytest.approx(TAKEOFF_S + 20.0)
-    end = route.route._evaluate(20.0).position_m
+    assert route.duration_s == pytest.approx(TAKEOFF_S + 20.0 + STOP_S)
+    shape = {"figure8": eq28(20.0), "saddle": eq29(20.0)}[case]
+    join = TAKEOFF_S + 20.0
+    before, after = route.sample(join - 1e-7), route.sample(join + 1e-7)
+    np.testing.assert_allclose(before.position_m, shape, atol=1e-6)
+    for field in ("position_m", "velocity_mps", "acceleration_mps2"):
+        np.testing.assert_allclose(getattr(after, field), getattr(before, field), atol=1e-5)
+    end = shape + 0.5 * STOP_S * before.velocity_mps
+    t = np.linspace(join, route.duration_s, 401)
+    acc = np.array([np.linalg.norm(route.sample(float(x)).acceleration_mps2) for x in t])
+    assert acc.max() < 3.5   # a gentle stop, within the route's own acceleration range plus the climb's
     for t in (route.duration_s, route.duration_s + 1.0, 1e9):
         s = route.sample(t)
-        np.testing.assert_allclose(s.position_m, end, atol=1e-12)
-        np.testing.assert_allclose(s.velocity_mps, 0.0)
+        np.testing.assert_allclose(s.position_m, end, atol=1e-6)   # v sampled 1e-7 s early
+        np.testing.assert_allclose(s.velocity_mps, 0.0, atol=1e-12)
         np.testing.assert_allclose(s.acceleration_mps2, 0.0)
         assert s.yaw_rad == 0.0 and s.yaw_rate_radps == 0.0
 
@@ -173,7 +186,7 @@ def test_unknown_case_names_case():
     with pytest.raises(ConfigError) as err:
         make_route("spiral", PARAMS, CONFIG_DIR)
     assert err.value.key == "case" and "spiral" in str(err.value)
-    assert CASES == ("figure8", "saddle", "urban")
+    assert TEST_CASES == ("figure8", "saddle", "urban") and set(TEST_CASES) < set(CASES)
 
 
 @pytest.mark.parametrize("params, key", [

@@ -22,7 +22,7 @@ from recorded_flight import metadata, record_flight, write_recording
 from rfpid_bringup.cli_analyze import add_parsers
 from rfpid_common.config_files import ConfigFileError
 from rfpid_experiments.analysis_report import (aggregate, comparison_table, paper_comparison_table, paper_table3,
-                                               summarise, t_quantile_975, write_report)
+                                               summarise, write_report)
 from rfpid_experiments.flight_metrics import FlightSamples
 from rfpid_experiments.headless_run import load_run_setup, run_flight
 from rfpid_experiments.run_analysis import analyze, load_flight, overshoot_m, settling_times_s
@@ -277,9 +277,13 @@ def test_rosbags_reads_the_test_recording(recordings):
 
 # ------------------------------------------------------------------ statistics and tables
 
-def test_t_quantile_matches_scipy():
-    for df in list(range(1, 60)) + [100, 250]:
-        assert t_quantile_975(df) == pytest.approx(stats.t.ppf(0.975, df), abs=1e-10)
+@pytest.mark.parametrize("n,t_975", [(2, 12.706205), (3, 4.302653), (5, 2.776445), (6, 2.570582),
+                                     (11, 2.228139), (31, 2.042272)])
+def test_summarise_uses_the_tabulated_t_quantile(n, t_975):
+    values = [float(i) for i in range(n)]  # 0 … n−1: mean (n − 1)/2, s² = n(n + 1)/12
+    mean, half = summarise(values)
+    assert mean == pytest.approx((n - 1) / 2)
+    assert half == pytest.approx(t_975 * math.sqrt(n * (n + 1) / 12 / n), rel=1e-6)
 
 
 @settings(max_examples=60, deadline=None)
@@ -296,7 +300,8 @@ def test_summarise_is_the_t_interval(values):
 def test_summarise_edge_cases():
     assert summarise([2.5])[0] == 2.5 and math.isnan(summarise([2.5])[1])
     assert all(math.isnan(v) for v in summarise([]))
-    assert summarise([1.0, None, 3.0]) == summarise([1.0, 3.0])
+    assert summarise([1.0, None, 3.0]) == summarise([1.0, 3.0]) == summarise([1.0, math.nan, 3.0])
+    assert summarise([4.0, 4.0]) == (4.0, 0.0)
 
 
 def run_row(seed, ratio, status="ok", controller="pid", case="figure8"):

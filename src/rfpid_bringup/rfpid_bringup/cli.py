@@ -23,22 +23,37 @@ def _add_common(p: argparse.ArgumentParser) -> None:
                         "(default: $RFPID_CONFIG_DIR, else the installed share/rfpid_bringup/config)")
 
 
+def _variant_names() -> str:
+    """The variants of the installed config/variants.yaml, for --help (empty if it is unreadable)."""
+    try:
+        from rfpid_experiments.variants import load_variants
+
+        return ", ".join(load_variants(default_config_dir()))
+    except ConfigFileError:
+        return "see config/variants.yaml"
+
+
 def _add_flight(p: argparse.ArgumentParser) -> None:
     """The arguments of one flight, shared by ``run`` and ``launch``."""
-    from rfpid_experiments.headless_run import CASES, CONTROLLERS
+    from rfpid_trajectory.routes import CASES
 
     p.add_argument("--case", required=True, choices=CASES,
-                   help="reference route: figure-8 eq. (28), saddle eq. (29), or urban (planned around obstacles)")
-    p.add_argument("--controller", default="pid", choices=CONTROLLERS, help="position-loop controller (default: pid)")
+                   help="reference route: figure-8 eq. (28), saddle eq. (29), urban (planned around obstacles), "
+                        "or a training route of `rfpid tune` (train_*)")
+    p.add_argument("--controller", default="pid", metavar="NAME",
+                   help=f"controller variant of config/variants.yaml, flown with its tuned parameters when "
+                        f"config/tuned/ has them (default: pid; installed: {_variant_names()})")
     p.add_argument("--seed", type=int, default=0,
-                   help="seed of the random air-drag sequence (default: 0); same seed, same disturbance "
-                        "(with --vehicles N, vehicle i gets seed + i)")
+                   help="seed of the disturbance (the random air-drag sequence; default: 0); same seed, same "
+                        "disturbance (with --vehicles N, vehicle i gets seed + i)")
+    p.add_argument("--init-seed", type=int, default=None, metavar="S",
+                   help="seed of the controller's initialisation (the RBF networks' initial centres; default: --seed)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
-                   help="flight time in sim seconds (default: the route's own length, take-off included)")
+                   help="flight time in sim seconds (default: the route's own length, take-off and stop included)")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from rfpid_experiments.headless_run import CASES, CONTROLLERS
+    from rfpid_trajectory.routes import CASES, TEST_CASES
 
     parser = Parser(
         prog="rfpid",
@@ -61,18 +76,22 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(run)
 
     cmp_ = sub.add_parser(
-        "compare", help="fly controllers x cases x seeds and write the paper's Table 3 comparison",
-        description="Reproduce the paper's experiment headless: every controller flies every route with the "
-                    "same seeds (a seed fixes the air-drag sequence, so the comparison is paired), in parallel "
-                    "on the available cores. Writes comparison.md (Table 3 beside the paper's, RMSE, max "
-                    "error, control effort as mean +- 95%% interval over seeds, and whether RFPID beat PID and "
-                    "FPID on each route) and comparison.json (every flight's metrics) to the output folder, and "
-                    "prints the Markdown.")
-    cmp_.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS, metavar="C",
-                      help=f"controllers to compare (default: {' '.join(CONTROLLERS)})")
-    cmp_.add_argument("--cases", nargs="+", default=list(CASES), choices=CASES, metavar="CASE",
-                      help=f"routes (default: {' '.join(CASES)})")
-    cmp_.add_argument("--seeds", type=int, default=10, metavar="N", help="seeds per controller and route (default: 10)")
+        "compare", help="fly controllers x routes x seeds and write the comparison report",
+        description="The paper's experiment, headless on every core (or through the node graph with --graph): "
+                    "every controller variant flies every route with the same seeds, so the comparison is "
+                    "paired. Variants fly their tuned parameters (config/tuned/, from `rfpid tune` on the "
+                    "training routes) and the report says which. Writes comparison.md (Table 3 beside the "
+                    "paper's, tracking metrics as mean +- 95%% interval over seeds, paired comparisons with "
+                    "Wilcoxon signed-rank p-values, Holm-corrected, and effect sizes) and comparison.json "
+                    "(every flight's metrics) to the output folder, and prints the Markdown.")
+    cmp_.add_argument("--controllers", nargs="+", default=["pid", "fpid", "rfpid"], metavar="NAME",
+                      help=f"controller variants (default: pid fpid rfpid; installed: {_variant_names()})")
+    cmp_.add_argument("--cases", nargs="+", default=list(TEST_CASES), choices=CASES, metavar="CASE",
+                      help=f"routes (default: the test routes {' '.join(TEST_CASES)})")
+    cmp_.add_argument("--seeds", type=int, default=30, metavar="N", help="paired seeds per controller and route (default: 30)")
+    cmp_.add_argument("--vary", choices=("both", "disturbance", "init"), default="both",
+                      help="which random stream the seeds vary: both (default), only the disturbance (controller "
+                           "initialisation fixed at --first-seed), or only the controller initialisation")
     cmp_.add_argument("--first-seed", type=int, default=0, metavar="S", help="seeds are S, S+1, ... (default: 0)")
     cmp_.add_argument("--duration", type=float, default=None, metavar="S", help="flight time in sim seconds (default: each route's own)")
     cmp_.add_argument("--workers", type=int, default=None, metavar="N", help="parallel worker processes (default: one per core)")
@@ -103,54 +122,76 @@ def build_parser() -> argparse.ArgumentParser:
     launch.add_argument("--json", action="store_true", help="print one JSON object (per vehicle: {\"vehicles\": [...]})")
     _add_common(launch)
 
-    from rfpid_bringup import cli_analyze, cli_bags
+    from rfpid_bringup import cli_analyze, cli_bags, cli_tune
 
+    cli_tune.add_parsers(sub)
     cli_analyze.add_parsers(sub)
     cli_bags.add_parsers(sub)
     return parser
 
 
 def cmd_run(args) -> int:
-    from rfpid_experiments.headless_run import run_flight
+    from rfpid_experiments.flights import fly
 
-    result = run_flight(args.config_dir or default_config_dir(), args.case, args.controller, args.seed, args.duration)
-    summary = result.summary()
+    flight = fly(args.case, args.controller, args.seed, init_seed=args.init_seed, duration_s=args.duration,
+                 config_dir=args.config_dir)
     if args.json:
-        print(json.dumps(summary))
+        print(json.dumps(flight.summary))
     else:
-        print_summary(summary)
-    return 0 if result.status == "ok" else EXIT_FLIGHT_FAILED
+        print_summary(flight.summary)
+    return 0 if flight.status == "ok" else EXIT_FLIGHT_FAILED
+
+
+def compare_specs(args, config_dir: Path) -> list:
+    """The flights of a comparison: cases x seeds x controllers, the seeds varying the ``--vary`` stream."""
+    from rfpid_experiments.flights import FlightSpec
+
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    pairs = {"both": [(s, s) for s in seeds], "disturbance": [(s, args.first_seed) for s in seeds],
+             "init": [(args.first_seed, s) for s in seeds]}[args.vary]
+    return [FlightSpec(case, ctrl, seed, init_seed, args.duration, {}, str(config_dir))
+            for case in args.cases for seed, init_seed in pairs for ctrl in args.controllers]
 
 
 def cmd_compare(args) -> int:
-    from rfpid_experiments.comparison import FlightJob, markdown_report, run_grid, verdicts
+    from rfpid_experiments.comparison import markdown_report, verdicts
+    from rfpid_experiments.statistics import paired_comparisons
+    from rfpid_experiments.flights import fly_grid
     from rfpid_experiments.headless_run import load_run_setup
+    from rfpid_experiments.variants import tuning_note
 
     if args.seeds < 1:
         raise ConfigFileError(f"seeds: must be at least 1 (got {args.seeds})")
     if args.workers is not None and args.workers < 1:
         raise ConfigFileError(f"workers: must be at least 1 (got {args.workers})")
-    config_dir = args.config_dir or default_config_dir()
-    for case in args.cases:  # validate every configuration before starting anything
-        for ctrl in args.controllers:
-            load_run_setup(config_dir, case, ctrl, args.first_seed, args.duration)
-    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
-    jobs = [FlightJob(str(config_dir), case, ctrl, seed, args.duration)
-            for case in args.cases for seed in seeds for ctrl in args.controllers]
+    config_dir = Path(args.config_dir or default_config_dir())
+    specs = compare_specs(args, config_dir)
+    setups = {}
+    for spec in specs:  # validate every configuration before starting anything
+        if (spec.case, spec.controller) not in setups:
+            setups[spec.case, spec.controller] = load_run_setup(config_dir, spec.case, spec.controller, spec.seed,
+                                                                spec.duration_s, init_seed=spec.init_seed)
     out = args.out or Path("results") / time.strftime("compare-%Y%m%dT%H%M%SZ", time.gmtime())
     out.mkdir(parents=True, exist_ok=True)
     from tqdm import tqdm
 
     show = sys.stderr.isatty() or "RFPID_PROGRESS" in os.environ
-    with tqdm(total=len(jobs), desc="flights", unit="flight", file=sys.stderr, disable=not show) as bar:
+    with tqdm(total=len(specs), desc="flights", unit="flight", file=sys.stderr, disable=not show) as bar:
         if args.graph:
-            results, recordings = _compare_through_graph(jobs, out, bar)
+            results, recordings = _compare_through_graph(specs, out, bar)
         else:
-            results = run_grid(jobs, args.workers, on_done=lambda r: bar.update(1))
+            results = [f.summary for f in fly_grid(specs, args.workers, on_done=lambda f: bar.update(1))]
     how = "Flights through the launched ROS 2 node graph (lockstep), each recorded" if args.graph else "Headless flights"
-    report = markdown_report(results, how=how)
-    document = {"config_dir": str(config_dir), "seeds": seeds, "mode": "graph" if args.graph else "headless",
-                "results": results, "verdicts": verdicts(results)}
+    how += "; the seeds vary " + {"both": "the disturbance and the controller initialisation",
+                                  "disturbance": "only the disturbance (controller initialisation fixed)",
+                                  "init": "only the controller initialisation (disturbance fixed)"}[args.vary]
+    tuned = {ctrl: setup.tuned for (_, ctrl), setup in setups.items()}
+    report = markdown_report(results, how=how, preamble=tuning_note(tuned, config_dir))
+    document = {"config_dir": str(config_dir), "vary": args.vary, "mode": "graph" if args.graph else "headless",
+                "seeds": sorted({(s.seed, s.init_seed) for s in specs}),
+                "tuned": {c: str(f.path) if f else None for c, f in tuned.items()},
+                "results": results, "verdicts": verdicts(results),
+                "paired_comparisons": [cell.as_dict() for cell in paired_comparisons(results)]}
     if args.graph:
         from rfpid_experiments.analysis_report import write_report
         from rfpid_experiments.run_analysis import load_flight
@@ -168,24 +209,24 @@ def cmd_compare(args) -> int:
     print(json.dumps(document) if args.json else report)
     print(f"rfpid compare: wrote {out / 'comparison.md'} and {out / 'comparison.json'}", file=sys.stderr)
     return 0
-
-
-def _compare_through_graph(jobs, out: Path, bar) -> tuple[list[dict], list[Path]]:
-    """Fly ``jobs`` one by one through the launched graph, recording each; summaries + files."""
+def _compare_through_graph(specs, out: Path, bar) -> tuple[list[dict], list[Path]]:
+    """Fly ``specs`` one by one through the launched graph, recording each; summaries + files."""
     from rfpid_bringup.launcher import LaunchError, launch_flight
 
     results, recordings = [], []
-    for job in jobs:
-        path = out / "runs" / f"{job.case}_{job.controller}_seed{job.seed}.mcap"
+    for spec in specs:
+        path = out / "runs" / f"{spec.case}_{spec.controller}_seed{spec.seed}_init{spec.init_seed}.mcap"
         if path.exists():
             path.unlink()
         try:
-            launched = launch_flight(Path(job.config_dir), job.case, job.controller, job.seed, job.duration_s,
-                                     record=path, progress=False, log_dir=out / "logs" / path.stem)
+            launched = launch_flight(Path(spec.config_dir), spec.case, spec.controller, spec.seed, spec.duration_s,
+                                     init_seed=spec.init_seed, record=path, progress=False,
+                                     log_dir=out / "logs" / path.stem)
             summary = launched.summaries()[0]
             recordings.append(path)
         except LaunchError as err:
-            summary = {"case": job.case, "controller": job.controller, "seed": job.seed, "status": f"graph: {err}"}
+            summary = {"case": spec.case, "controller": spec.controller, "seed": spec.seed,
+                       "init_seed": spec.init_seed, "status": f"graph: {err}"}
         results.append(summary)
         bar.update(1)
     return results, recordings
@@ -197,7 +238,7 @@ def cmd_launch(args) -> int:
     record = None if args.no_record else (args.record or default_recording(args.case, args.controller, args.seed))
     try:
         result = launch_flight(args.config_dir or default_config_dir(), args.case, args.controller, args.seed,
-                               args.duration, real_time=args.real_time, vehicles=args.vehicles, record=record,
+                               args.duration, init_seed=args.init_seed, real_time=args.real_time, vehicles=args.vehicles, record=record,
                                log_dir=args.log_dir, domain_id=args.domain_id, localhost_only=args.localhost_only,
                                progress=sys.stderr.isatty() or "RFPID_PROGRESS" in os.environ)
     except LaunchError as err:
@@ -210,9 +251,10 @@ def cmd_launch(args) -> int:
 
 
 def _commands() -> dict:
-    from rfpid_bringup import cli_analyze, cli_bags
+    from rfpid_bringup import cli_analyze, cli_bags, cli_tune
 
-    return {"run": cmd_run, "compare": cmd_compare, "launch": cmd_launch, "analyze": cli_analyze.cmd_analyze,
+    return {"run": cmd_run, "compare": cmd_compare, "launch": cmd_launch, "tune": cli_tune.cmd_tune,
+            "analyze": cli_analyze.cmd_analyze,
             **cli_bags.COMMANDS}
 
 

@@ -19,15 +19,14 @@ match inside a namespace.
 from __future__ import annotations
 
 import json
-import subprocess
 import time
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from rfpid_common.code_version import code_version
 from rfpid_common.config_files import ParameterSet
 from rfpid_common.ros_interface import tick_ns
 from rfpid_experiments.headless_run import RunSetup, actuator_limits
@@ -103,10 +102,10 @@ def run_overrides(setup: RunSetup, real_time: bool, vehicle: int, recorders: int
     once the graph's nodes, the monitor and ``recorders`` subscribe to odometry, and the
     recorders to its other per-tick topics too."""
     config_dir = str(Path(setup.config_dir).resolve())
-    seed = setup.seed + vehicle
+    seed, init_seed = setup.seed + vehicle, setup.init_seed + vehicle
     return {
         "trajectory": {"case": setup.case, "config_dir": config_dir, "use_sim_time": True},
-        "position_loop": {"controller": setup.controller, "seed": seed, "config_dir": config_dir,
+        "position_loop": {"controller": setup.mode, "seed": init_seed, "config_dir": config_dir,
                           "real_time": real_time, "use_sim_time": True},
         "attitude_loop": {"real_time": real_time, "use_sim_time": True},
         "plant": {"seed": seed, "duration_s": setup.duration_s, "real_time": real_time,
@@ -119,7 +118,7 @@ def graph_nodes(setup: RunSetup, *, real_time: bool = False, vehicles: int = 1,
                 record: Path | None = None) -> list[GraphNode]:
     """Every node of the flight ``setup`` describes, in start order (the recorder, when
     ``record`` names an MCAP file, before the plants)."""
-    parameter_set = ParameterSet(setup.config_dir)
+    parameter_set = ParameterSet(setup.config_dir, overrides=setup.layers)
     recorders = 0 if record is None else 1
     nodes: list[GraphNode] = []
     plants: list[GraphNode] = []
@@ -140,25 +139,12 @@ def recording_metadata(setup: RunSetup, real_time: bool, vehicles: int) -> dict[
     limits = actuator_limits(setup)
     config = "\n".join(f"# {path.name}\n{path.read_text()}" for path in sorted(Path(setup.config_dir).glob("*.yaml")))
     return {
-        "case": setup.case, "controller": setup.controller, "seed": str(setup.seed),
-        "duration_s": repr(setup.duration_s), "mode": "real_time" if real_time else "lockstep",
+        "case": setup.case, "controller": setup.controller, "mode": setup.mode, "seed": str(setup.seed),
+        "init_seed": str(setup.init_seed), "tuned": str(setup.tuned.path) if setup.tuned else "untuned",
+        "duration_s": repr(setup.duration_s), "timing": "real_time" if real_time else "lockstep",
         "vehicles": str(vehicles), "tick_ns": str(tick_ns(setup.timing.attitude_rate_hz)),
         "rotor_speed_max_radps": repr(limits.rotor_speed_max_radps), "thrust_min_n": repr(limits.thrust_min_n),
         "thrust_max_n": repr(limits.thrust_max_n), "hover_rotor_speed_radps": repr(limits.hover_rotor_speed_radps),
         "config_dir": str(Path(setup.config_dir).resolve()), "config_yaml": config,
         "code_version": code_version(), "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
-
-
-def code_version() -> str:
-    """``rfpid <package version>`` plus ``git describe`` of the source tree when there is one."""
-    try:
-        version = metadata.version("rfpid_bringup")
-    except metadata.PackageNotFoundError:
-        version = "source"
-    try:
-        described = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True,
-                                   timeout=5, cwd=Path(__file__).resolve().parent).stdout.strip()
-    except (OSError, subprocess.TimeoutExpired):
-        described = ""
-    return f"rfpid {version}" + (f" ({described})" if described else "")

@@ -74,6 +74,7 @@ class LaunchResult:
         out = []
         for i, v in enumerate(self.vehicles):
             s = {"case": self.setup.case, "controller": self.setup.controller, "seed": self.setup.seed + i,
+                 "init_seed": self.setup.init_seed + i,
                  "namespace": v.namespace or "/", "mode": "graph",
                  "sim_duration_s": float(v.samples.t_s[-1]) if v.samples is not None else v.plant_status.get("t_s", 0.0),
                  "status": v.status}
@@ -90,7 +91,7 @@ class LaunchResult:
 
 
 def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, duration_s: float | None = None,
-                  *, real_time: bool = False, vehicles: int = 1, log_dir: Path | None = None,
+                  *, init_seed: int | None = None, real_time: bool = False, vehicles: int = 1, log_dir: Path | None = None,
                   domain_id: int | None = None, localhost_only: bool = True, progress: bool = True,
                   record: Path | None = None, startup_timeout_s: float = 30.0, stall_timeout_s: float = 30.0,
                   on_group=None) -> LaunchResult:
@@ -104,7 +105,7 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
 
     if vehicles < 1:
         raise ConfigFileError(f"vehicles: must be at least 1 (got {vehicles})")
-    setup = load_run_setup(config_dir, case, controller, seed, duration_s)
+    setup = load_run_setup(config_dir, case, controller, seed, duration_s, init_seed=init_seed)
     log_dir = Path(log_dir or Path("runs") / "logs" / time.strftime("%Y%m%dT%H%M%SZ", time.gmtime()))
     log_dir.mkdir(parents=True, exist_ok=True)
     domain = pick_domain_id() if domain_id is None else domain_id

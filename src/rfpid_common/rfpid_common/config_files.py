@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
-from typing import Any, Callable, Mapping, TypeVar
+from typing import Any, Callable, Mapping, Sequence, TypeVar
 
 import yaml
 
@@ -90,27 +90,35 @@ def load_parameter_file(path: Path) -> dict[str, dict[str, Any]]:
 
 
 class ParameterSet:
-    """The parameters every node of a run reads, with the file each value came from."""
+    """The parameters every node of a run reads, with the source each value came from.
 
-    def __init__(self, config_dir: Path, files: tuple[str, ...] = PARAMETER_FILES):
+    Layers, later ones winning: the parameter ``files`` of ``config_dir`` in order, then
+    ``overrides``, each ``(source, {node name or "/**": {key: value}})`` with ``source`` what an
+    error names (a file, or e.g. "variant rfpid_ff") — a controller variant, a tuned file, an
+    experiment's own changes.
+    """
+
+    def __init__(self, config_dir: Path, files: tuple[str, ...] = PARAMETER_FILES,
+                 overrides: Sequence[tuple[Path | str, Mapping[str, Mapping[str, Any]]]] = ()):
         self.config_dir = Path(config_dir)
-        self.files = [(self.config_dir / name, load_parameter_file(self.config_dir / name)) for name in files]
+        self.layers = [(self.config_dir / name, load_parameter_file(self.config_dir / name)) for name in files]
+        self.layers += [(source, dict(sections)) for source, sections in overrides]
 
     def node(self, name: str) -> dict[str, Any]:
-        """Flattened parameters of node ``name`` (``/**`` sections first, then its own)."""
+        """Flattened parameters of node ``name`` (in each layer ``/**`` first, then its own)."""
         merged: dict[str, Any] = {}
-        for _, sections in self.files:
+        for _, sections in self.layers:
             for key in ("/**", name):
                 merged.update(flatten(sections.get(key, {})))
         return merged
 
-    def source_of(self, node: str, key: str) -> Path | None:
-        """The last file that sets ``key`` for ``node`` (the one whose value is used)."""
+    def source_of(self, node: str, key: str) -> Path | str | None:
+        """The last layer that sets ``key`` for ``node`` (the one whose value is used)."""
         found = None
-        for path, sections in self.files:
+        for source, sections in self.layers:
             for section in ("/**", node):
                 if key in flatten(sections.get(section, {})):
-                    found = path
+                    found = source
         return found
 
     def build(self, node: str, factory: Callable[[Mapping[str, Any]], T]) -> T:

@@ -26,6 +26,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_params, renamed_section
+from rfpid_common.seed_streams import CONTROLLER_INIT, stream_seed
 from rfpid_control.fuzzy_scheduler import FuzzyGainScheduler, FuzzySchedulerConfig, RuleBase, load_rule_base
 from rfpid_control.fuzzy_scheduler import SPECS as FUZZY_SPECS
 from rfpid_control.rbf_compensator import SPECS as RBF_SPECS
@@ -92,8 +93,10 @@ class ChannelSchedule:
         self.rule_base = rule_base
         self.dt_s = float(dt_s)
         rbf_config = config.rbf[loop]
-        # Each axis's network gets its own centres, fixed by the config's seed and the run's seed.
-        self.rbf = [RbfGainCompensator(rbf_config, seed=rbf_config.seed * 1_000_003 + int(seed) * 3 + axis)
+        # Each axis's network gets its own centres, from the controller-initialisation stream of
+        # the config's seed and the run's init seed (rfpid_common.seed_streams).
+        self.rbf = [RbfGainCompensator(rbf_config, seed=stream_seed((rbf_config.seed, seed), CONTROLLER_INIT,
+                                                                    LOOPS.index(loop), axis))
                     for axis in range(3)]
         self.apply_config(config, mode)
         self.last = [ChannelInternals(gains=self._pid_gains(axis)) for axis in range(3)]
@@ -149,7 +152,7 @@ def build_schedules(config: GainScheduleConfig, rule_bases: Mapping[str, RuleBas
     pids = {"position": position_loop.position_pid, "velocity": position_loop.velocity_pid}
     for loop in config.scheduled_loops:
         schedules[loop] = ChannelSchedule(loop, pids[loop], rule_bases[loop], config, mode, position_loop.dt_s,
-                                          seed=seed + (0 if loop == "position" else 1000))
+                                          seed=seed)
     position_loop.gain_schedule = schedules.get("position")
     position_loop.velocity_gain_schedule = schedules.get("velocity")
     return schedules

@@ -4,7 +4,8 @@ Thin adapter over :class:`rfpid_control.position_loop.PositionLoop` and
 :mod:`rfpid_control.gain_schedule`. Runs on position ticks (every
 ``attitude_rate_hz / position_rate_hz`` lockstep ticks): in lockstep it waits
 for the odometry and the reference stamped with that tick; in real time it
-uses the newest of each.
+uses the newest odometry and the reference of that odometry's tick (the reference
+is streamed ahead, so it is there; never a newer one).
 
 Publishes ``attitude_setpoint``, ``thrust_setpoint`` and the adaptive
 internals ``position_loop/gains``, ``position_loop/fuzzy`` (FPID, RFPID) and
@@ -127,10 +128,7 @@ class PositionLoopNode(Node):
         k = cdr_tick(raw, self.tick_ns)
         if k < 0 or k % self.every:
             return
-        msg = deserialize_message(raw, MultiDOFJointTrajectory)
-        if self.params.values["real_time"]:
-            self.refs.items.clear()
-        self.refs.put(k, msg)
+        self.refs.put(k, deserialize_message(raw, MultiDOFJointTrajectory))
         self.try_compute()
 
     def try_compute(self) -> None:
@@ -138,7 +136,10 @@ class PositionLoopNode(Node):
         while self.odom.items:
             k = min(self.odom.items)
             if real_time:
-                ref_tick = max(self.refs.items) if self.refs.items else None
+                # The newest odometry, with the reference of its own tick (streamed ahead, so normally
+                # in; else the newest older one): taking the newest reference instead would pair
+                # odometry k with the reference of k + lookahead, a lead the lockstep run never has.
+                ref_tick = max((t for t in self.refs.items if t <= k), default=None)
                 if ref_tick is None and self.last_ref is None:
                     return
             elif not self.refs.has(k):

@@ -93,6 +93,9 @@ it follows the true slope closely (correlation 0.95 in the tests); in closed
 loop treat it as a bounded, positive, data-driven scale of the gain step, not
 as an exact derivative.
 
+With ``jacobian_source: constant`` the identifier is bypassed (not trained, not evaluated)
+and ξ = ``constant_jacobian``: the ablation that asks whether the learned Jacobian matters.
+
 Gain compensation (eq. 27)
 --------------------------
 With e = r − y (desired − actual, as in :mod:`pid_axis`), E = ½e² and
@@ -170,6 +173,10 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("rbf.jacobian_max", 1.0, "bound on |xi| = |d vbar / d u| (dimensionless)", lo=0.0, lo_open=True),
     ParamSpec("rbf.jacobian_min", 0.0, "lower bound on xi when the sign prior is on", lo=0.0),
     ParamSpec("rbf.jacobian_sign_prior", True, "clip xi to [jacobian_min, jacobian_max] (dy/du >= 0)"),
+    ParamSpec("rbf.jacobian_source", "identifier",
+              "where xi comes from: the RBF identifier (eq. 25), or constant_jacobian (an ablation)",
+              choices=("identifier", "constant")),
+    ParamSpec("rbf.constant_jacobian", 0.1, "xi when jacobian_source is constant (dimensionless)", lo=0.0, hi=10.0),
     ParamSpec("rbf.k1_min", (-1.0, -0.5, -0.5), "lower bounds of (kp1, ki1, kd1)", hi=0.0, length=3),
     ParamSpec("rbf.k1_max", (1.0, 0.5, 0.5), "upper bounds of (kp1, ki1, kd1)", lo=0.0, length=3),
     ParamSpec("rbf.gain_max", (5.0, 2.0, 2.0), "maxima of the gains used (kp, ki, kd)",
@@ -203,6 +210,8 @@ class RbfConfig:
     jacobian_max: float = 1.0
     jacobian_min: float = 0.0
     jacobian_sign_prior: bool = True
+    jacobian_source: str = "identifier"
+    constant_jacobian: float = 0.1
     k1_min: tuple[float, float, float] = (-1.0, -0.5, -0.5)
     k1_max: tuple[float, float, float] = (1.0, 0.5, 0.5)
     gain_max: tuple[float, float, float] = (5.0, 2.0, 2.0)
@@ -328,7 +337,8 @@ class RbfGainCompensator:
         # 1. Identifier: learn the pair (x(k-1), y_out(k)), eq. (19)-(24).
         id_err = 0.0
         theta, w, b, c = self._theta, self._w, self._b, self._c
-        if self._x_prev is not None:
+        constant = cfg.jacobian_source == "constant"
+        if self._x_prev is not None and not constant:
             diff = self._x_prev - c
             d2 = (diff * diff).sum(axis=1)
             inv_b2 = 1.0 / (b * b)
@@ -370,16 +380,19 @@ class RbfGainCompensator:
         k1p, k1i, k1d = self._k1
         g_prev = (_clip(kp0 + k1p, 0.0, gm_p), _clip(ki0 + k1i, 0.0, gm_i), _clip(kd0 + k1d, 0.0, gm_d))
         x = self._make_x(g_prev, e, e_integral, e_rate, e_n, y_n)
-        diff = x - c
-        d2 = (diff * diff).sum(axis=1)
-        inv_b2 = 1.0 / (b * b)
-        whb = w * np.exp(-0.5 * d2 * inv_b2) * inv_b2
-        xi = float(whb @ (c @ self._sum3)) - float(whb.sum()) * (x[0] + x[1] + x[2])
-        xi /= 3.0 * su
-        if not math.isfinite(xi):
-            return self._diverged(fallback, id_err, None)
-        jmax = cfg.jacobian_max
-        xi = _clip(xi, cfg.jacobian_min if cfg.jacobian_sign_prior else -jmax, jmax)
+        if constant:  # the ablation: the identifier bypassed, xi a fixed number
+            xi = cfg.constant_jacobian
+        else:
+            diff = x - c
+            d2 = (diff * diff).sum(axis=1)
+            inv_b2 = 1.0 / (b * b)
+            whb = w * np.exp(-0.5 * d2 * inv_b2) * inv_b2
+            xi = float(whb @ (c @ self._sum3)) - float(whb.sum()) * (x[0] + x[1] + x[2])
+            xi /= 3.0 * su
+            if not math.isfinite(xi):
+                return self._diverged(fallback, id_err, None)
+            jmax = cfg.jacobian_max
+            xi = _clip(xi, cfg.jacobian_min if cfg.jacobian_sign_prior else -jmax, jmax)
 
         # 3. Gain compensation, eq. (27): k1 accumulates, leaks, stays bounded; the PID terms
         #    are the applied ones, clipped like the network input.

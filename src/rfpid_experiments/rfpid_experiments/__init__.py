@@ -1,7 +1,19 @@
 """rfpid_experiments: experiments on the controllers, without DDS.
 
-headless_run (the closed loop of plant, cascade and route in one process), flight_metrics
-(Table 3 and the metrics beside it), comparison (controllers x routes x seeds),
-run_analysis (flights read back from MCAP recordings), analysis_report and flight_plots
-(the paper's tables and Figs. 8-13 for our flights). No module imports rclpy.
+The Python API (:mod:`rfpid_experiments.flights`)::
+
+    import rfpid_experiments as rx
+    flight = rx.fly(case="urban", controller="rfpid", seed=3, overrides={"position_loop.rbf.eta_p": 10.0})
+    flight.summary["rmse_m"], flight.samples.position_m
+
+Modules: flights (the API: fly, fly_grid), headless_run (the closed loop of plant, cascade and
+route in one process), variants (controller variants and tuned files as data), tuning (the
+protocol of ``rfpid tune``), flight_metrics (Table 3 and the metrics beside it), statistics
+(paired comparisons), comparison (controllers x routes x seeds), run_analysis (flights read
+back from MCAP recordings), analysis_report and flight_plots (the paper's tables and
+Figs. 8-13 for our flights). No module imports rclpy.
 """
+
+from rfpid_experiments.flights import Flight, FlightSpec, fly, fly_grid
+
+__all__ = ["Flight", "FlightSpec", "fly", "fly_grid"]

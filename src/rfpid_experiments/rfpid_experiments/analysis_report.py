@@ -3,7 +3,7 @@
 Reusable pieces (``rfpid compare`` builds its tables from headless runs with them):
 
 * :func:`summarise` — mean and half-width of the 95 % confidence interval of a list of
-  numbers (Student t with n − 1 degrees of freedom, :func:`t_quantile_975`);
+  numbers (Student t with n − 1 degrees of freedom, from :mod:`rfpid_experiments.statistics`);
 * :func:`aggregate` / :func:`comparison_table` — group per-run metric dicts (the keys of
   ``rfpid run --json``) by case and controller and summarise each metric;
 * :func:`paper_table3` and :func:`paper_comparison_table` — the paper's flight distances and
@@ -30,64 +30,22 @@ from rfpid_experiments import flight_plots
 from rfpid_experiments.flight_metrics import EULER_NAMES
 from rfpid_experiments.flight_plots import controller_order, display_name
 from rfpid_experiments.run_analysis import RecordedFlight, analyze
+from rfpid_experiments.statistics import USABLE_STATUSES, t_interval
 from rfpid_trajectory.routes import CASES
 
 CASE_ORDER = CASES
 CASE_TITLES = {"figure8": "Case 1 — figure-8 (eq. 28)", "saddle": "Case 2 — saddle (eq. 29)",
                "urban": "Case 3 — urban route (after the paper's ref. [32])"}
-USABLE_STATUSES = ("ok", "unknown")
 
 
 # ------------------------------------------------------------------ statistics
 
-def _t_two_sided_mass(t: float, df: int) -> float:
-    """P(|T| ≤ t) for Student's t with integer ``df`` (Abramowitz & Stegun 26.7.3–26.7.4)."""
-    theta = math.atan(t / math.sqrt(df))
-    c2 = math.cos(theta) ** 2
-    if df % 2 == 1:
-        if df == 1:
-            return 2.0 * theta / math.pi
-        term, total = math.cos(theta), math.cos(theta)
-        for k in range(1, (df - 1) // 2):  # cosθ + (2/3)cos³θ + (2·4)/(3·5)cos⁵θ + …, up to cos^(df−2)θ
-            term *= c2 * (2 * k) / (2 * k + 1)
-            total += term
-        return 2.0 / math.pi * (theta + math.sin(theta) * total)
-    term, total = 1.0, 1.0
-    for k in range(1, df // 2):  # 1 + (1/2)cos²θ + (1·3)/(2·4)cos⁴θ + …, up to cos^(df−2)θ
-        term *= c2 * (2 * k - 1) / (2 * k)
-        total += term
-    return math.sin(theta) * total
-
-
-def t_quantile_975(df: int) -> float:
-    """The 0.975 quantile of Student's t with ``df`` ≥ 1 degrees of freedom (bisection on the
-    exact distribution function; 12.706 for df = 1, 1.960 as df → ∞)."""
-    if df < 1:
-        raise ValueError(f"degrees of freedom must be >= 1 (got {df})")
-    lo, hi = 1.9, 13.0
-    for _ in range(100):
-        mid = 0.5 * (lo + hi)
-        if _t_two_sided_mass(mid, df) < 0.95:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
-
-
 def summarise(values: Iterable[float | None]) -> tuple[float, float]:
-    """(mean, half-width of its 95 % confidence interval) over the values that are not None.
-
-    Half-width = t₀.₉₇₅(n − 1) · s / √n with s the sample standard deviation; NaN for one value,
-    (NaN, NaN) for none."""
-    xs = [float(v) for v in values if v is not None and not (isinstance(v, float) and math.isnan(v))]
-    n = len(xs)
-    if n == 0:
-        return math.nan, math.nan
-    mean = math.fsum(xs) / n
-    if n == 1:
-        return mean, math.nan
-    s = math.sqrt(math.fsum((x - mean) ** 2 for x in xs) / (n - 1))
-    return mean, t_quantile_975(n - 1) * s / math.sqrt(n)
+    """(mean, half-width of its 95 % confidence interval) over the values that are neither None
+    nor NaN: half-width = t₀.₉₇₅(n − 1) · s / √n with s the sample standard deviation
+    (:func:`rfpid_experiments.statistics.t_interval`, Student t from ``scipy.stats``); NaN for one
+    value, (NaN, NaN) for none."""
+    return t_interval([float(v) for v in values if v is not None and not math.isnan(v)])
 
 
 # ------------------------------------------------------------------ the paper
@@ -400,4 +358,4 @@ def write_report(flights: Sequence[RecordedFlight], out_dir: str | Path,
 
 
 __all__ = ["aggregate", "comparison_table", "jsonable", "paper_attitude_error_ranges", "paper_comparison_table",
-           "paper_table3", "summarise", "t_quantile_975", "write_report"]
+           "paper_table3", "summarise", "write_report"]

@@ -1,122 +1,190 @@
 """The paper's experiment: controllers × cases × seeds, flown on paired disturbances.
 
-Every controller flies every case with the same seeds, and a seed fixes the
-air-drag sequence, so each comparison is paired: controller A and B meet the
-same disturbance. Flights run in parallel worker processes (one per core).
+Every controller flies every case with the same seeds (a disturbance seed and a
+controller-initialisation seed), so each comparison is paired: controllers A and B meet the
+same disturbance. The flights themselves are :func:`rfpid_experiments.flights.fly_grid`'s.
 
-The verdict for each route compares RFPID with PID and with FPID on the 3-D
-position RMSE by the paired difference over seeds (mean ± 95 % interval,
-Student t): "beat" only when the whole interval is below zero.
+Which controllers are compared is data (``rfpid_experiments.statistics.DEFAULT_COMPARISONS``:
+(a, b, question) pairs); every pair whose controllers both flew a route is one cell, and the
+statistics of a cell (paired difference with its t interval, Wilcoxon signed-rank p, Holm
+correction over the whole report, effect sizes, verdict) come from
+:mod:`rfpid_experiments.statistics`. This module turns them into sentences and tables.
 """
 
 from __future__ import annotations
 
 import math
-import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
-from pathlib import Path
-from typing import Callable
+from typing import Sequence
 
-import numpy as np
+from rfpid_experiments.analysis_report import _case_key, _markdown, comparison_table, paper_comparison_table
+from rfpid_experiments.flight_plots import controller_order, display_name
+from rfpid_experiments.statistics import (ALPHA, DEFAULT_COMPARISONS, USABLE_STATUSES, Comparison, PairedCell,
+                                          PairedDifference, pair_by_seed, paired_comparisons, paired_difference,
+                                          pairing_unit, pairs_needed, smallest_wilcoxon_p)
 
-from rfpid_experiments.analysis_report import comparison_table, paper_comparison_table, summarise
+# ------------------------------------------------------------------ paired comparisons
 
-@dataclass(frozen=True)
-class FlightJob:
-    config_dir: str
-    case: str
-    controller: str
-    seed: int
-    duration_s: float | None = None
+# How a lower-is-better metric is named and shown in sentences and tables: label, scale, unit.
+METRIC_UNITS = {"rmse_m": ("position RMSE", 1000.0, "mm"), "max_error_m": ("maximum error", 1000.0, "mm"),
+                "control_effort_rms_radps": ("control effort RMS", 1.0, "rad/s"),
+                "saturation_time_s": ("time at saturation", 1.0, "s")}
 
 
-def fly(job: FlightJob) -> dict:
-    """One headless flight → its ``rfpid run --json`` summary (runs in a worker process)."""
-    from rfpid_experiments.headless_run import run_flight
-
-    return run_flight(Path(job.config_dir), job.case, job.controller, job.seed, job.duration_s).summary()
-
-
-def run_grid(jobs: list[FlightJob], workers: int | None = None,
-             on_done: Callable[[dict], None] | None = None,
-             fly_one: Callable[[FlightJob], dict] = fly) -> list[dict]:
-    """Fly ``jobs`` on ``workers`` processes (default: every core); results in job order."""
-    workers = workers or os.cpu_count() or 1
-    results: list[dict | None] = [None] * len(jobs)
-    if workers == 1:
-        for i, job in enumerate(jobs):
-            results[i] = fly_one(job)
-            if on_done:
-                on_done(results[i])
-        return results  # type: ignore[return-value]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = {pool.submit(fly_one, job): i for i, job in enumerate(jobs)}
-        for fut in as_completed(futures):
-            results[futures[fut]] = fut.result()
-            if on_done:
-                on_done(results[futures[fut]])
-    return results  # type: ignore[return-value]
+def paired_rmse_difference(results: list[dict], case: str, a: str, b: str) -> PairedDifference | None:
+    """RMSE(a) − RMSE(b) paired by seed on ``case`` (seeds where both flights succeeded), before
+    any family correction; None when no seed has both. See :mod:`rfpid_experiments.statistics`."""
+    sample = pair_by_seed(results, case, a, b, "rmse_m")
+    return paired_difference(sample.a_values, sample.b_values) if sample.pairs else None
 
 
-def paired_rmse_difference(results: list[dict], case: str, a: str, b: str) -> dict | None:
-    """RMSE(a) − RMSE(b) paired by seed on ``case``: mean ± 95 % interval, wins of a."""
-    by = {(r["controller"], r["seed"]): r for r in results if r["case"] == case and r["status"] == "ok"}
-    seeds = sorted(s for (c, s) in by if c == a and (b, s) in by)
-    if not seeds:
-        return None
-    diffs = [by[(a, s)]["rmse_m"] - by[(b, s)]["rmse_m"] for s in seeds]
-    mean, half = summarise(diffs)
-    return {"n": len(seeds), "mean_m": mean, "half_width_m": half, "wins": sum(d < 0 for d in diffs),
-            "relative": mean / np.mean([by[(b, s)]["rmse_m"] for s in seeds])}
+def _p(p: float | None) -> str:
+    return "—" if p is None else f"{p:.3g}"
 
 
-def verdicts(results: list[dict]) -> list[str]:
-    """Plain sentences: did RFPID beat PID and FPID on each route (RMSE, paired by seed)?"""
-    lines = []
-    cases = list(dict.fromkeys(r["case"] for r in results))
-    controllers = {r["controller"] for r in results}
-    for case in cases:
-        for other in ("pid", "fpid"):
-            if "rfpid" not in controllers or other not in controllers:
-                continue
-            d = paired_rmse_difference(results, case, "rfpid", other)
-            if d is None:
-                lines.append(f"{case}: RFPID vs {other.upper()}: no pair of successful flights to compare.")
-                continue
-            interval = f"{d['mean_m'] * 1000:+.1f} ± {d['half_width_m'] * 1000:.1f} mm ({d['relative'] * 100:+.1f} %)"
-            if not math.isfinite(d["half_width_m"]):
-                interval = f"{d['mean_m'] * 1000:+.1f} mm ({d['relative'] * 100:+.1f} %; one seed, no interval)"
-            half = d["half_width_m"] if math.isfinite(d["half_width_m"]) else math.inf  # one seed: no interval
-            if d["mean_m"] + half < 0:
-                verdict = "RFPID beat"
-            elif d["mean_m"] - half > 0:
-                verdict = "RFPID did NOT beat (it was worse than)"
-            else:
-                verdict = "RFPID did not clearly beat (no significant difference from)"
-            lines.append(f"{case}: {verdict} {other.upper()} on position RMSE: paired difference {interval}, "
-                         f"lower on {d['wins']}/{d['n']} seeds.")
+def _num(x: float, digits: int = 2) -> str:
+    return "—" if x is None or math.isnan(x) else f"{x:+.{digits}f}"
+
+
+def _difference(cell: PairedCell, brackets: bool) -> str:
+    """The mean difference and its 95 % interval in the metric's display unit, and in % of b."""
+    _, scale, unit = METRIC_UNITS[cell.metric]
+    d = cell.difference
+    mean, rel = d.mean * scale, d.relative * 100
+    if math.isnan(d.half_width):
+        return f"{mean:+.1f} {unit} ({rel:+.1f} %; one pair, no interval)"
+    lo, hi = (v * scale for v in d.interval)
+    if brackets:
+        return f"{mean:+.1f} [{lo:+.1f}, {hi:+.1f}] {unit} ({rel:+.1f} %)"
+    return (f"{mean:+.1f} ± {d.half_width * scale:.1f} {unit} ({rel:+.1f} ± {d.relative_half_width * 100:.1f} %), "
+            f"95 % CI [{lo:+.1f}, {hi:+.1f}] {unit}")
+
+
+def _drops(cell: PairedCell) -> str:
+    s, (a, b) = cell.sample, (display_name(cell.comparison.a), display_name(cell.comparison.b))
+    return (f"{s.dropped} pair{'' if s.dropped == 1 else 's'} dropped "
+            f"(failed flights: {a} {s.failed_a}, {b} {s.failed_b})")
+
+
+def _sentence(cell: PairedCell, alpha: float) -> str:
+    """One plain sentence for one (route, pair): the verdict, then every number behind it."""
+    a, b = display_name(cell.comparison.a), display_name(cell.comparison.b)
+    head, question = f"{cell.case}: {a} vs {b}", f"Question: {cell.comparison.question}"
+    label = METRIC_UNITS[cell.metric][0]
+    d = cell.difference
+    if d is None:
+        return f"{head}: not tested, no seed on which both flew successfully; {_drops(cell)}. {question}"
+    numbers = f"paired difference {a} − {b} {_difference(cell, brackets=False)}"
+    if cell.holm_p is None:
+        return f"{head}: not tested on {label} (one pair, needs 2); {numbers}; {_drops(cell)}. {question}"
+    return (f"{head}: {cell.verdict_text(display_name)} on {label} "
+            f"(Holm-adjusted p = {_p(cell.holm_p)} {'≤' if cell.holm_p <= alpha else '>'} α = {alpha:g}, "
+            f"{cell.family_size} tests); {numbers}; Wilcoxon signed-rank p = {_p(d.wilcoxon_p)}; "
+            f"Cohen's d_z = {_num(d.cohen_dz)}, rank-biserial r = {_num(d.rank_biserial)}; "
+            f"{a} lower on {d.wins}/{d.n} seeds; {_drops(cell)}. {question}")
+
+
+def verdicts(results: list[dict], comparisons: Sequence[Comparison] = DEFAULT_COMPARISONS,
+             metric: str = "rmse_m", alpha: float = ALPHA) -> list[str]:
+    """One plain sentence per (route, pair) of ``comparisons`` whose controllers both flew the
+    route: verdict from the Holm-adjusted Wilcoxon p over the whole family, the paired mean
+    difference ± 95 % interval, both p-values, the effect sizes, wins / n and dropped pairs."""
+    return [_sentence(c, alpha) for c in paired_comparisons(results, comparisons, metric, alpha, _cases(results))]
+
+
+def _cases(results: list[dict]) -> list[str]:
+    return sorted({r["case"] for r in results}, key=_case_key)
+
+
+PAIRED_HEADER = ("route", "a vs b", "n", "pairs dropped", "mean diff a − b [95 % CI]", "Wilcoxon p", "Holm p",
+                 "d_z", "rank-biserial r", "a lower on", "verdict")
+
+
+def paired_table(cells: Sequence[PairedCell]) -> str:
+    """Markdown table of paired comparison cells (see :func:`paired_section`)."""
+    body = []
+    for c in cells:
+        d = c.difference
+        body.append([c.case, f"{display_name(c.comparison.a)} vs {display_name(c.comparison.b)}",
+                     str(d.n if d else 0), str(c.sample.dropped), _difference(c, brackets=True) if d else "—",
+                     _p(d.wilcoxon_p if d else None), _p(c.holm_p), _num(d.cohen_dz) if d else "—",
+                     _num(d.rank_biserial) if d else "—", f"{d.wins}/{d.n}" if d else "—",
+                     c.verdict_text(display_name)])
+    return _markdown(PAIRED_HEADER, body, right_from=2)
+
+
+def paired_section(results: list[dict], comparisons: Sequence[Comparison] = DEFAULT_COMPARISONS,
+                   metric: str = "rmse_m", alpha: float = ALPHA) -> list[str]:
+    """The report's "Paired comparisons" section: method, questions, table, sentences."""
+    cells = paired_comparisons(results, comparisons, metric, alpha, _cases(results))
+    lines = ["## Paired comparisons", ""]
+    if not cells:
+        return lines + ["No pair of the comparison list has both controllers in these results.", ""]
+    label, _, unit = METRIC_UNITS[metric]
+    m = cells[0].family_size
+    n_max = max((c.difference.n for c in cells if c.difference), default=0)
+    lines += [
+        (f"Each row pairs the flights of controllers a and b on one route by seed (the same air-drag sequence) "
+         f"and takes the per-seed difference a − b of the {label} [{unit}]: negative means a tracked better. "
+         "A seed counts only when both flights succeeded; the others are dropped (and counted), never averaged. "
+         "Mean difference with its 95 % Student-t interval over the pairs (and in % of b's mean); "
+         "Wilcoxon signed-rank test, two-sided (`scipy.stats.wilcoxon`: exact null distribution up to 50 pairs, "
+         "exact sign-flip enumeration up to 13 pairs when |differences| tie, normal approximation beyond); "
+         f"Holm p: Holm–Bonferroni adjusted over all m = {m} tests of this table (family-wise error rate "
+         f"{alpha:g}); d_z: Cohen's d for paired samples, mean / standard deviation of the differences; "
+         "rank-biserial r: matched-pairs rank-biserial correlation (R⁺ − R⁻)/(R⁺ + R⁻), −1 when a is lower on "
+         f"every seed. Verdict: a better / worse than b when the Holm p ≤ {alpha:g} (direction of the signed "
+         "ranks), else no significant difference."), "",
+        (f"With n pairs the two-sided exact Wilcoxon p is at least 2/2ⁿ (n = {n_max}: "
+         f"{_p(smallest_wilcoxon_p(n_max))}); with m = {m} tests a verdict other than \"no significant "
+         f"difference\" needs at least {pairs_needed(m, alpha)} pairs on some row." if m else
+         "No row has the 2 pairs a test needs."), "",
+        "Questions:", ""]
+    asked = dict.fromkeys(c.comparison for c in cells)
+    lines += [f"- {display_name(q.a)} vs {display_name(q.b)}: {q.question}" for q in asked] + [""]
+    lines += [paired_table(cells), "In words:", ""] + [f"- {_sentence(c, alpha)}" for c in cells] + [""]
     return lines
 
 
-def markdown_report(results: list[dict], title: str = "Comparison of PID, FPID and RFPID",
-                    how: str = "Headless flights") -> str:
-    """Table 3 beside ours per route, the metric table (mean ± 95 % interval over seeds), the verdicts."""
-    seeds = sorted({r["seed"] for r in results})
-    cases = list(dict.fromkeys(r["case"] for r in results))
+LENGTH_RATIO_NOTE = (
+    "Flown / reference length ratio: below 1 the vehicle flew a shorter path than the reference, cutting corners "
+    "or lagging behind it; above 1 it flew further, wandering about the path or oscillating. A ratio nearer 1 is "
+    "better only together with a low RMSE: a path can match the reference's length and still be far from it.")
+
+
+def _seeds_text(results: list[dict]) -> str:
+    """"seeds 1–6 (6 flights per controller and route)", naming initialisation seeds when they differ."""
+    units = sorted({pairing_unit(r) for r in results})
+    seeds, inits = sorted({u[0] for u in units}), sorted({u[1] for u in units})
+    span = (lambda v: f"{v[0]}–{v[-1]}" if len(v) > 1 else f"{v[0]}")
+    text = (f"seeds {span(seeds)}" if all(u[0] == u[1] for u in units)
+            else f"disturbance seeds {span(seeds)}, initialisation seeds {span(inits)}")
+    return f"{text} ({len(units)} flights per controller and route)"
+
+
+def markdown_report(results: list[dict], title: str | None = None, how: str = "Headless flights",
+                    comparisons: Sequence[Comparison] = DEFAULT_COMPARISONS, metric: str = "rmse_m",
+                    preamble: str = "") -> str:
+    """Table 3 beside ours per route, the metric table (mean ± 95 % interval over seeds), the
+    failed flights, and the paired comparisons (:func:`paired_section`); ``preamble``: markdown
+    placed after the introduction (e.g. which tuned parameters each controller flew)."""
+    controllers = controller_order({r["controller"] for r in results})
+    title = title or "Comparison of " + ", ".join(display_name(c) for c in controllers)
     lines = [f"# {title}", "",
-             f"{how}, seeds {seeds[0]}–{seeds[-1]} ({len(seeds)} per controller and route); the same seed gives "
-             "every controller the same air-drag sequence. Values are mean ± 95 % interval over seeds (Student t).",
-             "", "## Table 3: flight distance", "",
-             "The paper's lengths come from an unstated time scale of eq. (28)-(29) (see README), so compare the "
-             "ratio flown / reference, not the metres.", ""]
-    for case in cases:
+             f"{how}, {_seeds_text(results)}; the same seed gives every controller the same air-drag "
+             "sequence. Values are mean ± 95 % interval over seeds (Student t); failed flights are counted in each "
+             "cell and left out of its means.", ""]
+    if preamble:
+        lines += [preamble.rstrip("\n"), ""]
+    lines += ["## Table 3: flight distance", "",
+              "The paper's lengths come from an unstated time scale of eq. (28)-(29) (docs/architecture.md), so "
+              "compare the ratio flown / reference, not the metres.", "", LENGTH_RATIO_NOTE, ""]
+    for case in _cases(results):
         lines += [f"### {case}", "", paper_comparison_table(results, case), ""]
     lines += ["## Tracking metrics", "", comparison_table(results), ""]
-    failed = [r for r in results if r["status"] != "ok"]
+    failed = [r for r in results if r["status"] not in USABLE_STATUSES]
     if failed:
-        lines += ["Failed flights (left out of the tables):", ""]
-        lines += [f"- {r['case']} {r['controller'].upper()} seed {r['seed']}: {r['status']}" for r in failed]
+        lines += ["Failed flights (left out of the tables and of the pairs):", ""]
+        lines += [f"- {r['case']} {display_name(r['controller'])} seed {r['seed']}: {r['status']}" for r in failed]
         lines.append("")
-    lines += ["## Did RFPID beat PID and FPID?", ""] + [f"- {v}" for v in verdicts(results)]
+    lines += paired_section(results, comparisons, metric)
     return "\n".join(lines) + "\n"

@@ -3,7 +3,9 @@
 The paper's Table 3 measure is the flown path length against the reference
 path length; beside it, the measures a control engineer trusts (docs/architecture.md,
 "Departures from the paper", Table 3 metric): position RMSE per axis and 3-D, maximum error, attitude
-tracking error ranges (Figs. 10, 13), control effort and time at saturation.
+tracking error ranges (Figs. 10, 13: the extremes, and the 1st-99th percentiles beside them),
+control effort and time at saturation. The window is the whole flight, take-off and the smooth stop
+at the end of the route included (the reference comes to rest with a quintic, never a step).
 Both lengths are polylines over the same samples, so their ratio compares like
 with like.
 """
@@ -19,8 +21,8 @@ from rfpid_trajectory.obstacles import distance_to_boxes_m
 EULER_NAMES = ("roll", "pitch", "yaw")
 # The metric keys of ``rfpid run --json`` (and of each vehicle of a launch), in order.
 METRIC_KEYS = ("reference_length_m", "flown_length_m", "length_ratio", "rmse_m", "rmse_xyz_m", "max_error_m",
-               "attitude_error_range_rad", "control_effort_rms_radps", "saturation_time_s",
-               "min_obstacle_distance_m")
+               "attitude_error_range_rad", "attitude_error_p01_p99_rad", "control_effort_rms_radps",
+               "saturation_time_s", "min_obstacle_distance_m")
 
 
 @dataclass(frozen=True)
@@ -76,6 +78,7 @@ def compute_metrics(s: FlightSamples, limits: ActuatorLimits, obstacle_boxes=Non
     ref_len = path_length_m(s.reference_m)
     flown_len = path_length_m(s.position_m)
     dt = float(np.median(np.diff(s.t_s))) if len(s.t_s) > 1 else 0.0
+    attitude_err = attitude_error_rad(s)
     return {
         "reference_length_m": ref_len,
         "flown_length_m": flown_len,
@@ -83,7 +86,8 @@ def compute_metrics(s: FlightSamples, limits: ActuatorLimits, obstacle_boxes=Non
         "rmse_m": float(np.sqrt(np.mean(dist ** 2))),
         "rmse_xyz_m": [float(v) for v in np.sqrt(np.mean(err ** 2, axis=0))],
         "max_error_m": float(np.max(dist)),
-        "attitude_error_range_rad": error_ranges(attitude_error_rad(s)),
+        "attitude_error_range_rad": error_ranges(attitude_err),
+        "attitude_error_p01_p99_rad": error_ranges(attitude_err, percentiles=(1.0, 99.0)),
         "control_effort_rms_radps": float(np.sqrt(np.mean((s.rotor_command_radps - limits.hover_rotor_speed_radps) ** 2))),
         "saturation_time_s": float(np.count_nonzero(limits.saturated(s)) * dt),
         "min_obstacle_distance_m": (
@@ -97,8 +101,11 @@ def attitude_error_rad(s: FlightSamples) -> np.ndarray:
     return wrap(s.euler_setpoint_rad - s.euler_rad)
 
 
-def error_ranges(err: np.ndarray) -> dict[str, list[float]] | None:
-    """[min, max] of each column of an (N, 3) roll/pitch/yaw error; None for no samples."""
+def error_ranges(err: np.ndarray, percentiles: tuple[float, float] = (0.0, 100.0)) -> dict[str, list[float]] | None:
+    """[low, high] percentiles (default: min, max) of each column of an (N, 3) roll/pitch/yaw error;
+    None for no samples. The 1st-99th percentile range is robust: one transient sample (a step of
+    the reference) does not set it."""
     if len(err) == 0:
         return None
-    return {n: [float(err[:, i].min()), float(err[:, i].max())] for i, n in enumerate(EULER_NAMES)}
+    lo, hi = np.percentile(err, percentiles, axis=0)
+    return {n: [float(lo[i]), float(hi[i])] for i, n in enumerate(EULER_NAMES)}

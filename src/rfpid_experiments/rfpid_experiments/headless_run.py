@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -31,8 +31,10 @@ from rfpid_control import attitude_loop, gain_schedule, position_loop
 from rfpid_control.attitude_loop import AttitudeLoop, AttitudeLoopConfig
 from rfpid_control.fuzzy_scheduler import RuleBase
 from rfpid_control.gain_schedule import CONTROLLERS, GainScheduleConfig, build_schedules, load_rule_bases
+from rfpid_experiments import variants
 from rfpid_control.position_loop import PositionLoop, PositionLoopConfig
 from rfpid_experiments.flight_metrics import METRIC_KEYS, ActuatorLimits, FlightSamples, compute_metrics
+from rfpid_experiments.variants import TunedFile
 from rfpid_sim import flight_envelope, quadrotor_params, sim_timing
 from rfpid_sim.flight_envelope import FlightEnvelope
 from rfpid_sim.quadrotor_params import QuadrotorParams
@@ -57,8 +59,10 @@ class RunSetup:
     """Everything a flight needs, validated."""
 
     case: str
-    controller: str
-    seed: int
+    controller: str             # the variant flown (config/variants.yaml)
+    mode: str                   # its controller: pid, fpid or rfpid
+    seed: int                   # disturbance stream (air drag)
+    init_seed: int              # controller-initialisation stream (RBF centres)
     duration_s: float
     airframe: QuadrotorParams
     timing: SimTiming
@@ -69,18 +73,29 @@ class RunSetup:
     attitude: AttitudeLoopConfig
     route: Any  # rfpid_trajectory Route
     config_dir: Path
+    layers: tuple = ()          # what the variant, its tuned file and the caller lay over the files
+    tuned: TunedFile | None = None
 
 
 def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
-                   duration_s: float | None = None) -> RunSetup:
-    """Read and validate ``config_dir`` for one flight. Raises ConfigFileError (one line)."""
+                   duration_s: float | None = None, *, init_seed: int | None = None,
+                   overrides: Mapping[str, Any] | None = None, use_tuned: bool = True) -> RunSetup:
+    """Read and validate ``config_dir`` for one flight of variant ``controller``. ``seed`` drives
+    the disturbance, ``init_seed`` (default ``seed``) the controller's initialisation;
+    ``overrides`` ({"node.parameter": value}) go on top of everything; ``use_tuned=False`` leaves
+    out the variant's tuned file. Raises ConfigFileError (one line)."""
     if case not in CASES:
         raise ConfigFileError(f"case: unknown case {case!r} (expected one of {', '.join(CASES)})")
-    if controller not in CONTROLLERS:
-        raise ConfigFileError(f"controller: unknown controller {controller!r} (expected one of {', '.join(CONTROLLERS)})")
     if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0.0):
         raise ConfigFileError(f"duration: must be a positive number of seconds (got {duration_s!r})")
-    params = ParameterSet(config_dir)
+    for key, value in (("seed", seed), ("init_seed", init_seed)):
+        if value is not None and not (isinstance(value, int) and 0 <= value < 2**31):
+            raise ConfigFileError(f"{key}: must be an integer in [0, 2^31) (got {value!r})")
+    chosen = variants.variant(config_dir, controller)
+    layers = variants.parameter_layers(config_dir, chosen, use_tuned)
+    if overrides:
+        layers.append(("overrides", variants.dotted_overrides(overrides)))
+    params = ParameterSet(config_dir, overrides=layers)
     for node, specs in NODE_SPECS.items():
         params.build(node, lambda values, specs=specs: reject_unknown(values, *SHARED_SPECS, *specs))
     airframe = params.build("plant", QuadrotorParams.from_params)
@@ -92,14 +107,16 @@ def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
     except ConfigError as err:
         raise ConfigFileError(str(err)) from None
     return RunSetup(
-        case=case, controller=controller, seed=int(seed),
+        case=case, controller=controller, mode=chosen.controller, seed=int(seed),
+        init_seed=int(seed if init_seed is None else init_seed),
         duration_s=float(duration_s) if duration_s is not None else float(route.duration_s),
         airframe=airframe, timing=timing,
         envelope=params.build("plant", FlightEnvelope.from_params),
         position=params.build("position_loop", PositionLoopConfig.from_params),
         schedule=schedule, rule_bases=rule_bases,
         attitude=params.build("attitude_loop", AttitudeLoopConfig.from_params),
-        route=route, config_dir=Path(config_dir),
+        route=route, config_dir=Path(config_dir), layers=tuple(layers),
+        tuned=variants.load_tuned(config_dir, chosen.tuned) if use_tuned else None,
     )
 
 
@@ -113,7 +130,7 @@ class RunResult:
     def summary(self) -> dict:
         """The JSON object of ``rfpid run --json``; metrics are null when the flight failed."""
         s = self.setup
-        out = {"case": s.case, "controller": s.controller, "seed": s.seed,
+        out = {"case": s.case, "controller": s.controller, "seed": s.seed, "init_seed": s.init_seed,
                "sim_duration_s": float(self.samples.t_s[-1]) if len(self.samples.t_s) else 0.0,
                "status": self.status}
         for k in METRIC_KEYS:
@@ -129,8 +146,8 @@ class ClosedLoop:
         t = setup.timing
         self.plant = QuadrotorPlant(setup.airframe, t.physics_rate_hz, seed=setup.seed)
         self.position_loop = PositionLoop(setup.position, setup.airframe, 1.0 / t.position_rate_hz)
-        self.schedules = build_schedules(setup.schedule, setup.rule_bases, self.position_loop, setup.seed,
-                                         controller=setup.controller)
+        self.schedules = build_schedules(setup.schedule, setup.rule_bases, self.position_loop, setup.init_seed,
+                                         controller=setup.mode)
         self.attitude_loop = AttitudeLoop(setup.attitude, setup.airframe, t.tick_s)
         self.route = setup.route
 
@@ -186,9 +203,11 @@ def actuator_limits(s: RunSetup) -> ActuatorLimits:
 
 
 def run_flight(config_dir: Path, case: str, controller: str, seed: int = 0,
-               duration_s: float | None = None) -> RunResult:
+               duration_s: float | None = None, *, init_seed: int | None = None,
+               overrides: Mapping[str, Any] | None = None) -> RunResult:
     """Load, validate and fly one headless run."""
-    return ClosedLoop(load_run_setup(config_dir, case, controller, seed, duration_s)).run()
+    return ClosedLoop(load_run_setup(config_dir, case, controller, seed, duration_s, init_seed=init_seed,
+                                     overrides=overrides)).run()
 
 
 __all__ = ["CASES", "CONTROLLERS", "ClosedLoop", "ConfigError", "RunResult", "RunSetup", "load_run_setup", "run_flight"]

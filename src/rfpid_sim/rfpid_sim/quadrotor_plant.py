@@ -39,6 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rfpid_common.seed_streams import DISTURBANCE, stream_seed
 from rfpid_common.state_estimate import StateEstimate, euler_to_quaternion, quaternion_to_euler, rotate_to_body
 from rfpid_sim.air_drag import DragSchedule
 from rfpid_sim.quadrotor_params import QuadrotorParams
@@ -78,7 +79,8 @@ class QuadrotorPlant:
         self.dt_s = 1.0 / physics_rate_hz
         self.mixer = RotorMixer(params.arm_length_m, params.thrust_coefficient,
                                 params.torque_coefficient, params.rotor_speed_max_radps)
-        self.drag = DragSchedule(params.drag_coefficient_range, params.drag_redraw_interval_s, seed)
+        self.drag = DragSchedule(params.drag_coefficient_range, params.drag_redraw_interval_s,
+                                 stream_seed(seed, DISTURBANCE))
         self._mix_rows = tuple(tuple(float(x) for x in row) for row in self.mixer.matrix)
         self.step_count = 0
         self.x = [0.0] * STATE_SIZE

@@ -1,4 +1,10 @@
-"""One entry point for the three routes of the paper's §V: ``make_route``.
+"""One entry point for every route: ``make_route``.
+
+``TEST_CASES`` are the three routes of the paper's §V, on which the controllers
+are compared; ``TRAINING_CASES`` (``training``) are the routes they are tuned
+on, never a test route. ``CASES`` is both, test routes first: what a flight
+accepts. Anything that defaults to "all cases" for a comparison uses
+``TEST_CASES``.
 
 ``SPECS`` is the parameter table of the trajectory node (``config/routes.yaml``,
 section ``trajectory``): the take-off climb and each route's section.
@@ -11,19 +17,23 @@ from typing import Any, Mapping
 
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_params
 
-from . import figure8, saddle, takeoff, urban
+from . import figure8, saddle, stop, takeoff, training, urban
 from .figure8 import Figure8Config, Figure8Route
 from .reference import Route
 from .saddle import SaddleConfig, SaddleRoute
+from .stop import with_stop
 from .takeoff import TakeoffRoute
 from .urban import UrbanConfig, UrbanRoute
 
-CASES: tuple[str, ...] = ("figure8", "saddle", "urban")
-SPECS: tuple[ParamSpec, ...] = takeoff.SPECS + figure8.SPECS + saddle.SPECS + urban.SPECS
+TEST_CASES: tuple[str, ...] = ("figure8", "saddle", "urban")
+TRAINING_CASES: tuple[str, ...] = ("train_steps", "train_circle", "train_lissajous")
+CASES: tuple[str, ...] = TEST_CASES + TRAINING_CASES
+SPECS: tuple[ParamSpec, ...] = (takeoff.SPECS + stop.SPECS + figure8.SPECS + saddle.SPECS + urban.SPECS
+                                + training.SPECS)
 
 
 def make_route(case: str, params: Mapping[str, Any] | None, config_dir: str | Path) -> Route:
-    """The route of ``case`` (figure8, saddle or urban) from a ``ros__parameters`` mapping.
+    """The route of ``case`` (one of ``CASES``) from a ``ros__parameters`` mapping.
 
     Every key of ``params`` must be in ``SPECS`` (a typo is refused, not
     defaulted); ``config_dir`` resolves ``urban.obstacles_file``.
@@ -31,9 +41,11 @@ def make_route(case: str, params: Mapping[str, Any] | None, config_dir: str | Pa
     if case not in CASES:
         raise ConfigError("case", f"must be one of {', '.join(CASES)} (got {case!r})")
     values = parse_params(SPECS, params)
-    takeoff_s = values["takeoff_s"]
+    takeoff_s, stop_s = values["takeoff_s"], values["stop_s"]
     if case == "figure8":
-        return TakeoffRoute(Figure8Route(Figure8Config.from_params(values)), takeoff_s)
+        return TakeoffRoute(with_stop(Figure8Route(Figure8Config.from_params(values)), stop_s), takeoff_s)
     if case == "saddle":
-        return TakeoffRoute(SaddleRoute(SaddleConfig.from_params(values)), takeoff_s)
+        return TakeoffRoute(with_stop(SaddleRoute(SaddleConfig.from_params(values)), stop_s), takeoff_s)
+    if case in TRAINING_CASES:
+        return TakeoffRoute(with_stop(training.make_training_route(case, values), stop_s), takeoff_s)
     return UrbanRoute.plan(UrbanConfig.from_params(values), config_dir, takeoff_s)

@@ -1,0 +1,106 @@
+"""The Python API for experiments: fly one flight or a grid, with in-memory overrides.
+
+    import rfpid_experiments as rx
+
+    flight = rx.fly(case="urban", controller="rfpid", seed=3, overrides={"position_loop.rbf.eta_p": 10.0})
+    flight.metrics["rmse_m"], flight.samples.position_m          # metrics dict, numpy time series
+
+    flights = rx.fly_grid([rx.FlightSpec("figure8", c, seed=s) for c in ("pid", "rfpid") for s in range(5)])
+
+``controller`` is a variant of ``config/variants.yaml`` (pid, fpid, rfpid, rfpid_ff, …), flown with
+its tuned parameters (``config/tuned/``) when it has them; ``overrides`` ({"<node>.<parameter>":
+value}) go on top of everything, checked like the files (a typo or an out-of-range value is a
+ConfigFileError naming it). ``seed`` drives the disturbance, ``init_seed`` (default: ``seed``)
+the controller's initialisation. No config folder is copied or written. ``rfpid run`` and
+``rfpid compare`` fly through these functions.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping
+
+from rfpid_common.config_files import default_config_dir
+from rfpid_experiments.flight_metrics import FlightSamples
+from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
+
+
+@dataclass(frozen=True)
+class FlightSpec:
+    """What identifies one headless flight."""
+
+    case: str
+    controller: str = "pid"
+    seed: int = 0
+    init_seed: int | None = None
+    duration_s: float | None = None
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    config_dir: str | None = None      # None: the installed configuration
+    use_tuned: bool = True             # False: the variant without its tuned file (rfpid tune's trials)
+
+
+@dataclass(frozen=True)
+class Flight:
+    """One flown flight: its status, metrics (None values when it failed) and time series."""
+
+    spec: FlightSpec
+    status: str                       # "ok", or why the flight failed
+    summary: dict                     # the `rfpid run --json` object
+    samples: FlightSamples | None     # per tick: t_s, position_m, reference_m, euler_rad, ... (numpy)
+
+    @property
+    def metrics(self) -> dict:
+        return self.summary
+
+
+def fly_spec(spec: FlightSpec, keep_samples: bool = True, on_tick: Callable[[int, int], None] | None = None) -> Flight:
+    """Fly ``spec`` in this process."""
+    config_dir = Path(spec.config_dir) if spec.config_dir else default_config_dir()
+    setup = load_run_setup(config_dir, spec.case, spec.controller, spec.seed, spec.duration_s,
+                           init_seed=spec.init_seed, overrides=dict(spec.overrides) or None,
+                           use_tuned=spec.use_tuned)
+    result = ClosedLoop(setup).run(on_tick)
+    return Flight(spec, result.status, result.summary(), result.samples if keep_samples else None)
+
+
+def fly(case: str, controller: str = "pid", seed: int = 0, *, init_seed: int | None = None,
+        duration_s: float | None = None, overrides: Mapping[str, Any] | None = None,
+        config_dir: str | Path | None = None) -> Flight:
+    """Fly one headless flight; see the module docstring."""
+    return fly_spec(FlightSpec(case, controller, seed, init_seed, duration_s, dict(overrides or {}),
+                               str(config_dir) if config_dir else None))
+
+
+def fly_summary(spec: FlightSpec) -> Flight:
+    """``fly_spec`` without the time series (what worker processes send back)."""
+    return fly_spec(spec, keep_samples=False)
+
+
+def fly_grid(specs: Iterable[FlightSpec], workers: int | None = None, keep_samples: bool = False,
+             on_done: Callable[[Flight], None] | None = None) -> list[Flight]:
+    """Fly every spec on ``workers`` processes (default: one per core); results in spec order.
+    Time series are dropped unless ``keep_samples`` (they are ~1 MB per 20 s flight)."""
+    specs = list(specs)
+    workers = min(workers or os.cpu_count() or 1, max(len(specs), 1))
+    job = fly_spec if keep_samples else fly_summary
+    results: list[Flight | None] = [None] * len(specs)
+    if workers == 1:
+        for i, spec in enumerate(specs):
+            results[i] = job(spec)
+            if on_done:
+                on_done(results[i])
+        return results  # type: ignore[return-value]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(job, spec): i for i, spec in enumerate(specs)}
+        try:
+            for fut in as_completed(futures):
+                results[futures[fut]] = fut.result()
+                if on_done:
+                    on_done(results[futures[fut]])
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+    return results  # type: ignore[return-value]

@@ -1,0 +1,199 @@
+"""The tuning protocol of ``rfpid tune``: the same search for every controller, on training routes only.
+
+Every variant of ``config/variants.yaml`` with a ``tune`` section is tuned the same way:
+
+- **Routes**: the training routes ``rfpid_trajectory.routes.TRAINING_CASES`` (steps, a circle, a
+  Lissajous curve spanning the test routes' speeds and accelerations), never a test route
+  (``TEST_CASES``: figure-8, saddle, urban); :func:`tune` refuses one and records the routes it
+  flew in the tuned file.
+- **Objective** (lower is better), the mean over routes × seeds of
+  ``rmse_m + EFFORT_WEIGHT · control_effort_rms_radps + SATURATION_WEIGHT · saturation_time_s / sim_duration_s``,
+  with ``FAILURE_COST`` for a failed flight: tracking error, plus a price on rotor activity
+  (100 rad/s RMS of rotor command above hover costs 0.1 m) and on time at saturation (a flight
+  saturated throughout costs 1 m).
+- **Seeds**: ``TRAINING_SEEDS`` by default, not the test seeds (0, 1, …), each the disturbance
+  and the controller-initialisation seed of its flights.
+- **Optimiser**: optuna's TPE sampler (multivariate, seeded): it spends exactly the trial budget
+  it is given, takes bounded and log-scaled dimensions, and is reproducible from its seed with
+  our deterministic flights. Trial 0 is the starting point (the base values), so a tuned
+  controller is never worse on the training objective than where it started.
+- **Free parameters and budget**: the ``tune.space`` of the variant, over the values of its
+  ``tune.base`` variant's tuned file (e.g. FPID's fuzzy scaling over the tuned PID's velocity
+  gains), with the same number of trials for every variant.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import yaml
+
+from rfpid_common.code_version import code_version
+from rfpid_common.config_files import ConfigFileError, ParameterSet
+from rfpid_experiments import variants as variant_files
+from rfpid_experiments.flights import FlightSpec, fly_summary
+from rfpid_trajectory.routes import TEST_CASES, TRAINING_CASES
+
+EFFORT_WEIGHT = 1.0e-3       # m per rad/s of RMS rotor command above hover
+SATURATION_WEIGHT = 1.0      # m per unit fraction of the flight at saturation
+FAILURE_COST = 10.0          # m: a flight that failed
+TRAINING_SEEDS = (1000, 1001)
+OBJECTIVE = (f"mean over routes x seeds of rmse_m + {EFFORT_WEIGHT:g} * control_effort_rms_radps + "
+             f"{SATURATION_WEIGHT:g} * saturation_time_s / sim_duration_s; a failed flight costs {FAILURE_COST:g}")
+
+
+def flight_cost(summary: dict) -> float:
+    """The objective's term of one flight (``rfpid run --json`` summary)."""
+    if summary.get("status") != "ok":
+        return FAILURE_COST
+    value = summary["rmse_m"] + EFFORT_WEIGHT * summary["control_effort_rms_radps"] \
+        + SATURATION_WEIGHT * summary["saturation_time_s"] / summary["sim_duration_s"]
+    return value if math.isfinite(value) else FAILURE_COST
+
+
+@dataclass
+class TuneResult:
+    variant: str
+    best_objective: float
+    start_objective: float
+    best: dict[str, float]                  # dimension name → value
+    parameters: dict[str, dict[str, Any]]   # node → parameters of the tuned file (base values included)
+    routes_flown: list[str]
+    seeds: list[int]
+    trials: int
+    wall_s: float
+    base_file: Path | None
+
+
+def _start_layers(config_dir: Path, v: variant_files.Variant) -> tuple[list, dict[str, dict[str, Any]], Path | None]:
+    """The variant's structural overrides and its base's tuned values (not its own old tuned file)."""
+    layers = []
+    if v.overrides:
+        layers.append((f"variant {v.name}", v.overrides))
+    base_values: dict[str, dict[str, Any]] = {}
+    base_file = None
+    if v.tune_base is not None:
+        base = variant_files.variant(config_dir, v.tune_base)
+        tuned = variant_files.load_tuned(config_dir, base.tuned)
+        if tuned is None:
+            raise ConfigFileError(f"tune: {v.name} starts from the tuned values of {v.tune_base}: "
+                                  f"run `rfpid tune --controller {v.tune_base}` first "
+                                  f"({variant_files.tuned_path(config_dir, base.tuned)} is missing)")
+        base_values = {node: dict(params) for node, params in tuned.parameters.items()}
+        base_file = tuned.path
+        layers.append((tuned.path, base_values))
+    return layers, base_values, base_file
+
+
+def _parameters(dimensions, point: dict[str, float], start: ParameterSet,
+                base_values: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """node → parameters of one point of the search: the base values, then the point's (a
+    vector parameter starts from its current value and gets the point's elements)."""
+    out = {node: dict(values) for node, values in base_values.items()}
+    for d in dimensions:
+        node, _, key = d.key.partition(".")
+        params = out.setdefault(node, {})
+        if d.elements is None:
+            params[key] = float(point[d.name])
+        else:
+            vector = list(params.get(key, start.node(node)[key]))
+            for i in d.elements:
+                vector[i] = float(point[d.name])
+            params[key] = vector
+    return out
+
+
+def _start_point(dimensions, start: ParameterSet) -> dict[str, float]:
+    """Each dimension's current value, clipped into its bounds."""
+    point = {}
+    for d in dimensions:
+        node, _, key = d.key.partition(".")
+        value = start.node(node)[key]
+        value = float(value if d.elements is None else value[d.elements[0]])
+        point[d.name] = min(max(value, d.low), d.high)
+    return point
+
+
+def tune(config_dir: Path, name: str, budget: int, seeds: Sequence[int] = TRAINING_SEEDS,
+         cases: Sequence[str] = TRAINING_CASES, workers: int | None = None, sampler_seed: int = 0,
+         on_trial: Callable[[int, float, float], None] | None = None) -> TuneResult:
+    """Tune variant ``name`` with ``budget`` trials; see the module docstring."""
+    import optuna
+
+    config_dir = Path(config_dir)
+    forbidden = sorted(set(cases) & set(TEST_CASES))
+    if forbidden:
+        raise ConfigFileError(f"tune: refusing to tune on test route(s) {', '.join(forbidden)}")
+    if budget < 1:
+        raise ConfigFileError(f"budget: must be at least 1 trial (got {budget})")
+    v = variant_files.variant(config_dir, name)
+    if not v.tune_space:
+        raise ConfigFileError(f"tune: variant {name} has no tune.space in {config_dir / variant_files.VARIANTS_FILE}")
+    layers, base_values, base_file = _start_layers(config_dir, v)
+    start = ParameterSet(config_dir, overrides=layers)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    sampler = optuna.samplers.TPESampler(seed=sampler_seed, multivariate=True, n_startup_trials=max(3, budget // 5))
+    study = optuna.create_study(direction="minimize", sampler=sampler)
+    study.enqueue_trial(_start_point(v.tune_space, start))
+    flown: set[str] = set()
+    t0 = time.monotonic()
+    start_objective = math.nan
+    with ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+        for n in range(budget):
+            trial = study.ask()
+            point = {d.name: trial.suggest_float(d.name, d.low, d.high, log=d.log) for d in v.tune_space}
+            overrides = {f"{node}.{key}": value
+                         for node, values in _parameters(v.tune_space, point, start, base_values).items()
+                         for key, value in values.items()}
+            specs = [FlightSpec(case, name, seed, seed, None, overrides, str(config_dir), use_tuned=False)
+                     for case in cases for seed in seeds]
+            flown.update(s.case for s in specs)
+            costs = [flight_cost(f.summary) for f in pool.map(fly_summary, specs)]
+            value = float(sum(costs) / len(costs))
+            study.tell(trial, value)
+            if n == 0:
+                start_objective = value
+            if on_trial:
+                on_trial(n, value, study.best_value)
+    best = dict(study.best_params)
+    parameters = _parameters(v.tune_space, best, start, base_values)
+    return TuneResult(name, float(study.best_value), start_objective, best, parameters, sorted(flown), list(seeds),
+                      budget, time.monotonic() - t0, base_file)
+
+
+def write_tuned(config_dir: Path, result: TuneResult, command: str, sampler_seed: int, out: Path | None = None) -> Path:
+    """``config/tuned/<variant>.yaml`` (or ``out``) with the parameters and their provenance."""
+    import optuna
+
+    v = variant_files.variant(config_dir, result.variant)
+    path = Path(out) if out is not None else variant_files.tuned_path(config_dir, v.tuned or v.name)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    provenance = {
+        "command": command, "variant": result.variant,
+        "base": str(result.base_file.relative_to(config_dir)) if result.base_file else None,
+        "routes": result.routes_flown, "seeds": result.seeds, "objective": OBJECTIVE,
+        "budget_trials": result.trials,
+        "optimiser": f"optuna {optuna.__version__} TPESampler(seed={sampler_seed}, multivariate=True); "
+                     "trial 0 = the starting values",
+        "space": {d.name: [d.low, d.high] + (["log"] if d.log else []) for d in v.tune_space},
+        "best": {k: float(x) for k, x in result.best.items()},
+        "best_objective": result.best_objective, "start_objective": result.start_objective,
+        "wall_s": round(result.wall_s, 1), "code_version": code_version(),
+        "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    header = (f"# Tuned by `{command}` on the training routes {', '.join(result.routes_flown)} (never a test route).\n"
+              "# Written by rfpid_experiments/tuning.py; `rfpid compare` uses it for this variant.\n")
+    path.write_text(header + yaml.safe_dump({"provenance": provenance, "parameters": result.parameters},
+                                            sort_keys=False, default_flow_style=None))
+    return path
+
+
+def command_line(argv: Sequence[str] | None = None) -> str:
+    return "rfpid " + " ".join(sys.argv[1:] if argv is None else argv)

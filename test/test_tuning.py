@@ -1,0 +1,88 @@
+"""The tuning protocol (rfpid tune): training routes only, the stated objective, the base chain, provenance."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+import rfpid_experiments as rx
+from rfpid_common.config_files import ConfigFileError
+from rfpid_experiments import tuning
+from rfpid_experiments.headless_run import load_run_setup
+from rfpid_trajectory.routes import TEST_CASES, TRAINING_CASES
+
+SEEDS = (1000,)
+
+
+@pytest.fixture
+def config(untuned_config_dir):
+    """The shipped configuration without its tuned files (so the search starts from controller.yaml)."""
+    return untuned_config_dir
+
+
+def hand_cost(summary: dict) -> float:
+    """The objective of the module docstring, written out again."""
+    if summary["status"] != "ok":
+        return 10.0
+    return summary["rmse_m"] + 0.001 * summary["control_effort_rms_radps"] + summary["saturation_time_s"] / summary["sim_duration_s"]
+
+
+def test_tuning_flies_only_training_routes_and_trial_zero_is_the_start(config):
+    result = tuning.tune(config, "pid", budget=3, seeds=SEEDS, workers=2)
+    assert result.routes_flown == sorted(TRAINING_CASES)
+    assert not set(result.routes_flown) & set(TEST_CASES)
+    # trial 0 flies the starting values (controller.yaml's PID): its objective by hand
+    start = [hand_cost(rx.fly(case, "pid", seed, config_dir=config).summary) for case in TRAINING_CASES for seed in SEEDS]
+    assert result.start_objective == pytest.approx(sum(start) / len(start), rel=1e-12)
+    assert result.best_objective <= result.start_objective
+    kp = result.parameters["position_loop"]["position_kp"]
+    assert kp[0] == kp[1] == pytest.approx(result.best["position_loop.position_kp.xy"])
+    assert kp[2] == pytest.approx(result.best["position_loop.position_kp.z"])
+
+
+@pytest.mark.parametrize("cases", [("figure8",), ("train_circle", "urban"), ("saddle",)])
+def test_a_test_route_is_refused(config, cases):
+    with pytest.raises(ConfigFileError, match="refusing to tune on test route"):
+        tuning.tune(config, "pid", budget=1, seeds=SEEDS, cases=cases)
+
+
+def test_a_variant_starts_from_its_tuned_base(config):
+    with pytest.raises(ConfigFileError, match=r"rfpid tune --controller pid. first"):
+        tuning.tune(config, "fpid", budget=1, seeds=SEEDS)
+
+
+def test_the_tuned_file_is_what_the_variant_flies_with_its_provenance(config, tmp_path):
+    out = subprocess.run([sys.executable, "-m", "rfpid_bringup.cli", "tune", "--controller", "pid", "--budget", "2",
+                          "--seeds", "1000", "--config-dir", str(config)], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert "best objective" in out.stdout
+    path = config / "tuned" / "pid.yaml"
+    document = yaml.safe_load(path.read_text())
+    provenance = document["provenance"]
+    assert provenance["routes"] == sorted(TRAINING_CASES) and provenance["seeds"] == [1000]
+    assert provenance["budget_trials"] == 2 and "rmse_m" in provenance["objective"]
+    assert provenance["command"].startswith("rfpid tune --controller pid") and provenance["code_version"]
+    setup = load_run_setup(config, "figure8", "pid")
+    assert setup.tuned is not None and setup.tuned.path == path
+    assert list(setup.position.position_kp) == pytest.approx(document["parameters"]["position_loop"]["position_kp"])
+    # FPID now starts from it: its tuned file keeps PID's velocity gains and adds the fuzzy scaling
+    fpid = tuning.tune(config, "fpid", budget=1, seeds=SEEDS)
+    assert fpid.parameters["position_loop"]["velocity_kp"] == document["parameters"]["position_loop"]["velocity_kp"]
+    assert "fuzzy.kp_scale" in fpid.parameters["position_loop"]
+    assert fpid.base_file == path
+    # the comparison report names the tuned file (and "untuned" for a variant without one)
+    from rfpid_experiments.variants import tuning_note
+
+    note = tuning_note({"pid": setup.tuned, "rfpid": None}, config)
+    assert "tuned/pid.yaml" in note and "rfpid: **untuned**" in note
+    json.dumps(provenance)  # provenance is plain data
+
+
+def test_objective_prices_effort_saturation_and_failure():
+    ok = {"status": "ok", "rmse_m": 0.3, "control_effort_rms_radps": 100.0, "saturation_time_s": 2.0, "sim_duration_s": 20.0}
+    assert tuning.flight_cost(ok) == pytest.approx(0.3 + 0.1 + 0.1)
+    assert tuning.flight_cost({"status": "crashed: hit the ground"}) == 10.0
