@@ -68,6 +68,16 @@ class Probe:
                 raise AssertionError(f"timed out waiting for {what}")
             self.executor.spin_once(timeout_sec=0.05)
 
+    def spin_until_matched(self, publishers=(), subscriptions=(), timeout_s: float = 30.0,
+                           what: str = "endpoints matched") -> None:
+        """Spin until every publisher of ours has matched a subscription and every subscription of
+        ours has matched a publisher: DDS endpoint matching as this process sees it, not merely
+        the node or topic showing up in the graph (``count_publishers``). A reliable writer of
+        ours keeps each sample until every matched reader has it, so what we publish after this
+        arrives, without a sleep."""
+        self.spin_until(lambda: all(p.get_subscription_count() > 0 for p in publishers)
+                        and all(s.get_publisher_count() > 0 for s in subscriptions), timeout_s, what)
+
     def close(self) -> None:
         self.executor.shutdown()
         self.node.destroy_node()

@@ -3,7 +3,7 @@
 import math
 import signal
 import threading
-import time
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -128,7 +128,8 @@ def test_out_of_range_parameter_is_refused_over_the_service_with_a_reason(tmp_pa
         assert "lqr" in reasons[1]
         assert "position_kp[1]" in reasons[2]
         assert "rbf.learning_rate" in reasons[3]
-        assert reasons[4]  # wrong type: an integer for a double
+        # wrong type: an integer for a double, refused by its type (not by the range check, which 2 would fail too)
+        assert reasons[4] == "Wrong parameter type, expected 'Type.DOUBLE' got 'Type.INTEGER'", reasons[4]
         assert "read-only" in reasons[5] and "rbf.hidden_nodes" in reasons[5]
         ok = client.call_async(SetParameters.Request(parameters=[Parameter("max_tilt_rad", value=0.5).to_parameter_msg()]))
         probe.spin_until(ok.done, 10.0, "SetParameters")
@@ -143,7 +144,6 @@ def test_out_of_range_parameter_at_startup_exits_2_with_one_line(tmp_path):
 
 
 def make_ref(k: int, position=(0.0, 0.0, 1.0)) -> MultiDOFJointTrajectory:
-    from types import SimpleNamespace
     msg = MultiDOFJointTrajectory()
     sample = SimpleNamespace(position_m=position, velocity_mps=(0.0, 0.0, 0.0), acceleration_mps2=(0.0, 0.0, 0.0),
                              yaw_rad=0.0, yaw_rate_radps=0.0)
@@ -160,15 +160,15 @@ def make_odom(k: int, est: StateEstimate = HOVER_EST) -> Odometry:
 def test_position_loop_alone_answers_odometry_and_reference_and_holds_on_nan(tmp_path):
     with nodes(tmp_path, ("position_loop", {"config_dir": str(CONFIG_DIR)})) as (group, probe):
         got = {}
-        probe.node.create_subscription(QuaternionStamped, "/attitude_setpoint",
-                                       lambda m: got.setdefault("att", {}).__setitem__(stamp_ns(m.header.stamp), m), RELIABLE)
-        probe.node.create_subscription(Vector3Stamped, "/thrust_setpoint",
-                                       lambda m: got.setdefault("thrust", {}).__setitem__(stamp_ns(m.header.stamp), m.vector.z), RELIABLE)
+        sub_att = probe.node.create_subscription(
+            QuaternionStamped, "/attitude_setpoint",
+            lambda m: got.setdefault("att", {}).__setitem__(stamp_ns(m.header.stamp), m), RELIABLE)
+        sub_thrust = probe.node.create_subscription(
+            Vector3Stamped, "/thrust_setpoint",
+            lambda m: got.setdefault("thrust", {}).__setitem__(stamp_ns(m.header.stamp), m.vector.z), RELIABLE)
         pub_odom = probe.node.create_publisher(Odometry, "/odom", RELIABLE)
         pub_ref = probe.node.create_publisher(MultiDOFJointTrajectory, "/reference", RELIABLE)
-        probe.spin_until(lambda: pub_odom.get_subscription_count() and pub_ref.get_subscription_count()
-                         and probe.node.count_publishers("/thrust_setpoint"), 30.0, "position loop up")
-        time.sleep(0.5)
+        probe.spin_until_matched((pub_odom, pub_ref), (sub_att, sub_thrust), 30.0, "position loop matched")
         pub_ref.publish(make_ref(0, (1.0, 0.0, 2.0)))   # 1 m ahead in x, 1 m up
         pub_odom.publish(make_odom(0))
         probe.spin_until(lambda: 0 in got.get("thrust", {}), 10.0, "setpoint of tick 0")
@@ -187,15 +187,13 @@ def test_position_loop_alone_answers_odometry_and_reference_and_holds_on_nan(tmp
 def test_attitude_loop_alone_answers_and_a_nan_setpoint_never_reaches_the_rotors(tmp_path):
     with nodes(tmp_path, ("attitude_loop", None)) as (group, probe):
         cmds = {}
-        probe.node.create_subscription(JointState, "/rotor_command",
-                                       lambda m: cmds.__setitem__(stamp_ns(m.header.stamp), list(m.velocity)), RELIABLE)
+        sub_cmd = probe.node.create_subscription(
+            JointState, "/rotor_command", lambda m: cmds.__setitem__(stamp_ns(m.header.stamp), list(m.velocity)),
+            RELIABLE)
         pub_odom = probe.node.create_publisher(Odometry, "/odom", RELIABLE)
         pub_att = probe.node.create_publisher(QuaternionStamped, "/attitude_setpoint", RELIABLE)
         pub_thrust = probe.node.create_publisher(Vector3Stamped, "/thrust_setpoint", RELIABLE)
-        probe.spin_until(lambda: pub_odom.get_subscription_count() and pub_att.get_subscription_count()
-                         and pub_thrust.get_subscription_count() and probe.node.count_publishers("/rotor_command"),
-                         30.0, "attitude loop up")
-        time.sleep(0.5)
+        probe.spin_until_matched((pub_odom, pub_att, pub_thrust), (sub_cmd,), 30.0, "attitude loop matched")
 
         def setpoint(k, roll, thrust):
             a, t = QuaternionStamped(), Vector3Stamped()
@@ -252,14 +250,13 @@ def test_trajectory_node_streams_the_reference_and_latches_the_route(tmp_path):
     from rfpid_common.ros_node_support import LATCHED
     with nodes(tmp_path, ("trajectory", {"case": "urban", "config_dir": str(CONFIG_DIR)})) as (group, probe):
         refs, latched = {}, {}
-        probe.node.create_subscription(MultiDOFJointTrajectory, "/reference",
-                                       lambda m: refs.__setitem__(stamp_ns(m.header.stamp), m), RELIABLE)
+        sub_ref = probe.node.create_subscription(MultiDOFJointTrajectory, "/reference",
+                                                 lambda m: refs.__setitem__(stamp_ns(m.header.stamp), m), RELIABLE)
         probe.node.create_subscription(PathMsg, "/route", lambda m: latched.__setitem__("route", m), LATCHED)
         probe.node.create_subscription(MarkerArray, "/obstacles", lambda m: latched.__setitem__("obstacles", m), LATCHED)
         pub = probe.node.create_publisher(Odometry, "/odom", RELIABLE)
-        probe.spin_until(lambda: pub.get_subscription_count() and "route" in latched and "obstacles" in latched,
-                         30.0, "trajectory up")
-        time.sleep(0.3)
+        probe.spin_until_matched((pub,), (sub_ref,), 30.0, "trajectory node matched")
+        probe.spin_until(lambda: "route" in latched and "obstacles" in latched, 30.0, "latched route and obstacles")
         pub.publish(make_odom(0))
         probe.spin_until(lambda: 25 * TICK_NS in refs, 10.0, "reference window")
         assert refs[0].points[0].transforms[0].translation.z == 0.0   # starts at the origin
@@ -298,27 +295,116 @@ def test_plant_failsafe_when_commands_go_stale(tmp_path):
     assert status["state"] == "running"
 
 
+def rfpid_flight_inputs(position_ticks: int):
+    """(odometry estimate, reference sample) at the first ``position_ticks`` position ticks of a
+    headless RFPID figure-8 flight: inputs under which the RBF compensation k1 moves off 0."""
+    loop = ClosedLoop(load_run_setup(CONFIG_DIR, "figure8", "rfpid", seed=0,
+                                     duration_s=position_ticks * 5 * TICK_NS / 1e9))
+    inputs, update = [], loop.position_loop.update
+
+    def record(est, ref):
+        inputs.append((est, ref))
+        return update(est, ref)
+
+    loop.position_loop.update = record
+    loop.run()
+    return inputs[:position_ticks]
+
+
 def test_position_loop_services_reset_and_switch_adaptation(tmp_path):
+    """Each service does what it says, seen on what the node publishes (stamped with the tick):
+    reset_rbf puts the identifier back to its start (k1 = 0, Jacobian 0, no prediction yet);
+    enable_adaptation false freezes k1 at 0 so the gains in use are the fuzzy k0; and
+    reset_integrators makes the loop answer a state as a fresh loop does."""
     from rcl_interfaces.srv import GetParameters
     from std_srvs.srv import SetBool, Trigger
+    every = 5  # attitude ticks per position tick (config/timing.yaml: 250 Hz / 50 Hz)
+    flight = rfpid_flight_inputs(45)
     with nodes(tmp_path, ("position_loop", {"config_dir": str(CONFIG_DIR), "controller": "rfpid"})) as (group, probe):
+        got = {name: {} for name in ("thrust", "att", "gains", "fuzzy", "rbf")}
+
+        def keep(name, value):
+            return lambda m: got[name].__setitem__(stamp_ns(m.header.stamp), value(m))
+
+        subs = [
+            probe.node.create_subscription(Vector3Stamped, "/thrust_setpoint", keep("thrust", lambda m: m.vector.z), RELIABLE),
+            probe.node.create_subscription(QuaternionStamped, "/attitude_setpoint",
+                                           keep("att", lambda m: (m.quaternion.w, m.quaternion.x, m.quaternion.y,
+                                                                  m.quaternion.z)), RELIABLE),
+            *(probe.node.create_subscription(JointState, f"/position_loop/{name}", keep(name, joint_values), RELIABLE)
+              for name in ("gains", "fuzzy", "rbf")),
+        ]
+        pub_odom = probe.node.create_publisher(Odometry, "/odom", RELIABLE)
+        pub_ref = probe.node.create_publisher(MultiDOFJointTrajectory, "/reference", RELIABLE)
         enable = probe.node.create_client(SetBool, "/position_loop/enable_adaptation")
         reset_rbf = probe.node.create_client(Trigger, "/position_loop/reset_rbf")
         reset_int = probe.node.create_client(Trigger, "/position_loop/reset_integrators")
         get = probe.node.create_client(GetParameters, "/position_loop/get_parameters")
         for client in (enable, reset_rbf, reset_int, get):
             assert client.wait_for_service(timeout_sec=20.0)
+        probe.spin_until_matched((pub_odom, pub_ref), subs, 30.0, "position loop matched")
 
         def call(client, request):
             future = client.call_async(request)
             probe.spin_until(future.done, 10.0, "service")
             return future.result()
 
+        def tick(n, est, ref):
+            """Position tick n: odometry and reference in, everything the node publishes for it out."""
+            t_ns = n * every * TICK_NS
+            msg = MultiDOFJointTrajectory()
+            fill_reference(msg, t_ns, ref, MultiDOFJointTrajectoryPoint, Transform, Twist)
+            pub_ref.publish(msg)
+            pub_odom.publish(make_odom(n * every, est))
+            probe.spin_until(lambda: all(t_ns in series for series in got.values()), 10.0, f"outputs of tick {n}")
+            return {name: series[t_ns] for name, series in got.items()}
+
+        def k1(out):
+            return [out["rbf"][f"{a}.{g}1"] for a in "xyz" for g in ("kp", "ki", "kd")]
+
+        def gains_are_fuzzy(out):
+            return all(out["gains"][f"{a}.{g}"] == out["fuzzy"][f"{a}.{g}0"] for a in "xyz" for g in ("kp", "ki", "kd"))
+
+        # Adapting: the compensation has moved off zero after 20 position ticks of flight.
+        for n in range(20):
+            out = tick(n, *flight[n])
+        assert any(v != 0.0 for v in k1(out)), k1(out)
+
+        # reset_rbf: the next tick starts from the initial network (zero weights: k1 = 0, Jacobian 0,
+        # no prediction to compare yet, reset count 0), so the gains in use are the fuzzy ones.
+        reply = call(reset_rbf, Trigger.Request())
+        assert reply.success and reply.message == "RBF networks reset (3)"
+        out = tick(20, *flight[20])
+        assert k1(out) == [0.0] * 9
+        assert all(out["rbf"][f"{a}.{key}"] == 0.0 for a in "xyz"
+                   for key in ("rbf_jacobian", "identification_error", "resets"))
+        assert gains_are_fuzzy(out)
+        for n in range(21, 40):
+            out = tick(n, *flight[n])
+        assert any(v != 0.0 for v in k1(out)), k1(out)  # learning again
+
+        # enable_adaptation false: k1 frozen at 0 from the next tick on, gains = fuzzy k0.
         assert call(enable, SetBool.Request(data=False)).success
-        value = call(get, GetParameters.Request(names=["adaptation_enabled"])).values[0].bool_value
-        assert value is False
-        assert call(reset_rbf, Trigger.Request()).success
+        assert call(get, GetParameters.Request(names=["adaptation_enabled"])).values[0].bool_value is False
+        for n in range(40, 45):
+            out = tick(n, *flight[n])
+            assert k1(out) == [0.0] * 9, (n, k1(out))
+            assert gains_are_fuzzy(out), n
+
+        # reset_integrators: with k1 = 0 the gains depend on (e, ė) only, so a loop with its
+        # integrators reset answers one state exactly as it did right after the previous reset,
+        # while without a reset the integrals (position ki0 > 0, velocity ki > 0) change the answer.
+        ref = SimpleNamespace(position_m=(0.1, 0.0, 1.1), velocity_mps=(0.0, 0.0, 0.0),
+                              acceleration_mps2=(0.0, 0.0, 0.0), yaw_rad=0.0, yaw_rate_radps=0.0)
+        reply = call(reset_int, Trigger.Request())
+        assert reply.success and reply.message == "position and velocity integrators reset"
+        fresh = tick(45, HOVER_EST, ref)
+        integrated = tick(46, HOVER_EST, ref)
+        assert integrated["thrust"] != fresh["thrust"] and integrated["att"] != fresh["att"]
         assert call(reset_int, Trigger.Request()).success
+        again = tick(47, HOVER_EST, ref)
+        assert again["thrust"] == fresh["thrust"] and again["att"] == fresh["att"]
+        assert again["gains"] == fresh["gains"]
 
 
 def test_readme_topic_table_is_the_contract():

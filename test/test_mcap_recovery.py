@@ -55,6 +55,32 @@ for k in range(10**6):
 
 
 
+DATA_END_OPCODE = 0x0F
+
+
+def whole_records(data: bytes) -> list[tuple[int, int]]:
+    """``(opcode, end offset)`` of each whole record after the leading magic, framed as the MCAP
+    spec frames them (opcode u8, body length u64 little-endian, body), up to the first record
+    the data cuts short."""
+    out, offset = [], 8
+    while offset + 9 <= len(data):
+        end = offset + 9 + int.from_bytes(data[offset + 1:offset + 9], "little")
+        if end > len(data):
+            break
+        out.append((data[offset], end))
+        offset = end
+    return out
+
+
+def expected_bytes_dropped(data: bytes) -> int:
+    """What recovery must drop: nothing once the data-end record is whole (the summary after it is
+    regenerated), else everything after the last whole record."""
+    records = whole_records(data)
+    if any(op == DATA_END_OPCODE for op, _ in records):
+        return 0
+    return len(data) - records[-1][1]
+
+
 def read_raw(path: Path) -> list[tuple[str, int, bytes]]:
     with AnyReader([path]) as reader:
         return [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
@@ -91,7 +117,9 @@ def test_recovers_every_flushed_message_after_sigkill(tmp_path):
     # the child may have been killed between a flush and its report of it
     assert report.messages_saved in (flushes[-1], flushes[-1] + 20)
     assert report.chunks_saved == (report.messages_saved - 1) // 20
-    assert report.bytes_dropped >= 0
+    # Whatever follows the last whole record (a chunk cut mid-write) is dropped, and said so.
+    assert report.bytes_dropped == expected_bytes_dropped(broken.read_bytes())
+    assert (report.stop_reason == "") == (report.bytes_dropped == 0)
     steps = (report.messages_saved + 1) // 2
     assert report.topics == {"/clock": steps, "/gains": report.messages_saved - steps}
 
@@ -164,7 +192,26 @@ def test_truncated_file_keeps_exactly_the_complete_chunks(reference, cut_fractio
         with AnyReader([fixed]) as reader:
             assert reader.message_count == expected
             assert [t for _, t, _ in reader.messages()] == [k * STEP_NS for k in range(expected)]
+    assert report.bytes_dropped == expected_bytes_dropped(data[:cut])
     assert report.bytes_dropped <= len(data) - header_end
+
+
+def test_bytes_dropped_is_what_follows_the_last_complete_record(tmp_path, reference):
+    """A cut inside chunk 2 keeps chunk 1 and its message indexes, which end where chunk 2 starts
+    (offsets from the reference file's own chunk index): the rest of the cut file is dropped."""
+    data, ends, _ = reference
+    with open(tmp_path / "index.mcap", "wb") as f:
+        f.write(data)
+    with open(tmp_path / "index.mcap", "rb") as f:
+        chunk_starts = [c.chunk_start_offset for c in make_reader(f).get_summary().chunk_indexes]
+    assert [end for op, end in whole_records(data) if op == 0x06] == [end for end, _ in ends]  # the framing above
+    cut = chunk_starts[1] + 100
+    assert cut < ends[1][0]
+    (tmp_path / "cut.mcap").write_bytes(data[:cut])
+    report = recover(tmp_path / "cut.mcap", tmp_path / "out.mcap")
+    assert report.chunks_saved == 1
+    assert report.bytes_dropped == cut - chunk_starts[1] == 100
+    assert report.stop_reason == f"record cut short at byte {chunk_starts[1]}"
 
 
 def test_damaged_chunk_stops_recovery_before_it(tmp_path, reference):

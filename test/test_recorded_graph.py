@@ -10,6 +10,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
+from hand_metrics import hand_metrics
 from rfpid_bringup.launcher import launch_flight
 from rfpid_experiments.run_analysis import analyze, load_flight
 from ros_graph import CONFIG_DIR
@@ -70,7 +71,11 @@ def test_mcap_ros2_decoder_reads_every_message(recorded):
 def test_analyze_of_the_recording_equals_what_the_launcher_printed(recorded):
     result, path = recorded
     printed = result.summaries()[0]
-    analysed = analyze(load_flight(path))
+    flight = load_flight(path)
+    analysed = analyze(flight)
+    # Both sides run compute_metrics: pin them to the recorded samples with the independent oracle.
+    for key, value in hand_metrics(flight.samples, flight.limits).items():
+        assert printed[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
     assert analysed["status"] == "ok"
     for key in ("reference_length_m", "flown_length_m", "length_ratio", "rmse_m", "max_error_m",
                 "control_effort_rms_radps", "saturation_time_s"):

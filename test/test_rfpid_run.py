@@ -8,8 +8,9 @@ from pathlib import Path
 
 import pytest
 
+from hand_metrics import hand_metrics
 from rfpid_bringup.cli import main
-from rfpid_experiments.headless_run import run_flight
+from rfpid_experiments.headless_run import actuator_limits, run_flight
 
 # RMSE bounds for plain cascade PID with the paper's structure (no feedforward): the position loop
 # is a P controller (kp = 3 1/s), so a reference moving at speed v is followed with a lag of about
@@ -54,6 +55,10 @@ def test_json_output_has_the_documented_keys(capsys, config_dir):
         assert key in out
     assert out["sim_duration_s"] == pytest.approx(4.0)
     assert out["seed"] == 2 and out["status"] == "ok"
+    # The printed numbers are the metrics of that flight's samples, recomputed without compute_metrics.
+    result = run_flight(config_dir, "figure8", "pid", seed=2, duration_s=4.0)
+    for key, value in hand_metrics(result.samples, actuator_limits(result.setup)).items():
+        assert out[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
 
 
 def test_readable_summary(capsys, config_dir):
@@ -116,6 +121,7 @@ def test_malformed_config_file(config_copy):
 @pytest.mark.parametrize("file,old,new,key", [
     ("uav.yaml", "mass_kg: 1.4", "mass_kg: -1.4", "mass_kg"),
     ("uav.yaml", "mass_kg: 1.4", "mass_kg: 2", "mass_kg"),             # integer for a double
+    ("uav.yaml", "torque_coefficient: 1.779e-7", "torque_coefficient: 0.0", "torque_coefficient"),  # eq. (3) singular
     ("controller.yaml", "max_tilt_rad: 0.6", "max_tilt_rad: 3.0", "max_tilt_rad"),
     ("controller.yaml", "yaw_mode: hold", "yaw_mode: spin", "yaw_mode"),
     ("controller.yaml", "velocity_kp: [8.0, 8.0, 8.0]", "velocity_kp: [8.0, 8.0]", "velocity_kp"),

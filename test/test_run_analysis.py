@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 from scipy import stats
 
 from conftest import CONFIG_DIR
+from hand_metrics import hand_metrics
 from recorded_flight import metadata, record_flight, write_recording
 from rfpid_bringup.cli_analyze import add_parsers
 from rfpid_common.config_files import ConfigFileError
@@ -71,6 +72,11 @@ def test_metrics_equal_the_headless_run(recordings, name):
     got = analyze(flight)
     assert result.status == "ok" and got["status"] == "ok"
     assert_close(result.metrics, {k: got[k] for k in result.metrics})
+    # ... and both are the metrics of the samples, recomputed here without compute_metrics.
+    boxes = [(b.min_m, b.max_m) for b in flight.obstacles] or None
+    expected = hand_metrics(result.samples, flight.limits, boxes)
+    assert_close(expected, {k: got[k] for k in expected}, tol=1e-9)
+    assert (got["min_obstacle_distance_m"] is None) == (name != "urban")
     summary = result.summary()
     for key in ("case", "controller", "seed", "sim_duration_s"):
         assert got[key] == summary[key]
@@ -383,6 +389,9 @@ def test_cli_json_and_progress(recordings, tmp_path, capsys):
     doc = json.loads(captured.out)
     assert [r["controller"] for r in doc["runs"]] == ["pid", "rfpid"]
     assert doc["runs"][0]["rmse_m"] == recordings["pid"][0].metrics["rmse_m"]
+    result = recordings["pid"][0]
+    expected = hand_metrics(result.samples, load_flight(recordings["pid"][1]).limits)
+    assert_close(expected, {k: doc["runs"][0][k] for k in expected}, tol=1e-9)
     assert "[2/2] reading" in captured.err
     assert (tmp_path / "o" / "report.md").exists()
 
