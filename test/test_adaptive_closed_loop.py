@@ -104,9 +104,10 @@ def tapped_flight(config_dir, case: str, controller: str, seed: int, duration_s:
     return result, tap
 
 
-def test_fpid_gains_are_the_fuzzy_inference_of_the_errors_the_loop_sees(config_dir):
-    """Oracle: scikit-fuzzy on the same rule base, inputs scaled by eq. (18) (κ = 5 / 2 m and
-    5 / 2 m/s onto the [-5, 5] universes); and e is reference − position of the same tick."""
+def test_fpid_gains_are_the_fuzzy_inference_of_the_errors_the_loop_sees(untuned_config_dir):
+    config_dir = untuned_config_dir
+    """Oracle: scikit-fuzzy on the same rule base, inputs scaled by eq. (18) (controller.yaml's
+    κ = 5 / 2 m and 5 / 2 m/s onto the [-5, 5] universes); and e is reference − position of the same tick."""
     result, tap = tapped_flight(config_dir, "urban", "fpid", seed=0, duration_s=6.0)
     oracle = skfuzzy_simulation(load_rule_base(config_dir / "fuzzy_rules.yaml"))
     samples = result.samples
@@ -125,7 +126,8 @@ def test_fpid_gains_are_the_fuzzy_inference_of_the_errors_the_loop_sees(config_d
         assert k1 == (0.0, 0.0, 0.0)
 
 
-def test_rfpid_compensation_is_non_zero_and_moves_the_gains_off_the_fuzzy_ones(config_dir):
+def test_rfpid_compensation_is_non_zero_and_moves_the_gains_off_the_fuzzy_ones(untuned_config_dir):
+    config_dir = untuned_config_dir
     _, tap = tapped_flight(config_dir, "urban", "rfpid", seed=0, duration_s=8.0)
     calls = np.array([(*c[3], *c[4], *c[5]) for c in tap.calls])   # gains, k0, k1 per axis-tick
     gains, k0, k1 = calls[:, 0:3], calls[:, 3:6], calls[:, 6:9]
@@ -137,7 +139,8 @@ def test_rfpid_compensation_is_non_zero_and_moves_the_gains_off_the_fuzzy_ones(c
     assert np.allclose(gains, np.clip(k0 + k1, 0.0, [7.0, 1.0, 0.1]), atol=1e-12)
 
 
-def test_rfpid_flies_a_different_route_than_fpid_and_without_adaptation_the_same(config_dir, tmp_path):
+def test_rfpid_flies_a_different_route_than_fpid_and_without_adaptation_the_same(untuned_config_dir):
+    config_dir = untuned_config_dir
     def flight(controller, adaptation=True):
         setup = load_run_setup(config_dir, "urban", controller, seed=0, duration_s=8.0)
         loop = ClosedLoop(setup)

@@ -42,9 +42,11 @@ def test_each_step_exposes_gains_fuzzy_activations_and_rbf_internals(config_dir)
     # What the gains are (fuzzy inference, k0 + k1) is checked against independent expectations
     # in test_adaptive_closed_loop.py.
     # PID: fixed gains from the config, no schedule internals.
-    pid = ClosedLoop(load_run_setup(config_dir, "figure8", "pid", seed=3, duration_s=1.0))
+    setup = load_run_setup(config_dir, "figure8", "pid", seed=3, duration_s=1.0)
+    pid = ClosedLoop(setup)
     pid.run()
-    assert pid.position_loop.gains_in_use[0] == (3.0, 0.0, 0.0)
+    c = setup.position
+    assert pid.position_loop.gains_in_use[0] == (c.position_kp[0], c.position_ki[0], c.position_kd[0])
 
 
 def test_schedule_takes_changed_fuzzy_ranges_and_pid_gains_while_flying(config_dir):

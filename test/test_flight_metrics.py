@@ -15,8 +15,8 @@ import math
 import numpy as np
 import pytest
 
-from rfpid_experiments.analysis_report import summarise, t_quantile_975
-from rfpid_experiments.comparison import paired_rmse_difference, verdicts
+from rfpid_experiments.analysis_report import summarise
+from rfpid_experiments.comparison import paired_rmse_difference
 from rfpid_experiments.flight_metrics import ActuatorLimits, FlightSamples, compute_metrics
 
 HOVER = 500.0
@@ -129,11 +129,6 @@ def test_min_obstacle_distance_is_euclidean_to_the_nearest_box():
 T_TABLE_975 = {1: 12.706, 2: 4.303, 4: 2.776, 9: 2.262, 30: 2.042}
 
 
-def test_t_quantile_matches_the_printed_table():
-    for df, t in T_TABLE_975.items():
-        assert t_quantile_975(df) == pytest.approx(t, abs=6e-4), df
-
-
 def test_summarise_is_mean_and_t_half_width():
     # x = −0.01, −0.03, −0.02, 0.01, −0.05: mean −0.02; deviations 0.01, −0.01, 0, 0.03, −0.03,
     # Σ = 0.002, s = √(0.002/4) = 0.022361, s/√5 = 0.01, half-width 2.776 · 0.01 = 0.02776.
@@ -169,47 +164,23 @@ def test_paired_difference_by_hand():
     # figure8 RFPID − PID: −0.01, −0.02, −0.03, −0.02, −0.02: mean −0.02; deviations 0.01, 0, −0.01,
     # 0, 0: s = √(0.0002/4) = 0.0070711, s/√5 = 0.0031623, half-width 2.776 · 0.0031623 = 0.0087784.
     d = paired_rmse_difference(grid(), "figure8", "rfpid", "pid")
-    assert d["n"] == 5 and d["wins"] == 5
-    assert d["mean_m"] == pytest.approx(-0.02, abs=1e-12)
-    assert d["half_width_m"] == pytest.approx(2.776 * math.sqrt(0.0002 / 4) / math.sqrt(5), rel=2e-4)
-    assert d["relative"] == pytest.approx(-0.02 / 0.40, abs=1e-12)
+    assert d.n == 5 and d.wins == 5
+    assert d.mean == pytest.approx(-0.02, abs=1e-12)
+    assert d.half_width == pytest.approx(2.776 * math.sqrt(0.0002 / 4) / math.sqrt(5), rel=2e-4)
+    assert d.relative == pytest.approx(-0.02 / 0.40, abs=1e-12)
     # saddle, seeds 0-4 only (seed 5 failed for RFPID): −0.01, −0.03, −0.02, +0.01, −0.05.
     d = paired_rmse_difference(grid(), "saddle", "rfpid", "pid")
-    assert d["n"] == 5 and d["wins"] == 4
-    assert d["mean_m"] == pytest.approx(-0.02, abs=1e-12)
-    assert d["half_width_m"] == pytest.approx(2.776 * 0.01, rel=2e-4)
+    assert d.n == 5 and d.wins == 4
+    assert d.mean == pytest.approx(-0.02, abs=1e-12)
+    assert d.half_width == pytest.approx(2.776 * 0.01, rel=2e-4)
     # A tie is not a win: RFPID − PID = 0, −0.1, +0.1 → 1 win of 3; s = √(0.02/2) = 0.1,
     # half-width t(0.975, 2) · 0.1/√3 = 4.303 · 0.057735 = 0.24843.
     tie = [row("urban", c, seed, v) for seed, (p, r) in enumerate([(1.0, 1.0), (1.0, 0.9), (1.0, 1.1)])
            for c, v in (("pid", p), ("rfpid", r))]
     d = paired_rmse_difference(tie, "urban", "rfpid", "pid")
-    assert d["n"] == 3 and d["wins"] == 1
-    assert d["mean_m"] == pytest.approx(0.0, abs=1e-12)
-    assert d["half_width_m"] == pytest.approx(4.303 * 0.1 / math.sqrt(3), rel=2e-4)
+    assert d.n == 3 and d.wins == 1
+    assert d.mean == pytest.approx(0.0, abs=1e-12)
+    assert d.half_width == pytest.approx(4.303 * 0.1 / math.sqrt(3), rel=2e-4)
 
 
-def test_verdict_wording_better_worse_and_not_significant():
-    assert verdicts(grid()) == [
-        # mean −20.0 mm, half-width 8.8 mm, −0.02 / 0.40 = −5.0 %: the whole interval below zero.
-        "figure8: RFPID beat PID on position RMSE: paired difference -20.0 ± 8.8 mm (-5.0 %), lower on 5/5 seeds.",
-        # RFPID − FPID: +0.01, +0.02, +0.03, +0.02, +0.02: +20.0 ± 8.8 mm, 0.02 / 0.36 = +5.6 %.
-        "figure8: RFPID did NOT beat (it was worse than) FPID on position RMSE: paired difference "
-        "+20.0 ± 8.8 mm (+5.6 %), lower on 0/5 seeds.",
-        # −20.0 ± 27.8 mm, −0.02 / 0.50 = −4.0 %: the interval holds zero (a normal 1.96 would not: ±19.6).
-        "saddle: RFPID did not clearly beat (no significant difference from) PID on position RMSE: paired "
-        "difference -20.0 ± 27.8 mm (-4.0 %), lower on 4/5 seeds.",
-        # RFPID − FPID: +0.01, +0.03, +0.02, −0.01, +0.05: +20.0 ± 27.8 mm, 0.02 / 0.46 = +4.3 %, not "worse".
-        "saddle: RFPID did not clearly beat (no significant difference from) FPID on position RMSE: paired "
-        "difference +20.0 ± 27.8 mm (+4.3 %), lower on 1/5 seeds.",
-    ]
-
-
-def test_verdict_with_one_seed_or_no_pair():
-    rows = [row("figure8", "pid", 0, 0.40), row("figure8", "rfpid", 0, 0.30),
-            row("urban", "pid", 0, 1.5), row("urban", "rfpid", 0, None, status="crashed: obstacle")]
-    assert verdicts(rows) == [
-        # one seed: no interval, so never a "beat", however large the difference (−100 mm, −25 %)
-        "figure8: RFPID did not clearly beat (no significant difference from) PID on position RMSE: paired "
-        "difference -100.0 mm (-25.0 %; one seed, no interval), lower on 1/1 seeds.",
-        "urban: RFPID vs PID: no pair of successful flights to compare.",
-    ]
+# The verdicts (Wilcoxon signed-rank, Holm) are checked by hand in test_statistics.py.

@@ -121,8 +121,9 @@ def test_switching_controller_mode_mid_flight_takes_effect(tmp_path):
     before = [g for t, g in gains.items() if t <= switch_t]
     after = [g for t, g in gains.items() if t > switch_t + 500_000_000]
     assert before and after
-    assert all(g["x.kp"] == 3.0 and g["x.ki"] == 0.0 for g in before)  # fixed PID gains
-    assert any(g["x.kp"] != 3.0 for g in after) and all(g["x.ki"] > 0.0 for g in after)  # fuzzy kp0/ki0
+    pid = load_run_setup(CONFIG_DIR, "figure8", "pid").position   # the fixed gains it flew (tuned or not)
+    assert all(g["x.kp"] == pid.position_kp[0] and g["x.ki"] == pid.position_ki[0] for g in before)
+    assert any(g["x.kp"] != pid.position_kp[0] for g in after) and all(g["x.ki"] > 0.0 for g in after)  # fuzzy kp0/ki0
 
 
 def test_out_of_range_parameter_is_refused_over_the_service_with_a_reason(tmp_path):

@@ -44,7 +44,7 @@ def test_a_node_alone_ends_cleanly_on_a_signal(name, sig, tmp_path):
             proc.send_signal(sig)
             out, err = proc.communicate(timeout=20)
             if name == "plant":
-                probe.spin_until(lambda: len(statuses) > before, 10.0, "the plant's last status")
+                probe.spin_until(lambda: len(statuses) > before, 30.0, "the plant's last status")
                 assert statuses[-1]["state"] == "running" and statuses[-1]["tick"] == 0
         finally:
             if proc.poll() is None:

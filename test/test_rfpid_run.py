@@ -12,7 +12,8 @@ from hand_metrics import hand_metrics
 from rfpid_bringup.cli import main
 from rfpid_experiments.headless_run import actuator_limits, run_flight
 
-# RMSE bounds for plain cascade PID with the paper's structure (no feedforward): the position loop
+# RMSE bounds for plain cascade PID with the paper's structure (no feedforward), set for
+# controller.yaml's untuned gains (the tuned ones of config/tuned/pid.yaml fly closer): the position loop
 # is a P controller (kp = 3 1/s), so a reference moving at speed v is followed with a lag of about
 # v / kp. Figure-8 and saddle move at up to ~1.6 m/s: a lag near 0.5 m at peak speed, so a 3-D
 # RMSE of about 0.35 m (measured with seed 0: 0.357 m and 0.352 m). The urban route cruises at
@@ -103,8 +104,9 @@ def test_bad_duration():
 
 @pytest.fixture
 def config_copy(tmp_path, config_dir):
+    """A copy to damage; without config/tuned/, whose values would lay over a damaged controller.yaml."""
     dst = tmp_path / "config"
-    shutil.copytree(config_dir, dst)
+    shutil.copytree(config_dir, dst, ignore=shutil.ignore_patterns("tuned"))
     return dst
 
 

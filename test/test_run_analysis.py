@@ -145,7 +145,9 @@ def test_rfpid_adaptive_state_is_read(recordings):
     assert final["rbf"]["z"]["rbf_jacobian"] == flight.rbf["z.rbf_jacobian"][-1]
     assert "rule_01" not in final["fuzzy"]["x"] and final["fuzzy"]["x"]["kp0"] == flight.fuzzy["x.kp0"][-1]
     pid = analyze(load_flight(recordings["pid"][1]))["final_adaptive_state"]
-    assert pid["fuzzy"] is None and pid["rbf"] is None and pid["gains"]["x"] == {"kp": 3.0, "ki": 0.0, "kd": 0.0}
+    used = load_run_setup(CONFIG_DIR, "figure8", "pid").position   # the PID gains that flight flew (tuned or not)
+    assert pid["fuzzy"] is None and pid["rbf"] is None
+    assert pid["gains"]["x"] == {"kp": used.position_kp[0], "ki": used.position_ki[0], "kd": used.position_kd[0]}
 
 
 def test_attitude_windows_split_the_whole_flight_range(recordings):
