@@ -84,7 +84,9 @@ position_loop:
       # Compensation bounds, order (kp, ki, kd). Gains used = clip(k0 + k1, 0, gain_max).
       k1_min: [-1.0, -0.2, -0.02]
       k1_max: [1.0, 0.2, 0.02]
-      gain_max: [7.0, 1.0, 0.1]   # the fuzzy output universes
+      # The fuzzy output universes; the schedule raises each to the fuzzy scheduler's own maximum
+      # (universe top x *_scale) when that is higher, so RFPID is never clipped where FPID is not.
+      gain_max: [7.0, 1.0, 0.1]
       k1_leak_per_s: 0.5            # k1 decays toward 0 (the fuzzy gains) with this rate [1/s]
       # Divergence: reset the identifier and fall back to k1 = 0 when the one-tick position
       # prediction error exceeds divergence_error_m for divergence_ticks consecutive ticks.

@@ -114,3 +114,17 @@ def test_pid_flight_does_not_depend_on_the_init_seed(untuned_config):
     a = rx.fly("figure8", "pid", seed=4, init_seed=0, duration_s=SHORT, config_dir=untuned_config)
     b = rx.fly("figure8", "pid", seed=4, init_seed=11, duration_s=SHORT, config_dir=untuned_config)
     assert np.array_equal(a.samples.position_m, b.samples.position_m)
+
+
+def test_rfpid_without_compensation_flies_exactly_fpid_whatever_the_fuzzy_scaling(untuned_config):
+    """With eta = 0 the compensation k1 stays 0, so RFPID's gains are FPID's: also when the fuzzy
+    output scales (eq. 18) lift k0 above rbf.gain_max, the cap follows the scheduler's own maximum
+    (a cap at 7 would clip RFPID's kp where FPID's is not clipped: 7 x 3 = 21 here)."""
+    scaled = {"position_loop.fuzzy.kp_scale": 3.0, "position_loop.fuzzy.e_range_m": 0.5}
+    fpid = rx.fly("urban", "fpid", seed=1, duration_s=SHORT, overrides=scaled, config_dir=untuned_config)
+    rfpid = rx.fly("urban", "rfpid", seed=1, duration_s=SHORT, config_dir=untuned_config,
+                   overrides={**scaled, "position_loop.rbf.eta_p": 0.0, "position_loop.rbf.eta_i": 0.0,
+                              "position_loop.rbf.eta_d": 0.0})
+    assert np.array_equal(rfpid.samples.position_m, fpid.samples.position_m)
+    loop = ClosedLoop(load_run_setup(untuned_config, "urban", "rfpid", overrides=scaled))
+    assert loop.schedules["position"].rbf[0].config.gain_max == (21.0, 1.0, 0.1)

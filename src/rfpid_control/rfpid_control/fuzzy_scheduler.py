@@ -294,6 +294,12 @@ class FuzzyGainScheduler:
         """Firing strength α of each rule at the last ``infer`` call (read-only, rule-file order)."""
         return self._activations
 
+    @property
+    def output_max(self) -> tuple[float, float, float]:
+        """The largest (kp0, ki0, kd0) the scheduler can give: each output universe's top × its scale."""
+        kp, ki, kd = (scale * (lo + span) for lo, span, scale in self._out)
+        return kp, ki, kd
+
     def infer(self, e: float, ec: float) -> tuple[float, float, float]:
         """(kp0, ki0, kd0) in actual units for error ``e`` (m) and error rate ``ec`` (m/s)."""
         mu_e = self._fuzzify(e, "e", self._e_in)

@@ -19,7 +19,7 @@ activations, and the RBF Jacobian and identification error.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -108,8 +108,13 @@ class ChannelSchedule:
         self.mode = mode or config.controller
         self.adaptation_enabled = config.adaptation_enabled
         self.fuzzy = FuzzyGainScheduler(self.rule_base, config.fuzzy[self.loop])
+        # The gains used are capped at rbf.gain_max, raised to what the fuzzy scheduler can give by
+        # itself: with output scales above 1 (eq. 18) a cap below them would clip RFPID's gains where
+        # FPID's are not, a handicap of the comparison rather than a property of the RBF.
+        rbf = config.rbf[self.loop]
+        rbf = replace(rbf, gain_max=tuple(max(a, b) for a, b in zip(rbf.gain_max, self.fuzzy.output_max)))
         for net in self.rbf:
-            net.config = config.rbf[self.loop]
+            net.config = rbf
 
     def _pid_gains(self, axis: int) -> tuple[float, float, float]:
         pid = self.pids[axis]
