@@ -28,9 +28,9 @@ from rfpid_common.config_files import default_config_dir
 from rfpid_experiments.headless_run import load_run_setup
 
 ARGUMENTS = {  # name: (default, description)
-    "case": ("figure8", "reference route: figure8, saddle or urban"),
-    "controller": ("pid", "position-loop controller: pid, fpid or rfpid"),
-    "seed": ("0", "seed of the air-drag sequence and the RBF initial centres"),
+    "case": ("figure8", "reference route: figure8, saddle, urban or a training route train_*"),
+    "controller": ("pid", "controller variant of config/variants.yaml (pid, fpid, rfpid, rfpid_ff, ...)"),
+    "seed": ("0", "seed of the disturbance (air drag) and of the controller initialisation (RBF centres)"),
     "duration": ("", "flight time in sim seconds (empty: the route's own length)"),
     "real_time": ("false", "pace the plant to the wall clock instead of lockstep"),
     "record": ("", "MCAP file to record every topic into (empty: no recording)"),

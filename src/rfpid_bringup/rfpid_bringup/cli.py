@@ -33,6 +33,15 @@ def _variant_names() -> str:
         return "see config/variants.yaml"
 
 
+def _names(text: str) -> list[str]:
+    """``a,b`` or ``a`` (an argument of a space- or comma-separated list)."""
+    return [name for name in text.split(",") if name]
+
+
+def _flat(lists: list[list[str]]) -> list[str]:
+    return list(dict.fromkeys(name for names in lists for name in names))
+
+
 def _add_flight(p: argparse.ArgumentParser) -> None:
     """The arguments of one flight, shared by ``run`` and ``launch``."""
     from rfpid_trajectory.routes import CASES
@@ -53,7 +62,7 @@ def _add_flight(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from rfpid_trajectory.routes import CASES, TEST_CASES
+    from rfpid_trajectory.routes import TEST_CASES
 
     parser = Parser(
         prog="rfpid",
@@ -84,9 +93,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "paper's, tracking metrics as mean +- 95%% interval over seeds, paired comparisons with "
                     "Wilcoxon signed-rank p-values, Holm-corrected, and effect sizes) and comparison.json "
                     "(every flight's metrics) to the output folder, and prints the Markdown.")
-    cmp_.add_argument("--controllers", nargs="+", default=["pid", "fpid", "rfpid"], metavar="NAME",
+    cmp_.add_argument("--controllers", nargs="+", type=_names, default=[["pid", "fpid", "rfpid"]], metavar="NAME",
                       help=f"controller variants (default: pid fpid rfpid; installed: {_variant_names()})")
-    cmp_.add_argument("--cases", nargs="+", default=list(TEST_CASES), choices=CASES, metavar="CASE",
+    cmp_.add_argument("--cases", nargs="+", type=_names, default=[list(TEST_CASES)], metavar="CASE",
                       help=f"routes (default: the test routes {' '.join(TEST_CASES)})")
     cmp_.add_argument("--seeds", type=int, default=30, metavar="N", help="paired seeds per controller and route (default: 30)")
     cmp_.add_argument("--vary", choices=("both", "disturbance", "init"), default="both",
@@ -146,11 +155,17 @@ def compare_specs(args, config_dir: Path) -> list:
     """The flights of a comparison: cases x seeds x controllers, the seeds varying the ``--vary`` stream."""
     from rfpid_experiments.flights import FlightSpec
 
+    from rfpid_trajectory.routes import CASES
+
+    cases, controllers = _flat(args.cases), _flat(args.controllers)
+    unknown = [c for c in cases if c not in CASES]
+    if unknown:
+        raise ConfigFileError(f"cases: unknown case {unknown[0]!r} (expected one of {', '.join(CASES)})")
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     pairs = {"both": [(s, s) for s in seeds], "disturbance": [(s, args.first_seed) for s in seeds],
              "init": [(args.first_seed, s) for s in seeds]}[args.vary]
     return [FlightSpec(case, ctrl, seed, init_seed, args.duration, {}, str(config_dir))
-            for case in args.cases for seed, init_seed in pairs for ctrl in args.controllers]
+            for case in cases for seed, init_seed in pairs for ctrl in controllers]
 
 
 def cmd_compare(args) -> int:

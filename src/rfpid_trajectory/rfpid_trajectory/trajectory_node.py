@@ -32,7 +32,7 @@ from rfpid_sim.sim_timing import SimTiming
 from rfpid_trajectory import routes
 
 NODE_SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec("case", "figure8", "route: figure8 (eq. 28), saddle (eq. 29) or urban", choices=routes.CASES),
+    ParamSpec("case", "figure8", "route: figure8 (eq. 28), saddle (eq. 29), urban, or a training route (train_*)", choices=routes.CASES),
     ParamSpec("config_dir", "", "folder that relative file parameters (urban.obstacles_file) are taken from; empty: the installed config (ament index)"),
     ParamSpec("lookahead_ticks", 25, "how many ticks of reference are streamed ahead of the odometry", lo=1, hi=100000),
     ParamSpec("path_points", 2000, "samples of the route in the latched nav_msgs/Path", lo=2, hi=1000000),
