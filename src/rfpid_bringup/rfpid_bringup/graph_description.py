@@ -137,7 +137,8 @@ def recording_metadata(setup: RunSetup, real_time: bool, vehicles: int) -> dict[
     """The ``rfpid`` metadata record of a launched run: what ``rfpid analyze`` needs, the
     configuration as the nodes read it, and the code version."""
     limits = actuator_limits(setup)
-    config = "\n".join(f"# {path.name}\n{path.read_text()}" for path in sorted(Path(setup.config_dir).glob("*.yaml")))
+    files = sorted(Path(setup.config_dir).glob("*.yaml")) + ([setup.tuned.path] if setup.tuned else [])
+    config = "\n".join(f"# {path.name}\n{path.read_text()}" for path in files)
     return {
         "case": setup.case, "controller": setup.controller, "mode": setup.mode, "seed": str(setup.seed),
         "init_seed": str(setup.init_seed), "tuned": str(setup.tuned.path) if setup.tuned else "untuned",

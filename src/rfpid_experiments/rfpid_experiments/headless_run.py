@@ -31,8 +31,8 @@ from rfpid_control import attitude_loop, gain_schedule, position_loop
 from rfpid_control.attitude_loop import AttitudeLoop, AttitudeLoopConfig
 from rfpid_control.fuzzy_scheduler import RuleBase
 from rfpid_control.gain_schedule import CONTROLLERS, GainScheduleConfig, build_schedules, load_rule_bases
-from rfpid_experiments import variants
 from rfpid_control.position_loop import PositionLoop, PositionLoopConfig
+from rfpid_experiments import variants
 from rfpid_experiments.flight_metrics import METRIC_KEYS, ActuatorLimits, FlightSamples, compute_metrics
 from rfpid_experiments.variants import TunedFile
 from rfpid_sim import flight_envelope, quadrotor_params, sim_timing
