@@ -40,12 +40,14 @@ CORE_MODULES = {
     "flight_metrics": "rfpid_experiments",
 }
 
-# The fast core tests (no DDS, no subprocesses): what a mutant of a core module must fail.
+# The fast core tests (no DDS, no subprocesses, no grid of closed-loop flights): what a mutant of a
+# core module must fail. test_controllers.py (30 closed-loop flights per controller) is left out:
+# a mutant that only it can see is a gap of the unit tests.
 CORE_TESTS = [
     "test/test_pid_axis.py", "test/test_attitude_loop.py", "test/test_position_loop.py", "test/test_sim_timing.py",
-    "test/test_rotor_mixing.py", "test/test_quadrotor_plant.py", "test/test_flight_envelope.py",
-    "test/test_fuzzy_scheduler.py", "test/test_rbf_compensator.py", "test/test_adaptive_closed_loop.py",
-    "test/test_flight_metrics.py", "test/test_controllers.py",
+    "test/test_gain_schedule.py", "test/test_rotor_mixing.py", "test/test_quadrotor_plant.py",
+    "test/test_air_drag.py", "test/test_flight_envelope.py", "test/test_membership.py", "test/test_fuzzy_scheduler.py",
+    "test/test_rbf_compensator.py", "test/test_adaptive_closed_loop.py", "test/test_flight_metrics.py",
 ]
 
 

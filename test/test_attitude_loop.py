@@ -149,3 +149,17 @@ def test_thrust_passes_to_the_mixer_unchanged():
     f, tx, ty, tz = torque(loop, state(), setpoint(thrust=20.0))
     assert f == pytest.approx(20.0, rel=1e-12)
     assert max(abs(tx), abs(ty), abs(tz)) < 1e-9
+
+
+def test_reset_clears_the_rate_integrals_and_the_previous_rate():
+    """After reset the first tick is a first tick again: ∫e = 0 and no derivative from the
+    rate seen before. Roll: kp 10, ki 2, kd 0.3; rates 0.2 before, 0.5 after the reset, level:
+    e_ω = −0.5, ∫e = −0.5·DT, α = −5 + 2·(−0.5·DT) (no D: the previous rate is forgotten)."""
+    loop = make_loop(rate_ki=[2.0, 2.0, 2.0], rate_kd=[0.3, 0.3, 0.3])
+    for _ in range(3):
+        torque(loop, state(rates=(0.2, 0.0, 0.0)), setpoint())
+    assert loop.rate_pid[0].integral != 0.0
+    loop.reset()
+    assert [pid.integral for pid in loop.rate_pid] == [0.0, 0.0, 0.0]
+    _, tx, _, _ = torque(loop, state(rates=(0.5, 0.0, 0.0)), setpoint())
+    assert tx == pytest.approx(J[0] * (-5.0 - 2.0 * 0.5 * DT), rel=1e-9)

@@ -133,3 +133,36 @@ def test_output_never_leaves_the_limit_and_integral_term_never_leaves_its_bound(
         u = pid.update(e, e_rate, 0.02)
         assert math.isfinite(u) and -limit <= u <= limit
         assert abs(ki * pid.integral) <= 2.0 * (1 + 1e-12)
+
+
+# ------------------------------------------------- anti-windup edge cases (mutation tests)
+def test_saturated_with_a_small_error_freezes_the_integral_whatever_the_size_of_u_times_e():
+    """The clamping condition is u·e > 0, not u·e above some threshold: with
+    kp = ki = 1, limit 0.5, e = 0.5, dt = 0.1 the candidate ∫e = 0.05 gives
+    u = 0.5 + 0.05 = 0.55 > 0.5 and u·e = 0.275 (> 0, < 1): saturated, frozen."""
+    pid = PidAxis(kp=1.0, ki=1.0, kd=0.0, output_limit=0.5)
+    assert pid.update(0.5, 0.0, 0.1) == 0.5
+    assert pid.integral == 0.0
+
+
+def test_a_larger_scheduled_ki_rebounds_the_stored_integral_even_at_zero_error():
+    """ki·∫e ≤ integral_limit holds for the ki in use. Built up under ki = 0.5 (limit 2,
+    integral_limit 3): ∫e grows by 1 per step (e = 1, dt = 1) while u = 0.5·∫e ≤ 2, so it
+    stops at 4 (the candidate 5 would give u = 2.5 > 2 with e > 0). Then one call with
+    e = 0 and ki = 1: the candidate is 4, u = 4 > 2 but u·e = 0, not winding, so ∫e is
+    bounded to integral_limit / ki = 3."""
+    pid = PidAxis(kp=0.0, ki=0.5, kd=0.0, output_limit=2.0, integral_limit=3.0)
+    for _ in range(6):
+        pid.update(1.0, 0.0, 1.0)
+    assert pid.integral == pytest.approx(4.0)
+    assert pid.update(0.0, 0.0, 1.0, ki=1.0) == 2.0
+    assert pid.integral == pytest.approx(3.0)
+
+
+def test_the_integral_term_stays_bounded_when_a_scheduled_ki_rises_while_frozen():
+    """ki 0.5 → 1 with integral_limit 3 and ∫e = 6 (the bound at ki = 0.5): frozen (on the ground)
+    the stored ∫e must still be re-bounded to 3 / 1 = 3, so the I term is 3, not 6."""
+    pid = PidAxis(0.0, 0.5, 0.0, output_limit=10.0, integral_limit=3.0)
+    pid.integral = 6.0
+    assert pid.update(0.0, 0.0, 0.02, integrate=False, ki=1.0) == pytest.approx(3.0)
+    assert pid.integral == pytest.approx(3.0)

@@ -208,3 +208,148 @@ def test_speed_and_acceleration_setpoints_bounded():
     loop = make_loop(max_speed_xy_mps=2.0, velocity_kp=[0.5, 0.5, 0.5])
     sp = loop.update(state(), Ref(position_m=(10.0, 0.0, 5.0)))     # v_sp → 2, a = 0.5·2
     assert _accel_x_from_pitch(sp) == pytest.approx(1.0, rel=1e-9)
+
+
+# ------------------------------------------------------------------ mutation tests
+# Each expectation below is worked out by hand from the cascade of the module docstring,
+# with the unit gains of make_loop unless a test sets others (v = 0 unless given).
+
+def test_one_pid_per_axis_in_each_loop():
+    loop = make_loop()
+    assert len(loop.position_pid) == 3 and len(loop.velocity_pid) == 3
+
+
+def test_vertical_speed_bound_is_max_speed_z_and_horizontal_is_max_speed_xy():
+    loop = make_loop(max_speed_xy_mps=2.0, max_speed_z_mps=0.5)
+    # e_p = (10, 0, 10): v_sp = (clip 10 → 2, 0, clip 10 → 0.5), a_sp = v_sp (v = 0).
+    sp = loop.update(state(), Ref(position_m=(10.0, 0.0, 15.0)))
+    assert _accel_x_from_pitch(sp) == pytest.approx(2.0, rel=1e-9)
+    assert _accel_z_from_thrust(sp) == pytest.approx(0.5, rel=1e-9)
+    # The other way round: a tight horizontal bound does not bound z.
+    sp = make_loop(max_speed_xy_mps=0.5, max_speed_z_mps=2.0).update(state(), Ref(position_m=(10.0, 0.0, 15.0)))
+    assert _accel_x_from_pitch(sp) == pytest.approx(0.5, rel=1e-9)
+    assert _accel_z_from_thrust(sp) == pytest.approx(2.0, rel=1e-9)
+
+
+def test_vertical_acceleration_bound_is_max_accel_z_and_horizontal_is_max_accel_xy():
+    loop = make_loop(max_accel_xy_mps2=100.0, max_accel_z_mps2=1.0)
+    # e_p = (3, 0, 3): v_sp = (3, 0, 3), a_sp = (3, 0, clip 3 → 1).
+    sp = loop.update(state(), Ref(position_m=(3.0, 0.0, 8.0)))
+    assert _accel_x_from_pitch(sp) == pytest.approx(3.0, rel=1e-9)
+    assert _accel_z_from_thrust(sp) == pytest.approx(1.0, rel=1e-9)
+    sp = make_loop(max_accel_xy_mps2=1.0, max_accel_z_mps2=100.0).update(state(), Ref(position_m=(3.0, 0.0, 8.0)))
+    assert _accel_x_from_pitch(sp) == pytest.approx(1.0, rel=1e-9)
+    assert _accel_z_from_thrust(sp) == pytest.approx(3.0, rel=1e-9)
+
+
+def test_position_integrator_runs_in_the_air_and_is_frozen_on_the_ground():
+    # position PID x: kp 0, ki 2; velocity PID P only (kp 1), v = 0, so a_x = v_sp,x = 2·∫e_x.
+    def accel_x(z):
+        loop = make_loop(position_kp=[0.0, 1.0, 1.0], position_ki=[2.0, 0.0, 0.0])
+        ref = Ref(position_m=(1.0, 0.0, z))
+        return [_accel_x_from_pitch(loop.update(state(position=(0.0, 0.0, z)), ref)) for _ in range(3)]
+    # In the air ∫e_x = 1·DT·k after k ticks: a_x = 2·0.02·k.
+    assert accel_x(5.0) == pytest.approx([0.04, 0.08, 0.12], rel=1e-9)
+    # On the ground (z = 0): frozen at 0.
+    assert accel_x(0.0) == pytest.approx([0.0, 0.0, 0.0], abs=1e-12)
+
+
+def test_velocity_integrator_runs_in_the_air_and_is_frozen_on_the_ground():
+    # velocity PID x: kp 0, ki 3; e_v,x = v_sp,x = e_p,x = 0.5, so ∫e_v = 0.5·DT·k and a_x = 3·∫e_v.
+    def accel_x(z):
+        loop = make_loop(velocity_kp=[0.0, 1.0, 1.0], velocity_ki=[3.0, 0.0, 0.0])
+        ref = Ref(position_m=(0.5, 0.0, z))
+        return [_accel_x_from_pitch(loop.update(state(position=(0.0, 0.0, z)), ref)) for _ in range(3)]
+    assert accel_x(5.0) == pytest.approx([0.03, 0.06, 0.09], rel=1e-9)
+    assert accel_x(0.0) == pytest.approx([0.0, 0.0, 0.0], abs=1e-12)
+
+
+def test_position_pid_derivative_is_v_ref_minus_v():
+    """ė_p = v_ref − v: kd_p 0.5, v_ref,x = 1.0, v_x = 0.2, e_p = 0: v_sp,x = 0.5·0.8 = 0.4,
+    a_x = v_sp,x − v_x = 0.2 (first tick: no velocity derivative either way)."""
+    loop = make_loop(position_kp=[0.0, 1.0, 1.0], position_kd=[0.5, 0.0, 0.0])
+    sp = loop.update(state(velocity_world=(0.2, 0.0, 0.0)), Ref(velocity_mps=(1.0, 0.0, 0.0)))
+    assert _accel_x_from_pitch(sp) == pytest.approx(0.2, rel=1e-9)
+
+
+def test_velocity_pid_derivative_is_the_change_of_velocity_from_the_last_tick():
+    """Two ticks at v_x = 0.1 then 0.3 (e_p,x = 1, so v_sp,x = 1; kd_v 0.5):
+    tick 1 a_x = 0.9 (no previous velocity), tick 2 ė_v = −(0.3 − 0.1)/0.02 = −10,
+    a_x = (1 − 0.3) + 0.5·(−10) = −4.3."""
+    loop = make_loop(velocity_kd=[0.5, 0.5, 0.5])
+    ref = Ref(position_m=(1.0, 0.0, 5.0))
+    assert _accel_x_from_pitch(loop.update(state(velocity_world=(0.1, 0.0, 0.0)), ref)) == pytest.approx(0.9, rel=1e-9)
+    assert _accel_x_from_pitch(loop.update(state(velocity_world=(0.3, 0.0, 0.0)), ref)) == pytest.approx(-4.3, rel=1e-9)
+
+
+def test_tilt_clip_scales_roll_and_pitch_by_max_tilt_over_tilt():
+    """Unclipped pitch 0.3, roll 0.4 (tilt 0.5, not 1, so ·tilt and /tilt differ), bound 0.3:
+    both scaled by 0.3/0.5 = 0.6 → pitch 0.18, roll 0.24."""
+    sp = make_loop(max_tilt_rad=0.3).update(state(), command((0.3 * G, -0.4 * G, 0.0)))
+    roll, pitch, _ = roll_pitch_yaw(sp.quaternion_wxyz)
+    assert pitch == pytest.approx(0.18, rel=1e-9)
+    assert roll == pytest.approx(0.24, rel=1e-9)
+
+
+class _Recorder:
+    """A gain schedule returning fixed gains and recording its arguments."""
+
+    def __init__(self, gains):
+        self.gains, self.calls = gains, []
+
+    def __call__(self, axis, e, e_rate, e_integral, y_out):
+        self.calls.append((axis, e, e_rate, e_integral, y_out))
+        return self.gains
+
+
+def test_position_gain_schedule_gets_axis_error_rate_integral_and_position():
+    loop = make_loop()
+    rec = _Recorder((1.0, 0.0, 0.0))
+    loop.gain_schedule = rec
+    # p = (0.5, −1, 4), v = (0.2, 0, −0.1), p_ref = (1, 2, 5), v_ref = (0.6, 0.3, 0.4).
+    est = state(position=(0.5, -1.0, 4.0), velocity_world=(0.2, 0.0, -0.1))
+    loop.update(est, Ref(position_m=(1.0, 2.0, 5.0), velocity_mps=(0.6, 0.3, 0.4)))
+    expected = [(0, 0.5, 0.4, 0.0, 0.5), (1, 3.0, 0.3, 0.0, -1.0), (2, 1.0, 0.5, 0.0, 4.0)]
+    for got, want in zip(rec.calls, expected, strict=True):
+        assert got == pytest.approx(want, abs=1e-12)
+    assert loop.gains_in_use == [(1.0, 0.0, 0.0)] * 3
+
+
+def test_velocity_gain_schedule_supplies_the_velocity_pid_gains():
+    """Scheduled velocity gains (kp, ki, kd) = (2, 4, 0.25); e_p,x = 1 so v_sp,x = 1.
+    Tick 1 (v = 0): e_v = 1, ė_v = 0, ∫e_v = 0.02: a_x = 2 + 4·0.02 = 2.08.
+    Tick 2 (v_x = 0.1): e_v = 0.9, ė_v = −0.1/0.02 = −5, ∫e_v = 0.02 + 0.018 = 0.038:
+    a_x = 1.8 + 4·0.038 − 0.25·5 = 0.702."""
+    loop = make_loop()
+    rec = _Recorder((2.0, 4.0, 0.25))
+    loop.velocity_gain_schedule = rec
+    ref = Ref(position_m=(1.0, 0.0, 5.0))
+    assert _accel_x_from_pitch(loop.update(state(), ref)) == pytest.approx(2.08, rel=1e-9)
+    assert _accel_x_from_pitch(loop.update(state(velocity_world=(0.1, 0.0, 0.0)), ref)) == pytest.approx(0.702, rel=1e-9)
+    # The schedule saw (axis, e_v, ė_v, ∫e_v before the tick, v) for x on both ticks.
+    assert rec.calls[0] == pytest.approx((0, 1.0, 0.0, 0.0, 0.0), abs=1e-12)
+    assert rec.calls[3] == pytest.approx((0, 0.9, -5.0, 0.02, 0.1), abs=1e-12)
+
+
+def test_velocity_gain_schedule_integrator_is_frozen_on_the_ground():
+    loop = make_loop(position_kp=[1.0, 1.0, 1.0])
+    loop.velocity_gain_schedule = _Recorder((0.0, 4.0, 0.0))       # I only
+    ref = Ref(position_m=(1.0, 0.0, 0.0))
+    for _ in range(3):
+        sp = loop.update(state(position=(0.0, 0.0, 0.0)), ref)
+        assert _accel_x_from_pitch(sp) == pytest.approx(0.0, abs=1e-12)
+    assert loop.velocity_pid[0].integral == 0.0
+
+
+def test_reset_clears_integrals_and_the_previous_velocity():
+    loop = make_loop(position_ki=[1.0, 1.0, 1.0], velocity_ki=[1.0, 1.0, 1.0], velocity_kd=[0.5, 0.5, 0.5])
+    ref = Ref(position_m=(1.0, 0.0, 5.0))
+    for _ in range(3):
+        loop.update(state(velocity_world=(0.1, 0.0, 0.0)), ref)
+    assert loop.position_pid[0].integral != 0.0 and loop.velocity_pid[0].integral != 0.0
+    loop.reset()
+    assert all(pid.integral == 0.0 for pid in loop.position_pid + loop.velocity_pid)
+    # First tick after the reset, at v_x = 0.3: no derivative from the old 0.1.
+    # ∫e_p = 0.02 → v_sp = 1 + 0.02 = 1.02; e_v = 0.72, ∫e_v = 0.0144 → a_x = 0.72 + 0.0144 = 0.7344.
+    sp = loop.update(state(velocity_world=(0.3, 0.0, 0.0)), ref)
+    assert _accel_x_from_pitch(sp) == pytest.approx(0.7344, rel=1e-9)

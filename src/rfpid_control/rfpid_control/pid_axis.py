@@ -50,13 +50,16 @@ class PidAxis:
         kd = self.kd if kd is None else kd
         p_d = kp * e + kd * e_rate
         integral = self.integral
-        if integrate and ki > 0.0:
-            candidate = integral + e * dt_s
-            u = p_d + ki * candidate
-            winding = abs(u) > self.output_limit and u * e > 0.0
-            if not winding:
-                bound = self.integral_limit / ki
-                integral = min(max(candidate, -bound), bound)
+        if ki > 0.0:
+            if integrate:
+                candidate = integral + e * dt_s
+                u = p_d + ki * candidate
+                if not (abs(u) > self.output_limit and u * e > 0.0):   # not winding up
+                    integral = candidate
+            # Bounded on every call, also while frozen: a scheduled ki that rises would otherwise
+            # carry a stored ∫e past integral_limit / ki.
+            bound = self.integral_limit / ki
+            integral = min(max(integral, -bound), bound)
         self.integral = integral
         u = p_d + ki * integral
         lim = self.output_limit
