@@ -90,3 +90,72 @@ def test_volume_corners_must_be_ordered():
 
     with pytest.raises(ConfigError, match="volume_max_m"):
         FlightEnvelope.from_params({"envelope.volume_min_m": [0.0, 0.0, 0.0], "envelope.volume_max_m": [1.0, 0.0, 1.0]})
+
+
+# ------------------------------------------------------------ each check's boundary
+
+def test_a_pure_pitch_past_ninety_degrees_is_lost_too():
+    """Tilt uses both the roll and the pitch part of q: pitch 100°, no roll, no yaw."""
+    plant = airborne(5.0, quaternion_wxyz=euler_to_quaternion(0.0, math.radians(100.0), 0.0))
+    reason = ENVELOPE.violation(plant)
+    assert reason is not None and reason.startswith("lost attitude: tilt 100 deg"), reason
+    plant.set_state(quaternion_wxyz=euler_to_quaternion(0.0, math.radians(80.0), 0.0))
+    assert ENVELOPE.violation(plant) is None
+
+
+def test_the_tilt_limit_is_inclusive_so_a_limit_of_180_degrees_never_loses_the_attitude():
+    """max_tilt_rad = π (the largest allowed): cos π = −1 exactly, and upside down (roll 180°,
+    q = (0, 1, 0, 0)) has cos tilt = 1 − 2·1 = −1 exactly: at the limit, not beyond it."""
+    envelope = FlightEnvelope.from_params({"envelope.max_tilt_rad": math.pi})
+    assert math.cos(math.pi) == -1.0
+    plant = airborne(5.0, quaternion_wxyz=(0.0, 1.0, 0.0, 0.0))
+    assert envelope.violation(plant) is None
+    assert ENVELOPE.violation(plant).startswith("lost attitude: tilt 180 deg")
+
+
+def test_an_upside_down_quaternion_slightly_off_unit_norm_is_reported_not_a_crash_of_the_check():
+    """set_state takes the quaternion as given; |q| = 1 + 1e-9 upside down gives cos tilt just below −1,
+    which the message clamps to 180 deg."""
+    plant = airborne(5.0, quaternion_wxyz=(0.0, 1.0 + 1e-9, 0.0, 0.0))
+    assert 1.0 - 2.0 * (1.0 + 1e-9) ** 2 < -1.0
+    reason = ENVELOPE.violation(plant)
+    assert reason is not None and reason.startswith("lost attitude: tilt 180 deg"), reason
+
+
+def test_a_touchdown_exactly_at_the_hard_landing_speed_is_not_a_crash():
+    """Land at about 1 m/s, then judge that touchdown with the limit set to exactly its speed
+    (allowed) and to the next double below it (a crash)."""
+    plant = airborne(0.01, velocity_mps=(0.0, 0.0, -1.0))
+    for _ in range(50):
+        plant.advance([HOVER] * 4)
+    assert plant.airborne_once and plant.on_ground
+    v = plant.touchdown_speed_mps
+    assert v == pytest.approx(1.0, abs=1e-6)
+    at_limit = FlightEnvelope.from_params({"envelope.hard_landing_speed_mps": v})
+    assert at_limit.violation(plant) is None
+    below = FlightEnvelope.from_params({"envelope.hard_landing_speed_mps": math.nextafter(v, 0.0)})
+    reason = below.violation(plant)
+    assert reason is not None and reason.startswith("crashed: hit the ground at 1.00 m/s"), reason
+
+
+@pytest.mark.parametrize("corner", [(-20.0, -20.0, 0.0), (100.0, 100.0, 40.0), (-20.0, 100.0, 40.0)])
+def test_the_corners_of_the_flight_volume_are_inside(corner):
+    plant = airborne(5.0)
+    plant.set_state(position_m=corner)
+    assert ENVELOPE.violation(plant) is None
+
+
+def test_envelope_reads_its_keys_from_a_whole_parameter_set():
+    """The plant node and the headless run hand over every parameter at once: unknown keys are ignored."""
+    envelope = FlightEnvelope.from_params({"envelope.hard_landing_speed_mps": 1.5, "mass_kg": 1.4,
+                                           "physics_rate_hz": 1000.0})
+    assert envelope == FlightEnvelope((-20.0, -20.0, 0.0), (100.0, 100.0, 40.0), math.pi / 2, 1.5)
+
+
+def test_unordered_corners_name_the_key_and_say_why():
+    from rfpid_common.parameter_spec import ConfigError
+
+    with pytest.raises(ConfigError) as err:
+        FlightEnvelope.from_params({"envelope.volume_min_m": [0.0, 5.0, 0.0], "envelope.volume_max_m": [1.0, 5.0, 1.0]})
+    assert err.value.key == "envelope.volume_max_m"
+    assert err.value.reason.startswith("must exceed volume_min_m on every axis (got ")

@@ -321,3 +321,283 @@ def test_touchdown_rests_level_with_yaw_kept():
     assert s.euler_rad == pytest.approx([0.0, 0.0, 1.0], abs=1e-12)
     # Touch-down speed: v_z² = 1 + 2 g · 0.05, read at the first step below ground (1 ms steps).
     assert plant.touchdown_speed_mps == pytest.approx(math.sqrt(1.0 + 2 * G * 0.05), abs=G * 1e-3)
+
+
+# ------------------------------------------------------------ construction, defaults, flags
+# (expectations by hand from the module docstring; see also test_air_drag.py)
+
+def test_default_physics_rate_is_1_khz_and_any_positive_finite_rate_is_accepted():
+    p = QuadrotorParams.from_params({})
+    plant = QuadrotorPlant(p)
+    assert plant.dt_s == 0.001 and plant.t_s == 0.0 and plant.step_count == 0
+    assert QuadrotorPlant(p, 0.5).dt_s == 2.0            # below 1 Hz is still a rate
+    assert QuadrotorPlant(p, 4000.0).dt_s == 0.00025
+
+
+@pytest.mark.parametrize("rate", [0.0, -100.0, math.inf, -math.inf, math.nan])
+def test_a_rate_that_is_not_positive_and_finite_is_refused(rate):
+    with pytest.raises(ValueError, match=r"physics_rate_hz must be positive and finite \(got "):
+        QuadrotorPlant(QuadrotorParams.from_params({}), rate)
+
+
+def test_default_seed_is_0_and_drag_is_drawn_from_its_disturbance_stream():
+    """docs/architecture.md "Experiments" / rfpid_common.seed_streams: the plant's drag generator is
+    default_rng of stream 0 (DISTURBANCE) of SeedSequence(seed), reduced to 63 bits. Written out."""
+    from rfpid_common.seed_streams import DISTURBANCE, stream_seed
+
+    def hand_first_draws(seed, n):
+        child = np.random.SeedSequence(seed, spawn_key=(0,))
+        rng = np.random.default_rng(int(child.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1)))
+        return [float(rng.uniform(0.07, 0.075)) for _ in range(n)]
+
+    assert DISTURBANCE == 0 and stream_seed(5, DISTURBANCE) == int(
+        np.random.SeedSequence(5, spawn_key=(0,)).generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
+    p = QuadrotorParams.from_params({})                   # Table 2 range [0.07, 0.075], redraw every 1 s
+    expected = hand_first_draws(0, 3)
+    for plant in (QuadrotorPlant(p), QuadrotorPlant(p, 1000.0, seed=0)):
+        assert [plant.drag.coefficient(t) for t in (0.0, 1.0, 2.5)] == expected
+    seven = QuadrotorPlant(p, 1000.0, seed=7)
+    assert [seven.drag.coefficient(t) for t in (0.0, 1.0, 2.5)] == hand_first_draws(7, 3) != expected
+
+
+def test_initial_flags_follow_the_initial_height():
+    p = no_drag_params()
+    ground = QuadrotorPlant(p)
+    assert ground.on_ground is True and ground.airborne_once is False and ground.touchdown_speed_mps == 0.0
+    assert ground.x == [0.0] * 6 + [1.0, 0.0, 0.0, 0.0] + [0.0] * 7
+    for z in (5.0, 0.5, 1e-6):
+        up = QuadrotorPlant(p, initial_position_m=(1.0, -2.0, z))
+        assert up.on_ground is False, z
+        assert up.airborne_once is False and up.touchdown_speed_mps == 0.0
+        assert up.x[0:3] == [1.0, -2.0, z]
+    assert QuadrotorPlant(p, initial_position_m=(0.0, 0.0, -0.1)).on_ground is True
+
+
+def test_advance_defaults_to_one_step_and_never_takes_fewer_than_one():
+    p = no_drag_params()
+    plant = QuadrotorPlant(p, 1000.0, initial_position_m=(0.0, 0.0, 10.0))
+    plant.advance([0.0] * 4)
+    assert plant.step_count == 1 and plant.t_s == 0.001
+    plant.advance([0.0] * 4, 0.0002)                     # shorter than a step: still one step
+    assert plant.step_count == 2
+    plant.advance([0.0] * 4, 0.001)                      # exactly one step
+    assert plant.step_count == 3
+    plant.advance([0.0] * 4, 0.0026)                     # rounded to whole steps
+    assert plant.step_count == 6
+    # Free fall from rest for 6 ms (RK4 is exact on a constant acceleration).
+    assert plant.x[2] == pytest.approx(10.0 - 0.5 * G * 0.006 ** 2, abs=1e-12)
+
+
+# ------------------------------------------------------------ derivative, term by term
+
+def test_air_drag_also_acts_on_the_vertical_velocity():
+    """−k_d ‖v‖ v / m on every axis: v = (1, 2, −2), ‖v‖ = 3, k_d = 0.07, rotors stopped, level."""
+    p = QuadrotorParams.from_params({"drag_coefficient_range": [0.07, 0.07]})
+    plant = QuadrotorPlant(p, 1000.0)
+    xdot = plant.derivative([0, 0, 10, 1.0, 2.0, -2.0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0], [0.0] * 4, 0.07)
+    k = 0.07 * 3.0 / 1.4
+    assert xdot[3:6] == pytest.approx([-k * 1.0, -k * 2.0, -G + k * 2.0], rel=1e-12, abs=1e-15)
+    # Falling at 4 m/s: drag 0.07 · 16 N up, the fall is slowed.
+    xdot = plant.derivative([0, 0, 10, 0, 0, -4.0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0], [0.0] * 4, 0.07)
+    assert xdot[5] == pytest.approx(-G + 0.07 * 16.0 / 1.4, rel=1e-12)
+
+
+def test_each_rotor_lags_towards_its_own_command():
+    """ϖ̇_i = (ϖ_cmd,i − ϖ_i) / T_m, T_m = 0.02 s, each rotor with its own command."""
+    p = no_drag_params()
+    plant = QuadrotorPlant(p, 1000.0)
+    rotors = [100.0, 200.0, 300.0, 400.0]
+    cmd = [500.0, 450.0, 350.0, 0.0]
+    xdot = plant.derivative(airborne_state(rotors=rotors), cmd, 0.0)
+    assert xdot[13:17] == pytest.approx([20000.0, 12500.0, 2500.0, -20000.0], rel=1e-12)
+
+
+def test_each_step_renormalises_the_attitude_quaternion():
+    """set_state takes any quaternion; with ω = 0 q does not move, and the step divides it by its
+    norm: (1, 2, −2, 4) has norm 5."""
+    plant = QuadrotorPlant(bare_params(), 1000.0, initial_position_m=(0.0, 0.0, 50.0))
+    plant.set_state(quaternion_wxyz=(1.0, 2.0, -2.0, 4.0))
+    plant.advance([0.0] * 4)
+    assert plant.x[6:10] == pytest.approx([0.2, 0.4, -0.4, 0.8], abs=1e-15)
+
+
+# ------------------------------------------------------------ ground contact, each branch
+
+def test_contact_at_exactly_z_0_holds_a_vehicle_that_cannot_lift():
+    """Without gravity (g = 0 is a valid parameter) a grounded vehicle sliding at 1 m/s stays at
+    z = 0 exactly through the step. z = 0 is contact, and thrust 0 does not exceed the weight
+    m·g = 0, so the vehicle is stopped after the step it slid in."""
+    p = no_drag_params(gravity_mps2=0.0)
+    plant = QuadrotorPlant(p, 1000.0)
+    assert plant.on_ground
+    plant.set_state(velocity_mps=[1.0, 0.0, 0.0])
+    plant.advance([0.0] * 4)
+    assert plant.x[2] == 0.0 and plant.on_ground is True
+    assert plant.x[3:6] == [0.0, 0.0, 0.0]
+    assert plant.x[0] == pytest.approx(0.001, rel=1e-12)   # it moved during that one step
+    plant.advance([0.0] * 4, 0.01)
+    assert plant.x[0] == pytest.approx(0.001, rel=1e-12) and plant.touchdown_speed_mps == 0.0
+
+
+def test_resting_on_the_ground_stops_the_body_rates():
+    """A grounded vehicle given body rates (rotors stopped, so no lift) rests again after one step:
+    ω = 0, level, and the state keeps its 17 numbers."""
+    plant = QuadrotorPlant(no_drag_params(), 1000.0)
+    plant.set_state(angular_velocity_radps=[0.3, -0.2, 0.1])
+    plant.advance([0.0] * 4)
+    assert plant.on_ground is True and len(plant.x) == 17
+    assert plant.x[10:13] == [0.0, 0.0, 0.0]
+    assert plant.state().euler_rad[:2] == pytest.approx([0.0, 0.0], abs=1e-15)
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_lift_off_is_flagged_at_the_first_step_above_the_ground(sign):
+    """Rotors at 1.2 × hover from rest on the ground: a = 0.44 g up, after one 1 ms step
+    z = a h²/2 > 0 and the vehicle is airborne. q and −q are the same attitude."""
+    p = no_drag_params()
+    w = 1.2 * p.hover_rotor_speed_radps
+    plant = QuadrotorPlant(p, 1000.0)
+    plant.set_state(quaternion_wxyz=(sign, 0.0, 0.0, 0.0), rotor_speed_radps=[w] * 4)
+    assert plant.on_ground is True
+    plant.advance([w] * 4)
+    a = 4.0 * p.thrust_coefficient * w * w / 1.4 - G
+    assert plant.x[2] == pytest.approx(0.5 * a * 0.001 ** 2, rel=1e-9)
+    assert plant.x[5] == pytest.approx(a * 0.001, rel=1e-9)
+    assert plant.on_ground is False and plant.airborne_once is True
+    assert plant.state().on_ground is False
+
+
+def tilted_sinking_plant(axis, tilt_deg, thrust_over_weight, z0=1e-4, sink_mps=0.5):
+    """Just above the ground, tilted by ``tilt_deg`` about body ``axis``, sinking, rotors held at
+    a total thrust of ``thrust_over_weight`` × m g; ω = 0 and equal rotors: no torque, the tilt holds."""
+    p = no_drag_params()
+    w = math.sqrt(thrust_over_weight * 1.4 * G / (4.0 * p.thrust_coefficient))
+    plant = QuadrotorPlant(p, 1000.0, initial_position_m=(0.0, 0.0, z0))
+    q = axis_angle_quaternion(axis, math.radians(tilt_deg))
+    plant.set_state(quaternion_wxyz=q, velocity_mps=[0.0, 0.0, -sink_mps], rotor_speed_radps=[w] * 4)
+    return plant, w, q
+
+
+@pytest.mark.parametrize("axis", [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]])
+def test_tilted_touchdown_rests_when_the_vertical_thrust_cannot_carry_the_weight(axis):
+    """Thrust 1.15 m g tilted by 40°: its vertical part 1.15 cos 40° = 0.881 m g < m g, so at the
+    first step below the ground the vehicle rests, level, even though the thrust exceeds the weight."""
+    plant, w, _ = tilted_sinking_plant(axis, 40.0, 1.15)
+    assert 1.15 * math.cos(math.radians(40.0)) < 1.0 < 1.15
+    plant.advance([w] * 4)                                # 1e-4 m − 0.5 m/s · 1 ms < 0: contact
+    assert plant.on_ground is True and plant.x[2] == 0.0
+    assert plant.x[3:6] == [0.0, 0.0, 0.0] and plant.x[10:13] == [0.0, 0.0, 0.0]
+    # Level, with the yaw of the tilted attitude kept: ψ = atan2(R21, R11) (0 for a pure roll or pitch).
+    r = rodrigues(axis, math.radians(40.0))
+    assert plant.state().euler_rad == pytest.approx([0.0, 0.0, math.atan2(r[1, 0], r[0, 0])], abs=1e-12)
+    # Touch-down speed: 0.5 m/s plus the step's acceleration 9.81 (1.15 cos 40° − 1) for 1 ms.
+    a = G * (1.15 * math.cos(math.radians(40.0)) - 1.0)
+    assert plant.touchdown_speed_mps == pytest.approx(0.5 - a * 0.001, rel=1e-6)
+
+
+@pytest.mark.parametrize("axis", [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+def test_tilted_touchdown_with_enough_vertical_thrust_is_held_on_the_ground_plane_only(axis):
+    """Thrust 1.4 m g tilted by 40°: vertical part 1.4 cos 40° = 1.072 m g > m g. The contact puts it
+    on z = 0 and cancels the sink (v_z = 0), keeps the tilt and the horizontal motion, and leaves it
+    in the air (not resting)."""
+    plant, w, q = tilted_sinking_plant(axis, 40.0, 1.4)
+    assert 1.4 * math.cos(math.radians(40.0)) > 1.0
+    plant.advance([w] * 4)
+    assert plant.x[2] == 0.0 and plant.x[5] == 0.0
+    assert plant.on_ground is False and plant.state().on_ground is False
+    assert np.allclose(plant.x[6:10], q, atol=1e-15)
+    # Horizontal: a_h = (f/m) · (horizontal part of body z) for one step, from rest.
+    f_over_m = 1.4 * G
+    bz_world = rodrigues(axis, math.radians(40.0))[:, 2]
+    assert plant.x[3:5] == pytest.approx(list(f_over_m * bz_world[:2] * 0.001), rel=1e-9)
+    a = G * (1.4 * math.cos(math.radians(40.0)) - 1.0)
+    assert plant.touchdown_speed_mps == pytest.approx(0.5 - a * 0.001, rel=1e-6)
+
+
+def test_touchdown_speed_is_never_negative_when_the_vehicle_meets_the_ground_already_rising():
+    """From 1 nm above the ground sinking at 1 cm/s under a 15 m/s² net upward acceleration: after one
+    1 ms step z = 1e-9 − 1e-5 + 7.5e-6 < 0 but v_z = −0.01 + 0.015 = +0.005 m/s. It reaches z = 0
+    rising, so no touch-down speed is recorded, and the upward speed is kept."""
+    p = no_drag_params()
+    w = math.sqrt(1.4 * (G + 15.0) / (4.0 * p.thrust_coefficient))
+    plant = QuadrotorPlant(p, 1000.0, initial_position_m=(0.0, 0.0, 1e-9))
+    plant.set_state(velocity_mps=[0.0, 0.0, -0.01], rotor_speed_radps=[w] * 4)
+    plant.advance([w] * 4)
+    assert plant.x[2] == 0.0
+    assert plant.x[5] == pytest.approx(0.005, abs=1e-12)
+    assert plant.touchdown_speed_mps == 0.0
+    assert plant.on_ground is False
+
+
+# ------------------------------------------------------------ views and set_state
+
+def test_state_and_estimate_report_exactly_the_state_that_was_set():
+    p = no_drag_params()
+    plant = QuadrotorPlant(p, 1000.0, initial_position_m=(0.0, 0.0, 50.0))
+    plant.advance([0.0] * 4, 0.003)
+    q = axis_angle_quaternion([0.2, -0.5, 0.8], 0.7)
+    plant.set_state(position_m=[1.0, 2.0, 3.0], velocity_mps=[4.0, 5.0, 6.0], quaternion_wxyz=q,
+                    angular_velocity_radps=[0.7, 0.8, 0.9], rotor_speed_radps=[10.0, 20.0, 30.0, 40.0])
+    s = plant.state()
+    assert s.t_s == 0.003
+    assert s.position_m.tolist() == [1.0, 2.0, 3.0]
+    assert s.velocity_mps.tolist() == [4.0, 5.0, 6.0]
+    assert s.quaternion_wxyz.tolist() == [float(c) for c in q]
+    assert s.angular_velocity_radps.tolist() == [0.7, 0.8, 0.9]
+    assert s.rotor_speed_radps.tolist() == [10.0, 20.0, 30.0, 40.0]
+    assert s.on_ground is False
+    # Z-Y-X Euler angles by hand from R = Rodrigues(axis, angle): φ = atan2(R32, R33),
+    # θ = −asin(R31), ψ = atan2(R21, R11).
+    r = rodrigues([0.2, -0.5, 0.8], 0.7)
+    assert s.euler_rad == pytest.approx([math.atan2(r[2, 1], r[2, 2]), -math.asin(r[2, 0]),
+                                         math.atan2(r[1, 0], r[0, 0])], abs=1e-12)
+    e = plant.estimate()
+    assert e.t_s == 0.003
+    assert e.position_m == (1.0, 2.0, 3.0)
+    assert e.quaternion_wxyz == tuple(float(c) for c in q)
+    assert e.angular_velocity_radps == (0.7, 0.8, 0.9)
+    assert e.velocity_body_mps == pytest.approx(list(r.T @ [4.0, 5.0, 6.0]), abs=1e-12)
+    assert plant.rotor_speeds_radps == [10.0, 20.0, 30.0, 40.0]
+
+
+def test_set_state_overwrites_only_the_parts_given():
+    plant = QuadrotorPlant(bare_params(), 1000.0, initial_position_m=(0.0, 0.0, 50.0))
+    plant.set_state(velocity_mps=[4.0, 5.0, 6.0])
+    plant.set_state(rotor_speed_radps=[10.0, 20.0, 30.0, 40.0])
+    plant.set_state(angular_velocity_radps=[0.7, 0.8, 0.9])
+    plant.set_state(position_m=[1.0, 2.0, 3.0])
+    plant.set_state(quaternion_wxyz=[0.0, 1.0, 0.0, 0.0])
+    assert plant.x == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 0.0, 1.0, 0.0, 0.0, 0.7, 0.8, 0.9, 10.0, 20.0, 30.0, 40.0]
+
+
+def test_set_state_can_lift_a_grounded_vehicle_but_never_grounds_a_flying_one():
+    p = no_drag_params()
+    grounded = QuadrotorPlant(p, 1000.0)
+    grounded.set_state(rotor_speed_radps=[100.0] * 4)
+    assert grounded.on_ground is True                      # nothing moved
+    grounded.set_state(position_m=[5.0, 5.0, 0.0])
+    assert grounded.on_ground is True                      # moved along the ground: still on it
+    grounded.set_state(position_m=[0.0, 0.0, 0.5])
+    assert grounded.on_ground is False                     # put in the air
+    flying = QuadrotorPlant(p, 1000.0, initial_position_m=(0.0, 0.0, 5.0))
+    flying.set_state(position_m=[0.0, 0.0, 0.0])
+    assert flying.on_ground is False                       # the next step's contact decides
+
+
+def test_accelerometer_reads_thrust_over_mass_along_body_z_at_any_attitude():
+    """In the air R(q)ᵀ (v̇ + g e_z) = R(q)ᵀ (f/m R(q) e_z − k_d ‖v‖ v / m) = (0, 0, f/m) − R(q)ᵀ k_d ‖v‖ v / m."""
+    axis, angle = [0.4, -0.7, 0.5], 1.1
+    r = rodrigues(axis, angle)
+    q = axis_angle_quaternion(axis, angle)
+    w = 650.0
+    p = no_drag_params()
+    f_over_m = 4.0 * p.thrust_coefficient * w * w / 1.4
+    plant = QuadrotorPlant(p, 1000.0, initial_position_m=(0.0, 0.0, 20.0))
+    plant.set_state(quaternion_wxyz=q, rotor_speed_radps=[w] * 4)
+    assert plant.specific_force_body([w] * 4) == pytest.approx([0.0, 0.0, f_over_m], abs=1e-12)
+    dragged = QuadrotorPlant(QuadrotorParams.from_params({"drag_coefficient_range": [0.07, 0.07]}), 1000.0,
+                             initial_position_m=(0.0, 0.0, 20.0))
+    v = np.array([3.0, -4.0, 1.0])
+    dragged.set_state(quaternion_wxyz=q, velocity_mps=v, rotor_speed_radps=[w] * 4)
+    expected = np.array([0.0, 0.0, f_over_m]) - r.T @ (0.07 * np.linalg.norm(v) * v / 1.4)
+    assert dragged.specific_force_body([w] * 4) == pytest.approx(list(expected), abs=1e-12)

@@ -1,5 +1,7 @@
 """Eq. (3) mixing and its inverse."""
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, strategies as st
@@ -95,3 +97,65 @@ def test_whenever_dropping_yaw_makes_it_feasible_roll_pitch_thrust_are_exact(f, 
     else:
         return
     assert np.allclose(out, expected, rtol=1e-7, atol=1e-9)
+
+
+# ------------------------------------------------------------ the saturation flag and its bounds
+
+def test_a_new_mixer_is_not_saturated():
+    mixer = RotorMixer(P.arm_length_m, P.thrust_coefficient, P.torque_coefficient, P.rotor_speed_max_radps)
+    assert mixer.saturated is False
+
+
+def test_a_feasible_request_leaves_the_flag_false_not_just_falsy():
+    mixer = RotorMixer(P.arm_length_m, P.thrust_coefficient, P.torque_coefficient, P.rotor_speed_max_radps)
+    mixer.rotor_speeds(100.0, 0.0, 0.0, 0.0)              # saturates
+    assert mixer.saturated is True
+    mixer.rotor_speeds(14.0, 0.05, -0.03, 0.05)
+    assert mixer.saturated is False
+
+
+def test_far_too_much_thrust_puts_every_rotor_at_its_limit():
+    """4 c_T ϖ_max² = 44.8 N is the most the rotors give; ask for 100 N. (A mixer made here, not the
+    module's MIXER: its bounds are set when it is made.)"""
+    mixer = RotorMixer(P.arm_length_m, P.thrust_coefficient, P.torque_coefficient, P.rotor_speed_max_radps)
+    speeds = mixer.rotor_speeds(100.0, 0.0, 0.0, 0.0)
+    assert mixer.saturated is True
+    assert speeds == [P.rotor_speed_max_radps] * 4
+
+
+def test_zero_request_stops_every_rotor_without_saturating():
+    speeds = MIXER.rotor_speeds(0.0, 0.0, 0.0, 0.0)
+    assert speeds == [0.0, 0.0, 0.0, 0.0]
+    assert MIXER.saturated is False
+
+
+def test_very_slow_rotors_round_trip_with_yaw():
+    """Squared speeds below 1 (rad/s)² are inside [0, ϖ_max²]: met exactly, yaw included."""
+    speeds = [0.6, 0.7, 0.8, 0.9]
+    request = hand_wrench(speeds)
+    assert request[3] != 0.0
+    back = MIXER.rotor_speeds(*request)
+    assert MIXER.saturated is False
+    assert np.allclose(back, speeds, rtol=1e-9)
+
+
+def test_a_rotor_exactly_at_its_limit_is_not_saturation():
+    """A mixer with dyadic coefficients (c_T = c_M = k = 1/4, ϖ_max = 4 rad/s) whose inverse is exact:
+    [f, τx, τy, τz] = [12, 0, 0, 4] needs ϖ² = (8, 16, 8, 16), rotors 2 and 4 exactly at ϖ_max² = 16.
+    That is feasible, so it is met as asked, yaw included."""
+    arm = 1.414213562373095                               # √2/2 · arm · c_T = 1/4 exactly in doubles
+    mixer = RotorMixer(arm, 0.25, 0.25, 4.0)
+    quarter = 0.25 * np.array([[1, 1, 1, 1], [1, -1, -1, 1], [-1, -1, 1, 1], [-1, 1, -1, 1]])
+    assert np.array_equal(mixer.matrix, quarter)          # precondition: the exact matrix
+    speeds = mixer.rotor_speeds(12.0, 0.0, 0.0, 4.0)
+    assert mixer.saturated is False
+    assert speeds == [math.sqrt(8.0), 4.0, math.sqrt(8.0), 4.0]
+
+
+def test_wrench_is_computed_in_double_precision_from_float32_speeds():
+    """Speeds may come as float32 (e.g. a numpy array from a message): they are widened before squaring."""
+    speeds32 = np.array([557.3123, 601.7771, 523.9917, 577.4449], dtype=np.float32)
+    widened = [float(w) for w in speeds32]
+    got = MIXER.wrench(speeds32)
+    assert got.dtype == np.float64
+    assert np.allclose(got, hand_wrench(widened), rtol=1e-14, atol=0.0)

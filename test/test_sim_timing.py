@@ -91,3 +91,34 @@ def test_closed_loop_runs_the_position_loop_on_every_fifth_tick_and_4_rk4_steps_
         assert thrust[k] == thrust[m]
         assert np.array_equal(result.samples.euler_setpoint_rad[k], result.samples.euler_setpoint_rad[m])
     assert math.isfinite(float(thrust[-1]))
+
+
+# ------------------------------------------------------------ the whole-number tolerance: 1e-9 of the fast rate
+
+def rates(physics, attitude, position):
+    return {"physics_rate_hz": physics, "attitude_rate_hz": attitude, "position_rate_hz": position}
+
+
+def test_a_rate_written_to_ten_digits_still_divides():
+    """1000 Hz / (1000/3 Hz) written as 333.3333333: 3 × 333.3333333 = 999.9999999, 1e-7 Hz off,
+    a relative 1e-10, inside the 1e-9 tolerance; 333.33333 (1e-5 Hz off, 1e-8) is not."""
+    t = SimTiming.from_params(rates(1000.0, 333.3333333, 333.3333333 / 2))
+    assert (t.physics_steps_per_tick, t.ticks_per_position_update) == (3, 2)
+    with pytest.raises(ConfigError) as err:
+        SimTiming.from_params(rates(1000.0, 333.33333, 333.33333))
+    assert err.value.key == "attitude_rate_hz"
+    # The same on the slow side, at 250 Hz: 250 / 50.000000001 is 5 − 1e-10 (relative 2e-11).
+    assert SimTiming.from_params(rates(1000.0, 250.0, 50.000000001)).ticks_per_position_update == 5
+
+
+def test_the_tolerance_bound_itself_is_accepted():
+    """Rates chosen so the mismatch is exactly 1e-9 of the fast rate in doubles: the fast rate
+    91552.734375 Hz times 1e-9 rounds to 3·2⁻¹⁵ exactly, and the fast rate plus 3·2⁻¹⁵ is a double
+    (a multiple of its spacing 2⁻³⁶). That equal-rate pair divides (once)."""
+    fast = 91552.734375
+    d = 3 * 2.0 ** -15
+    assert 1e-9 * fast == d and (fast + d) - fast == d
+    t = SimTiming.from_params(rates(fast, fast + d, fast + d))
+    assert (t.physics_steps_per_tick, t.ticks_per_position_update) == (1, 1)
+    with pytest.raises(ConfigError):                      # one spacing further is refused
+        SimTiming.from_params(rates(fast, fast + d + 2.0 ** -36, 50.0))
