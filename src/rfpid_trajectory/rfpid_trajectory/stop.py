@@ -16,7 +16,7 @@ import numpy as np
 from rfpid_common.parameter_spec import ParamSpec
 
 from .reference import ReferenceSample, Route
-from .takeoff import quintic_coefficients
+from .takeoff import QuinticSegment
 
 SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("stop_s", 2.0,
@@ -44,11 +44,8 @@ class StopRoute(Route):
         end = route._evaluate(route.duration_s)
         self._yaw = end.yaw_rad
         rest = end.position_m + 0.5 * self.stop_s * end.velocity_mps
-        c = quintic_coefficients(end.position_m, end.velocity_mps, end.acceleration_mps2, rest,
-                                 np.zeros(3), np.zeros(3), self.stop_s)
-        self._c = c
-        self._dc = np.array([c[1], 2.0 * c[2], 3.0 * c[3], 4.0 * c[4], 5.0 * c[5]])
-        self._ddc = np.array([2.0 * c[2], 6.0 * c[3], 12.0 * c[4], 20.0 * c[5]])
+        self._stop = QuinticSegment(end.position_m, end.velocity_mps, end.acceleration_mps2, rest,
+                                    np.zeros(3), np.zeros(3), self.stop_s)
 
     def breakpoints_s(self) -> tuple[float, ...]:
         return self.route.breakpoints_s() + (self.duration_s,)
@@ -56,9 +53,4 @@ class StopRoute(Route):
     def _evaluate(self, t_s: float) -> ReferenceSample:
         if t_s <= self.route.duration_s:
             return self.route._evaluate(t_s)
-        t = t_s - self.route.duration_s
-        c, dc, ddc = self._c, self._dc, self._ddc
-        p = ((((c[5] * t + c[4]) * t + c[3]) * t + c[2]) * t + c[1]) * t + c[0]
-        v = (((dc[4] * t + dc[3]) * t + dc[2]) * t + dc[1]) * t + dc[0]
-        a = ((ddc[3] * t + ddc[2]) * t + ddc[1]) * t + ddc[0]
-        return ReferenceSample(p, v, a, self._yaw, 0.0)
+        return ReferenceSample(*self._stop(t_s - self.route.duration_s), self._yaw, 0.0)

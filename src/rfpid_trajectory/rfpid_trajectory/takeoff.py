@@ -39,6 +39,23 @@ def quintic_coefficients(p0, v0, a0, p1, v1, a1, duration_s: float) -> np.ndarra
     return np.array([p0, v0, 0.5 * a0, c3, c4, c5])
 
 
+class QuinticSegment:
+    """The quintic of :func:`quintic_coefficients` and its derivatives: ``segment(t)`` → (p, v, a)."""
+
+    def __init__(self, p0, v0, a0, p1, v1, a1, duration_s: float):
+        c = quintic_coefficients(p0, v0, a0, p1, v1, a1, duration_s)
+        self._c = c
+        self._dc = np.array([c[1], 2.0 * c[2], 3.0 * c[3], 4.0 * c[4], 5.0 * c[5]])
+        self._ddc = np.array([2.0 * c[2], 6.0 * c[3], 12.0 * c[4], 20.0 * c[5]])
+
+    def __call__(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        c, dc, ddc = self._c, self._dc, self._ddc
+        p = ((((c[5] * t_s + c[4]) * t_s + c[3]) * t_s + c[2]) * t_s + c[1]) * t_s + c[0]
+        v = (((dc[4] * t_s + dc[3]) * t_s + dc[2]) * t_s + dc[1]) * t_s + dc[0]
+        a = ((ddc[3] * t_s + ddc[2]) * t_s + ddc[1]) * t_s + ddc[0]
+        return p, v, a
+
+
 class TakeoffRoute(Route):
     """``route`` preceded by a quintic climb of ``takeoff_s`` from rest at ``origin_m``.
 
@@ -55,13 +72,10 @@ class TakeoffRoute(Route):
         first = route.sample(0.0)
         self._yaw0 = first.yaw_rad
         zero = np.zeros(3)
-        self._c = None
+        self._climb = None
         if self.takeoff_s > 0.0:
-            self._c = quintic_coefficients(origin_m, zero, zero, first.position_m,
-                                           first.velocity_mps, first.acceleration_mps2, self.takeoff_s)
-            c = self._c
-            self._dc = np.array([c[1], 2.0 * c[2], 3.0 * c[3], 4.0 * c[4], 5.0 * c[5]])
-            self._ddc = np.array([2.0 * c[2], 6.0 * c[3], 12.0 * c[4], 20.0 * c[5]])
+            self._climb = QuinticSegment(origin_m, zero, zero, first.position_m,
+                                         first.velocity_mps, first.acceleration_mps2, self.takeoff_s)
 
     def breakpoints_s(self) -> tuple[float, ...]:
         inner = tuple(self.takeoff_s + t for t in self.route.breakpoints_s())
@@ -70,8 +84,4 @@ class TakeoffRoute(Route):
     def _evaluate(self, t_s: float) -> ReferenceSample:
         if t_s >= self.takeoff_s:
             return self.route.sample(t_s - self.takeoff_s)
-        c, dc, ddc = self._c, self._dc, self._ddc
-        p = ((((c[5] * t_s + c[4]) * t_s + c[3]) * t_s + c[2]) * t_s + c[1]) * t_s + c[0]
-        v = (((dc[4] * t_s + dc[3]) * t_s + dc[2]) * t_s + dc[1]) * t_s + dc[0]
-        a = ((ddc[3] * t_s + ddc[2]) * t_s + ddc[1]) * t_s + ddc[0]
-        return ReferenceSample(p, v, a, self._yaw0, 0.0)
+        return ReferenceSample(*self._climb(t_s), self._yaw0, 0.0)
