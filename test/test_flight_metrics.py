@@ -17,7 +17,7 @@ import pytest
 
 from rfpid_experiments.analysis_report import summarise
 from rfpid_experiments.comparison import paired_rmse_difference
-from rfpid_experiments.flight_metrics import ActuatorLimits, FlightSamples, compute_metrics
+from rfpid_experiments.flight_metrics import ActuatorLimits, FlightSamples, compute_metrics, error_ranges
 
 HOVER = 500.0
 LIMITS = ActuatorLimits(rotor_speed_max_radps=1000.0, thrust_min_n=1.0, thrust_max_n=20.0,
@@ -121,6 +121,122 @@ def test_min_obstacle_distance_is_euclidean_to_the_nearest_box():
     # Inside a box: 0. (3, 4.3, 0.6) lies inside this one.
     box_c = (np.array([2.5, 4.0, 0.0]), np.array([3.5, 5.0, 1.0]))
     assert compute_metrics(flight(), LIMITS, [box_a, box_c])["min_obstacle_distance_m"] == 0.0
+
+
+def test_saturation_tolerance_is_1e_9_inclusive_at_every_limit():
+    """ActuatorLimits.saturated, tick by tick: within 1e-9 of a limit (the bound itself included)
+    counts, 2e-9 away does not, for a rotor at 0, a rotor at its top speed and both thrust bounds."""
+    hover = [500.0, 500.0, 500.0]
+    rotors = np.array([
+        [1e-9] + hover,             # 0: a rotor exactly 1e-9 above 0: saturated
+        [2e-9] + hover,             # 1: 2e-9 above 0: not
+        [1000.0 - 1e-9] + hover,    # 2: exactly 1e-9 below the top speed: saturated
+        [1000.0 - 2e-9] + hover,    # 3: 2e-9 below: not
+        [500.0] + hover,            # 4: thrust exactly 1e-9 above its floor: saturated
+        [500.0] + hover,            # 5: thrust 2e-9 above its floor: not
+        [500.0] + hover,            # 6: thrust exactly 1e-9 below its ceiling: saturated
+        [500.0] + hover,            # 7: thrust 2e-9 below its ceiling: not
+    ])
+    thrust = np.array([10.0, 10.0, 10.0, 10.0, 1.0 + 1e-9, 1.0 + 2e-9, 20.0 - 1e-9, 20.0 - 2e-9])
+    n = len(thrust)
+    s = flight(t_s=0.01 * np.arange(n), position_m=np.zeros((n, 3)), reference_m=np.zeros((n, 3)),
+               euler_rad=np.zeros((n, 3)), euler_setpoint_rad=np.zeros((n, 3)), rotor_command_radps=rotors,
+               thrust_setpoint_n=thrust)
+    assert LIMITS.saturated(s).tolist() == [True, False, True, False, True, False, True, False]
+    assert compute_metrics(s, LIMITS)["saturation_time_s"] == pytest.approx(4 * 0.01, abs=1e-12)
+
+
+def test_two_sample_flight():
+    """Two samples: each length is the one segment, the tick period the one difference of t."""
+    # Reference (0, 0, 1) → (0.3, 0.4, 1): 0.5 m (shorter than 1 m, still a length). Flown
+    # (0, 0, 1) → (0, 0, 1.2): 0.2 m. Ratio 0.2 / 0.5 = 0.4. The second tick has the thrust at its
+    # ceiling: 1 saturated tick × 0.05 s.
+    s = flight(t_s=np.array([1.0, 1.05]), reference_m=np.array([[0.0, 0.0, 1.0], [0.3, 0.4, 1.0]]),
+               position_m=np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.2]]), euler_rad=np.zeros((2, 3)),
+               euler_setpoint_rad=np.zeros((2, 3)), rotor_command_radps=np.full((2, 4), HOVER),
+               thrust_setpoint_n=np.array([10.0, 20.0]))
+    m = compute_metrics(s, LIMITS)
+    assert m["reference_length_m"] == pytest.approx(0.5, abs=1e-12)
+    assert m["flown_length_m"] == pytest.approx(0.2, abs=1e-12)
+    assert m["length_ratio"] == pytest.approx(0.4, abs=1e-12)
+    assert m["saturation_time_s"] == pytest.approx(0.05, abs=1e-12)
+    # Error (0, 0, 0), (0.3, 0.4, −0.2): |e|² = 0, 0.29 → RMSE √0.145, max √0.29.
+    assert m["rmse_m"] == pytest.approx(math.sqrt(0.29 / 2), abs=1e-12)
+    assert m["max_error_m"] == pytest.approx(math.sqrt(0.29), abs=1e-12)
+
+
+def test_one_sample_flight():
+    """One sample: no segment (lengths 0, ratio undefined: NaN), no tick period (saturation time 0
+    even though the one tick is saturated), every range the one error."""
+    s = flight(t_s=np.array([2.0]), reference_m=np.array([[1.0, 2.0, 3.5]]), position_m=np.array([[1.0, 2.0, 3.0]]),
+               euler_rad=np.array([[0.1, 0.0, 0.0]]), euler_setpoint_rad=np.array([[0.3, -0.1, 0.05]]),
+               rotor_command_radps=np.array([[0.0, HOVER, HOVER, HOVER]]), thrust_setpoint_n=np.array([10.0]))
+    m = compute_metrics(s, LIMITS)
+    assert m["reference_length_m"] == 0.0 and m["flown_length_m"] == 0.0
+    assert math.isnan(m["length_ratio"])
+    assert m["saturation_time_s"] == 0.0
+    assert m["rmse_m"] == pytest.approx(0.5, abs=1e-12) and m["max_error_m"] == pytest.approx(0.5, abs=1e-12)
+    expected = {"roll": [0.2, 0.2], "pitch": [-0.1, -0.1], "yaw": [0.05, 0.05]}
+    for key in ("attitude_error_range_rad", "attitude_error_p01_p99_rad"):
+        assert m[key].keys() == expected.keys()
+        for name, rng in expected.items():
+            assert m[key][name] == pytest.approx(rng, abs=1e-12), (key, name)
+
+
+def test_hover_reference_has_no_length_ratio():
+    """A reference at rest (length 0) makes the ratio undefined: NaN, not a division error."""
+    ref = np.tile([0.0, 0.0, 1.0], (3, 1))
+    flown = np.array([[0.0, 0.0, 1.0], [0.0, 0.3, 1.0], [0.0, 0.3, 1.4]])  # 0.3 + 0.4 = 0.7 m
+    s = flight(t_s=np.array([0.0, 0.1, 0.2]), reference_m=ref, position_m=flown, euler_rad=np.zeros((3, 3)),
+               euler_setpoint_rad=np.zeros((3, 3)), rotor_command_radps=np.full((3, 4), HOVER),
+               thrust_setpoint_n=np.full(3, 10.0))
+    m = compute_metrics(s, LIMITS)
+    assert m["reference_length_m"] == 0.0
+    assert m["flown_length_m"] == pytest.approx(0.7, abs=1e-12)
+    assert math.isnan(m["length_ratio"])
+
+
+def test_attitude_error_percentile_range_ignores_one_transient():
+    """attitude_error_p01_p99_rad: the 1st and 99th percentiles of each error column. With 101
+    samples numpy's (linear) percentile p sits at sorted index p/100 × 100, so p1 is the
+    second-smallest and p99 the second-largest error, by construction below."""
+    n = 101
+    # Roll errors sorted: −0.3 (one transient), −0.049, −0.048, …, 0.049, then 0.4 (another).
+    roll_sorted = np.concatenate([[-0.3], 0.001 * np.arange(-49, 50), [0.4]])
+    # Pitch errors: 0.02 on 99 samples, −0.5 and 0.7 once each.
+    pitch_sorted = np.concatenate([[-0.5], np.full(99, 0.02), [0.7]])
+    order = np.random.default_rng(3).permutation(n)  # shuffled in time
+    setpoint = np.zeros((n, 3))
+    setpoint[:, 0] = roll_sorted[order]
+    setpoint[:, 1] = pitch_sorted[order]
+    setpoint[:, 2] = -0.01  # yaw error constant
+    s = flight(t_s=0.01 * np.arange(n), position_m=np.zeros((n, 3)), reference_m=np.zeros((n, 3)),
+               euler_rad=np.zeros((n, 3)), euler_setpoint_rad=setpoint, rotor_command_radps=np.full((n, 4), HOVER),
+               thrust_setpoint_n=np.full(n, 10.0))
+    m = compute_metrics(s, LIMITS)
+    assert m["attitude_error_range_rad"]["roll"] == pytest.approx([-0.3, 0.4], abs=1e-12)
+    assert m["attitude_error_range_rad"]["pitch"] == pytest.approx([-0.5, 0.7], abs=1e-12)
+    p = m["attitude_error_p01_p99_rad"]
+    assert p["roll"] == pytest.approx([-0.049, 0.049], abs=1e-12)   # not −0.048 (p2), not 0.4 (p100)
+    assert p["pitch"] == pytest.approx([0.02, 0.02], abs=1e-12)
+    assert p["yaw"] == pytest.approx([-0.01, -0.01], abs=1e-12)
+
+
+def test_error_ranges_min_max_percentiles_and_empty():
+    # Columns 0..4, 4..0 (×−1) and 10, 10, 10, 10, 30.
+    err = np.array([[0.0, -4.0, 10.0], [1.0, -3.0, 10.0], [2.0, -2.0, 10.0], [3.0, -1.0, 10.0], [4.0, 0.0, 30.0]])
+    assert error_ranges(err) == {"roll": [0.0, 4.0], "pitch": [-4.0, 0.0], "yaw": [10.0, 30.0]}  # default: min, max
+    # Linear percentile of 5 samples: p sits at sorted index 4p/100. p1 → index 0.04, p99 → 3.96:
+    # roll 0 + 0.04·1 and 3 + 0.96·1; pitch −4 + 0.04, −1 + 0.96; yaw 10 and 10 + 0.96·20 = 29.2.
+    r = error_ranges(err, percentiles=(1.0, 99.0))
+    assert list(r) == ["roll", "pitch", "yaw"]
+    assert r["roll"] == pytest.approx([0.04, 3.96], abs=1e-12)
+    assert r["pitch"] == pytest.approx([-3.96, -0.04], abs=1e-12)
+    assert r["yaw"] == pytest.approx([10.0, 29.2], abs=1e-12)
+    # One sample: low = high = that sample. No samples (an empty phase of a flight): None.
+    assert error_ranges(err[:1]) == {"roll": [0.0, 0.0], "pitch": [-4.0, -4.0], "yaw": [10.0, 10.0]}
+    assert error_ranges(np.zeros((0, 3))) is None
+    assert error_ranges(np.zeros((0, 3)), percentiles=(1.0, 99.0)) is None
 
 
 # ------------------------------------------------------------------ statistics: Student t by table

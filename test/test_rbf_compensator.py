@@ -272,3 +272,386 @@ def test_gain_saturation_and_leak():
     for _ in range(50):  # zero error: no gradient, k1 decays toward the fuzzy gains
         r = comp.step(0.0, 0.0, 0.0, 0.0, (1.0, 0.0, 0.0), DT)
     assert r.k1[0] == pytest.approx(k1 * math.exp(-0.5 * 50 * DT))
+
+
+# -- reset and divergence: the state they leave -------------------------------------------------
+
+def test_reset_clears_the_effective_step_telemetry():
+    comp, fresh = make(seed=1), make(seed=1)
+    y = 0.0
+    for _ in range(20):  # a target of 1 m/s: the identifier steps every tick after the first
+        comp.step(0.3, 0.1, -0.2, y, (2.0, 0.3, 0.2), DT)
+        y += DT
+    assert comp.last_effective_step > 0.0
+    comp.reset()
+    assert comp.last_effective_step == 0.0 == fresh.last_effective_step
+
+
+def test_divergence_reset_keeps_the_current_tick_as_the_next_training_pair():
+    """A reset by divergence keeps this tick's input and y_out: the next tick already has a
+    prediction. With the weights back at 0, y_m = 0 and ŷ(k) = y_out(k−1), so the identification
+    error is the position change itself: 100.3 − 100 = 0.3 m (by hand, eq. 21 with y_m = 0)."""
+    comp = make(seed=0, divergence_ticks=5)
+    k0 = (2.0, 0.3, 0.2)
+    comp.step(0.5, 0.2, 0.0, 0.0, k0, DT)
+    for k in range(5):  # jumps of 100 m per tick: five ticks over the threshold, then the reset
+        r = comp.step(0.5, 0.2, 0.0, 100.0 * (-1) ** k, k0, DT)
+    assert r.resets == 1 and r.k1 == (0.0, 0.0, 0.0)
+    r = comp.step(0.5, 0.2, 0.0, 100.3, k0, DT)  # the reset tick was at y_out = 100 (k = 4)
+    assert r.identification_error == pytest.approx(0.3, abs=1e-9)
+    assert r.resets == 1
+
+
+# -- an independent oracle: the algorithm of the module docstring in plain Python --------------
+
+class ReferenceRbf:
+    """Eq. (19)-(27) as the module docstring states them, written with math and lists (no numpy,
+    no code of the module): the identifier trained on (x(k-1), v̄(k)) with the normalised,
+    error-clipped momentum step, widths >= min_width and centres in the input box; ξ = (1/3)
+    Σ_{i<=3} ∂y_m/∂x_i / su at x(k) formed with the gains of the last tick, bounded; k1 += η T e ξ
+    (p, i, d) after the leak, no integration into saturation, clipped; resets on divergence.
+    Only the initial centres are taken from the compensator (its Latin hypercube is checked on
+    its own). ``hits`` counts the branches taken, so a test can show it exercised each one."""
+
+    def __init__(self, cfg: RbfConfig, centres):
+        self.cfg = cfg
+        self.c0 = [list(map(float, row)) for row in centres]
+        self.resets = 0
+        self.last_effective_step = 0.0
+        self.hits = {k: 0 for k in ("train", "normalised", "plain", "width_clamp", "centre_clamp", "over",
+                                    "reset_error", "reset_input", "xi_low", "xi_high", "sat_guard", "k1_clip")}
+        self.restore()
+
+    def restore(self):
+        m = self.cfg.hidden_nodes
+        self.w = [0.0] * m
+        self.b = [self.cfg.initial_width] * m
+        self.c = [row[:] for row in self.c0]
+        self.dw, self.db, self.dc = [0.0] * m, [0.0] * m, [[0.0] * 5 for _ in range(m)]
+        self.k1 = [0.0, 0.0, 0.0]
+        self.x_prev, self.y_prev, self.over = None, 0.0, 0
+
+    @staticmethod
+    def clip(v, lo, hi):
+        return min(max(v, lo), hi)
+
+    def x_of(self, gains, e, ei, ed, y):
+        cfg, L = self.cfg, self.cfg.input_clip
+        su = cfg.command_scale_mps
+        return [self.clip(gains[0] * e / su, -L, L), self.clip(gains[1] * ei / su, -L, L),
+                self.clip(gains[2] * ed / su, -L, L), self.clip(e / cfg.error_scale_m, -L, L),
+                self.clip(y / cfg.position_scale_m, -L, L)]
+
+    def h(self, x):
+        return [math.exp(-sum((x[i] - cj[i]) ** 2 for i in range(5)) / (2.0 * bj * bj)) for cj, bj in zip(self.c, self.b)]
+
+    def diverged(self, fallback, id_err, x_next=None, y=None):
+        self.restore()
+        self.resets += 1
+        if x_next is not None:
+            self.x_prev, self.y_prev = x_next, y
+        return (0.0, 0.0, 0.0), tuple(fallback), 0.0, id_err, self.resets
+
+    def step(self, e, ei, ed, y, k0, dt):
+        cfg, L = self.cfg, self.cfg.input_clip
+        gmax = cfg.gain_max
+        fallback = [self.clip(float(k), 0.0, g) for k, g in zip(k0, gmax)]
+        if not all(math.isfinite(v) for v in (e, ei, ed, y)):
+            self.hits["reset_input"] += 1
+            return self.diverged(fallback, 0.0)
+        m = cfg.hidden_nodes
+        id_err = 0.0
+        if self.x_prev is not None and cfg.jacobian_source != "constant":
+            self.hits["train"] += 1
+            x = self.x_prev
+            h = self.h(x)
+            y_m = sum(wj * hj for wj, hj in zip(self.w, h))
+            err = (y - self.y_prev) / dt - y_m          # v̄ − y_m
+            id_err = dt * err                           # y_out − ŷ, ŷ = y_out(k−1) + T y_m
+            if abs(id_err) > cfg.divergence_error_m:
+                self.hits["over"] += 1
+                self.over += 1
+                if self.over >= cfg.divergence_ticks:
+                    self.hits["reset_error"] += 1
+                    return self.diverged(fallback, id_err, self.x_of(fallback, e, ei, ed, y), y)
+            else:
+                self.over = 0
+            d2 = [sum((x[i] - self.c[j][i]) ** 2 for i in range(5)) for j in range(m)]
+            gw = h                                                                     # (22)
+            gb = [self.w[j] * h[j] * d2[j] / self.b[j] ** 3 for j in range(m)]         # (23)
+            gc = [[self.w[j] * h[j] * (x[i] - self.c[j][i]) / self.b[j] ** 2 for i in range(5)]
+                  for j in range(m)]                                                   # (24), corrected
+            norm2 = sum(v * v for v in gw) + sum(v * v for v in gb) + sum(v * v for r in gc for v in r)
+            mu = cfg.learning_rate
+            if mu * norm2 > cfg.max_effective_step:
+                self.hits["normalised"] += 1
+                mu = cfg.max_effective_step / norm2
+            else:
+                self.hits["plain"] += 1
+            self.last_effective_step = mu * norm2
+            lim = cfg.divergence_error_m / dt
+            step = mu * self.clip(err, -lim, lim)
+            a = cfg.momentum
+            new_w = [self.w[j] + step * gw[j] + a * self.dw[j] for j in range(m)]
+            new_b = [self.b[j] + step * gb[j] + a * self.db[j] for j in range(m)]
+            new_c = [[self.c[j][i] + step * gc[j][i] + a * self.dc[j][i] for i in range(5)] for j in range(m)]
+            if any(v < cfg.min_width for v in new_b):
+                self.hits["width_clamp"] += 1
+            if any(abs(v) > L for r in new_c for v in r):
+                self.hits["centre_clamp"] += 1
+            new_b = [max(v, cfg.min_width) for v in new_b]
+            new_c = [[self.clip(v, -L, L) for v in r] for r in new_c]
+            self.dw = [n - o for n, o in zip(new_w, self.w)]
+            self.db = [n - o for n, o in zip(new_b, self.b)]
+            self.dc = [[n - o for n, o in zip(rn, ro)] for rn, ro in zip(new_c, self.c)]
+            self.w, self.b, self.c = new_w, new_b, new_c
+        g_prev = [self.clip(k + k1, 0.0, g) for k, k1, g in zip(k0, self.k1, gmax)]
+        x = self.x_of(g_prev, e, ei, ed, y)
+        if cfg.jacobian_source == "constant":
+            xi = cfg.constant_jacobian
+        else:
+            h = self.h(x)
+            # ∂y_m/∂x_i = Σ_j w_j h_j (c_ji − x_i) / b_j²  (25, corrected), averaged over i = p, i, d.
+            xi = sum(self.w[j] * h[j] * (self.c[j][i] - x[i]) / self.b[j] ** 2 for j in range(m) for i in range(3))
+            xi /= 3.0 * cfg.command_scale_mps
+            lo = cfg.jacobian_min if cfg.jacobian_sign_prior else -cfg.jacobian_max
+            if xi < lo:
+                self.hits["xi_low"] += 1
+            if xi > cfg.jacobian_max:
+                self.hits["xi_high"] += 1
+            xi = self.clip(xi, lo, cfg.jacobian_max)
+        e_used = x[3] * cfg.error_scale_m                 # e, clipped like the network input
+        leak = math.exp(-cfg.k1_leak_per_s * dt)
+        k1, gains = [], []
+        for n, eta in enumerate((cfg.eta_p, cfg.eta_i, cfg.eta_d)):
+            dk = eta * dt * e_used * xi * (x[n] * cfg.command_scale_mps)   # η T e ξ (p, i, d)
+            if dk > 0.0 and g_prev[n] >= gmax[n]:
+                self.hits["sat_guard"] += 1
+                dk = 0.0
+            raw = self.k1[n] * leak + dk
+            if not cfg.k1_min[n] <= raw <= cfg.k1_max[n]:
+                self.hits["k1_clip"] += 1
+            k1.append(self.clip(raw, cfg.k1_min[n], cfg.k1_max[n]))
+            gains.append(self.clip(k0[n] + k1[n], 0.0, gmax[n]))
+        self.k1 = k1
+        self.x_prev, self.y_prev = self.x_of(gains, e, ei, ed, y), y
+        return tuple(k1), tuple(gains), xi, id_err, self.resets
+
+
+def drive(n, seed, dt=DT, jumps=(), bad=(), k0_of=None):
+    """Seeded smooth signals and a plant y(k) = y(k-1) + T f(u(k-1)) closed through the gains the
+    compensator returns; ``jumps``: ticks at which y_out jumps by 3 m, ``bad``: ticks with a NaN."""
+    rng = np.random.default_rng(seed)
+    z = np.zeros(3)
+    state = {"y": 0.0, "u": None}
+    for k in range(n):
+        z = 0.95 * z + math.sqrt(1 - 0.95**2) * rng.normal(size=3) * (0.6, 0.6, 1.2)
+        e, ei, ed = (float(v) for v in z)
+        k0 = k0_of(e, ei, ed) if k0_of else (1.0 + 2.0 * math.tanh(abs(e)), 0.3 + 0.3 * math.tanh(abs(ei)),
+                                              0.2 + 0.3 * math.tanh(abs(ed)))
+        if state["u"] is not None:
+            state["y"] += dt * velocity_map(state["u"])
+        y = state["y"] + (3.0 * (-1) ** k if k in jumps else 0.0)
+        if k in bad:
+            e = math.nan
+        gains = yield (e, ei, ed, y, k0)
+        state["u"] = gains[0] * e + gains[1] * ei + gains[2] * ed if math.isfinite(e) else state["u"]
+
+
+ORACLE_CASES = {
+    "defaults": ({}, {"n": 400, "seed": 5}),
+    "slow plain steps, momentum, no sign prior": (
+        {"learning_rate": 0.02, "momentum": 0.5, "jacobian_sign_prior": False, "jacobian_max": 0.05}, {"n": 400, "seed": 6}),
+    "fast, tight box and widths": (
+        {"learning_rate": 50.0, "max_effective_step": 1.5, "momentum": 0.6, "min_width": 0.65, "input_clip": 0.75,
+         "centre_spread": 0.7, "jacobian_min": 0.02, "jacobian_max": 0.2, "eta_p": 200.0, "eta_i": 100.0, "eta_d": 100.0,
+         "k1_min": [-0.3, -0.2, -0.2], "k1_max": [0.3, 0.2, 0.2]}, {"n": 400, "seed": 7}),
+    "scales, rate and leak": (
+        {"error_scale_m": 0.5, "command_scale_mps": 1.5, "position_scale_m": 5.0, "k1_leak_per_s": 3.0,
+         "hidden_nodes": 5, "initial_width": 0.9, "jacobian_min": 0.1, "seed": 9}, {"n": 300, "seed": 8, "dt": 0.01}),
+    "divergence and bad input": (
+        {"divergence_error_m": 0.5, "divergence_ticks": 3, "jacobian_min": 0.2},
+        {"n": 300, "seed": 9, "jumps": set(range(100, 104)) | set(range(200, 203)), "bad": {150, 151}}),
+    "at the gain limits": (
+        {"jacobian_min": 0.3, "gain_max": [2.5, 0.6, 0.5]}, {"n": 300, "seed": 10, "k0_of": lambda e, ei, ed: (2.5, 0.6, 0.0)}),
+    "constant jacobian": ({"jacobian_source": "constant", "constant_jacobian": 0.2}, {"n": 200, "seed": 11}),
+    "small gains": ({"jacobian_min": 0.3}, {"n": 300, "seed": 12, "k0_of": lambda e, ei, ed: (0.5, 0.05, 0.02)}),
+}
+
+
+@pytest.mark.parametrize("case", list(ORACLE_CASES))
+def test_matches_the_reference_algorithm_tick_by_tick(case):
+    over, drive_args = ORACLE_CASES[case]
+    comp = make(**over)
+    ref = ReferenceRbf(comp.config, comp.centres)
+    dt = drive_args.get("dt", DT)
+    gen = drive(**drive_args)
+    args = next(gen)
+    for k in range(drive_args["n"]):
+        r = comp.step(*args, dt)
+        want = ref.step(*args, dt)
+        got = (r.k1, r.gains, r.rbf_jacobian, r.identification_error, r.resets)
+        for name, a, b in zip(("k1", "gains", "rbf_jacobian", "identification_error", "resets"), got, want):
+            assert a == pytest.approx(b, rel=1e-9, abs=1e-12), (case, k, name, a, b)
+        assert comp.last_effective_step == pytest.approx(ref.last_effective_step, rel=1e-9, abs=1e-12), (case, k)
+        np.testing.assert_allclose(comp.weights, ref.w, rtol=1e-9, atol=1e-12, err_msg=f"{case} tick {k}")
+        np.testing.assert_allclose(comp.widths, ref.b, rtol=1e-9, atol=1e-12, err_msg=f"{case} tick {k}")
+        np.testing.assert_allclose(comp.centres, ref.c, rtol=1e-9, atol=1e-12, err_msg=f"{case} tick {k}")
+        try:
+            args = gen.send(r.gains)
+        except StopIteration:
+            break
+    # The case exercised what it is there for (so a mutant on that branch cannot pass unseen).
+    assert all(ref.hits[h] > 0 for h in ORACLE_BRANCHES[case]), (case, ref.hits)
+
+
+ORACLE_BRANCHES = {
+    "defaults": ("train", "normalised", "plain", "xi_low", "k1_clip"),
+    "slow plain steps, momentum, no sign prior": ("plain", "xi_low", "xi_high"),
+    "fast, tight box and widths": ("normalised", "width_clamp", "centre_clamp", "xi_low", "xi_high", "k1_clip"),
+    "scales, rate and leak": ("normalised", "plain", "k1_clip"),
+    "divergence and bad input": ("over", "reset_error", "reset_input"),
+    "at the gain limits": ("sat_guard",),
+    "constant jacobian": ("k1_clip",),
+    "small gains": ("train", "xi_low"),
+}
+
+
+def test_first_ticks_by_hand():
+    """Tick 1: no identifier pair yet, w = 0 so the raw ξ = 0, bounded up to jacobian_min = 0.5.
+    Δkp1 = η_p T e ξ p with p = kp0 e = 2 · 0.5 = 1 m/s: 20 · 0.02 · 0.5 · 0.5 · 1 = 0.1;
+    Δki1 = η_i T e ξ (ki0 ∫e) = 5 · 0.02 · 0.5 · 0.5 · (0.3 · 0.4) = 0.003;
+    Δkd1 = η_d T e ξ (kd0 ė) = 5 · 0.02 · 0.5 · 0.5 · (0.2 · −0.5) = −0.0025.
+    Tick 2 with e = 0 (no gradient): k1 only leaks, × exp(−0.5 · 0.02)."""
+    comp = make(seed=0, jacobian_min=0.5)
+    r = comp.step(0.5, 0.4, -0.5, 0.0, (2.0, 0.3, 0.2), DT)
+    assert r.identification_error == 0.0 and r.rbf_jacobian == 0.5 and r.resets == 0
+    assert r.k1 == pytest.approx((0.1, 0.003, -0.0025), abs=1e-15)
+    assert r.gains == pytest.approx((2.1, 0.303, 0.1975), abs=1e-15)
+    r = comp.step(0.0, 0.4, -0.5, 0.0, (2.0, 0.3, 0.2), DT)
+    leak = math.exp(-0.5 * 0.02)
+    assert r.k1 == pytest.approx((0.1 * leak, 0.003 * leak, -0.0025 * leak), abs=1e-15)
+    # The clip of the inputs: e = 10 m is e_n = 3 (input_clip) × error_scale 1 m → used as 3 m,
+    # p = kp0 e / su = 2 · 10 / 2 = 10 clipped to 3 → Δkp1 = 20 · 0.02 · 3 · 0.5 · (3 · 2) = 3.6 → k1_max 1.
+    fresh = make(seed=0, jacobian_min=0.5, k1_max=[5.0, 0.5, 0.5])
+    r = fresh.step(10.0, 0.0, 0.0, 0.0, (2.0, 0.3, 0.2), DT)
+    assert r.k1[0] == pytest.approx(3.6, abs=1e-12) and r.gains[0] == 5.0  # gain_max 5
+
+
+def test_constant_jacobian_bypasses_the_identifier():
+    comp = make(seed=0, jacobian_source="constant", constant_jacobian=0.25)
+    y = 0.0
+    for _ in range(30):
+        r = comp.step(0.3, 0.1, -0.2, y, (2.0, 0.3, 0.2), DT)
+        assert r.rbf_jacobian == 0.25 and r.identification_error == 0.0
+        y += DT * 1.0
+    assert not comp.weights.any() and comp.last_effective_step == 0.0
+    np.testing.assert_array_equal(comp.centres, make(seed=0).centres)
+
+
+def test_centres_are_a_latin_hypercube():
+    """Per input, the m centres fall one in each of the m equal strata of [−spread, spread]."""
+    for seed, m, spread in ((0, 8, 0.7), (3, 5, 1.2), (11, 12, 0.4)):
+        comp = make(seed=seed, hidden_nodes=m, centre_spread=spread)
+        unit = (comp.centres / spread + 1.0) / 2.0  # back to [0, 1)
+        assert np.all((unit >= 0.0) & (unit < 1.0))
+        for i in range(5):
+            assert sorted(np.floor(unit[:, i] * m).astype(int).tolist()) == list(range(m)), (seed, i)
+        assert comp.widths.tolist() == [comp.config.initial_width] * m
+        # Not all in the lower or upper part of their strata (uniform offsets within each).
+        offsets = unit * m - np.floor(unit * m)
+        assert 0.1 < offsets.mean() < 0.9
+
+
+def test_renamed_section_and_cross_checks_word_for_word():
+    values = {"rbf": {"eta_p": 1.0}, "velocity_rbf": {"eta_p": 7.0, "hidden_nodes": 4}}
+    cfg = RbfConfig.from_params(values, "velocity_rbf")
+    assert cfg == RbfConfig(eta_p=7.0, hidden_nodes=4)
+    assert RbfConfig.from_params(values) == RbfConfig(eta_p=1.0)
+    with pytest.raises(ConfigError) as err:
+        RbfConfig.from_params({"velocity_rbf": {"momentum": 1.5}}, "velocity_rbf")
+    assert err.value.key == "velocity_rbf.momentum"
+    # The bounds between two keys are inclusive: equal values are accepted.
+    assert RbfConfig.from_params({"rbf": {"min_width": 0.7, "initial_width": 0.7}}).min_width == 0.7
+    assert RbfConfig.from_params({"rbf": {"jacobian_min": 1.0, "jacobian_max": 1.0}}).jacobian_min == 1.0
+    assert RbfConfig.from_params({"rbf": {"centre_spread": 3.0, "input_clip": 3.0}}).centre_spread == 3.0
+    for section, over, key, reason in (
+            ("rbf", {"min_width": 0.8, "initial_width": 0.5}, "min_width", "must be <= rbf.initial_width (0.5)"),
+            ("rbf", {"jacobian_min": 2.0, "jacobian_max": 1.5}, "jacobian_min", "must be <= rbf.jacobian_max (1.5)"),
+            ("rbf", {"centre_spread": 4.0, "input_clip": 2.5}, "centre_spread", "must be <= rbf.input_clip (2.5)"),
+            ("velocity_rbf", {"min_width": 0.8, "initial_width": 0.5}, "min_width",
+             "must be <= velocity_rbf.initial_width (0.5)")):
+        with pytest.raises(ConfigError) as err:
+            RbfConfig.from_params({section: over}, section)
+        assert (err.value.key, err.value.reason) == (f"{section}.{key}", reason)
+        assert str(err.value) == f"{section}.{key}: {reason}"
+
+
+def test_bad_k0_and_dt_messages():
+    comp = make()
+    for k0, bad in (((math.inf, 0.1, 0.0), "k0[0] must be finite (got inf)"),
+                    ((1.0, math.nan, 0.0), "k0[1] must be finite (got nan)"),
+                    ((1.0, 0.1, -math.inf), "k0[2] must be finite (got -inf)")):
+        with pytest.raises(ValueError) as err:
+            comp.step(0.1, 0.0, 0.0, 0.0, k0, DT)
+        assert str(err.value) == bad
+    for dt in (0.0, -0.01, math.nan, math.inf):
+        with pytest.raises(ValueError) as err:
+            comp.step(0.1, 0.0, 0.0, 0.0, (1.0, 0.1, 0.0), dt)
+        assert str(err.value) == f"dt_s must be finite and positive (got {dt!r})"
+    r = comp.step(0.1, 0.0, 0.0, 0.0, (1.0, 0.1, 0.0), 1e-6)  # a tiny positive period is fine
+    assert r.resets == 0
+
+
+def test_identification_error_exactly_at_the_threshold_does_not_count():
+    """|identification_error| > divergence_error_m counts, equality does not. T = 0.125 s and a
+    0.5 m step are exact in binary, and the first prediction has w = 0 (ŷ = y_out(k−1)), so the
+    error is exactly 0.5 m."""
+    k0 = (2.0, 0.3, 0.2)
+    for step, resets in ((0.5, 0), (0.5000001, 1)):
+        comp = make(seed=0, divergence_ticks=1, divergence_error_m=0.5)
+        comp.step(0.1, 0.0, 0.0, 0.0, k0, 0.125)
+        r = comp.step(0.1, 0.0, 0.0, step, k0, 0.125)
+        assert r.identification_error == pytest.approx(step, abs=1e-15) and r.resets == resets
+
+
+K0 = (2.0, 0.3, 0.2)
+FALLBACK = (2.0, 0.3, 0.2)
+
+
+def test_overflowing_prediction_error_resets():
+    """Finite positions whose change overflows: (−1e308 − 1e308)/0.02 = −inf. A reset, reported with
+    identification_error 0 (no usable prediction), like a non-finite input."""
+    comp = make(seed=0)
+    comp.step(0.1, 0.0, 0.0, 1e308, K0, DT)
+    r = comp.step(0.1, 0.0, 0.0, -1e308, K0, DT)
+    assert (r.k1, r.gains, r.rbf_jacobian, r.identification_error, r.resets) == ((0.0, 0.0, 0.0), FALLBACK, 0.0, 0.0, 1)
+
+
+def test_overflowing_identifier_update_resets():
+    """One node made flat (width 1000, h ≈ 1), μ huge so the normalised step applies, s = 1.9: the
+    weight step is 1.9/h² · clip(v̄ − 0, ±thr/T) · h = 1.9e308/h → inf. The reset reports the
+    tick's identification error, 1 s · (0.8e308 − (−0.8e308))/1 s = 1.6e308 m."""
+    comp = make(seed=0, hidden_nodes=1, initial_width=1000.0, learning_rate=1e9, max_effective_step=1.9,
+                divergence_error_m=1e308, divergence_ticks=1000, eta_p=0.0, eta_i=0.0, eta_d=0.0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        comp.step(0.1, 0.0, 0.0, -0.8e308, K0, 1.0)
+        r = comp.step(0.1, 0.0, 0.0, 0.8e308, K0, 1.0)
+    assert (r.k1, r.gains, r.rbf_jacobian, r.resets) == ((0.0, 0.0, 0.0), FALLBACK, 0.0, 1)
+    assert r.identification_error == 0.8e308 - (-0.8e308)
+    assert not comp.weights.any()
+
+
+def test_overflowing_jacobian_resets():
+    """One node with its centre near 0 (spread 0.01) and width 0.2: a 1 m step in T = 1e-307 s is
+    v̄ = 1e307 m/s, one normalised step (s = 1) makes w ≈ 1e307, and the Jacobian's w h / b² ≈
+    1e307 · 0.97 · 25 overflows. The identification error, T v̄ = 1 m, is below the threshold
+    (2 m) and is reported with the reset."""
+    comp = make(seed=0, hidden_nodes=1, centre_spread=0.01, initial_width=0.2, learning_rate=1e9,
+                max_effective_step=1.0, divergence_error_m=2.0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        comp.step(0.0, 0.0, 0.0, 0.0, K0, 1e-307)
+        r = comp.step(0.0, 0.0, 0.0, 1.0, K0, 1e-307)
+    assert (r.k1, r.gains, r.rbf_jacobian, r.resets) == ((0.0, 0.0, 0.0), FALLBACK, 0.0, 1)
+    assert r.identification_error == pytest.approx(1.0, rel=1e-12)
+    assert not comp.weights.any()

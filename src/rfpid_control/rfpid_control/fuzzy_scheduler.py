@@ -160,7 +160,8 @@ def load_rule_base(path: str | Path) -> RuleBase:
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(where, f"malformed YAML{at}: {getattr(exc, 'problem', None) or exc}") from None
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]   # one line, as every refusal
+        raise ConfigError(where, f"malformed YAML{at}: {problem}") from None
     _check_keys(doc, "", ("universes", "sets", "rules"), fail)
 
     variables = {}
