@@ -210,8 +210,9 @@ class QuadrotorPlant:
 
     def specific_force_body(self, rotor_cmd_radps) -> tuple[float, float, float]:
         """What an ideal accelerometer reads [m/s^2, body FLU]: R(q)ᵀ (v̇ + g e_z), with v̇ of eq. (1)
-        under ``rotor_cmd_radps`` and the current drag; at rest on the ground v̇ = 0 (the ground
-        carries the weight), so it reads +g up."""
+        at the current state (the thrust of the rotors' present speeds; ``rotor_cmd_radps`` only
+        drives the motor lag, which does not enter v̇) and the current drag; at rest on the ground
+        v̇ = 0 (the ground carries the weight), so it reads +g up."""
         x = self.x
         if self.on_ground:
             acc = (0.0, 0.0, 0.0)
