@@ -331,6 +331,17 @@ def test_unreadable_and_malformed_file_messages(tmp_path):
     with pytest.raises(ConfigError) as err:
         load_rule_base(path)
     assert str(err.value) == f"{path}: malformed YAML at line 3: mapping values are not allowed here"
+    # An error with a context line before its problem ("while parsing a flow sequence"): the refusal
+    # names the problem, as PyYAML itself states it, not the context.
+    path.write_text("universes: {}\nsets: {}\nrules: [a, b\n")
+    try:
+        yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        problem, line = exc.problem, exc.problem_mark.line + 1
+    with pytest.raises(ConfigError) as err:
+        load_rule_base(path)
+    assert problem.startswith("expected ',' or ']'")
+    assert str(err.value) == f"{path}: malformed YAML at line {line}: {problem}"
     # A control character: a reader error, which carries no line mark (so no " at line").
     path.write_text("universes: {}\nsets: \x07\n")
     with pytest.raises(ConfigError) as err:
