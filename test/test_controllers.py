@@ -130,7 +130,7 @@ def rfpid_cli(*args):
 def test_bad_adaptive_config_gives_one_line_error(tmp_path, config_dir, file, old, new, needles):
     import yaml
     cfg = tmp_path / "config"
-    shutil.copytree(config_dir, cfg)
+    shutil.copytree(config_dir, cfg, ignore=shutil.ignore_patterns("tuned"))   # tuned values would lay over the damage
     path = cfg / file
     if old is None:  # edit the rule base structurally
         doc = yaml.safe_load(path.read_text())
