@@ -89,14 +89,14 @@ def _usable(row: dict) -> bool:
     return row.get("status", "unknown") in USABLE_STATUSES and row.get("rmse_m") is not None
 
 
-def _case_key(case: str) -> tuple:
+def case_sort_key(case: str) -> tuple:
     return (CASE_ORDER.index(case), "") if case in CASE_ORDER else (len(CASE_ORDER), case)
 
 
 def group_rows(rows: Sequence[dict]) -> "OrderedDict[tuple[str, str], list[dict]]":
     """Rows grouped by (case, controller): cases in the paper's order, controllers PID, FPID, RFPID first."""
     groups: OrderedDict[tuple[str, str], list[dict]] = OrderedDict()
-    for case in sorted({r["case"] for r in rows}, key=_case_key):
+    for case in sorted({r["case"] for r in rows}, key=case_sort_key):
         in_case = [r for r in rows if r["case"] == case]
         for controller in controller_order({r["controller"] for r in in_case}):
             groups[(case, controller)] = sorted((r for r in in_case if r["controller"] == controller),
@@ -158,7 +158,7 @@ COMPARISON_HEADER = ("case", "controller", "runs: seeds", "reference length [m]"
                      "time at saturation [s]")
 
 
-def _markdown(header: Sequence[str], body: Sequence[Sequence[str]], right_from: int = 0) -> str:
+def markdown_table(header: Sequence[str], body: Sequence[Sequence[str]], right_from: int = 0) -> str:
     align = ["---:" if i >= right_from else ":---" for i in range(len(header))]
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join(align) + "|"]
     lines += ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in body]
@@ -178,7 +178,7 @@ def comparison_table(rows: Sequence[dict]) -> str:
             _range_cell(e["attitude_error_range_rad"]), _fmt(e["control_effort_rms_radps"], 2),
             _fmt(e["saturation_time_s"], 3),
         ])
-    return _markdown(COMPARISON_HEADER, body, right_from=3)
+    return markdown_table(COMPARISON_HEADER, body, right_from=3)
 
 
 def paper_comparison_table(rows: Sequence[dict], case: str) -> str:
@@ -202,7 +202,7 @@ def paper_comparison_table(rows: Sequence[dict], case: str) -> str:
         ])
     header = ("controller", "paper: flown [m]", "paper: INPUT [m]", "paper: flown / INPUT",
               "ours: flown [m]", "ours: reference [m]", "ours: flown / reference")
-    return _markdown(header, body, right_from=1)
+    return markdown_table(header, body, right_from=1)
 
 
 # ------------------------------------------------------------------ the report
@@ -238,7 +238,7 @@ def _attitude_section(case: str, analyses: list[dict]) -> list[str]:
     lines = [f"Roll / pitch / yaw tracking error (setpoint − actual), ranges [min, max] in **degrees** (as in "
              f"the figure; analysis.json holds radians) over t ≤ {split:g} s and "
              f"t > {split:g} s (start window, then tracking), the two phases the paper reads off Figs. 10 and 13.", "",
-             _markdown(("controller", "seed", f"roll / pitch / yaw, t ≤ {split:g} s [deg]",
+             markdown_table(("controller", "seed", f"roll / pitch / yaw, t ≤ {split:g} s [deg]",
                         f"roll / pitch / yaw, t > {split:g} s [deg]"), body, right_from=2)]
     paper = paper_attitude_error_ranges().get(case)
     if paper:
@@ -263,7 +263,7 @@ def _step_section(analyses: list[dict]) -> list[str]:
             "route's extent on that axis, at least 5 cm) to the end; \"not settled\": outside it at the end. "
             "Overshoot: how far the flown position leaves the range of the reference (and the take-off "
             "point) on that axis — for a step from rest, the classical overshoot.", "",
-            _markdown(("controller", "seed", "band x / y / z [m]", "settling time x / y / z [s]",
+            markdown_table(("controller", "seed", "band x / y / z [m]", "settling time x / y / z [s]",
                        "overshoot x / y / z [m]", "overshoot x / y / z [% of extent]"), body, right_from=2)]
 
 
@@ -287,7 +287,7 @@ def _adaptive_section(analyses: list[dict]) -> list[str]:
             body.append([display_name(controller), str(a["seed"]), *cells, jac, resets])
     return ["Last published state of the position loop: gains in use kp / ki / kd per axis, RBF Jacobian "
             "estimate and identifier resets (— where the topic was not recorded).", "",
-            _markdown(("controller", "seed", "x kp / ki / kd", "y kp / ki / kd", "z kp / ki / kd",
+            markdown_table(("controller", "seed", "x kp / ki / kd", "y kp / ki / kd", "z kp / ki / kd",
                        "Jacobian x / y / z", "resets x / y / z"), body, right_from=2)]
 
 
@@ -307,7 +307,7 @@ def write_report(flights: Sequence[RecordedFlight], out_dir: str | Path,
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     analyses = [analyze(f) for f in flights] if analyses is None else list(analyses)
-    cases = sorted({f.case for f in flights}, key=_case_key)
+    cases = sorted({f.case for f in flights}, key=case_sort_key)
     figures: dict[str, dict[str, str]] = {}
     generated = time.strftime("%Y-%m-%d %H:%M:%S %Z")
     lines = ["# Flight analysis", "",
@@ -317,7 +317,7 @@ def write_report(flights: Sequence[RecordedFlight], out_dir: str | Path,
     rec_body = [[Path(a["file"]).name, a["case"], display_name(a["controller"]), str(a["seed"]), a["status"],
                  f"{a['sim_duration_s']:.2f}", str(a["samples"]), str(a["skipped_ticks"]), a["namespace"] or "/"]
                 for a in analyses]
-    lines += [_markdown(("file", "case", "controller", "seed", "status", "duration [s]", "samples",
+    lines += [markdown_table(("file", "case", "controller", "seed", "status", "duration [s]", "samples",
                          "skipped ticks", "namespace"), rec_body, right_from=5)]
     for case in cases:
         in_case = [(f, a) for f, a in zip(flights, analyses) if f.case == case]

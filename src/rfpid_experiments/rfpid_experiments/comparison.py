@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-from rfpid_experiments.analysis_report import _case_key, _markdown, comparison_table, paper_comparison_table
+from rfpid_experiments.analysis_report import case_sort_key, markdown_table, comparison_table, paper_comparison_table
 from rfpid_experiments.flight_plots import controller_order, display_name
 from rfpid_experiments.statistics import (ALPHA, DEFAULT_COMPARISONS, USABLE_STATUSES, Comparison, PairedCell,
                                           PairedDifference, pair_by_seed, paired_comparisons, paired_difference,
@@ -92,7 +92,7 @@ def verdicts(results: list[dict], comparisons: Sequence[Comparison] = DEFAULT_CO
 
 
 def _cases(results: list[dict]) -> list[str]:
-    return sorted({r["case"] for r in results}, key=_case_key)
+    return sorted({r["case"] for r in results}, key=case_sort_key)
 
 
 PAIRED_HEADER = ("route", "a vs b", "n", "pairs dropped", "mean diff a − b [95 % CI]", "Wilcoxon p", "Holm p",
@@ -109,7 +109,7 @@ def paired_table(cells: Sequence[PairedCell]) -> str:
                      _p(d.wilcoxon_p if d else None), _p(c.holm_p), _num(d.cohen_dz) if d else "—",
                      _num(d.rank_biserial) if d else "—", f"{d.wins}/{d.n}" if d else "—",
                      c.verdict_text(display_name)])
-    return _markdown(PAIRED_HEADER, body, right_from=2)
+    return markdown_table(PAIRED_HEADER, body, right_from=2)
 
 
 def paired_section(results: list[dict], comparisons: Sequence[Comparison] = DEFAULT_COMPARISONS,

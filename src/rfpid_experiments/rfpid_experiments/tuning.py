@@ -74,9 +74,7 @@ class TuneResult:
 
 def _start_layers(config_dir: Path, v: variant_files.Variant) -> tuple[list, dict[str, dict[str, Any]], Path | None]:
     """The variant's structural overrides and its base's tuned values (not its own old tuned file)."""
-    layers = []
-    if v.overrides:
-        layers.append((f"variant {v.name}", v.overrides))
+    layers = variant_files.parameter_layers(config_dir, v, use_tuned=False)
     base_values: dict[str, dict[str, Any]] = {}
     base_file = None
     if v.tune_base is not None:
