@@ -6,7 +6,8 @@
 It starts what ``rfpid launch`` starts (plant, trajectory, position loop, attitude loop
 and, with ``record``, the recorder), from the same description
 (:func:`rfpid_bringup.graph_description.graph_nodes`) with the same parameters files,
-validated the same way. Unlike ``rfpid launch`` it keeps the domain and discovery range
+validated the same way (its plant waits for the graph's own nodes by name, but for no
+monitor). Unlike ``rfpid launch`` it keeps the domain and discovery range
 of the calling shell, does not monitor the flight or compute its metrics (analyse the
 recording with ``rfpid analyze``), and leaves the nodes running after the plant reports
 the end of the flight (Ctrl-C ends them).
@@ -49,7 +50,7 @@ def launch_nodes(values: dict, params_dir: Path) -> list[dict]:
     return [dict(package=node.executable.package, executable=node.executable.executable, name=node.name,
                  namespace=node.namespace or None, parameters=[str(node.write_params_file(params_dir))],
                  output="screen")
-            for node in graph_nodes(setup, real_time=real_time, record=record)]
+            for node in graph_nodes(setup, real_time=real_time, record=record, monitor=None)]
 
 
 def _nodes(context, *args, **kwargs):

@@ -6,6 +6,15 @@ at tick k, the true state k (``odom``, or ``ground_truth/odom`` when the scenari
 model makes ``odom`` differ from the truth), ``reference`` k, the setpoint of the latest position
 tick ≤ k and ``rotor_command`` k — the very samples
 :class:`rfpid_experiments.headless_run.ClosedLoop` logs.
+
+It hears every publisher in the domain, so it guards what it keeps: a stamp off the tick grid or
+more than ``LOCKSTEP_WINDOW_TICKS`` beyond the odometry received so far (contiguously from tick 0)
+is dropped and counted; a second, different message for a tick is kept aside, and once the flight
+is over the messages of such a tick are checked for meaning (:mod:`rfpid_common.message_checks`,
+what the nodes check): one meaningful message is the tick's, two are cross-talk — another
+publisher in the domain said something else for the same tick — and fail the flight
+(:meth:`FlightMonitor.cross_talk`). The plant's and the nodes' status messages are taken only
+when they are JSON objects of the expected shape.
 """
 
 from __future__ import annotations
@@ -19,11 +28,35 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from rfpid_experiments.flight_metrics import FlightSamples
 from rclpy.serialization import deserialize_message
 
+from rfpid_common.message_checks import (attitude_setpoint_problem, odometry_problem, reference_problem,
+                                         rotor_command_problem, thrust_setpoint_problem)
 from rfpid_common.ros_interface import cdr_tick
-from rfpid_common.ros_node_support import LATCHED, RELIABLE_ALL
+from rfpid_common.ros_node_support import CONFLICTING, LATCHED, LOCKSTEP_WINDOW_TICKS, RELIABLE_ALL
+from rfpid_experiments.flight_metrics import FlightSamples
+
+PROBLEM_OF = {"odom": odometry_problem, "truth": odometry_problem, "reference": reference_problem,
+              "attitude_setpoint": attitude_setpoint_problem, "thrust_setpoint": thrust_setpoint_problem,
+              "rotor_command": rotor_command_problem}
+#: A tick may hold this many different messages of one topic; more, or more than
+#: MAX_ALTERNATIVES in all, and the flight is reported as flooded.
+ALTERNATIVES_PER_TICK = 4
+MAX_ALTERNATIVES = 10_000
+PLANT_STATES = ("running", "ok", "failed")
+STATUS_NODES = ("position_loop", "attitude_loop", "trajectory")
+
+
+class CrossTalk(Exception):
+    """Another publisher in the domain sent different messages for the flight's ticks."""
+
+
+def _json_object(text: str) -> dict | None:
+    try:
+        value = json.loads(text)
+    except ValueError:
+        return None
+    return value if isinstance(value, dict) else None
 
 
 class FlightMonitor:
@@ -36,8 +69,13 @@ class FlightMonitor:
         self.tick_ns = tick_ns
         self.every = ticks_per_position_update
         self.status: dict = {"state": "starting"}
-        self.latest_tick = -1
+        self.node_status: dict[str, dict] = {}
+        self.latest_tick = -1       # odometry has arrived for every tick up to this one
         self.skipped_ticks = 0
+        self.dropped = 0            # messages refused by stamp or shape
+        self.alternatives: dict[str, dict[int, list[bytes]]] = {}   # store name → tick → other messages
+        self.n_alternatives = 0
+        self.flooded = False
         topic = lambda name: f"{self.ns}/{name}"  # noqa: E731
         self.topics = [topic(n) for n in ("odom", "reference", "attitude_setpoint", "thrust_setpoint", "rotor_command")]
         self.scored = "odom" if state_topic == "odom" else "truth"   # the store the samples take the state from
@@ -47,21 +85,82 @@ class FlightMonitor:
         if self.scored == "truth":
             self.types["truth"] = Odometry
         self.raw: dict[str, dict[int, bytes]] = {name: {} for name in self.types}
+        self.topic_of = {name: topic(state_topic if name == "truth" else name) for name in self.types}
         for name, mtype in self.types.items():
-            node.create_subscription(mtype, topic(state_topic if name == "truth" else name), lambda raw, store=self.raw[name]: self._keep(store, raw),
+            node.create_subscription(mtype, self.topic_of[name], lambda raw, name=name: self._keep(name, raw),
                                      RELIABLE_ALL, raw=True)
         node.create_subscription(String, topic("plant/status"), self.on_status, LATCHED)
+        for name in STATUS_NODES:
+            node.create_subscription(String, topic(f"{name}/status"),
+                                     lambda msg, name=name: self.on_node_status(name, msg), LATCHED)
 
-    def _keep(self, store: dict, raw: bytes) -> None:
+    def _keep(self, name: str, raw: bytes) -> None:
+        store = self.raw[name]
         k = cdr_tick(raw, self.tick_ns)
-        if k < 0:
+        if k < 0 or k > self.latest_tick + LOCKSTEP_WINDOW_TICKS:
+            self.dropped += 1
             return
-        store[k] = raw
-        if store is self.raw["odom"] and k > self.latest_tick:
-            self.latest_tick = k
+        held = store.get(k)
+        if held is None:
+            store[k] = raw
+            if name == "odom":
+                while self.latest_tick + 1 in store:
+                    self.latest_tick += 1
+        elif held != raw:
+            others = self.alternatives.setdefault(name, {}).setdefault(k, [])
+            if raw not in others:
+                others.append(raw)
+                self.n_alternatives += 1
+                if len(others) > ALTERNATIVES_PER_TICK or self.n_alternatives > MAX_ALTERNATIVES:
+                    self.flooded = True
+                    others.pop()
 
     def on_status(self, msg) -> None:
-        self.status = json.loads(msg.data)
+        status = _json_object(msg.data)
+        if status is None or status.get("state") not in PLANT_STATES or not isinstance(status.get("tick"), int):
+            self.dropped += 1
+            return
+        self.status = status
+
+    def on_node_status(self, name: str, msg) -> None:
+        status = _json_object(msg.data)
+        if status is None or not isinstance(status.get("rejected"), dict):
+            self.dropped += 1
+            return
+        self.node_status[name] = status
+
+    def rejected_inputs(self) -> dict:
+        """``{node: {topic: {kind: n}}}`` of every input the graph's nodes refused (non-zero only)."""
+        out = {name: status["rejected"] for name, status in self.node_status.items() if status.get("rejected")}
+        if self.status.get("rejected"):
+            out["plant"] = self.status["rejected"]
+        return out
+
+    def conflict(self) -> str | None:
+        """A node of the graph got two different meaningful messages for one tick: cross-talk."""
+        for name, per_topic in self.rejected_inputs().items():
+            for topic, kinds in per_topic.items():
+                if kinds.get(CONFLICTING):
+                    return (f"cross-talk: {self.ns}/{name} got {kinds[CONFLICTING]} times two different messages on "
+                            f"{topic} for one tick (another publisher in the domain)")
+        return None
+
+    def resolve_alternatives(self) -> str | None:
+        """Settle the ticks that got more than one message: keep the one meaningful message, or
+        say which topic and tick had two (cross-talk) — ``None`` when all is settled."""
+        if self.flooded:
+            return f"cross-talk: {self.ns or '/'} got more than {ALTERNATIVES_PER_TICK} different messages for a tick"
+        for name, store in self.raw.items():
+            for k, others in sorted(self.alternatives.get(name, {}).items()):
+                meaningful = [raw for raw in [store[k], *others]
+                              if PROBLEM_OF[name](deserialize_message(raw, self.types[name])) is None]
+                if len(meaningful) > 1:
+                    return (f"cross-talk: two different messages on {self.topic_of[name]} for tick {k} (another "
+                            f"publisher in the domain)")
+                if meaningful:
+                    store[k] = meaningful[0]
+        self.alternatives.clear()
+        return None
 
     def connected(self) -> bool:
         """Every topic this monitor reads has a publisher (except odom: the plant starts last)."""
@@ -84,6 +183,10 @@ class FlightMonitor:
         (see :meth:`missing`); real time (``require_all=False``): incomplete ticks are skipped and
         counted in ``skipped_ticks``."""
         from rfpid_experiments.run_analysis import flight_samples
+
+        reason = self.resolve_alternatives()
+        if reason is not None:
+            raise CrossTalk(reason)
 
         msg = {name: {k: deserialize_message(raw, self.types[name]) for k, raw in store.items() if k <= last_tick}
                for name, store in self.raw.items()}

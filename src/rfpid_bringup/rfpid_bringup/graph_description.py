@@ -97,39 +97,50 @@ def namespaces(vehicles: int) -> list[str]:
     return [""] if vehicles == 1 else [f"/uav{i + 1}" for i in range(vehicles)]
 
 
-def run_overrides(setup: RunSetup, real_time: bool, vehicle: int, recorders: int) -> dict[str, dict]:
+#: The full name of the launcher's own node (its flight monitors); ``rfpid launch`` starts no
+#: plant before it subscribes.
+MONITOR_NODE = "/rfpid_launch"
+RECORDER_NODE = "/recorder"
+
+
+def run_overrides(setup: RunSetup, real_time: bool, vehicle: int, namespace: str, recorder: bool,
+                  monitor: str | None) -> dict[str, dict]:
     """The parameters this run sets on top of config/*.yaml, per vehicle node. The plant starts
-    once the graph's nodes, the monitor and ``recorders`` subscribe to odometry, and the
-    recorders to its other per-tick topics too (and the monitor to the true state, when the
-    scenario's sensor model makes odometry differ from it)."""
+    once the vehicle's own trajectory, position-loop and attitude-loop nodes, the ``monitor``
+    (the launcher's node; ``None`` under ``ros2 launch``) and the recorder subscribe to odometry,
+    by name; the recorder to its other per-tick topics too, and the monitor to the true state
+    when the scenario's sensor model makes odometry differ from it."""
     config_dir = str(Path(setup.config_dir).resolve())
     seed, init_seed = setup.seed + vehicle, setup.init_seed + vehicle
+    own = [f"{namespace}/{name}" for name in ("trajectory", "position_loop", "attitude_loop")]
+    truth = [monitor] if monitor and not setup.disturbances.sensor.is_ideal else []
     return {
-        "trajectory": {"case": setup.case, "config_dir": config_dir, "use_sim_time": True},
+        "trajectory": {"case": setup.case, "config_dir": config_dir, "real_time": real_time, "use_sim_time": True},
         "position_loop": {"controller": setup.mode, "seed": init_seed, "config_dir": config_dir,
                           "real_time": real_time, "use_sim_time": True},
         "attitude_loop": {"real_time": real_time, "use_sim_time": True},
         "plant": {"seed": seed, "duration_s": setup.duration_s, "real_time": real_time,
-                  "publish_clock": vehicle == 0, "use_sim_time": False, "start_when_subscribed": 4 + recorders,
-                  "start_when_observed": recorders,
-                  "start_when_truth_observed": 0 if setup.disturbances.sensor.is_ideal else recorders + 1},
+                  "publish_clock": vehicle == 0, "use_sim_time": False,
+                  "start_after_nodes": ",".join(own + ([monitor] if monitor else [])),
+                  "start_after_observers": RECORDER_NODE if recorder else "",
+                  "start_after_truth_nodes": ",".join(truth)},
     }
 
 
 def graph_nodes(setup: RunSetup, *, real_time: bool = False, vehicles: int = 1,
-                record: Path | None = None) -> list[GraphNode]:
+                record: Path | None = None, monitor: str | None = MONITOR_NODE) -> list[GraphNode]:
     """Every node of the flight ``setup`` describes, in start order (the recorder, when
-    ``record`` names an MCAP file, before the plants)."""
+    ``record`` names an MCAP file, before the plants). ``monitor``: the node that watches the
+    flight (the plants wait for it), ``None`` when nobody does (``ros2 launch``)."""
     parameter_set = ParameterSet(setup.config_dir, overrides=setup.layers)
-    recorders = 0 if record is None else 1
     nodes: list[GraphNode] = []
     plants: list[GraphNode] = []
     for i, ns in enumerate(namespaces(vehicles)):
-        for name, overrides in run_overrides(setup, real_time, i, recorders).items():
+        for name, overrides in run_overrides(setup, real_time, i, ns, record is not None, monitor).items():
             node = GraphNode(name, ns, {**parameter_set.node(name), **overrides})
             (plants if node.starts_last else nodes).append(node)
     if record is not None:
-        nodes.append(GraphNode("recorder", "", {
+        nodes.append(GraphNode(RECORDER_NODE.lstrip("/"), "", {
             "output": str(Path(record).resolve()), "use_sim_time": True,
             "metadata_json": json.dumps(recording_metadata(setup, real_time, vehicles))}))
     return nodes + plants

@@ -51,8 +51,9 @@ TOPICS: tuple[Topic, ...] = (
     Topic("rotor_speeds", "sensor_msgs/msg/JointState", "plant", "-", "rad/s", "every tick", "reliable",
           "measured rotor speeds in `velocity`, names rotor_1..rotor_4 (eq. 3 numbering)"),
     Topic("plant/status", "std_msgs/msg/String", "plant", "-", "-", "on change, 1 Hz in real time", "latched",
-          "JSON: state (running/ok/failed), reason, tick, t_s, real-time factor, loop-period stats, bad-input counts, "
-          "lockstep re-sends"),
+          "JSON: state (running/ok/failed), reason, tick, t_s, real-time factor, loop-period stats, refused "
+          "commands (`rejected` {topic: {kind: count}}, `bad_commands`, `wrong_tick_commands`, "
+          "`conflicting_commands`), lockstep re-sends"),
     Topic("reference", "trajectory_msgs/msg/MultiDOFJointTrajectory", "trajectory", "map", "m, m/s, m/s^2, rad",
           "every tick (streamed ahead)", "reliable",
           "one point: transforms[0] position + yaw, velocities[0], accelerations[0] of the route at the stamp"),
@@ -72,6 +73,14 @@ TOPICS: tuple[Topic, ...] = (
           "reliable", "RBF compensation x.kp1, x.ki1, x.kd1, x.rbf_jacobian, x.identification_error, x.resets"),
     Topic("rotor_command", "sensor_msgs/msg/JointState", "attitude_loop", "-", "rad/s", "every tick", "reliable",
           "rotor speed commands in `velocity`, names rotor_1..rotor_4"),
+    Topic("trajectory/status", "std_msgs/msg/String", "trajectory", "-", "-", "on change (at most 2 Hz), at the end",
+          "latched", "JSON: `rejected` inputs {topic: {kind: count}}"),
+    Topic("position_loop/status", "std_msgs/msg/String", "position_loop", "-", "-",
+          "on change (at most 2 Hz), at the end", "latched",
+          "JSON: `rejected` inputs {topic: {kind: count}}, `inbox_high_water` per input"),
+    Topic("attitude_loop/status", "std_msgs/msg/String", "attitude_loop", "-", "-",
+          "on change (at most 2 Hz), at the end", "latched",
+          "JSON: `rejected` inputs {topic: {kind: count}}, `inbox_high_water` per input"),
 )
 
 TOPIC_BY_NAME = {t.name: t for t in TOPICS}

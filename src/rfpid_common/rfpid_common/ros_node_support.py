@@ -1,4 +1,4 @@
-"""What every RFPID node shares: declared parameters from ParamSpec, QoS, lockstep inbox, main().
+"""What every RFPID node shares: declared parameters from ParamSpec, QoS, lockstep inbox, refused-input counts, status, main().
 
 This is adapter code (it imports rclpy); the core modules never do.
 
@@ -16,9 +16,11 @@ nodes spin it with ``spin_once(timeout_sec=...)`` in a loop.
 
 from __future__ import annotations
 
+import json
 import math
 import signal
 import sys
+import time
 from collections import OrderedDict
 from typing import Any, Callable, Iterable
 
@@ -147,22 +149,62 @@ class SpecParameters:
             self.on_change(changed)
 
 
-class TickInbox:
-    """Messages of one topic kept by tick index until consumed (lockstep inputs).
+#: How many ticks beyond the next one a lockstep input may be stamped and still be kept (the
+#: reference is streamed this far ahead at most: the trajectory node's ``lookahead_ticks`` ≤ it).
+LOCKSTEP_WINDOW_TICKS = 1000
 
-    Duplicates (a re-sent tick) and ticks already consumed are dropped;
-    ``take(k)`` removes tick k and everything older.
+PAST_TICK = "stamp of a tick already computed"
+OUTSIDE_WINDOW = "stamp outside the lockstep window"
+OFF_GRID = "stamp not on a tick (or negative)"
+CONFLICTING = "two different messages for one tick"
+
+
+class TickInbox:
+    """Messages of one topic, kept by tick index for the ticks a node is about to compute.
+
+    The node computes ticks ``next``, ``next + step``, …; :meth:`put` keeps a message stamped
+    k only when ``next ≤ k ≤ next + window`` (``window = 0``: the tick being computed and
+    nothing else), so whatever arrives, at most ``window / step + 1`` messages are held. In real
+    time (``real_time_tick_s``) the upper edge also moves with the wall time since the last
+    :meth:`take`, at one tick per ``real_time_tick_s``, so a node that was paused catches up. An
+    identical repeat of a kept message (a re-send) is ignored; a different message for a kept
+    tick is refused as conflicting (the first stays: two publishers disagree, which the launcher
+    reports as cross-talk). :meth:`put` returns ``None`` when the message is kept or repeated, else
+    the reason it was refused; ``take(k)`` removes tick k and everything older.
     """
 
-    def __init__(self):
+    def __init__(self, step: int = 1, window: int = 0, real_time_tick_s: float | None = None):
         self.items: dict[int, Any] = {}
+        self.step, self.window = step, window
+        self.real_time_tick_s = real_time_tick_s
+        self.next = 0
         self.consumed = -1
+        self.high_water = 0          # most messages ever held at once
+        self._taken_wall = time.monotonic()
 
-    def put(self, tick: int, item) -> bool:
-        if tick <= self.consumed or tick in self.items:
-            return False
+    def refusal(self, tick: int) -> str | None:
+        """Why a message stamped ``tick`` would not be kept (``None``: it would)."""
+        if tick < 0:
+            return OFF_GRID
+        if tick < self.next:
+            return PAST_TICK
+        ahead = self.window
+        if self.real_time_tick_s is not None:
+            ahead += int((time.monotonic() - self._taken_wall) / self.real_time_tick_s) + 1
+        if tick > self.next + ahead:
+            return OUTSIDE_WINDOW
+        return None
+
+    def put(self, tick: int, item) -> str | None:
+        reason = self.refusal(tick)
+        if reason is not None:
+            return reason
+        held = self.items.get(tick)
+        if held is not None:
+            return None if held == item else CONFLICTING
         self.items[tick] = item
-        return True
+        self.high_water = max(self.high_water, len(self.items))
+        return None
 
     def has(self, tick: int) -> bool:
         return tick in self.items
@@ -172,7 +214,75 @@ class TickInbox:
         for old in [t for t in self.items if t < tick]:
             del self.items[old]
         self.consumed = tick
+        self.next = tick + self.step
+        self._taken_wall = time.monotonic()
         return item
+
+    def newest_only(self) -> None:
+        """Real time: forget everything but the newest message (the loops use only that)."""
+        if len(self.items) > 1:
+            newest = max(self.items)
+            self.items = {newest: self.items[newest]}
+
+
+class RawMessage:
+    """A message as received raw and as deserialised; two are equal when their bytes are."""
+
+    __slots__ = ("raw", "msg")
+
+    def __init__(self, raw: bytes, msg):
+        self.raw, self.msg = raw, msg
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, RawMessage) and self.raw == other.raw
+
+
+class InputRejections:
+    """Refused input messages, counted per topic and kind; each (topic, kind) is logged once.
+
+    ``counts`` is ``{topic: {kind: n}}``, as the node's status reports it.
+    """
+
+    def __init__(self, node: Node):
+        self.node = node
+        self.counts: dict[str, dict[str, int]] = {}
+        self.changed = False
+
+    def __call__(self, topic: str, kind: str, detail: str = "") -> None:
+        per_topic = self.counts.setdefault(topic, {})
+        per_topic[kind] = per_topic.get(kind, 0) + 1
+        self.changed = True
+        if per_topic[kind] == 1:
+            self.node.get_logger().warning(f"{topic}: {kind}{' (' + detail + ')' if detail else ''}: dropped "
+                                           f"(logged once; counted in the node's status)")
+
+    def total(self) -> int:
+        return sum(n for per_topic in self.counts.values() for n in per_topic.values())
+
+
+class NodeStatus:
+    """``<name>/status`` (std_msgs/String, latched): JSON of the node's refused inputs
+    (``rejected``: ``{topic: {kind: n}}``) and whatever ``extra()`` adds (inbox high-water
+    marks), published at start, whenever a refusal was counted (at most every ``period_s`` of
+    wall time) and by :meth:`publish` at the end."""
+
+    def __init__(self, node: Node, name: str, rejections: InputRejections, extra: Callable[[], dict],
+                 period_s: float = 0.5):
+        from std_msgs.msg import String
+
+        self._string = String
+        self.rejections, self.extra = rejections, extra
+        self.pub = node.create_publisher(String, f"{name}/status", LATCHED)
+        self.publish()
+        node.create_timer(period_s, self.publish_if_changed)
+
+    def publish(self) -> None:
+        self.rejections.changed = False
+        self.pub.publish(self._string(data=json.dumps({"rejected": self.rejections.counts, **self.extra()})))
+
+    def publish_if_changed(self) -> None:
+        if self.rejections.changed:
+            self.publish()
 
 
 class CountedWarning:

@@ -12,10 +12,12 @@ Gains and limits can be changed at run time through the parameter services (``la
 fixed); ``~/reset_integrators`` (std_srvs/Trigger) clears the rate integrators (law se3 has
 none).
 
-Bad input: a setpoint with a non-finite value is replaced by the last valid
-one; odometry with a non-finite value, or a command that would not be finite,
-makes it repeat its last valid command. Each is logged once and counted; a
-non-finite command is never published.
+Bad input: every message is checked before it is kept (:mod:`rfpid_common.message_checks`:
+finite, unit quaternions, magnitudes inside physical bounds; stamps inside the lockstep window of
+:class:`~rfpid_common.ros_node_support.TickInbox`); a refused one is dropped, so it can neither be
+used nor block the valid message of its tick, logged once per kind and counted in
+``attitude_loop/status`` (latched JSON). A command that would not be finite repeats the last
+valid one; a non-finite command is never published.
 """
 
 from __future__ import annotations
@@ -30,8 +32,10 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from rfpid_common.parameter_spec import ParamSpec
+from rfpid_common.message_checks import attitude_setpoint_problem, odometry_problem, thrust_setpoint_problem
 from rfpid_common.ros_interface import ROTOR_NAMES, fill_joint_state, odometry_estimate, tick_ns, tick_of
-from rfpid_common.ros_node_support import RELIABLE, CountedWarning, SpecParameters, TickInbox, run_node
+from rfpid_common.ros_node_support import (CONFLICTING, RELIABLE, CountedWarning, InputRejections, NodeStatus,
+                                           SpecParameters, TickInbox, run_node)
 from rfpid_control import attitude_loop, se3_control
 from rfpid_control.attitude_loop import AttitudeLoopConfig
 from rfpid_control.position_loop import AttitudeSetpoint
@@ -63,14 +67,18 @@ class AttitudeLoopNode(Node):
         self.tick_ns = tick_ns(self.timing.attitude_rate_hz)
         self.every = self.timing.ticks_per_position_update
         self.real_time = v["real_time"]
-        self.odom = TickInbox()
-        self.attitude = TickInbox()
-        self.thrust = TickInbox()
+        real_time_tick_s = self.timing.tick_s if self.real_time else None
+        self.odom = TickInbox(1, 0, real_time_tick_s)
+        self.attitude = TickInbox(self.every, 0, real_time_tick_s)
+        self.thrust = TickInbox(self.every, 0, real_time_tick_s)
         self.setpoint: AttitudeSetpoint | None = None
         self.setpoint_tick = -1
         self.last_command: list[float] | None = None
-        self.bad_setpoint = CountedWarning(self, "setpoint with a non-finite value, last valid setpoint used")
-        self.bad_odom = CountedWarning(self, "odometry with a non-finite value, last command repeated")
+        self.answered_odom = None
+        self.rejected = InputRejections(self)
+        self.status = NodeStatus(self, "attitude_loop", self.rejected, lambda: {"inbox_high_water": {
+            "odom": self.odom.high_water, "attitude_setpoint": self.attitude.high_water,
+            "thrust_setpoint": self.thrust.high_water}})
         self.bad_output = CountedWarning(self, "non-finite rotor command computed, last command repeated")
         self.pub_cmd = self.create_publisher(JointState, "rotor_command", RELIABLE)
         self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE)
@@ -81,31 +89,36 @@ class AttitudeLoopNode(Node):
 
     def on_odom(self, msg: Odometry) -> None:
         k = tick_of(msg.header.stamp, self.tick_ns)
-        if k < 0:
+        if k >= 0 and k == self.odom.consumed and self.last_command is not None:
+            if msg == self.answered_odom:
+                self.pub_cmd.publish(self.msg)  # the plant re-sent a tick: our answer may have been lost
+            else:
+                self.rejected("odom", CONFLICTING, f"tick {k}")
             return
-        if k == self.odom.consumed and self.last_command is not None:
-            self.pub_cmd.publish(self.msg)  # the plant re-sent a tick: our answer may have been lost
-            return
-        if self.real_time:
-            self.odom.items.clear()
-        self.odom.put(k, msg)
-        self.try_compute()
+        self._put(self.odom, "odom", k, msg, odometry_problem)
 
     def on_attitude(self, msg: QuaternionStamped) -> None:
-        self.attitude.put(tick_of(msg.header.stamp, self.tick_ns), msg)
-        self.try_compute()
+        self._put(self.attitude, "attitude_setpoint", tick_of(msg.header.stamp, self.tick_ns), msg,
+                  attitude_setpoint_problem)
 
     def on_thrust(self, msg: Vector3Stamped) -> None:
-        self.thrust.put(tick_of(msg.header.stamp, self.tick_ns), msg)
+        self._put(self.thrust, "thrust_setpoint", tick_of(msg.header.stamp, self.tick_ns), msg,
+                  thrust_setpoint_problem)
+
+    def _put(self, inbox: TickInbox, topic: str, k: int, msg, problem_of) -> None:
+        """Keep ``msg`` for tick k if its stamp is in the inbox's window and it means something;
+        else count why not (docs/architecture.md, "Timing")."""
+        reason = inbox.refusal(k) or problem_of(msg) or inbox.put(k, msg)
+        if reason is not None:
+            self.rejected(topic, reason, f"tick {k}")
+            return
+        if self.real_time:
+            inbox.newest_only()
         self.try_compute()
 
     def _take_setpoint(self, m: int) -> None:
         q = self.attitude.take(m).quaternion
-        sp = AttitudeSetpoint((q.w, q.x, q.y, q.z), self.thrust.take(m).vector.z)
-        if all(math.isfinite(c) for c in sp.quaternion_wxyz + (sp.thrust_n,)):
-            self.setpoint = sp
-        else:
-            self.bad_setpoint(f"tick {m}")
+        self.setpoint = AttitudeSetpoint((q.w, q.x, q.y, q.z), self.thrust.take(m).vector.z)
         self.setpoint_tick = m
 
     def try_compute(self) -> None:
@@ -123,23 +136,23 @@ class AttitudeLoopNode(Node):
                     self._take_setpoint(m)
             if self.setpoint is None:
                 return
-            self.compute(k, self.odom.take(k))
+            self.answered_odom = self.odom.take(k)
+            self.compute(k, self.answered_odom)
 
     def compute(self, k: int, odom_msg) -> None:
         est = odometry_estimate(odom_msg, k * self.timing.tick_s)
-        if est.is_finite:
-            command = self.loop.update(est, self.setpoint)
-            if not all(math.isfinite(c) for c in command):
-                self.bad_output(f"tick {k}")
-                command = self.last_command
-        else:
-            self.bad_odom(f"tick {k}")
+        command = self.loop.update(est, self.setpoint)
+        if not all(math.isfinite(c) for c in command):
+            self.bad_output(f"tick {k}")
             command = self.last_command
         if command is None:
             return
         self.last_command = command
         fill_joint_state(self.msg, k * self.tick_ns, ROTOR_NAMES, velocity=command)
         self.pub_cmd.publish(self.msg)
+
+    def close(self) -> None:
+        self.status.publish()
 
     def on_params(self, names: list[str]) -> None:
         v = self.params.values

@@ -19,11 +19,14 @@ At run time, through the standard parameter services: ``controller``
 ``adaptation_enabled``, and the RBF learning rates. Services: ``~/reset_integrators``,
 ``~/reset_rbf`` (std_srvs/Trigger), ``~/enable_adaptation`` (std_srvs/SetBool).
 
-Bad input: a reference with a non-finite value is replaced by the last valid
-one; odometry with a non-finite value, or (real time) odometry older than
-``odometry_timeout_s``, freezes the loop: it holds its last setpoint and does
-not integrate. Each is logged once and counted; nothing non-finite is
-published.
+Bad input: every message is checked before it is kept (:mod:`rfpid_common.message_checks`:
+finite, unit quaternions, magnitudes inside physical bounds, a reference with its point; stamps
+inside the lockstep window of :class:`~rfpid_common.ros_node_support.TickInbox`: the odometry of
+the next position tick only, the reference up to ``LOCKSTEP_WINDOW_TICKS`` ahead); a refused one is
+dropped, so it can neither be used nor block the valid message of its tick, logged once per kind
+and counted in ``position_loop/status`` (latched JSON). In real time, odometry older than
+``odometry_timeout_s`` freezes the loop: it holds its last setpoint and does not integrate.
+Nothing non-finite is published.
 """
 
 from __future__ import annotations
@@ -44,7 +47,10 @@ from rfpid_common.config_files import default_config_dir
 from rfpid_common.parameter_spec import ConfigError, ParamSpec
 from rfpid_common.ros_interface import (AXES, cdr_tick, fill_joint_state, odometry_estimate, reference_point,
                                         set_stamp, tick_ns)
-from rfpid_common.ros_node_support import RELIABLE, CountedWarning, SpecParameters, StartupError, TickInbox, run_node
+from rfpid_common.message_checks import odometry_problem, reference_problem
+from rfpid_common.ros_node_support import (CONFLICTING, LOCKSTEP_WINDOW_TICKS, RELIABLE, CountedWarning,
+                                           InputRejections, NodeStatus, RawMessage, SpecParameters, StartupError,
+                                           TickInbox, run_node)
 from rfpid_control import gain_schedule, position_loop, se3_control
 from rfpid_control.gain_schedule import GainScheduleConfig, build_schedules, load_rule_bases
 from rfpid_control.position_loop import AttitudeSetpoint, PositionLoopConfig
@@ -94,14 +100,18 @@ class PositionLoopNode(Node):
             self.schedules = build_schedules(schedule, rule_bases, self.loop, v["seed"])
         self.tick_ns = tick_ns(self.timing.attitude_rate_hz)
         self.every = self.timing.ticks_per_position_update
-        self.odom = TickInbox()
-        self.refs = TickInbox()
+        real_time_tick_s = self.timing.tick_s if v["real_time"] else None
+        self.odom = TickInbox(self.every, 0, real_time_tick_s)
+        self.refs = TickInbox(self.every, LOCKSTEP_WINDOW_TICKS, real_time_tick_s)
+        self.answered_odom: bytes | None = None
         self.last_ref = None
         self.last_sp: AttitudeSetpoint | None = None
         self.last_odom_wall = time.monotonic()
         self.stale = False
-        self.bad_ref = CountedWarning(self, "reference with a non-finite value, last valid reference used")
-        self.bad_odom = CountedWarning(self, "odometry with a non-finite value, loop frozen")
+        self.rejected = InputRejections(self)
+        self.status = NodeStatus(self, "position_loop", self.rejected, lambda: {"inbox_high_water": {
+            "odom": self.odom.high_water, "reference": self.refs.high_water}})
+        self.bad_output = CountedWarning(self, "non-finite setpoint computed, last setpoint held")
         self.stale_odom = CountedWarning(self, "odometry stale, loop frozen")
         self.pub_att = self.create_publisher(QuaternionStamped, "attitude_setpoint", RELIABLE)
         self.pub_thrust = self.create_publisher(Vector3Stamped, "thrust_setpoint", RELIABLE)
@@ -122,25 +132,39 @@ class PositionLoopNode(Node):
     # ------------------------------------------------------------ inputs
     def on_odom(self, raw: bytes) -> None:
         k = cdr_tick(raw, self.tick_ns)
-        if k < 0 or k % self.every:
+        if k > 0 and k % self.every:
+            return  # not a position tick: for the attitude loop
+        if k >= 0 and k == self.odom.consumed and self.last_sp is not None:
+            if raw == self.answered_odom:
+                self.publish(k, self.last_sp)  # the plant re-sent a tick: our answer may have been lost
+            else:
+                self.rejected("odom", CONFLICTING, f"tick {k}")
             return
-        msg = deserialize_message(raw, Odometry)
-        self.last_odom_wall = time.monotonic()
-        self.stale = False
-        if k == self.odom.consumed and self.last_sp is not None:
-            self.publish(k, self.last_sp)  # the plant re-sent a tick: our answer may have been lost
-            return
-        if self.params.values["real_time"]:
-            self.odom.items.clear()
-        self.odom.put(k, msg)
-        self.try_compute()
+        if self._put(self.odom, "odom", k, raw, Odometry, odometry_problem):
+            self.last_odom_wall = time.monotonic()
+            self.stale = False
+            self.try_compute()
 
     def on_reference(self, raw: bytes) -> None:
         k = cdr_tick(raw, self.tick_ns)
-        if k < 0 or k % self.every:
-            return
-        self.refs.put(k, deserialize_message(raw, MultiDOFJointTrajectory))
-        self.try_compute()
+        if k > 0 and k % self.every:
+            return  # not a position tick
+        if self._put(self.refs, "reference", k, raw, MultiDOFJointTrajectory, reference_problem):
+            self.try_compute()
+
+    def _put(self, inbox: TickInbox, topic: str, k: int, raw: bytes, msg_type, problem_of) -> bool:
+        """Keep the message for tick k if its stamp is in the inbox's window and it means
+        something (deserialised only then); else count why not (docs/architecture.md, "Timing")."""
+        reason = inbox.refusal(k)
+        if reason is None:
+            received = RawMessage(raw, deserialize_message(raw, msg_type))
+            reason = problem_of(received.msg) or inbox.put(k, received)
+        if reason is not None:
+            self.rejected(topic, reason, f"tick {k}")
+            return False
+        if self.params.values["real_time"] and inbox is self.odom:
+            inbox.newest_only()
+        return True
 
     def try_compute(self) -> None:
         real_time = self.params.values["real_time"]
@@ -157,30 +181,22 @@ class PositionLoopNode(Node):
                 return
             else:
                 ref_tick = k
-            odom_msg = self.odom.take(k)
-            ref_msg = self.refs.take(ref_tick) if ref_tick is not None else None
-            self.compute(k, odom_msg, ref_msg)
+            odom = self.odom.take(k)
+            self.answered_odom = odom.raw
+            ref_msg = self.refs.take(ref_tick).msg if ref_tick is not None else None
+            self.compute(k, odom.msg, ref_msg)
 
     def compute(self, k: int, odom_msg, ref_msg) -> None:
         ref = reference_point(ref_msg) if ref_msg is not None else self.last_ref
-        if ref is not None and not _finite(ref.position_m + ref.velocity_mps + ref.acceleration_mps2 + (ref.yaw_rad,)):
-            self.bad_ref(f"tick {k}")
-            ref = self.last_ref
-        est = odometry_estimate(odom_msg, k * self.timing.tick_s)
-        odom_ok = est.is_finite
-        if not odom_ok:
-            self.bad_odom(f"tick {k}")
-        if ref is None or not odom_ok:
-            sp = self.last_sp  # frozen: hold the last setpoint, integrate nothing
+        if ref is None:
+            return
+        self.last_ref = ref
+        sp = self.loop.update(odometry_estimate(odom_msg, k * self.timing.tick_s), ref)
+        if not _finite(sp.quaternion_wxyz + (sp.thrust_n,)):
+            self.bad_output(f"tick {k}")
+            sp = self.last_sp
             if sp is None:
                 return
-        else:
-            self.last_ref = ref
-            sp = self.loop.update(est, ref)
-            if not _finite(sp.quaternion_wxyz + (sp.thrust_n,)):
-                sp = self.last_sp
-                if sp is None:
-                    return
         self.last_sp = sp
         self.publish(k, sp)
 
@@ -243,6 +259,9 @@ class PositionLoopNode(Node):
         for sched in self.schedules.values():
             sched.apply_config(schedule)
         self.get_logger().info(f"parameters changed: {', '.join(names)}")
+
+    def close(self) -> None:
+        self.status.publish()
 
     def srv_reset_integrators(self, request, response):
         self.loop.reset()

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+from rfpid_common.message_checks import MAX_BODY_RATE_RADPS, MAX_SPEED_MPS
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_params
 from rfpid_sim.quadrotor_plant import QuadrotorPlant
 
@@ -42,6 +43,10 @@ class FlightEnvelope:
         x = plant.x
         if not all(math.isfinite(c) for c in x):
             return f"diverged: non-finite state at t={plant.t_s:.3f} s"
+        speed, rate = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5]), math.sqrt(x[10] * x[10] + x[11] * x[11] + x[12] * x[12])
+        if speed > MAX_SPEED_MPS or rate > MAX_BODY_RATE_RADPS:
+            # Odometry beyond these bounds is refused by every node (rfpid_common.message_checks).
+            return f"diverged: speed {speed:.3g} m/s, body rate {rate:.3g} rad/s at t={plant.t_s:.3f} s"
         qx, qy = x[7], x[8]
         cos_tilt = 1.0 - 2.0 * (qx * qx + qy * qy)
         if cos_tilt < math.cos(self.max_tilt_rad):

@@ -13,9 +13,11 @@ Real time (``real_time: true``): a wall-clock timer steps the plant once per
 tick with the latest valid command, whatever its stamp, and counts deadline
 misses (a step that starts more than one tick late).
 
-Bad commands: a command with a non-finite value or the wrong number of rotors
-is replaced by the last valid one; a command for another tick is ignored;
-each is logged once and counted. Failsafe: if no valid command has arrived
+Bad commands (:mod:`rfpid_common.message_checks`: not four rotors, non-finite, negative or
+beyond the physical bound) and commands stamped for another tick are dropped, logged once per
+kind and counted in ``plant/status`` (``rejected``, ``bad_commands``, ``wrong_tick_commands``,
+``conflicting_commands``): in lockstep the plant waits for a valid command of its tick (and re-sends
+the tick), in real time it keeps the last valid one. Failsafe: if no valid command has arrived
 for ``command_timeout_s`` of wall time (real-time mode), the rotors are set to
 ``failsafe_rotor_fraction`` of the hover speed, a slow descent, until commands
 return.
@@ -26,7 +28,7 @@ true state, measured once per tick (a re-send repeats it).
 
 ``plant/status`` (std_msgs/String, latched) carries a JSON object: ``state``
 (``running``, ``ok`` when ``duration_s`` is reached, ``failed``), ``reason``,
-``tick``, ``t_s``, counts of bad commands and (lockstep) ``resends``, and in
+``tick``, ``t_s``, counts of refused commands and (lockstep) ``resends``, and in
 real-time mode loop-period statistics.
 """
 
@@ -40,13 +42,17 @@ import numpy as np
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rclpy.qos import QoSCompatibility, qos_check_compatible
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 
 from rfpid_common.parameter_spec import ParamSpec
 from rfpid_common.ros_interface import ROTOR_NAMES, fill_joint_state, fill_odometry, set_stamp, tick_ns, tick_of
-from rfpid_common.ros_node_support import LATCHED, RELIABLE, CountedWarning, SpecParameters, run_node
+from rfpid_common.message_checks import rotor_command_problem
+from rfpid_common.ros_node_support import (CONFLICTING, LATCHED, LOCKSTEP_WINDOW_TICKS, OFF_GRID, OUTSIDE_WINDOW,
+                                           PAST_TICK, RELIABLE, CountedWarning, InputRejections, SpecParameters,
+                                           run_node)
 from rfpid_sim import disturbances, flight_envelope, quadrotor_params, sim_timing
 from rfpid_sim.disturbances import Disturbances
 from rfpid_sim.flight_envelope import FlightEnvelope
@@ -63,11 +69,12 @@ NODE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("lockstep_resend_s", 0.5, "lockstep: re-send the current tick if its command has not come after this wall time [s]", lo=0.01, hi=60.0),
     ParamSpec("command_timeout_s", 0.1, "real time: a command older than this triggers the failsafe [s]", lo=0.001, hi=60.0),
     ParamSpec("failsafe_rotor_fraction", 0.95, "failsafe rotor speed as a fraction of the hover speed", lo=0.0, hi=1.0),
-    ParamSpec("start_when_subscribed", 0, "lockstep: publish tick 0 only once this many nodes subscribe to odom and a rotor_command publisher exists (0: at once)", lo=0, hi=1000),
-    ParamSpec("start_when_observed", 0, "lockstep: also wait until imu and rotor_speeds have this many subscribers "
-              "(recorders: so they miss no message of tick 0)", lo=0, hi=1000),
-    ParamSpec("start_when_truth_observed", 0, "lockstep: also wait until ground_truth/odom (published when the "
-              "sensor model is not ideal) has this many subscribers (recorders and the launcher's monitor)", lo=0, hi=1000),
+    ParamSpec("start_after_nodes", "", "publish tick 0 only once these nodes (full names, comma-separated, e.g. "
+              "/attitude_loop,/position_loop) subscribe to odom and one of them publishes rotor_command (empty: at once)"),
+    ParamSpec("start_after_observers", "", "also wait until these nodes subscribe to every other per-tick output "
+              "(imu, rotor_speeds, wind, ground_truth/odom: recorders, so they miss no message of tick 0)"),
+    ParamSpec("start_after_truth_nodes", "", "also wait until these nodes subscribe to ground_truth/odom (published "
+              "when the sensor model is not ideal: the launcher's monitor)"),
     ParamSpec("initial_position_m", (0.0, 0.0, 0.0), "start position in map [m] (the paper starts at the origin)", length=3, lo=-1.0e4, hi=1.0e4),
 )
 SPECS = quadrotor_params.SPECS + sim_timing.SPECS + flight_envelope.SPECS + disturbances.SPECS + NODE_SPECS
@@ -105,8 +112,9 @@ class PlantNode(Node):
         self.last_command = [0.0] * 4
         self.failsafe_command = [v["failsafe_rotor_fraction"] * hover] * 4
         self.last_command_wall = time.monotonic()
-        self.bad_command = CountedWarning(node, "rotor command with a non-finite value or not 4 rotors, last valid command used")
-        self.wrong_tick = CountedWarning(node, "rotor command for another tick ignored")
+        self.rejected = InputRejections(node)
+        self.applied_tick = -1          # the tick whose command was applied last, and that command
+        self.applied_command: list[float] | None = None
         self.failsafe = CountedWarning(node, "no valid rotor command within command_timeout_s: failsafe descent")
 
         self.pub_clock = node.create_publisher(Clock, "/clock", RELIABLE) if v["publish_clock"] else None
@@ -126,7 +134,9 @@ class PlantNode(Node):
         self.resends = 0  # lockstep ticks published again because their command was late
         self._last_step_wall: float | None = None
         self.publish_status()
-        self.started = v["start_when_subscribed"] == 0
+        self.start_after = {key: [n.strip() for n in v[key].split(",") if n.strip()]
+                            for key in ("start_after_nodes", "start_after_observers", "start_after_truth_nodes")}
+        self.started = not any(self.start_after.values())
         if v["real_time"]:
             self.step_timer = node.create_timer(self.tick_s, self.real_time_step)
         else:
@@ -180,34 +190,52 @@ class PlantNode(Node):
             p = np.array(self.periods) * 1e3
             status.update(period_p50_ms=float(np.percentile(p, 50)), period_p99_ms=float(np.percentile(p, 99)),
                           period_max_ms=float(p.max()), deadline_misses=self.deadline_misses, steps=len(p))
-        status.update(bad_commands=self.bad_command.count, wrong_tick_commands=self.wrong_tick.count,
+        refused = self.rejected.counts.get("rotor_command", {})
+        stamp_kinds = (PAST_TICK, OUTSIDE_WINDOW, OFF_GRID)
+        status.update(bad_commands=sum(n for kind, n in refused.items() if kind not in stamp_kinds + (CONFLICTING,)),
+                      wrong_tick_commands=sum(refused.get(kind, 0) for kind in stamp_kinds),
+                      conflicting_commands=refused.get(CONFLICTING, 0), rejected=self.rejected.counts,
                       failsafe_steps=self.failsafe.count, resends=self.resends)
         self.pub_status.publish(String(data=json.dumps(status)))
 
     # ------------------------------------------------------------ stepping
-    def valid(self, msg) -> list[float] | None:
-        values = list(msg.velocity)
-        if len(values) != 4 or not all(math.isfinite(c) for c in values):
-            self.bad_command(f"got {values}")
-            return None
-        return values
+    def command_refusal(self, tick: int, values: list[float]) -> str | None:
+        """Why a well-formed command stamped ``tick`` is not applied now (None: apply it).
+
+        Lockstep: only the command of the current tick k steps the plant; a repeat of the one
+        just applied (the attitude loop answering a re-sent tick) is silently ignored, a
+        different one for that tick conflicts. Real time: the newest command of a tick not
+        after k and not older than the last applied one."""
+        if tick < 0:
+            return OFF_GRID
+        if tick == self.applied_tick and values != self.applied_command:
+            return CONFLICTING
+        if tick > self.k:
+            return OUTSIDE_WINDOW
+        if tick < self.applied_tick or (tick < self.k and not self.params.values["real_time"]
+                                        and tick != self.applied_tick):
+            return PAST_TICK
+        if self.params.values["real_time"] and self.k - tick > LOCKSTEP_WINDOW_TICKS:
+            return PAST_TICK
+        return None
 
     def on_command(self, msg: JointState) -> None:
         if self.state != "running":
             return
-        values = self.valid(msg)
-        if values is not None:
-            self.last_command = values
-            self.last_command_wall = time.monotonic()
-        if self.params.values["real_time"]:
-            return
         tick = tick_of(msg.header.stamp, self.tick_ns)
-        if tick != self.k:
-            if tick < self.k:
-                return  # a duplicate of a tick already applied
-            self.wrong_tick(f"tick {tick} while waiting for {self.k}")
+        problem = rotor_command_problem(msg)
+        values = list(msg.velocity) if problem is None else None
+        reason = problem or self.command_refusal(tick, values)
+        if reason is not None:
+            self.rejected("rotor_command", reason, f"tick {tick} while at {self.k}")
             return
-        self.step(self.last_command)
+        if tick == self.applied_tick and not self.params.values["real_time"]:
+            return  # a repeat of the command already applied
+        self.last_command = values
+        self.last_command_wall = time.monotonic()
+        self.applied_tick, self.applied_command = tick, values
+        if not self.params.values["real_time"]:
+            self.step(self.last_command)
 
     def step(self, command: list[float]) -> None:
         self.plant.advance(command, self.tick_s)
@@ -229,13 +257,20 @@ class PlantNode(Node):
             self.get_logger().error(f"flight stopped: {reason}")
 
     def graph_connected(self) -> bool:
-        """Are ``start_when_subscribed`` odometry subscribers, ``start_when_observed`` subscribers of
-        the other per-tick outputs and a rotor_command publisher there?"""
-        v = self.params.values
-        return (self.pub_odom.get_subscription_count() >= v["start_when_subscribed"]
-                and min(p.get_subscription_count() for p in self.observed_publishers()) >= v["start_when_observed"]
-                and (self.pub_truth is None or self.pub_truth.get_subscription_count() >= v["start_when_truth_observed"])
-                and self.count_publishers("rotor_command") >= 1)
+        """Do the named nodes subscribe (``start_after_*``), is every compatible subscriber the
+        graph knows of matched, and does one of the named nodes publish rotor_command?
+
+        By name, not by count: an extra subscriber (``ros2 topic echo odom``) neither opens the
+        gate early nor keeps it shut."""
+        nodes, observers, truth = (self.start_after[k] for k in
+                                   ("start_after_nodes", "start_after_observers", "start_after_truth_nodes"))
+        gates = [(self.pub_odom, nodes + observers)] + [(p, observers) for p in self.observed_publishers()]
+        if self.pub_truth is not None:
+            gates.append((self.pub_truth, observers + truth))
+        if not all(_subscribed_by(self, pub, names) for pub, names in gates):
+            return False
+        command_publishers = {_full_name(i) for i in self.get_publishers_info_by_topic(self.resolve_topic_name("rotor_command"))}
+        return not nodes or bool(command_publishers & set(nodes))
 
     def observed_publishers(self) -> list:
         """The per-tick outputs other than odometry (a recorder must hear each from tick 0)."""
@@ -282,6 +317,21 @@ class PlantNode(Node):
     def close(self) -> None:
         if self.state == "running":
             self.publish_status()
+
+
+def _full_name(info) -> str:
+    return f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+
+
+def _subscribed_by(node: Node, pub, names: list[str]) -> bool:
+    """Every node of ``names`` has a subscription on ``pub``'s topic, and the publisher has
+    matched every subscription of the graph whose QoS can match it."""
+    infos = node.get_subscriptions_info_by_topic(pub.topic_name)
+    if not set(names) <= {_full_name(i) for i in infos}:
+        return False
+    compatible = sum(1 for i in infos
+                     if qos_check_compatible(pub.qos_profile, i.qos_profile)[0] != QoSCompatibility.ERROR)
+    return pub.get_subscription_count() >= compatible
 
 
 def main(args=None) -> int:

@@ -7,7 +7,9 @@ Thin adapter over :func:`rfpid_trajectory.routes.make_route`.
   not depend on the vehicle, so the node streams it ahead: on odometry of
   tick k it makes sure ticks up to k + ``lookahead_ticks`` are out. A repeated
   odometry stamp (the plant re-sending a tick nobody answered) makes it
-  re-send its window, for subscribers that joined late.
+  re-send its window, for subscribers that joined late. Odometry stamped off the tick grid,
+  more than ``lookahead_ticks`` back or beyond the next tick (real time: beyond the ticks the
+  wall clock allows) is dropped and counted in ``trajectory/status`` (latched JSON).
 - ``route`` (nav_msgs/Path) and, for the urban case, ``obstacles``
   (visualization_msgs/MarkerArray), once, latched (transient local).
 """
@@ -15,6 +17,7 @@ Thin adapter over :func:`rfpid_trajectory.routes.make_route`.
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 
 from geometry_msgs.msg import PoseStamped, Transform, Twist
@@ -26,7 +29,9 @@ from visualization_msgs.msg import Marker, MarkerArray
 from rfpid_common.config_files import default_config_dir
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, select
 from rfpid_common.ros_interface import cdr_tick, fill_reference, tick_ns
-from rfpid_common.ros_node_support import LATCHED, RELIABLE, SpecParameters, StartupError, run_node
+from rfpid_common.ros_node_support import (LATCHED, LOCKSTEP_WINDOW_TICKS, OFF_GRID, OUTSIDE_WINDOW, PAST_TICK,
+                                           RELIABLE, InputRejections, NodeStatus, SpecParameters, StartupError,
+                                           run_node)
 from rfpid_sim import quadrotor_params, sim_timing
 from rfpid_sim.sim_timing import SimTiming
 from rfpid_trajectory import routes
@@ -34,7 +39,9 @@ from rfpid_trajectory import routes
 NODE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("case", "figure8", "route: figure8 (eq. 28), saddle (eq. 29), urban, or a training route (train_*)", choices=routes.CASES),
     ParamSpec("config_dir", "", "folder that relative file parameters (urban.obstacles_file) are taken from; empty: the installed config (ament index)"),
-    ParamSpec("lookahead_ticks", 25, "how many ticks of reference are streamed ahead of the odometry", lo=1, hi=100000),
+    ParamSpec("lookahead_ticks", 25, "how many ticks of reference are streamed ahead of the odometry "
+              "(at most the position loop's window, LOCKSTEP_WINDOW_TICKS)", lo=1, hi=LOCKSTEP_WINDOW_TICKS),
+    ParamSpec("real_time", False, "the graph runs in real time: odometry may skip ticks the wall clock allows"),
     ParamSpec("path_points", 2000, "samples of the route in the latched nav_msgs/Path", lo=2, hi=1000000),
 )
 SPECS = quadrotor_params.SPECS + sim_timing.SPECS + routes.SPECS + NODE_SPECS
@@ -58,6 +65,10 @@ class TrajectoryNode(Node):
         self.pub_obstacles = self.create_publisher(MarkerArray, "obstacles", LATCHED)
         self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE, raw=True)  # only its stamp is read
         self.last_odom_tick = -1
+        self.last_odom_wall = time.monotonic()
+        self.real_time_tick_s = self.timing.tick_s if v["real_time"] else None
+        self.rejected = InputRejections(self)
+        self.status = NodeStatus(self, "trajectory", self.rejected, dict)
         self.publish_route(v["path_points"])
 
     def reference_msg(self, k: int) -> MultiDOFJointTrajectory:
@@ -66,10 +77,27 @@ class TrajectoryNode(Node):
                        MultiDOFJointTrajectoryPoint, Transform, Twist)
         return msg
 
+    def odometry_refusal(self, k: int) -> str | None:
+        """Odometry drives the stream only from the tick after the last one seen (a re-send may
+        repeat up to ``lookahead_ticks`` back); real time allows the ticks the wall clock says
+        have passed. Anything else would make the node publish ticks nobody asked for."""
+        if k < 0:
+            return OFF_GRID
+        if k < self.last_odom_tick - self.lookahead:
+            return PAST_TICK
+        ahead = 1
+        if self.real_time_tick_s is not None:
+            ahead += int((time.monotonic() - self.last_odom_wall) / self.real_time_tick_s) + 1
+        return OUTSIDE_WINDOW if k > self.last_odom_tick + ahead else None
+
     def on_odom(self, raw: bytes) -> None:
         k = cdr_tick(raw, self.tick_ns)
-        if k < 0:
+        reason = self.odometry_refusal(k)
+        if reason is not None:
+            self.rejected("odom", reason, f"tick {k}")
             return
+        if k > self.last_odom_tick:
+            self.last_odom_wall = time.monotonic()
         start = self.sent_until + 1
         if k <= self.last_odom_tick:  # a re-sent tick: someone may have missed our window
             start = k
@@ -77,6 +105,9 @@ class TrajectoryNode(Node):
         for j in range(start, k + self.lookahead + 1):
             self.pub_ref.publish(self.reference_msg(j))
         self.sent_until = max(self.sent_until, k + self.lookahead)
+
+    def close(self) -> None:
+        self.status.publish()
 
     def publish_route(self, n: int) -> None:
         path = PathMsg()
