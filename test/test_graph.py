@@ -171,7 +171,23 @@ def make_odom(k: int, est: StateEstimate = HOVER_EST) -> Odometry:
     return msg
 
 
-def test_position_loop_alone_answers_odometry_and_reference_and_holds_on_nan(tmp_path):
+def _latest_status(probe, topic: str) -> dict:
+    """Subscribe to a node's latched status topic; returns the dict that fills with its last JSON."""
+    import json
+
+    from std_msgs.msg import String
+
+    from rfpid_common.ros_node_support import LATCHED
+
+    status = {}
+    probe.node.create_subscription(String, topic, lambda m: (status.clear(), status.update(json.loads(m.data))),
+                                   LATCHED)
+    return status
+
+
+def test_position_loop_alone_answers_only_meaningful_inputs_of_its_tick(tmp_path):
+    """Finding 2 (issue #12): a far-future stamp, an empty trajectory and a NaN reference are
+    refused and counted; none blocks or replaces the valid message of its tick."""
     with nodes(tmp_path, ("position_loop", {"config_dir": str(CONFIG_DIR)})) as (group, probe):
         got = {}
         sub_att = probe.node.create_subscription(
@@ -180,82 +196,126 @@ def test_position_loop_alone_answers_odometry_and_reference_and_holds_on_nan(tmp
         sub_thrust = probe.node.create_subscription(
             Vector3Stamped, "/thrust_setpoint",
             lambda m: got.setdefault("thrust", {}).__setitem__(stamp_ns(m.header.stamp), m.vector.z), RELIABLE)
+        status = _latest_status(probe, "/position_loop/status")
         pub_odom = probe.node.create_publisher(Odometry, "/odom", RELIABLE)
         pub_ref = probe.node.create_publisher(MultiDOFJointTrajectory, "/reference", RELIABLE)
         probe.spin_until_matched((pub_odom, pub_ref), (sub_att, sub_thrust), 30.0, "position loop matched")
+        far = make_odom(0)
+        far.header.stamp.sec = 2147483647            # the probe's stamp: 68 years ahead
+        pub_odom.publish(far)
+        pub_ref.publish(MultiDOFJointTrajectory())   # no points (killed the node before)
         pub_ref.publish(make_ref(0, (1.0, 0.0, 2.0)))   # 1 m ahead in x, 1 m up
         pub_odom.publish(make_odom(0))
         probe.spin_until(lambda: 0 in got.get("thrust", {}), 10.0, "setpoint of tick 0")
         assert got["thrust"][0] > 1.4 * 9.81            # climbs
         q = got["att"][0].quaternion
         assert q.y > 0.0                                # pitches nose down (ENU/FLU) to go +x
-        # A NaN reference at the next position tick: the last valid one is used, nothing NaN comes out.
+        # A NaN reference at the next position tick is refused; the tick waits for a valid one.
         pub_ref.publish(make_ref(5, (math.nan, 0.0, 2.0)))
         pub_odom.publish(make_odom(5))
+        probe.spin_until(lambda: status.get("rejected", {}).get("reference", {}).get("non-finite value"), 10.0,
+                         "the NaN reference counted")
+        assert 5 * TICK_NS not in got.get("thrust", {})
+        pub_ref.publish(make_ref(5, (-1.0, 0.0, 2.0)))
         probe.spin_until(lambda: 5 * TICK_NS in got.get("thrust", {}), 10.0, "setpoint of tick 5")
-        q5 = got["att"][5 * TICK_NS].quaternion
-        assert all(math.isfinite(c) for c in (q5.w, q5.x, q5.y, q5.z, got["thrust"][5 * TICK_NS]))
-        assert q5.y > 0.0
+        assert got["att"][5 * TICK_NS].quaternion.y < 0.0   # the valid reference (behind) was used
+        probe.spin_until(lambda: status.get("rejected", {}).get("odom"), 10.0, "status")
+        assert status["rejected"] == {"odom": {"stamp outside the lockstep window": 1},
+                                      "reference": {"empty or malformed message": 1, "non-finite value": 1}}
+        assert status["inbox_high_water"]["odom"] == 1
 
 
-def test_attitude_loop_alone_answers_and_a_nan_setpoint_never_reaches_the_rotors(tmp_path):
+def test_attitude_loop_alone_answers_and_a_bad_setpoint_never_reaches_the_rotors(tmp_path):
     with nodes(tmp_path, ("attitude_loop", None)) as (group, probe):
         cmds = {}
         sub_cmd = probe.node.create_subscription(
             JointState, "/rotor_command", lambda m: cmds.__setitem__(stamp_ns(m.header.stamp), list(m.velocity)),
             RELIABLE)
+        status = _latest_status(probe, "/attitude_loop/status")
         pub_odom = probe.node.create_publisher(Odometry, "/odom", RELIABLE)
         pub_att = probe.node.create_publisher(QuaternionStamped, "/attitude_setpoint", RELIABLE)
         pub_thrust = probe.node.create_publisher(Vector3Stamped, "/thrust_setpoint", RELIABLE)
         probe.spin_until_matched((pub_odom, pub_att, pub_thrust), (sub_cmd,), 30.0, "attitude loop matched")
 
-        def setpoint(k, roll, thrust):
+        def setpoint(k, quaternion, thrust):
             a, t = QuaternionStamped(), Vector3Stamped()
             set_stamp(a.header.stamp, k * TICK_NS)
             set_stamp(t.header.stamp, k * TICK_NS)
-            a.quaternion.w, a.quaternion.x, a.quaternion.y, a.quaternion.z = euler_to_quaternion(roll, 0.0, 0.0)
+            a.quaternion.w, a.quaternion.x, a.quaternion.y, a.quaternion.z = quaternion
             t.vector.z = thrust
             pub_att.publish(a)
             pub_thrust.publish(t)
 
-        setpoint(0, 0.2, 14.0)
-        for k in range(5):
-            pub_odom.publish(make_odom(k))
-        probe.spin_until(lambda: 4 * TICK_NS in cmds, 10.0, "commands of ticks 0-4")
+        def fly(ticks):  # as the plant does: odometry k+1 only once command k is out
+            for k in ticks:
+                pub_odom.publish(make_odom(k))
+                probe.spin_until(lambda: k * TICK_NS in cmds, 10.0, f"command of tick {k}")
+
+        setpoint(0, euler_to_quaternion(0.2, 0.0, 0.0), 14.0)
+        pub_odom.publish(make_odom(1))                    # not the tick being computed: refused
+        fly(range(5))
         w = cmds[0]
         assert all(0.0 < c < 1006.6 for c in w) and (w[0] + w[3]) > (w[1] + w[2])  # rolls right: left rotors faster
-        setpoint(5, math.nan, 14.0)
-        for k in range(5, 10):
-            pub_odom.publish(make_odom(k))
-        probe.spin_until(lambda: 9 * TICK_NS in cmds, 10.0, "commands of ticks 5-9")
+        setpoint(5, (math.nan, 0.0, 0.0, 0.0), 14.0)      # refused: non-finite
+        setpoint(5, (0.0, 0.0, 0.0, 0.0), 14.0)           # refused: zero-norm quaternion
+        pub_odom.publish(make_odom(5))
+        probe.spin_until(lambda: status.get("rejected", {}).get("attitude_setpoint", {}).get("not a unit quaternion"),
+                         10.0, "the zero quaternion counted")
+        assert 5 * TICK_NS not in cmds                     # tick 5 waits for a valid setpoint of tick 5
+        setpoint(5, euler_to_quaternion(0.2, 0.0, 0.0), 14.0)
+        probe.spin_until(lambda: 5 * TICK_NS in cmds, 10.0, "command of tick 5")
+        fly(range(6, 10))
         assert all(math.isfinite(c) for v in cmds.values() for c in v)
         assert (cmds[9 * TICK_NS][0] + cmds[9 * TICK_NS][3]) > (cmds[9 * TICK_NS][1] + cmds[9 * TICK_NS][2])
+        probe.spin_until(lambda: "odom" in status.get("rejected", {}), 10.0, "status")
+        assert status["rejected"] == {"attitude_setpoint": {"non-finite value": 1, "not a unit quaternion": 1},
+                                      "odom": {"stamp outside the lockstep window": 1}}
 
 
-def test_plant_alone_steps_only_on_the_command_of_its_tick(tmp_path):
+def test_plant_alone_steps_only_on_a_valid_command_of_its_tick_and_counts_every_other(tmp_path):
+    """Finding 5 (issue #12): past, negative, off-tick and future stamps are all counted."""
     with nodes(tmp_path, ("plant", None)) as (group, probe):
         odom = {}
         probe.node.create_subscription(Odometry, "/odom", lambda m: odom.__setitem__(stamp_ns(m.header.stamp), m), RELIABLE)
+        status = _latest_status(probe, "/plant/status")
         pub = probe.node.create_publisher(JointState, "/rotor_command", RELIABLE)
         probe.spin_until(lambda: 0 in odom and pub.get_subscription_count(), 30.0, "tick 0")
 
-        def command(k, speeds):
+        def command(k, speeds, stamp_ns_=None):
             msg = JointState()
-            set_stamp(msg.header.stamp, k * TICK_NS)
+            set_stamp(msg.header.stamp, k * TICK_NS if stamp_ns_ is None else stamp_ns_)
             msg.name, msg.velocity = ["rotor_1", "rotor_2", "rotor_3", "rotor_4"], speeds
             pub.publish(msg)
 
-        command(3, [700.0] * 4)                      # wrong tick: ignored
-        command(0, [math.nan, 700.0, 700.0, 700.0])  # NaN: last valid command (rotors stopped) used
+        command(3, [700.0] * 4)                      # a later tick: refused
+        command(0, [math.nan, 700.0, 700.0, 700.0])  # NaN: refused, the plant does not step
+        command(0, [700.0, 700.0, 700.0, -1.0])      # a negative rotor speed: refused
+        command(0, [1e308] * 4)                      # beyond the physical bound: refused
+        command(0, [0.0] * 4)                        # valid: steps
         probe.spin_until(lambda: TICK_NS in odom, 10.0, "tick 1")
         assert odom[TICK_NS].pose.pose.position.z == 0.0
-        assert 2 * TICK_NS not in odom
+        command(0, [0.0] * 4)                        # a repeat of the applied command: ignored, not counted
+        command(0, [5.0] * 4)                        # a different command for the applied tick: conflicting
+        command(0, [900.0] * 4, stamp_ns_=TICK_NS + 1)   # off the tick grid
+        set_negative = JointState(name=["rotor_1", "rotor_2", "rotor_3", "rotor_4"], velocity=[900.0] * 4)
+        set_negative.header.stamp.sec = -1           # negative stamp
+        pub.publish(set_negative)
         command(1, [900.0] * 4)
         probe.spin_until(lambda: 2 * TICK_NS in odom, 10.0, "tick 2")
+        command(0, [900.0] * 4)                      # a past tick
         for k in range(2, 60):
             command(k, [900.0] * 4)
         probe.spin_until(lambda: 60 * TICK_NS in odom, 10.0, "tick 60")
         assert odom[60 * TICK_NS].pose.pose.position.z > 0.0   # full thrust: lifts off
+        probe.spin_until(lambda: status.get("tick", 0) >= 0 and status.get("wrong_tick_commands") == 4, 10.0,
+                         "the plant's counts")
+    assert status["bad_commands"] == 3
+    assert status["wrong_tick_commands"] == 4        # later, off-grid, negative, past
+    assert status["conflicting_commands"] == 1
+    assert status["rejected"]["rotor_command"] == {
+        "stamp outside the lockstep window": 1, "non-finite value": 1, "value beyond its physical bound": 2,
+        "two different messages for one tick": 1, "stamp not on a tick (or negative)": 2,
+        "stamp of a tick already computed": 1}
 
 
 def test_trajectory_node_streams_the_reference_and_latches_the_route(tmp_path):

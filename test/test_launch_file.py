@@ -109,7 +109,13 @@ def test_launch_file_nodes_equal_what_rfpid_launch_starts(monkeypatch, tmp_path,
     for node in launched:
         assert node["namespace"] is None
         (file,) = node["parameters"]
-        assert params(file) == params(logs / f"{node['name']}.params.yaml"), node["name"]
+        flown_by_launch = params(logs / f"{node['name']}.params.yaml")
+        if node["name"] == "plant":  # rfpid launch's plant also waits for the launcher's monitor; ros2 launch has none
+            gate = flown_by_launch["/plant"]["ros__parameters"]
+            assert gate["start_after_nodes"] == "/trajectory,/position_loop,/attitude_loop,/rfpid_launch"
+            gate["start_after_nodes"] = "/trajectory,/position_loop,/attitude_loop"
+            assert gate["start_after_observers"] == "/recorder"
+        assert params(file) == flown_by_launch, node["name"]
     (plant,) = [n for n in launched if n["name"] == "plant"]
     flown = params(plant["parameters"][0])["/plant"]["ros__parameters"]
     assert flown["wind"]["steady_mps"] == [5.0, 0.0, 0.0]      # the scenario reaches the plant node

@@ -181,7 +181,13 @@ class PlantNode(Node):
         self.pub_rotors.publish(rotors)
         self._sent_wall = time.monotonic()
 
+    def publish_status_if_refused(self) -> None:
+        if self.rejected.changed and time.monotonic() - self._status_wall >= 0.5:
+            self.publish_status()
+
     def publish_status(self) -> None:
+        self.rejected.changed = False
+        self._status_wall = time.monotonic()
         status = {"state": self.state, "reason": self.reason, "tick": self.k, "t_s": self.k * self.tick_s}
         if self._start_wall is not None:
             wall = time.monotonic() - self._start_wall
@@ -277,9 +283,11 @@ class PlantNode(Node):
         return [p for p in (self.pub_imu, self.pub_rotors, self.pub_wind, self.pub_truth) if p is not None]
 
     def resend(self) -> None:
-        """Lockstep timer: start once the graph is connected; re-send a tick nobody answered."""
+        """Lockstep timer: start once the graph is connected; re-send a tick nobody answered;
+        publish the status when a command was refused (at most every 0.5 s)."""
         if self.state != "running":
             return
+        self.publish_status_if_refused()
         if not self.started:
             if self.graph_connected():
                 self.started = True
@@ -292,6 +300,7 @@ class PlantNode(Node):
     def real_time_step(self) -> None:
         if self.state != "running":
             return
+        self.publish_status_if_refused()
         if not self.started:
             if not self.graph_connected():
                 return
