@@ -7,9 +7,9 @@ model makes ``odom`` differ from the truth), ``reference`` k, the setpoint of th
 tick ≤ k and ``rotor_command`` k — the very samples
 :class:`rfpid_experiments.headless_run.ClosedLoop` logs.
 
-It hears every publisher in the domain, so it guards what it keeps: a stamp off the tick grid or
-more than ``LOCKSTEP_WINDOW_TICKS`` beyond the odometry received so far (contiguously from tick 0)
-is dropped and counted; a second, different message for a tick is kept aside, and once the flight
+It hears every publisher in the domain, so it guards what it keeps: a stamp off the tick grid,
+more than ``LOCKSTEP_WINDOW_TICKS`` beyond the odometry received so far (contiguously from tick 0),
+or a setpoint off a position tick is dropped and counted; a second, different message for a tick is kept aside, and once the flight
 is over the messages of such a tick are checked for meaning (:mod:`rfpid_common.message_checks`,
 what the nodes check): one meaningful message is the tick's, two are cross-talk — another
 publisher in the domain said something else for the same tick — and fail the flight
@@ -45,6 +45,7 @@ ALTERNATIVES_PER_TICK = 4
 MAX_ALTERNATIVES = 10_000
 PLANT_STATES = ("running", "ok", "failed")
 STATUS_NODES = ("position_loop", "attitude_loop", "trajectory")
+SETPOINTS = ("attitude_setpoint", "thrust_setpoint")   # published on position ticks only
 
 
 class CrossTalk(Exception):
@@ -97,7 +98,7 @@ class FlightMonitor:
     def _keep(self, name: str, raw: bytes) -> None:
         store = self.raw[name]
         k = cdr_tick(raw, self.tick_ns)
-        if k < 0 or k > self.latest_tick + LOCKSTEP_WINDOW_TICKS:
+        if k < 0 or k > self.latest_tick + LOCKSTEP_WINDOW_TICKS or (name in SETPOINTS and k % self.every):
             self.dropped += 1
             return
         held = store.get(k)
@@ -137,7 +138,13 @@ class FlightMonitor:
         return out
 
     def conflict(self) -> str | None:
-        """A node of the graph got two different meaningful messages for one tick: cross-talk."""
+        """Cross-talk: a node of the graph got two different meaningful messages for one tick, or
+        a node other than the vehicle's plant publishes its status (which ends the flight)."""
+        status_topic = f"{self.ns}/plant/status"
+        for info in self.node.get_publishers_info_by_topic(status_topic):
+            full = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+            if full != f"{self.ns}/plant" and info.node_name != "_NODE_NAME_UNKNOWN_":
+                return f"cross-talk: node {full} publishes {status_topic}"
         for name, per_topic in self.rejected_inputs().items():
             for topic, kinds in per_topic.items():
                 if kinds.get(CONFLICTING):

@@ -18,10 +18,14 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import re
 import signal
 import sys
+import tempfile
 import time
 from collections import OrderedDict
+from pathlib import Path
 from typing import Any, Callable, Iterable
 
 import rclpy
@@ -31,7 +35,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from rfpid_common.parameter_spec import ConfigError, ParamSpec
+from rfpid_common.config_files import ConfigFileError, read_yaml
+from rfpid_common.parameter_spec import ConfigError, ParamSpec, flatten
 
 # Every per-tick stream is reliable and keeps STREAM_HISTORY_DEPTH samples on the publisher side.
 # A sample whose first delivery fails (a reader's shared-memory port or socket buffer full while
@@ -50,7 +55,16 @@ LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=Relia
 
 
 class StartupError(Exception):
-    """A node cannot start: one line naming the parameter and the reason."""
+    """A node cannot start: one line naming the parameter and the reason.
+
+    ``key``: the parameter to blame, whose parameters file (or ``-p`` rule) :func:`run_node`
+    names in front of the line; ``source``: the file to blame, when it is known already (an
+    obstacles file that no route passes through).
+    """
+
+    def __init__(self, message: str, *, key: str | None = None, source: Any = None):
+        super().__init__(message)
+        self.key, self.source = key, source
 
 
 def _descriptor(spec: ParamSpec, read_only: bool) -> ParameterDescriptor:
@@ -96,21 +110,24 @@ class SpecParameters:
         overrides = set(node._parameter_overrides)  # noqa: SLF001 - the values the params files gave this node
         unknown = sorted(overrides - set(self.specs) - {"use_sim_time"})
         if unknown:
-            raise StartupError(f"{node.get_name()}: {unknown[0]}: unknown parameter")
+            raise StartupError(f"{node.get_name()}: {unknown[0]}: unknown parameter", key=unknown[0])
         for name, spec in self.specs.items():
             try:
                 value = node.declare_parameter(name, _ros_default(spec), _descriptor(spec, name in self.read_only)).value
             except rclpy.exceptions.InvalidParameterTypeException as err:
-                raise StartupError(f"{node.get_name()}: {name}: wrong type ({err})".splitlines()[0]) from None
+                raise StartupError(f"{node.get_name()}: {name}: wrong type ({err})".splitlines()[0], key=name) from None
             except rclpy.exceptions.InvalidParameterValueException as err:
                 reason = str(err).split("Reason: ", 1)[-1].rsplit(":", 1)[0]
-                raise StartupError(f"{node.get_name()}: {name}: {reason}") from None
-            self.values[name] = spec.check(list(value) if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else value)
+                raise StartupError(f"{node.get_name()}: {name}: {reason}", key=name) from None
+            try:
+                self.values[name] = spec.check(list(value) if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else value)
+            except ConfigError as err:  # what ROS does not check: list lengths, string choices
+                raise StartupError(f"{node.get_name()}: {err}", key=err.key) from None
         if validate is not None:
             try:
                 validate(dict(self.values))
             except ConfigError as err:
-                raise StartupError(f"{node.get_name()}: {err}") from None
+                raise StartupError(f"{node.get_name()}: {err}", key=err.key) from None
         self._starting = False
         node.add_post_set_parameters_callback(self._after)
 
@@ -263,11 +280,11 @@ class InputRejections:
 class NodeStatus:
     """``<name>/status`` (std_msgs/String, latched): JSON of the node's refused inputs
     (``rejected``: ``{topic: {kind: n}}``) and whatever ``extra()`` adds (inbox high-water
-    marks), published at start, whenever a refusal was counted (at most every ``period_s`` of
-    wall time) and by :meth:`publish` at the end."""
+    marks), published at start, within ``period_s`` of wall time after a refusal was counted
+    (so the launcher has the counts when the flight ends) and by :meth:`publish` at the end."""
 
     def __init__(self, node: Node, name: str, rejections: InputRejections, extra: Callable[[], dict],
-                 period_s: float = 0.5):
+                 period_s: float = 0.05):
         from std_msgs.msg import String
 
         self._string = String
@@ -339,20 +356,34 @@ def spin(node: Node, stop: StopFlag) -> None:
 
 
 def run_node(factory: Callable[[list[str] | None], Node], args: list[str] | None = None) -> int:
-    """``main()`` of a node: init, build (a StartupError is one line and exit 2), spin, clean shutdown.
+    """``main()`` of a node: init, build, spin, clean shutdown.
+
+    A node that cannot start exits 2 with one line on stderr and no traceback: a parameters file
+    (``--ros-args --params-file F``) that is missing, unreadable, not UTF-8, malformed, empty or
+    not shaped as a parameters file is refused before rcl reads it; a refused value (StartupError,
+    or a ConfigError of a config built in the node's constructor) ends with the file (or ``-p``
+    rule) that set its key (:func:`blame`).
 
     SIGINT and SIGTERM end the spin (rclpy's own handlers are off: they would shut the context
     down first), then the node's ``close()`` runs while the context is still up (the plant
     publishes its last status there), and the node exits 0 without a traceback.
     """
     stop = StopFlag().install()  # before init: a signal during start-up still ends cleanly
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
+    argv = list(sys.argv if args is None else args)
     try:
-        node = factory(args)
-        spin(node, stop)
+        for path in ros_arguments(argv)[0]:
+            parameter_sections(path)
+        _init_rclpy(args)
     except StartupError as err:
         print(f"error: {err}", file=sys.stderr)
+        stop.restore()
+        return 2
+    node, built = None, []
+    try:
+        node = _construct(factory, args, built)
+        spin(node, stop)
+    except (StartupError, ConfigError) as err:
+        print(f"error: {blame(err, built[0] if built else None, argv)}", file=sys.stderr)
         return 2
     except ExternalShutdownException:
         pass
@@ -362,6 +393,152 @@ def run_node(factory: Callable[[list[str] | None], Node], args: list[str] | None
             if close is not None and rclpy.ok():
                 close()
             node.destroy_node()
+        elif built:  # refused while being built: free what its constructor made
+            try:
+                built[0].destroy_node()
+            except Exception:  # noqa: BLE001 - Node.__init__ itself failed: nothing to free
+                pass
         rclpy.try_shutdown()
         stop.restore()
     return 0
+
+
+def _construct(factory: Callable[[list[str] | None], Node], args: list[str] | None, built: list) -> Node:
+    """``factory(args)``; a Node class is built in two steps so that ``built[0]`` holds the node
+    even when its constructor raises (a refusal then names the node and its parameters file)."""
+    if not isinstance(factory, type):
+        return factory(args)
+    node = factory.__new__(factory)
+    built.append(node)
+    node.__init__(args)
+    return node
+
+
+def _init_rclpy(args: list[str] | None) -> None:
+    """``rclpy.init``; a command line rcl refuses becomes a StartupError with rcl's reason. rcl's
+    own console lines about it are dropped (the refusal is one line); on success whatever rcl
+    wrote is passed on to stderr."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    failed = None
+    with tempfile.TemporaryFile() as captured:
+        os.dup2(captured.fileno(), 2)
+        try:
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        except RuntimeError as err:  # rclpy's RCLError
+            failed = err
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        if failed is None:
+            captured.seek(0)
+            os.write(2, captured.read())
+            return
+    text = " ".join(str(failed).split())
+    found = re.search(r"Couldn't parse params file: '--params-file (.*?)'\. Error: (.*?)(?:, at /.*)?$", text)
+    if found:
+        raise StartupError(f"{found[1]}: not a parameters file rcl can read: {found[2]}")
+    raise StartupError(f"--ros-args: {re.sub(r', at /.*$', '', text)}")
+
+
+def ros_arguments(argv: list[str]) -> tuple[list[str], list[tuple[str, str]]]:
+    """The ``--params-file`` paths and the ``-p``/``--param`` rules (``(name, rule)``) of the
+    ``--ros-args`` sections of ``argv`` (each ends at ``--`` or at the end), in order."""
+    files, rules = [], []
+    inside, i = False, 0
+    while i < len(argv):
+        token = argv[i]
+        if token == "--ros-args":
+            inside = True
+        elif token == "--":
+            inside = False
+        elif inside and token == "--params-file" and i + 1 < len(argv):
+            files.append(argv[i + 1])
+            i += 1
+        elif inside and token in ("-p", "--param") and i + 1 < len(argv):
+            rules.append((argv[i + 1].split(":=", 1)[0], argv[i + 1]))
+            i += 1
+        i += 1
+    return files, rules
+
+
+def parameter_sections(path: str) -> list[tuple[str, dict]]:
+    """``(node name or pattern, parameters)`` of a ROS 2 parameters file, the way rcl reads it:
+    node names (``/**`` and other wildcards allowed) map to ``ros__parameters`` or to further
+    namespace levels. A file that is missing, unreadable, not UTF-8, malformed, empty or not so
+    shaped is a StartupError naming it (rcl would refuse it with a traceback, or read it as
+    nothing)."""
+    try:
+        data = read_yaml(Path(path))
+    except ConfigFileError as err:
+        raise StartupError(str(err)) from None
+    if not isinstance(data, dict):
+        raise StartupError(f"{path}: expected a mapping of node names to ros__parameters")
+    sections: list[tuple[str, dict]] = []
+
+    def walk(mapping: dict, prefix: str) -> None:
+        for key, value in mapping.items():
+            if key == "ros__parameters" and prefix:
+                if not isinstance(value, dict):
+                    raise StartupError(f"{path}: {prefix}: ros__parameters must hold a mapping of parameters")
+                sections.append((prefix, value))
+            elif isinstance(value, dict):
+                walk(value, f"{prefix}/{key}" if prefix else str(key))
+            else:
+                raise StartupError(f"{path}: {prefix + '/' if prefix else ''}{key}: expected ros__parameters "
+                                   f"(or a namespace) holding a mapping, not {value!r:.40}")
+
+    walk(data, "")
+    return sections
+
+
+def _matches(pattern: str, node_name: str) -> bool:
+    """Does a node-name pattern of a parameters file (``*`` one level, ``**`` any) name the node?"""
+    regex = re.escape(pattern.strip("/")).replace(r"\*\*", ".*").replace(r"\*", "[^/]*")
+    return re.fullmatch(regex, node_name.strip("/")) is not None
+
+
+def blame(err: Exception, node: Node | None, argv: list[str]) -> str:
+    """The line of a refusal: ``err`` (prefixed with the node's name for a bare ConfigError),
+    followed by the file it blames, ``(in FILE)``: its ``source``, else the parameters file (or
+    ``(from -p RULE)``) whose value of its ``key`` the node got. As rcl resolves them: the last
+    node-specific entry wins, then the last wildcard one (``/**``, ``-p``)."""
+    name = None
+    if node is not None:
+        try:
+            name = node.get_fully_qualified_name()
+        except Exception:  # noqa: BLE001 - Node.__init__ itself failed
+            name = None
+    text = str(err)
+    if isinstance(err, ConfigError) and name is not None:
+        text = f"{name.rsplit('/', 1)[-1]}: {text}"
+    source, key = getattr(err, "source", None), getattr(err, "key", None)
+    if source is not None:
+        return f"{text} (in {source})"
+    if key and name is not None:
+        setter = _setter(key.split("[")[0], name, argv)
+        if setter is not None:
+            return f"{text} ({'from' if setter.startswith('-p ') else 'in'} {setter})"
+    return text
+
+
+def _setter(key: str, node_name: str, argv: list[str]) -> str | None:
+    """The parameters file (or ``-p`` rule) of ``argv`` whose value of ``key`` node ``node_name``
+    got (None: the default)."""
+    exact = wildcard = None
+    files, rules = ros_arguments(argv)
+    for path in files:
+        for pattern, params in parameter_sections(path):
+            try:
+                sets = key in flatten(params)
+            except ConfigError:  # a key that is not a string: not ours to judge here
+                sets = False
+            if sets and _matches(pattern, node_name):
+                if "*" in pattern:
+                    wildcard = path
+                else:
+                    exact = path
+    for rule_key, rule in rules:
+        if rule_key == key:
+            wildcard = f"-p {rule}"
+    return exact or wildcard

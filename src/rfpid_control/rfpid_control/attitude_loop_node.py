@@ -93,7 +93,7 @@ class AttitudeLoopNode(Node):
             if msg == self.answered_odom:
                 self.pub_cmd.publish(self.msg)  # the plant re-sent a tick: our answer may have been lost
             else:
-                self.rejected("odom", CONFLICTING, f"tick {k}")
+                self.rejected("odom", odometry_problem(msg) or CONFLICTING, f"tick {k}")
             return
         self._put(self.odom, "odom", k, msg, odometry_problem)
 

@@ -138,7 +138,7 @@ class PositionLoopNode(Node):
             if raw == self.answered_odom:
                 self.publish(k, self.last_sp)  # the plant re-sent a tick: our answer may have been lost
             else:
-                self.rejected("odom", CONFLICTING, f"tick {k}")
+                self.rejected("odom", odometry_problem(deserialize_message(raw, Odometry)) or CONFLICTING, f"tick {k}")
             return
         if self._put(self.odom, "odom", k, raw, Odometry, odometry_problem):
             self.last_odom_wall = time.monotonic()
