@@ -104,3 +104,19 @@ trajectory:
       altitude_m: 2.0
       # One whole period: every part of the curve is flown once, and it closes at its start.
       duration_s: 16.0
+    waypoints:                  # your own route: the points and limits of a file (rfpid_trajectory.waypoints)
+      # waypoints: [[x, y, z], ...] plus max_speed_mps, max_accel_mps2 (and max_jerk_mps3) in a plain
+      # YAML file, relative to this file's folder (`rfpid run --case waypoints --waypoints FILE`
+      # flies another). Smoothed and timed like the urban route, after the take-off climb.
+      file: waypoints.yaml
+      # An obstacle file in the urban format (e.g. urban_obstacles.yaml) the route is checked
+      # against before the flight, not planned around; empty: no obstacles.
+      obstacles_file: ""
+      clearance_m: 1.0          # as urban.clearance_m
+    # Every flight's route is checked before anything flies (rfpid_trajectory.route_validation):
+    # finite, inside the plant's flight volume, clear of the obstacles, and after the climb within
+    # the position loop's speed, acceleration, tilt and thrust limits.
+    validation:
+      # Distance kept from the faces of the flight volume (plant envelope.volume_min_m /
+      # volume_max_m), not from the floor where every flight starts: room for tracking errors.
+      volume_margin_m: 1.0

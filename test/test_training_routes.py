@@ -16,7 +16,7 @@ import pytest
 from rfpid_common.config_files import load_parameter_file
 from rfpid_common.parameter_spec import ConfigError, flatten
 from rfpid_trajectory import training
-from rfpid_trajectory.routes import CASES, SPECS, TEST_CASES, TRAINING_CASES, make_route
+from rfpid_trajectory.routes import CASES, SPECS, TEST_CASES, TRAINING_CASES, USER_CASES, make_route
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
 PARAMS = load_parameter_file(CONFIG_DIR / "routes.yaml")["trajectory"]
@@ -73,7 +73,7 @@ def envelope(route) -> dict:
 def test_cases_are_test_routes_then_training_routes():
     assert TEST_CASES == ("figure8", "saddle", "urban")
     assert TRAINING_CASES == ("train_steps", "train_circle", "train_lissajous")
-    assert CASES == TEST_CASES + TRAINING_CASES
+    assert CASES == TEST_CASES + TRAINING_CASES + USER_CASES and USER_CASES == ("waypoints",)
     assert not set(TEST_CASES) & set(TRAINING_CASES)
 
 

@@ -58,27 +58,32 @@ def default_config_dir() -> Path:
 
 
 def read_yaml(path: Path) -> Any:
-    """Parsed YAML of ``path``; a missing or malformed file is a ConfigFileError naming it."""
+    """Parsed YAML of ``path``; a missing, unreadable, non-UTF-8, malformed or empty file (nothing
+    but comments and blank lines) is a ConfigFileError naming it."""
     try:
-        text = Path(path).read_text()
+        text = Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ConfigFileError(f"{path}: file not found") from None
+    except UnicodeDecodeError as err:
+        raise ConfigFileError(f"{path}: not UTF-8 text (byte 0x{err.object[err.start]:02x} at offset {err.start}; "
+                              f"YAML files are UTF-8)") from None
     except OSError as err:
-        raise ConfigFileError(f"{path}: cannot read ({err.strerror})") from None
+        raise ConfigFileError(f"{path}: cannot read ({err.strerror or err})") from None
     try:
-        return yaml.safe_load(text)
+        data = yaml.safe_load(text)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(err, "problem", None) or str(err).splitlines()[0]
         raise ConfigFileError(f"{path}: malformed YAML{where}: {problem}") from None
+    if data is None:
+        raise ConfigFileError(f"{path}: empty file (nothing but comments or blank lines)")
+    return data
 
 
 def load_parameter_file(path: Path) -> dict[str, dict[str, Any]]:
     """``{node_name: parameters}`` of one ROS 2 parameter file, structure checked."""
     data = read_yaml(path)
-    if data is None:
-        return {}
     if not isinstance(data, dict):
         raise ConfigFileError(f"{path}: expected a mapping of node names to ros__parameters")
     nodes: dict[str, dict[str, Any]] = {}
@@ -103,6 +108,16 @@ class ParameterSet:
         self.config_dir = Path(config_dir)
         self.layers = [(self.config_dir / name, load_parameter_file(self.config_dir / name)) for name in files]
         self.layers += [(source, dict(sections)) for source, sections in overrides]
+
+    def check_sections(self, nodes: Sequence[str]) -> None:
+        """Refuse a section of a parameter file that is neither ``/**`` nor one of ``nodes`` (a
+        misspelt ``plnt:`` would otherwise be read by no node, its values silently unused)."""
+        known = ("/**", *nodes)
+        for source, sections in self.layers:
+            for section in sections:
+                if section not in known:
+                    raise ConfigFileError(f"{source}: {section}: unknown node section (expected "
+                                          f"{', '.join(known[:-1])} or {known[-1]})")
 
     def node(self, name: str) -> dict[str, Any]:
         """Flattened parameters of node ``name`` (in each layer ``/**`` first, then its own)."""

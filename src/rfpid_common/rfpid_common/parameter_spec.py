@@ -29,6 +29,19 @@ class ConfigError(ValueError):
         self.reason = reason
 
 
+#: The largest seed: seeds are int parameters of the nodes (``ParamSpec("seed", 0, lo=0, hi=SEED_MAX)``),
+#: and every entry point (``rfpid run``, ``launch``, ``compare``, the Python API) checks the seeds
+#: it will fly against [0, SEED_MAX] before anything starts.
+SEED_MAX = 2**31 - 1
+
+
+def check_seed(key: str, value: object) -> int:
+    """``value`` if it is an integer in [0, SEED_MAX], else a ConfigError naming ``key``."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= SEED_MAX:
+        raise ConfigError(key, f"must be an integer in [0, 2^31) (got {value!r})")
+    return value
+
+
 @dataclass(frozen=True)
 class ParamSpec:
     """One parameter: name, default (fixes the type), description, bounds.

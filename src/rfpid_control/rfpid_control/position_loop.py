@@ -29,10 +29,10 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Any, Callable, Mapping
 
-from rfpid_common.parameter_spec import ParamSpec, parse_params
+from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_params
 from rfpid_common.state_estimate import StateEstimate, euler_to_quaternion, quaternion_to_euler
 from rfpid_control.pid_axis import PidAxis
-from rfpid_sim.quadrotor_params import QuadrotorParams
+from rfpid_sim.quadrotor_params import MIN_THRUST_TO_WEIGHT, QuadrotorParams
 
 SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("position_kp", (3.0, 3.0, 3.0), "position PID kp per axis x, y, z (eq. 10, 13) [1/s]", lo=0.0, hi=100.0, length=3),
@@ -82,7 +82,30 @@ class PositionLoopConfig:
 
     @classmethod
     def from_params(cls, values: Mapping[str, Any] | None = None) -> "PositionLoopConfig":
-        return cls(**parse_params(SPECS, values, allow_unknown=True))
+        """From a ``ros__parameters`` mapping; the thrust bounds are checked against the airframe
+        of the same mapping (the ``/**`` section: the controller's model of the vehicle)."""
+        config = cls(**parse_params(SPECS, values, allow_unknown=True))
+        config.check_thrust_bounds(QuadrotorParams.from_params(values))
+        return config
+
+    def check_thrust_bounds(self, airframe: QuadrotorParams) -> None:
+        """Refuse thrust bounds between which the vehicle cannot hover: the lower one must lie
+        below the weight m g (else the vehicle cannot descend), the upper one at least
+        MIN_THRUST_TO_WEIGHT times above it (room to climb and turn), so min < max."""
+        lo, hi = self.thrust_min_fraction, self.thrust_max_fraction
+        if lo >= hi:
+            raise ConfigError("thrust_min_fraction", f"must be below thrust_max_fraction (got {lo:g} >= {hi:g})")
+        f_max, weight_n = airframe.max_thrust_n, airframe.mass_kg * airframe.gravity_mps2
+        if lo * f_max >= weight_n:
+            raise ConfigError("thrust_min_fraction", f"{lo:g} of the maximum thrust {f_max:.2f} N is {lo * f_max:.2f} N, "
+                                                     f"not below the weight of {weight_n:.2f} N: the vehicle could not "
+                                                     f"descend (must be below {weight_n / f_max:.3f})")
+        if hi * f_max < MIN_THRUST_TO_WEIGHT * weight_n:
+            raise ConfigError("thrust_max_fraction", f"{hi:g} of the maximum thrust {f_max:.2f} N is {hi * f_max:.2f} N, "
+                                                     f"{hi * f_max / weight_n:.2f} times the weight of {weight_n:.2f} N: "
+                                                     f"no room to climb and turn (thrust-to-weight must be at least "
+                                                     f"{MIN_THRUST_TO_WEIGHT:g}: at least "
+                                                     f"{MIN_THRUST_TO_WEIGHT * weight_n / f_max:.3f})")
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,11 @@ from typing import Any, Mapping
 
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_params
 
+#: The longest flight [s of sim time]: one hour, 900 000 ticks at 250 Hz (the paper's flights last
+#: 20 s). A longer ``--duration`` (or route, or plant ``duration_s``) is refused as a mistake rather
+#: than flown for days.
+MAX_FLIGHT_DURATION_S = 3600.0
+
 SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("physics_rate_hz", 1000.0, "plant RK4 integration rate [Hz]", lo=1.0, hi=1.0e5),
     ParamSpec("attitude_rate_hz", 250.0, "attitude and body-rate loop rate = lockstep tick rate [Hz]", lo=1.0, hi=1.0e5),

@@ -1,6 +1,9 @@
 """Trajectory node: publishes the reference of the selected route, tick by tick.
 
-Thin adapter over :func:`rfpid_trajectory.routes.make_route`.
+Thin adapter over :func:`rfpid_trajectory.routes.make_route`. Before anything is published the
+whole route is checked (:func:`rfpid_trajectory.route_validation.validate_route`, as ``rfpid run``
+checks it) against the vehicle of the configuration folder (``config_dir``: its ``plant`` and
+``position_loop`` sections): a refused route is one line and exit 2 (``StartupError``).
 
 - ``reference`` (trajectory_msgs/MultiDOFJointTrajectory, one point) for
   every lockstep tick, stamped with the tick's sim time. The reference does
@@ -10,8 +13,8 @@ Thin adapter over :func:`rfpid_trajectory.routes.make_route`.
   re-send its window, for subscribers that joined late. Odometry stamped off the tick grid,
   more than ``lookahead_ticks`` back or beyond the next tick (real time: beyond the ticks the
   wall clock allows) is dropped and counted in ``trajectory/status`` (latched JSON).
-- ``route`` (nav_msgs/Path) and, for the urban case, ``obstacles``
-  (visualization_msgs/MarkerArray), once, latched (transient local).
+- ``route`` (nav_msgs/Path) and, for the urban case (and waypoints with an obstacle file),
+  ``obstacles`` (visualization_msgs/MarkerArray), once, latched (transient local).
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
-from rfpid_common.config_files import default_config_dir
+from rfpid_common.config_files import ConfigFileError, default_config_dir
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, select
 from rfpid_common.ros_interface import cdr_tick, fill_reference, tick_ns
 from rfpid_common.ros_node_support import (LATCHED, LOCKSTEP_WINDOW_TICKS, OFF_GRID, OUTSIDE_WINDOW, PAST_TICK,
@@ -34,11 +37,15 @@ from rfpid_common.ros_node_support import (LATCHED, LOCKSTEP_WINDOW_TICKS, OFF_G
                                            run_node)
 from rfpid_sim import quadrotor_params, sim_timing
 from rfpid_sim.sim_timing import SimTiming
-from rfpid_trajectory import routes
+from rfpid_trajectory import route_validation, routes
+from rfpid_trajectory.planner import PlanningError
 
 NODE_SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec("case", "figure8", "route: figure8 (eq. 28), saddle (eq. 29), urban, or a training route (train_*)", choices=routes.CASES),
-    ParamSpec("config_dir", "", "folder that relative file parameters (urban.obstacles_file) are taken from; empty: the installed config (ament index)"),
+    ParamSpec("case", "figure8", "route: figure8 (eq. 28), saddle (eq. 29), urban, a training route (train_*), "
+              "or waypoints (the file of waypoints.file)", choices=routes.CASES),
+    ParamSpec("config_dir", "", "folder that relative file parameters (urban.obstacles_file, waypoints.file) are taken "
+              "from, whose plant and position_loop sections the route is validated against; empty: the installed "
+              "config (ament index)"),
     ParamSpec("lookahead_ticks", 25, "how many ticks of reference are streamed ahead of the odometry "
               "(at most the position loop's window, LOCKSTEP_WINDOW_TICKS)", lo=1, hi=LOCKSTEP_WINDOW_TICKS),
     ParamSpec("real_time", False, "the graph runs in real time: odometry may skip ticks the wall clock allows"),
@@ -53,10 +60,17 @@ class TrajectoryNode(Node):
         self.params = SpecParameters(self, SPECS, read_only=[s.name for s in SPECS])
         v = self.params.values
         self.timing = SimTiming.from_params(v)
+        config_dir = Path(v["config_dir"] or default_config_dir())
         try:
-            self.route = routes.make_route(v["case"], select(v, routes.SPECS), Path(v["config_dir"] or default_config_dir()))
-        except ConfigError as err:
+            self.route = routes.make_route(v["case"], select(v, routes.SPECS), config_dir)
+            route_validation.validate_route(self.route, route_validation.vehicle_limits_from_config(config_dir, v),
+                                            name=v["case"], tick_s=self.timing.tick_s)
+        except (ConfigError, ConfigFileError) as err:
             raise StartupError(f"trajectory: {err}") from None
+        except PlanningError as err:  # no route through the obstacles: name their file
+            obstacles = Path(v["urban.obstacles_file"])
+            raise StartupError(f"trajectory: no urban route: {err}",
+                               source=obstacles if obstacles.is_absolute() else config_dir / obstacles) from None
         self.tick_ns = tick_ns(self.timing.attitude_rate_hz)
         self.lookahead = v["lookahead_ticks"]
         self.sent_until = -1
