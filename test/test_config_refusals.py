@@ -303,3 +303,18 @@ def test_every_shipped_variant_and_scenario_is_accepted(config_dir):
     for scenario in available(config_dir):
         setup = load_run_setup(config_dir, "figure8", "rfpid", scenario=scenario)
         assert setup.scenario.name == scenario
+
+
+def test_non_utf8_obstacle_and_rule_files_are_one_line_naming_them(tmp_path):
+    """The obstacle map and the fuzzy rule base are read like every config file (no traceback)."""
+    from rfpid_control.fuzzy_scheduler import load_rule_base
+    from rfpid_trajectory.obstacles import load_obstacle_map
+
+    bad = tmp_path / "latin1.yaml"
+    bad.write_bytes(b"boxes: []\n# caf\xe9\n")
+    for load, key in ((load_obstacle_map, "urban.obstacles_file"), (load_rule_base, str(bad))):
+        with pytest.raises(ConfigError) as err:
+            load(bad)
+        message = str(err.value)
+        assert "\n" not in message and message.startswith(key) and "latin1.yaml" in message
+        assert "not UTF-8 text (byte 0xe9 at offset 15;" in message

@@ -205,7 +205,7 @@ def test_malformed_or_missing_file(tmp_path):
     with pytest.raises(ConfigError, match=r"fuzzy_rules.yaml: malformed YAML at line \d+") as err:
         load_rule_base(path)
     assert "\n" not in str(err.value)
-    with pytest.raises(ConfigError, match=r"nothing\.yaml: cannot read rule file"):
+    with pytest.raises(ConfigError, match=r"nothing\.yaml: file not found"):
         load_rule_base(tmp_path / "nothing.yaml")
 
 
@@ -324,24 +324,24 @@ def test_unreadable_and_malformed_file_messages(tmp_path):
     missing = tmp_path / "nothing.yaml"
     with pytest.raises(ConfigError) as err:
         load_rule_base(missing)
-    assert str(err.value) == f"{missing}: cannot read rule file (No such file or directory)"
+    assert str(err.value) == f"{missing}: file not found"
     # "key: value: more" on line 3: PyYAML's "mapping values are not allowed here", marked on line 3.
     path = tmp_path / "fuzzy_rules.yaml"
     path.write_text("universes: {}\nsets: {}\nrules: a: b\n")
     with pytest.raises(ConfigError) as err:
         load_rule_base(path)
-    assert str(err.value) == f"{path}: malformed YAML at line 3: mapping values are not allowed here"
+    assert str(err.value) == f"{path}: malformed YAML at line 3, column 9: mapping values are not allowed here"
     # An error with a context line before its problem ("while parsing a flow sequence"): the refusal
     # names the problem, as PyYAML itself states it, not the context.
     path.write_text("universes: {}\nsets: {}\nrules: [a, b\n")
     try:
         yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
-        problem, line = exc.problem, exc.problem_mark.line + 1
+        problem, line, column = exc.problem, exc.problem_mark.line + 1, exc.problem_mark.column + 1
     with pytest.raises(ConfigError) as err:
         load_rule_base(path)
     assert problem.startswith("expected ',' or ']'")
-    assert str(err.value) == f"{path}: malformed YAML at line {line}: {problem}"
+    assert str(err.value) == f"{path}: malformed YAML at line {line}, column {column}: {problem}"
     # A control character: a reader error, which carries no line mark (so no " at line").
     path.write_text("universes: {}\nsets: \x07\n")
     with pytest.raises(ConfigError) as err:

@@ -262,7 +262,7 @@ def test_rfpid_run_flies_a_users_file(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv_tail, expected", [
     (["--waypoints", "{bad}"], "max_speed_mps: must be"),
-    (["--waypoints", "{missing}"], "cannot read"),
+    (["--waypoints", "{missing}"], "file not found"),
 ])
 def test_rfpid_run_refuses_a_bad_file_in_one_line(tmp_path, capsys, argv_tail, expected):
     bad = write(tmp_path, {"waypoints": [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]], "max_speed_mps": -1.0,

@@ -64,8 +64,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import yaml
 
+from rfpid_common.config_files import ConfigFileError, read_yaml
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_section, renamed_section
 from rfpid_control.membership import as_trapezoid, trapezoid, trapezoid_grid
 
@@ -152,16 +152,9 @@ def load_rule_base(path: str | Path) -> RuleBase:
         raise ConfigError(f"{where}: {key}", reason)
 
     try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(where, f"cannot read rule file ({exc.strerror or exc})") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]   # one line, as every refusal
-        raise ConfigError(where, f"malformed YAML{at}: {problem}") from None
+        doc = read_yaml(Path(path))
+    except ConfigFileError as err:
+        raise ConfigError(where, str(err).removeprefix(f"{path}: ")) from None
     _check_keys(doc, "", ("universes", "sets", "rules"), fail)
 
     variables = {}

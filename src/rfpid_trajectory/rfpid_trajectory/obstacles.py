@@ -23,8 +23,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from rfpid_common.config_files import ConfigFileError, read_yaml
 from rfpid_common.parameter_spec import ConfigError
 
 
@@ -111,15 +111,9 @@ def load_obstacle_map(path: str | Path, inflation_m: float = 0.0) -> ObstacleMap
     obstacle grown by ``inflation_m`` (the planner's clearance)."""
     path = Path(path)
     try:
-        text = path.read_text()
-    except OSError as err:
-        raise ConfigError("urban.obstacles_file", f"cannot read {path}: {err.strerror or err}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        where = getattr(err, "problem_mark", None)
-        at = f" at line {where.line + 1}, column {where.column + 1}" if where is not None else ""
-        raise ConfigError("urban.obstacles_file", f"{path}: malformed YAML{at}") from None
+        data = read_yaml(path)
+    except ConfigFileError as err:
+        raise ConfigError("urban.obstacles_file", str(err)) from None
     return parse_obstacle_map(data, str(path), inflation_m)
 
 

@@ -43,8 +43,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import yaml
 
+from rfpid_common.config_files import ConfigFileError, read_yaml
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_section
 
 from .obstacles import ObstacleMap, load_obstacle_map
@@ -151,17 +151,9 @@ def load_waypoint_file(path: str | Path) -> WaypointFile:
     """Read and validate a waypoint file; every error is a ConfigError naming ``waypoints.file``."""
     path = Path(path)
     try:
-        text = path.read_text()
-    except OSError as err:
-        raise ConfigError(KEY, f"cannot read {path}: {err.strerror or err}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(KEY, f"{path}: not a text file") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        raise ConfigError(KEY, f"{path}: malformed YAML{at}") from None
+        data = read_yaml(path)
+    except ConfigFileError as err:
+        raise ConfigError(KEY, str(err)) from None
     return parse_waypoint_file(data, str(path))
 
 
