@@ -29,3 +29,13 @@ plant:
       volume_max_m: [100.0, 100.0, 40.0]
       max_tilt_rad: 1.5707963267948966  # 90 degrees
       hard_landing_speed_mps: 2.0
+      # Lost track: the 3-D tracking error |p - p_ref| stays above max_tracking_error_m for
+      # lost_track_after_s; the flight fails with "lost track: ...". The plant never sees the
+      # reference: this is checked on the flight's samples after it (headless, the launcher,
+      # rfpid analyze; rfpid_sim.tracking_envelope); the plant only declares it. 10 m: twice the
+      # largest error of any shipped flight (4.78 m: PID on the urban climb with the heavy
+      # payload; every variant x test route x scenario x 3 seeds, and the training routes), far
+      # below a flight that has left its route (tens of metres). 1 s: fifty position-loop periods.
+      # 0.0 m turns the check off; 0.0 s fails at the first sample above the bound.
+      max_tracking_error_m: 10.0
+      lost_track_after_s: 1.0

@@ -166,14 +166,14 @@ def test_two_sample_flight():
 
 
 def test_one_sample_flight():
-    """One sample: no segment (lengths 0, ratio undefined: NaN), no tick period (saturation time 0
+    """One sample: no segment (lengths 0, ratio undefined: None, JSON null), no tick period (saturation time 0
     even though the one tick is saturated), every range the one error."""
     s = flight(t_s=np.array([2.0]), reference_m=np.array([[1.0, 2.0, 3.5]]), position_m=np.array([[1.0, 2.0, 3.0]]),
                euler_rad=np.array([[0.1, 0.0, 0.0]]), euler_setpoint_rad=np.array([[0.3, -0.1, 0.05]]),
                rotor_command_radps=np.array([[0.0, HOVER, HOVER, HOVER]]), thrust_setpoint_n=np.array([10.0]))
     m = compute_metrics(s, LIMITS)
     assert m["reference_length_m"] == 0.0 and m["flown_length_m"] == 0.0
-    assert math.isnan(m["length_ratio"])
+    assert m["length_ratio"] is None
     assert m["saturation_time_s"] == 0.0
     assert m["rmse_m"] == pytest.approx(0.5, abs=1e-12) and m["max_error_m"] == pytest.approx(0.5, abs=1e-12)
     expected = {"roll": [0.2, 0.2], "pitch": [-0.1, -0.1], "yaw": [0.05, 0.05]}
@@ -184,7 +184,8 @@ def test_one_sample_flight():
 
 
 def test_hover_reference_has_no_length_ratio():
-    """A reference at rest (length 0) makes the ratio undefined: NaN, not a division error."""
+    """A reference at rest (length 0) makes the ratio undefined: None (JSON null), neither a division
+    error nor a NaN."""
     ref = np.tile([0.0, 0.0, 1.0], (3, 1))
     flown = np.array([[0.0, 0.0, 1.0], [0.0, 0.3, 1.0], [0.0, 0.3, 1.4]])  # 0.3 + 0.4 = 0.7 m
     s = flight(t_s=np.array([0.0, 0.1, 0.2]), reference_m=ref, position_m=flown, euler_rad=np.zeros((3, 3)),
@@ -193,7 +194,7 @@ def test_hover_reference_has_no_length_ratio():
     m = compute_metrics(s, LIMITS)
     assert m["reference_length_m"] == 0.0
     assert m["flown_length_m"] == pytest.approx(0.7, abs=1e-12)
-    assert math.isnan(m["length_ratio"])
+    assert m["length_ratio"] is None
 
 
 def test_attitude_error_percentile_range_ignores_one_transient():

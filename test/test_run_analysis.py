@@ -336,9 +336,9 @@ def test_comparison_table_groups_seeds_and_leaves_failed_runs_out():
     table = comparison_table(rows)
     lines = table.strip().splitlines()
     assert len(lines) == 2 + 3  # header, rule, one row per (case, controller)
-    assert lines[2].startswith("| figure8 | PID | 3: 0, 1, 2; failed: 3 (crashed: tilt) |")
+    assert lines[2].startswith("| figure8 | PID | 3 ok / 1 failed (crashed 1): 0, 1, 2; failed: 3 |")
     assert f"1.1000 ± {half:.4f}" in lines[2]
-    assert "| figure8 | RFPID | 1: 0 |" in lines[3] and "0.9000 |" in lines[3]  # one run: no interval
+    assert "| figure8 | RFPID | 1 ok: 0 |" in lines[3] and "0.9000 |" in lines[3]  # one run: no interval
     assert lines[4].startswith("| saddle | PID |")
 
 
@@ -365,7 +365,7 @@ def test_report_figures_and_json(recordings, tmp_path):
         assert png.read_bytes()[:8] == PNG_MAGIC and png.stat().st_size > 20_000
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
     assert sorted(links) == sorted(names)  # relative links to the files written beside the report
-    assert "| figure8 | PID | 2: 0, 1 |" in report and "| figure8 | RFPID | 1: 0 |" in report
+    assert "| figure8 | PID | 2 ok: 0, 1 |" in report and "| figure8 | RFPID | 1 ok: 0 |" in report
     assert "| PID | 11.7091 | 6.5860 | 1.7779 |" in report and "| PID | 104.2573 | 92.3035 | 1.1295 |" in report
     doc = json.loads(files["json"].read_text())
     assert len(doc["runs"]) == 4 and doc["paper_table3"]["saddle"]["input_m"] == 15.7399

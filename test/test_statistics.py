@@ -244,7 +244,7 @@ def test_markdown_report_sections():
     assert "| RFPID vs FPID | 5 | 1 |" in rows_of_table[1]
     assert "m = 3 tests" in paired
     assert "figure8 RFPID seed 6: crashed" in report
-    assert "6: 1, 2, 3, 4, 5, 6" in report and "5: 1, 2, 3, 4, 5; failed: 6 (crashed)" in report
+    assert "6 ok: 1, 2, 3, 4, 5, 6" in report and "5 ok / 1 failed (crashed 1): 1, 2, 3, 4, 5; failed: 6" in report
 
 
 def test_cells_are_plain_data():

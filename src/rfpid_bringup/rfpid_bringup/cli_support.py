@@ -1,4 +1,5 @@
-"""What every ``rfpid`` subcommand shares: exit statuses, the one-line-error parser, the flight summary.
+"""What every ``rfpid`` subcommand shares: exit statuses, the one-line-error parser, the checks of
+arguments made before anything runs (output paths, domain id, runs of seeds), the flight summary.
 
 It imports nothing of the CLI's own modules, so ``cli``, ``cli_bags``,
 ``cli_analyze`` and ``launcher`` all import it without a circle.
@@ -7,9 +8,62 @@ It imports nothing of the CLI's own modules, so ``cli``, ``cli_bags``,
 from __future__ import annotations
 
 import argparse
+import json
+import os
+from pathlib import Path
+
+from rfpid_bringup.ros_environment import VALID_DOMAIN_IDS
+from rfpid_common.config_files import ConfigFileError
+from rfpid_common.parameter_spec import SEED_MAX
 
 EXIT_BAD_INPUT = 2
 EXIT_FLIGHT_FAILED = 1
+
+
+def check_output_path(path: Path, key: str, *, folder: bool) -> None:
+    """Refuse, before anything runs, an output this command could not write (ConfigFileError
+    naming ``key`` and the path): ``folder`` an output folder (it may exist as a folder), else a
+    file to create (not an existing folder). What does not exist yet must be creatable: its
+    nearest existing parent is a writable folder."""
+    path = Path(path)
+    if path.exists():
+        if folder and not path.is_dir():
+            raise ConfigFileError(f"{key}: {path}: is a file, not a folder")
+        if not folder and path.is_dir():
+            raise ConfigFileError(f"{key}: {path}: is a folder, not a file")
+        if folder and not os.access(path, os.W_OK | os.X_OK):
+            raise ConfigFileError(f"{key}: {path}: folder is not writable")
+        return
+    parent = path.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ConfigFileError(f"{key}: {path}: cannot be created ({parent} is not a folder)")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ConfigFileError(f"{key}: {path}: cannot be created ({parent} is not writable)")
+
+
+def check_domain_id(domain_id: int) -> None:
+    """Refuse a ``--domain-id`` outside :data:`VALID_DOMAIN_IDS` (ConfigFileError naming it)."""
+    if domain_id not in VALID_DOMAIN_IDS:
+        runs, start = [], VALID_DOMAIN_IDS[0]
+        for prev, cur in zip(VALID_DOMAIN_IDS, VALID_DOMAIN_IDS[1:] + (None,)):
+            if cur != prev + 1:
+                runs.append(f"{start}-{prev}")
+                start = cur
+        raise ConfigFileError(f"domain-id: {domain_id} is not a ROS_DOMAIN_ID that localhost discovery can use "
+                              f"(valid: {', '.join(runs)})")
+
+
+def check_seed_run(key: str, first: int, count: int, what: str) -> None:
+    """Refuse seeds ``first`` … ``first + count - 1`` unless all lie in [0, SEED_MAX], the nodes'
+    range (ConfigFileError naming ``key``); ``what`` says where the run of seeds comes from."""
+    if first < 0:
+        raise ConfigFileError(f"{key}: must be an integer in [0, 2^31) (got {first})")
+    last = first + count - 1
+    if last > SEED_MAX:
+        raise ConfigFileError(f"{key}: {what} run to seed {last}, past 2^31 - 1 = {SEED_MAX} "
+                              f"(seeds are integers in [0, 2^31); got {first})")
 
 
 class Parser(argparse.ArgumentParser):
@@ -19,25 +73,37 @@ class Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see --help)\n")
 
 
+def to_json(document) -> str:
+    """``json.dumps`` that refuses a NaN or an infinity (ValueError) instead of writing the
+    ``NaN``/``Infinity`` that JSON does not have: summaries carry ``null`` for what a flight could
+    not give (rfpid_experiments.flight_outcome), and this is the guard that they do."""
+    return json.dumps(document, allow_nan=False)
+
+
+def _value(value, fmt: str, unit: str = "", missing: str = "—") -> str:
+    """``value`` formatted, or ``missing`` for None (a metric the flight could not give)."""
+    return missing if value is None else f"{value:{fmt}}{unit}"
+
+
 def print_summary(summary: dict) -> None:
     print(f"case {summary['case']}, controller {summary['controller']}, seed {summary['seed']}: "
           f"{summary['sim_duration_s']:.2f} s simulated, status: {summary['status']}")
     if summary["status"] != "ok":
         return
-    rx, ry, rz = summary["rmse_xyz_m"]
+    rx, ry, rz = summary["rmse_xyz_m"] or (None, None, None)
     rows = [
-        ("reference path length", f"{summary['reference_length_m']:.3f} m"),
-        ("flown path length", f"{summary['flown_length_m']:.3f} m"),
-        ("length ratio (flown/ref)", f"{summary['length_ratio']:.4f}"),
-        ("position RMSE 3-D", f"{summary['rmse_m']:.4f} m"),
-        ("position RMSE x / y / z", f"{rx:.4f} / {ry:.4f} / {rz:.4f} m"),
-        ("max position error", f"{summary['max_error_m']:.4f} m"),
+        ("reference path length", _value(summary["reference_length_m"], ".3f", " m")),
+        ("flown path length", _value(summary["flown_length_m"], ".3f", " m")),
+        ("length ratio (flown/ref)", _value(summary["length_ratio"], ".4f", missing="— (the reference did not move)")),
+        ("position RMSE 3-D", _value(summary["rmse_m"], ".4f", " m")),
+        ("position RMSE x / y / z", " / ".join(_value(v, ".4f") for v in (rx, ry, rz)) + " m"),
+        ("max position error", _value(summary["max_error_m"], ".4f", " m")),
     ]
-    for name, (lo, hi) in summary["attitude_error_range_rad"].items():
+    for name, (lo, hi) in (summary["attitude_error_range_rad"] or {}).items():
         rows.append((f"{name} error range", f"[{lo:+.3f}, {hi:+.3f}] rad"))
     rows += [
-        ("control effort (RMS rotor cmd - hover)", f"{summary['control_effort_rms_radps']:.2f} rad/s"),
-        ("time at saturation", f"{summary['saturation_time_s']:.3f} s"),
+        ("control effort (RMS rotor cmd - hover)", _value(summary["control_effort_rms_radps"], ".2f", " rad/s")),
+        ("time at saturation", _value(summary["saturation_time_s"], ".3f", " s")),
     ]
     if summary.get("min_obstacle_distance_m") is not None:
         rows.append(("closest approach to an obstacle", f"{summary['min_obstacle_distance_m']:.3f} m"))

@@ -13,8 +13,9 @@ Reusable pieces (``rfpid compare`` builds its tables from headless runs with the
   metres.
 
 Which runs count: a run whose ``status`` is ``"ok"`` or ``"unknown"`` (a recording without a
-status) and whose metrics are present; failed runs (any other status) are listed but left out
-of the means, never averaged with the partial data of a crash.
+status) and whose RMSE is present and finite; failed runs (any other status: lost track, left
+the flight volume, …) are counted per cell by kind ("5 ok / 1 failed (lost track 1)") and
+listed, but left out of the means, never averaged with the partial data of a crash.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from rfpid_experiments import flight_plots
 from rfpid_experiments.flight_metrics import EULER_NAMES
 from rfpid_experiments.flight_plots import controller_order, display_name
 from rfpid_experiments.run_analysis import RecordedFlight, analyze
-from rfpid_experiments.statistics import USABLE_STATUSES, t_interval
+from rfpid_experiments.statistics import failure_counts, outcome_text, t_interval, usable
 from rfpid_trajectory.routes import CASES
 
 CASE_ORDER = CASES
@@ -86,7 +87,8 @@ SCALAR_METRICS = ("reference_length_m", "flown_length_m", "length_ratio", "rmse_
 
 
 def _usable(row: dict) -> bool:
-    return row.get("status", "unknown") in USABLE_STATUSES and row.get("rmse_m") is not None
+    """Usable status and a finite RMSE (:func:`rfpid_experiments.statistics.usable`)."""
+    return usable(row, "rmse_m")
 
 
 def case_sort_key(case: str) -> tuple:
@@ -105,7 +107,9 @@ def group_rows(rows: Sequence[dict]) -> "OrderedDict[tuple[str, str], list[dict]
 
 
 def aggregate(rows: Sequence[dict]) -> list[dict]:
-    """Per (case, controller): seeds, run counts, and ``[mean, half-width]`` of every metric over
+    """Per (case, controller): seeds, run counts, the failed runs (seed, status) and their count
+    by kind (``failed_kinds``: {kind: n}, :func:`rfpid_experiments.statistics.failure_counts`;
+    ``outcome``: "5 ok / 1 failed (lost track 1)"), and ``[mean, half-width]`` of every metric over
     the usable runs (``rmse_xyz_m``: one pair per axis); attitude error ranges as the envelope
     [lowest min, highest max] over those runs."""
     out = []
@@ -117,6 +121,7 @@ def aggregate(rows: Sequence[dict]) -> list[dict]:
             "seeds_used": [r.get("seed") for r in used],
             "failed": [{"seed": r.get("seed"), "status": r.get("status")} for r in group if not _usable(r)],
             "runs": len(group), "runs_used": len(used),
+            "failed_kinds": dict(failure_counts(group)), "outcome": outcome_text(group),
         }
         for key in SCALAR_METRICS:
             entry[key] = list(summarise(r.get(key) for r in used))
@@ -139,17 +144,24 @@ def _fmt(pair, digits: int) -> str:
 
 
 def _seeds_cell(entry: dict) -> str:
+    """"5 ok / 1 failed (lost track 1): 1, 2, 3, 4, 5; failed: 6" — the failures counted by kind,
+    their seeds named (the reasons are listed with the runs)."""
     seeds = ", ".join(str(s) for s in entry["seeds_used"]) or "none"
-    cell = f"{entry['runs_used']}: {seeds}"
+    cell = f"{entry['outcome']}: {seeds}"
     if entry["failed"]:
-        cell += "; failed: " + ", ".join(f"{f['seed']} ({f['status']})" for f in entry["failed"])
+        cell += "; failed: " + ", ".join(str(f["seed"]) for f in entry["failed"])
     return cell
+
+
+def _bound(value, digits: int, scale=lambda v: v) -> str:
+    """One end of a range, "—" for None (a value the flight could not give)."""
+    return "—" if value is None else f"{scale(value):+.{digits}f}"
 
 
 def _range_cell(ranges: dict | None) -> str:
     if not ranges:
         return "—"
-    return " / ".join(f"[{ranges[n][0]:+.3f}, {ranges[n][1]:+.3f}]" for n in EULER_NAMES)
+    return " / ".join(f"[{_bound(ranges[n][0], 3)}, {_bound(ranges[n][1], 3)}]" for n in EULER_NAMES)
 
 
 COMPARISON_HEADER = ("case", "controller", "runs: seeds", "reference length [m]", "flown length [m]",
@@ -224,7 +236,8 @@ def _triple(values, digits: int, none: str = "—") -> str:
 def _deg_range_cell(ranges: dict | None) -> str:
     if not ranges:
         return "—"
-    return " / ".join(f"[{math.degrees(ranges[n][0]):+.2f}, {math.degrees(ranges[n][1]):+.2f}]" for n in EULER_NAMES)
+    return " / ".join(f"[{_bound(ranges[n][0], 2, math.degrees)}, {_bound(ranges[n][1], 2, math.degrees)}]"
+                      for n in EULER_NAMES)
 
 
 def _attitude_section(case: str, analyses: list[dict]) -> list[str]:
@@ -267,6 +280,11 @@ def _step_section(analyses: list[dict]) -> list[str]:
                        "overshoot x / y / z [m]", "overshoot x / y / z [% of extent]"), body, right_from=2)]
 
 
+def _number(value, fmt: str) -> str:
+    """``value`` formatted, "—" when it is missing (None: not recorded, or not finite)."""
+    return "—" if value is None else format(value, fmt)
+
+
 def _adaptive_section(analyses: list[dict]) -> list[str]:
     if not any(v is not None for a in analyses for v in a["final_adaptive_state"].values()):
         return []
@@ -278,12 +296,10 @@ def _adaptive_section(analyses: list[dict]) -> list[str]:
             cells = []
             for axis in ("x", "y", "z"):
                 g = gains.get(axis)
-                cells.append("—" if not g else " / ".join(f"{g.get(k, math.nan):.3g}" for k in ("kp", "ki", "kd")))
+                cells.append("—" if not g else " / ".join(_number(g.get(k), ".3g") for k in ("kp", "ki", "kd")))
             rbf = state.get("rbf") or {}
-            jac = " / ".join(f"{rbf[a_]['rbf_jacobian']:.3g}" if a_ in rbf and "rbf_jacobian" in rbf[a_] else "—"
-                             for a_ in ("x", "y", "z"))
-            resets = " / ".join(f"{rbf[a_]['resets']:.0f}" if a_ in rbf and "resets" in rbf[a_] else "—"
-                                for a_ in ("x", "y", "z"))
+            jac = " / ".join(_number(rbf.get(a_, {}).get("rbf_jacobian"), ".3g") for a_ in ("x", "y", "z"))
+            resets = " / ".join(_number(rbf.get(a_, {}).get("resets"), ".0f") for a_ in ("x", "y", "z"))
             body.append([display_name(controller), str(a["seed"]), *cells, jac, resets])
     return ["Last published state of the position loop: gains in use kp / ki / kd per axis, RBF Jacobian "
             "estimate and identifier resets (— where the topic was not recorded).", "",

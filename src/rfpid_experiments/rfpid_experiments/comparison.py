@@ -18,9 +18,9 @@ from typing import Sequence
 
 from rfpid_experiments.analysis_report import case_sort_key, markdown_table, comparison_table, paper_comparison_table
 from rfpid_experiments.flight_plots import controller_order, display_name
-from rfpid_experiments.statistics import (ALPHA, DEFAULT_COMPARISONS, USABLE_STATUSES, Comparison, PairedCell,
-                                          PairedDifference, pair_by_seed, paired_comparisons, paired_difference,
-                                          pairing_unit, pairs_needed, smallest_wilcoxon_p)
+from rfpid_experiments.statistics import (ALPHA, DEFAULT_COMPARISONS, Comparison, PairedCell, PairedDifference,
+                                          failure_counts, pair_by_seed, paired_comparisons, paired_difference,
+                                          pairing_unit, pairs_needed, smallest_wilcoxon_p, usable)
 
 # ------------------------------------------------------------------ paired comparisons
 
@@ -181,9 +181,10 @@ def markdown_report(results: list[dict], title: str | None = None, how: str = "H
     for case in _cases(results):
         lines += [f"### {case}", "", paper_comparison_table(results, case), ""]
     lines += ["## Tracking metrics", "", comparison_table(results), ""]
-    failed = [r for r in results if r["status"] not in USABLE_STATUSES]
+    failed = [r for r in results if not usable(r, metric)]
     if failed:
-        lines += ["Failed flights (left out of the tables and of the pairs):", ""]
+        kinds = ", ".join(f"{kind} {n}" for kind, n in failure_counts(results, metric).most_common())
+        lines += [f"Failed flights, {len(failed)} of {len(results)} ({kinds}), left out of the tables and of the pairs:", ""]
         lines += [f"- {r['case']} {display_name(r['controller'])} seed {r['seed']}: {r['status']}" for r in failed]
         lines.append("")
     lines += paired_section(results, comparisons, metric)

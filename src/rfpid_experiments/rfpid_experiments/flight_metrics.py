@@ -12,6 +12,7 @@ with like.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,7 +73,12 @@ def compute_metrics(s: FlightSamples, limits: ActuatorLimits, obstacle_boxes=Non
     the ground before take-off the rotors sit at 0 and the thrust at its floor, so
     it includes the spin-up. ``obstacle_boxes`` ((min_m, max_m) corner pairs, urban case):
     adds the closest approach of the flown path to any obstacle (0 inside one), since the
-    reference keeps its clearance but a lagging vehicle cuts corners."""
+    reference keeps its clearance but a lagging vehicle cuts corners.
+
+    ``length_ratio`` is None (JSON ``null``) when the reference has no (finite) length: a flight too
+    short for the reference to move (one sample, ``--duration`` below a tick) or a reference at rest. A
+    non-finite sample gives non-finite metrics; :func:`rfpid_experiments.flight_outcome.judge_flight`
+    fails such a flight instead of reporting them."""
     err = s.reference_m - s.position_m
     dist = np.linalg.norm(err, axis=1)
     ref_len = path_length_m(s.reference_m)
@@ -82,7 +88,7 @@ def compute_metrics(s: FlightSamples, limits: ActuatorLimits, obstacle_boxes=Non
     return {
         "reference_length_m": ref_len,
         "flown_length_m": flown_len,
-        "length_ratio": flown_len / ref_len if ref_len > 0 else float("nan"),
+        "length_ratio": flown_len / ref_len if 0.0 < ref_len < math.inf else None,
         "rmse_m": float(np.sqrt(np.mean(dist ** 2))),
         "rmse_xyz_m": [float(v) for v in np.sqrt(np.mean(err ** 2, axis=0))],
         "max_error_m": float(np.max(dist)),

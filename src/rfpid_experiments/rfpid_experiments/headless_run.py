@@ -5,7 +5,9 @@ node graph reproduces it message by message:
 
 1. the plant's state at t_k is measured (the scenario's sensor model: noise, latency);
 2. every ``ticks_per_position_update`` ticks the position loop reads the
-   reference at t_k and the state, and updates the attitude setpoint;
+   reference at t_k and the state, and updates the attitude setpoint (a
+   non-finite reference ends the flight failed, with its reason: the route was
+   validated before the flight, but a caller may swap in a route of its own);
 3. the attitude loop turns the state and the latest setpoint into rotor
    speed commands;
 4. the plant holds that command for one tick (``physics_steps_per_tick`` RK4
@@ -28,7 +30,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from rfpid_common.config_files import ConfigFileError, ParameterSet
-from rfpid_common.parameter_spec import ConfigError, reject_unknown, select
+from rfpid_common.parameter_spec import ConfigError, check_seed, reject_unknown, select
 from rfpid_control import attitude_loop, gain_schedule, position_loop, se3_control
 from rfpid_control.attitude_loop import AttitudeLoopConfig
 from rfpid_control.fuzzy_scheduler import RuleBase
@@ -37,22 +39,27 @@ from rfpid_control.position_loop import PositionLoopConfig
 from rfpid_control.se3_control import (Se3AttitudeGains, Se3PositionGains, build_attitude_law, build_position_law,
                                        check_law_controller)
 from rfpid_experiments import scenarios, variants
-from rfpid_experiments.flight_metrics import METRIC_KEYS, ActuatorLimits, FlightSamples, compute_metrics
+from rfpid_experiments.flight_metrics import METRIC_KEYS, ActuatorLimits, FlightSamples
+from rfpid_experiments.flight_outcome import judge_flight
 from rfpid_experiments.scenarios import Scenario
 from rfpid_experiments.variants import TunedFile
-from rfpid_sim import disturbances, flight_envelope, quadrotor_params, sim_timing
+from rfpid_sim import disturbances, flight_envelope, quadrotor_params, sim_timing, tracking_envelope
 from rfpid_sim.disturbances import Disturbances
 from rfpid_sim.flight_envelope import FlightEnvelope
-from rfpid_sim.quadrotor_params import QuadrotorParams
-from rfpid_sim.sim_timing import SimTiming
+from rfpid_sim.quadrotor_params import QuadrotorParams, check_true_vehicle
+from rfpid_sim.sim_timing import MAX_FLIGHT_DURATION_S, SimTiming
+from rfpid_sim.tracking_envelope import TrackingEnvelope
 from rfpid_trajectory import routes
+from rfpid_trajectory.route_validation import non_finite_field, validate_route, vehicle_limits
+from rfpid_trajectory.planner import PlanningError
 from rfpid_trajectory.routes import CASES
+from rfpid_trajectory.urban import UrbanConfig
 
 
 # Parameters every node receives through the `/**` sections.
 SHARED_SPECS = (quadrotor_params.SPECS, sim_timing.SPECS)
 NODE_SPECS = {
-    "plant": (flight_envelope.SPECS, disturbances.SPECS),
+    "plant": (flight_envelope.SPECS, tracking_envelope.SPECS, disturbances.SPECS),
     "position_loop": (position_loop.SPECS, gain_schedule.SPECS, se3_control.POSITION_SPECS),
     "attitude_loop": (attitude_loop.SPECS, se3_control.ATTITUDE_SPECS),
     "trajectory": (routes.SPECS,),
@@ -84,6 +91,7 @@ class RunSetup:
     layers: tuple = ()          # what the variant, its tuned file, the scenario and the caller lay over the files
     tuned: TunedFile | None = None
     scenario: Scenario | None = None
+    tracking: TrackingEnvelope = TrackingEnvelope()  # lost track: checked on the samples after the flight
 
 
 def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
@@ -94,14 +102,20 @@ def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
     ``seed`` drives the disturbance and sensor noise, ``init_seed`` (default ``seed``) the
     controller's initialisation; ``overrides`` ({"node.parameter": value}) go on top of
     everything; ``use_tuned=False`` leaves out the variant's tuned file. Raises ConfigFileError
-    (one line)."""
+    (one line), also for a route refused before the flight (``rfpid_trajectory.route_validation``:
+    non-finite, outside the flight volume, too close to an obstacle, beyond the position loop's
+    limits)."""
     if case not in CASES:
         raise ConfigFileError(f"case: unknown case {case!r} (expected one of {', '.join(CASES)})")
-    if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0.0):
-        raise ConfigFileError(f"duration: must be a positive number of seconds (got {duration_s!r})")
+    if duration_s is not None and not (math.isfinite(duration_s) and 0.0 < duration_s <= MAX_FLIGHT_DURATION_S):
+        raise ConfigFileError(f"duration: must be a positive number of seconds, at most {MAX_FLIGHT_DURATION_S:g} "
+                              f"(one hour of sim time; got {duration_s!r})")
     for key, value in (("seed", seed), ("init_seed", init_seed)):
-        if value is not None and not (isinstance(value, int) and 0 <= value < 2**31):
-            raise ConfigFileError(f"{key}: must be an integer in [0, 2^31) (got {value!r})")
+        if value is not None:
+            try:
+                check_seed(key, value)
+            except ConfigError as err:
+                raise ConfigFileError(str(err)) from None
     chosen = variants.variant(config_dir, controller)
     layers = variants.parameter_layers(config_dir, chosen, use_tuned)
     flown = scenarios.load(config_dir, scenario)
@@ -110,14 +124,39 @@ def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
     if overrides:
         layers.append(("overrides", variants.dotted_overrides(overrides)))
     params = ParameterSet(config_dir, overrides=layers)
+    params.check_sections(tuple(NODE_SPECS))
     for node, specs in NODE_SPECS.items():
         params.build(node, lambda values, specs=specs: reject_unknown(values, *SHARED_SPECS, *specs))
     airframe = params.build("plant", QuadrotorParams.from_params)
+    disturbed = params.build("plant", Disturbances.from_params)
+    params.build("plant", lambda _: check_true_vehicle(airframe, disturbed.mismatch))
     timing = params.build("plant", SimTiming.from_params)
-    route = params.build("trajectory", lambda values: routes.make_route(case, select(values, routes.SPECS), Path(config_dir)))
+
+    def plan(values):
+        try:
+            return routes.make_route(case, select(values, routes.SPECS), Path(config_dir))
+        except PlanningError as err:  # no route through the obstacles: the obstacles file is to blame
+            obstacles = Path(UrbanConfig.from_params(select(values, routes.SPECS)).obstacles_file)
+            raise ConfigFileError(f"{obstacles if obstacles.is_absolute() else Path(config_dir) / obstacles}: "
+                                  f"no urban route: {err}") from None
+
+    route = params.build("trajectory", plan)
+
+    def check_route_length(_):
+        if duration_s is None and route.duration_s > MAX_FLIGHT_DURATION_S:  # the flight would last as long
+            key = f"{case}.duration_s" if any(s.name == f"{case}.duration_s" for s in routes.SPECS) else "case"
+            raise ConfigError(key, f"the {case} route lasts {route.duration_s:g} s, longer than a flight may "
+                                   f"({MAX_FLIGHT_DURATION_S:g} s of sim time)")
+
+    params.build("trajectory", check_route_length)
     schedule = params.build("position_loop", GainScheduleConfig.from_params)
     position = params.build("position_loop", PositionLoopConfig.from_params)
     params.build("position_loop", lambda _: check_law_controller(position.law, chosen.controller))
+    try:  # before anything flies: the whole route against the volume, the obstacles, the vehicle's limits
+        validate_route(route, vehicle_limits(params.node("plant"), params.node("position_loop"), params.node("trajectory")),
+                       name=case, tick_s=timing.tick_s)
+    except ConfigError as err:
+        raise ConfigFileError(str(err)) from None
     try:
         rule_bases = load_rule_bases(schedule, config_dir)
     except ConfigError as err:
@@ -126,7 +165,7 @@ def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
         case=case, controller=controller, mode=chosen.controller, seed=int(seed),
         init_seed=int(seed if init_seed is None else init_seed),
         duration_s=float(duration_s) if duration_s is not None else float(route.duration_s),
-        airframe=airframe, timing=timing, disturbances=params.build("plant", Disturbances.from_params),
+        airframe=airframe, timing=timing, disturbances=disturbed,
         envelope=params.build("plant", FlightEnvelope.from_params),
         position=position, schedule=schedule, rule_bases=rule_bases,
         attitude=params.build("attitude_loop", AttitudeLoopConfig.from_params),
@@ -134,6 +173,7 @@ def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
         se3_attitude=params.build("attitude_loop", Se3AttitudeGains.from_params),
         route=route, config_dir=Path(config_dir), layers=tuple(layers),
         tuned=variants.load_tuned(config_dir, chosen.tuned) if use_tuned else None, scenario=flown,
+        tracking=params.build("plant", TrackingEnvelope.from_params),
     )
 
 
@@ -184,6 +224,10 @@ class ClosedLoop:
             truth = plant.estimate()
             est = self.sensor.measure(truth, plant.on_ground)
             ref = self.route.sample(t_k)
+            bad = non_finite_field(ref)
+            if bad is not None:  # a route gone bad in flight (e.g. a user's Route): failed, never a NaN setpoint
+                status = f"reference: non-finite {bad} at t={t_k:.3f} s"
+                break
             if k % every == 0:
                 sp = self.position_loop.update(est, ref)
             cmd = self.attitude_loop.update(est, sp)
@@ -207,8 +251,11 @@ class ClosedLoop:
             t_s=np.array(log_t), position_m=np.array(log_p), reference_m=np.array(log_ref),
             euler_rad=np.array(log_eul), euler_setpoint_rad=np.array(log_sp),
             rotor_command_radps=np.array(log_cmd), thrust_setpoint_n=np.array(log_thrust))
-        metrics = compute_metrics(samples, actuator_limits(s), obstacle_boxes(s.route)) if status == "ok" else {}
-        return RunResult(setup=s, status=status, samples=samples, metrics=metrics)
+        # The plant's status, then lost track and non-finite metrics, judged on the samples as the
+        # launcher and `rfpid analyze` judge them (rfpid_experiments.flight_outcome).
+        outcome = judge_flight(status, samples, s.tracking, actuator_limits(s), obstacle_boxes(s.route))
+        return RunResult(setup=s, status=outcome.status, samples=samples,
+                         metrics=outcome.metrics if outcome.status == "ok" else {})
 
 
 def obstacle_boxes(route) -> list | None:

@@ -30,7 +30,10 @@ and ``route`` and ``obstacles`` for drawing.
 
 Metadata: the launcher's ``rfpid`` metadata record, string key/values. The
 keys of :data:`REQUIRED_METADATA` must be present; ``status`` may be absent
-(status then reads ``"unknown"``), ``config_yaml`` is optional.
+(status then reads ``"unknown"``), ``config_yaml`` is optional. The tracking envelope
+(``envelope.max_tracking_error_m``, ``envelope.lost_track_after_s``) is read from metadata
+keys of those names, else from the plant section of the ``uav.yaml`` in ``config_yaml``, else
+the defaults apply (:func:`tracking_envelope`).
 
 Every problem with the input is a :class:`~rfpid_common.config_files.ConfigFileError`
 of one line that names the file.
@@ -40,12 +43,14 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Iterable
 
 import numpy as np
+import yaml
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -53,8 +58,11 @@ from mcap_ros2.decoder import DecoderFactory
 from rfpid_common.config_files import ConfigFileError
 from rfpid_common.ros_interface import joint_values, odometry_estimate, reference_point, stamp_ns
 from rfpid_common.state_estimate import quaternion_to_euler
-from rfpid_experiments.flight_metrics import ActuatorLimits, FlightSamples, attitude_error_rad, compute_metrics, error_ranges
+from rfpid_common.parameter_spec import ConfigError
+from rfpid_experiments.flight_metrics import ActuatorLimits, FlightSamples, attitude_error_rad, error_ranges
+from rfpid_experiments.flight_outcome import finite_or_none, judge_flight
 from rfpid_recording.bag_reader import BagError, check_mcap_file
+from rfpid_sim.tracking_envelope import TrackingEnvelope
 
 METADATA_NAME = "rfpid"
 REQUIRED_METADATA = ("case", "controller", "seed", "tick_ns", "rotor_speed_max_radps", "thrust_min_n",
@@ -122,7 +130,7 @@ class RecordedFlight:
     case: str
     controller: str
     seed: int
-    status: str                   # from the metadata, "unknown" when absent
+    status: str                   # the plant's: from the metadata or plant/status, "unknown" when absent
     tick_ns: int
     limits: ActuatorLimits
     samples: FlightSamples
@@ -135,6 +143,7 @@ class RecordedFlight:
     obstacles: tuple[ObstacleBox, ...] = field(default_factory=tuple)
     scenario: str = "nominal"                  # config/scenarios/<scenario>.yaml the plant flew
     wind_mps: np.ndarray | None = None         # (N, 4) t_s, wind x, y, z from the wind topic
+    tracking: TrackingEnvelope = TrackingEnvelope()  # the flight's tracking envelope (from config_yaml)
 
     @property
     def label(self) -> str:
@@ -285,6 +294,44 @@ def _status(from_metadata: str, plant_status: list) -> str:
     return last.get("reason") or f"plant state {last.get('state', 'unknown')}"
 
 
+def _recorded_file(config_yaml: str, name: str) -> str | None:
+    """The text of file ``name`` inside the metadata's ``config_yaml`` (the configuration files,
+    each after a line ``# <file name>``: :func:`rfpid_bringup.graph_description.recording_metadata`)."""
+    lines = config_yaml.splitlines()
+    try:
+        start = lines.index(f"# {name}") + 1
+    except ValueError:
+        return None
+    end = next((i for i in range(start, len(lines)) if re.fullmatch(r"# [\w.-]+\.yaml", lines[i])), len(lines))
+    return "\n".join(lines[start:end])
+
+
+TRACKING_KEYS = ("envelope.max_tracking_error_m", "envelope.lost_track_after_s")
+
+
+def tracking_envelope(path: Path, metadata: Mapping[str, str]) -> TrackingEnvelope:
+    """The tracking envelope the flight was judged by: metadata keys :data:`TRACKING_KEYS`
+    (floats, as the run's parameters had them) when the recording has them, else ``envelope.*``
+    of the plant section of the recorded ``uav.yaml`` (metadata ``config_yaml``), else the
+    defaults. A refused value is a ConfigFileError naming the file."""
+    if all(k in metadata for k in TRACKING_KEYS):
+        try:
+            return TrackingEnvelope.from_params({k: float(metadata[k]) for k in TRACKING_KEYS})
+        except (ValueError, ConfigError) as err:
+            raise ConfigFileError(f"{path}: metadata: {err}") from None
+    text = _recorded_file(metadata.get("config_yaml", ""), "uav.yaml")
+    if text is None:
+        return TrackingEnvelope()
+    try:
+        doc = yaml.safe_load(text) or {}
+        plant = doc.get("plant", {}).get("ros__parameters", {}) if isinstance(doc, dict) else {}
+        return TrackingEnvelope.from_params(plant if isinstance(plant, dict) else {})
+    except yaml.YAMLError:
+        raise ConfigFileError(f"{path}: metadata 'config_yaml': uav.yaml is not valid YAML") from None
+    except (ConfigError, AttributeError) as err:
+        raise ConfigFileError(f"{path}: metadata 'config_yaml': uav.yaml: {err}") from None
+
+
 def flight_samples(odom: Mapping[int, Any], ref: Mapping[int, Any], rotor: Mapping[int, Any],
                    att: Mapping[int, Any], thrust: Mapping[int, Any], tick_s: float
                    ) -> tuple[FlightSamples, list[int], int]:
@@ -366,7 +413,7 @@ def load_flight(path: str | Path, namespace: str | None = None) -> RecordedFligh
         seed=meta["seed"], status=_status(meta["status"], msgs["plant/status"]), tick_ns=tick, limits=limits, samples=samples,
         ticks=np.array(kept, dtype=np.int64), skipped_ticks=skipped, scenario=raw_md.get("scenario", "nominal"),
         wind_mps=np.array([(stamp_ns(m.header.stamp) / 1e9, m.vector.x, m.vector.y, m.vector.z) for m in msgs["wind"]])
-        if msgs["wind"] else None,
+        if msgs["wind"] else None, tracking=tracking_envelope(path, raw_md),
         gains=_named_series(msgs["position_loop/gains"]),
         fuzzy=_named_series(msgs["position_loop/fuzzy"]),
         rbf=_named_series(msgs["position_loop/rbf"]),
@@ -421,12 +468,16 @@ def _final_state(series: NamedSeries | None, keep) -> dict[str, dict[str, float]
 
 def analyze(flight: RecordedFlight, *, attitude_split_s: float = ATTITUDE_SPLIT_S,
             settling_band_fraction: float = SETTLING_BAND_FRACTION,
-            settling_band_min_m: float = SETTLING_BAND_MIN_M) -> dict:
+            settling_band_min_m: float = SETTLING_BAND_MIN_M, tracking: TrackingEnvelope | None = None) -> dict:
     """Metrics of one recorded flight: the ``rfpid run --json`` object plus the following.
 
     * Everything of :func:`~rfpid_experiments.flight_metrics.compute_metrics` (same samples, same numbers)
       and ``case``, ``controller``, ``seed``, ``status``, ``sim_duration_s`` as in ``rfpid run --json``.
-      Metrics are computed whatever the status; a comparison leaves failed runs out.
+      ``status`` is judged as ``rfpid run`` and ``rfpid launch`` judge it
+      (:func:`~rfpid_experiments.flight_outcome.judge_flight`): the recorded plant status, then lost
+      track (``tracking``, default the recording's own :attr:`RecordedFlight.tracking`), then
+      non-finite metrics. Metrics are computed whatever the status; a comparison leaves failed
+      runs out. Any NaN or infinity in the result (a non-finite sample) is None.
     * ``attitude_error_range_start_rad`` / ``attitude_error_range_rest_rad``: roll, pitch, yaw
       tracking-error ranges [min, max] (setpoint − actual, wrapped) over t ∈ [0, ``attitude_split_s``]
       and over t > ``attitude_split_s`` (None if the flight ends before), the two phases the paper
@@ -448,7 +499,10 @@ def analyze(flight: RecordedFlight, *, attitude_split_s: float = ATTITUDE_SPLIT_
         "controller": flight.controller, "scenario": flight.scenario, "seed": flight.seed, "status": flight.status,
         "sim_duration_s": float(s.t_s[-1]), "samples": int(len(s.t_s)), "skipped_ticks": flight.skipped_ticks,
     }
-    out.update(compute_metrics(s, flight.limits, [(b.min_m, b.max_m) for b in flight.obstacles] or None))
+    outcome = judge_flight(flight.status, s, flight.tracking if tracking is None else tracking, flight.limits,
+                           [(b.min_m, b.max_m) for b in flight.obstacles] or None)
+    out["status"] = outcome.status
+    out.update(outcome.metrics)
     err = attitude_error_rad(s)
     start = s.t_s <= attitude_split_s
     out["attitude_split_s"] = float(attitude_split_s)
@@ -466,8 +520,8 @@ def analyze(flight: RecordedFlight, *, attitude_split_s: float = ATTITUDE_SPLIT_
         "fuzzy": _final_state(flight.fuzzy, lambda k: not k.startswith("rule")),
         "rbf": _final_state(flight.rbf, lambda k: True),
     }
-    return out
+    return finite_or_none(out)  # a NaN or an infinity (a non-finite sample) is None, in JSON and tables alike
 
 
 __all__ = ["NamedSeries", "ObstacleBox", "RecordedFlight", "REQUIRED_METADATA", "REQUIRED_TOPICS",
-           "analyze", "axis_extent_m", "load_flight", "overshoot_m", "settling_times_s"]
+           "analyze", "axis_extent_m", "load_flight", "overshoot_m", "settling_times_s", "TRACKING_KEYS", "tracking_envelope"]

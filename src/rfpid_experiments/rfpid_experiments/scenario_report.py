@@ -23,9 +23,9 @@ from rfpid_experiments.analysis_report import case_sort_key, markdown_table
 from rfpid_experiments.comparison import METRIC_UNITS, paired_table
 from rfpid_experiments.flight_plots import DPI, controller_colours, controller_order, display_name
 from rfpid_experiments.scenarios import REPORT_ORDER, Scenario
-from rfpid_experiments.statistics import (ALPHA, BETTER, NO_DIFFERENCE, USABLE_STATUSES, WORSE, Comparison,
-                                          PairedCell, paired_comparisons, pairs_needed, smallest_wilcoxon_p,
-                                          t_interval, usable)
+from rfpid_experiments.statistics import (ALPHA, BETTER, NO_DIFFERENCE, WORSE, Comparison, PairedCell,
+                                          failure_counts, outcome_text, paired_comparisons, pairs_needed,
+                                          smallest_wilcoxon_p, t_interval, usable)
 
 SCENARIO_COMPARISONS: tuple[Comparison, ...] = (
     Comparison("fpid", "pid", "does fuzzy scheduling beat fixed gains here?"),
@@ -72,7 +72,9 @@ def paired_cells(results: Sequence[dict], comparisons: Sequence[Comparison] = SC
 
 
 def aggregate(results: Sequence[dict]) -> list[dict]:
-    """Per (scenario, route, controller): flights, usable flights and (mean, half-width) per metric."""
+    """Per (scenario, route, controller): flights ``n``, usable flights ``ok`` (a usable status and a
+    finite RMSE), the failed ones by kind (``failed_kinds``: {kind: n}; ``outcome``: "15 ok / 1 failed
+    (lost track 1)") and (mean, half-width) per metric over the flights where it counts."""
     rows = []
     controllers = controller_order({r["controller"] for r in results})
     for scenario in _scenarios(results):
@@ -83,7 +85,8 @@ def aggregate(results: Sequence[dict]) -> list[dict]:
                 if not runs:
                     continue
                 row = {"scenario": scenario, "case": case, "controller": ctrl, "n": len(runs),
-                       "ok": sum(r.get("status") in USABLE_STATUSES for r in runs)}
+                       "ok": sum(usable(r, "rmse_m") for r in runs), "failed_kinds": dict(failure_counts(runs)),
+                       "outcome": outcome_text(runs)}
                 for m in TABLE_METRICS:
                     row[m] = t_interval([float(r[m]) for r in runs if usable(r, m)])
                 rows.append(row)
@@ -102,9 +105,9 @@ def _cell(value: tuple[float, float], metric: str) -> str:
 
 
 def metrics_table(rows: Sequence[dict]) -> str:
-    header = ("scenario", "route", "controller", "ok / flown") + tuple(
+    header = ("scenario", "route", "controller", "flights") + tuple(
         f"{METRIC_UNITS[m][0]} [{METRIC_UNITS[m][2]}]" for m in TABLE_METRICS)
-    body = [[r["scenario"], r["case"], display_name(r["controller"]), f"{r['ok']}/{r['n']}"]
+    body = [[r["scenario"], r["case"], display_name(r["controller"]), r["outcome"]]
             + [_cell(r[m], m) for m in TABLE_METRICS] for r in rows]
     return markdown_table(header, body, right_from=3)
 
@@ -222,8 +225,8 @@ def markdown_report(results: Sequence[dict], scenarios: Sequence[Scenario], out:
         figure = plot_scenarios(rows, Path(out) / "scenario_rmse.png")
         lines += ["## Figure", "", f"![RMSE per scenario]({figure.name})", ""]
     lines += ["## Metrics", "", "Mean ± 95 % Student-t interval over the usable flights of each cell "
-              "(failed flights counted in ok / flown and left out).", "", metrics_table(rows), ""]
-    failed = [r for r in results if r.get("status") not in USABLE_STATUSES]
+              "(failed flights counted by kind in the flights column and left out).", "", metrics_table(rows), ""]
+    failed = [r for r in results if not usable(r, "rmse_m")]
     if failed:
         lines += ["Failed flights:", ""] + [f"- {r.get('scenario', 'nominal')} {r['case']} {display_name(r['controller'])} "
                                             f"seed {r['seed']}: {r['status']}" for r in failed] + [""]

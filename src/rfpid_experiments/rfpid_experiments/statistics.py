@@ -25,6 +25,7 @@ succeeded.
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
 from typing import NamedTuple
@@ -219,6 +220,42 @@ def usable(row: dict, metric: str) -> bool:
             and math.isfinite(value))
 
 
+# The kind of a flight whose status is usable but whose metric is missing or not finite.
+NOT_COMPUTABLE = "metrics not computable"
+
+
+def failure_kind(status: str | None) -> str | None:
+    """None for a usable status, else the kind of failure: the reason up to its first colon
+    (``lost track``, ``left the flight volume``, ``diverged``, ``lost attitude``, ``crashed``,
+    ``metrics not computable``, ``graph``, …)."""
+    status = "unknown" if status is None else str(status)
+    if status in USABLE_STATUSES:
+        return None
+    return status.split(":", 1)[0].strip() or status
+
+
+def failure_counts(rows: Iterable[dict], metric: str = "rmse_m") -> Counter:
+    """How many of ``rows`` failed, by :func:`failure_kind` (a usable status without a finite
+    ``metric`` counts as :data:`NOT_COMPUTABLE`), most frequent first."""
+    kinds = Counter()
+    for r in rows:
+        if not usable(r, metric):
+            kinds[failure_kind(r.get("status", "unknown")) or NOT_COMPUTABLE] += 1
+    return kinds
+
+
+def outcome_text(rows: Sequence[dict], metric: str = "rmse_m") -> str:
+    """``"28 ok / 2 failed (lost track 1, left the flight volume 1)"``; ``"30 ok"`` without failures.
+    ok: the flights whose ``metric`` counts (:func:`usable`)."""
+    kinds = failure_counts(rows, metric)
+    failed = sum(kinds.values())
+    ok = len(rows) - failed
+    if not failed:
+        return f"{ok} ok"
+    detail = ", ".join(f"{kind} {n}" for kind, n in sorted(kinds.items(), key=lambda kv: (-kv[1], kv[0])))
+    return f"{ok} ok / {failed} failed ({detail})"
+
+
 def pairing_unit(row: dict) -> tuple:
     """What pairs two flights: the same ``seed`` (disturbance) and the same ``init_seed``
     (controller initialisation; absent: the seed, as ``rfpid run`` defaults it)."""
@@ -280,12 +317,23 @@ class PairedCell:
         return self.verdict
 
     def as_dict(self) -> dict:
-        """Plain data (for JSON): every field, the comparison as a, b, question."""
+        """Plain data (for JSON): every field, the comparison as a, b, question; a NaN or an
+        infinity (no interval from one pair, d_z of equal differences) is None, JSON has neither."""
         out = asdict(self)
         out["comparison"] = self.comparison._asdict()
         if self.difference is not None:
             out["difference"].update(relative=self.difference.relative, interval=list(self.difference.interval))
-        return out
+        return _finite_or_none(out)
+
+
+def _finite_or_none(value):
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_none(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def paired_comparisons(results: Sequence[dict], comparisons: Sequence[Comparison] = DEFAULT_COMPARISONS,
@@ -315,7 +363,7 @@ def paired_comparisons(results: Sequence[dict], comparisons: Sequence[Comparison
             for i, (case, comp, sample, diff) in enumerate(raw)]
 
 
-__all__ = ["ALPHA", "BETTER", "DEFAULT_COMPARISONS", "LOWER_IS_BETTER", "NOT_TESTED", "NO_DIFFERENCE",
+__all__ = ["ALPHA", "BETTER", "DEFAULT_COMPARISONS", "LOWER_IS_BETTER", "NOT_COMPUTABLE", "NOT_TESTED", "NO_DIFFERENCE",
            "USABLE_STATUSES", "WORSE", "Comparison", "PairedCell", "PairedDifference", "PairedSample", "cohen_dz",
-           "holm_adjust", "pair_by_seed", "paired_comparisons", "paired_difference", "pairing_unit", "pairs_needed",
+           "failure_counts", "failure_kind", "holm_adjust", "outcome_text", "pair_by_seed", "paired_comparisons", "paired_difference", "pairing_unit", "pairs_needed",
            "rank_biserial", "smallest_wilcoxon_p", "t_interval", "usable", "verdict", "wilcoxon_p"]

@@ -53,15 +53,16 @@ from rfpid_common.message_checks import rotor_command_problem
 from rfpid_common.ros_node_support import (CONFLICTING, LATCHED, LOCKSTEP_WINDOW_TICKS, OFF_GRID, OUTSIDE_WINDOW,
                                            PAST_TICK, RELIABLE, CountedWarning, InputRejections, SpecParameters,
                                            run_node)
-from rfpid_sim import disturbances, flight_envelope, quadrotor_params, sim_timing
+from rfpid_sim import disturbances, flight_envelope, quadrotor_params, sim_timing, tracking_envelope
 from rfpid_sim.disturbances import Disturbances
 from rfpid_sim.flight_envelope import FlightEnvelope
-from rfpid_sim.quadrotor_params import QuadrotorParams
+from rfpid_sim.quadrotor_params import QuadrotorParams, check_true_vehicle
 from rfpid_sim.sim_timing import SimTiming
 
 NODE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("seed", 0, "seed of the disturbance (air drag, turbulence) and sensor-noise streams", lo=0, hi=2**31 - 1),
-    ParamSpec("duration_s", 0.0, "stop stepping after this much sim time and report ok (0: run until stopped) [s]", lo=0.0, hi=1.0e7),
+    ParamSpec("duration_s", 0.0, "stop stepping after this much sim time and report ok (0: run until stopped) [s]",
+              lo=0.0, hi=sim_timing.MAX_FLIGHT_DURATION_S),
     ParamSpec("real_time", False, "pace the plant to the wall clock instead of lockstep"),
     ParamSpec("publish_clock", True, "publish /clock (one plant per graph does)"),
     ParamSpec("clock_every_ticks", 5, "publish /clock every this many ticks: nodes with use_sim_time subscribe to it, "
@@ -77,14 +78,17 @@ NODE_SPECS: tuple[ParamSpec, ...] = (
               "when the sensor model is not ideal: the launcher's monitor)"),
     ParamSpec("initial_position_m", (0.0, 0.0, 0.0), "start position in map [m] (the paper starts at the origin)", length=3, lo=-1.0e4, hi=1.0e4),
 )
-SPECS = quadrotor_params.SPECS + sim_timing.SPECS + flight_envelope.SPECS + disturbances.SPECS + NODE_SPECS
+# tracking_envelope: declared (config/uav.yaml sets it for the plant) but not checked here: the plant never
+# sees the reference; the launcher checks it on the monitor's samples (rfpid_experiments.flight_outcome).
+SPECS = (quadrotor_params.SPECS + sim_timing.SPECS + flight_envelope.SPECS + tracking_envelope.SPECS
+         + disturbances.SPECS + NODE_SPECS)
 
 
 def _validate(values) -> None:
-    QuadrotorParams.from_params(values)
+    airframe = QuadrotorParams.from_params(values)
     SimTiming.from_params(values)
     FlightEnvelope.from_params(values)
-    Disturbances.from_params(values)
+    check_true_vehicle(airframe, Disturbances.from_params(values).mismatch)
 
 
 class PlantNode(Node):
@@ -182,7 +186,7 @@ class PlantNode(Node):
         self._sent_wall = time.monotonic()
 
     def publish_status_if_refused(self) -> None:
-        if self.rejected.changed and time.monotonic() - self._status_wall >= 0.5:
+        if self.rejected.changed and time.monotonic() - self._status_wall >= 0.05:
             self.publish_status()
 
     def publish_status(self) -> None:
@@ -284,7 +288,7 @@ class PlantNode(Node):
 
     def resend(self) -> None:
         """Lockstep timer: start once the graph is connected; re-send a tick nobody answered;
-        publish the status when a command was refused (at most every 0.5 s)."""
+        publish the status when a command was refused (at most every 50 ms)."""
         if self.state != "running":
             return
         self.publish_status_if_refused()
