@@ -415,3 +415,34 @@ def test_cli_readable_default_out_and_bad_input(recordings, tmp_path, capsys, mo
     args = parser().parse_args(["analyze", str(bad)])
     with pytest.raises(ConfigFileError, match="not an MCAP file"):
         args.handler(args)
+
+
+def test_a_recording_with_two_publishers_of_odometry_is_cross_talk_not_a_flight():
+    """Finding 3 of issue #12: a recording that holds two plants' odometry analysed 'ok'. Per tick,
+    a meaningful message wins over junk, junk alone stays (the metrics then fail), and two different
+    meaningful ones are cross-talk."""
+    import math
+
+    from nav_msgs.msg import Odometry
+
+    from rfpid_common.ros_interface import fill_odometry
+    from rfpid_common.state_estimate import StateEstimate
+    from rfpid_experiments.run_analysis import messages_by_tick
+
+    def odom(k, z):
+        msg = Odometry()
+        fill_odometry(msg, k * 4_000_000, StateEstimate(0.0, (0.0, 0.0, z), (1.0, 0.0, 0.0, 0.0), (0.0,) * 3, (0.0,) * 3))
+        return msg
+
+    junk = odom(1, 1.0)
+    junk.pose.pose.orientation.w = 0.0            # zero quaternion
+    off_grid = odom(2, 5.0)
+    off_grid.header.stamp.nanosec += 1
+    nan_only = odom(3, math.nan)
+    by_tick, conflict = messages_by_tick([odom(0, 1.0), odom(0, 1.0), junk, odom(1, 2.0), off_grid, odom(2, 3.0),
+                                          nan_only], 4_000_000, "odom")
+    assert conflict is None                       # an identical repeat (a re-send) is no conflict
+    assert [by_tick[k].pose.pose.position.z for k in (0, 1, 2)] == [1.0, 2.0, 3.0]
+    assert math.isnan(by_tick[3].pose.pose.position.z)
+    _, conflict = messages_by_tick([odom(0, 1.0), odom(1, 2.0), odom(1, 2.5)], 4_000_000, "odom")
+    assert conflict == "two different messages for tick 1"

@@ -11,11 +11,11 @@ prints as one line with exit status 2.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
+from rfpid_bringup.cli_support import to_json, value_text
 from rfpid_common.config_files import ConfigFileError
 
 DESCRIPTION = """\
@@ -69,9 +69,9 @@ def _default_out() -> Path:
 def _print_table(analyses: list[dict], files: dict) -> None:
     header = ("case", "controller", "seed", "status", "ratio", "RMSE [m]", "max err [m]", "effort [rad/s]",
               "sat. [s]", "file")
-    rows = [(a["case"], a["controller"], str(a["seed"]), a["status"], f"{a['length_ratio']:.4f}",
-             f"{a['rmse_m']:.4f}", f"{a['max_error_m']:.4f}", f"{a['control_effort_rms_radps']:.2f}",
-             f"{a['saturation_time_s']:.3f}", Path(a["file"]).name) for a in analyses]
+    rows = [(a["case"], a["controller"], str(a["seed"]), a["status"], value_text(a["length_ratio"], ".4f"),
+             value_text(a["rmse_m"], ".4f"), value_text(a["max_error_m"], ".4f"), value_text(a["control_effort_rms_radps"], ".2f"),
+             value_text(a["saturation_time_s"], ".3f"), Path(a["file"]).name) for a in analyses]
     widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
     for line in (header, tuple("-" * w for w in widths), *rows):
         print("  ".join(cell.ljust(w) if i in (0, 1, 3, 9) else cell.rjust(w)
@@ -100,7 +100,7 @@ def cmd_analyze(args) -> int:
         print(f"writing figures and report into {out}", file=sys.stderr, flush=True)
     files = write_report(flights, out, analyses)
     if args.json:
-        print(json.dumps(jsonable({"runs": analyses, "aggregates": aggregate(analyses),
+        print(to_json(jsonable({"runs": analyses, "aggregates": aggregate(analyses),
                                     "report": str(files["report"]), "analysis_json": str(files["json"]),
                                     "figures": [str(p) for p in files["figures"]]})))
     else:

@@ -73,14 +73,14 @@ class Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see --help)\n")
 
 
-def to_json(document) -> str:
+def to_json(document, indent: int | None = None) -> str:
     """``json.dumps`` that refuses a NaN or an infinity (ValueError) instead of writing the
     ``NaN``/``Infinity`` that JSON does not have: summaries carry ``null`` for what a flight could
     not give (rfpid_experiments.flight_outcome), and this is the guard that they do."""
-    return json.dumps(document, allow_nan=False)
+    return json.dumps(document, allow_nan=False, indent=indent)
 
 
-def _value(value, fmt: str, unit: str = "", missing: str = "—") -> str:
+def value_text(value, fmt: str, unit: str = "", missing: str = "—") -> str:
     """``value`` formatted, or ``missing`` for None (a metric the flight could not give)."""
     return missing if value is None else f"{value:{fmt}}{unit}"
 
@@ -92,18 +92,18 @@ def print_summary(summary: dict) -> None:
         return
     rx, ry, rz = summary["rmse_xyz_m"] or (None, None, None)
     rows = [
-        ("reference path length", _value(summary["reference_length_m"], ".3f", " m")),
-        ("flown path length", _value(summary["flown_length_m"], ".3f", " m")),
-        ("length ratio (flown/ref)", _value(summary["length_ratio"], ".4f", missing="— (the reference did not move)")),
-        ("position RMSE 3-D", _value(summary["rmse_m"], ".4f", " m")),
-        ("position RMSE x / y / z", " / ".join(_value(v, ".4f") for v in (rx, ry, rz)) + " m"),
-        ("max position error", _value(summary["max_error_m"], ".4f", " m")),
+        ("reference path length", value_text(summary["reference_length_m"], ".3f", " m")),
+        ("flown path length", value_text(summary["flown_length_m"], ".3f", " m")),
+        ("length ratio (flown/ref)", value_text(summary["length_ratio"], ".4f", missing="— (the reference did not move)")),
+        ("position RMSE 3-D", value_text(summary["rmse_m"], ".4f", " m")),
+        ("position RMSE x / y / z", " / ".join(value_text(v, ".4f") for v in (rx, ry, rz)) + " m"),
+        ("max position error", value_text(summary["max_error_m"], ".4f", " m")),
     ]
     for name, (lo, hi) in (summary["attitude_error_range_rad"] or {}).items():
         rows.append((f"{name} error range", f"[{lo:+.3f}, {hi:+.3f}] rad"))
     rows += [
-        ("control effort (RMS rotor cmd - hover)", _value(summary["control_effort_rms_radps"], ".2f", " rad/s")),
-        ("time at saturation", _value(summary["saturation_time_s"], ".3f", " s")),
+        ("control effort (RMS rotor cmd - hover)", value_text(summary["control_effort_rms_radps"], ".2f", " rad/s")),
+        ("time at saturation", value_text(summary["saturation_time_s"], ".3f", " s")),
     ]
     if summary.get("min_obstacle_distance_m") is not None:
         rows.append(("closest approach to an obstacle", f"{summary['min_obstacle_distance_m']:.3f} m"))

@@ -162,6 +162,8 @@ def recording_metadata(setup: RunSetup, real_time: bool, vehicles: int) -> dict[
         "vehicles": str(vehicles), "tick_ns": str(tick_ns(setup.timing.attitude_rate_hz)),
         "rotor_speed_max_radps": repr(limits.rotor_speed_max_radps), "thrust_min_n": repr(limits.thrust_min_n),
         "thrust_max_n": repr(limits.thrust_max_n), "hover_rotor_speed_radps": repr(limits.hover_rotor_speed_radps),
+        "envelope.max_tracking_error_m": repr(setup.tracking.max_tracking_error_m),
+        "envelope.lost_track_after_s": repr(setup.tracking.lost_track_after_s),
         "config_dir": str(Path(setup.config_dir).resolve()), "config_yaml": config,
         "code_version": code_version(), "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }

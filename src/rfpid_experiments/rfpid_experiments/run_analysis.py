@@ -56,6 +56,8 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from rfpid_common.config_files import ConfigFileError
+from rfpid_common.message_checks import (attitude_setpoint_problem, odometry_problem, reference_problem,
+                                         rotor_command_problem, thrust_setpoint_problem)
 from rfpid_common.ros_interface import joint_values, odometry_estimate, reference_point, stamp_ns
 from rfpid_common.state_estimate import quaternion_to_euler
 from rfpid_common.parameter_spec import ConfigError
@@ -281,6 +283,37 @@ def _read(path: Path, namespace: str | None):
     return parsed, ns, messages
 
 
+_CHECKS = {"odom": (odometry_problem, lambda m: odometry_estimate(m, 0.0)), "reference": (reference_problem, reference_point),
+           "rotor_command": (rotor_command_problem, lambda m: tuple(m.velocity)),
+           "attitude_setpoint": (attitude_setpoint_problem, lambda m: tuple(getattr(m.quaternion, c) for c in "wxyz")),
+           "thrust_setpoint": (thrust_setpoint_problem, lambda m: (m.vector.x, m.vector.y, m.vector.z))}
+
+
+def messages_by_tick(messages: Iterable, tick_ns: int, kind: str) -> tuple[dict[int, Any], str | None]:
+    """The message of each tick of a recorded topic (``kind``: odom, reference, rotor_command,
+    attitude_setpoint, thrust_setpoint), and what was wrong if a tick held two different
+    meaningful messages (``None``: nothing). A meaningful message (rfpid_common.message_checks,
+    what the nodes take) wins over one that is not, which is kept only when its tick has nothing
+    else (then the metrics say so); a stamp off the tick grid is passed over."""
+    problem_of, content = _CHECKS[kind]
+    out: dict[int, Any] = {}
+    meaningful: set[int] = set()
+    conflict = None
+    for m in messages:
+        t = stamp_ns(m.header.stamp)
+        if t < 0 or t % tick_ns:
+            continue
+        k = t // tick_ns
+        if problem_of(m) is not None:
+            out.setdefault(k, m)      # kept only while the tick has nothing meaningful
+        elif k not in meaningful:
+            out[k] = m
+            meaningful.add(k)
+        elif conflict is None and content(out[k]) != content(m):
+            conflict = f"two different messages for tick {k}"
+    return out, conflict
+
+
 def _status(from_metadata: str, plant_status: list) -> str:
     """The metadata's status, else the plant's last ``plant/status`` (``ok`` or its failure reason)."""
     if from_metadata != "unknown" or not plant_status:
@@ -387,12 +420,12 @@ def load_flight(path: str | Path, namespace: str | None = None) -> RecordedFligh
         raise ConfigFileError(f"{path}: damaged MCAP file ({type(err).__name__}: {reason})") from None
     tick = meta["tick_ns"]
 
+    cross_talk: list[str] = []
+
     def by_tick(topic: str) -> dict[int, Any]:
-        out: dict[int, Any] = {}
-        for m in msgs[topic]:
-            t = stamp_ns(m.header.stamp)
-            if t % tick == 0:
-                out.setdefault(t // tick, m)  # the first message of a tick
+        out, problem = messages_by_tick(msgs[topic], tick, topic if topic != GROUND_TRUTH_TOPIC else "odom")
+        if problem is not None:
+            cross_talk.append(f"cross-talk: {problem} on {topic} (another publisher in the recording)")
         return out
 
     scored = GROUND_TRUTH_TOPIC if msgs[GROUND_TRUTH_TOPIC] else "odom"
@@ -410,7 +443,7 @@ def load_flight(path: str | Path, namespace: str | None = None) -> RecordedFligh
     obstacles = _obstacles(msgs["obstacles"][-1]) if msgs["obstacles"] else ()
     return RecordedFlight(
         path=path, namespace=ns, metadata=raw_md, case=meta["case"], controller=meta["controller"],
-        seed=meta["seed"], status=_status(meta["status"], msgs["plant/status"]), tick_ns=tick, limits=limits, samples=samples,
+        seed=meta["seed"], status=cross_talk[0] if cross_talk else _status(meta["status"], msgs["plant/status"]), tick_ns=tick, limits=limits, samples=samples,
         ticks=np.array(kept, dtype=np.int64), skipped_ticks=skipped, scenario=raw_md.get("scenario", "nominal"),
         wind_mps=np.array([(stamp_ns(m.header.stamp) / 1e9, m.vector.x, m.vector.y, m.vector.z) for m in msgs["wind"]])
         if msgs["wind"] else None, tracking=tracking_envelope(path, raw_md),
