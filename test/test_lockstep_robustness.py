@@ -65,6 +65,9 @@ class Shooter:
                      "thrust_setpoint": node.create_publisher(Vector3Stamped, "/thrust_setpoint", RELIABLE),
                      "rotor_command": node.create_publisher(JointState, "/rotor_command", RELIABLE)}
         node.create_subscription(Odometry, "/odom", self._on_odom, RELIABLE)
+        self.reference_ticks: list[int] = []    # of every reference heard (the graph's and ours)
+        node.create_subscription(MultiDOFJointTrajectory, "/reference",
+                                 lambda m: self.reference_ticks.append(stamp_ns(m.header.stamp) // TICK_NS), RELIABLE)
         self.shots: list[tuple] = []
         self.fired = 0
         self._stop = threading.Event()
@@ -233,23 +236,37 @@ def test_the_start_gate_waits_for_named_nodes_not_for_a_number_of_subscribers(tm
     assert ticks[0] == 0
 
 
+ECHO = """
+import rclpy, sys
+from nav_msgs.msg import Odometry
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+rclpy.init()
+node = rclpy.create_node("echo")
+reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+never_matches = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+subs = [node.create_subscription(Odometry, "/odom", lambda m: None, reliable) for _ in range(4)]
+subs.append(node.create_subscription(Odometry, "/odom", lambda m: None, never_matches))
+print("ready", flush=True)
+rclpy.spin(node)
+"""
+
+
 def test_passive_subscribers_from_the_start_change_nothing(tmp_path, headless_pid):
-    """Finding 1: with `ros2 topic echo /odom`-like subscribers in the domain from the start (one
-    reliable, one whose QoS can never match the plant's), the launch is ok and equals headless."""
+    """Finding 1: with `ros2 topic echo /odom`-like subscribers in the domain from the start (a
+    process with four reliable ones, enough to open a gate that counts, and one whose QoS can never
+    match the plant's), the launch is ok and equals headless."""
     with isolated_domain() as env:
-        watcher = Probe("echo")
-        watcher.node.create_subscription(Odometry, "/odom", lambda m: None, RELIABLE)
-        never_matches = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                                   durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        watcher.node.create_subscription(Odometry, "/odom", lambda m: None, never_matches)
+        echo = subprocess.Popen([sys.executable, "-c", ECHO], env=env, stdout=subprocess.PIPE, text=True)
         try:
+            assert echo.stdout.readline().strip() == "ready"
             for run in range(2):
                 result = launch_flight(CONFIG_DIR, "figure8", "pid", seed=4, duration_s=DURATION_S,
                                        domain_id=int(env["ROS_DOMAIN_ID"]), progress=False,
                                        log_dir=tmp_path / f"logs{run}")
                 assert_equals_headless(result.vehicles[0], headless_pid)
         finally:
-            watcher.close()
+            echo.kill()
+            echo.wait()
 
 
 # ------------------------------------------------------------------ finding 2: stray stamps
@@ -263,6 +280,10 @@ def test_stray_stamps_empty_and_non_finite_messages_neither_stall_nor_change_the
     vehicle, shooter, rss_mb = fly_with(shots, tmp_path)
     assert shooter.fired == len(shots)
     assert_equals_headless(vehicle, headless_pid)
+    # The trajectory node streamed no reference for ticks nobody will fly (it used to publish
+    # from the real tick towards the stray one, 5e11 ticks ahead, until it ran out of memory).
+    n_ticks = int(DURATION_S * 250)
+    assert sum(k > n_ticks + 1000 for k in shooter.reference_ticks) <= 1   # the one stray reference shot
     refused = vehicle.rejected_inputs
     assert refused["attitude_loop"]["odom"]["stamp outside the lockstep window"] >= 2
     assert refused["position_loop"]["reference"]["empty or malformed message"] == 1
