@@ -214,16 +214,133 @@ def test_bytes_dropped_is_what_follows_the_last_complete_record(tmp_path, refere
     assert report.stop_reason == f"record cut short at byte {chunk_starts[1]}"
 
 
-def test_damaged_chunk_stops_recovery_before_it(tmp_path, reference):
-    data, ends, _ = reference
-    damaged = bytearray(data)
-    damaged[ends[1][0] - 5] ^= 0xFF  # inside the compressed data, the last field of the chunk record
-    (tmp_path / "bad.mcap").write_bytes(bytes(damaged))
+def _chunks(path: Path) -> list[tuple[int, int, list[int]]]:
+    """(start offset, end offset, message log times) of every chunk, from the file's own index."""
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        times = [m.log_time for _, _, m in reader.iter_messages(log_time_order=False)]
+    return [(c.chunk_start_offset, c.chunk_start_offset + c.chunk_length,
+             [t for t in times if c.message_start_time <= t <= c.message_end_time]) for c in summary.chunk_indexes]
+
+
+def _damage(data: bytes, start: int, end: int, kind: str) -> bytes:
+    """``data`` with the chunk record at [start, end) damaged: a byte of its compressed records
+    flipped (the length still frames it), its length field (the framing after it is lost), its
+    opcode, or its whole header zeroed."""
+    out = bytearray(data)
+    if kind == "body":
+        out[end - 5] ^= 0xFF
+    elif kind == "length":
+        out[start + 1:start + 9] = (0x7FFF_FFFF_FFFF_0000 + 12345).to_bytes(8, "little")
+    elif kind == "short-length":
+        out[start + 1:start + 9] = (end - start - 9 - 50).to_bytes(8, "little")  # ends inside the chunk
+    elif kind == "opcode":
+        out[start] = 0x42
+    elif kind == "header":
+        out[start:start + 60] = bytes(60)
+    return bytes(out)
+
+
+@pytest.fixture(scope="module")
+def ten_chunks(tmp_path_factory):
+    """A finished file of 10 chunks (100 messages, one topic), its bytes and its chunk table."""
+    path = tmp_path_factory.mktemp("ten") / "ten.mcap"
+    write_reference(path, steps=100)
+    chunks = _chunks(path)
+    assert len(chunks) == 10
+    return path.read_bytes(), chunks
+
+
+@pytest.mark.parametrize("kind", ["body", "length", "short-length", "opcode", "header"])
+def test_a_damaged_chunk_is_skipped_and_every_intact_chunk_after_it_kept(tmp_path, ten_chunks, kind):
+    """`rfpid recover` stopped at the first bad chunk, losing the intact chunks after it."""
+    data, chunks = ten_chunks
+    start, end, lost = chunks[4]
+    (tmp_path / "bad.mcap").write_bytes(_damage(data, start, end, kind))
     report = recover(tmp_path / "bad.mcap", tmp_path / "out.mcap")
-    assert report.messages_saved == ends[0][1] // STEP_NS + 1
-    assert report.chunks_saved == 1
-    assert "damaged" in report.stop_reason
-    assert read_all(tmp_path / "out.mcap")["/clock"][-1][0] == ends[0][1]
+    kept = [t for i, (_, _, times) in enumerate(chunks) if i != 4 for t in times]
+    assert report.chunks_saved == 9 and report.messages_saved == len(kept) == 100 - len(lost)
+    assert [r.offset for r in report.damaged] == [start]
+    assert report.damaged[0].length >= end - start and report.bytes_dropped == sum(r.length for r in report.damaged)
+    assert report.stop_reason == ""
+    # the independent reader sees every message of the nine intact chunks, bytes unchanged
+    with AnyReader([tmp_path / "out.mcap"]) as reader:
+        got = [(t, bytes(raw)) for _, t, raw in reader.messages()]
+    assert [t for t, _ in got] == kept
+    (tmp_path / "good.mcap").write_bytes(data)
+    expected = {t: raw for _, t, raw in read_raw(tmp_path / "good.mcap")}
+    assert all(raw == expected[t] for t, raw in got)
+
+
+def test_two_damaged_chunks_and_a_cut_end(tmp_path, ten_chunks):
+    data, chunks = ten_chunks
+    damaged = _damage(_damage(data, *chunks[2][:2], "length"), *chunks[6][:2], "body")
+    cut = chunks[8][0] + 40                      # killed while writing chunk 8
+    (tmp_path / "bad.mcap").write_bytes(damaged[:cut])
+    report = recover(tmp_path / "bad.mcap", tmp_path / "out.mcap")
+    kept = [t for i in (0, 1, 3, 4, 5, 7) for t in chunks[i][2]]
+    assert report.chunks_saved == 6 and report.messages_saved == len(kept)
+    assert [r.offset for r in report.damaged] == [chunks[2][0], chunks[6][0]]
+    assert report.stop_reason == f"record cut short at byte {chunks[8][0]}"
+    assert report.bytes_dropped == sum(r.length for r in report.damaged) + 40
+    with AnyReader([tmp_path / "out.mcap"]) as reader:
+        assert [t for _, t, _ in reader.messages()] == kept
+
+
+def test_channel_defined_in_a_damaged_first_chunk_comes_from_the_summary(tmp_path, ten_chunks):
+    """The writer defines a topic in the chunk of its first message: with that chunk damaged, a
+    finished file's summary still names it; a killed writer's file has none, so its messages are
+    dropped and counted."""
+    data, chunks = ten_chunks
+    damaged = _damage(data, *chunks[0][:2], "body")
+    (tmp_path / "finished.mcap").write_bytes(damaged)
+    report = recover(tmp_path / "finished.mcap", tmp_path / "out.mcap")
+    kept = [t for _, _, times in chunks[1:] for t in times]
+    assert report.messages_saved == len(kept) and report.messages_without_channel == 0
+    assert read_all(tmp_path / "out.mcap")["/clock"][0][0] == kept[0]
+    (tmp_path / "killed.mcap").write_bytes(damaged[:chunks[-1][1]])  # no summary, no footer
+    report = recover(tmp_path / "killed.mcap", tmp_path / "out2.mcap")
+    assert report.messages_saved == 0 and report.messages_without_channel == len(kept)
+
+
+def test_recover_command_names_each_skipped_region(tmp_path, ten_chunks, capsys):
+    from rfpid_bringup import cli_bags
+
+    data, chunks = ten_chunks
+    start, end, _ = chunks[4]
+    (tmp_path / "bad.mcap").write_bytes(_damage(data, start, end, "length")[:chunks[9][0] + 7])
+    assert cli_bags.main(["recover", str(tmp_path / "bad.mcap"), str(tmp_path / "out.mcap")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    kept = sum(len(times) for i, (_, _, times) in enumerate(chunks) if i not in (4, 9))
+    assert lines[0] == f"saved {kept} messages in 8 chunks from {tmp_path / 'bad.mcap'} into {tmp_path / 'out.mcap'}"
+    assert any(line.startswith(f"skipped {chunks[5][0] - start} damaged bytes at byte {start} (record at byte {start}: ")
+               for line in lines), lines
+    assert lines[-1] == f"dropped the last 7 bytes (record cut short at byte {chunks[9][0]})"
+
+
+@settings(max_examples=40, deadline=None)
+@given(chunk=st.integers(0, 9), at=st.floats(0.0, 1.0), run=st.integers(1, 64), seed=st.integers(0, 2**32 - 1))
+def test_random_damage_loses_only_the_chunks_it_touches(ten_chunks, chunk, at, run, seed):
+    import random
+
+    data, chunks = ten_chunks
+    start, end, _ = chunks[chunk]
+    first = start + int(at * (end - start - 1))
+    last = min(first + run, len(data) - 1)
+    noise = random.Random(seed).randbytes(last - first)
+    damaged = data[:first] + bytes(a ^ (b | 1) for a, b in zip(data[first:last], noise)) + data[last:]
+    touched = {i for i, (s, e, _) in enumerate(chunks) if s < last and first < e}
+    with tempfile.TemporaryDirectory() as tmp:
+        broken, fixed = Path(tmp) / "bad.mcap", Path(tmp) / "fixed.mcap"
+        broken.write_bytes(damaged)
+        report = recover(broken, fixed)
+        with AnyReader([fixed]) as reader:
+            times = {t for _, t, _ in reader.messages()}
+    intact = {t for i, (_, _, ts) in enumerate(chunks) if i not in touched for t in ts}
+    assert intact <= times                                  # every untouched chunk is there
+    assert times <= {t for _, _, ts in chunks for t in ts}  # and nothing made up
+    assert report.chunks_saved >= 10 - len(touched)
 
 
 @pytest.mark.parametrize(

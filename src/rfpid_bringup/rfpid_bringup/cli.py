@@ -7,14 +7,14 @@ status 2, never a traceback.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import signal
 import sys
 import time
 from pathlib import Path
 
-from rfpid_bringup.cli_support import EXIT_BAD_INPUT, EXIT_FLIGHT_FAILED, Parser, print_summary
+from rfpid_bringup.cli_support import (EXIT_BAD_INPUT, EXIT_FLIGHT_FAILED, Parser, check_output_path, check_seed_run,
+                                       print_summary, to_json)
 from rfpid_common.config_files import ConfigFileError, default_config_dir
 
 def _add_common(p: argparse.ArgumentParser) -> None:
@@ -40,6 +40,18 @@ def _scenario_names() -> str:
     return ", ".join(available(default_config_dir())) or "none"
 
 
+def _vehicles(text: str) -> int:
+    """``--vehicles``: an integer within the launcher's ``VEHICLES`` bounds (what this machine can
+    run is checked by the launcher, which knows whether the flight is in real time)."""
+    from rfpid_bringup.launcher import check_vehicles_bounds
+    from rfpid_common.parameter_spec import ConfigError
+
+    try:
+        return check_vehicles_bounds(int(text))
+    except (ValueError, ConfigError) as err:
+        raise argparse.ArgumentTypeError(str(err) if isinstance(err, ConfigError) else f"not an integer: {text!r}") from None
+
+
 def _names(text: str) -> list[str]:
     """``a,b`` or ``a`` (an argument of a space- or comma-separated list)."""
     return [name for name in text.split(",") if name]
@@ -55,7 +67,8 @@ def _add_flight(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--case", required=True, choices=CASES,
                    help="reference route: figure-8 eq. (28), saddle eq. (29), urban (planned around obstacles), "
-                        "or a training route of `rfpid tune` (train_*)")
+                        "a training route of `rfpid tune` (train_*), or waypoints (your own points: "
+                        "config/waypoints.yaml, the trajectory parameter waypoints.file)")
     p.add_argument("--controller", default="pid", metavar="NAME",
                    help=f"controller variant of config/variants.yaml, flown with its tuned parameters when "
                         f"config/tuned/ has them (default: pid; installed: {_variant_names()})")
@@ -70,6 +83,8 @@ def _add_flight(p: argparse.ArgumentParser) -> None:
                    help=f"disturbances of config/scenarios/NAME.yaml the plant flies: wind, gusts, payload, rotor "
                         f"fault, odometry noise and latency (default: nominal, the paper's drag only; installed: "
                         f"{_scenario_names()})")
+    p.add_argument("--waypoints", type=Path, default=None, metavar="FILE",
+                   help="with --case waypoints: the waypoint file to fly (format: config/waypoints.yaml)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -135,7 +150,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "logs go to runs/logs/<time>/ (or --log-dir).")
     _add_flight(launch)
     launch.add_argument("--real-time", action="store_true", help="pace the plant to the wall clock; reports loop-period jitter and deadline misses")
-    launch.add_argument("--vehicles", type=int, default=1, metavar="N", help="fly N vehicles in one graph under namespaces /uav1 ... /uavN")
+    launch.add_argument("--vehicles", type=_vehicles, default=1, metavar="N",
+                        help="fly N vehicles in one graph under namespaces /uav1 ... /uavN (4 node processes each; "
+                             "at most what this machine can run: 4 a CPU in lockstep, fewer in real time, and 29 "
+                             "in any case; more is refused before anything starts)")
     launch.add_argument("--domain-id", type=int, default=None, metavar="ID", help="ROS_DOMAIN_ID (default: a free one)")
     launch.add_argument("--no-localhost-only", dest="localhost_only", action="store_false",
                         help="let discovery leave this machine (default: localhost only)")
@@ -154,13 +172,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _waypoint_overrides(args) -> dict | None:
+    """``--waypoints FILE`` as the trajectory parameter it sets (only with ``--case waypoints``)."""
+    if args.waypoints is None:
+        return None
+    if args.case != "waypoints":
+        raise ConfigFileError(f"waypoints: --waypoints FILE flies with --case waypoints (got --case {args.case})")
+    return {"trajectory.waypoints.file": str(args.waypoints.resolve())}
+
+
 def cmd_run(args) -> int:
     from rfpid_experiments.flights import fly
 
     flight = fly(args.case, args.controller, args.seed, init_seed=args.init_seed, duration_s=args.duration,
-                 config_dir=args.config_dir, scenario=args.scenario)
+                 config_dir=args.config_dir, scenario=args.scenario, overrides=_waypoint_overrides(args))
     if args.json:
-        print(json.dumps(flight.summary))
+        print(to_json(flight.summary))
     else:
         print_summary(flight.summary)
     return 0 if flight.status == "ok" else EXIT_FLIGHT_FAILED
@@ -190,7 +217,7 @@ def cmd_compare(args) -> int:
     from rfpid_experiments import scenario_report
     from rfpid_experiments.comparison import markdown_report, verdicts
     from rfpid_experiments.statistics import paired_comparisons
-    from rfpid_experiments.flights import fly_grid
+    from rfpid_experiments.flights import GridInterrupted, fly_grid
     from rfpid_experiments.headless_run import load_run_setup
     from rfpid_experiments.variants import tuning_note
 
@@ -198,6 +225,9 @@ def cmd_compare(args) -> int:
         raise ConfigFileError(f"seeds: must be at least 1 (got {args.seeds})")
     if args.workers is not None and args.workers < 1:
         raise ConfigFileError(f"workers: must be at least 1 (got {args.workers})")
+    check_seed_run("first-seed", args.first_seed, args.seeds, f"--first-seed {args.first_seed} and --seeds {args.seeds}")
+    out = args.out or Path("results") / time.strftime("compare-%Y%m%dT%H%M%SZ", time.gmtime())
+    check_output_path(out, "out", folder=True)
     config_dir = Path(args.config_dir or default_config_dir())
     specs = compare_specs(args, config_dir)
     setups = {}
@@ -206,20 +236,30 @@ def cmd_compare(args) -> int:
             setups[spec.case, spec.controller, spec.scenario] = load_run_setup(
                 config_dir, spec.case, spec.controller, spec.seed, spec.duration_s, init_seed=spec.init_seed,
                 scenario=spec.scenario)
-    out = args.out or Path("results") / time.strftime("compare-%Y%m%dT%H%M%SZ", time.gmtime())
     out.mkdir(parents=True, exist_ok=True)
     from tqdm import tqdm
 
     show = sys.stderr.isatty() or "RFPID_PROGRESS" in os.environ
+    interrupted = False  # Ctrl-C: stop at once, report the flights that finished, exit 130
     with tqdm(total=len(specs), desc="flights", unit="flight", file=sys.stderr, disable=not show) as bar:
         if args.graph:
-            results, recordings = _compare_through_graph(specs, out, bar)
+            results, recordings, interrupted = _compare_through_graph(specs, out, bar)
         else:
-            results = [f.summary for f in fly_grid(specs, args.workers, on_done=lambda f: bar.update(1))]
+            try:
+                results = [f.summary for f in fly_grid(specs, args.workers, on_done=lambda f: bar.update(1))]
+            except GridInterrupted as stop:
+                results, interrupted = [f.summary for f in stop.flights if f is not None], True
+    if interrupted:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the finished flights are written whatever follows
+        if not results:
+            print(f"rfpid compare: interrupted: 0 of {len(specs)} flights finished; nothing written", file=sys.stderr)
+            return 130
     how = "Flights through the launched ROS 2 node graph (lockstep), each recorded" if args.graph else "Headless flights"
     how += "; the seeds vary " + {"both": "the disturbance and the controller initialisation",
                                   "disturbance": "only the disturbance (controller initialisation fixed)",
                                   "init": "only the controller initialisation (disturbance fixed)"}[args.vary]
+    if interrupted:
+        how += f"; interrupted (Ctrl-C) after {len(results)} of {len(specs)} flights: only those are in this report"
     tuned = {ctrl: setup.tuned for (_, ctrl, _), setup in setups.items()}
     flown = {s.scenario.name: s.scenario for s in setups.values()}
     if len(flown) == 1:  # the paper's experiment, in one scenario
@@ -236,8 +276,9 @@ def cmd_compare(args) -> int:
                 "scenarios": {name: s.metadata() for name, s in flown.items()},
                 "seeds": sorted({(s.seed, s.init_seed) for s in specs}),
                 "tuned": {c: str(f.path) if f else None for c, f in tuned.items()},
-                "results": results, "verdicts": sentences, "paired_comparisons": [cell.as_dict() for cell in cells]}
-    if args.graph:
+                "results": results, "verdicts": sentences, "paired_comparisons": [cell.as_dict() for cell in cells],
+                "interrupted": {"finished": len(results), "planned": len(specs)} if interrupted else None}
+    if args.graph and not interrupted:  # an interrupted run skips the figures: `rfpid analyze` makes them
         from rfpid_experiments.analysis_report import write_report
         from rfpid_experiments.run_analysis import load_flight
 
@@ -250,12 +291,18 @@ def cmd_compare(args) -> int:
         report += f"\n## Figures\n\nFrom the recordings (`rfpid analyze {out / 'runs'}/*.mcap`); full report: " \
                   f"[analysis/report.md](analysis/report.md).\n\n{figures}\n"
     (out / "comparison.md").write_text(report)
-    (out / "comparison.json").write_text(json.dumps(document, indent=1))
-    print(json.dumps(document) if args.json else report)
+    (out / "comparison.json").write_text(to_json(document, indent=1))
+    print(to_json(document) if args.json else report)
+    if interrupted:
+        print(f"rfpid compare: interrupted: {len(results)} of {len(specs)} flights finished; wrote them to "
+              f"{out / 'comparison.md'} and {out / 'comparison.json'}", file=sys.stderr)
+        return 130
     print(f"rfpid compare: wrote {out / 'comparison.md'} and {out / 'comparison.json'}", file=sys.stderr)
     return 0
-def _compare_through_graph(specs, out: Path, bar) -> tuple[list[dict], list[Path]]:
-    """Fly ``specs`` one by one through the launched graph, recording each; summaries + files."""
+def _compare_through_graph(specs, out: Path, bar) -> tuple[list[dict], list[Path], bool]:
+    """Fly ``specs`` one by one through the launched graph, recording each; summaries + files, and
+    whether Ctrl-C stopped it (the graph of the flight in progress torn down, its partial
+    recording removed, the finished flights kept)."""
     from rfpid_bringup.launcher import LaunchError, launch_flight
 
     results, recordings = [], []
@@ -269,12 +316,15 @@ def _compare_through_graph(specs, out: Path, bar) -> tuple[list[dict], list[Path
                                      log_dir=out / "logs" / path.stem, scenario=spec.scenario)
             summary = launched.summaries()[0]
             recordings.append(path)
+        except KeyboardInterrupt:
+            path.unlink(missing_ok=True)
+            return results, recordings, True
         except LaunchError as err:
             summary = {"case": spec.case, "controller": spec.controller, "scenario": spec.scenario, "seed": spec.seed,
                        "init_seed": spec.init_seed, "status": f"graph: {err}"}
         results.append(summary)
         bar.update(1)
-    return results, recordings
+    return results, recordings, False
 
 
 def cmd_launch(args) -> int:
@@ -285,7 +335,7 @@ def cmd_launch(args) -> int:
         result = launch_flight(args.config_dir or default_config_dir(), args.case, args.controller, args.seed,
                                args.duration, init_seed=args.init_seed, real_time=args.real_time, vehicles=args.vehicles, record=record,
                                log_dir=args.log_dir, domain_id=args.domain_id, localhost_only=args.localhost_only,
-                               scenario=args.scenario,
+                               scenario=args.scenario, overrides=_waypoint_overrides(args),
                                progress=sys.stderr.isatty() or "RFPID_PROGRESS" in os.environ)
     except LaunchError as err:
         print(f"rfpid launch: error: {err}", file=sys.stderr)

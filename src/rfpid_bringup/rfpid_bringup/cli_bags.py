@@ -81,8 +81,10 @@ def add_parsers(subparsers) -> None:
         "recover", help="rebuild an MCAP file whose recorder was killed",
         description="Read a broken MCAP file (a recorder killed by SIGKILL or a power cut leaves no "
                     "summary and a half-written chunk) front to back and write a new, complete file with "
-                    "every message of every complete chunk, the schemas, channels and metadata. Prints "
-                    "how many messages and chunks it saved and how many bytes it had to drop.")
+                    "every message of every complete chunk, the schemas, channels and metadata. A damaged "
+                    "chunk (one that does not decompress or fails its CRC, or whose record is garbled) is "
+                    "skipped and every intact chunk after it kept. Prints how many messages and chunks it "
+                    "saved, each damaged region it skipped and how many bytes it had to drop.")
     recover_p.add_argument("broken", type=Path, metavar="BROKEN.mcap", help="the damaged file (left unchanged)")
     recover_p.add_argument("fixed", type=Path, metavar="FIXED.mcap", help="the file to write (must not exist)")
     recover_p.set_defaults(handler=cmd_recover)
@@ -225,8 +227,14 @@ def cmd_recover(args) -> int:
     print(f"saved {report.messages_saved} messages in {report.chunks_saved} chunks from {broken} into {fixed}")
     for topic, count in sorted(report.topics.items()):
         print(f"  {topic}: {count}")
-    if report.bytes_dropped:
-        print(f"dropped the last {report.bytes_dropped} bytes ({report.stop_reason})")
+    for region in report.damaged:
+        print(f"skipped {region.length} damaged bytes at byte {region.offset} ({region.reason})")
+    trailing = report.bytes_dropped - sum(region.length for region in report.damaged)
+    if trailing:
+        print(f"dropped the last {trailing} bytes ({report.stop_reason})")
+    if report.messages_without_channel:
+        print(f"dropped {report.messages_without_channel} messages of intact chunks whose topic was defined only "
+              f"in a damaged one")
     return 0
 
 

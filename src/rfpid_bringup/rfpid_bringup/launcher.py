@@ -22,24 +22,35 @@ What ``ros2 launch`` would do, for machines without it:
 
 The metrics are computed from the published messages by the same function
 as ``rfpid run``; in lockstep the flight itself equals the headless one.
+
+Bounds: ``vehicles`` above what this machine can run (:func:`vehicle_limit`:
+its CPUs and memory, measured costs below; never more than 29, the 120 DDS
+participants one host takes) is refused before anything starts. The start-up
+timeout covers starting the processes as well as their connecting. Ctrl-C
+only sets a flag, raised as KeyboardInterrupt between steps (never inside an
+rclpy callback or a starting process); before the flight the teardown is
+short (SIGINT, 2 s, SIGTERM, 1 s, SIGKILL), during it the recorder gets the
+time to finish its file.
 """
 
 from __future__ import annotations
 
-import json
+import os
 import signal
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from rfpid_bringup.cli_support import print_summary
-from rfpid_bringup.graph_description import GraphNode, graph_nodes, namespaces
+from rfpid_bringup.cli_support import check_domain_id, check_output_path, check_seed_run, print_summary, to_json
+from rfpid_bringup.graph_description import MONITOR_NODE, GraphNode, graph_nodes, namespaces
 from rfpid_bringup.process_supervisor import NodeExit, ProcessGroup, ros_args
 from rfpid_bringup.ros_environment import isolated_ros_env, pick_domain_id
 from rfpid_common.config_files import ConfigFileError
+from rfpid_common.parameter_spec import ParamSpec
 from rfpid_common.ros_interface import tick_ns
-from rfpid_experiments.flight_metrics import METRIC_KEYS, FlightSamples, compute_metrics
+from rfpid_experiments.flight_metrics import METRIC_KEYS, FlightSamples
+from rfpid_experiments.flight_outcome import finite_or_none, judge_flight
 from rfpid_experiments.headless_run import RunSetup, actuator_limits, load_run_setup, obstacle_boxes
 
 class LaunchError(Exception):
@@ -58,6 +69,7 @@ class VehicleResult:
     metrics: dict = field(default_factory=dict)
     plant_status: dict = field(default_factory=dict)
     skipped_ticks: int = 0   # real time: ticks whose messages were not all seen
+    rejected_inputs: dict = field(default_factory=dict)   # {node: {topic: {kind: n}}}, non-zero only
 
 
 @dataclass
@@ -77,7 +89,8 @@ class LaunchResult:
                  "scenario": self.setup.scenario.name if self.setup.scenario else "nominal", "seed": self.setup.seed + i,
                  "init_seed": self.setup.init_seed + i,
                  "namespace": v.namespace or "/", "mode": "graph",
-                 "sim_duration_s": float(v.samples.t_s[-1]) if v.samples is not None else v.plant_status.get("t_s", 0.0),
+                 "sim_duration_s": (float(v.samples.t_s[-1]) if v.samples is not None and len(v.samples.t_s)
+                                    else v.plant_status.get("t_s", 0.0)),
                  "status": v.status}
             for k in METRIC_KEYS:
                 s[k] = v.metrics.get(k) if v.status == "ok" else None
@@ -86,8 +99,9 @@ class LaunchResult:
                 if k in v.plant_status:
                     s[k] = v.plant_status[k]
             s["skipped_ticks"] = v.skipped_ticks
+            s["rejected_inputs"] = v.rejected_inputs
             s["wall_s"] = self.wall_s
-            out.append(s)
+            out.append(finite_or_none(s))  # never a NaN or an infinity in a summary (JSON has none)
         return out
 
 
@@ -95,20 +109,32 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                   *, init_seed: int | None = None, real_time: bool = False, vehicles: int = 1, log_dir: Path | None = None,
                   domain_id: int | None = None, localhost_only: bool = True, progress: bool = True,
                   record: Path | None = None, startup_timeout_s: float = 30.0, stall_timeout_s: float = 30.0,
-                  on_group=None, scenario: str = "nominal") -> LaunchResult:
+                  on_group=None, scenario: str = "nominal", overrides: dict | None = None) -> LaunchResult:
     """Run one flight through the node graph; see the module docstring.
 
     ``record``: MCAP file to record every topic into (a recorder node joins the
     graph before the plants start; the file is finished before teardown).
     ``on_group(group, env)`` is called once the graph (without plants) runs. ``scenario``: a
-    file of ``config/scenarios/`` whose disturbances the plant node flies.
+    file of ``config/scenarios/`` whose disturbances the plant node flies. ``overrides``
+    ({"node.parameter": value}) go on top of the configuration, as in ``rfpid run``.
     """
     import os
 
-    if vehicles < 1:
-        raise ConfigFileError(f"vehicles: must be at least 1 (got {vehicles})")
-    setup = load_run_setup(config_dir, case, controller, seed, duration_s, init_seed=init_seed, scenario=scenario)
+    check_vehicles(vehicles, real_time)  # what this machine can run, before anything starts
+    # Every argument is checked before anything starts (each refusal one line, ConfigFileError).
+    if domain_id is not None:
+        check_domain_id(domain_id)
+    for key, first in (("seed", seed), ("init_seed", seed if init_seed is None else init_seed)):
+        if vehicles > 1 and isinstance(first, int) and first >= 0:  # vehicle i flies seed + i
+            check_seed_run(key, first, vehicles, f"the {vehicles} vehicles' {key}s (--{key.replace('_', '-')} + i)")
     log_dir = Path(log_dir or Path("runs") / "logs" / time.strftime("%Y%m%dT%H%M%SZ", time.gmtime()))
+    check_output_path(log_dir, "log-dir", folder=True)
+    if record is not None:
+        check_output_path(Path(record), "record", folder=False)
+        if Path(record).exists():
+            raise ConfigFileError(f"record: {record} exists already (one file per run)")
+    setup = load_run_setup(config_dir, case, controller, seed, duration_s, init_seed=init_seed, scenario=scenario,
+                           overrides=overrides)
     log_dir.mkdir(parents=True, exist_ok=True)
     domain = pick_domain_id() if domain_id is None else domain_id
     env = isolated_ros_env(domain) if localhost_only else {**os.environ, "ROS_DOMAIN_ID": str(domain)}
@@ -125,7 +151,7 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
     import rclpy
     from rclpy.node import Node
 
-    from rfpid_bringup.flight_monitor import FlightMonitor
+    from rfpid_bringup.flight_monitor import CrossTalk, FlightMonitor
 
     t0 = time.monotonic()
     timing = setup.timing
@@ -137,8 +163,11 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
     graph = graph_nodes(setup, real_time=real_time, vehicles=vehicles, record=record)
     n_ticks = int(round(setup.duration_s / timing.tick_s))
     context = rclpy.Context()
-    rclpy.init(context=context)
-    node = Node("rfpid_launch", context=context)
+    # Every node of this launch, and its monitor, in one enclave of its own: the graph
+    # introspection tells its nodes from any other graph's, whatever their names.
+    enclave = f"/rfpid/launch_{os.getpid()}_{time.monotonic_ns()}"
+    rclpy.init(args=["--ros-args", "--enclave", enclave], context=context)
+    node = Node(MONITOR_NODE.lstrip("/"), context=context)
     recorded = {"count": -1, "changed": time.monotonic()}
     if record is not None:
         from std_msgs.msg import UInt64
@@ -154,38 +183,57 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                 for ns in namespaces(vehicles)]
     from rclpy.experimental import EventsExecutor
 
-    executor = _Spinner(EventsExecutor(context=context))
+    # Ctrl-C only sets a flag, turned into KeyboardInterrupt between steps (never inside rclpy or a fork)
+    interrupt = _Interrupt()
+    executor = _Spinner(EventsExecutor(context=context), interrupt)
     executor.executor.add_node(node)
     try:
-        with ProcessGroup(log_dir, env=env) as group:
-            argvs = [(gn, _node_argv(gn, gn.write_params_file(log_dir))) for gn in graph]
-            for graph_node, argv in argvs:
-                if not graph_node.starts_last:
-                    group.start(graph_node.process_name, argv)
-            _wait(executor, group, lambda: all(m.connected() for m in monitors), startup_timeout_s,
-                  "the graph did not connect")
+        interrupt.install()
+        # Until the flight starts, teardown is quick (nothing to save yet): SIGINT, 2 s, SIGTERM, 1 s, SIGKILL.
+        with ProcessGroup(log_dir, env=env, sigint_timeout_s=2.0, sigterm_timeout_s=1.0) as group:
+            argvs = [(gn, _node_argv(gn, gn.write_params_file(log_dir), enclave)) for gn in graph]
+            deadline = time.monotonic() + startup_timeout_s  # starting the processes counts too
+            _start(executor, group, [a for a in argvs if not a[0].starts_last], deadline, startup_timeout_s)
+            own = {gn.full_name for gn in graph if not gn.starts_last} | {MONITOR_NODE}
+            _wait(executor, group, lambda: own <= graph_names(node, enclave) and all(m.connected() for m in monitors),
+                  startup_timeout_s, "the graph did not connect", deadline=deadline)
+            foreign = foreign_graph(node, graph, enclave)
+            if foreign is not None:
+                raise ConfigFileError(f"domain-id: domain {domain} holds another graph ({foreign}); "
+                                      f"use another --domain-id, or none to get a free one")
             if on_group is not None:
                 on_group(group, env)
-            for graph_node, argv in argvs:
-                if graph_node.starts_last:
-                    group.start(graph_node.process_name, argv)
+            _start(executor, group, [a for a in argvs if a[0].starts_last], time.monotonic() + startup_timeout_s,
+                   startup_timeout_s)
+            group.sigint_timeout_s, group.sigterm_timeout_s = 5.0, 3.0  # flying: the recorder finishes its file
             _fly(executor, group, monitors, n_ticks, progress, stall_timeout_s, real_time)
+            executor.spin_once(timeout_sec=0.1)  # the nodes' last refusal counts (published within 50 ms)
             results = []
             for m in monitors:
                 state = m.status.get("state")
                 status = "ok" if state == "ok" else m.status.get("reason") or f"plant state {state}"
                 last = m.status.get("tick", n_ticks)
+                # The ticks a headless run logs: all of them, or up to the one before the plant's
+                # failure (a failed plant does not publish the tick it failed at).
+                flown = last if state == "ok" else last - 1 if state == "failed" else -1
                 samples = None
-                if status == "ok":
+                if flown >= 0:
                     if real_time:  # the last messages in flight may trail the status by a moment
                         executor.spin_once(timeout_sec=0.5)
                     else:
-                        _wait(executor, group, lambda: m.missing(last) is None, 10.0,
-                              lambda: f"the monitor did not get every message ({m.missing(last)})")
-                    samples = m.samples(last, timing.tick_s, require_all=not real_time)
-                metrics = (compute_metrics(samples, actuator_limits(setup), obstacle_boxes(setup.route))
-                           if samples is not None else {})
-                results.append(VehicleResult(m.ns, status, samples, metrics, dict(m.status), m.skipped_ticks))
+                        _wait(executor, group, lambda: m.missing(flown) is None, 10.0,
+                              lambda: f"the monitor did not get every message ({m.missing(flown)})")
+                    try:
+                        samples = m.samples(flown, timing.tick_s, require_all=not real_time)
+                    except CrossTalk as err:
+                        status = str(err)
+                # Lost track and non-finite metrics, judged on the samples as headless and `rfpid
+                # analyze` judge them (rfpid_experiments.flight_outcome); cross-talk overrides all.
+                outcome = judge_flight(status, samples, setup.tracking, actuator_limits(setup), obstacle_boxes(setup.route))
+                status = m.conflict() or outcome.status
+                metrics = outcome.metrics if status == "ok" else {}
+                results.append(VehicleResult(m.ns, status, samples, metrics, dict(m.status), m.skipped_ticks,
+                                             m.rejected_inputs()))
             if record is not None:  # let the recorder write what is still in flight, then stop it first
                 _wait(executor, group, lambda: time.monotonic() - recorded["changed"] > 1.0, 30.0,
                       "the recorder did not settle")
@@ -196,28 +244,207 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
+        interrupt.restore()
         for key, value in saved_env.items():
             if value is None:
                 os.environ.pop(key, None)
             else:
                 os.environ[key] = value
+    interrupt.check()  # a Ctrl-C after the last step still stops the caller
     return LaunchResult(setup, results, log_dir, domain, time.monotonic() - t0, record)
+
+
+def graph_names(node, enclave: str | None = None) -> set[str]:
+    """Full names of the nodes in the domain (only those of ``enclave``, when given)."""
+    return {f"{ns.rstrip('/')}/{name}" for name, ns, node_enclave in node.get_node_names_and_namespaces_with_enclaves()
+            if enclave is None or node_enclave == enclave}
+
+
+def foreign_graph(node, graph: list[GraphNode], enclave: str) -> str | None:
+    """What in the domain is not this launch's graph (``None``: nothing): a node of another
+    enclave with one of our names (another launch in the same domain), or a publisher on one of
+    our topics from a node that is not of our enclave."""
+    from rfpid_common.ros_interface import TOPICS
+
+    ours = {gn.full_name for gn in graph} | {MONITOR_NODE}
+    foreign = {f"{ns.rstrip('/')}/{name}" for name, ns, node_enclave in node.get_node_names_and_namespaces_with_enclaves()
+               if node_enclave != enclave}
+    if foreign & ours:
+        return f"another node named {sorted(foreign & ours)[0]}"
+    for ns in {gn.namespace for gn in graph if gn.name == "plant"}:
+        for topic in TOPICS:
+            name = topic.name if topic.name.startswith("/") else f"{ns}/{topic.name}"
+            for info in node.get_publishers_info_by_topic(name):
+                full = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+                if full in foreign:
+                    return f"node {full} publishes {name}"
+    return None
 
 
 class _Spinner:
     """``spin_once(t)`` that runs every ready callback for ``t`` seconds (the executor's own runs
-    just one), with the timeout the wheel's EventsExecutor needs."""
+    just one), with the timeout the wheel's EventsExecutor needs; raises KeyboardInterrupt between
+    two callbacks once ``interrupt`` has seen Ctrl-C."""
 
-    def __init__(self, executor):
+    def __init__(self, executor, interrupt: "_Interrupt | None" = None):
         self.executor = executor
+        self.interrupt = interrupt or _Interrupt()
 
     def spin_once(self, timeout_sec: float) -> None:
         end = time.monotonic() + timeout_sec
+        self.interrupt.check()
         while time.monotonic() < end:
             self.executor.spin_once(timeout_sec=max(end - time.monotonic(), 0.001))
+            self.interrupt.check()
 
     def shutdown(self) -> None:
         self.executor.shutdown()
+
+
+class _Interrupt:
+    """SIGINT as a flag, raised as KeyboardInterrupt by :meth:`check` (main thread only).
+
+    Python raises KeyboardInterrupt at whatever bytecode runs when the signal arrives: inside a
+    subscription callback the EventsExecutor is running (after which ``destroy_node`` was seen to
+    hang for minutes, all node processes long gone), or inside an at-fork hook of a starting
+    process (where CPython prints it as ignored and the launch went on). Here the handler only
+    notes the signal and the launcher raises it between steps.
+    """
+
+    def __init__(self):
+        self.seen = False
+        self._previous = None
+
+    def _handler(self, signum, frame) -> None:
+        self.seen = True
+
+    def install(self) -> "_Interrupt":
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def check(self) -> None:
+        if self.seen:
+            raise KeyboardInterrupt
+
+    def restore(self) -> None:
+        if self._previous is not None and signal.getsignal(signal.SIGINT) == self._handler:
+            signal.signal(signal.SIGINT, self._previous)
+        self._previous = None
+
+
+def _start(executor: _Spinner, group: ProcessGroup, nodes: list, deadline: float, timeout_s: float) -> None:
+    """Start ``nodes`` ((GraphNode, argv) pairs), within the start-up time: on a machine short of CPU a
+    start waits for its child to be scheduled, so 150 of them once took minutes, never timed."""
+    for i, (graph_node, argv) in enumerate(nodes):
+        executor.interrupt.check()
+        _check_group(group)
+        if time.monotonic() > deadline:
+            raise LaunchError(f"the graph did not start within {timeout_s:g} s: {i} of {len(nodes)} node processes "
+                              f"started (is the machine overloaded?)")
+        group.start(graph_node.process_name, argv)
+    executor.interrupt.check()
+
+
+# ----------------------------------------------------------------------------- how many vehicles
+
+#: Measured on a 2-CPU, 24 GB machine (Python 3.11, rmw_fastrtps): a node process holds 79-86 MB
+#: RSS (more with more participants in the graph: 79 MB at 1 vehicle, 86 MB at 8), the launcher
+#: 84-98 MB, the recorder about as much as a node. Budget: 100 MB a process, half the memory
+#: available, 4 node processes a vehicle plus the launcher and the recorder.
+PROCESS_BYTES = 100_000_000
+#: Lockstep start-up and flight on the same machine: 8 vehicles (33 processes) started in 7 s and
+#: flew while other jobs kept the load at ~13; 12 vehicles (4 per CPU more) never got past the
+#: plants' start gate (stalled 30 s at tick -1); 25 took 26 s only to start their processes.
+LOCKSTEP_VEHICLES_PER_CPU = 4
+#: Real time: one vehicle's nodes take 45 % of a CPU (plant 16 %, each loop and the trajectory
+#: 9-11 %), the recorder 10 % and the monitor 8 %; 2 vehicles 119 % in all: 0.6 CPU a vehicle,
+#: within 75 % of the CPUs so that the 4 ms ticks keep their pace.
+REAL_TIME_CPU_PER_VEHICLE = 0.6
+#: One DDS participant per process; ROS 2 documents that more than 120 on one host spill over
+#: into other domains' ports (About Domain ID): 4 a vehicle + the recorder + the launcher.
+MAX_PARTICIPANTS = 120
+VEHICLES = ParamSpec("vehicles", 1, "vehicles flown in one launched graph (4 node processes each)",
+                     lo=1, hi=(MAX_PARTICIPANTS - 2) // 4)
+
+
+def machine_resources() -> tuple[float, int]:
+    """CPUs this process may use (affinity, and a cgroup v2 quota) and bytes of memory available
+    (/proc/meminfo MemAvailable, and a cgroup v2 limit)."""
+    cpus = float(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+    try:
+        quota, period = Path("/sys/fs/cgroup/cpu.max").read_text().split()
+        if quota != "max":
+            cpus = min(cpus, int(quota) / int(period))
+    except (OSError, ValueError):
+        pass
+    available = 0
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                available = int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
+        if limit != "max":
+            used = int(Path("/sys/fs/cgroup/memory.current").read_text())
+            available = min(available, max(int(limit) - used, 0)) if available else max(int(limit) - used, 0)
+    except (OSError, ValueError):
+        pass
+    return cpus, available
+
+
+def vehicle_limit(real_time: bool, cpus: float | None = None, available_bytes: int | None = None) -> tuple[int, str]:
+    """The most vehicles this machine can fly in one graph, and how that follows from its CPUs and
+    memory (see the measured constants above). At least 1: a single vehicle is always tried."""
+    if cpus is None or available_bytes is None:
+        measured = machine_resources()
+        cpus = measured[0] if cpus is None else cpus
+        available_bytes = measured[1] if available_bytes is None else available_bytes
+    by_memory = int((available_bytes / 2 - 2 * PROCESS_BYTES) // (4 * PROCESS_BYTES))
+    if real_time:
+        by_cpu = int(0.75 * cpus / REAL_TIME_CPU_PER_VEHICLE)
+        cpu_text = f"real time: {REAL_TIME_CPU_PER_VEHICLE:g} CPU a vehicle within 75 % of {cpus:g} CPUs"
+    else:
+        by_cpu = int(LOCKSTEP_VEHICLES_PER_CPU * cpus)
+        cpu_text = f"lockstep: {LOCKSTEP_VEHICLES_PER_CPU} a CPU, {cpus:g} CPUs"
+    limit = max(1, min(by_cpu, by_memory, int(VEHICLES.hi)))
+    if limit == int(VEHICLES.hi) and by_cpu > limit and by_memory > limit:
+        return limit, f"{MAX_PARTICIPANTS} DDS participants on one host"
+    if by_memory < by_cpu:
+        return limit, f"memory: {available_bytes / 1e9:.1f} GB available, half of it at {4 * PROCESS_BYTES / 1e9:.1f} GB a vehicle"
+    return limit, cpu_text
+
+
+def check_vehicles_bounds(vehicles) -> int:
+    """``vehicles`` if :data:`VEHICLES` allows it (whatever the machine), else a ConfigError."""
+    from rfpid_common.parameter_spec import ConfigError
+
+    try:
+        return VEHICLES.check(vehicles)
+    except ConfigError as err:
+        if isinstance(vehicles, int) and vehicles > VEHICLES.hi:
+            raise ConfigError("vehicles", f"{err.reason}: one host holds at most {MAX_PARTICIPANTS} DDS participants, "
+                                          f"4 a vehicle plus the launcher and the recorder") from None
+        raise
+
+
+def check_vehicles(vehicles, real_time: bool = False) -> int:
+    """``vehicles`` if this machine can fly that many in one graph, else a one-line ConfigFileError."""
+    from rfpid_common.parameter_spec import ConfigError
+
+    try:
+        check_vehicles_bounds(vehicles)
+    except ConfigError as err:
+        raise ConfigFileError(str(err)) from None
+    limit, why = vehicle_limit(real_time)
+    if vehicles > limit:
+        raise ConfigFileError(f"vehicles: {vehicles} is more than this machine can fly in one graph: at most {limit} "
+                              f"({why})")
+    return vehicles
 
 
 def default_recording(case: str, controller: str, seed: int, folder: Path = Path("runs")) -> Path:
@@ -235,9 +462,9 @@ class group_without:
         return [e for e in self.group.exited() if e.name != self.name]
 
 
-def _node_argv(node: GraphNode, params_file: Path) -> list[str]:
+def _node_argv(node: GraphNode, params_file: Path, enclave: str) -> list[str]:
     return [sys.executable, "-m", node.executable.module,
-            *ros_args(params_files=[str(params_file)], namespace=node.namespace or None)]
+            *ros_args(params_files=[str(params_file)], namespace=node.namespace or None, enclave=enclave)]
 
 
 def _check_group(group: ProcessGroup) -> None:
@@ -247,8 +474,9 @@ def _check_group(group: ProcessGroup) -> None:
         raise LaunchError(f"node '{dead.name}' died ({dead.returncode})", str(dead))
 
 
-def _wait(executor, group, done, timeout_s: float, what: str) -> None:
-    deadline = time.monotonic() + timeout_s
+def _wait(executor, group, done, timeout_s: float, what: str, deadline: float | None = None) -> None:
+    """Spin until ``done()``; LaunchError when a node dies or at ``deadline`` (default: ``timeout_s`` from now)."""
+    deadline = time.monotonic() + timeout_s if deadline is None else deadline
     while not done():
         _check_group(group)
         if time.monotonic() > deadline:
@@ -277,7 +505,7 @@ def _fly(executor, group, monitors, n_ticks: int, progress: bool, stall_timeout_
 def print_launch(result: LaunchResult, as_json: bool) -> None:
     summaries = result.summaries()
     if as_json:
-        print(json.dumps(summaries[0] if len(summaries) == 1 else {"vehicles": summaries}))
+        print(to_json(summaries[0] if len(summaries) == 1 else {"vehicles": summaries}))
         return
     for s in summaries:
         if len(summaries) > 1:

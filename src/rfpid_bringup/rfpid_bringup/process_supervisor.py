@@ -37,17 +37,34 @@ then SIGKILL and ``sigkill_timeout_s``; then all leaders are reaped. A second
 SIGINT or a SIGTERM during teardown skips to the next signal at once. Inside
 the ``with`` block SIGTERM and SIGHUP to the supervisor raise
 ``SystemExit(128 + signum)`` so teardown runs and the supervisor exits with the
-conventional code. Limits: a grandchild that moves to another process group
-or session escapes the group signals; a supervisor killed by SIGKILL cannot
-clean up (its children then keep running). Linux only (``/proc``, ``waitid``).
+conventional code. A signal that arrives while a child is being started is held
+back until the child is registered (raised inside ``Popen`` it would leave a
+child no teardown knows of, or be lost in an at-fork hook).
+
+Dying with the supervisor: a supervisor killed by SIGKILL cannot clean up, so
+each child is started with the Linux parent-death signal
+(``prctl(PR_SET_PDEATHSIG)``, ``parent_death_signal``, default SIGKILL; None
+turns it off): the kernel sends it to the child the moment the supervisor
+dies. The kernel ties it to the *thread* that forked, so children are always
+forked from a thread that lives as long as the process (the main thread, or
+a daemon spawner thread when :meth:`ProcessGroup.start` is called from
+another thread); a supervisor that died between fork and ``prctl`` is caught
+by comparing ``getppid()``. SIGKILL because nobody is left to escalate: a
+child that ignored a gentler signal would fly on (a recorder killed so loses
+at most its last flush interval; ``rfpid recover`` rebuilds the file).
+Limits: a grandchild that moves to another process group or session escapes
+the group signals, and grandchildren get no parent-death signal. Linux only
+(``/proc``, ``waitid``, ``prctl``).
 """
 
 from __future__ import annotations
 
 import collections
+import ctypes
 import json
 import numbers
 import os
+import queue
 import re
 import signal
 import subprocess
@@ -100,11 +117,12 @@ def ros_args(
     node_name: str | None = None,
     namespace: str | None = None,
     log_level: str | None = None,
+    enclave: str | None = None,
 ) -> list[str]:
     """Standard ``--ros-args`` arguments, to append to a node's argv.
 
     ``--ros-args [--params-file F]... [-r __node:=N] [-r __ns:=/NS] [-r old:=new]...
-    [-p name:=value]... [--log-level L] --`` (the trailing ``--`` ends the ROS
+    [-p name:=value]... [--log-level L] [--enclave E] --`` (the trailing ``--`` ends the ROS
     arguments so anything appended later stays a program argument). Values:
     bool -> ``true``/``false``, int, float (always with a ``.``/exponent, so a
     double stays a double; subnormals raise ValueError because rcl would read
@@ -124,6 +142,8 @@ def ros_args(
         out += ["-p", f"{name}:={_param_value_text(value)}"]
     if log_level is not None:
         out += ["--log-level", log_level]
+    if enclave is not None:
+        out += ["--enclave", enclave]
     return ["--ros-args", *out, "--"] if out else []
 
 
@@ -189,6 +209,96 @@ def _live_pgids(pgids: set[int]) -> set[int]:
     return live
 
 
+# --------------------------------------------------------------------------- dying with the parent
+
+_PR_SET_PDEATHSIG = 1
+_prctl = None
+
+
+def _parent_death_preexec(sig: int):
+    """A ``preexec_fn``: the child gets ``sig`` when the thread that forked it dies.
+
+    Runs in the child between fork and exec, so it only calls a ctypes function resolved
+    beforehand and ``os`` functions. If the parent is already gone (it died before ``prctl``
+    ran), the child exits at once instead of running orphaned.
+    """
+    global _prctl
+    if _prctl is None:
+        _prctl = ctypes.CDLL(None, use_errno=True).prctl
+        _prctl.argtypes = [ctypes.c_int, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong]
+        _prctl.restype = ctypes.c_int
+    prctl, parent = _prctl, os.getpid()
+
+    def preexec() -> None:
+        if prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0) != 0 or os.getppid() != parent:
+            os._exit(255)
+
+    return preexec
+
+
+class _Spawner:
+    """A daemon thread that lives as long as the process and forks children on request.
+
+    The parent-death signal fires when the forking *thread* ends, so a child started from a
+    short-lived thread would be killed with that thread; such requests are run here instead.
+    """
+
+    _lock = threading.Lock()
+    _requests: queue.Queue | None = None
+
+    @classmethod
+    def run(cls, fn: Callable[[], Any]) -> Any:
+        if threading.current_thread() is threading.main_thread():
+            return fn()
+        with cls._lock:
+            if cls._requests is None:
+                cls._requests = queue.Queue()
+                threading.Thread(target=cls._serve, args=(cls._requests,), daemon=True, name="spawner").start()
+        done: queue.Queue = queue.Queue(maxsize=1)
+        cls._requests.put((fn, done))
+        ok, value = done.get()
+        if not ok:
+            raise value
+        return value
+
+    @staticmethod
+    def _serve(requests: queue.Queue) -> None:
+        while True:
+            fn, done = requests.get()
+            try:
+                done.put((True, fn()))
+            except BaseException as err:  # handed to the caller
+                done.put((False, err))
+
+
+class _signals_held:
+    """Hold ``signals`` back while the block runs; then let the first one received act, through
+    the handler that was in place (main thread only; elsewhere a no-op, as Python runs signal
+    handlers in the main thread)."""
+
+    def __init__(self, signals: Iterable[int]):
+        self.signals = tuple(signals)
+        self.received: list[int] = []
+        self.saved: dict[int, Any] = {}
+
+    def __enter__(self) -> "_signals_held":
+        if threading.current_thread() is threading.main_thread():
+            self.saved = {sig: signal.signal(sig, lambda signum, frame: self.received.append(signum))
+                          for sig in self.signals}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for sig, handler in self.saved.items():
+            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+        if self.received:
+            sig = self.received[0]
+            handler = self.saved.get(sig)
+            if callable(handler):
+                handler(sig, None)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(sig)
+
+
 # --------------------------------------------------------------------------- one node
 
 
@@ -208,6 +318,7 @@ class NodeProcess:
         cwd: str | os.PathLike | None = None,
         tail_lines: int = 50,
         echo: Callable[[str, str], None] | None = None,
+        parent_death_signal: int | None = signal.SIGKILL,
     ):
         if not _NAME_RE.match(name):
             raise ValueError(f"node name {name!r}: use letters, digits, '_', '.', '-'")
@@ -219,6 +330,7 @@ class NodeProcess:
         self._env = dict(os.environ if env is None else env)
         self._env.setdefault("PYTHONUNBUFFERED", "1")
         self._env.setdefault("ROS_LOG_DIR", os.fspath(log_dir))
+        self.parent_death_signal = parent_death_signal
         self._cwd = cwd
         self._tail: collections.deque[str] = collections.deque(maxlen=tail_lines)
         self._echo = echo
@@ -230,27 +342,32 @@ class NodeProcess:
     # -- life cycle
 
     def start(self) -> None:
-        """Start the process (its own session and process group) and its reader thread."""
+        """Start the process (its own session and process group, the parent-death signal set) and
+        its reader thread."""
         if self._popen is not None:
             raise RuntimeError(f"node {self.name!r} already started")
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
         log = open(self.log_path, "wb")
-        try:
-            self._popen = subprocess.Popen(
-                self.argv,
-                stdin=subprocess.DEVNULL,
-                stdout=subprocess.PIPE,
-                stderr=subprocess.STDOUT,
-                env=self._env,
-                cwd=self._cwd,
-                start_new_session=True,
-            )
-        except BaseException:
-            log.close()
-            raise
-        self._reader = threading.Thread(target=self._read, args=(self._popen.stdout, log), daemon=True,
-                                        name=f"log-{self.name}")
-        self._reader.start()
+        sig = self.parent_death_signal
+        # Signals are held back until the child and its reader are set up (see ProcessGroup.start).
+        with _signals_held((signal.SIGINT, signal.SIGTERM, signal.SIGHUP)):
+            try:
+                self._popen = _Spawner.run(lambda: subprocess.Popen(
+                    self.argv,
+                    stdin=subprocess.DEVNULL,
+                    stdout=subprocess.PIPE,
+                    stderr=subprocess.STDOUT,
+                    env=self._env,
+                    cwd=self._cwd,
+                    start_new_session=True,
+                    preexec_fn=None if sig is None else _parent_death_preexec(sig),
+                ))
+            except BaseException:
+                log.close()
+                raise
+            self._reader = threading.Thread(target=self._read, args=(self._popen.stdout, log), daemon=True,
+                                            name=f"log-{self.name}")
+            self._reader.start()
 
     def _read(self, pipe, log) -> None:
         with pipe, log:
@@ -368,6 +485,7 @@ class ProcessGroup:
         sigterm_timeout_s: float = 3.0,
         sigkill_timeout_s: float = 2.0,
         echo: Callable[[str, str], None] | None = None,
+        parent_death_signal: int | None = signal.SIGKILL,
     ):
         self.log_dir = Path(log_dir)
         self.env = dict(os.environ if env is None else env)
@@ -376,6 +494,7 @@ class ProcessGroup:
         self.sigterm_timeout_s = sigterm_timeout_s
         self.sigkill_timeout_s = sigkill_timeout_s
         self.echo = echo
+        self.parent_death_signal = parent_death_signal
         self.nodes: dict[str, NodeProcess] = {}
         self.returncodes: dict[str, int] | None = None  # set by shutdown
         self._skip = threading.Event()
@@ -397,9 +516,12 @@ class ProcessGroup:
         if name in self.nodes:
             raise ValueError(f"node name {name!r} already used in this group")
         node = NodeProcess(name, argv, log_dir=self.log_dir, env={**self.env, **(env or {})}, cwd=cwd,
-                           tail_lines=self.tail_lines, echo=self.echo)
-        node.start()
-        self.nodes[name] = node
+                           tail_lines=self.tail_lines, echo=self.echo, parent_death_signal=self.parent_death_signal)
+        # A Ctrl-C raised inside Popen (after the fork, before Popen returns) would leave a child
+        # that no teardown knows of; held back until the node is registered, it is raised here.
+        with _signals_held((signal.SIGINT, signal.SIGTERM, signal.SIGHUP)):
+            node.start()
+            self.nodes[name] = node
         return node
 
     # -- watching

@@ -19,6 +19,7 @@ the controller's initialisation; ``scenario`` (default ``nominal``) names the di
 from __future__ import annotations
 
 import os
+import signal
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -81,28 +82,78 @@ def fly_summary(spec: FlightSpec) -> Flight:
     return fly_spec(spec, keep_samples=False)
 
 
+class GridInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`fly_grid`: ``flights`` holds, in spec order, every flight that had
+    finished (``None`` for the others). A KeyboardInterrupt, so code that stops on Ctrl-C still does."""
+
+    def __init__(self, flights: list[Flight | None]):
+        self.flights = flights
+        self.finished = sum(f is not None for f in flights)
+        super().__init__(f"interrupted: {self.finished} of {len(flights)} flights finished")
+
+
+def _worker_ignores_sigint() -> None:
+    """Workers leave Ctrl-C (which a terminal sends to the whole process group) to the parent,
+    which stops them; otherwise each would abandon only its current flight and go on."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """End the pool now: queued flights cancelled, running ones killed (SIGTERM; they only compute)."""
+    import threading
+
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # no public API before 3.14
+    # The pool's feeder thread may still write to a killed worker's pipe: EPIPE, not a SIGPIPE
+    # death (`rfpid` restores SIGPIPE's default action so that `rfpid ... | head` ends quietly).
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGPIPE, signal.SIG_IGN) if main and hasattr(signal, "SIGPIPE") else None
+    try:
+        for process in processes:
+            if process.is_alive():
+                process.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGPIPE, previous)
+
+
 def fly_grid(specs: Iterable[FlightSpec], workers: int | None = None, keep_samples: bool = False,
              on_done: Callable[[Flight], None] | None = None) -> list[Flight]:
     """Fly every spec on ``workers`` processes (default: one per core); results in spec order.
-    Time series are dropped unless ``keep_samples`` (they are ~1 MB per 20 s flight)."""
+    Time series are dropped unless ``keep_samples`` (they are ~1 MB per 20 s flight).
+
+    Ctrl-C (KeyboardInterrupt) stops the grid at once, workers included, and raises
+    :class:`GridInterrupted` carrying the flights finished so far."""
     specs = list(specs)
     workers = min(workers or os.cpu_count() or 1, max(len(specs), 1))
     job = fly_spec if keep_samples else fly_summary
     results: list[Flight | None] = [None] * len(specs)
     if workers == 1:
-        for i, spec in enumerate(specs):
-            results[i] = job(spec)
-            if on_done:
-                on_done(results[i])
-        return results  # type: ignore[return-value]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = {pool.submit(job, spec): i for i, spec in enumerate(specs)}
         try:
-            for fut in as_completed(futures):
-                results[futures[fut]] = fut.result()
+            for i, spec in enumerate(specs):
+                results[i] = job(spec)
                 if on_done:
-                    on_done(results[futures[fut]])
-        except BaseException:
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise
+                    on_done(results[i])
+        except KeyboardInterrupt:
+            raise GridInterrupted(results) from None
+        return results  # type: ignore[return-value]
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_ignores_sigint)
+    futures = {}
+    try:
+        futures = {pool.submit(job, spec): i for i, spec in enumerate(specs)}
+        for fut in as_completed(futures):
+            results[futures[fut]] = fut.result()
+            if on_done:
+                on_done(results[futures[fut]])
+    except KeyboardInterrupt:
+        for fut, i in futures.items():  # finished, but not yet handed out by as_completed
+            if results[i] is None and fut.done() and not fut.cancelled() and fut.exception() is None:
+                results[i] = fut.result()
+        _stop_workers(pool)
+        raise GridInterrupted(results) from None
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    finally:
+        pool.shutdown(wait=True)
     return results  # type: ignore[return-value]
