@@ -222,7 +222,7 @@ def test_ctrl_c_while_a_child_starts_leaves_no_child_behind(tmp_path, monkeypatc
 
 
 def test_vehicle_limit_follows_cpus_memory_and_participants():
-    from rfpid_bringup.launcher import VEHICLES, vehicle_limit
+    from rfpid_bringup.vehicle_capacity import VEHICLES, vehicle_limit
 
     gb = 1_000_000_000
     assert vehicle_limit(False, 2, 24 * gb)[0] == 8            # lockstep: 4 a CPU
@@ -236,10 +236,10 @@ def test_vehicle_limit_follows_cpus_memory_and_participants():
 
 def test_too_many_vehicles_are_refused_in_one_line_before_anything_starts(tmp_path, monkeypatch, capsys):
     """Finding 8: `--vehicles 50` started 150+ processes that the machine could not run."""
-    from rfpid_bringup import launcher
+    from rfpid_bringup import vehicle_capacity
     from rfpid_bringup.cli import main
 
-    monkeypatch.setattr(launcher, "machine_resources", lambda: (2.0, 24_000_000_000))
+    monkeypatch.setattr(vehicle_capacity, "machine_resources", lambda: (2.0, 24_000_000_000))
     monkeypatch.setattr(ProcessGroup, "start", lambda *a, **k: pytest.fail("a process was started"))
     log_dir = tmp_path / "logs"
     common = ["launch", "--case", "figure8", "--no-record", "--log-dir", str(log_dir)]

@@ -43,7 +43,7 @@ def _scenario_names() -> str:
 def _vehicles(text: str) -> int:
     """``--vehicles``: an integer within the launcher's ``VEHICLES`` bounds (what this machine can
     run is checked by the launcher, which knows whether the flight is in real time)."""
-    from rfpid_bringup.launcher import check_vehicles_bounds
+    from rfpid_bringup.vehicle_capacity import check_vehicles_bounds
     from rfpid_common.parameter_spec import ConfigError
 
     try:

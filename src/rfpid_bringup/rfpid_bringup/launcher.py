@@ -46,8 +46,8 @@ from rfpid_bringup.cli_support import check_domain_id, check_output_path, check_
 from rfpid_bringup.graph_description import MONITOR_NODE, GraphNode, graph_nodes, namespaces
 from rfpid_bringup.process_supervisor import NodeExit, ProcessGroup, ros_args
 from rfpid_bringup.ros_environment import isolated_ros_env, pick_domain_id
+from rfpid_bringup.vehicle_capacity import check_vehicles
 from rfpid_common.config_files import ConfigFileError
-from rfpid_common.parameter_spec import ParamSpec
 from rfpid_common.ros_interface import tick_ns
 from rfpid_experiments.flight_metrics import METRIC_KEYS, FlightSamples
 from rfpid_experiments.flight_outcome import finite_or_none, judge_flight
@@ -346,105 +346,6 @@ def _start(executor: _Spinner, group: ProcessGroup, nodes: list, deadline: float
                               f"started (is the machine overloaded?)")
         group.start(graph_node.process_name, argv)
     executor.interrupt.check()
-
-
-# ----------------------------------------------------------------------------- how many vehicles
-
-#: Measured on a 2-CPU, 24 GB machine (Python 3.11, rmw_fastrtps): a node process holds 79-86 MB
-#: RSS (more with more participants in the graph: 79 MB at 1 vehicle, 86 MB at 8), the launcher
-#: 84-98 MB, the recorder about as much as a node. Budget: 100 MB a process, half the memory
-#: available, 4 node processes a vehicle plus the launcher and the recorder.
-PROCESS_BYTES = 100_000_000
-#: Lockstep start-up and flight on the same machine: 8 vehicles (33 processes) started in 7 s and
-#: flew while other jobs kept the load at ~13; 12 vehicles (4 per CPU more) never got past the
-#: plants' start gate (stalled 30 s at tick -1); 25 took 26 s only to start their processes.
-LOCKSTEP_VEHICLES_PER_CPU = 4
-#: Real time: one vehicle's nodes take 45 % of a CPU (plant 16 %, each loop and the trajectory
-#: 9-11 %), the recorder 10 % and the monitor 8 %; 2 vehicles 119 % in all: 0.6 CPU a vehicle,
-#: within 75 % of the CPUs so that the 4 ms ticks keep their pace.
-REAL_TIME_CPU_PER_VEHICLE = 0.6
-#: One DDS participant per process; ROS 2 documents that more than 120 on one host spill over
-#: into other domains' ports (About Domain ID): 4 a vehicle + the recorder + the launcher.
-MAX_PARTICIPANTS = 120
-VEHICLES = ParamSpec("vehicles", 1, "vehicles flown in one launched graph (4 node processes each)",
-                     lo=1, hi=(MAX_PARTICIPANTS - 2) // 4)
-
-
-def machine_resources() -> tuple[float, int]:
-    """CPUs this process may use (affinity, and a cgroup v2 quota) and bytes of memory available
-    (/proc/meminfo MemAvailable, and a cgroup v2 limit)."""
-    cpus = float(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
-    try:
-        quota, period = Path("/sys/fs/cgroup/cpu.max").read_text().split()
-        if quota != "max":
-            cpus = min(cpus, int(quota) / int(period))
-    except (OSError, ValueError):
-        pass
-    available = 0
-    try:
-        for line in Path("/proc/meminfo").read_text().splitlines():
-            if line.startswith("MemAvailable:"):
-                available = int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    try:
-        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
-        if limit != "max":
-            used = int(Path("/sys/fs/cgroup/memory.current").read_text())
-            available = min(available, max(int(limit) - used, 0)) if available else max(int(limit) - used, 0)
-    except (OSError, ValueError):
-        pass
-    return cpus, available
-
-
-def vehicle_limit(real_time: bool, cpus: float | None = None, available_bytes: int | None = None) -> tuple[int, str]:
-    """The most vehicles this machine can fly in one graph, and how that follows from its CPUs and
-    memory (see the measured constants above). At least 1: a single vehicle is always tried."""
-    if cpus is None or available_bytes is None:
-        measured = machine_resources()
-        cpus = measured[0] if cpus is None else cpus
-        available_bytes = measured[1] if available_bytes is None else available_bytes
-    by_memory = int((available_bytes / 2 - 2 * PROCESS_BYTES) // (4 * PROCESS_BYTES))
-    if real_time:
-        by_cpu = int(0.75 * cpus / REAL_TIME_CPU_PER_VEHICLE)
-        cpu_text = f"real time: {REAL_TIME_CPU_PER_VEHICLE:g} CPU a vehicle within 75 % of {cpus:g} CPUs"
-    else:
-        by_cpu = int(LOCKSTEP_VEHICLES_PER_CPU * cpus)
-        cpu_text = f"lockstep: {LOCKSTEP_VEHICLES_PER_CPU} a CPU, {cpus:g} CPUs"
-    limit = max(1, min(by_cpu, by_memory, int(VEHICLES.hi)))
-    if limit == int(VEHICLES.hi) and by_cpu > limit and by_memory > limit:
-        return limit, f"{MAX_PARTICIPANTS} DDS participants on one host"
-    if by_memory < by_cpu:
-        return limit, f"memory: {available_bytes / 1e9:.1f} GB available, half of it at {4 * PROCESS_BYTES / 1e9:.1f} GB a vehicle"
-    return limit, cpu_text
-
-
-def check_vehicles_bounds(vehicles) -> int:
-    """``vehicles`` if :data:`VEHICLES` allows it (whatever the machine), else a ConfigError."""
-    from rfpid_common.parameter_spec import ConfigError
-
-    try:
-        return VEHICLES.check(vehicles)
-    except ConfigError as err:
-        if isinstance(vehicles, int) and vehicles > VEHICLES.hi:
-            raise ConfigError("vehicles", f"{err.reason}: one host holds at most {MAX_PARTICIPANTS} DDS participants, "
-                                          f"4 a vehicle plus the launcher and the recorder") from None
-        raise
-
-
-def check_vehicles(vehicles, real_time: bool = False) -> int:
-    """``vehicles`` if this machine can fly that many in one graph, else a one-line ConfigFileError."""
-    from rfpid_common.parameter_spec import ConfigError
-
-    try:
-        check_vehicles_bounds(vehicles)
-    except ConfigError as err:
-        raise ConfigFileError(str(err)) from None
-    limit, why = vehicle_limit(real_time)
-    if vehicles > limit:
-        raise ConfigFileError(f"vehicles: {vehicles} is more than this machine can fly in one graph: at most {limit} "
-                              f"({why})")
-    return vehicles
 
 
 def default_recording(case: str, controller: str, seed: int, folder: Path = Path("runs")) -> Path:
