@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 import rfpid_bringup
+from proc_table import group_members
 from rfpid_experiments.flights import FlightSpec, GridInterrupted, fly_grid
 
 PY = sys.executable
@@ -27,22 +28,6 @@ def _env() -> dict[str, str]:
     root = str(Path(rfpid_bringup.__file__).resolve().parents[1])
     return dict(os.environ, PYTHONUNBUFFERED="1", RFPID_PROGRESS="1",
                 PYTHONPATH=os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]))
-
-
-def _live_group_members(pgid: int) -> list[int]:
-    out = []
-    for entry in os.scandir("/proc"):
-        if not entry.name.isdigit():
-            continue
-        try:
-            with open(f"/proc/{entry.name}/stat", "rb") as f:
-                stat = f.read()
-        except OSError:
-            continue
-        fields = stat[stat.rfind(b")") + 2:].split()
-        if int(fields[2]) == pgid and fields[0] not in (b"Z", b"X"):
-            out.append(int(entry.name))
-    return out
 
 
 def _interrupt_after(cmd: list[str], finished_flights: int, timeout_s: float = 120.0):
@@ -65,7 +50,7 @@ def _interrupt_after(cmd: list[str], finished_flights: int, timeout_s: float = 1
         stopped_s = time.monotonic() - t0
         time.sleep(0.2)
         err += proc.stderr.read() or b""
-        assert not _live_group_members(proc.pid), "worker processes outlived the command"
+        assert not group_members(proc.pid), "worker processes outlived the command"
         return proc.returncode, err.decode(errors="replace"), stopped_s
     finally:
         if proc.poll() is None:

@@ -22,39 +22,11 @@ import pytest
 
 import rfpid_bringup
 from rfpid_bringup.process_supervisor import ProcessGroup
+from proc_table import alive, children
 
 PY = sys.executable
 STARTUP_S = 60.0  # generous bound for rclpy start-up + discovery on a loaded 2-core machine
 GONE_S = 10.0     # "dies with its launcher": generous, the point is that it happens at all
-
-
-def alive(pid: int) -> bool:
-    """True if ``pid`` is a running (non-zombie) process."""
-    try:
-        with open(f"/proc/{pid}/stat", "rb") as f:
-            stat = f.read()
-    except FileNotFoundError:
-        return False
-    return stat[stat.rfind(b")") + 2:].split()[0] not in (b"Z", b"X")
-
-
-def children(pid: int) -> dict[int, str]:
-    """Live child processes of ``pid``: pid -> command line."""
-    out = {}
-    for entry in os.scandir("/proc"):
-        if not entry.name.isdigit():
-            continue
-        try:
-            with open(f"/proc/{entry.name}/stat", "rb") as f:
-                stat = f.read()
-            with open(f"/proc/{entry.name}/cmdline", "rb") as f:
-                cmdline = f.read().replace(b"\x00", b" ").decode(errors="replace")
-        except OSError:
-            continue
-        fields = stat[stat.rfind(b")") + 2:].split()
-        if int(fields[1]) == pid and fields[0] not in (b"Z", b"X"):
-            out[int(entry.name)] = cmdline
-    return out
 
 
 def wait_until(done, timeout_s: float, what: str, poll_s: float = 0.1):
@@ -132,6 +104,7 @@ def _size(path: Path) -> int:
 PARENT = r"""
 import signal, sys, threading, time
 from rfpid_bringup.process_supervisor import ProcessGroup
+from proc_table import alive, children
 stubborn = ("import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); "
             "signal.signal(signal.SIGTERM, signal.SIG_IGN); print('ready', flush=True); time.sleep(600)")
 with ProcessGroup(sys.argv[1]) as group:

@@ -16,6 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import rfpid_bringup
+from proc_table import alive
 from rfpid_bringup.process_supervisor import NodeExitedError, ProcessGroup, describe_returncode, ros_args
 from rfpid_bringup.ros_environment import (
     CANDIDATE_DOMAIN_IDS,
@@ -27,16 +28,6 @@ from rfpid_bringup.ros_environment import (
 
 PY = sys.executable
 STARTUP_S = 30.0  # generous upper bound for rclpy start-up + discovery on a loaded machine
-
-
-def alive(pid: int) -> bool:
-    """True if ``pid`` is a running (non-zombie) process."""
-    try:
-        with open(f"/proc/{pid}/stat", "rb") as f:
-            stat = f.read()
-    except FileNotFoundError:
-        return False
-    return stat[stat.rfind(b")") + 2 :].split()[0] not in (b"Z", b"X")
 
 
 # --------------------------------------------------------------------------- ros_environment
