@@ -66,6 +66,7 @@ class Shooter:
                      "rotor_command": node.create_publisher(JointState, "/rotor_command", RELIABLE)}
         node.create_subscription(Odometry, "/odom", self._on_odom, RELIABLE)
         self.reference_ticks: list[int] = []    # of every reference heard (the graph's and ours)
+        self.own_reference_ticks: set[int] = set()
         node.create_subscription(MultiDOFJointTrajectory, "/reference",
                                  lambda m: self.reference_ticks.append(stamp_ns(m.header.stamp) // TICK_NS), RELIABLE)
         self.shots: list[tuple] = []
@@ -75,8 +76,8 @@ class Shooter:
 
     def _on_odom(self, msg) -> None:
         k = stamp_ns(msg.header.stamp) // TICK_NS
-        if 0 <= k < 10**6:
-            self.tick = max(self.tick, k)
+        if self.tick < k <= self.tick + 50:   # the plant's progress, not our own stray stamps
+            self.tick = k
 
     def start(self, shots, period_s: float = 0.01) -> None:
         self.shots = list(shots)
@@ -87,6 +88,8 @@ class Shooter:
                 self.probe.executor.spin_once(timeout_sec=period_s)
                 if i < len(self.shots) and self.tick > 0:
                     topic, msg = make_shot(*self.shots[i], self.tick)
+                    if topic == "reference":
+                        self.own_reference_ticks.add(stamp_ns(msg.header.stamp) // TICK_NS)
                     if topic not in self.pubs:  # a forged plant status: only a shooter that forges one publishes it
                         self.pubs[topic] = self.probe.node.create_publisher(String, "/plant/status", LATCHED)
                     self.pubs[topic].publish(msg)
@@ -283,7 +286,8 @@ def test_stray_stamps_empty_and_non_finite_messages_neither_stall_nor_change_the
     # The trajectory node streamed no reference for ticks nobody will fly (it used to publish
     # from the real tick towards the stray one, 5e11 ticks ahead, until it ran out of memory).
     n_ticks = int(DURATION_S * 250)
-    assert sum(k > n_ticks + 1000 for k in shooter.reference_ticks) <= 1   # the one stray reference shot
+    beyond = [k for k in shooter.reference_ticks if k > n_ticks + 1000 and k not in shooter.own_reference_ticks]
+    assert beyond == []
     refused = vehicle.rejected_inputs
     assert refused["attitude_loop"]["odom"]["stamp outside the lockstep window"] >= 2
     assert refused["position_loop"]["reference"]["empty or malformed message"] == 1
