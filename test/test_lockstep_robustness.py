@@ -373,3 +373,20 @@ def test_fuzz_every_input_of_a_lockstep_graph(shots, tmp_path_factory, headless_
     else:   # a plausible message for a tick of the flight, or any foreign publisher of the plant's status
         assert vehicle.status.startswith("cross-talk"), vehicle.status
         assert plausible or any(topic == "plant/status" for topic, _, _ in shots), (vehicle.status, shots)
+
+
+def test_the_launch_summary_lists_refused_inputs_per_node_topic_and_kind(capsys):
+    from rfpid_bringup.launcher import LaunchResult, VehicleResult, print_launch
+
+    setup = load_run_setup(CONFIG_DIR, "figure8", "pid", 0, 1.0)
+    refused = {"attitude_loop": {"odom": {"stamp outside the lockstep window": 3, "not a unit quaternion": 1}},
+               "plant": {"rotor_command": {"non-finite value": 2}}}
+    result = LaunchResult(setup, [VehicleResult("", "ok", None, {}, {"state": "ok"}, 0, refused)], CONFIG_DIR, 0, 1.0)
+    print_launch(result, as_json=False)
+    out = capsys.readouterr().out
+    assert "refused inputs: attitude_loop odom      stamp outside the lockstep window 3, not a unit quaternion 1" in out
+    assert "refused inputs: plant rotor_command      non-finite value 2" in out
+    print_launch(result, as_json=True)
+    import json
+
+    assert json.loads(capsys.readouterr().out)["rejected_inputs"] == refused

@@ -415,6 +415,10 @@ def print_launch(result: LaunchResult, as_json: bool) -> None:
         if "period_p50_ms" in s:
             print(f"  loop period p50 / p99 / max          {s['period_p50_ms']:.3f} / {s['period_p99_ms']:.3f} / "
                   f"{s['period_max_ms']:.3f} ms, deadline misses {s['deadline_misses']}")
+        for node, per_topic in s["rejected_inputs"].items():  # what the nodes dropped and counted
+            for topic, kinds in per_topic.items():
+                counts = ", ".join(f"{kind} {n}" for kind, n in kinds.items())
+                print(f"  refused inputs: {node} {topic}      {counts}")
     recorded = f", recorded to {result.recording}" if result.recording else ""
     print(f"graph: domain {result.domain_id}, {result.wall_s:.1f} s wall, logs in {result.log_dir}{recorded}",
           file=sys.stderr)
