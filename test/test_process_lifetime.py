@@ -104,7 +104,6 @@ def _size(path: Path) -> int:
 PARENT = r"""
 import signal, sys, threading, time
 from rfpid_bringup.process_supervisor import ProcessGroup
-from proc_table import alive, children
 stubborn = ("import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); "
             "signal.signal(signal.SIGTERM, signal.SIG_IGN); print('ready', flush=True); time.sleep(600)")
 with ProcessGroup(sys.argv[1]) as group:
