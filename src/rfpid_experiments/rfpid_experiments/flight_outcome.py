@@ -27,12 +27,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from rfpid_experiments.flight_metrics import METRIC_KEYS, ActuatorLimits, FlightSamples, compute_metrics
+from rfpid_experiments.statistics import NOT_COMPUTABLE, USABLE_STATUSES, finite_or_none
 from rfpid_sim.tracking_envelope import TrackingEnvelope
-
-# Statuses whose metrics count: "ok" (a finished flight), "unknown" (a recording without a status); the
-# same as rfpid_experiments.statistics.USABLE_STATUSES (which imports nothing of the flight code).
-USABLE_STATUSES = ("ok", "unknown")
-NOT_COMPUTABLE = "metrics not computable"
 
 # The sample series, in the order a non-finite value is named, and how the reason names them.
 _SAMPLE_FIELDS = {"position_m": "position", "reference_m": "reference", "euler_rad": "attitude",
@@ -55,17 +51,6 @@ def _finite(value: Any) -> bool:
     if isinstance(value, (list, tuple)):
         return all(_finite(v) for v in value)
     return math.isfinite(value)
-
-
-def finite_or_none(value: Any) -> Any:
-    """``value`` with every non-finite number replaced by None (lists and dicts walked)."""
-    if isinstance(value, dict):
-        return {k: finite_or_none(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [finite_or_none(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def non_finite_keys(metrics: dict, keys: Sequence[str] = METRIC_KEYS) -> list[str]:

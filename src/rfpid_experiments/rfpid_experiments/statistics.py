@@ -323,14 +323,16 @@ class PairedCell:
         out["comparison"] = self.comparison._asdict()
         if self.difference is not None:
             out["difference"].update(relative=self.difference.relative, interval=list(self.difference.interval))
-        return _finite_or_none(out)
+        return finite_or_none(out)
 
 
-def _finite_or_none(value):
+def finite_or_none(value):
+    """``value`` with every non-finite number replaced by None (lists and dicts walked): JSON has
+    no NaN or infinity."""
     if isinstance(value, dict):
-        return {k: _finite_or_none(v) for k, v in value.items()}
+        return {k: finite_or_none(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_finite_or_none(v) for v in value]
+        return [finite_or_none(v) for v in value]
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
