@@ -502,6 +502,8 @@ def test_se3_nodes_answer_as_the_core_laws_do_and_refuse_a_scheduled_controller(
         pub_odom = probe.node.create_publisher(Odometry, "/odom", RELIABLE)
         pub_ref = probe.node.create_publisher(MultiDOFJointTrajectory, "/reference", RELIABLE)
         probe.spin_until_matched((pub_odom, pub_ref), subs, 60.0, "both loops matched")
+        # Both loops read odometry: wait for both readers (a first match is only one of them).
+        probe.spin_until(lambda: pub_odom.get_subscription_count() >= 2, 60.0, "odometry matched by both loops")
         odom, ref = Odometry(), MultiDOFJointTrajectory()
         fill_odometry(odom, 0, est)
         fill_reference(ref, 0, sample, MultiDOFJointTrajectoryPoint, Transform, Twist)
