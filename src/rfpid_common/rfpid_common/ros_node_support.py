@@ -213,9 +213,10 @@ class TickInbox:
         return None
 
     def put(self, tick: int, item) -> str | None:
-        reason = self.refusal(tick)
-        if reason is not None:
-            return reason
+        return self.refusal(tick) or self.keep(tick, item)
+
+    def keep(self, tick: int, item) -> str | None:
+        """:meth:`put` for a tick whose :meth:`refusal` the caller has already seen to be None."""
         held = self.items.get(tick)
         if held is not None:
             return None if held == item else CONFLICTING

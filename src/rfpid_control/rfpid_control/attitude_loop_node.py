@@ -108,7 +108,7 @@ class AttitudeLoopNode(Node):
     def _put(self, inbox: TickInbox, topic: str, k: int, msg, problem_of) -> None:
         """Keep ``msg`` for tick k if its stamp is in the inbox's window and it means something;
         else count why not (docs/architecture.md, "Timing")."""
-        reason = inbox.refusal(k) or problem_of(msg) or inbox.put(k, msg)
+        reason = inbox.refusal(k) or problem_of(msg) or inbox.keep(k, msg)
         if reason is not None:
             self.rejected(topic, reason, f"tick {k}")
             return

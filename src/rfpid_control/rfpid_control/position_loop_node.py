@@ -158,7 +158,7 @@ class PositionLoopNode(Node):
         reason = inbox.refusal(k)
         if reason is None:
             received = RawMessage(raw, deserialize_message(raw, msg_type))
-            reason = problem_of(received.msg) or inbox.put(k, received)
+            reason = problem_of(received.msg) or inbox.keep(k, received)
         if reason is not None:
             self.rejected(topic, reason, f"tick {k}")
             return False
