@@ -138,20 +138,23 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--graph", action="store_true",
                       help="fly every run through the launched ROS 2 node graph (one after the other), record each "
                            "to <out>/runs/*.mcap and add the analysis report with figures in <out>/analysis/")
+    _add_graph_processes(cmp_)
     cmp_.add_argument("--json", action="store_true", help="print the JSON document instead of the Markdown")
     _add_common(cmp_)
 
     launch = sub.add_parser(
-        "launch", help="fly one route through the ROS 2 node graph (one process per node)",
-        description="Start the plant, trajectory, position-loop and attitude-loop nodes as separate processes "
+        "launch", help="fly one route through the ROS 2 node graph",
+        description="Bring up the plant, trajectory, position-loop and attitude-loop nodes (composed in this "
+                    "process under one executor, the default, or with --processes each in a process of its own) "
                     "in an isolated ROS_DOMAIN_ID with localhost-only discovery, fly the route in lockstep sim "
                     "time (or paced to the wall clock with --real-time), print the same metrics as `rfpid run`, "
-                    "and tear the graph down. If a node dies, name it with its last log lines and exit 1. Node "
+                    "and tear the graph down. If a node dies (or, composed, raises), name it and exit 1. Node "
                     "logs go to runs/logs/<time>/ (or --log-dir).")
     _add_flight(launch)
+    _add_graph_processes(launch)
     launch.add_argument("--real-time", action="store_true", help="pace the plant to the wall clock; reports loop-period jitter and deadline misses")
     launch.add_argument("--vehicles", type=_vehicles, default=1, metavar="N",
-                        help="fly N vehicles in one graph under namespaces /uav1 ... /uavN (4 node processes each; "
+                        help="fly N vehicles in one graph under namespaces /uav1 ... /uavN (4 nodes each; "
                              "at most what this machine can run: 4 a CPU in lockstep, fewer in real time, and 29 "
                              "in any case; more is refused before anything starts)")
     launch.add_argument("--domain-id", type=int, default=None, metavar="ID", help="ROS_DOMAIN_ID (default: a free one)")
@@ -170,6 +173,16 @@ def build_parser() -> argparse.ArgumentParser:
     cli_analyze.add_parsers(sub)
     cli_bags.add_parsers(sub)
     return parser
+
+
+def _add_graph_processes(parser) -> None:
+    """``--composed`` (default) / ``--processes``: how the graph's nodes are brought up."""
+    how = parser.add_mutually_exclusive_group()
+    how.add_argument("--composed", dest="composed", action="store_true", default=True,
+                     help="the graph's nodes in the launcher's process under one executor, the recorder in its own "
+                          "(default: about twice the lockstep speed of --processes, see bench/bench_graph.py)")
+    how.add_argument("--processes", dest="composed", action="store_false",
+                     help="each node in a process of its own, as `ros2 launch` starts them")
 
 
 def _waypoint_overrides(args) -> dict | None:
@@ -243,7 +256,7 @@ def cmd_compare(args) -> int:
     interrupted = False  # Ctrl-C: stop at once, report the flights that finished, exit 130
     with tqdm(total=len(specs), desc="flights", unit="flight", file=sys.stderr, disable=not show) as bar:
         if args.graph:
-            results, recordings, interrupted = _compare_through_graph(specs, out, bar)
+            results, recordings, interrupted = _compare_through_graph(specs, out, bar, args.composed)
         else:
             try:
                 results = [f.summary for f in fly_grid(specs, args.workers, on_done=lambda f: bar.update(1))]
@@ -299,7 +312,7 @@ def cmd_compare(args) -> int:
         return 130
     print(f"rfpid compare: wrote {out / 'comparison.md'} and {out / 'comparison.json'}", file=sys.stderr)
     return 0
-def _compare_through_graph(specs, out: Path, bar) -> tuple[list[dict], list[Path], bool]:
+def _compare_through_graph(specs, out: Path, bar, composed: bool) -> tuple[list[dict], list[Path], bool]:
     """Fly ``specs`` one by one through the launched graph, recording each; summaries + files, and
     whether Ctrl-C stopped it (the graph of the flight in progress torn down, its partial
     recording removed, the finished flights kept)."""
@@ -313,7 +326,7 @@ def _compare_through_graph(specs, out: Path, bar) -> tuple[list[dict], list[Path
         try:
             launched = launch_flight(Path(spec.config_dir), spec.case, spec.controller, spec.seed, spec.duration_s,
                                      init_seed=spec.init_seed, record=path, progress=False,
-                                     log_dir=out / "logs" / path.stem, scenario=spec.scenario)
+                                     log_dir=out / "logs" / path.stem, scenario=spec.scenario, composed=composed)
             summary = launched.summaries()[0]
             recordings.append(path)
         except KeyboardInterrupt:
@@ -335,7 +348,7 @@ def cmd_launch(args) -> int:
         result = launch_flight(args.config_dir or default_config_dir(), args.case, args.controller, args.seed,
                                args.duration, init_seed=args.init_seed, real_time=args.real_time, vehicles=args.vehicles, record=record,
                                log_dir=args.log_dir, domain_id=args.domain_id, localhost_only=args.localhost_only,
-                               scenario=args.scenario, overrides=_waypoint_overrides(args),
+                               scenario=args.scenario, overrides=_waypoint_overrides(args), composed=args.composed,
                                progress=sys.stderr.isatty() or "RFPID_PROGRESS" in os.environ)
     except LaunchError as err:
         print(f"rfpid launch: error: {err}", file=sys.stderr)

@@ -137,6 +137,11 @@ class FlightMonitor:
             out["plant"] = self.status["rejected"]
         return out
 
+    def profiles(self) -> dict:
+        """``{node: {"ticks": n, "seconds": {phase: s}}}`` of the nodes that profiled their phases."""
+        statuses = {**self.node_status, "plant": self.status}
+        return {name: status["profile"] for name, status in statuses.items() if isinstance(status.get("profile"), dict)}
+
     def conflict(self) -> str | None:
         """Cross-talk: a node of the graph got two different meaningful messages for one tick, or
         a node other than the vehicle's plant publishes its status (which ends the flight)."""

@@ -37,14 +37,18 @@ class NodeExecutable:
     package: str
     executable: str   # console script: ``ros2 run <package> <executable>``
     module: str       # the same entry point, ``python -m <module>``
+    node_class: str   # the rclpy Node subclass of ``module`` (``rfpid launch --composed`` builds it)
 
 
 EXECUTABLES: dict[str, NodeExecutable] = {  # node name → where it lives
-    "trajectory": NodeExecutable("rfpid_trajectory", "rfpid_trajectory", "rfpid_trajectory.trajectory_node"),
-    "position_loop": NodeExecutable("rfpid_control", "rfpid_position_loop", "rfpid_control.position_loop_node"),
-    "attitude_loop": NodeExecutable("rfpid_control", "rfpid_attitude_loop", "rfpid_control.attitude_loop_node"),
-    "plant": NodeExecutable("rfpid_sim", "rfpid_plant", "rfpid_sim.plant_node"),
-    "recorder": NodeExecutable("rfpid_recording", "rfpid_recorder", "rfpid_recording.recorder_node"),
+    "trajectory": NodeExecutable("rfpid_trajectory", "rfpid_trajectory", "rfpid_trajectory.trajectory_node",
+                                 "TrajectoryNode"),
+    "position_loop": NodeExecutable("rfpid_control", "rfpid_position_loop", "rfpid_control.position_loop_node",
+                                    "PositionLoopNode"),
+    "attitude_loop": NodeExecutable("rfpid_control", "rfpid_attitude_loop", "rfpid_control.attitude_loop_node",
+                                    "AttitudeLoopNode"),
+    "plant": NodeExecutable("rfpid_sim", "rfpid_plant", "rfpid_sim.plant_node", "PlantNode"),
+    "recorder": NodeExecutable("rfpid_recording", "rfpid_recorder", "rfpid_recording.recorder_node", "Recorder"),
 }
 
 VEHICLE_NODES = ("trajectory", "position_loop", "attitude_loop", "plant")  # per vehicle, in start order
@@ -104,22 +108,24 @@ RECORDER_NODE = "/recorder"
 
 
 def run_overrides(setup: RunSetup, real_time: bool, vehicle: int, namespace: str, recorder: bool,
-                  monitor: str | None) -> dict[str, dict]:
+                  monitor: str | None, profile: bool = False) -> dict[str, dict]:
     """The parameters this run sets on top of config/*.yaml, per vehicle node. The plant starts
     once the vehicle's own trajectory, position-loop and attitude-loop nodes, the ``monitor``
     (the launcher's node; ``None`` under ``ros2 launch``) and the recorder subscribe to odometry,
     by name; the recorder to its other per-tick topics too, and the monitor to the true state
-    when the scenario's sensor model makes odometry differ from it."""
+    when the scenario's sensor model makes odometry differ from it. ``profile``: the nodes time
+    their phases (:mod:`rfpid_common.tick_profile`)."""
     config_dir = str(Path(setup.config_dir).resolve())
     seed, init_seed = setup.seed + vehicle, setup.init_seed + vehicle
     own = [f"{namespace}/{name}" for name in ("trajectory", "position_loop", "attitude_loop")]
     truth = [monitor] if monitor and not setup.disturbances.sensor.is_ideal else []
     return {
-        "trajectory": {"case": setup.case, "config_dir": config_dir, "real_time": real_time, "use_sim_time": True},
+        "trajectory": {"case": setup.case, "config_dir": config_dir, "real_time": real_time, "use_sim_time": True,
+                       "profile": profile},
         "position_loop": {"controller": setup.mode, "seed": init_seed, "config_dir": config_dir,
-                          "real_time": real_time, "use_sim_time": True},
-        "attitude_loop": {"real_time": real_time, "use_sim_time": True},
-        "plant": {"seed": seed, "duration_s": setup.duration_s, "real_time": real_time,
+                          "real_time": real_time, "use_sim_time": True, "profile": profile},
+        "attitude_loop": {"real_time": real_time, "use_sim_time": True, "profile": profile},
+        "plant": {"seed": seed, "duration_s": setup.duration_s, "real_time": real_time, "profile": profile,
                   "publish_clock": vehicle == 0, "use_sim_time": False,
                   "start_after_nodes": ",".join(own + ([monitor] if monitor else [])),
                   "start_after_observers": RECORDER_NODE if recorder else "",
@@ -128,7 +134,8 @@ def run_overrides(setup: RunSetup, real_time: bool, vehicle: int, namespace: str
 
 
 def graph_nodes(setup: RunSetup, *, real_time: bool = False, vehicles: int = 1,
-                record: Path | None = None, monitor: str | None = MONITOR_NODE) -> list[GraphNode]:
+                record: Path | None = None, monitor: str | None = MONITOR_NODE,
+                profile: bool = False) -> list[GraphNode]:
     """Every node of the flight ``setup`` describes, in start order (the recorder, when
     ``record`` names an MCAP file, before the plants). ``monitor``: the node that watches the
     flight (the plants wait for it), ``None`` when nobody does (``ros2 launch``)."""
@@ -136,7 +143,7 @@ def graph_nodes(setup: RunSetup, *, real_time: bool = False, vehicles: int = 1,
     nodes: list[GraphNode] = []
     plants: list[GraphNode] = []
     for i, ns in enumerate(namespaces(vehicles)):
-        for name, overrides in run_overrides(setup, real_time, i, ns, record is not None, monitor).items():
+        for name, overrides in run_overrides(setup, real_time, i, ns, record is not None, monitor, profile).items():
             node = GraphNode(name, ns, {**parameter_set.node(name), **overrides})
             (plants if node.starts_last else nodes).append(node)
     if record is not None:

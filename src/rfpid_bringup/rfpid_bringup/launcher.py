@@ -1,4 +1,4 @@
-"""``rfpid launch``: the node graph of one flight, each node its own process.
+"""``rfpid launch``: the node graph of one flight, each node its own process (or, ``composed``, all in this one).
 
 What ``ros2 launch`` would do, for machines without it:
 
@@ -19,6 +19,9 @@ What ``ros2 launch`` would do, for machines without it:
    showing progress, until each plant reports ``ok`` or ``failed``;
 5. tear everything down (SIGINT, then SIGTERM, then SIGKILL after timeouts).
    If a node dies, say which, with its last log lines, stop the rest and fail.
+
+``composed``: step 3 builds the vehicles' nodes in this process instead, on the monitor's
+context and executor (:mod:`rfpid_bringup.composed_nodes`); only the recorder gets a process.
 
 The metrics are computed from the published messages by the same function
 as ``rfpid run``; in lockstep the flight itself equals the headless one.
@@ -70,6 +73,7 @@ class VehicleResult:
     plant_status: dict = field(default_factory=dict)
     skipped_ticks: int = 0   # real time: ticks whose messages were not all seen
     rejected_inputs: dict = field(default_factory=dict)   # {node: {topic: {kind: n}}}, non-zero only
+    profile: dict = field(default_factory=dict)   # {node: TickProfile.report()}, when profiling
 
 
 @dataclass
@@ -80,6 +84,8 @@ class LaunchResult:
     domain_id: int
     wall_s: float
     recording: Path | None = None
+    composed: bool = False
+    process_cpu_s: dict = field(default_factory=dict)   # {process: CPU s during the flight}, when profiling
 
     def summaries(self) -> list[dict]:
         """One ``rfpid run --json``-shaped object per vehicle (plus ``namespace``, ``mode``)."""
@@ -88,7 +94,7 @@ class LaunchResult:
             s = {"case": self.setup.case, "controller": self.setup.controller,
                  "scenario": self.setup.scenario.name if self.setup.scenario else "nominal", "seed": self.setup.seed + i,
                  "init_seed": self.setup.init_seed + i,
-                 "namespace": v.namespace or "/", "mode": "graph",
+                 "namespace": v.namespace or "/", "mode": "graph", "composed": self.composed,
                  "sim_duration_s": (float(v.samples.t_s[-1]) if v.samples is not None and len(v.samples.t_s)
                                     else v.plant_status.get("t_s", 0.0)),
                  "status": v.status}
@@ -109,14 +115,19 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                   *, init_seed: int | None = None, real_time: bool = False, vehicles: int = 1, log_dir: Path | None = None,
                   domain_id: int | None = None, localhost_only: bool = True, progress: bool = True,
                   record: Path | None = None, startup_timeout_s: float = 30.0, stall_timeout_s: float = 30.0,
-                  on_group=None, scenario: str = "nominal", overrides: dict | None = None) -> LaunchResult:
+                  on_group=None, scenario: str = "nominal", overrides: dict | None = None,
+                  profile: bool = False, composed: bool = False) -> LaunchResult:
     """Run one flight through the node graph; see the module docstring.
 
     ``record``: MCAP file to record every topic into (a recorder node joins the
     graph before the plants start; the file is finished before teardown).
     ``on_group(group, env)`` is called once the graph (without plants) runs. ``scenario``: a
     file of ``config/scenarios/`` whose disturbances the plant node flies. ``overrides``
-    ({"node.parameter": value}) go on top of the configuration, as in ``rfpid run``.
+    ({"node.parameter": value}) go on top of the configuration, as in ``rfpid run``. ``profile``:
+    the nodes time their phases (:mod:`rfpid_common.tick_profile`); the result holds their sums
+    (``VehicleResult.profile``) and every process's CPU time during the flight
+    (``LaunchResult.process_cpu_s``, the launcher itself as ``launcher``). ``composed``: the
+    vehicles' nodes run in this process (:mod:`rfpid_bringup.composed_nodes`).
     """
     import os
 
@@ -151,6 +162,7 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
     import rclpy
     from rclpy.node import Node
 
+    from rfpid_bringup.composed_nodes import ComposedNodeError, ComposedNodes
     from rfpid_bringup.flight_monitor import CrossTalk, FlightMonitor
 
     t0 = time.monotonic()
@@ -160,7 +172,7 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
         if record.exists():
             raise ConfigFileError(f"record: {record} exists already (one file per run)")
         record.parent.mkdir(parents=True, exist_ok=True)
-    graph = graph_nodes(setup, real_time=real_time, vehicles=vehicles, record=record)
+    graph = graph_nodes(setup, real_time=real_time, vehicles=vehicles, record=record, profile=profile)
     n_ticks = int(round(setup.duration_s / timing.tick_s))
     context = rclpy.Context()
     # Every node of this launch, and its monitor, in one enclave of its own: the graph
@@ -187,12 +199,19 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
     interrupt = _Interrupt()
     executor = _Spinner(EventsExecutor(context=context), interrupt)
     executor.executor.add_node(node)
+    hosted = ComposedNodes(context, executor.executor, log_dir) if composed else None
+    executor.hosted = hosted
     try:
         interrupt.install()
         # Until the flight starts, teardown is quick (nothing to save yet): SIGINT, 2 s, SIGTERM, 1 s, SIGKILL.
         with ProcessGroup(log_dir, env=env, sigint_timeout_s=2.0, sigterm_timeout_s=1.0) as group:
             argvs = [(gn, _node_argv(gn, gn.write_params_file(log_dir), enclave)) for gn in graph]
             deadline = time.monotonic() + startup_timeout_s  # starting the processes counts too
+            if hosted is not None:
+                for gn in graph:
+                    if gn.name != "recorder" and not gn.starts_last:
+                        hosted.add(gn, gn.write_params_file(log_dir))
+                argvs = [a for a in argvs if a[0].name == "recorder" or a[0].starts_last]
             _start(executor, group, [a for a in argvs if not a[0].starts_last], deadline, startup_timeout_s)
             own = {gn.full_name for gn in graph if not gn.starts_last} | {MONITOR_NODE}
             _wait(executor, group, lambda: own <= graph_names(node, enclave) and all(m.connected() for m in monitors),
@@ -203,10 +222,17 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                                       f"use another --domain-id, or none to get a free one")
             if on_group is not None:
                 on_group(group, env)
-            _start(executor, group, [a for a in argvs if a[0].starts_last], time.monotonic() + startup_timeout_s,
-                   startup_timeout_s)
+            if hosted is not None:
+                for gn in graph:
+                    if gn.starts_last:
+                        hosted.add(gn, gn.write_params_file(log_dir))
+            else:
+                _start(executor, group, [a for a in argvs if a[0].starts_last], time.monotonic() + startup_timeout_s,
+                       startup_timeout_s)
             group.sigint_timeout_s, group.sigterm_timeout_s = 5.0, 3.0  # flying: the recorder finishes its file
+            cpu_before = _cpu_times(group) if profile else {}   # composed: the nodes are the launcher's CPU
             _fly(executor, group, monitors, n_ticks, progress, stall_timeout_s, real_time)
+            cpu_s = {name: cpu - cpu_before[name] for name, cpu in _cpu_times(group).items() if name in cpu_before}
             executor.spin_once(timeout_sec=0.1)  # the nodes' last refusal counts (published within 50 ms)
             results = []
             for m in monitors:
@@ -233,14 +259,18 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                 status = m.conflict() or outcome.status
                 metrics = outcome.metrics if status == "ok" else {}
                 results.append(VehicleResult(m.ns, status, samples, metrics, dict(m.status), m.skipped_ticks,
-                                             m.rejected_inputs()))
+                                             m.rejected_inputs(), m.profiles()))
             if record is not None:  # let the recorder write what is still in flight, then stop it first
                 _wait(executor, group, lambda: time.monotonic() - recorded["changed"] > 1.0, 30.0,
                       "the recorder did not settle")
                 group.nodes["recorder"].signal_group(signal.SIGINT)
                 _wait(executor, group_without(group, "recorder"), lambda: not group.nodes["recorder"].running, 30.0,
                       "the recorder did not finish its file")
+    except ComposedNodeError as err:
+        raise LaunchError(str(err), err.detail) from None
     finally:
+        if hosted is not None:
+            hosted.close()
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
@@ -251,7 +281,16 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
             else:
                 os.environ[key] = value
     interrupt.check()  # a Ctrl-C after the last step still stops the caller
-    return LaunchResult(setup, results, log_dir, domain, time.monotonic() - t0, record)
+    return LaunchResult(setup, results, log_dir, domain, time.monotonic() - t0, record, composed, cpu_s)
+
+
+def _cpu_times(group: ProcessGroup) -> dict[str, float]:
+    """CPU seconds so far of every node process of ``group``, and of this one (``launcher``)."""
+    from rfpid_common.tick_profile import process_cpu_s
+
+    times = {name: process_cpu_s(proc.pid) for name, proc in group.nodes.items()}
+    times["launcher"] = process_cpu_s(os.getpid())
+    return {name: cpu for name, cpu in times.items() if cpu is not None}
 
 
 def graph_names(node, enclave: str | None = None) -> set[str]:
@@ -289,12 +328,18 @@ class _Spinner:
     def __init__(self, executor, interrupt: "_Interrupt | None" = None):
         self.executor = executor
         self.interrupt = interrupt or _Interrupt()
+        self.hosted = None   # the composed nodes (ComposedNodes) whose callbacks this executor runs
 
     def spin_once(self, timeout_sec: float) -> None:
         end = time.monotonic() + timeout_sec
         self.interrupt.check()
         while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=max(end - time.monotonic(), 0.001))
+            try:
+                self.executor.spin_once(timeout_sec=max(end - time.monotonic(), 0.001))
+            except Exception as err:  # noqa: BLE001 - a composed node's callback raised: fail naming it
+                if self.hosted is None:
+                    raise
+                raise self.hosted.failure(self.hosted.node_of(err), "raised", err) from None
             self.interrupt.check()
 
     def shutdown(self) -> None:

@@ -181,6 +181,13 @@ class ReferencePoint:
     yaw_rate_radps: float
 
 
+def yaw_quaternion_wxyz(yaw_rad: float) -> tuple[float, float, float, float]:
+    """Unit quaternion (w, x, y, z) of a rotation by ``yaw_rad`` [rad] about z: a reference's
+    ``transforms[0].rotation`` (``fill_reference`` and ``cdr_codec.ReferenceEncoder`` both use it)."""
+    half = 0.5 * float(yaw_rad)
+    return float(np.cos(half)), 0.0, 0.0, float(np.sin(half))
+
+
 def fill_reference(msg, t_ns: int, sample, point_type, transform_type, twist_type) -> None:
     """Write a ReferenceSample into a MultiDOFJointTrajectory with one point."""
     set_stamp(msg.header.stamp, t_ns)
@@ -189,8 +196,8 @@ def fill_reference(msg, t_ns: int, sample, point_type, transform_type, twist_typ
     pt = point_type()
     tf, vel, acc = transform_type(), twist_type(), twist_type()
     tf.translation.x, tf.translation.y, tf.translation.z = (float(c) for c in sample.position_m)
-    half = 0.5 * float(sample.yaw_rad)
-    tf.rotation.w, tf.rotation.z = float(np.cos(half)), float(np.sin(half))
+    qw, _, _, qz = yaw_quaternion_wxyz(sample.yaw_rad)
+    tf.rotation.w, tf.rotation.z = qw, qz
     vel.linear.x, vel.linear.y, vel.linear.z = (float(c) for c in sample.velocity_mps)
     vel.angular.z = float(sample.yaw_rate_radps)
     acc.linear.x, acc.linear.y, acc.linear.z = (float(c) for c in sample.acceleration_mps2)

@@ -37,6 +37,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from rfpid_common.config_files import ConfigFileError, read_yaml
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, flatten
+from rfpid_common.tick_profile import TickProfile
 
 # Every per-tick stream is reliable and keeps STREAM_HISTORY_DEPTH samples on the publisher side.
 # A sample whose first delivery fails (a reader's shared-memory port or socket buffer full while
@@ -281,25 +282,29 @@ class InputRejections:
 class NodeStatus:
     """``<name>/status`` (std_msgs/String, latched): JSON of the node's refused inputs
     (``rejected``: ``{topic: {kind: n}}``) and whatever ``extra()`` adds (inbox high-water
-    marks), published at start, within ``period_s`` of wall time after a refusal was counted
-    (so the launcher has the counts when the flight ends) and by :meth:`publish` at the end."""
+    marks) and, when profiling, ``profile`` (:class:`~rfpid_common.tick_profile.TickProfile`),
+    published at start, within ``period_s`` of wall time after a refusal was counted or the
+    profile grew (so the launcher has both when the flight ends) and by :meth:`publish` at the end."""
 
     def __init__(self, node: Node, name: str, rejections: InputRejections, extra: Callable[[], dict],
-                 period_s: float = 0.05):
+                 profile: TickProfile, period_s: float = 0.05):
         from std_msgs.msg import String
 
         self._string = String
-        self.rejections, self.extra = rejections, extra
+        self.rejections, self.extra, self.profile = rejections, extra, profile
         self.pub = node.create_publisher(String, f"{name}/status", LATCHED)
         self.publish()
         node.create_timer(period_s, self.publish_if_changed)
 
     def publish(self) -> None:
         self.rejections.changed = False
-        self.pub.publish(self._string(data=json.dumps({"rejected": self.rejections.counts, **self.extra()})))
+        status = {"rejected": self.rejections.counts, **self.extra()}
+        if self.profile.enabled:
+            status["profile"] = self.profile.report()
+        self.pub.publish(self._string(data=json.dumps(status)))
 
     def publish_if_changed(self) -> None:
-        if self.rejections.changed:
+        if self.rejections.changed or self.profile.changed:
             self.publish()
 
 

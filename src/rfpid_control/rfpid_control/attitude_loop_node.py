@@ -31,7 +31,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from rfpid_common import tick_profile
 from rfpid_common.parameter_spec import ParamSpec
+from rfpid_common.tick_profile import TickProfile
 from rfpid_common.message_checks import attitude_setpoint_problem, odometry_problem, thrust_setpoint_problem
 from rfpid_common.ros_interface import ROTOR_NAMES, fill_joint_state, odometry_estimate, tick_ns, tick_of
 from rfpid_common.ros_node_support import (CONFLICTING, RELIABLE, CountedWarning, InputRejections, NodeStatus,
@@ -47,8 +49,9 @@ from rfpid_sim.sim_timing import SimTiming
 NODE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("real_time", False, "use the newest inputs instead of waiting for each tick's"),
 )
-SPECS = quadrotor_params.SPECS + sim_timing.SPECS + attitude_loop.SPECS + se3_control.ATTITUDE_SPECS + NODE_SPECS
-STRUCTURAL = {s.name for s in quadrotor_params.SPECS + sim_timing.SPECS + NODE_SPECS} | {"law"}
+SPECS = (quadrotor_params.SPECS + sim_timing.SPECS + attitude_loop.SPECS + se3_control.ATTITUDE_SPECS
+         + tick_profile.SPECS + NODE_SPECS)
+STRUCTURAL = {s.name for s in quadrotor_params.SPECS + sim_timing.SPECS + tick_profile.SPECS + NODE_SPECS} | {"law"}
 
 
 def _validate(values) -> None:
@@ -57,8 +60,8 @@ def _validate(values) -> None:
 
 
 class AttitudeLoopNode(Node):
-    def __init__(self, args=None):
-        super().__init__("attitude_loop")
+    def __init__(self, args=None, **node_options):
+        super().__init__("attitude_loop", **node_options)  # --composed: context, cli_args
         self.params = SpecParameters(self, SPECS, read_only=STRUCTURAL, validate=_validate, on_change=self.on_params)
         v = self.params.values
         self.timing = SimTiming.from_params(v)
@@ -76,9 +79,10 @@ class AttitudeLoopNode(Node):
         self.last_command: list[float] | None = None
         self.answered_odom = None
         self.rejected = InputRejections(self)
+        self.profile = TickProfile(v["profile"])
         self.status = NodeStatus(self, "attitude_loop", self.rejected, lambda: {"inbox_high_water": {
             "odom": self.odom.high_water, "attitude_setpoint": self.attitude.high_water,
-            "thrust_setpoint": self.thrust.high_water}})
+            "thrust_setpoint": self.thrust.high_water}}, self.profile)
         self.bad_output = CountedWarning(self, "non-finite rotor command computed, last command repeated")
         self.pub_cmd = self.create_publisher(JointState, "rotor_command", RELIABLE)
         self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE)
@@ -108,7 +112,9 @@ class AttitudeLoopNode(Node):
     def _put(self, inbox: TickInbox, topic: str, k: int, msg, problem_of) -> None:
         """Keep ``msg`` for tick k if its stamp is in the inbox's window and it means something;
         else count why not (docs/architecture.md, "Timing")."""
+        t = self.profile.start()
         reason = inbox.refusal(k) or problem_of(msg) or inbox.keep(k, msg)
+        self.profile.lap("check", t)
         if reason is not None:
             self.rejected(topic, reason, f"tick {k}")
             return
@@ -140,7 +146,10 @@ class AttitudeLoopNode(Node):
             self.compute(k, self.answered_odom)
 
     def compute(self, k: int, odom_msg) -> None:
+        profile = self.profile
+        t = profile.start()
         est = odometry_estimate(odom_msg, k * self.timing.tick_s)
+        t = profile.lap("decode", t)
         command = self.loop.update(est, self.setpoint)
         if not all(math.isfinite(c) for c in command):
             self.bad_output(f"tick {k}")
@@ -148,8 +157,12 @@ class AttitudeLoopNode(Node):
         if command is None:
             return
         self.last_command = command
+        t = profile.lap("compute", t)
         fill_joint_state(self.msg, k * self.tick_ns, ROTOR_NAMES, velocity=command)
+        t = profile.lap("encode", t)
         self.pub_cmd.publish(self.msg)
+        profile.lap("publish", t)
+        profile.tick()
 
     def close(self) -> None:
         self.status.publish()

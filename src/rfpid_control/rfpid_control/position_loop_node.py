@@ -43,8 +43,10 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from rfpid_common import tick_profile
 from rfpid_common.config_files import default_config_dir
 from rfpid_common.parameter_spec import ConfigError, ParamSpec
+from rfpid_common.tick_profile import TickProfile
 from rfpid_common.ros_interface import (AXES, cdr_tick, fill_joint_state, odometry_estimate, reference_point,
                                         set_stamp, tick_ns)
 from rfpid_common.message_checks import odometry_problem, reference_problem
@@ -66,9 +68,9 @@ NODE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("odometry_timeout_s", 0.1, "real time: odometry older than this freezes the loop [s]", lo=0.001, hi=60.0),
 )
 SPECS = (quadrotor_params.SPECS + sim_timing.SPECS + position_loop.SPECS + gain_schedule.SPECS
-         + se3_control.POSITION_SPECS + NODE_SPECS)
+         + se3_control.POSITION_SPECS + tick_profile.SPECS + NODE_SPECS)
 # Fixed for a run: the airframe, the rates, the control law, the structure of the networks and rule bases.
-STRUCTURAL = {s.name for s in quadrotor_params.SPECS + sim_timing.SPECS + NODE_SPECS} | {
+STRUCTURAL = {s.name for s in quadrotor_params.SPECS + sim_timing.SPECS + tick_profile.SPECS + NODE_SPECS} | {
     "law", "scheduled_loops", "fuzzy.rules_file", "velocity_fuzzy.rules_file"} | {
     f"{sec}.{k}" for sec in ("rbf", "velocity_rbf") for k in ("hidden_nodes", "centre_spread", "initial_width", "seed")}
 
@@ -81,8 +83,8 @@ def _validate(values) -> None:
 
 
 class PositionLoopNode(Node):
-    def __init__(self, args=None):
-        super().__init__("position_loop")
+    def __init__(self, args=None, **node_options):
+        super().__init__("position_loop", **node_options)  # --composed: context, cli_args
         self.params = SpecParameters(self, SPECS, read_only=STRUCTURAL, validate=_validate, on_change=self.on_params)
         v = self.params.values
         self.airframe = QuadrotorParams.from_params(v)
@@ -109,8 +111,9 @@ class PositionLoopNode(Node):
         self.last_odom_wall = time.monotonic()
         self.stale = False
         self.rejected = InputRejections(self)
+        self.profile = TickProfile(v["profile"])
         self.status = NodeStatus(self, "position_loop", self.rejected, lambda: {"inbox_high_water": {
-            "odom": self.odom.high_water, "reference": self.refs.high_water}})
+            "odom": self.odom.high_water, "reference": self.refs.high_water}}, self.profile)
         self.bad_output = CountedWarning(self, "non-finite setpoint computed, last setpoint held")
         self.stale_odom = CountedWarning(self, "odometry stale, loop frozen")
         self.pub_att = self.create_publisher(QuaternionStamped, "attitude_setpoint", RELIABLE)
@@ -155,10 +158,14 @@ class PositionLoopNode(Node):
     def _put(self, inbox: TickInbox, topic: str, k: int, raw: bytes, msg_type, problem_of) -> bool:
         """Keep the message for tick k if its stamp is in the inbox's window and it means
         something (deserialised only then); else count why not (docs/architecture.md, "Timing")."""
+        profile = self.profile
+        t = profile.start()
         reason = inbox.refusal(k)
         if reason is None:
-            received = RawMessage(raw, deserialize_message(raw, msg_type))
-            reason = problem_of(received.msg) or inbox.keep(k, received)
+            msg = deserialize_message(raw, msg_type)
+            t = profile.lap("decode", t)
+            reason = problem_of(msg) or inbox.keep(k, RawMessage(raw, msg))
+        profile.lap("check", t)
         if reason is not None:
             self.rejected(topic, reason, f"tick {k}")
             return False
@@ -187,18 +194,24 @@ class PositionLoopNode(Node):
             self.compute(k, odom.msg, ref_msg)
 
     def compute(self, k: int, odom_msg, ref_msg) -> None:
+        profile = self.profile
+        t = profile.start()
         ref = reference_point(ref_msg) if ref_msg is not None else self.last_ref
         if ref is None:
             return
         self.last_ref = ref
-        sp = self.loop.update(odometry_estimate(odom_msg, k * self.timing.tick_s), ref)
+        est = odometry_estimate(odom_msg, k * self.timing.tick_s)
+        t = profile.lap("decode", t)
+        sp = self.loop.update(est, ref)
         if not _finite(sp.quaternion_wxyz + (sp.thrust_n,)):
             self.bad_output(f"tick {k}")
             sp = self.last_sp
             if sp is None:
                 return
         self.last_sp = sp
+        profile.lap("compute", t)
         self.publish(k, sp)
+        profile.tick()
 
     def check_stale(self) -> None:
         if time.monotonic() - self.last_odom_wall > self.params.values["odometry_timeout_s"] and not self.stale:

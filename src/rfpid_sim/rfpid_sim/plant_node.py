@@ -47,7 +47,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 
+from rfpid_common import tick_profile
 from rfpid_common.parameter_spec import ParamSpec
+from rfpid_common.tick_profile import TickProfile
 from rfpid_common.ros_interface import ROTOR_NAMES, fill_joint_state, fill_odometry, set_stamp, tick_ns, tick_of
 from rfpid_common.message_checks import rotor_command_problem
 from rfpid_common.ros_node_support import (CONFLICTING, LATCHED, LOCKSTEP_WINDOW_TICKS, OFF_GRID, OUTSIDE_WINDOW,
@@ -81,7 +83,7 @@ NODE_SPECS: tuple[ParamSpec, ...] = (
 # tracking_envelope: declared (config/uav.yaml sets it for the plant) but not checked here: the plant never
 # sees the reference; the launcher checks it on the monitor's samples (rfpid_experiments.flight_outcome).
 SPECS = (quadrotor_params.SPECS + sim_timing.SPECS + flight_envelope.SPECS + tracking_envelope.SPECS
-         + disturbances.SPECS + NODE_SPECS)
+         + disturbances.SPECS + tick_profile.SPECS + NODE_SPECS)
 
 
 def _validate(values) -> None:
@@ -94,8 +96,8 @@ def _validate(values) -> None:
 class PlantNode(Node):
     """The plant node (see the module docstring)."""
 
-    def __init__(self, args=None):
-        super().__init__("plant")
+    def __init__(self, args=None, **node_options):
+        super().__init__("plant", **node_options)  # --composed: context, cli_args
         node = self
         self.params = SpecParameters(node, SPECS, read_only=[s.name for s in SPECS], validate=_validate)
         v = self.params.values
@@ -117,6 +119,7 @@ class PlantNode(Node):
         self.failsafe_command = [v["failsafe_rotor_fraction"] * hover] * 4
         self.last_command_wall = time.monotonic()
         self.rejected = InputRejections(node)
+        self.profile = TickProfile(v["profile"])
         self.applied_tick = -1          # the tick whose command was applied last, and that command
         self.applied_command: list[float] | None = None
         self.failsafe = CountedWarning(node, "no valid rotor command within command_timeout_s: failsafe descent")
@@ -153,12 +156,16 @@ class PlantNode(Node):
     def publish_tick(self) -> None:
         if self._start_wall is None:
             self._start_wall = time.monotonic()
+        profile = self.profile
+        t = profile.start()
         t_ns = self.k * self.tick_ns
         clock, odom, imu, rotors = self.msgs
         est = self.measured
         # Odometry first: the attitude loop waits for it, the rest can follow.
         fill_odometry(odom, t_ns, est)
+        t = profile.lap("encode", t)
         self.pub_odom.publish(odom)
+        t = profile.lap("publish", t)
         wind, truth = self.extra_msgs
         if self.pub_truth is not None:
             fill_odometry(truth, t_ns, self.plant.estimate())
@@ -171,7 +178,9 @@ class PlantNode(Node):
         if self.pub_clock is not None and self.k % self.params.values["clock_every_ticks"] == 0:
             set_stamp(clock.clock, t_ns)
             self.pub_clock.publish(clock)
+        t = profile.lap("publish", t)
         specific = self.plant.specific_force_body(self.last_command)
+        t = profile.lap("compute", t)
         set_stamp(imu.header.stamp, t_ns)
         imu.header.frame_id = "base_link"
         q = imu.orientation
@@ -180,9 +189,13 @@ class PlantNode(Node):
         w.x, w.y, w.z = est.angular_velocity_radps
         a = imu.linear_acceleration
         a.x, a.y, a.z = specific
+        t = profile.lap("encode", t)
         self.pub_imu.publish(imu)
+        t = profile.lap("publish", t)
         fill_joint_state(rotors, t_ns, ROTOR_NAMES, velocity=self.plant.rotor_speeds_radps)
+        t = profile.lap("encode", t)
         self.pub_rotors.publish(rotors)
+        profile.lap("publish", t)
         self._sent_wall = time.monotonic()
 
     def publish_status_if_refused(self) -> None:
@@ -206,6 +219,8 @@ class PlantNode(Node):
                       wrong_tick_commands=sum(refused.get(kind, 0) for kind in stamp_kinds),
                       conflicting_commands=refused.get(CONFLICTING, 0), rejected=self.rejected.counts,
                       failsafe_steps=self.failsafe.count, resends=self.resends)
+        if self.profile.enabled:
+            status["profile"] = self.profile.report()
         self.pub_status.publish(String(data=json.dumps(status)))
 
     # ------------------------------------------------------------ stepping
@@ -232,10 +247,14 @@ class PlantNode(Node):
     def on_command(self, msg: JointState) -> None:
         if self.state != "running":
             return
+        profile = self.profile
+        t = profile.start()
         tick = tick_of(msg.header.stamp, self.tick_ns)
+        t = profile.lap("decode", t)
         problem = rotor_command_problem(msg)
         values = list(msg.velocity) if problem is None else None
         reason = problem or self.command_refusal(tick, values)
+        profile.lap("check", t)
         if reason is not None:
             self.rejected("rotor_command", reason, f"tick {tick} while at {self.k}")
             return
@@ -248,10 +267,13 @@ class PlantNode(Node):
             self.step(self.last_command)
 
     def step(self, command: list[float]) -> None:
+        t = self.profile.start()
         self.plant.advance(command, self.tick_s)
         self.k += 1
         self.measured = self.sensor.measure(self.plant.estimate(), self.plant.on_ground)
         reason = self.envelope.violation(self.plant)
+        self.profile.lap("compute", t)
+        self.profile.tick()
         if reason is not None:
             self.finish("failed", reason)
         elif self.n_ticks is not None and self.k >= self.n_ticks:

@@ -29,8 +29,10 @@ from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
+from rfpid_common import tick_profile
 from rfpid_common.config_files import ConfigFileError, default_config_dir
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, select
+from rfpid_common.tick_profile import TickProfile
 from rfpid_common.ros_interface import cdr_tick, fill_reference, tick_ns
 from rfpid_common.ros_node_support import (LATCHED, LOCKSTEP_WINDOW_TICKS, OFF_GRID, OUTSIDE_WINDOW, PAST_TICK,
                                            RELIABLE, InputRejections, NodeStatus, SpecParameters, StartupError,
@@ -51,12 +53,12 @@ NODE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("real_time", False, "the graph runs in real time: odometry may skip ticks the wall clock allows"),
     ParamSpec("path_points", 2000, "samples of the route in the latched nav_msgs/Path", lo=2, hi=1000000),
 )
-SPECS = quadrotor_params.SPECS + sim_timing.SPECS + routes.SPECS + NODE_SPECS
+SPECS = quadrotor_params.SPECS + sim_timing.SPECS + routes.SPECS + tick_profile.SPECS + NODE_SPECS
 
 
 class TrajectoryNode(Node):
-    def __init__(self, args=None):
-        super().__init__("trajectory")
+    def __init__(self, args=None, **node_options):
+        super().__init__("trajectory", **node_options)  # --composed: context, cli_args
         self.params = SpecParameters(self, SPECS, read_only=[s.name for s in SPECS])
         v = self.params.values
         self.timing = SimTiming.from_params(v)
@@ -82,14 +84,21 @@ class TrajectoryNode(Node):
         self.last_odom_wall = time.monotonic()
         self.real_time_tick_s = self.timing.tick_s if v["real_time"] else None
         self.rejected = InputRejections(self)
-        self.status = NodeStatus(self, "trajectory", self.rejected, dict)
+        self.profile = TickProfile(v["profile"])
+        self.status = NodeStatus(self, "trajectory", self.rejected, dict, self.profile)
         self.publish_route(v["path_points"])
 
-    def reference_msg(self, k: int) -> MultiDOFJointTrajectory:
+    def publish_reference(self, k: int) -> None:
+        profile = self.profile
+        t = profile.start()
+        sample = self.route.sample(k * self.timing.tick_s)
+        t = profile.lap("compute", t)
         msg = MultiDOFJointTrajectory()
-        fill_reference(msg, k * self.tick_ns, self.route.sample(k * self.timing.tick_s),
-                       MultiDOFJointTrajectoryPoint, Transform, Twist)
-        return msg
+        fill_reference(msg, k * self.tick_ns, sample, MultiDOFJointTrajectoryPoint, Transform, Twist)
+        t = profile.lap("encode", t)
+        self.pub_ref.publish(msg)
+        profile.lap("publish", t)
+        profile.tick()
 
     def odometry_refusal(self, k: int) -> str | None:
         """Odometry drives the stream only from the tick after the last one seen (a re-send may
@@ -105,8 +114,11 @@ class TrajectoryNode(Node):
         return OUTSIDE_WINDOW if k > self.last_odom_tick + ahead else None
 
     def on_odom(self, raw: bytes) -> None:
+        t = self.profile.start()
         k = cdr_tick(raw, self.tick_ns)
+        t = self.profile.lap("decode", t)
         reason = self.odometry_refusal(k)
+        self.profile.lap("check", t)
         if reason is not None:
             self.rejected("odom", reason, f"tick {k}")
             return
@@ -117,7 +129,7 @@ class TrajectoryNode(Node):
             start = k
         self.last_odom_tick = max(self.last_odom_tick, k)
         for j in range(start, k + self.lookahead + 1):
-            self.pub_ref.publish(self.reference_msg(j))
+            self.publish_reference(j)
         self.sent_until = max(self.sent_until, k + self.lookahead)
 
     def close(self) -> None:
