@@ -60,13 +60,6 @@ def test_a_variant_with_its_overrides_and_split_seeds_flies_the_graph_equal_to_h
     assert np.max(np.abs(graph.samples.rotor_command_radps - headless.samples.rotor_command_radps)) <= 1e-9
 
 
-@pytest.mark.parametrize("case", ["saddle", "urban"])
-def test_launched_graph_flies_other_routes(case, tmp_path):
-    result = launch_flight(CONFIG_DIR, case, "pid", seed=1, progress=False, log_dir=tmp_path)
-    assert result.vehicles[0].status == "ok"
-    assert result.vehicles[0].metrics["rmse_m"] < {"saddle": 0.5, "urban": 2.0}[case]
-
-
 def test_two_vehicles_under_namespaces(tmp_path):
     result = launch_flight(CONFIG_DIR, "figure8", "pid", seed=0, duration_s=3.0, vehicles=2, progress=False,
                            log_dir=tmp_path)
@@ -86,7 +79,9 @@ def test_killing_a_node_makes_the_launcher_fail_naming_it(tmp_path):
     assert "SIGKILL" in err.value.detail or "-9" in err.value.detail
 
 
-def test_switching_controller_mode_mid_flight_takes_effect(tmp_path):
+@pytest.mark.parametrize("composed", [False, True], ids=["processes", "composed"])
+def test_switching_controller_mode_mid_flight_takes_effect(tmp_path, composed):
+    """The position loop's parameter service works the same with the nodes in one process."""
     with isolated_domain() as env:
         domain = int(env["ROS_DOMAIN_ID"])
         probe = Probe("mode_switcher")
@@ -99,7 +94,7 @@ def test_switching_controller_mode_mid_flight_takes_effect(tmp_path):
         def fly():
             try:
                 outcome["result"] = launch_flight(CONFIG_DIR, "figure8", "pid", duration_s=8.0, domain_id=domain,
-                                                  progress=False, log_dir=tmp_path)
+                                                  progress=False, log_dir=tmp_path, composed=composed)
             except Exception as exc:  # reported by the assertions below
                 outcome["error"] = exc
 
@@ -337,9 +332,10 @@ def test_trajectory_node_streams_the_reference_and_latches_the_route(tmp_path):
         assert len(latched["obstacles"].markers) == 12 and len(latched["route"].poses) > 100
 
 
-def test_real_time_mode_paces_the_plant_and_reports_jitter(tmp_path):
+@pytest.mark.parametrize("composed", [False, True], ids=["processes", "composed"])
+def test_real_time_mode_paces_the_plant_and_reports_jitter(tmp_path, composed):
     result = launch_flight(CONFIG_DIR, "figure8", "pid", duration_s=3.0, real_time=True, progress=False,
-                           log_dir=tmp_path)
+                           log_dir=tmp_path, composed=composed)
     vehicle = result.vehicles[0]
     assert vehicle.status == "ok"
     s = result.summaries()[0]

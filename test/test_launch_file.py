@@ -87,7 +87,7 @@ def test_launch_file_nodes_equal_what_rfpid_launch_starts(monkeypatch, tmp_path,
         assert scripts[node["package"], node["executable"]] == EXECUTABLES[node["name"]].module
     # the real rfpid launch of the same flight (it records to the same path)
     logs = tmp_path / "logs"
-    proc = subprocess.run([str(Path(sys.executable).with_name("rfpid")), "launch", "--case", "urban",
+    proc = subprocess.run([str(Path(sys.executable).with_name("rfpid")), "launch", "--processes", "--case", "urban",
                            "--controller", "rfpid", "--seed", "3", "--duration", "1.0", "--scenario", "windy",
                            "--record", str(record),
                            "--log-dir", str(logs), "--json"], env=ros_env, capture_output=True, text=True, timeout=300)

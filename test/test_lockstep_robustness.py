@@ -311,7 +311,7 @@ def test_a_second_launch_in_the_same_domain_is_refused_with_one_line(tmp_path):
     with isolated_domain() as env:
         domain = env["ROS_DOMAIN_ID"]
         first = subprocess.Popen([sys.executable, "-m", "rfpid_bringup.cli", "launch", "--case", "figure8",
-                                  "--controller", "pid", "--duration", "60", "--domain-id", domain, "--no-record",
+                                  "--controller", "pid", "--duration", "900", "--domain-id", domain, "--no-record",
                                   "--log-dir", str(tmp_path / "first")],
                                  env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         try:

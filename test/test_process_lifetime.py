@@ -61,8 +61,8 @@ def test_nodes_die_with_a_sigkilled_launcher(tmp_path):
     """Finding 4: `rfpid launch` killed with SIGKILL left all five nodes flying 20 s later."""
     log_dir = tmp_path / "logs"
     launcher = subprocess.Popen(
-        [PY, "-m", "rfpid_bringup.cli", "launch", "--case", "figure8", "--controller", "pid", "--real-time",
-         "--duration", "120", "--record", str(tmp_path / "run.mcap"), "--log-dir", str(log_dir)],
+        [PY, "-m", "rfpid_bringup.cli", "launch", "--processes", "--case", "figure8", "--controller", "pid",
+         "--real-time", "--duration", "120", "--record", str(tmp_path / "run.mcap"), "--log-dir", str(log_dir)],
         env=_env(), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
         start_new_session=True)
     nodes: dict[int, str] = {}
@@ -288,8 +288,8 @@ def test_ctrl_c_during_startup_stops_every_node_promptly(tmp_path, monkeypatch, 
 
 def test_sigint_to_a_starting_launcher_ends_it_with_130_and_no_node_left(tmp_path):
     launcher = subprocess.Popen(
-        [PY, "-m", "rfpid_bringup.cli", "launch", "--case", "figure8", "--controller", "pid", "--vehicles", "2",
-         "--duration", "60", "--record", str(tmp_path / "run.mcap"), "--log-dir", str(tmp_path / "logs")],
+        [PY, "-m", "rfpid_bringup.cli", "launch", "--processes", "--case", "figure8", "--controller", "pid",
+         "--vehicles", "2", "--duration", "60", "--record", str(tmp_path / "run.mcap"), "--log-dir", str(tmp_path / "logs")],
         env=_env(), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
         start_new_session=True)
     seen: set[int] = set()

@@ -19,12 +19,14 @@ DURATION_S = 4.0
 TICKS = int(DURATION_S * 250)
 
 
-@pytest.fixture(scope="module")
-def recorded(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("recorded")
+@pytest.fixture(scope="module", params=["processes", "composed"])
+def recorded(tmp_path_factory, request):
+    """A recorded flight with a node per process, and with the nodes composed in the launcher's
+    process (the recorder stays a process of its own)."""
+    folder = tmp_path_factory.mktemp(f"recorded_{request.param}")
     path = folder / "run.mcap"
     result = launch_flight(CONFIG_DIR, "figure8", "rfpid", seed=2, duration_s=DURATION_S, record=path,
-                           progress=False, log_dir=folder / "logs")
+                           progress=False, log_dir=folder / "logs", composed=request.param == "composed")
     assert result.vehicles[0].status == "ok"
     return result, path
 

@@ -56,6 +56,10 @@ from rfpid_experiments.flight_metrics import METRIC_KEYS, FlightSamples
 from rfpid_experiments.flight_outcome import finite_or_none, judge_flight
 from rfpid_experiments.headless_run import RunSetup, actuator_limits, load_run_setup, obstacle_boxes
 
+#: Wall time from starting the graph's nodes to looking for another graph in the domain [s].
+DISCOVERY_SETTLE_S = 0.6
+
+
 class LaunchError(Exception):
     """The graph could not run: a node died or did not come up. One line plus context."""
 
@@ -152,7 +156,11 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
     # Fast DDS publishes from the calling thread: a lockstep hop costs one thread switch less
     # (measured: real-time factor 3.4 instead of 2.2 on the 20 s figure-8).
     env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
-    ros_keys = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION", "RMW_FASTRTPS_PUBLICATION_MODE")
+    # Every node's log lines go into the log folder (rcl's file log), not to the terminal: a node
+    # process's output is its log file, and composed nodes log through this process's rcl.
+    env["ROS_LOG_DIR"] = str(log_dir.resolve())
+    ros_keys = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION", "RMW_FASTRTPS_PUBLICATION_MODE",
+                "ROS_LOG_DIR")
     saved_env = {key: os.environ.get(key) for key in ros_keys}
     for key in ros_keys:  # this process joins the graph's domain for the monitor (restored at the end)
         if key in env:
@@ -178,7 +186,8 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
     # Every node of this launch, and its monitor, in one enclave of its own: the graph
     # introspection tells its nodes from any other graph's, whatever their names.
     enclave = f"/rfpid/launch_{os.getpid()}_{time.monotonic_ns()}"
-    rclpy.init(args=["--ros-args", "--enclave", enclave], context=context)
+    rclpy.init(args=["--ros-args", "--enclave", enclave, *(["--disable-stdout-logs"] if composed else [])],
+               context=context)
     node = Node(MONITOR_NODE.lstrip("/"), context=context)
     recorded = {"count": -1, "changed": time.monotonic()}
     if record is not None:
@@ -207,6 +216,7 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
         with ProcessGroup(log_dir, env=env, sigint_timeout_s=2.0, sigterm_timeout_s=1.0) as group:
             argvs = [(gn, _node_argv(gn, gn.write_params_file(log_dir), enclave)) for gn in graph]
             deadline = time.monotonic() + startup_timeout_s  # starting the processes counts too
+            t_nodes = time.monotonic()
             if hosted is not None:
                 for gn in graph:
                     if gn.name != "recorder" and not gn.starts_last:
@@ -216,6 +226,10 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
             own = {gn.full_name for gn in graph if not gn.starts_last} | {MONITOR_NODE}
             _wait(executor, group, lambda: own <= graph_names(node, enclave) and all(m.connected() for m in monitors),
                   startup_timeout_s, "the graph did not connect", deadline=deadline)
+            # Another graph in the domain is seen only once discovery has run (composed, our own
+            # nodes are up at once): Fast DDS announces a new participant 5 times, 100 ms apart.
+            _wait(executor, group, lambda: time.monotonic() - t_nodes >= DISCOVERY_SETTLE_S, startup_timeout_s,
+                  "discovery did not settle")
             foreign = foreign_graph(node, graph, enclave)
             if foreign is not None:
                 raise ConfigFileError(f"domain-id: domain {domain} holds another graph ({foreign}); "

@@ -2,10 +2,10 @@
 
 The nodes publish the bytes of the encoders here (``Publisher.publish(bytes)``) and read ``raw=True``
 subscriptions with the decoders, instead of building nested rclpy messages on every tick
-(docs/architecture.md, "Timing" and "Topic contract"). The messages on the wire stay the standard
-types of the topic contract (``ros_interface.TOPICS``): an encoder's bytes are what
-``rclpy.serialization.serialize_message`` gives for the message that ``ros_interface``'s fill
-functions build, and any subscriber reads them as that type.
+(docs/architecture.md, "Topic contract", CDR fast paths). The messages on the wire stay the
+standard types of the topic contract (``ros_interface.TOPICS``): an encoder's bytes hold, field for
+field, what ``rclpy.serialization.serialize_message`` gives for the message ``ros_interface``'s
+fill functions build, and any subscriber reads them as that type.
 
 CDR rules used (XCDR version 1, as Fast DDS writes it for ROS 2):
 
@@ -241,7 +241,8 @@ class ReferenceEncoder:
 
     def encode(self, t_ns: int, position_m, yaw_rad: float, velocity_mps, yaw_rate_radps: float,
                acceleration_mps2) -> bytes:
-        """Stamp ``t_ns`` [ns]; position [m], yaw [rad], velocity [m/s], yaw rate [rad/s], acceleration [m/s²], in map."""
+        """Stamp ``t_ns`` [ns]; in map: position [m], yaw [rad], velocity [m/s], yaw rate [rad/s],
+        acceleration [m/s²]."""
         buf = self._buf
         sec, nanosec = divmod(t_ns, _NS)
         _STAMP_LE.pack_into(buf, 4, sec, nanosec)
@@ -381,7 +382,7 @@ def decode_joint_state(raw) -> tuple:
             end = at + length
             if end > size:
                 raise _past_end("name", end, size)
-            names.append(str(raw[at:end - 1 if length and raw[end - 1] == 0 else end], "utf-8", "replace"))
+            names.append(str(raw[at:end - 1], "utf-8", "replace"))     # without the NUL
             at = end
         position, at = _double_sequence(order, raw, at, size, "position")
         velocity, at = _double_sequence(order, raw, at, size, "velocity")

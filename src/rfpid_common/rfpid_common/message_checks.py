@@ -4,9 +4,10 @@ Every node checks each message it receives with the function of its type
 before it stores it (``rfpid_common.ros_node_support.TickInbox``): a message
 that fails is dropped and counted under the kind of problem the function
 returns, so it can neither be used nor block the valid message of the same
-tick (docs/architecture.md, "Timing"). The functions read fields by
-attribute, like :mod:`rfpid_common.ros_interface`, so they also work on
-messages decoded from MCAP.
+tick (docs/architecture.md, "Timing"). The ``*_problem(msg)`` functions read
+fields by attribute, like :mod:`rfpid_common.ros_interface`, so they also work
+on messages decoded from MCAP; each is the ``*_values_problem`` of the numbers
+that :mod:`rfpid_common.cdr_codec` decodes from the same message's bytes.
 
 The bounds are far outside any flight the plant lets continue (its flight
 volume is at most 1e6 m, and :mod:`rfpid_sim.flight_envelope` ends a flight
@@ -53,14 +54,33 @@ def _quaternion_problem(w: float, x: float, y: float, z: float) -> str | None:
     return None
 
 
+def odometry_values_problem(position, quaternion_wxyz, velocity, angular_velocity) -> str | None:
+    """None for meaningful odometry values (:func:`rfpid_common.cdr_codec.decode_odometry`'s), else the kind of problem."""
+    return (_vector_problem(position, MAX_POSITION_M)
+            or _quaternion_problem(*quaternion_wxyz)
+            or _vector_problem(velocity, MAX_SPEED_MPS)
+            or _vector_problem(angular_velocity, MAX_BODY_RATE_RADPS))
+
+
 def odometry_problem(msg) -> str | None:
     """None for a meaningful nav_msgs/Odometry, else the kind of problem."""
     p, q = msg.pose.pose.position, msg.pose.pose.orientation
     v, w = msg.twist.twist.linear, msg.twist.twist.angular
-    return (_vector_problem((p.x, p.y, p.z), MAX_POSITION_M)
-            or _quaternion_problem(q.w, q.x, q.y, q.z)
-            or _vector_problem((v.x, v.y, v.z), MAX_SPEED_MPS)
-            or _vector_problem((w.x, w.y, w.z), MAX_BODY_RATE_RADPS))
+    return odometry_values_problem((p.x, p.y, p.z), (q.w, q.x, q.y, q.z), (v.x, v.y, v.z), (w.x, w.y, w.z))
+
+
+def reference_point_problem(point) -> str | None:
+    """None for a meaningful reference point ``(translation, rotation_wxyz, linear_velocity,
+    angular_velocity, linear_acceleration)`` (:func:`rfpid_common.cdr_codec.decode_reference`'s;
+    ``None``: the trajectory has no point), else the kind of problem."""
+    if point is None:
+        return EMPTY
+    translation, rotation, velocity, angular, acceleration = point
+    return (_vector_problem(translation, MAX_POSITION_M)
+            or _quaternion_problem(*rotation)
+            or _vector_problem(velocity, MAX_SPEED_MPS)
+            or _vector_problem((angular[2],), MAX_YAW_RATE_RADPS)
+            or _vector_problem(acceleration, MAX_ACCELERATION_MPS2))
 
 
 def reference_problem(msg) -> str | None:
@@ -72,12 +92,10 @@ def reference_problem(msg) -> str | None:
     if not (pt.transforms and pt.velocities and pt.accelerations):
         return EMPTY
     tf, vel, acc = pt.transforms[0], pt.velocities[0], pt.accelerations[0]
-    r = tf.rotation
-    return (_vector_problem((tf.translation.x, tf.translation.y, tf.translation.z), MAX_POSITION_M)
-            or _quaternion_problem(r.w, r.x, r.y, r.z)
-            or _vector_problem((vel.linear.x, vel.linear.y, vel.linear.z), MAX_SPEED_MPS)
-            or _vector_problem((vel.angular.z,), MAX_YAW_RATE_RADPS)
-            or _vector_problem((acc.linear.x, acc.linear.y, acc.linear.z), MAX_ACCELERATION_MPS2))
+    t, r = tf.translation, tf.rotation
+    return reference_point_problem(((t.x, t.y, t.z), (r.w, r.x, r.y, r.z), (vel.linear.x, vel.linear.y, vel.linear.z),
+                                    (vel.angular.x, vel.angular.y, vel.angular.z),
+                                    (acc.linear.x, acc.linear.y, acc.linear.z)))
 
 
 def attitude_setpoint_problem(msg) -> str | None:
@@ -86,12 +104,32 @@ def attitude_setpoint_problem(msg) -> str | None:
     return _quaternion_problem(q.w, q.x, q.y, q.z)
 
 
+def attitude_values_problem(quaternion_wxyz) -> str | None:
+    """:func:`attitude_setpoint_problem` of a decoded quaternion (w, x, y, z)."""
+    return _quaternion_problem(*quaternion_wxyz)
+
+
+def thrust_values_problem(vector) -> str | None:
+    """None for a body-z collective thrust (x, y, z) [N] of eq. (14): z in [0, MAX_THRUST_N], x = y = 0."""
+    problem = _vector_problem(vector, MAX_THRUST_N)
+    if problem is None and (vector[2] < 0.0 or vector[0] != 0.0 or vector[1] != 0.0):
+        return OUT_OF_BOUNDS
+    return problem
+
+
 def thrust_setpoint_problem(msg) -> str | None:
     """None for a geometry_msgs/Vector3Stamped whose ``vector.z`` is a thrust in [0, MAX_THRUST_N]
     (the body-z collective thrust of eq. 14; x and y must be 0)."""
     t = msg.vector
-    problem = _vector_problem((t.x, t.y, t.z), MAX_THRUST_N)
-    if problem is None and (t.z < 0.0 or t.x != 0.0 or t.y != 0.0):
+    return thrust_values_problem((t.x, t.y, t.z))
+
+
+def rotor_command_values_problem(names, speeds) -> str | None:
+    """None for the four rotors' speeds (names rotor_1..rotor_4 or none) in [0, MAX_ROTOR_SPEED_RADPS] rad/s."""
+    if len(speeds) != 4 or (len(names) and tuple(names) != ROTOR_NAMES):
+        return EMPTY
+    problem = _vector_problem(speeds, MAX_ROTOR_SPEED_RADPS)
+    if problem is None and min(speeds) < 0.0:
         return OUT_OF_BOUNDS
     return problem
 
@@ -99,10 +137,4 @@ def thrust_setpoint_problem(msg) -> str | None:
 def rotor_command_problem(msg) -> str | None:
     """None for a sensor_msgs/JointState with the four rotors' speeds (names rotor_1..rotor_4 or
     none) in [0, MAX_ROTOR_SPEED_RADPS] rad/s."""
-    speeds = msg.velocity
-    if len(speeds) != 4 or (len(msg.name) and tuple(msg.name) != ROTOR_NAMES):
-        return EMPTY
-    problem = _vector_problem(speeds, MAX_ROTOR_SPEED_RADPS)
-    if problem is None and min(speeds) < 0.0:
-        return OUT_OF_BOUNDS
-    return problem
+    return rotor_command_values_problem(msg.name, msg.velocity)

@@ -4,7 +4,9 @@ One module owns the contract between the nodes, the recorder and the
 analysis, so that a topic is named and converted in one place. It imports
 message classes (common_interfaces only) but not ``rclpy``; every conversion
 reads fields by attribute, so it also works on messages decoded from MCAP by
-``mcap_ros2`` or ``rosbags``.
+``mcap_ros2`` or ``rosbags``. The nodes of the lockstep chain write and read
+these messages as CDR bytes instead (:mod:`rfpid_common.cdr_codec`, tested
+against the message-object conversions here, which tests and tools use).
 
 Timing: every stamp is the sim time of the lockstep tick it belongs to, an
 integer number of nanoseconds, ``k · tick_ns``. Tick indices are recovered
@@ -208,10 +210,18 @@ def fill_reference(msg, t_ns: int, sample, point_type, transform_type, twist_typ
 def reference_point(msg) -> ReferencePoint:
     pt = msg.points[0]
     tf, vel, acc = pt.transforms[0], pt.velocities[0], pt.accelerations[0]
-    yaw = 2.0 * float(np.arctan2(tf.rotation.z, tf.rotation.w))
-    return ReferencePoint((tf.translation.x, tf.translation.y, tf.translation.z),
-                          (vel.linear.x, vel.linear.y, vel.linear.z),
-                          (acc.linear.x, acc.linear.y, acc.linear.z), yaw, vel.angular.z)
+    t, r = tf.translation, tf.rotation
+    return reference_point_of(((t.x, t.y, t.z), (r.w, r.x, r.y, r.z), (vel.linear.x, vel.linear.y, vel.linear.z),
+                               (vel.angular.x, vel.angular.y, vel.angular.z), (acc.linear.x, acc.linear.y, acc.linear.z)))
+
+
+def reference_point_of(point) -> ReferencePoint:
+    """The ReferencePoint of ``(translation, rotation_wxyz, linear_velocity, angular_velocity,
+    linear_acceleration)`` (:func:`rfpid_common.cdr_codec.decode_reference`'s point); the yaw is
+    that of the yaw-only rotation :func:`yaw_quaternion_wxyz` writes."""
+    translation, rotation, velocity, angular, acceleration = point
+    yaw = 2.0 * float(np.arctan2(rotation[3], rotation[0]))
+    return ReferencePoint(tuple(translation), tuple(velocity), tuple(acceleration), yaw, angular[2])
 
 
 # ---------------------------------------------------------------- named arrays (JointState)

@@ -35,6 +35,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from rfpid_common.cdr_codec import CdrLayoutError
 from rfpid_common.config_files import ConfigFileError, read_yaml
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, flatten
 from rfpid_common.tick_profile import TickProfile
@@ -245,7 +246,8 @@ class TickInbox:
 
 
 class RawMessage:
-    """A message as received raw and as deserialised; two are equal when their bytes are."""
+    """A message as received raw and as decoded (``msg``: a message object or a cdr_codec tuple);
+    two are equal when their bytes are."""
 
     __slots__ = ("raw", "msg")
 
@@ -254,6 +256,15 @@ class RawMessage:
 
     def __eq__(self, other) -> bool:
         return isinstance(other, RawMessage) and self.raw == other.raw
+
+
+def read_raw(decoder: Callable[[bytes], tuple], raw: bytes) -> tuple | None:
+    """``decoder(raw)`` (an :mod:`rfpid_common.cdr_codec` decoder), or ``None`` when the bytes do
+    not hold its type (the caller counts that as an empty or malformed message)."""
+    try:
+        return decoder(raw)
+    except CdrLayoutError:
+        return None
 
 
 class InputRejections:

@@ -32,12 +32,16 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from rfpid_common import tick_profile
+from rfpid_common.cdr_codec import (JointStateEncoder, decode_odometry, decode_quaternion_stamped,
+                                    decode_vector3_stamped)
+from rfpid_common.message_checks import (EMPTY, attitude_values_problem, odometry_values_problem,
+                                         thrust_values_problem)
 from rfpid_common.parameter_spec import ParamSpec
-from rfpid_common.tick_profile import TickProfile
-from rfpid_common.message_checks import attitude_setpoint_problem, odometry_problem, thrust_setpoint_problem
-from rfpid_common.ros_interface import ROTOR_NAMES, fill_joint_state, odometry_estimate, tick_ns, tick_of
+from rfpid_common.ros_interface import ROTOR_NAMES, tick_ns, tick_of_ns
 from rfpid_common.ros_node_support import (CONFLICTING, RELIABLE, CountedWarning, InputRejections, NodeStatus,
-                                           SpecParameters, TickInbox, run_node)
+                                           RawMessage, SpecParameters, TickInbox, read_raw, run_node)
+from rfpid_common.state_estimate import StateEstimate
+from rfpid_common.tick_profile import TickProfile
 from rfpid_control import attitude_loop, se3_control
 from rfpid_control.attitude_loop import AttitudeLoopConfig
 from rfpid_control.position_loop import AttitudeSetpoint
@@ -85,35 +89,44 @@ class AttitudeLoopNode(Node):
             "thrust_setpoint": self.thrust.high_water}}, self.profile)
         self.bad_output = CountedWarning(self, "non-finite rotor command computed, last command repeated")
         self.pub_cmd = self.create_publisher(JointState, "rotor_command", RELIABLE)
-        self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE)
-        self.create_subscription(QuaternionStamped, "attitude_setpoint", self.on_attitude, RELIABLE)
-        self.create_subscription(Vector3Stamped, "thrust_setpoint", self.on_thrust, RELIABLE)
+        # Raw: read with rfpid_common.cdr_codec, no message objects on the lockstep chain.
+        self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE, raw=True)
+        self.create_subscription(QuaternionStamped, "attitude_setpoint", self.on_attitude, RELIABLE, raw=True)
+        self.create_subscription(Vector3Stamped, "thrust_setpoint", self.on_thrust, RELIABLE, raw=True)
         self.create_service(Trigger, "~/reset_integrators", self.srv_reset_integrators)
-        self.msg = JointState()
+        self.command_encoder = JointStateEncoder(ROTOR_NAMES, "velocity")
+        self.command_bytes: bytes | None = None   # the last command published (answer to a re-sent tick)
 
-    def on_odom(self, msg: Odometry) -> None:
-        k = tick_of(msg.header.stamp, self.tick_ns)
-        if k >= 0 and k == self.odom.consumed and self.last_command is not None:
-            if msg == self.answered_odom:
-                self.pub_cmd.publish(self.msg)  # the plant re-sent a tick: our answer may have been lost
-            else:
-                self.rejected("odom", odometry_problem(msg) or CONFLICTING, f"tick {k}")
-            return
-        self._put(self.odom, "odom", k, msg, odometry_problem)
-
-    def on_attitude(self, msg: QuaternionStamped) -> None:
-        self._put(self.attitude, "attitude_setpoint", tick_of(msg.header.stamp, self.tick_ns), msg,
-                  attitude_setpoint_problem)
-
-    def on_thrust(self, msg: Vector3Stamped) -> None:
-        self._put(self.thrust, "thrust_setpoint", tick_of(msg.header.stamp, self.tick_ns), msg,
-                  thrust_setpoint_problem)
-
-    def _put(self, inbox: TickInbox, topic: str, k: int, msg, problem_of) -> None:
-        """Keep ``msg`` for tick k if its stamp is in the inbox's window and it means something;
-        else count why not (docs/architecture.md, "Timing")."""
+    def on_odom(self, raw: bytes) -> None:
         t = self.profile.start()
-        reason = inbox.refusal(k) or problem_of(msg) or inbox.keep(k, msg)
+        values = read_raw(decode_odometry, raw)
+        self.profile.lap("decode", t)
+        k = tick_of_ns(values[0], self.tick_ns) if values is not None else -1
+        if k >= 0 and k == self.odom.consumed and self.command_bytes is not None:
+            if raw == self.answered_odom.raw:
+                self.pub_cmd.publish(self.command_bytes)  # the plant re-sent a tick: our answer may have been lost
+            else:
+                self.rejected("odom", odometry_values_problem(*values[1:]) or CONFLICTING, f"tick {k}")
+            return
+        self._put(self.odom, "odom", raw, values, odometry_values_problem)
+
+    def on_attitude(self, raw: bytes) -> None:
+        self._put(self.attitude, "attitude_setpoint", raw, read_raw(decode_quaternion_stamped, raw),
+                  attitude_values_problem)
+
+    def on_thrust(self, raw: bytes) -> None:
+        self._put(self.thrust, "thrust_setpoint", raw, read_raw(decode_vector3_stamped, raw), thrust_values_problem)
+
+    def _put(self, inbox: TickInbox, topic: str, raw: bytes, values: tuple | None, problem_of) -> None:
+        """Keep a message (its ``raw`` bytes, decoded to ``values``: stamp first) for its tick if the
+        stamp is in the inbox's window and it means something; else count why not
+        (docs/architecture.md, "Timing")."""
+        t = self.profile.start()
+        if values is None:
+            k, reason = -1, EMPTY
+        else:
+            k = tick_of_ns(values[0], self.tick_ns)
+            reason = inbox.refusal(k) or problem_of(*values[1:]) or inbox.keep(k, RawMessage(raw, values))
         self.profile.lap("check", t)
         if reason is not None:
             self.rejected(topic, reason, f"tick {k}")
@@ -123,8 +136,8 @@ class AttitudeLoopNode(Node):
         self.try_compute()
 
     def _take_setpoint(self, m: int) -> None:
-        q = self.attitude.take(m).quaternion
-        self.setpoint = AttitudeSetpoint((q.w, q.x, q.y, q.z), self.thrust.take(m).vector.z)
+        quaternion = self.attitude.take(m).msg[1]
+        self.setpoint = AttitudeSetpoint(quaternion, self.thrust.take(m).msg[1][2])
         self.setpoint_tick = m
 
     def try_compute(self) -> None:
@@ -145,11 +158,11 @@ class AttitudeLoopNode(Node):
             self.answered_odom = self.odom.take(k)
             self.compute(k, self.answered_odom)
 
-    def compute(self, k: int, odom_msg) -> None:
+    def compute(self, k: int, odom: RawMessage) -> None:
         profile = self.profile
         t = profile.start()
-        est = odometry_estimate(odom_msg, k * self.timing.tick_s)
-        t = profile.lap("decode", t)
+        _, position, quaternion, velocity, angular_velocity = odom.msg
+        est = StateEstimate(k * self.timing.tick_s, position, quaternion, velocity, angular_velocity)
         command = self.loop.update(est, self.setpoint)
         if not all(math.isfinite(c) for c in command):
             self.bad_output(f"tick {k}")
@@ -158,9 +171,9 @@ class AttitudeLoopNode(Node):
             return
         self.last_command = command
         t = profile.lap("compute", t)
-        fill_joint_state(self.msg, k * self.tick_ns, ROTOR_NAMES, velocity=command)
+        self.command_bytes = self.command_encoder.encode(k * self.tick_ns, command)
         t = profile.lap("encode", t)
-        self.pub_cmd.publish(self.msg)
+        self.pub_cmd.publish(self.command_bytes)
         profile.lap("publish", t)
         profile.tick()
 

@@ -38,7 +38,6 @@ import time
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -47,12 +46,14 @@ from rfpid_common import tick_profile
 from rfpid_common.config_files import default_config_dir
 from rfpid_common.parameter_spec import ConfigError, ParamSpec
 from rfpid_common.tick_profile import TickProfile
-from rfpid_common.ros_interface import (AXES, cdr_tick, fill_joint_state, odometry_estimate, reference_point,
-                                        set_stamp, tick_ns)
-from rfpid_common.message_checks import odometry_problem, reference_problem
+from rfpid_common.cdr_codec import (JointStateEncoder, QuaternionStampedEncoder, Vector3StampedEncoder,
+                                    decode_odometry, decode_reference)
+from rfpid_common.message_checks import EMPTY, odometry_values_problem, reference_point_problem
+from rfpid_common.ros_interface import AXES, cdr_tick, reference_point_of, tick_ns, tick_of_ns
 from rfpid_common.ros_node_support import (CONFLICTING, LOCKSTEP_WINDOW_TICKS, RELIABLE, CountedWarning,
                                            InputRejections, NodeStatus, RawMessage, SpecParameters, StartupError,
-                                           TickInbox, run_node)
+                                           TickInbox, read_raw, run_node)
+from rfpid_common.state_estimate import StateEstimate
 from rfpid_control import gain_schedule, position_loop, se3_control
 from rfpid_control.gain_schedule import GainScheduleConfig, build_schedules, load_rule_bases
 from rfpid_control.position_loop import AttitudeSetpoint, PositionLoopConfig
@@ -122,7 +123,7 @@ class PositionLoopNode(Node):
         self.pub_fuzzy = self.create_publisher(JointState, "position_loop/fuzzy", RELIABLE)
         self.pub_rbf = self.create_publisher(JointState, "position_loop/rbf", RELIABLE)
         # Raw: only every ``every``-th tick is a position tick; the others are dropped by
-        # their stamp without paying for deserialisation.
+        # their stamp without decoding; the rest is read with rfpid_common.cdr_codec.
         self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE, raw=True)
         self.create_subscription(MultiDOFJointTrajectory, "reference", self.on_reference, RELIABLE, raw=True)
         self.create_service(Trigger, "~/reset_integrators", self.srv_reset_integrators)
@@ -130,7 +131,10 @@ class PositionLoopNode(Node):
         self.create_service(SetBool, "~/enable_adaptation", self.srv_enable_adaptation)
         if v["real_time"]:
             self.create_timer(v["odometry_timeout_s"] / 2.0, self.check_stale)
-        self.msgs = (QuaternionStamped(), Vector3Stamped(), JointState(), JointState(), JointState())
+        self.attitude_encoder = QuaternionStampedEncoder("map")
+        self.thrust_encoder = Vector3StampedEncoder("base_link")
+        self.named_encoders: dict[tuple[str, ...], JointStateEncoder] = {}   # gains, fuzzy, rbf: by their names
+        self.answer: list[tuple] = []   # (publisher, bytes) of the last position tick (answer to a re-send)
 
     # ------------------------------------------------------------ inputs
     def on_odom(self, raw: bytes) -> None:
@@ -139,11 +143,14 @@ class PositionLoopNode(Node):
             return  # not a position tick: for the attitude loop
         if k >= 0 and k == self.odom.consumed and self.last_sp is not None:
             if raw == self.answered_odom:
-                self.publish(k, self.last_sp)  # the plant re-sent a tick: our answer may have been lost
+                for publisher, data in self.answer:  # the plant re-sent a tick: our answer may have been lost
+                    publisher.publish(data)
             else:
-                self.rejected("odom", odometry_problem(deserialize_message(raw, Odometry)) or CONFLICTING, f"tick {k}")
+                values = read_raw(decode_odometry, raw)
+                self.rejected("odom", (odometry_values_problem(*values[1:]) if values else EMPTY) or CONFLICTING,
+                              f"tick {k}")
             return
-        if self._put(self.odom, "odom", k, raw, Odometry, odometry_problem):
+        if self._put(self.odom, "odom", k, raw, decode_odometry, lambda v: odometry_values_problem(*v[1:])):
             self.last_odom_wall = time.monotonic()
             self.stale = False
             self.try_compute()
@@ -152,19 +159,19 @@ class PositionLoopNode(Node):
         k = cdr_tick(raw, self.tick_ns)
         if k > 0 and k % self.every:
             return  # not a position tick
-        if self._put(self.refs, "reference", k, raw, MultiDOFJointTrajectory, reference_problem):
+        if self._put(self.refs, "reference", k, raw, decode_reference, lambda v: reference_point_problem(v[1])):
             self.try_compute()
 
-    def _put(self, inbox: TickInbox, topic: str, k: int, raw: bytes, msg_type, problem_of) -> bool:
+    def _put(self, inbox: TickInbox, topic: str, k: int, raw: bytes, decoder, problem_of) -> bool:
         """Keep the message for tick k if its stamp is in the inbox's window and it means
-        something (deserialised only then); else count why not (docs/architecture.md, "Timing")."""
+        something (decoded only then); else count why not (docs/architecture.md, "Timing")."""
         profile = self.profile
         t = profile.start()
         reason = inbox.refusal(k)
         if reason is None:
-            msg = deserialize_message(raw, msg_type)
+            values = read_raw(decoder, raw)
             t = profile.lap("decode", t)
-            reason = problem_of(msg) or inbox.keep(k, RawMessage(raw, msg))
+            reason = EMPTY if values is None else problem_of(values) or inbox.keep(k, RawMessage(raw, values))
         profile.lap("check", t)
         if reason is not None:
             self.rejected(topic, reason, f"tick {k}")
@@ -190,18 +197,19 @@ class PositionLoopNode(Node):
                 ref_tick = k
             odom = self.odom.take(k)
             self.answered_odom = odom.raw
-            ref_msg = self.refs.take(ref_tick).msg if ref_tick is not None else None
-            self.compute(k, odom.msg, ref_msg)
+            ref = self.refs.take(ref_tick).msg if ref_tick is not None else None
+            self.compute(k, odom.msg, ref)
 
-    def compute(self, k: int, odom_msg, ref_msg) -> None:
+    def compute(self, k: int, odom: tuple, ref: tuple | None) -> None:
+        """Tick k from its decoded odometry and reference (``None``: the last reference, real time)."""
         profile = self.profile
         t = profile.start()
-        ref = reference_point(ref_msg) if ref_msg is not None else self.last_ref
+        ref = reference_point_of(ref[1]) if ref is not None else self.last_ref
         if ref is None:
             return
         self.last_ref = ref
-        est = odometry_estimate(odom_msg, k * self.timing.tick_s)
-        t = profile.lap("decode", t)
+        _, position, quaternion, velocity, angular_velocity = odom
+        est = StateEstimate(k * self.timing.tick_s, position, quaternion, velocity, angular_velocity)
         sp = self.loop.update(est, ref)
         if not _finite(sp.quaternion_wxyz + (sp.thrust_n,)):
             self.bad_output(f"tick {k}")
@@ -220,46 +228,48 @@ class PositionLoopNode(Node):
 
     # ------------------------------------------------------------ outputs
     def publish(self, k: int, sp: AttitudeSetpoint) -> None:
+        """The setpoint of tick k and the adaptive internals, as CDR bytes (kept in ``answer``)."""
+        profile = self.profile
+        t = profile.start()
         t_ns = k * self.tick_ns
-        att, thrust, gains, fuzzy, rbf = self.msgs
-        set_stamp(att.header.stamp, t_ns)
-        att.header.frame_id = "map"
-        q = att.quaternion
-        q.w, q.x, q.y, q.z = sp.quaternion_wxyz
-        set_stamp(thrust.header.stamp, t_ns)
-        thrust.header.frame_id = "base_link"
-        thrust.vector.x, thrust.vector.y, thrust.vector.z = 0.0, 0.0, sp.thrust_n
-        self.pub_att.publish(att)
-        self.pub_thrust.publish(thrust)
-        if isinstance(self.loop, Se3PositionLaw):
-            return  # no PID gains, no schedule
-        names, values = [], []
-        for axis, g in zip(AXES, self.loop.gains_in_use):
-            names += [f"{axis}.kp", f"{axis}.ki", f"{axis}.kd"]
-            values += list(g)
-        fill_joint_state(gains, t_ns, names, position=values)
-        self.pub_gains.publish(gains)
-        sched = self.schedules.get("position")
-        if sched is None or sched.mode == "pid":
-            return
-        names, values = [], []
-        for axis, info in zip(AXES, sched.last):
-            names += [f"{axis}.kp0", f"{axis}.ki0", f"{axis}.kd0"]
-            values += list(info.k0)
-            if info.rule_activations is not None:
-                names += [f"{axis}.rule_{i + 1:02d}" for i in range(len(info.rule_activations))]
-                values += info.rule_activations.tolist()
-        fill_joint_state(fuzzy, t_ns, names, position=values)
-        self.pub_fuzzy.publish(fuzzy)
-        if sched.mode != "rfpid":
-            return
-        names, values = [], []
-        for axis, info in zip(AXES, sched.last):
-            names += [f"{axis}.kp1", f"{axis}.ki1", f"{axis}.kd1", f"{axis}.rbf_jacobian",
-                      f"{axis}.identification_error", f"{axis}.resets"]
-            values += list(info.k1) + [info.rbf_jacobian, info.identification_error, float(info.rbf_resets)]
-        fill_joint_state(rbf, t_ns, names, position=values)
-        self.pub_rbf.publish(rbf)
+        answer = [(self.pub_att, self.attitude_encoder.encode(t_ns, sp.quaternion_wxyz)),
+                  (self.pub_thrust, self.thrust_encoder.encode(t_ns, 0.0, 0.0, sp.thrust_n))]
+        if not isinstance(self.loop, Se3PositionLaw):   # se3: no PID gains, no schedule
+            names, values = [], []
+            for axis, g in zip(AXES, self.loop.gains_in_use):
+                names += [f"{axis}.kp", f"{axis}.ki", f"{axis}.kd"]
+                values += list(g)
+            answer.append((self.pub_gains, self._named(names, t_ns, values)))
+            sched = self.schedules.get("position")
+            if sched is not None and sched.mode != "pid":
+                names, values = [], []
+                for axis, info in zip(AXES, sched.last):
+                    names += [f"{axis}.kp0", f"{axis}.ki0", f"{axis}.kd0"]
+                    values += list(info.k0)
+                    if info.rule_activations is not None:
+                        names += [f"{axis}.rule_{i + 1:02d}" for i in range(len(info.rule_activations))]
+                        values += info.rule_activations.tolist()
+                answer.append((self.pub_fuzzy, self._named(names, t_ns, values)))
+                if sched.mode == "rfpid":
+                    names, values = [], []
+                    for axis, info in zip(AXES, sched.last):
+                        names += [f"{axis}.kp1", f"{axis}.ki1", f"{axis}.kd1", f"{axis}.rbf_jacobian",
+                                  f"{axis}.identification_error", f"{axis}.resets"]
+                        values += list(info.k1) + [info.rbf_jacobian, info.identification_error, float(info.rbf_resets)]
+                    answer.append((self.pub_rbf, self._named(names, t_ns, values)))
+        t = profile.lap("encode", t)
+        for publisher, data in answer:
+            publisher.publish(data)
+        profile.lap("publish", t)
+        self.answer = answer
+
+    def _named(self, names: list[str], t_ns: int, values: list[float]) -> bytes:
+        """A JointState of ``names`` with ``values`` in ``position`` (one encoder per set of names)."""
+        key = tuple(names)
+        encoder = self.named_encoders.get(key)
+        if encoder is None:
+            encoder = self.named_encoders[key] = JointStateEncoder(key, "position")
+        return encoder.encode(t_ns, values)
 
     # ------------------------------------------------------------ run-time changes
     def on_params(self, names: list[str]) -> None:

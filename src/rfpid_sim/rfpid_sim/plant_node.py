@@ -37,6 +37,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from types import SimpleNamespace
 
 import numpy as np
 from geometry_msgs.msg import Vector3Stamped
@@ -50,11 +51,13 @@ from std_msgs.msg import String
 from rfpid_common import tick_profile
 from rfpid_common.parameter_spec import ParamSpec
 from rfpid_common.tick_profile import TickProfile
-from rfpid_common.ros_interface import ROTOR_NAMES, fill_joint_state, fill_odometry, set_stamp, tick_ns, tick_of
-from rfpid_common.message_checks import rotor_command_problem
+from rfpid_common.cdr_codec import (ClockEncoder, ImuEncoder, JointStateEncoder, OdometryEncoder, Vector3StampedEncoder,
+                                    decode_joint_state)
+from rfpid_common.message_checks import EMPTY, rotor_command_values_problem
+from rfpid_common.ros_interface import ROTOR_NAMES, tick_ns, tick_of_ns
 from rfpid_common.ros_node_support import (CONFLICTING, LATCHED, LOCKSTEP_WINDOW_TICKS, OFF_GRID, OUTSIDE_WINDOW,
                                            PAST_TICK, RELIABLE, CountedWarning, InputRejections, SpecParameters,
-                                           run_node)
+                                           read_raw, run_node)
 from rfpid_sim import disturbances, flight_envelope, quadrotor_params, sim_timing, tracking_envelope
 from rfpid_sim.disturbances import Disturbances
 from rfpid_sim.flight_envelope import FlightEnvelope
@@ -132,9 +135,11 @@ class PlantNode(Node):
         self.pub_wind = node.create_publisher(Vector3Stamped, "wind", RELIABLE) if self.plant.wind is not None else None
         self.pub_truth = (node.create_publisher(Odometry, "ground_truth/odom", RELIABLE)
                           if not scenario.sensor.is_ideal else None)
-        self.extra_msgs = (Vector3Stamped(), Odometry())
-        node.create_subscription(JointState, "rotor_command", self.on_command, RELIABLE)
-        self.msgs = (Clock(), Odometry(), Imu(), JointState())
+        # CDR bytes written by rfpid_common.cdr_codec, and the command read raw: no message objects per tick.
+        self.encoders = SimpleNamespace(odom=OdometryEncoder(), imu=ImuEncoder(), clock=ClockEncoder(),
+                                        rotors=JointStateEncoder(ROTOR_NAMES, "velocity"),
+                                        wind=Vector3StampedEncoder("map"))
+        node.create_subscription(JointState, "rotor_command", self.on_command, RELIABLE, raw=True)
         self.periods: list[float] = []
         self._start_wall: float | None = None
         self.deadline_misses = 0
@@ -159,41 +164,29 @@ class PlantNode(Node):
         profile = self.profile
         t = profile.start()
         t_ns = self.k * self.tick_ns
-        clock, odom, imu, rotors = self.msgs
+        enc = self.encoders
         est = self.measured
         # Odometry first: the attitude loop waits for it, the rest can follow.
-        fill_odometry(odom, t_ns, est)
+        odom = enc.odom.encode(t_ns, est.position_m, est.quaternion_wxyz, est.velocity_body_mps,
+                               est.angular_velocity_radps)
         t = profile.lap("encode", t)
         self.pub_odom.publish(odom)
         t = profile.lap("publish", t)
-        wind, truth = self.extra_msgs
         if self.pub_truth is not None:
-            fill_odometry(truth, t_ns, self.plant.estimate())
-            self.pub_truth.publish(truth)
+            truth = self.plant.estimate()
+            self.pub_truth.publish(enc.odom.encode(t_ns, truth.position_m, truth.quaternion_wxyz,
+                                                   truth.velocity_body_mps, truth.angular_velocity_radps))
         if self.pub_wind is not None:
-            set_stamp(wind.header.stamp, t_ns)
-            wind.header.frame_id = "map"
-            wind.vector.x, wind.vector.y, wind.vector.z = self.plant.wind_mps
-            self.pub_wind.publish(wind)
+            self.pub_wind.publish(enc.wind.encode(t_ns, *self.plant.wind_mps))
         if self.pub_clock is not None and self.k % self.params.values["clock_every_ticks"] == 0:
-            set_stamp(clock.clock, t_ns)
-            self.pub_clock.publish(clock)
+            self.pub_clock.publish(enc.clock.encode(t_ns))
         t = profile.lap("publish", t)
         specific = self.plant.specific_force_body(self.last_command)
         t = profile.lap("compute", t)
-        set_stamp(imu.header.stamp, t_ns)
-        imu.header.frame_id = "base_link"
-        q = imu.orientation
-        q.w, q.x, q.y, q.z = est.quaternion_wxyz
-        w = imu.angular_velocity
-        w.x, w.y, w.z = est.angular_velocity_radps
-        a = imu.linear_acceleration
-        a.x, a.y, a.z = specific
+        imu = enc.imu.encode(t_ns, est.quaternion_wxyz, est.angular_velocity_radps, specific)
+        rotors = enc.rotors.encode(t_ns, self.plant.rotor_speeds_radps)
         t = profile.lap("encode", t)
         self.pub_imu.publish(imu)
-        t = profile.lap("publish", t)
-        fill_joint_state(rotors, t_ns, ROTOR_NAMES, velocity=self.plant.rotor_speeds_radps)
-        t = profile.lap("encode", t)
         self.pub_rotors.publish(rotors)
         profile.lap("publish", t)
         self._sent_wall = time.monotonic()
@@ -244,15 +237,16 @@ class PlantNode(Node):
             return PAST_TICK
         return None
 
-    def on_command(self, msg: JointState) -> None:
+    def on_command(self, raw: bytes) -> None:
         if self.state != "running":
             return
         profile = self.profile
         t = profile.start()
-        tick = tick_of(msg.header.stamp, self.tick_ns)
+        command = read_raw(decode_joint_state, raw)   # (t_ns, names, position, velocity, effort)
         t = profile.lap("decode", t)
-        problem = rotor_command_problem(msg)
-        values = list(msg.velocity) if problem is None else None
+        tick = tick_of_ns(command[0], self.tick_ns) if command is not None else -1
+        problem = EMPTY if command is None else rotor_command_values_problem(command[1], command[3])
+        values = list(command[3]) if problem is None else None
         reason = problem or self.command_refusal(tick, values)
         profile.lap("check", t)
         if reason is not None:

@@ -23,17 +23,18 @@ import sys
 import time
 from pathlib import Path
 
-from geometry_msgs.msg import PoseStamped, Transform, Twist
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path as PathMsg
 from rclpy.node import Node
-from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
 from rfpid_common import tick_profile
 from rfpid_common.config_files import ConfigFileError, default_config_dir
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, select
 from rfpid_common.tick_profile import TickProfile
-from rfpid_common.ros_interface import cdr_tick, fill_reference, tick_ns
+from rfpid_common.cdr_codec import ReferenceEncoder
+from rfpid_common.ros_interface import cdr_tick, tick_ns
 from rfpid_common.ros_node_support import (LATCHED, LOCKSTEP_WINDOW_TICKS, OFF_GRID, OUTSIDE_WINDOW, PAST_TICK,
                                            RELIABLE, InputRejections, NodeStatus, SpecParameters, StartupError,
                                            run_node)
@@ -77,6 +78,7 @@ class TrajectoryNode(Node):
         self.lookahead = v["lookahead_ticks"]
         self.sent_until = -1
         self.pub_ref = self.create_publisher(MultiDOFJointTrajectory, "reference", RELIABLE)
+        self.reference_encoder = ReferenceEncoder()   # CDR bytes (rfpid_common.cdr_codec), no message objects
         self.pub_path = self.create_publisher(PathMsg, "route", LATCHED)
         self.pub_obstacles = self.create_publisher(MarkerArray, "obstacles", LATCHED)
         self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE, raw=True)  # only its stamp is read
@@ -93,10 +95,10 @@ class TrajectoryNode(Node):
         t = profile.start()
         sample = self.route.sample(k * self.timing.tick_s)
         t = profile.lap("compute", t)
-        msg = MultiDOFJointTrajectory()
-        fill_reference(msg, k * self.tick_ns, sample, MultiDOFJointTrajectoryPoint, Transform, Twist)
+        data = self.reference_encoder.encode(k * self.tick_ns, sample.position_m, sample.yaw_rad, sample.velocity_mps,
+                                             sample.yaw_rate_radps, sample.acceleration_mps2)
         t = profile.lap("encode", t)
-        self.pub_ref.publish(msg)
+        self.pub_ref.publish(data)
         profile.lap("publish", t)
         profile.tick()
 
