@@ -307,7 +307,9 @@ def test_a_meaningful_message_for_a_tick_of_the_flight_fails_it_as_cross_talk(tm
 # ------------------------------------------------------------------ finding 3: another graph
 def test_a_second_launch_in_the_same_domain_is_refused_with_one_line(tmp_path):
     """Finding 3: two `rfpid launch --domain-id D` at once: the second refuses (exit 2, one line),
-    instead of both flying with each other's messages."""
+    instead of both flying with each other's messages. Composed, its own nodes are up before
+    discovery has seen the other graph (CI: a 2 s flight was over first), so the launcher looks
+    again during the flight; 30 s of sim time leave it a few seconds of wall time."""
     with isolated_domain() as env:
         domain = env["ROS_DOMAIN_ID"]
         first = subprocess.Popen([sys.executable, "-m", "rfpid_bringup.cli", "launch", "--case", "figure8",
@@ -323,7 +325,7 @@ def test_a_second_launch_in_the_same_domain_is_refused_with_one_line(tmp_path):
             finally:
                 probe.close()
             second = subprocess.run([sys.executable, "-m", "rfpid_bringup.cli", "launch", "--case", "figure8",
-                                     "--controller", "pid", "--duration", "2", "--domain-id", domain, "--no-record",
+                                     "--controller", "pid", "--duration", "30", "--domain-id", domain, "--no-record",
                                      "--log-dir", str(tmp_path / "second")],
                                     env=env, capture_output=True, text=True, timeout=120)
         finally:

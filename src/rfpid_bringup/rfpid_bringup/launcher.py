@@ -230,10 +230,12 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
             # nodes are up at once): Fast DDS announces a new participant 5 times, 100 ms apart.
             _wait(executor, group, lambda: time.monotonic() - t_nodes >= DISCOVERY_SETTLE_S, startup_timeout_s,
                   "discovery did not settle")
-            foreign = foreign_graph(node, graph, enclave)
-            if foreign is not None:
-                raise ConfigFileError(f"domain-id: domain {domain} holds another graph ({foreign}); "
-                                      f"use another --domain-id, or none to get a free one")
+            def refuse_another_graph(publishers: bool = True) -> None:
+                foreign = foreign_graph(node, graph, enclave, publishers)
+                if foreign is not None:
+                    raise ConfigFileError(f"domain-id: domain {domain} holds another graph ({foreign}); "
+                                          f"use another --domain-id, or none to get a free one")
+            refuse_another_graph()
             if on_group is not None:
                 on_group(group, env)
             if hosted is not None:
@@ -245,7 +247,12 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                        startup_timeout_s)
             group.sigint_timeout_s, group.sigterm_timeout_s = 5.0, 3.0  # flying: the recorder finishes its file
             cpu_before = _cpu_times(group) if profile else {}   # composed: the nodes are the launcher's CPU
-            _fly(executor, group, monitors, n_ticks, progress, stall_timeout_s, real_time)
+            # Discovery under load can take longer than the wait above: look for another launch (a node
+            # with one of our names) again during the flight and after it. A foreign publisher joining
+            # mid-flight is cross-talk, which the monitors report as the flight's status.
+            look = lambda: refuse_another_graph(publishers=False)  # noqa: E731
+            _fly(executor, group, monitors, n_ticks, progress, stall_timeout_s, real_time, look)
+            look()
             cpu_s = {name: cpu - cpu_before[name] for name, cpu in _cpu_times(group).items() if name in cpu_before}
             executor.spin_once(timeout_sec=0.1)  # the nodes' last refusal counts (published within 50 ms)
             results = []
@@ -313,10 +320,10 @@ def graph_names(node, enclave: str | None = None) -> set[str]:
             if enclave is None or node_enclave == enclave}
 
 
-def foreign_graph(node, graph: list[GraphNode], enclave: str) -> str | None:
+def foreign_graph(node, graph: list[GraphNode], enclave: str, publishers: bool = True) -> str | None:
     """What in the domain is not this launch's graph (``None``: nothing): a node of another
-    enclave with one of our names (another launch in the same domain), or a publisher on one of
-    our topics from a node that is not of our enclave."""
+    enclave with one of our names (another launch in the same domain), or (``publishers``) a
+    publisher on one of our topics from a node that is not of our enclave."""
     from rfpid_common.ros_interface import TOPICS
 
     ours = {gn.full_name for gn in graph} | {MONITOR_NODE}
@@ -324,6 +331,8 @@ def foreign_graph(node, graph: list[GraphNode], enclave: str) -> str | None:
                if node_enclave != enclave}
     if foreign & ours:
         return f"another node named {sorted(foreign & ours)[0]}"
+    if not publishers:
+        return None
     for ns in {gn.namespace for gn in graph if gn.name == "plant"}:
         for topic in TOPICS:
             name = topic.name if topic.name.startswith("/") else f"{ns}/{topic.name}"
@@ -336,20 +345,24 @@ def foreign_graph(node, graph: list[GraphNode], enclave: str) -> str | None:
 
 class _Spinner:
     """``spin_once(t)`` that runs every ready callback for ``t`` seconds (the executor's own runs
-    just one), with the timeout the wheel's EventsExecutor needs; raises KeyboardInterrupt between
-    two callbacks once ``interrupt`` has seen Ctrl-C."""
+    just one), inside the executor's loop (``spin_until_future_complete`` of a future that never
+    completes, with the timeout the wheel's EventsExecutor needs); raises KeyboardInterrupt
+    after the slice once ``interrupt`` has seen Ctrl-C."""
 
     def __init__(self, executor, interrupt: "_Interrupt | None" = None):
+        from rclpy.task import Future
+
         self.executor = executor
         self.interrupt = interrupt or _Interrupt()
         self.hosted = None   # the composed nodes (ComposedNodes) whose callbacks this executor runs
+        self._never = Future()   # spin_until_future_complete of it runs callbacks until the timeout
 
     def spin_once(self, timeout_sec: float) -> None:
         end = time.monotonic() + timeout_sec
         self.interrupt.check()
         while time.monotonic() < end:
             try:
-                self.executor.spin_once(timeout_sec=max(end - time.monotonic(), 0.001))
+                self.executor.spin_until_future_complete(self._never, timeout_sec=max(end - time.monotonic(), 0.001))
             except Exception as err:  # noqa: BLE001 - a composed node's callback raised: fail naming it
                 if self.hosted is None:
                     raise
@@ -444,15 +457,20 @@ def _wait(executor, group, done, timeout_s: float, what: str, deadline: float | 
         executor.spin_once(timeout_sec=0.05)
 
 
-def _fly(executor, group, monitors, n_ticks: int, progress: bool, stall_timeout_s: float, real_time: bool) -> None:
+def _fly(executor, group, monitors, n_ticks: int, progress: bool, stall_timeout_s: float, real_time: bool,
+         every_half_second=lambda: None) -> None:
     from tqdm import tqdm
 
     with tqdm(total=n_ticks, desc="sim ticks", unit="tick", file=sys.stderr, disable=not progress,
               mininterval=0.5) as bar:
         last_progress, last_tick = time.monotonic(), -1
+        last_look = time.monotonic()
         while any(m.status.get("state") in ("starting", "running") for m in monitors):
             _check_group(group)
             executor.spin_once(timeout_sec=0.05)
+            if time.monotonic() - last_look >= 0.5:
+                every_half_second()
+                last_look = time.monotonic()
             tick = min(m.latest_tick for m in monitors)
             if tick > last_tick:
                 bar.n = max(tick, 0)

@@ -11,7 +11,9 @@ params file that the node does not declare is refused at start-up (a typo
 must not fall back to a default).
 
 The EventsExecutor of these wheels hangs in ``spin()`` without a timeout; the
-nodes spin it with ``spin_once(timeout_sec=...)`` in a loop.
+nodes spin it in slices, ``spin_until_future_complete`` of a future that never completes with a
+timeout: every ready callback runs inside the executor's own loop, without a Python call per
+callback as ``spin_once`` has (measured: an in-process round trip 12 instead of 16 µs).
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from rfpid_common.cdr_codec import CdrLayoutError
 from rfpid_common.config_files import ConfigFileError, read_yaml
@@ -364,9 +367,10 @@ def spin(node: Node, stop: StopFlag) -> None:
 
     executor = EventsExecutor()
     executor.add_node(node)
+    never = Future()   # runs every callback for 0.2 s per call, in the executor's C++ loop
     try:
         while not stop.stop and rclpy.ok():
-            executor.spin_once(timeout_sec=0.2)
+            executor.spin_until_future_complete(never, timeout_sec=0.2)
     finally:
         executor.remove_node(node)
         executor.shutdown()
