@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 from bag_helpers import read_all
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader, AnyReaderError
@@ -319,8 +319,10 @@ def test_recover_command_names_each_skipped_region(tmp_path, ten_chunks, capsys)
     assert lines[-1] == f"dropped the last 7 bytes (record cut short at byte {chunks[9][0]})"
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(chunk=st.integers(0, 9), at=st.floats(0.0, 1.0), run=st.integers(1, 64), seed=st.integers(0, 2**32 - 1))
+@example(chunk=0, at=0.0, run=3, seed=55)  # found in CI: the chunk's opcode became private (0x85) and its
+# length (0x140b) swallowed the next five chunks; a private record must end where a record starts
 def test_random_damage_loses_only_the_chunks_it_touches(ten_chunks, chunk, at, run, seed):
     import random
 

@@ -349,6 +349,12 @@ def _copy_records(data, offset: int, copier: _Copier) -> tuple[list[DamagedRegio
                 why = ""
             except Exception as err:
                 why = f"{type(err).__name__}: {err}".splitlines()[0][:200]
+            following = offset + len(record)
+            if not why and parsed is None and following < size and not (
+                    _valid_at(data, following) or _data_end_at(data, following)):
+                # A private record (0x80-0xFF, which readers skip) that ends where no record starts
+                # is most likely a damaged opcode whose length would swallow the chunks after it.
+                why = "a private record that does not end where a record starts"
         if why:
             # Its length may be what was damaged: go on at the next chunk that is whole and checks
             # out (the damaged chunk's message indexes, which follow it, are skipped with it).
