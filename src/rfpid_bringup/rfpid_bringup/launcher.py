@@ -214,14 +214,15 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
         interrupt.install()
         # Until the flight starts, teardown is quick (nothing to save yet): SIGINT, 2 s, SIGTERM, 1 s, SIGKILL.
         with ProcessGroup(log_dir, env=env, sigint_timeout_s=2.0, sigterm_timeout_s=1.0) as group:
-            argvs = [(gn, _node_argv(gn, gn.write_params_file(log_dir), enclave)) for gn in graph]
+            files = [(gn, gn.write_params_file(log_dir)) for gn in graph]
+            # Composed, every node but the recorder is built here; the rest are processes.
+            composed_here = [(gn, f) for gn, f in files if hosted is not None and gn.name != "recorder"]
+            argvs = [(gn, _node_argv(gn, f, enclave)) for gn, f in files if (gn, f) not in composed_here]
             deadline = time.monotonic() + startup_timeout_s  # starting the processes counts too
             t_nodes = time.monotonic()
-            if hosted is not None:
-                for gn in graph:
-                    if gn.name != "recorder" and not gn.starts_last:
-                        hosted.add(gn, gn.write_params_file(log_dir))
-                argvs = [a for a in argvs if a[0].name == "recorder" or a[0].starts_last]
+            for gn, f in composed_here:
+                if not gn.starts_last:
+                    hosted.add(gn, f)
             _start(executor, group, [a for a in argvs if not a[0].starts_last], deadline, startup_timeout_s)
             own = {gn.full_name for gn in graph if not gn.starts_last} | {MONITOR_NODE}
             _wait(executor, group, lambda: own <= graph_names(node, enclave) and all(m.connected() for m in monitors),
@@ -238,13 +239,11 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
             refuse_another_graph()
             if on_group is not None:
                 on_group(group, env)
-            if hosted is not None:
-                for gn in graph:
-                    if gn.starts_last:
-                        hosted.add(gn, gn.write_params_file(log_dir))
-            else:
-                _start(executor, group, [a for a in argvs if a[0].starts_last], time.monotonic() + startup_timeout_s,
-                       startup_timeout_s)
+            for gn, f in composed_here:
+                if gn.starts_last:
+                    hosted.add(gn, f)
+            _start(executor, group, [a for a in argvs if a[0].starts_last], time.monotonic() + startup_timeout_s,
+                   startup_timeout_s)
             group.sigint_timeout_s, group.sigterm_timeout_s = 5.0, 3.0  # flying: the recorder finishes its file
             cpu_before = _cpu_times(group) if profile else {}   # composed: the nodes are the launcher's CPU
             # Discovery under load can take longer than the wait above: look for another launch (a node

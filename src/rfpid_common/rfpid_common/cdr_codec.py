@@ -101,8 +101,7 @@ class OdometryEncoder:
     def encode(self, t_ns: int, position_m, quaternion_wxyz, velocity_body_mps, angular_velocity_radps) -> bytes:
         """Stamp ``t_ns`` [ns]; position [m], quaternion (w, x, y, z), body velocity [m/s], body rates [rad/s]."""
         buf = self._buf
-        sec, nanosec = divmod(t_ns, _NS)
-        _STAMP_LE.pack_into(buf, 4, sec, nanosec)
+        _STAMP_LE.pack_into(buf, 4, *divmod(t_ns, _NS))
         px, py, pz = position_m
         qw, qx, qy, qz = quaternion_wxyz
         vx, vy, vz = velocity_body_mps
@@ -126,8 +125,7 @@ class ImuEncoder:
     def encode(self, t_ns: int, quaternion_wxyz, angular_velocity_radps, linear_acceleration_mps2) -> bytes:
         """Stamp ``t_ns`` [ns]; orientation (w, x, y, z), body rates [rad/s], specific force [m/s²]."""
         buf = self._buf
-        sec, nanosec = divmod(t_ns, _NS)
-        _STAMP_LE.pack_into(buf, 4, sec, nanosec)
+        _STAMP_LE.pack_into(buf, 4, *divmod(t_ns, _NS))
         qw, qx, qy, qz = quaternion_wxyz
         wx, wy, wz = angular_velocity_radps
         ax, ay, az = linear_acceleration_mps2
@@ -165,8 +163,7 @@ class JointStateEncoder:
         if len(values) != len(self.names):
             raise ValueError(f"{len(values)} values for {len(self.names)} names")
         buf = self._buf
-        sec, nanosec = divmod(t_ns, _NS)
-        _STAMP_LE.pack_into(buf, 4, sec, nanosec)
+        _STAMP_LE.pack_into(buf, 4, *divmod(t_ns, _NS))
         self._values.pack_into(buf, self._at, *values)
         return bytes(buf)
 
@@ -186,8 +183,7 @@ class Vector3StampedEncoder:
     def encode(self, t_ns: int, x: float, y: float, z: float) -> bytes:
         """Stamp ``t_ns`` [ns]; ``vector`` (x, y, z) in the topic's units."""
         buf = self._buf
-        sec, nanosec = divmod(t_ns, _NS)
-        _STAMP_LE.pack_into(buf, 4, sec, nanosec)
+        _STAMP_LE.pack_into(buf, 4, *divmod(t_ns, _NS))
         self._BODY.pack_into(buf, self._at, x, y, z)
         return bytes(buf)
 
@@ -207,8 +203,7 @@ class QuaternionStampedEncoder:
     def encode(self, t_ns: int, quaternion_wxyz) -> bytes:
         """Stamp ``t_ns`` [ns]; quaternion (w, x, y, z)."""
         buf = self._buf
-        sec, nanosec = divmod(t_ns, _NS)
-        _STAMP_LE.pack_into(buf, 4, sec, nanosec)
+        _STAMP_LE.pack_into(buf, 4, *divmod(t_ns, _NS))
         qw, qx, qy, qz = quaternion_wxyz
         self._BODY.pack_into(buf, self._at, qx, qy, qz, qw)
         return bytes(buf)
@@ -244,8 +239,7 @@ class ReferenceEncoder:
         """Stamp ``t_ns`` [ns]; in map: position [m], yaw [rad], velocity [m/s], yaw rate [rad/s],
         acceleration [m/s²]."""
         buf = self._buf
-        sec, nanosec = divmod(t_ns, _NS)
-        _STAMP_LE.pack_into(buf, 4, sec, nanosec)
+        _STAMP_LE.pack_into(buf, 4, *divmod(t_ns, _NS))
         px, py, pz = position_m
         qw, _, _, qz = yaw_quaternion_wxyz(yaw_rad)
         vx, vy, vz = velocity_mps

@@ -101,7 +101,7 @@ def reference_problem(msg) -> str | None:
 def attitude_setpoint_problem(msg) -> str | None:
     """None for a geometry_msgs/QuaternionStamped holding a unit quaternion."""
     q = msg.quaternion
-    return _quaternion_problem(q.w, q.x, q.y, q.z)
+    return attitude_values_problem((q.w, q.x, q.y, q.z))
 
 
 def attitude_values_problem(quaternion_wxyz) -> str | None:

@@ -10,7 +10,7 @@ against the message-object conversions here, which tests and tools use).
 
 Timing: every stamp is the sim time of the lockstep tick it belongs to, an
 integer number of nanoseconds, ``k · tick_ns``. Tick indices are recovered
-exactly with :func:`tick_of`.
+exactly with :func:`tick_of_ns` (:func:`cdr_tick` from a message's bytes).
 """
 
 from __future__ import annotations
@@ -145,11 +145,6 @@ def tick_of_ns(t_ns: int, tick_length_ns: int) -> int:
     """Tick index of a stamp in ns that is k · tick_ns; -1 if it is not on a tick."""
     k, rem = divmod(int(t_ns), tick_length_ns)
     return k if rem == 0 else -1
-
-
-def tick_of(stamp, tick_length_ns: int) -> int:
-    """Tick index k of a stamp that is k · tick_ns (exact); -1 if it is not on a tick."""
-    return tick_of_ns(stamp_ns(stamp), tick_length_ns)
 
 
 # ---------------------------------------------------------------- odometry

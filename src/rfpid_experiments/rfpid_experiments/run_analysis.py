@@ -6,7 +6,7 @@ in :mod:`~rfpid_experiments.headless_run`, tick by tick, so that
 :func:`analyze` reuses :func:`~rfpid_experiments.flight_metrics.compute_metrics`
 and a recording of a flight gives the numbers of ``rfpid run --json`` for
 that flight. Sample k of the recording (the lockstep tick of stamp
-``k · tick_ns``, :func:`rfpid_common.ros_interface.tick_of`) holds:
+``k · tick_ns``, :func:`rfpid_common.ros_interface.tick_of_ns`) holds:
 
 * ``odom`` at tick k: position and Euler angles (the attitude from the same
   ``quaternion_to_euler`` as the controllers);
