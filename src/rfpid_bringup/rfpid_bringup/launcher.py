@@ -58,6 +58,11 @@ from rfpid_experiments.headless_run import RunSetup, actuator_limits, load_run_s
 
 #: Wall time from starting the graph's nodes to looking for another graph in the domain [s].
 DISCOVERY_SETTLE_S = 0.6
+#: The recorder is stopped once its count of recorded messages has not changed for this long [s]:
+#: longer than Fast DDS's heartbeat period (3 s), after which a reader asks again for a sample
+#: whose first delivery failed (a recorder starved of CPU), so a repair still arrives. With 1 s, a
+#: recorder frozen for 4 s near the end of a fast flight was stopped 207 IMU messages short (CI).
+RECORDER_SETTLE_S = 3.5
 
 
 class LaunchError(Exception):
@@ -281,7 +286,7 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                 results.append(VehicleResult(m.ns, status, samples, metrics, dict(m.status), m.skipped_ticks,
                                              m.rejected_inputs(), m.profiles()))
             if record is not None:  # let the recorder write what is still in flight, then stop it first
-                _wait(executor, group, lambda: time.monotonic() - recorded["changed"] > 1.0, 30.0,
+                _wait(executor, group, lambda: time.monotonic() - recorded["changed"] > RECORDER_SETTLE_S, 30.0,
                       "the recorder did not settle")
                 group.nodes["recorder"].signal_group(signal.SIGINT)
                 _wait(executor, group_without(group, "recorder"), lambda: not group.nodes["recorder"].running, 30.0,
