@@ -67,6 +67,7 @@ class Shooter:
         node.create_subscription(Odometry, "/odom", self._on_odom, RELIABLE)
         self.reference_ticks: list[int] = []    # of every reference heard (the graph's and ours)
         self.own_reference_ticks: set[int] = set()
+        self.own_odom_stamps_ns: set[int] = set()
         node.create_subscription(MultiDOFJointTrajectory, "/reference",
                                  lambda m: self.reference_ticks.append(stamp_ns(m.header.stamp) // TICK_NS), RELIABLE)
         self.shots: list[tuple] = []
@@ -75,9 +76,12 @@ class Shooter:
         self._thread: threading.Thread | None = None
 
     def _on_odom(self, msg) -> None:
-        k = stamp_ns(msg.header.stamp) // TICK_NS
-        if self.tick < k <= self.tick + 50:   # the plant's progress, not our own stray stamps
-            self.tick = k
+        t_ns = stamp_ns(msg.header.stamp)
+        if t_ns in self.own_odom_stamps_ns or t_ns % TICK_NS:   # our own stray stamps, not the plant's progress
+            return
+        # Any later tick counts: under load this thread may take its first odometry 50+ ticks in
+        # (keep-last queue), and a window around the last one seen then left it at 0, firing nothing.
+        self.tick = max(self.tick, t_ns // TICK_NS)
 
     def start(self, shots, period_s: float = 0.01) -> None:
         self.shots = list(shots)
@@ -90,6 +94,8 @@ class Shooter:
                     topic, msg = make_shot(*self.shots[i], self.tick)
                     if topic == "reference":
                         self.own_reference_ticks.add(stamp_ns(msg.header.stamp) // TICK_NS)
+                    if topic == "odom":
+                        self.own_odom_stamps_ns.add(stamp_ns(msg.header.stamp))
                     if topic not in self.pubs:  # a forged plant status: only a shooter that forges one publishes it
                         self.pubs[topic] = self.probe.node.create_publisher(String, "/plant/status", LATCHED)
                     self.pubs[topic].publish(msg)
@@ -299,7 +305,9 @@ def test_stray_stamps_empty_and_non_finite_messages_neither_stall_nor_change_the
 def test_a_meaningful_message_for_a_tick_of_the_flight_fails_it_as_cross_talk(tmp_path):
     """A plausible odometry stamped with the next tick (what a second plant would send) cannot be
     told from the real one by its content: the flight fails and says so, never 'ok' with it."""
-    vehicle, shooter, _ = fly_with([("odom", "next", "valid")] * 3 + [("reference", "position_tick", "valid")], tmp_path)
+    shots = [("odom", "next", "valid")] * 3 + [("reference", "position_tick", "valid")]
+    vehicle, shooter, _ = fly_with(shots, tmp_path, duration_s=6.0)   # long enough for every shot to land in flight
+    assert shooter.fired == len(shots)
     assert vehicle.status.startswith("cross-talk"), vehicle.status
     assert vehicle.metrics == {} or vehicle.metrics.get("rmse_m") is None
 
