@@ -53,14 +53,14 @@ class BatchGainSchedule:
     def take(self, index: np.ndarray) -> None:
         """Keep only the vehicles ``index`` (their three rows each)."""
         rows = (AXES * np.asarray(index)[:, None] + np.arange(AXES)).ravel()
-        self.fuzzy.take(rows)
+        self.fuzzy = self.fuzzy.take(rows)
         if self.rbf is not None:
-            self.rbf.take(rows)
+            self.rbf = self.rbf.take(rows)
 
     def __call__(self, e: np.ndarray, e_rate: np.ndarray, e_integral: np.ndarray, y_out: np.ndarray):
         n = len(e)
         k0 = self.fuzzy.infer(e.reshape(-1), e_rate.reshape(-1))
         gains = k0 if self.rbf is None else self.rbf.step(e.reshape(-1), e_integral.reshape(-1), e_rate.reshape(-1),
-                                                          y_out.reshape(-1), k0, self.dt_s).gains
+                                                          y_out.reshape(-1), k0, self.dt_s)[0]
         gains = gains.reshape(n, AXES, 3)
         return gains[:, :, 0], gains[:, :, 1], gains[:, :, 2]

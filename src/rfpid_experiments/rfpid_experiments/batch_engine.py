@@ -1,0 +1,274 @@
+"""The batch engine: N independent headless flights advanced in lockstep as arrays (no rclpy).
+
+:class:`~rfpid_experiments.headless_run.ClosedLoop` flies one flight in a Python loop;
+:class:`BatchClosedLoop` flies many at once with the same tick schedule (see
+:mod:`rfpid_experiments.headless_run`), every quantity an array over the vehicle axis:
+
+- the plant (eq. 1–5, RK4, drag schedule, wind, model mismatch, ground contact) and the odometry
+  sensor: :mod:`rfpid_sim.batch_plant`, :mod:`rfpid_sim.batch_wind`, :mod:`rfpid_sim.batch_sensor`;
+- the cascade (eq. 10–16) or SE(3), FPID's fuzzy scheduler (§III) and RFPID's RBF compensator
+  (§IV): :mod:`rfpid_control.batch_position_loop`, :mod:`rfpid_control.batch_attitude_loop`,
+  :mod:`rfpid_control.batch_gain_schedule`;
+- the route, sampled once per distinct route on the tick grid;
+- the flight envelope after every tick: a failed flight leaves the batch with its reason, the
+  others go on; a flight that reached its last tick leaves it too;
+- the metrics and the status, judged per flight on its samples by
+  :func:`rfpid_experiments.flight_outcome.judge_flight`, as every other engine judges them.
+
+Flights in one call may differ in route, seed, scenario, duration and every numeric parameter;
+flights whose controllers differ in kind (control law, gain source, scheduled loops, odometry
+latency, rates) are flown as separate groups (:func:`batch_kind`). Each component computes what
+its scalar counterpart computes, with the same arithmetic in the same order, so a flight's
+metrics equal the scalar engine's (``rfpid run``) to rounding (test_batch_engine.py checks 1e-9
+relative over routes × controllers × seeds × scenarios).
+
+Memory: the engine state is a few KiB per vehicle (``bench/bench_batch.py`` prints it); the
+logged time series are extra: 14 float64 per vehicle and tick (~0.56 MB per 20 s flight at
+250 Hz), kept until the batch ends so that the metrics are the scalar engine's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from rfpid_common.batch_state_estimate import BatchStateEstimate, quaternion_to_euler_array
+from rfpid_common.config_files import ConfigFileError, default_config_dir
+from rfpid_common.parameter_spec import ConfigError, check_seed
+from rfpid_common.seed_streams import SENSOR_NOISE, stream_seed
+from rfpid_control.batch_attitude_loop import BatchAttitudeLoop, BatchSe3AttitudeLaw
+from rfpid_control.batch_gain_schedule import BatchGainSchedule
+from rfpid_control.batch_position_loop import BatchPositionLoop, BatchReference, BatchSe3PositionLaw
+from rfpid_experiments.flight_metrics import FlightSamples
+from rfpid_experiments.flight_outcome import judge_flight
+from rfpid_experiments.flights import Flight, FlightSpec
+from rfpid_experiments.headless_run import RunResult, RunSetup, actuator_limits, load_run_setup, obstacle_boxes
+from rfpid_sim.batch_plant import BatchQuadrotorPlant
+from rfpid_sim.batch_sensor import BatchOdometrySensor
+from rfpid_trajectory.route_validation import non_finite_field
+
+#: Columns of the per-tick log: true position (3), true Euler angles (3), attitude setpoint's Euler
+#: angles (3), rotor commands (4), thrust setpoint (1).
+LOG_COLUMNS = 14
+PROGRESS_EVERY_TICKS = 25
+
+
+def batch_kind(s: RunSetup) -> tuple:
+    """What must be equal for two flights to share a batch: the rates, the control laws, and for
+    FPID/RFPID the scheduled loops, their rule bases and the RBF structure; the odometry latency."""
+    t = s.timing
+    key: tuple = (t.physics_rate_hz, t.attitude_rate_hz, t.position_rate_hz, s.position.law, s.attitude.law,
+                  s.disturbances.sensor.latency_ticks)
+    if s.position.law == "cascade" and s.mode != "pid":
+        loops = s.schedule.scheduled_loops
+        key += (s.mode, loops, s.schedule.adaptation_enabled, tuple(s.rule_bases[loop].path for loop in loops))
+        if s.mode == "rfpid" and s.schedule.adaptation_enabled:
+            key += tuple((s.schedule.rbf[loop].hidden_nodes, s.schedule.rbf[loop].jacobian_source,
+                          s.schedule.rbf[loop].jacobian_sign_prior) for loop in loops)
+    return key
+
+
+class _RouteTable:
+    """The references of a batch's distinct routes on the tick grid, and where each turns non-finite."""
+
+    def __init__(self, routes: Sequence, n_ticks: Sequence[int], tick_s: float):
+        self.index_of: dict[int, int] = {}
+        for route, n in zip(routes, n_ticks):
+            self.index_of.setdefault(id(route), len(self.index_of))
+        distinct = {id(r): r for r in routes}
+        longest = max(n_ticks) + 1
+        n_routes = len(self.index_of)
+        self.position_m = np.zeros((n_routes, longest, 3))
+        self.velocity_mps = np.zeros((n_routes, longest, 3))
+        self.acceleration_mps2 = np.zeros((n_routes, longest, 3))
+        self.yaw_rad = np.zeros((n_routes, longest))
+        self.first_bad_tick = np.full(n_routes, longest + 1)
+        self.bad_reason: dict[int, str] = {}
+        for rid, i in self.index_of.items():
+            route = distinct[rid]
+            for k in range(longest):
+                t_k = k * tick_s
+                ref = route.sample(t_k)
+                bad = non_finite_field(ref)
+                if bad is not None:   # ClosedLoop.run: a route gone bad in flight fails the flight there
+                    self.first_bad_tick[i] = k
+                    self.bad_reason[i] = f"reference: non-finite {bad} at t={t_k:.3f} s"
+                    break
+                self.position_m[i, k] = ref.position_m
+                self.velocity_mps[i, k] = ref.velocity_mps
+                self.acceleration_mps2[i, k] = ref.acceleration_mps2
+                self.yaw_rad[i, k] = ref.yaw_rad
+
+    def rows(self, routes: Sequence) -> np.ndarray:
+        return np.array([self.index_of[id(r)] for r in routes])
+
+    def at(self, route_rows: np.ndarray, k: int) -> BatchReference:
+        return BatchReference(self.position_m[route_rows, k], self.velocity_mps[route_rows, k],
+                              self.acceleration_mps2[route_rows, k], self.yaw_rad[route_rows, k])
+
+
+class BatchClosedLoop:
+    """Plant + route + cascade for flights of one :func:`batch_kind`; ``run()`` flies them all."""
+
+    def __init__(self, setups: Sequence[RunSetup]):
+        setups = list(setups)
+        if not setups:
+            raise ValueError("a batch needs at least one flight")
+        kinds = {batch_kind(s) for s in setups}
+        if len(kinds) != 1:
+            raise ValueError("the flights of one BatchClosedLoop must be of one batch_kind (see fly_setups)")
+        self.setups = setups
+        s0 = setups[0]
+        t = s0.timing
+        airframes = [s.airframe for s in setups]
+        self.plant = BatchQuadrotorPlant(airframes, t.physics_rate_hz, [s.seed for s in setups],
+                                         [s.disturbances.wind for s in setups], [s.disturbances.mismatch for s in setups])
+        self.sensor = BatchOdometrySensor([s.disturbances.sensor for s in setups],
+                                          [stream_seed(s.seed, SENSOR_NOISE) for s in setups])
+        position_dt = 1.0 / t.position_rate_hz
+        if s0.position.law == "se3":
+            self.position_loop = BatchSe3PositionLaw([s.position for s in setups], [s.se3_position for s in setups],
+                                                     airframes, position_dt)
+        else:
+            schedules = {}
+            if s0.mode != "pid":
+                for loop in s0.schedule.scheduled_loops:
+                    schedules[loop] = BatchGainSchedule(loop, s0.mode, s0.rule_bases[loop], [s.schedule for s in setups],
+                                                        [s.init_seed for s in setups], position_dt)
+            self.position_loop = BatchPositionLoop([s.position for s in setups], airframes, position_dt,
+                                                   schedules.get("position"), schedules.get("velocity"))
+        if s0.attitude.law == "se3":
+            self.attitude_loop = BatchSe3AttitudeLaw([s.attitude for s in setups], [s.se3_attitude for s in setups],
+                                                     airframes, t.tick_s)
+        else:
+            self.attitude_loop = BatchAttitudeLoop([s.attitude for s in setups], airframes, t.tick_s)
+
+    def run(self, on_progress: Callable[[float], None] | None = None) -> list[RunResult]:
+        """Fly every flight to its end or its failure; results in the order of the setups.
+        ``on_progress(vehicle_seconds)``: sim seconds flown, summed over the vehicles, since the last call."""
+        setups = self.setups
+        t = setups[0].timing
+        tick_s, every, steps = t.tick_s, t.ticks_per_position_update, t.physics_steps_per_tick
+        n_ticks = np.array([int(round(s.duration_s / tick_s)) for s in setups])
+        routes = _RouteTable([s.route for s in setups], n_ticks, tick_s)
+        n = len(setups)
+        log = np.zeros((int(n_ticks.max()) + 1, n, LOG_COLUMNS))
+        logged = np.zeros(n, dtype=int)          # ticks logged per flight
+        status = ["ok"] * n
+        alive = np.arange(n)                     # the batch's rows, as indices of the setups
+        route_rows = routes.rows([s.route for s in setups])
+        envelopes = [s.envelope for s in setups]
+        sp = None
+        pending_s = 0.0
+        for k in range(int(n_ticks.max()) + 1):
+            bad = routes.first_bad_tick[route_rows] == k
+            if bad.any():
+                for row in np.flatnonzero(bad):
+                    status[alive[row]] = routes.bad_reason[route_rows[row]]
+                keep = np.flatnonzero(~bad)
+                alive, route_rows, envelopes, sp = self._take(keep, alive, route_rows, envelopes, sp)
+                if not len(alive):
+                    break
+            position, quaternion, velocity_body, rate = self.plant.estimate_arrays()
+            est = BatchStateEstimate(*self.sensor.measure(k * tick_s, position, quaternion, velocity_body, rate,
+                                                          self.plant.on_ground))
+            ref = routes.at(route_rows, k)
+            if k % every == 0:
+                sp = self.position_loop.update(est, ref)
+            cmd = self.attitude_loop.update(est, sp)
+            row = log[k]
+            row[alive, 0:3] = position
+            row[alive, 3:6] = quaternion_to_euler_array(quaternion)
+            row[alive, 6:9] = sp.euler_rad
+            row[alive, 9:13] = cmd
+            row[alive, 13] = sp.thrust_n
+            logged[alive] = k + 1
+            done = n_ticks[alive] == k
+            if done.any():
+                keep = np.flatnonzero(~done)
+                cmd = cmd[keep]
+                alive, route_rows, envelopes, sp = self._take(keep, alive, route_rows, envelopes, sp)
+                if not len(alive):
+                    break
+            self.plant.advance(cmd, steps)
+            failed = self.plant.violations(envelopes)
+            if failed:
+                for r, reason in failed:
+                    status[alive[r]] = reason
+                keep = np.setdiff1d(np.arange(len(alive)), [r for r, _ in failed])
+                alive, route_rows, envelopes, sp = self._take(keep, alive, route_rows, envelopes, sp)
+                if not len(alive):
+                    break
+            pending_s += len(alive) * tick_s
+            if on_progress is not None and k % PROGRESS_EVERY_TICKS == 0:
+                on_progress(pending_s)
+                pending_s = 0.0
+        if on_progress is not None and pending_s:
+            on_progress(pending_s)
+        return [self._result(i, status[i], log[:logged[i], i], routes, route_index)
+                for i, route_index in enumerate(routes.rows([s.route for s in setups]))]
+
+    def _take(self, keep: np.ndarray, alive, route_rows, envelopes, sp):
+        """Drop every row of the batch but ``keep`` (flights that ended or failed leave it)."""
+        for part in (self.plant, self.sensor, self.position_loop, self.attitude_loop):
+            part.take(keep)
+        sp = sp.take(keep) if sp is not None else None
+        return alive[keep], route_rows[keep], [envelopes[i] for i in keep], sp
+
+    def _result(self, i: int, plant_status: str, rows: np.ndarray, routes: _RouteTable, route_index: int) -> RunResult:
+        s = self.setups[i]
+        n = len(rows)
+        samples = FlightSamples(
+            t_s=np.arange(n) * s.timing.tick_s, position_m=rows[:, 0:3].copy(),
+            reference_m=routes.position_m[route_index, :n].copy(), euler_rad=rows[:, 3:6].copy(),
+            euler_setpoint_rad=rows[:, 6:9].copy(), rotor_command_radps=rows[:, 9:13].copy(),
+            thrust_setpoint_n=rows[:, 13].copy())
+        outcome = judge_flight(plant_status, samples, s.tracking, actuator_limits(s), obstacle_boxes(s.route))
+        return RunResult(setup=s, status=outcome.status, samples=samples,
+                         metrics=outcome.metrics if outcome.status == "ok" else {})
+
+
+def fly_setups(setups: Sequence[RunSetup], on_progress: Callable[[float], None] | None = None) -> list[RunResult]:
+    """Fly validated setups on the batch engine, grouped by :func:`batch_kind`; results in setup order."""
+    groups: dict[tuple, list[int]] = {}
+    for i, s in enumerate(setups):
+        groups.setdefault(batch_kind(s), []).append(i)
+    results: list[RunResult | None] = [None] * len(setups)
+    for indices in groups.values():
+        for i, result in zip(indices, BatchClosedLoop([setups[i] for i in indices]).run(on_progress)):
+            results[i] = result
+    return results  # type: ignore[return-value]
+
+
+def load_setups(specs: Sequence[FlightSpec]) -> list[RunSetup]:
+    """:func:`load_run_setup` of every spec; flights that differ only in their seeds share one load
+    (and one route object, so the route is sampled once)."""
+    loaded: dict[tuple, RunSetup] = {}
+    setups = []
+    for spec in specs:
+        config_dir = Path(spec.config_dir) if spec.config_dir else default_config_dir()
+        key = (str(config_dir), spec.case, spec.controller, spec.duration_s, repr(sorted(dict(spec.overrides).items())),
+               spec.use_tuned, spec.scenario)
+        if key not in loaded:
+            loaded[key] = load_run_setup(config_dir, spec.case, spec.controller, spec.seed, spec.duration_s,
+                                         init_seed=spec.init_seed, overrides=dict(spec.overrides) or None,
+                                         use_tuned=spec.use_tuned, scenario=spec.scenario)
+        init_seed = spec.seed if spec.init_seed is None else spec.init_seed
+        for name, value in (("seed", spec.seed), ("init_seed", init_seed)):   # as load_run_setup checks them
+            try:
+                check_seed(name, value)
+            except ConfigError as err:
+                raise ConfigFileError(str(err)) from None
+        setups.append(dataclasses.replace(loaded[key], seed=int(spec.seed), init_seed=int(init_seed)))
+    return setups
+
+
+def fly_batch(specs: Sequence[FlightSpec], on_progress: Callable[[float], None] | None = None,
+              keep_samples: bool = False) -> list[Flight]:
+    """Fly ``specs`` on the batch engine; Flights in spec order (time series only if ``keep_samples``).
+    ``on_progress(vehicle_seconds)`` is called as the batch advances."""
+    results = fly_setups(load_setups(specs), on_progress)
+    return [Flight(spec, r.status, r.summary(), r.samples if keep_samples else None) for spec, r in zip(specs, results)]
