@@ -66,7 +66,8 @@ def test_headless_compare_stops_on_ctrl_c_and_writes_the_finished_flights(tmp_pa
     planned = 2 * 40
     code, err, stopped_s = _interrupt_after(
         [PY, "-m", "rfpid_bringup.cli", "compare", "--cases", "figure8", "--controllers", "pid", "fpid",
-         "--seeds", "40", "--duration", "4", "--workers", "2", "--out", str(out)], finished_flights=3)
+         "--seeds", "40", "--duration", "4", "--workers", "2", "--engine", "scalar", "--out", str(out)],
+        finished_flights=3)
     assert code == 130, err
     assert stopped_s < 5.0, stopped_s          # promptly: not after the remaining flights
     document = json.loads((out / "comparison.json").read_text())
@@ -76,6 +77,26 @@ def test_headless_compare_stops_on_ctrl_c_and_writes_the_finished_flights(tmp_pa
     assert len(document["results"]) == finished and all(r["status"] == "ok" for r in document["results"])
     assert f"{finished} of {planned} flights" in err
     assert f"interrupted (Ctrl-C) after {finished} of {planned} flights" in (out / "comparison.md").read_text()
+
+
+def test_batch_compare_stops_on_ctrl_c_and_keeps_the_finished_batches(tmp_path):
+    """The batch engine (the default) finishes its flights a batch at a time: Ctrl-C during the
+    batches stops every worker at once and writes the flights of the batches that had ended."""
+    out = tmp_path / "out"
+    planned = 2 * 200
+    code, err, stopped_s = _interrupt_after(
+        [PY, "-m", "rfpid_bringup.cli", "compare", "--cases", "figure8", "--controllers", "pid", "fpid",
+         "--seeds", "200", "--duration", "20", "--workers", "2", "--out", str(out)], finished_flights=300)
+    assert code == 130, err
+    assert stopped_s < 5.0, stopped_s
+    assert "vehicle-s" in err                  # the progress bar counts sim time over the vehicles
+    document_path = out / "comparison.json"
+    if document_path.exists():
+        document = json.loads(document_path.read_text())
+        assert document["interrupted"]["planned"] == planned
+        assert document["interrupted"]["finished"] == len(document["results"]) < planned
+    else:
+        assert f"interrupted: 0 of {planned} flights finished; nothing written" in err
 
 
 def test_fly_grid_interrupted_keeps_the_finished_flights_in_spec_order(monkeypatch):

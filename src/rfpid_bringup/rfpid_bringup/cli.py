@@ -13,8 +13,8 @@ import sys
 import time
 from pathlib import Path
 
-from rfpid_bringup.cli_support import (EXIT_BAD_INPUT, EXIT_FLIGHT_FAILED, Parser, check_output_path, check_seed_run,
-                                       print_summary, to_json)
+from rfpid_bringup.cli_support import (EXIT_BAD_INPUT, EXIT_FLIGHT_FAILED, Parser, add_engine_arguments, check_engine,
+                                       check_output_path, check_seed_run, print_summary, to_json)
 from rfpid_common.config_files import ConfigFileError, default_config_dir
 
 def _add_common(p: argparse.ArgumentParser) -> None:
@@ -134,6 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--first-seed", type=int, default=0, metavar="S", help="seeds are S, S+1, ... (default: 0)")
     cmp_.add_argument("--duration", type=float, default=None, metavar="S", help="flight time in sim seconds (default: each route's own)")
     cmp_.add_argument("--workers", type=int, default=None, metavar="N", help="parallel worker processes (default: one per core)")
+    add_engine_arguments(cmp_)
     cmp_.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (default: results/compare-<UTC time>)")
     cmp_.add_argument("--graph", action="store_true",
                       help="fly every run through the launched ROS 2 node graph (one after the other), record each "
@@ -230,7 +231,7 @@ def cmd_compare(args) -> int:
     from rfpid_experiments import scenario_report
     from rfpid_experiments.comparison import markdown_report, verdicts
     from rfpid_experiments.statistics import paired_comparisons
-    from rfpid_experiments.flights import GridInterrupted, fly_grid
+    from rfpid_experiments.flights import GridInterrupted
     from rfpid_experiments.headless_run import load_run_setup
     from rfpid_experiments.variants import tuning_note
 
@@ -238,6 +239,7 @@ def cmd_compare(args) -> int:
         raise ConfigFileError(f"seeds: must be at least 1 (got {args.seeds})")
     if args.workers is not None and args.workers < 1:
         raise ConfigFileError(f"workers: must be at least 1 (got {args.workers})")
+    check_engine(args)
     check_seed_run("first-seed", args.first_seed, args.seeds, f"--first-seed {args.first_seed} and --seeds {args.seeds}")
     out = args.out or Path("results") / time.strftime("compare-%Y%m%dT%H%M%SZ", time.gmtime())
     check_output_path(out, "out", folder=True)
@@ -254,12 +256,19 @@ def cmd_compare(args) -> int:
 
     show = sys.stderr.isatty() or "RFPID_PROGRESS" in os.environ
     interrupted = False  # Ctrl-C: stop at once, report the flights that finished, exit 130
-    with tqdm(total=len(specs), desc="flights", unit="flight", file=sys.stderr, disable=not show) as bar:
+    if args.graph or args.engine == "scalar":
+        progress = tqdm(total=len(specs), desc="flights", unit="flight", file=sys.stderr, disable=not show)
+    else:  # batches finish their flights together: count sim time flown, summed over vehicles
+        total_s = sum(setups[s.case, s.controller, s.scenario].duration_s for s in specs)
+        progress = tqdm(total=round(total_s, 3), desc=f"{len(specs)} flights", unit="vehicle-s", file=sys.stderr,
+                        disable=not show, bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} vehicle-s "
+                                                     "[{elapsed}<{remaining}, {rate_fmt}]")
+    with progress as bar:
         if args.graph:
             results, recordings, interrupted = _compare_through_graph(specs, out, bar, args.composed)
         else:
             try:
-                results = [f.summary for f in fly_grid(specs, args.workers, on_done=lambda f: bar.update(1))]
+                results = [f.summary for f in _fly_headless(specs, args, bar)]
             except GridInterrupted as stop:
                 results, interrupted = [f.summary for f in stop.flights if f is not None], True
     if interrupted:
@@ -312,6 +321,21 @@ def cmd_compare(args) -> int:
         return 130
     print(f"rfpid compare: wrote {out / 'comparison.md'} and {out / 'comparison.json'}", file=sys.stderr)
     return 0
+def _fly_headless(specs, args, bar):
+    """The flights of a headless compare, on the engine and machine(s) the arguments name."""
+    from rfpid_experiments.flights import fly_grid
+
+    if args.engine == "scalar":
+        return fly_grid(specs, args.workers, on_done=lambda f: bar.update(1))
+    if args.dask is not None:
+        from rfpid_experiments.cluster import fly_on_cluster
+
+        return fly_on_cluster(specs, args.dask, on_progress=bar.update)
+    from rfpid_experiments.batch_grid import fly_grid_batched
+
+    return fly_grid_batched(specs, args.workers, on_progress=bar.update)
+
+
 def _compare_through_graph(specs, out: Path, bar, composed: bool) -> tuple[list[dict], list[Path], bool]:
     """Fly ``specs`` one by one through the launched graph, recording each; summaries + files, and
     whether Ctrl-C stopped it (the graph of the flight in progress torn down, its partial

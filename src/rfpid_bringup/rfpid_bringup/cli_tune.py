@@ -7,6 +7,7 @@ import os
 import sys
 from pathlib import Path
 
+from rfpid_bringup.cli_support import add_engine_arguments
 from rfpid_common.config_files import ConfigFileError, default_config_dir
 
 DESCRIPTION = """\
@@ -31,7 +32,8 @@ def add_parsers(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=int, nargs="+", default=None, metavar="S",
                    help="seeds of the training flights (default: 1000 1001; not the test seeds)")
     p.add_argument("--sampler-seed", type=int, default=0, metavar="S", help="seed of the TPE sampler (default: 0)")
-    p.add_argument("--workers", type=int, default=None, metavar="N", help="parallel flights (default: one per core)")
+    p.add_argument("--workers", type=int, default=None, metavar="N", help="parallel worker processes (default: one per core)")
+    add_engine_arguments(p)
     p.add_argument("--out", type=Path, default=None, metavar="FILE",
                    help="tuned file to write (default: <config-dir>/tuned/<variant>.yaml)")
     p.add_argument("--config-dir", type=Path, default=None,
@@ -55,7 +57,7 @@ def cmd_tune(args) -> int:
             bar.update(1)
 
         result = tuning.tune(config_dir, args.controller, args.budget, seeds, workers=args.workers,
-                             sampler_seed=args.sampler_seed, on_trial=on_trial)
+                             sampler_seed=args.sampler_seed, on_trial=on_trial, engine=args.engine, dask=args.dask)
     path = tuning.write_tuned(config_dir, result, tuning.command_line(), args.sampler_seed, out=args.out)
     print(f"rfpid tune {args.controller}: best objective {result.best_objective:.4f} "
           f"(start {result.start_objective:.4f}) after {result.trials} trials on {', '.join(result.routes_flown)} "

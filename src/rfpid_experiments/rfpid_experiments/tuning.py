@@ -119,10 +119,51 @@ def _start_point(dimensions, start: ParameterSet) -> dict[str, float]:
     return point
 
 
+class _TrialFlights:
+    """Flies one trial's flights: the scalar engine one flight per worker process, the batch
+    engine one batch per worker process (rfpid_experiments.batch_grid.deal), or one batch per
+    worker of a Dask cluster (``dask``: the scheduler's address). The pool outlives the trials."""
+
+    def __init__(self, engine: str, workers: int | None, dask: str | None):
+        if engine not in ("batch", "scalar"):
+            raise ConfigFileError(f"engine: must be batch or scalar (got {engine!r})")
+        if dask is not None and engine != "batch":
+            raise ConfigFileError("dask: the cluster flies the batch engine; drop --engine scalar")
+        self.engine, self.dask = engine, dask
+        self.workers = workers or os.cpu_count() or 1
+        self.pool = ProcessPoolExecutor(max_workers=self.workers) if dask is None else None
+
+    def __enter__(self) -> "_TrialFlights":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+
+    def summaries(self, specs: list[FlightSpec]) -> list[dict]:
+        if self.engine == "scalar":
+            return [f.summary for f in self.pool.map(fly_summary, specs)]
+        from rfpid_experiments.batch_engine import fly_batch
+        from rfpid_experiments.batch_grid import deal
+
+        if self.dask is not None:
+            from rfpid_experiments.cluster import fly_on_cluster
+
+            return [f.summary for f in fly_on_cluster(specs, self.dask)]
+        batches = deal(specs, self.workers)
+        out: list[dict | None] = [None] * len(specs)
+        for indices, flights in zip(batches, self.pool.map(fly_batch, [[specs[i] for i in b] for b in batches])):
+            for i, flight in zip(indices, flights):
+                out[i] = flight.summary
+        return out  # type: ignore[return-value]
+
+
 def tune(config_dir: Path, name: str, budget: int, seeds: Sequence[int] = TRAINING_SEEDS,
          cases: Sequence[str] = TRAINING_CASES, workers: int | None = None, sampler_seed: int = 0,
-         on_trial: Callable[[int, float, float], None] | None = None) -> TuneResult:
-    """Tune variant ``name`` with ``budget`` trials; see the module docstring."""
+         on_trial: Callable[[int, float, float], None] | None = None, engine: str = "batch",
+         dask: str | None = None) -> TuneResult:
+    """Tune variant ``name`` with ``budget`` trials; see the module docstring. ``engine``: batch or
+    scalar (the same flights, to 1e-9); ``dask``: fly each trial's flights on that Dask scheduler."""
     import optuna
 
     config_dir = Path(config_dir)
@@ -143,7 +184,7 @@ def tune(config_dir: Path, name: str, budget: int, seeds: Sequence[int] = TRAINI
     flown: set[str] = set()
     t0 = time.monotonic()
     start_objective = math.nan
-    with ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+    with _TrialFlights(engine, workers, dask) as flights:
         for n in range(budget):
             trial = study.ask()
             point = {d.name: trial.suggest_float(d.name, d.low, d.high, log=d.log) for d in v.tune_space}
@@ -153,7 +194,7 @@ def tune(config_dir: Path, name: str, budget: int, seeds: Sequence[int] = TRAINI
             specs = [FlightSpec(case, name, seed, seed, None, overrides, str(config_dir), use_tuned=False)
                      for case in cases for seed in seeds]
             flown.update(s.case for s in specs)
-            costs = [flight_cost(f.summary) for f in pool.map(fly_summary, specs)]
+            costs = [flight_cost(summary) for summary in flights.summaries(specs)]
             value = float(sum(costs) / len(costs))
             study.tell(trial, value)
             if n == 0:
