@@ -99,8 +99,7 @@ def main() -> None:
     for n in args.sizes:
         duration = float(min(20.0, max(2.0, round(args.vehicle_steps / (n * 1000.0), 1))))
         loop = BatchClosedLoop(load_setups(specs(args, n, duration)))
-        state = (state_bytes(loop.plant) + state_bytes(loop.sensor) + state_bytes(loop.position_loop)
-                 + state_bytes(loop.attitude_loop)) / n
+        state = (state_bytes(loop.plant) + state_bytes(loop.sensor) + state_bytes(loop.groups)) / n
         t0 = time.perf_counter()
         results = loop.run()
         wall = time.perf_counter() - t0

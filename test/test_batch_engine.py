@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from rfpid_experiments.batch_engine import batch_kind, fly_batch, load_setups
+from rfpid_experiments.batch_engine import controller_kind, fly_batch, load_setups, plant_kind
 from rfpid_experiments.flight_metrics import METRIC_KEYS
 from rfpid_experiments.flights import FlightSpec, fly_spec
 
@@ -74,8 +74,9 @@ def grid_flights():
 def test_a_grid_flown_in_one_batch_equals_every_flight_flown_alone(grid_flights):
     specs, flights, _ = grid_flights
     assert [f.spec for f in flights] == specs
-    kinds = {batch_kind(s) for s in load_setups(specs)}
-    assert len(kinds) >= 5    # pid, fpid, rfpid, constant-Jacobian rfpid, se3, (noisy: latency) flew as groups
+    setups = load_setups(specs)
+    assert len({plant_kind(s) for s in setups}) == 1        # one plant for every flight (late odometry included)
+    assert len({controller_kind(s) for s in setups}) == 6   # pid, fpid, rfpid (two Jacobians), frozen rfpid, se3
     for spec, flight in zip(specs, flights):
         assert_same_flight(flight.summary, fly_spec(spec, keep_samples=False).summary)
 

@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from rfpid_bringup.cli_support import (EXIT_BAD_INPUT, EXIT_FLIGHT_FAILED, Parser, add_engine_arguments, check_engine,
+from rfpid_bringup.cli_support import (EXIT_BAD_INPUT, EXIT_FLIGHT_FAILED, Parser, add_engine_arguments, headless_engine,
                                        check_output_path, check_seed_run, print_summary, to_json)
 from rfpid_common.config_files import ConfigFileError, default_config_dir
 
@@ -134,7 +134,8 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--first-seed", type=int, default=0, metavar="S", help="seeds are S, S+1, ... (default: 0)")
     cmp_.add_argument("--duration", type=float, default=None, metavar="S", help="flight time in sim seconds (default: each route's own)")
     cmp_.add_argument("--workers", type=int, default=None, metavar="N", help="parallel worker processes (default: one per core)")
-    add_engine_arguments(cmp_)
+    add_engine_arguments(cmp_, "batch", "about 6x faster here: 21 s against 2 min for the default grid's 270 "
+                                        "flights on 2 cores")
     cmp_.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (default: results/compare-<UTC time>)")
     cmp_.add_argument("--graph", action="store_true",
                       help="fly every run through the launched ROS 2 node graph (one after the other), record each "
@@ -239,7 +240,7 @@ def cmd_compare(args) -> int:
         raise ConfigFileError(f"seeds: must be at least 1 (got {args.seeds})")
     if args.workers is not None and args.workers < 1:
         raise ConfigFileError(f"workers: must be at least 1 (got {args.workers})")
-    check_engine(args)
+    engine = headless_engine(args)
     check_seed_run("first-seed", args.first_seed, args.seeds, f"--first-seed {args.first_seed} and --seeds {args.seeds}")
     out = args.out or Path("results") / time.strftime("compare-%Y%m%dT%H%M%SZ", time.gmtime())
     check_output_path(out, "out", folder=True)
@@ -256,7 +257,7 @@ def cmd_compare(args) -> int:
 
     show = sys.stderr.isatty() or "RFPID_PROGRESS" in os.environ
     interrupted = False  # Ctrl-C: stop at once, report the flights that finished, exit 130
-    if args.graph or args.engine == "scalar":
+    if engine != "batch":
         progress = tqdm(total=len(specs), desc="flights", unit="flight", file=sys.stderr, disable=not show)
     else:  # batches finish their flights together: count sim time flown, summed over vehicles
         total_s = sum(setups[s.case, s.controller, s.scenario].duration_s for s in specs)
@@ -268,7 +269,7 @@ def cmd_compare(args) -> int:
             results, recordings, interrupted = _compare_through_graph(specs, out, bar, args.composed)
         else:
             try:
-                results = [f.summary for f in _fly_headless(specs, args, bar)]
+                results = [f.summary for f in _fly_headless(specs, engine, args, bar)]
             except GridInterrupted as stop:
                 results, interrupted = [f.summary for f in stop.flights if f is not None], True
     if interrupted:
@@ -276,7 +277,8 @@ def cmd_compare(args) -> int:
         if not results:
             print(f"rfpid compare: interrupted: 0 of {len(specs)} flights finished; nothing written", file=sys.stderr)
             return 130
-    how = "Flights through the launched ROS 2 node graph (lockstep), each recorded" if args.graph else "Headless flights"
+    how = ("Flights through the launched ROS 2 node graph (lockstep), each recorded" if args.graph else
+           f"Headless flights ({engine} engine{' on the Dask cluster at ' + args.dask if args.dask else ''})")
     how += "; the seeds vary " + {"both": "the disturbance and the controller initialisation",
                                   "disturbance": "only the disturbance (controller initialisation fixed)",
                                   "init": "only the controller initialisation (disturbance fixed)"}[args.vary]
@@ -295,6 +297,7 @@ def cmd_compare(args) -> int:
                                                  preamble=tuning_note(tuned, config_dir), cells=cells)
         sentences = [scenario_report.scenario_sentence(s, cells) for s in flown]
     document = {"config_dir": str(config_dir), "vary": args.vary, "mode": "graph" if args.graph else "headless",
+                "engine": engine, "dask": args.dask,
                 "scenarios": {name: s.metadata() for name, s in flown.items()},
                 "seeds": sorted({(s.seed, s.init_seed) for s in specs}),
                 "tuned": {c: str(f.path) if f else None for c, f in tuned.items()},
@@ -321,11 +324,11 @@ def cmd_compare(args) -> int:
         return 130
     print(f"rfpid compare: wrote {out / 'comparison.md'} and {out / 'comparison.json'}", file=sys.stderr)
     return 0
-def _fly_headless(specs, args, bar):
-    """The flights of a headless compare, on the engine and machine(s) the arguments name."""
+def _fly_headless(specs, engine: str, args, bar):
+    """The flights of a headless compare, on ``engine`` and the machine(s) the arguments name."""
     from rfpid_experiments.flights import fly_grid
 
-    if args.engine == "scalar":
+    if engine == "scalar":
         return fly_grid(specs, args.workers, on_done=lambda f: bar.update(1))
     if args.dask is not None:
         from rfpid_experiments.cluster import fly_on_cluster

@@ -112,20 +112,27 @@ def print_summary(summary: dict) -> None:
         print(f"  {name:<{width}}  {value}")
 
 
-def add_engine_arguments(p) -> None:
-    """--engine and --dask of the headless experiments (compare, tune)."""
-    p.add_argument("--engine", choices=("batch", "scalar"), default="batch",
-                   help="headless engine: batch (default) flies many flights at once as arrays "
-                        "(rfpid_experiments.batch_engine), scalar flies each in a Python loop of its own; both give "
-                        "the same metrics (to 1e-9), batch several times faster")
+def add_engine_arguments(p, default: str, why: str) -> None:
+    """--engine and --dask of the headless experiments (compare, tune); ``why``: the reason for the
+    default. Read them back with :func:`headless_engine`."""
+    p.set_defaults(default_engine=default)
+    p.add_argument("--engine", choices=("batch", "scalar"), default=None,
+                   help=f"headless engine (default: {default}, {why}; batch with --dask): batch flies many flights at "
+                        "once as arrays (rfpid_experiments.batch_engine), scalar flies each in a Python loop of its "
+                        "own; both give the same metrics (to 1e-9)")
     p.add_argument("--dask", default=None, metavar="ADDRESS",
-                   help="send the batches to the Dask distributed scheduler at ADDRESS (e.g. tcp://host:8786; "
-                        "workers started from the same installation, see README) instead of this machine's cores")
+                   help="send the flights, in batches, to the Dask distributed scheduler at ADDRESS (e.g. "
+                        "tcp://host:8786; workers started from the same installation, see README) instead of this "
+                        "machine's cores")
 
 
-def check_engine(args) -> None:
-    """--dask flies the batch engine; --graph flies neither."""
-    if args.dask is not None and args.engine != "batch":
+def headless_engine(args) -> str:
+    """The engine the arguments ask for; a one-line ConfigFileError for a combination that cannot fly."""
+    if getattr(args, "graph", False):
+        if args.dask is not None or args.engine is not None:
+            raise ConfigFileError("engine: --graph flies through the node graph; --engine and --dask are for "
+                                  "headless flights")
+        return "graph"
+    if args.dask is not None and args.engine == "scalar":
         raise ConfigFileError("dask: the cluster flies the batch engine; drop --engine scalar")
-    if getattr(args, "graph", False) and (args.dask is not None or args.engine != "batch"):
-        raise ConfigFileError("engine: --graph flies through the node graph; --engine and --dask are for headless flights")
+    return args.engine or ("batch" if args.dask is not None else args.default_engine)

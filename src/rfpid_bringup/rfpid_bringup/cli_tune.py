@@ -7,7 +7,7 @@ import os
 import sys
 from pathlib import Path
 
-from rfpid_bringup.cli_support import add_engine_arguments
+from rfpid_bringup.cli_support import add_engine_arguments, headless_engine
 from rfpid_common.config_files import ConfigFileError, default_config_dir
 
 DESCRIPTION = """\
@@ -33,7 +33,8 @@ def add_parsers(subparsers) -> argparse.ArgumentParser:
                    help="seeds of the training flights (default: 1000 1001; not the test seeds)")
     p.add_argument("--sampler-seed", type=int, default=0, metavar="S", help="seed of the TPE sampler (default: 0)")
     p.add_argument("--workers", type=int, default=None, metavar="N", help="parallel worker processes (default: one per core)")
-    add_engine_arguments(p)
+    add_engine_arguments(p, "scalar", "a trial's 6 flights are too few for arrays to pay: batch took 27 s against "
+                                      "13 s for 3 RFPID trials on 2 cores")
     p.add_argument("--out", type=Path, default=None, metavar="FILE",
                    help="tuned file to write (default: <config-dir>/tuned/<variant>.yaml)")
     p.add_argument("--config-dir", type=Path, default=None,
@@ -48,6 +49,7 @@ def cmd_tune(args) -> int:
 
     if args.budget < 1:
         raise ConfigFileError(f"budget: must be at least 1 trial (got {args.budget})")
+    engine = headless_engine(args)
     config_dir = Path(args.config_dir or default_config_dir())
     seeds = tuple(args.seeds) if args.seeds else tuning.TRAINING_SEEDS
     show = sys.stderr.isatty() or "RFPID_PROGRESS" in os.environ
@@ -57,7 +59,7 @@ def cmd_tune(args) -> int:
             bar.update(1)
 
         result = tuning.tune(config_dir, args.controller, args.budget, seeds, workers=args.workers,
-                             sampler_seed=args.sampler_seed, on_trial=on_trial, engine=args.engine, dask=args.dask)
+                             sampler_seed=args.sampler_seed, on_trial=on_trial, engine=engine, dask=args.dask)
     path = tuning.write_tuned(config_dir, result, tuning.command_line(), args.sampler_seed, out=args.out)
     print(f"rfpid tune {args.controller}: best objective {result.best_objective:.4f} "
           f"(start {result.start_objective:.4f}) after {result.trials} trials on {', '.join(result.routes_flown)} "

@@ -31,6 +31,10 @@ class BatchReference:
     acceleration_mps2: np.ndarray   # (N, 3)
     yaw_rad: np.ndarray             # (N,)
 
+    def take(self, index: np.ndarray) -> "BatchReference":
+        return BatchReference(self.position_m[index], self.velocity_mps[index], self.acceleration_mps2[index],
+                              self.yaw_rad[index])
+
 
 @dataclass
 class BatchAttitudeSetpoint:

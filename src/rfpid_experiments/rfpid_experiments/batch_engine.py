@@ -15,9 +15,10 @@
 - the metrics and the status, judged per flight on its samples by
   :func:`rfpid_experiments.flight_outcome.judge_flight`, as every other engine judges them.
 
-Flights in one call may differ in route, seed, scenario, duration and every numeric parameter;
-flights whose controllers differ in kind (control law, gain source, scheduled loops, odometry
-latency, rates) are flown as separate groups (:func:`batch_kind`). Each component computes what
+Flights in one call may differ in route, seed, scenario, duration, controller and every numeric
+parameter. One batch holds the flights of one :func:`plant_kind` (the three rates) in one
+plant; inside it, the flights whose controllers are of one :func:`controller_kind` (control law,
+gain source, scheduled loops) share their controllers' arrays. Each component computes what
 its scalar counterpart computes, with the same arithmetic in the same order, so a flight's
 metrics equal the scalar engine's (``rfpid run``) to rounding (test_batch_engine.py checks 1e-9
 relative over routes × controllers × seeds × scenarios).
@@ -56,12 +57,16 @@ LOG_COLUMNS = 14
 PROGRESS_EVERY_TICKS = 25
 
 
-def batch_kind(s: RunSetup) -> tuple:
-    """What must be equal for two flights to share a batch: the rates, the control laws, and for
-    FPID/RFPID the scheduled loops, their rule bases and the RBF structure; the odometry latency."""
+def plant_kind(s: RunSetup) -> tuple:
+    """What must be equal for two flights to share a batch (one plant, one tick loop): the three rates."""
     t = s.timing
-    key: tuple = (t.physics_rate_hz, t.attitude_rate_hz, t.position_rate_hz, s.position.law, s.attitude.law,
-                  s.disturbances.sensor.latency_ticks)
+    return (t.physics_rate_hz, t.attitude_rate_hz, t.position_rate_hz)
+
+
+def controller_kind(s: RunSetup) -> tuple:
+    """What must be equal for two flights of a batch to share their controllers' arrays: the control
+    laws, and for FPID/RFPID the scheduled loops, their rule bases and the RBF structure."""
+    key: tuple = (s.position.law, s.attitude.law)
     if s.position.law == "cascade" and s.mode != "pid":
         loops = s.schedule.scheduled_loops
         key += (s.mode, loops, s.schedule.adaptation_enabled, tuple(s.rule_bases[loop].path for loop in loops))
@@ -69,6 +74,42 @@ def batch_kind(s: RunSetup) -> tuple:
             key += tuple((s.schedule.rbf[loop].hidden_nodes, s.schedule.rbf[loop].jacobian_source,
                           s.schedule.rbf[loop].jacobian_sign_prior) for loop in loops)
     return key
+
+
+class _ControllerGroup:
+    """The position and attitude laws of the rows of a batch that share a :func:`controller_kind`
+    (``rows``: their places in the batch's arrays), and their latest attitude setpoint."""
+
+    def __init__(self, setups: Sequence[RunSetup], rows: np.ndarray):
+        self.rows = rows
+        s0 = setups[0]
+        t = s0.timing
+        airframes = [s.airframe for s in setups]
+        position_dt = 1.0 / t.position_rate_hz
+        if s0.position.law == "se3":
+            self.position_loop = BatchSe3PositionLaw([s.position for s in setups], [s.se3_position for s in setups],
+                                                     airframes, position_dt)
+        else:
+            schedules = {}
+            if s0.mode != "pid":
+                for loop in s0.schedule.scheduled_loops:
+                    schedules[loop] = BatchGainSchedule(loop, s0.mode, s0.rule_bases[loop], [s.schedule for s in setups],
+                                                        [s.init_seed for s in setups], position_dt)
+            self.position_loop = BatchPositionLoop([s.position for s in setups], airframes, position_dt,
+                                                   schedules.get("position"), schedules.get("velocity"))
+        if s0.attitude.law == "se3":
+            self.attitude_loop = BatchSe3AttitudeLaw([s.attitude for s in setups], [s.se3_attitude for s in setups],
+                                                     airframes, t.tick_s)
+        else:
+            self.attitude_loop = BatchAttitudeLoop([s.attitude for s in setups], airframes, t.tick_s)
+        self.setpoint = None
+
+    def take(self, members: np.ndarray) -> None:
+        """Keep only the group's rows ``members`` (positions within the group)."""
+        self.position_loop.take(members)
+        self.attitude_loop.take(members)
+        if self.setpoint is not None:
+            self.setpoint = self.setpoint.take(members)
 
 
 class _RouteTable:
@@ -111,40 +152,24 @@ class _RouteTable:
 
 
 class BatchClosedLoop:
-    """Plant + route + cascade for flights of one :func:`batch_kind`; ``run()`` flies them all."""
+    """Plant + route + controllers for flights of one :func:`plant_kind`; ``run()`` flies them all."""
 
     def __init__(self, setups: Sequence[RunSetup]):
         setups = list(setups)
         if not setups:
             raise ValueError("a batch needs at least one flight")
-        kinds = {batch_kind(s) for s in setups}
-        if len(kinds) != 1:
-            raise ValueError("the flights of one BatchClosedLoop must be of one batch_kind (see fly_setups)")
+        if len({plant_kind(s) for s in setups}) != 1:
+            raise ValueError("the flights of one BatchClosedLoop must be of one plant_kind (see fly_setups)")
         self.setups = setups
-        s0 = setups[0]
-        t = s0.timing
-        airframes = [s.airframe for s in setups]
-        self.plant = BatchQuadrotorPlant(airframes, t.physics_rate_hz, [s.seed for s in setups],
+        t = setups[0].timing
+        self.plant = BatchQuadrotorPlant([s.airframe for s in setups], t.physics_rate_hz, [s.seed for s in setups],
                                          [s.disturbances.wind for s in setups], [s.disturbances.mismatch for s in setups])
         self.sensor = BatchOdometrySensor([s.disturbances.sensor for s in setups],
                                           [stream_seed(s.seed, SENSOR_NOISE) for s in setups])
-        position_dt = 1.0 / t.position_rate_hz
-        if s0.position.law == "se3":
-            self.position_loop = BatchSe3PositionLaw([s.position for s in setups], [s.se3_position for s in setups],
-                                                     airframes, position_dt)
-        else:
-            schedules = {}
-            if s0.mode != "pid":
-                for loop in s0.schedule.scheduled_loops:
-                    schedules[loop] = BatchGainSchedule(loop, s0.mode, s0.rule_bases[loop], [s.schedule for s in setups],
-                                                        [s.init_seed for s in setups], position_dt)
-            self.position_loop = BatchPositionLoop([s.position for s in setups], airframes, position_dt,
-                                                   schedules.get("position"), schedules.get("velocity"))
-        if s0.attitude.law == "se3":
-            self.attitude_loop = BatchSe3AttitudeLaw([s.attitude for s in setups], [s.se3_attitude for s in setups],
-                                                     airframes, t.tick_s)
-        else:
-            self.attitude_loop = BatchAttitudeLoop([s.attitude for s in setups], airframes, t.tick_s)
+        kinds: dict[tuple, list[int]] = {}
+        for i, s in enumerate(setups):
+            kinds.setdefault(controller_kind(s), []).append(i)
+        self.groups = [_ControllerGroup([setups[i] for i in rows], np.array(rows)) for rows in kinds.values()]
 
     def run(self, on_progress: Callable[[float], None] | None = None) -> list[RunResult]:
         """Fly every flight to its end or its failure; results in the order of the setups.
@@ -161,36 +186,39 @@ class BatchClosedLoop:
         alive = np.arange(n)                     # the batch's rows, as indices of the setups
         route_rows = routes.rows([s.route for s in setups])
         envelopes = [s.envelope for s in setups]
-        sp = None
         pending_s = 0.0
         for k in range(int(n_ticks.max()) + 1):
             bad = routes.first_bad_tick[route_rows] == k
             if bad.any():
                 for row in np.flatnonzero(bad):
                     status[alive[row]] = routes.bad_reason[route_rows[row]]
-                keep = np.flatnonzero(~bad)
-                alive, route_rows, envelopes, sp = self._take(keep, alive, route_rows, envelopes, sp)
+                alive, route_rows, envelopes = self._take(np.flatnonzero(~bad), alive, route_rows, envelopes)
                 if not len(alive):
                     break
             position, quaternion, velocity_body, rate = self.plant.estimate_arrays()
-            est = BatchStateEstimate(*self.sensor.measure(k * tick_s, position, quaternion, velocity_body, rate,
-                                                          self.plant.on_ground))
+            measured = self.sensor.measure(k * tick_s, position, quaternion, velocity_body, rate, self.plant.on_ground)
             ref = routes.at(route_rows, k)
-            if k % every == 0:
-                sp = self.position_loop.update(est, ref)
-            cmd = self.attitude_loop.update(est, sp)
+            cmd = np.empty((len(alive), 4))
             row = log[k]
+            for group in self.groups:
+                rows = group.rows
+                whole = len(self.groups) == 1
+                est = BatchStateEstimate(*(m if whole else m[rows] for m in measured))
+                if k % every == 0:
+                    group.setpoint = group.position_loop.update(est, ref if whole else ref.take(rows))
+                cmd[rows] = group.attitude_loop.update(est, group.setpoint)
+                flights = alive[rows]
+                row[flights, 6:9] = group.setpoint.euler_rad
+                row[flights, 13] = group.setpoint.thrust_n
             row[alive, 0:3] = position
             row[alive, 3:6] = quaternion_to_euler_array(quaternion)
-            row[alive, 6:9] = sp.euler_rad
             row[alive, 9:13] = cmd
-            row[alive, 13] = sp.thrust_n
             logged[alive] = k + 1
             done = n_ticks[alive] == k
             if done.any():
                 keep = np.flatnonzero(~done)
                 cmd = cmd[keep]
-                alive, route_rows, envelopes, sp = self._take(keep, alive, route_rows, envelopes, sp)
+                alive, route_rows, envelopes = self._take(keep, alive, route_rows, envelopes)
                 if not len(alive):
                     break
             self.plant.advance(cmd, steps)
@@ -199,7 +227,7 @@ class BatchClosedLoop:
                 for r, reason in failed:
                     status[alive[r]] = reason
                 keep = np.setdiff1d(np.arange(len(alive)), [r for r, _ in failed])
-                alive, route_rows, envelopes, sp = self._take(keep, alive, route_rows, envelopes, sp)
+                alive, route_rows, envelopes = self._take(keep, alive, route_rows, envelopes)
                 if not len(alive):
                     break
             pending_s += len(alive) * tick_s
@@ -211,12 +239,21 @@ class BatchClosedLoop:
         return [self._result(i, status[i], log[:logged[i], i], routes, route_index)
                 for i, route_index in enumerate(routes.rows([s.route for s in setups]))]
 
-    def _take(self, keep: np.ndarray, alive, route_rows, envelopes, sp):
+    def _take(self, keep: np.ndarray, alive, route_rows, envelopes):
         """Drop every row of the batch but ``keep`` (flights that ended or failed leave it)."""
-        for part in (self.plant, self.sensor, self.position_loop, self.attitude_loop):
-            part.take(keep)
-        sp = sp.take(keep) if sp is not None else None
-        return alive[keep], route_rows[keep], [envelopes[i] for i in keep], sp
+        self.plant.take(keep)
+        self.sensor.take(keep)
+        place = np.full(len(alive), -1)
+        place[keep] = np.arange(len(keep))
+        groups = []
+        for group in self.groups:
+            members = np.flatnonzero(place[group.rows] >= 0)
+            if len(members):
+                group.take(members)
+                group.rows = place[group.rows[members]]
+                groups.append(group)
+        self.groups = groups
+        return alive[keep], route_rows[keep], [envelopes[i] for i in keep]
 
     def _result(self, i: int, plant_status: str, rows: np.ndarray, routes: _RouteTable, route_index: int) -> RunResult:
         s = self.setups[i]
@@ -232,10 +269,10 @@ class BatchClosedLoop:
 
 
 def fly_setups(setups: Sequence[RunSetup], on_progress: Callable[[float], None] | None = None) -> list[RunResult]:
-    """Fly validated setups on the batch engine, grouped by :func:`batch_kind`; results in setup order."""
+    """Fly validated setups on the batch engine, one batch per :func:`plant_kind`; results in setup order."""
     groups: dict[tuple, list[int]] = {}
     for i, s in enumerate(setups):
-        groups.setdefault(batch_kind(s), []).append(i)
+        groups.setdefault(plant_kind(s), []).append(i)
     results: list[RunResult | None] = [None] * len(setups)
     for indices in groups.values():
         for i, result in zip(indices, BatchClosedLoop([setups[i] for i in indices]).run(on_progress)):

@@ -160,7 +160,7 @@ class _TrialFlights:
 
 def tune(config_dir: Path, name: str, budget: int, seeds: Sequence[int] = TRAINING_SEEDS,
          cases: Sequence[str] = TRAINING_CASES, workers: int | None = None, sampler_seed: int = 0,
-         on_trial: Callable[[int, float, float], None] | None = None, engine: str = "batch",
+         on_trial: Callable[[int, float, float], None] | None = None, engine: str = "scalar",
          dask: str | None = None) -> TuneResult:
     """Tune variant ``name`` with ``budget`` trials; see the module docstring. ``engine``: batch or
     scalar (the same flights, to 1e-9); ``dask``: fly each trial's flights on that Dask scheduler."""
