@@ -116,3 +116,33 @@ def test_a_seed_out_of_range_is_refused_naming_it():
 
     with pytest.raises(ConfigFileError, match="seed"):
         fly_batch([FlightSpec("figure8", "pid", 0, duration_s=1.0), FlightSpec("figure8", "pid", -1, duration_s=1.0)])
+
+
+def test_a_route_gone_non_finite_in_flight_fails_that_flight_only_as_the_scalar_engine_fails_it():
+    """A caller's route that turns NaN at t = 1 s (validated routes never do): that flight fails
+    with the scalar engine's reason and samples; the flight beside it in the batch is unchanged."""
+    import dataclasses
+
+    from rfpid_experiments.batch_engine import fly_setups
+    from rfpid_experiments.headless_run import ClosedLoop
+
+    setups = load_setups([FlightSpec("figure8", "rfpid", seed, duration_s=DURATION_S) for seed in (0, 1)])
+    good = setups[0].route
+
+    class TurnsNaN(type(good)):
+        def sample(self, t_s):
+            ref = good.sample(t_s)
+            if t_s >= 1.0:
+                return dataclasses.replace(ref, position_m=np.full(3, np.nan))
+            return ref
+
+    broken = TurnsNaN.__new__(TurnsNaN)
+    broken.__dict__.update(good.__dict__)
+    setups[1] = dataclasses.replace(setups[1], route=broken)
+    batch = fly_setups(setups)
+    for setup, result in zip(setups, batch):
+        alone = ClosedLoop(setup).run()
+        assert_same_flight(result.summary(), alone.summary())
+    assert batch[0].status == "ok"
+    assert batch[1].status == "reference: non-finite position at t=1.000 s"
+    assert len(batch[1].samples.t_s) == 250

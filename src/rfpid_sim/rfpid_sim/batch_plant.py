@@ -43,6 +43,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from rfpid_common.batch_state_estimate import rotate_to_body_array
 from rfpid_common.message_checks import MAX_BODY_RATE_RADPS, MAX_SPEED_MPS
 from rfpid_common.seed_streams import DISTURBANCE, stream_seed
 
@@ -186,18 +187,10 @@ class BatchQuadrotorPlant:
     def estimate_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(position (N,3), quaternion_wxyz (N,4), velocity_body (N,3), angular_velocity (N,3)) of the
         current state: QuadrotorPlant.estimate() per vehicle (body velocity = R(q)ᵀ v by
-        ``state_estimate.rotate_to_body``'s arithmetic). New arrays, each the transposed view of a
-        component-major one."""
+        ``state_estimate.rotate_to_body``'s arithmetic). New arrays."""
         x = self._x
-        w, qx, qy, qz = x[6], x[7], x[8], x[9]
-        # rotate_to_body(q, v) = rotate_to_world((w, -x, -y, -z), v)
-        a, b, c = -qx, -qy, -qz
-        vx, vy, vz = x[3], x[4], x[5]
-        body = np.empty((3, self.n))
-        body[0] = (1 - 2 * (b * b + c * c)) * vx + 2 * (a * b - w * c) * vy + 2 * (a * c + w * b) * vz
-        body[1] = 2 * (a * b + w * c) * vx + (1 - 2 * (a * a + c * c)) * vy + 2 * (b * c - w * a) * vz
-        body[2] = 2 * (a * c - w * b) * vx + 2 * (b * c + w * a) * vy + (1 - 2 * (a * a + b * b)) * vz
-        return x[0:3].copy().T, x[6:10].copy().T, body.T, x[10:13].copy().T
+        quaternion = x[6:10].T.copy()
+        return x[0:3].T.copy(), quaternion, rotate_to_body_array(quaternion, x[3:6].T), x[10:13].T.copy()
 
     # ------------------------------------------------------------------ events
     def _update_faults(self, t_s: float) -> None:
