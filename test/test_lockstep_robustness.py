@@ -198,7 +198,12 @@ def fly_with(shots, tmp_path, real_time: bool = False, duration_s: float = DURAT
         holder["group"] = group
         shooter = Shooter()
         holder["shooter"] = shooter
-        shooter.probe.spin_until_matched(list(shooter.pubs.values())[:4], (), 30.0, "stray publishers matched")
+        # Matched by every reader of the flight (the nodes', the launcher's monitor's; /odom and
+        # /reference also the shooter's own), not by one: the shooter's own /odom reader matches its
+        # writer at once, and a shot the monitor's reader has not matched yet never reaches it.
+        readers = {"odom": 5, "reference": 3, "attitude_setpoint": 2, "thrust_setpoint": 2}
+        shooter.probe.spin_until(lambda: all(shooter.pubs[t].get_subscription_count() >= n for t, n in readers.items()),
+                                 30.0, "stray publishers matched by the nodes and the monitor")
         shooter.start(shots)
         holder["rss"] = []
 
