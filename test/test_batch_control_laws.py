@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from rfpid_common.batch_state_estimate import BatchStateEstimate, euler_to_quaternion_array, quaternion_to_euler_array
-from rfpid_common.state_estimate import StateEstimate, euler_to_quaternion, quaternion_to_euler
+from rfpid_common.state_estimate import StateEstimate
 from rfpid_control.attitude_loop import AttitudeLoop
 from rfpid_control.batch_attitude_loop import BatchAttitudeLoop, BatchRotorMixer, BatchSe3AttitudeLaw
 from rfpid_control.batch_pid import BatchPid

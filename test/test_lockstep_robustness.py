@@ -20,14 +20,12 @@ from geometry_msgs.msg import QuaternionStamped, Transform, Twist, Vector3Stampe
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from nav_msgs.msg import Odometry
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from rfpid_bringup.launcher import launch_flight
-from rfpid_common.config_files import ConfigFileError
-from rfpid_common.ros_interface import fill_odometry, fill_reference, set_stamp, stamp_ns
+from rfpid_common.ros_interface import fill_odometry, fill_reference, stamp_ns
 from rfpid_common.ros_node_support import LATCHED, RELIABLE
 from rfpid_common.state_estimate import StateEstimate
 from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
