@@ -104,10 +104,10 @@ def main() -> None:
         results = loop.run()
         wall = time.perf_counter() - t0
         rate = physics_steps(results) / wall
-        statuses = {r.status for r in results}
+        failed = [r.status for r in results if r.status != "ok"]
         log_bytes = (round(duration * 250) + 1) * LOG_COLUMNS * 8
         print(f"{n:>6} {duration:>6.1f} {rate:>12,.0f} {rate / scalar_rate:>9.1f} {state / 1024:>10.2f} KiB "
-              f"{log_bytes / 1024:>8.0f} KiB" + ("" if statuses == {"ok"} else f"  statuses {sorted(statuses)}"))
+              f"{log_bytes / 1024:>8.0f} KiB" + (f"  {len(failed)} failed (first: {failed[0]})" if failed else ""))
         if rate > best[0]:
             best = (rate, n, duration)
     _, n, duration = best
