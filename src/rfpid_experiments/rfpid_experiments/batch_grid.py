@@ -18,11 +18,11 @@ import multiprocessing
 import os
 import queue
 import threading
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor
 from typing import Callable, Sequence
 
 from rfpid_experiments.batch_engine import fly_batch
-from rfpid_experiments.flights import Flight, FlightSpec, GridInterrupted, _stop_workers, _worker_ignores_sigint
+from rfpid_experiments.flights import Flight, FlightSpec, GridInterrupted, _worker_ignores_sigint, collect
 
 #: At most this many flights per batch: the batch keeps every flight's time series until it ends
 #: (~0.56 MB per 20 s flight), so a grid of thousands is flown as several batches per worker.
@@ -90,17 +90,9 @@ def fly_grid_batched(specs: Sequence[FlightSpec], workers: int | None = None,
         reader.start()
     pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(progress,))
     try:
-        futures = {pool.submit(_fly_batch_reporting, [specs[i] for i in indices]): indices for indices in batches}
-        for fut in as_completed(futures):
-            keep(futures[fut], fut.result())
-    except KeyboardInterrupt:
-        _stop_workers(pool)
-        raise GridInterrupted(results) from None
-    except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
+        collect(pool, lambda: {pool.submit(_fly_batch_reporting, [specs[i] for i in b]): b for b in batches}, keep,
+                results)
     finally:
-        pool.shutdown(wait=True)
         stop.set()
         if reader is not None:
             reader.join(5.0)

@@ -117,6 +117,31 @@ def _stop_workers(pool: ProcessPoolExecutor) -> None:
             signal.signal(signal.SIGPIPE, previous)
 
 
+def collect(pool: ProcessPoolExecutor, submit: Callable[[], dict], hand_out: Callable[[Any, Any], None],
+            results: list) -> None:
+    """Hand out the result of each future of ``submit()`` ({future: key}) as it completes, then shut
+    ``pool`` down. Ctrl-C: hand out the futures already done, stop the workers at once and raise
+    :class:`GridInterrupted` with ``results`` (which ``hand_out`` fills)."""
+    futures: dict = {}
+    handed: set = set()
+    try:
+        futures = submit()
+        for fut in as_completed(futures):
+            hand_out(futures[fut], fut.result())
+            handed.add(fut)
+    except KeyboardInterrupt:
+        for fut, key in futures.items():  # finished, but not yet handed out by as_completed
+            if fut not in handed and fut.done() and not fut.cancelled() and fut.exception() is None:
+                hand_out(key, fut.result())
+        _stop_workers(pool)
+        raise GridInterrupted(results) from None
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    finally:
+        pool.shutdown(wait=True)
+
+
 def fly_grid(specs: Iterable[FlightSpec], workers: int | None = None, keep_samples: bool = False,
              on_done: Callable[[Flight], None] | None = None) -> list[Flight]:
     """Fly every spec on ``workers`` processes (default: one per core); results in spec order.
@@ -138,22 +163,11 @@ def fly_grid(specs: Iterable[FlightSpec], workers: int | None = None, keep_sampl
             raise GridInterrupted(results) from None
         return results  # type: ignore[return-value]
     pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_ignores_sigint)
-    futures = {}
-    try:
-        futures = {pool.submit(job, spec): i for i, spec in enumerate(specs)}
-        for fut in as_completed(futures):
-            results[futures[fut]] = fut.result()
-            if on_done:
-                on_done(results[futures[fut]])
-    except KeyboardInterrupt:
-        for fut, i in futures.items():  # finished, but not yet handed out by as_completed
-            if results[i] is None and fut.done() and not fut.cancelled() and fut.exception() is None:
-                results[i] = fut.result()
-        _stop_workers(pool)
-        raise GridInterrupted(results) from None
-    except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    finally:
-        pool.shutdown(wait=True)
+
+    def hand_out(i: int, flight: Flight) -> None:
+        results[i] = flight
+        if on_done:
+            on_done(flight)
+
+    collect(pool, lambda: {pool.submit(job, spec): i for i, spec in enumerate(specs)}, hand_out, results)
     return results  # type: ignore[return-value]
