@@ -84,6 +84,12 @@ class _HeldYaw:
         return np.where(self.track, ref_yaw_rad, self.hold_yaw)
 
 
+def _scheduled_update(pid: BatchPid, schedule, e, e_rate, y_out, dt: float, integrate) -> np.ndarray:
+    """``pid.update`` with the gains of ``schedule(e, ė, ∫e, y_out)`` (FPID/RFPID), or its own (None)."""
+    gains = () if schedule is None else schedule(e, e_rate, pid.integral, y_out)
+    return pid.update(e, e_rate, dt, integrate, *gains)
+
+
 class BatchPositionLoop:
     """:class:`rfpid_control.position_loop.PositionLoop` for N vehicles (eq. 10–14)."""
 
@@ -133,19 +139,11 @@ class BatchPositionLoop:
         last_v = v if self._last_velocity is None else self._last_velocity
         e = ref.position_m - p
         e_rate = ref.velocity_mps - v
-        pid = self.position_pid
-        if self.gain_schedule is not None:
-            v_sp = pid.update(e, e_rate, dt, integrate, *self.gain_schedule(e, e_rate, pid.integral, p))
-        else:
-            v_sp = pid.update(e, e_rate, dt, integrate)
+        v_sp = _scheduled_update(self.position_pid, self.gain_schedule, e, e_rate, p, dt, integrate)
         v_sp = np.where(self.velocity_feedforward, v_sp + ref.velocity_mps, v_sp)
         e_v = v_sp - v
         e_v_rate = -(v - last_v) / dt
-        vpid = self.velocity_pid
-        if self.velocity_gain_schedule is not None:
-            a_sp = vpid.update(e_v, e_v_rate, dt, integrate, *self.velocity_gain_schedule(e_v, e_v_rate, vpid.integral, v))
-        else:
-            a_sp = vpid.update(e_v, e_v_rate, dt, integrate)
+        a_sp = _scheduled_update(self.velocity_pid, self.velocity_gain_schedule, e_v, e_v_rate, v, dt, integrate)
         a_sp = np.where(self.acceleration_feedforward, a_sp + ref.acceleration_mps2, a_sp)
         self._last_velocity = v
         return self._attitude_and_thrust(a_sp, est.euler_rad[:, 2], ref.yaw_rad)
