@@ -162,11 +162,13 @@ def test_stamped_vector_and_quaternion_encoders_are_the_messages_serialised(t_ns
     assert_same_cdr(QuaternionStampedEncoder(frame).encode(t_ns, q), quat)
 
 
-def reference_msg(t_ns, p, yaw, v, yaw_rate, a):
+def reference_msg(t_ns, p, yaw, v, yaw_rate, a, frame=None, joint=None):
     msg = MultiDOFJointTrajectory()
     with np.errstate(invalid="ignore"):            # cos(inf) is NaN, as it is for the encoder
         fill_reference(msg, t_ns, ReferencePoint(p, v, a, yaw, yaw_rate), MultiDOFJointTrajectoryPoint,
                        Transform, Twist)
+    if frame is not None:
+        msg.header.frame_id, msg.joint_names = frame, [joint]
     return msg
 
 
@@ -176,6 +178,32 @@ def test_reference_encoder_is_fill_reference_serialised(t_ns, p, yaw, v, yaw_rat
     with np.errstate(invalid="ignore"):
         ours = ReferenceEncoder().encode(t_ns, p, yaw, v, yaw_rate, a)
     assert_same_cdr(ours, reference_msg(t_ns, p, yaw, v, yaw_rate, a))
+
+
+@SETTINGS
+@given(T_NS, floats(3), st.floats(-10.0, 10.0), floats(3), FLOAT, floats(3), TEXT, TEXT)
+def test_reference_encoder_with_any_frame_and_joint_is_the_message_serialised(t_ns, p, yaw, v, yaw_rate, a,
+                                                                              frame, joint):
+    """The point's fields sit at fixed offsets from its (8-aligned) start whatever the strings'
+    lengths (every length mod 8 is drawn), and rclpy reads them back where they belong."""
+    ours = ReferenceEncoder(frame, joint).encode(t_ns, p, yaw, v, yaw_rate, a)
+    assert_same_cdr(ours, reference_msg(t_ns, p, yaw, v, yaw_rate, a, frame, joint))
+
+
+@pytest.mark.parametrize("frame, joint", [("uav12/odom", "uav12/base_link"), ("uav2/odom", "uav2/base_link"),
+                                          ("map", "base_link"), ("", "")])
+def test_reference_encoder_of_a_vehicle_frame_reads_back_by_rclpy_and_decoder(frame, joint):
+    p, v, a, yaw, yaw_rate = (1.5, -2.25, 3.0), (0.5, 0.25, -1.0), (-0.125, 2.0, 9.0), 0.75, -0.3
+    raw = ReferenceEncoder(frame, joint).encode(7 * 4_000_000, p, yaw, v, yaw_rate, a)
+    assert_same_cdr(raw, reference_msg(7 * 4_000_000, p, yaw, v, yaw_rate, a, frame, joint))
+    msg = deserialize_message(raw, MultiDOFJointTrajectory)
+    assert (msg.header.frame_id, list(msg.joint_names)) == (frame, [joint])
+    t_ns, point = decode_reference(raw)
+    half = yaw / 2.0
+    assert t_ns == 28_000_000
+    translation, rotation, velocity, angular, acceleration = point
+    assert (translation, velocity, angular, acceleration) == (p, v, (0.0, 0.0, yaw_rate), a)
+    assert rotation == pytest.approx((math.cos(half), 0.0, 0.0, math.sin(half)), abs=1e-15)
 
 
 @SETTINGS

@@ -72,7 +72,27 @@ def console_script_modules() -> dict[tuple[str, str], str]:
 
 def test_launch_file_declares_the_issue_arguments(monkeypatch):
     declared, _ = launch_file_nodes(monkeypatch)
-    assert declared == {"case", "controller", "seed", "scenario", "duration", "real_time", "record"}
+    assert declared == {"case", "controller", "seed", "scenario", "duration", "real_time", "record",
+                        "vehicles", "start_spacing", "start_columns"}
+
+
+def test_launch_file_places_several_vehicles_on_the_start_grid(monkeypatch):
+    """vehicles:=3 start_spacing:=7: namespaces /uav1../uav3, plants' odom frames at (0, 0), (7, 0),
+    (0, 7) in map (2 columns, ceil(sqrt 3)); start_columns:=3 puts them in one row."""
+    def origins(**arguments):
+        _, actions = launch_file_nodes(monkeypatch, vehicles="3", start_spacing="7", **arguments)
+        plants = [a.kwargs for a in actions if a.kwargs["name"] == "plant"]
+        out = {}
+        for plant in plants:
+            (file,) = plant["parameters"]
+            out[plant["namespace"]] = yaml.safe_load(Path(file).read_text())[
+                f"{plant['namespace']}/plant"]["ros__parameters"]["odom_origin_m"]
+        return out, sorted({a.kwargs["namespace"] for a in actions} - {None})
+    grid, spaces = origins()
+    assert spaces == ["/uav1", "/uav2", "/uav3"]
+    assert grid == {"/uav1": [0.0, 0.0, 0.0], "/uav2": [7.0, 0.0, 0.0], "/uav3": [0.0, 7.0, 0.0]}
+    row, _ = origins(start_columns="3")
+    assert row == {"/uav1": [0.0, 0.0, 0.0], "/uav2": [7.0, 0.0, 0.0], "/uav3": [14.0, 0.0, 0.0]}
 
 
 def test_launch_file_nodes_equal_what_rfpid_launch_starts(monkeypatch, tmp_path, ros_env):

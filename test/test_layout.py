@@ -26,7 +26,8 @@ LEVEL = {"rfpid_common": 0, "rfpid_sim": 1, "rfpid_control": 2, "rfpid_trajector
 ROSDEP_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml", "matplotlib": "python3-matplotlib",
                "mpl_toolkits": "python3-matplotlib", "tqdm": "python3-tqdm", "zstandard": "python3-zstandard",
                "mcap": "python3-mcap", "mcap_ros2": "python3-mcap-ros2-support", "scipy": "python3-scipy",
-               "optuna": "python3-optuna", "dask": "python3-dask", "distributed": "python3-distributed"}
+               "optuna": "python3-optuna", "dask": "python3-dask", "distributed": "python3-distributed",
+               "foxglove": "python3-foxglove-sdk-pip"}   # no Debian package: rosdep's pip key
 ROS_PACKAGES = {"rclpy", "rcl_interfaces", "ament_index_python", "builtin_interfaces", "std_msgs", "std_srvs",
                 "geometry_msgs", "nav_msgs", "sensor_msgs", "rosgraph_msgs", "trajectory_msgs", "visualization_msgs",
                 "launch", "launch_ros"}

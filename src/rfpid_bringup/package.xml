@@ -3,7 +3,7 @@
 <package format="3">
   <name>rfpid_bringup</name>
   <version>0.1.0</version>
-  <description>The rfpid command, the launcher and its process supervisor, the isolated ROS environment and the launch file of the node graph; installs the parameter files</description>
+  <description>The rfpid command, the launcher and its process supervisor, the isolated ROS environment, the Foxglove bridge and the launch file of the node graph; installs the parameter files</description>
   <maintainer email="maintainers@rfpid.invalid">RFPID maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -23,6 +23,7 @@
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -1,4 +1,4 @@
-"""ament_python package rfpid_bringup: The rfpid command, the launcher and its process supervisor, the isolated ROS environment and the launch file of the node graph; installs the parameter files."""
+"""ament_python package rfpid_bringup: The rfpid command, the launcher and its process supervisor, the isolated ROS environment, the Foxglove bridge and the launch file of the node graph; installs the parameter files."""
 
 import glob
 import os
@@ -24,7 +24,8 @@ DATA_FILES.append(('share/' + PACKAGE + '/launch', sorted(glob.glob('launch/*.la
 
 # Executables: every node and tool has a console script; setup.cfg puts them in
 # lib/<package> so that `ros2 run rfpid_bringup <exe>` finds them after `colcon build`.
-CONSOLE_SCRIPTS = ['rfpid = rfpid_bringup.cli:main']
+CONSOLE_SCRIPTS = ['rfpid = rfpid_bringup.cli:main',
+                   'rfpid_foxglove_bridge = rfpid_bringup.foxglove_bridge_node:main']
 
 setup(
     name=PACKAGE,
@@ -35,7 +36,7 @@ setup(
     zip_safe=True,
     maintainer='RFPID maintainers',
     maintainer_email='maintainers@rfpid.invalid',
-    description='The rfpid command, the launcher and its process supervisor, the isolated ROS environment and the launch file of the node graph; installs the parameter files',
+    description='The rfpid command, the launcher and its process supervisor, the isolated ROS environment, the Foxglove bridge and the launch file of the node graph; installs the parameter files',
     license='Apache-2.0',
     entry_points={'console_scripts': CONSOLE_SCRIPTS},
 )

@@ -1,7 +1,8 @@
 """ROS 2 launch file of the RFPID node graph, for a full ROS 2 Jazzy install.
 
     ros2 launch rfpid_bringup rfpid.launch.py case:=figure8 controller:=rfpid seed:=0 \\
-        [scenario:=windy] [duration:=S] [real_time:=true] [record:=/path/run.mcap]
+        [scenario:=windy] [duration:=S] [real_time:=true] [record:=/path/run.mcap] \\
+        [vehicles:=N] [start_spacing:=M] [start_columns:=C]
 
 It starts what ``rfpid launch`` starts (plant, trajectory, position loop, attitude loop
 and, with ``record``, the recorder), from the same description
@@ -24,7 +25,7 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch_ros.actions import Node
 
-from rfpid_bringup.graph_description import graph_nodes
+from rfpid_bringup.graph_description import DEFAULT_START_SPACING_M, graph_nodes
 from rfpid_common.config_files import default_config_dir
 from rfpid_experiments.headless_run import load_run_setup
 
@@ -36,6 +37,11 @@ ARGUMENTS = {  # name: (default, description)
     "duration": ("", "flight time in sim seconds (empty: the route's own length)"),
     "real_time": ("false", "pace the plant to the wall clock instead of lockstep"),
     "record": ("", "MCAP file to record every topic into (empty: no recording)"),
+    "vehicles": ("1", "number of vehicles, under namespaces /uav1 ... /uavN when more than one "
+                      "(vehicle i flies seed + i)"),
+    "start_spacing": (str(DEFAULT_START_SPACING_M), "metres between neighbouring vehicles on the start grid in map "
+                                                    "(each vehicle flies in its own odom frame uavN/odom)"),
+    "start_columns": ("", "vehicles per row of the start grid (empty: the square root of vehicles, rounded up)"),
 }
 
 
@@ -47,10 +53,13 @@ def launch_nodes(values: dict, params_dir: Path) -> list[dict]:
                            scenario=values["scenario"])
     record = Path(values["record"]) if values["record"] else None
     real_time = values["real_time"].lower() in ("true", "1", "yes")
+    columns = int(values["start_columns"]) if values["start_columns"] else None
+    nodes = graph_nodes(setup, real_time=real_time, vehicles=int(values["vehicles"]), record=record, monitor=None,
+                        start_spacing_m=float(values["start_spacing"]), start_columns=columns)
     return [dict(package=node.executable.package, executable=node.executable.executable, name=node.name,
                  namespace=node.namespace or None, parameters=[str(node.write_params_file(params_dir))],
                  output="screen")
-            for node in graph_nodes(setup, real_time=real_time, record=record, monitor=None)]
+            for node in nodes]
 
 
 def _nodes(context, *args, **kwargs):

@@ -13,8 +13,9 @@ import sys
 import time
 from pathlib import Path
 
-from rfpid_bringup.cli_support import (EXIT_BAD_INPUT, EXIT_FLIGHT_FAILED, Parser, add_engine_arguments, headless_engine,
-                                       check_output_path, check_seed_run, print_summary, to_json)
+from rfpid_bringup.cli_support import (EXIT_BAD_INPUT, EXIT_FLIGHT_FAILED, Parser, add_engine_arguments,
+                                       add_foxglove_arguments, check_output_path, check_seed_run, headless_engine,
+                                       print_summary, to_json)
 from rfpid_common.config_files import ConfigFileError, default_config_dir
 
 def _add_common(p: argparse.ArgumentParser) -> None:
@@ -159,6 +160,17 @@ def build_parser() -> argparse.ArgumentParser:
                         help="fly N vehicles in one graph under namespaces /uav1 ... /uavN (4 nodes each; "
                              "at most what this machine can run: 4 a CPU in lockstep, fewer in real time, and 29 "
                              "in any case; more is refused before anything starts)")
+    from rfpid_bringup.graph_description import DEFAULT_START_SPACING_M, MAX_START_SPACING_M
+
+    launch.add_argument("--start-spacing", type=float, default=DEFAULT_START_SPACING_M, metavar="M",
+                        help=f"with --vehicles N: the vehicles start on a grid on the ground, M metres apart (0 to "
+                             f"{MAX_START_SPACING_M:g}; default: {DEFAULT_START_SPACING_M:g}): /uav1 at the origin of "
+                             f"map, the next ones along x, a new row (along y) every --start-columns vehicles; each "
+                             f"flies the route in its own odom frame (uavN/odom), whose place in map its plant "
+                             f"publishes on /uavN/odom_origin")
+    launch.add_argument("--start-columns", type=int, default=None, metavar="C",
+                        help="vehicles per row of the start grid, 1 to N (default: the square root of N, rounded up; "
+                             "N for one row along x, 1 for one column along y)")
     launch.add_argument("--domain-id", type=int, default=None, metavar="ID", help="ROS_DOMAIN_ID (default: a free one)")
     launch.add_argument("--no-localhost-only", dest="localhost_only", action="store_false",
                         help="let discovery leave this machine (default: localhost only)")
@@ -167,6 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="MCAP file for the recording (default: runs/<UTC time>_<case>_<controller>_seed<N>.mcap)")
     launch.add_argument("--no-record", dest="no_record", action="store_true", help="do not record the run")
     launch.add_argument("--json", action="store_true", help="print one JSON object (per vehicle: {\"vehicles\": [...]})")
+    add_foxglove_arguments(launch, "the flight live")
     _add_common(launch)
 
     from rfpid_bringup import cli_analyze, cli_bags, cli_tune
@@ -376,6 +389,9 @@ def cmd_launch(args) -> int:
                                args.duration, init_seed=args.init_seed, real_time=args.real_time, vehicles=args.vehicles, record=record,
                                log_dir=args.log_dir, domain_id=args.domain_id, localhost_only=args.localhost_only,
                                scenario=args.scenario, overrides=_waypoint_overrides(args), composed=args.composed,
+                               start_spacing_m=args.start_spacing, start_columns=args.start_columns,
+                               foxglove=args.foxglove, foxglove_host=args.foxglove_host,
+                               announce=lambda line: print(f"rfpid launch: {line}", file=sys.stderr, flush=True),
                                progress=sys.stderr.isatty() or "RFPID_PROGRESS" in os.environ)
     except LaunchError as err:
         print(f"rfpid launch: error: {err}", file=sys.stderr)

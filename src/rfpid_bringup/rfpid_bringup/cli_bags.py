@@ -23,9 +23,10 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from pathlib import Path
 
-from rfpid_bringup.cli_support import EXIT_BAD_INPUT, Parser
+from rfpid_bringup.cli_support import EXIT_BAD_INPUT, Parser, add_foxglove_arguments, check_foxglove_host
 from rfpid_common.config_files import ConfigFileError
 from rfpid_recording.mcap_writer import COMPRESSIONS
 
@@ -75,6 +76,10 @@ def add_parsers(subparsers) -> None:
                         help="before the first message, wait up to S seconds until every replayed topic "
                              "(and a generated /clock) has a subscriber")
     replay.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_foxglove_arguments(replay, "the replayed run")
+    replay.add_argument("--foxglove-wait", type=float, default=math.inf, metavar="S",
+                        help="with --foxglove: start playing once a Foxglove client has subscribed, or after S "
+                             "seconds (default: wait for a client; Ctrl-C stops)")
     replay.set_defaults(handler=cmd_replay)
 
     recover_p = subparsers.add_parser(
@@ -163,6 +168,8 @@ def cmd_replay(args) -> int:
     for flag, value in (("--delay", args.delay), ("--wait-for-subscribers", args.wait_for_subscribers)):
         if not math.isfinite(value) or value < 0:
             raise ConfigFileError(f"{flag}: must be a finite number >= 0 (got {value:g})")
+    if math.isnan(args.foxglove_wait) or args.foxglove_wait < 0:
+        raise ConfigFileError(f"--foxglove-wait: must be a number of seconds >= 0 (got {args.foxglove_wait:g})")
     try:
         summary = open_summary(args.bag)
         topics = select_topics(summary, args.topics)
@@ -177,6 +184,9 @@ def cmd_replay(args) -> int:
     from rfpid_common.ros_node_support import StopFlag
 
     stop = StopFlag().install()
+    served = None
+    if args.foxglove is not None:
+        served = _serve_foxglove(args, summary, topics, stop)
     context = rclpy.Context()
     rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
     try:
@@ -194,17 +204,54 @@ def cmd_replay(args) -> int:
                 report = replay(args.bag, rate=args.rate, topics=topics, loop=args.loop,
                                 publish_clock=not args.no_clock, delay_s=args.delay,
                                 wait_for_subscribers_s=args.wait_for_subscribers,
-                                stop=lambda: stop.stop, progress=progress, context=context)
+                                stop=lambda: stop.stop, progress=progress, context=context,
+                                on_message=served.bridge.message if served is not None else None)
             except BagError as err:
                 raise ConfigFileError(str(err)) from None
     finally:
         rclpy.try_shutdown(context=context)
+        if served is not None:
+            if not stop.stop:   # let the clients' queues drain before the server closes their connections
+                time.sleep(FOXGLOVE_LINGER_S)
+            served.stop()
         stop.restore()
     ending = "stopped" if report.interrupted else "done"
     skipped = f"; skipped {', '.join(report.skipped_topics)}" if report.skipped_topics else ""
     print(f"rfpid replay: {ending}: published {report.messages_published} messages on {len(report.topics)} "
           f"topics in {report.wall_s:.2f} s (clock: {report.clock}){skipped}", file=sys.stderr)
     return 0
+
+
+#: Seconds the Foxglove server of ``rfpid replay --foxglove`` stays up after the last message.
+FOXGLOVE_LINGER_S = 2.0
+
+
+def _serve_foxglove(args, summary, topics: list[str], stop):
+    """Start the Foxglove server of a replay, advertise the replayed ``topics`` (and the scene
+    channels they feed) and wait for a client (``--foxglove-wait``)."""
+    from rfpid_bringup.foxglove_bridge import AirframeShape, BridgeServer
+
+    check_foxglove_host(args.foxglove_host)
+    served = BridgeServer(args.foxglove_host, args.foxglove,
+                          shape=AirframeShape.from_recording(summary.metadata.get("rfpid", {})))
+    for topic in topics:
+        served.bridge.advertise(topic, summary.topics[topic].type_name)
+    print(f"rfpid replay: Foxglove WebSocket server at {served.url} (Foxglove: Open connection → Foxglove "
+          f"WebSocket → {served.url})", file=sys.stderr, flush=True)
+    if args.foxglove_wait > 0:
+        print("rfpid replay: waiting for a Foxglove client to subscribe" + (
+            "" if math.isinf(args.foxglove_wait) else f" (at most {args.foxglove_wait:g} s)"), file=sys.stderr,
+              flush=True)
+        deadline = time.monotonic() + args.foxglove_wait
+        while not served.subscribed.wait(0.1) and not stop.stop and time.monotonic() < deadline:
+            pass
+        if served.subscribed.is_set():
+            time.sleep(FOXGLOVE_SUBSCRIBE_SETTLE_S)   # a client subscribes to its channels one message at a time
+    return served
+
+
+#: After the first subscription, the time a client is given to subscribe to the rest [s].
+FOXGLOVE_SUBSCRIBE_SETTLE_S = 0.5
 
 
 # --------------------------------------------------------------------- recover

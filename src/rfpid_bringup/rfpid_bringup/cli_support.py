@@ -136,3 +136,41 @@ def headless_engine(args) -> str:
     if args.dask is not None and args.engine == "scalar":
         raise ConfigFileError("dask: the cluster flies the batch engine; drop --engine scalar")
     return args.engine or ("batch" if args.dask is not None else args.default_engine)
+
+
+#: ``--foxglove`` without a port: Foxglove's default WebSocket port.
+FOXGLOVE_DEFAULT_PORT = 8765
+
+
+def _foxglove_port(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a port number: {text!r}") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"must be a TCP port in 0-65535 (0: any free port), got {port}")
+    return port
+
+
+def add_foxglove_arguments(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--foxglove [PORT]`` and ``--foxglove-host HOST`` (launch and replay)."""
+    parser.add_argument("--foxglove", type=_foxglove_port, nargs="?", const=FOXGLOVE_DEFAULT_PORT, default=None,
+                        metavar="PORT",
+                        help=f"serve {what} to the Foxglove app over a WebSocket (foxglove-sdk) on PORT (default "
+                             f"{FOXGLOVE_DEFAULT_PORT}; 0: any free port): every topic as it is, a 3-D scene per "
+                             f"vehicle and named gain/error channels; open it in Foxglove with Open connection → "
+                             f"Foxglove WebSocket, and the layout docs/foxglove_layout.json")
+    parser.add_argument("--foxglove-host", default="127.0.0.1", metavar="HOST",
+                        help="address the Foxglove server binds to (default 127.0.0.1, this machine only; 0.0.0.0 "
+                             "lets another machine connect to ws://<this machine>:PORT)")
+
+
+def check_foxglove_host(host: str) -> str:
+    """Refuse a ``--foxglove-host`` that is not an address of this machine to bind to (one line)."""
+    import socket
+
+    try:
+        socket.getaddrinfo(host, None)
+    except (socket.gaierror, UnicodeError) as err:
+        raise ConfigFileError(f"foxglove-host: {host!r} is not an address this machine can bind to ({err})") from None
+    return host

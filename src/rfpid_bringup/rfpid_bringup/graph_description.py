@@ -14,11 +14,17 @@ order) plus the run's overrides (case, controller, seed, duration, mode), keyed 
 node's full name: a ``-p`` override or a second file would lose to a node-specific entry
 of ``config/*.yaml`` (rcl applies ``-p`` under ``/**``), and a short name would not
 match inside a namespace.
+
+Several vehicles (REP-105 multi-robot): each flies in its own odom frame (``uavN/odom``, the
+frames :func:`rfpid_common.ros_interface.vehicle_frames` gives its nodes) from that frame's
+origin, exactly as one vehicle flies alone; :func:`start_grid` places the odom frames in ``map``
+(the plant's ``odom_origin_m``, published on ``odom_origin``), so that the vehicles start apart.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,8 +33,8 @@ from typing import Any
 import yaml
 
 from rfpid_common.code_version import code_version
-from rfpid_common.config_files import ParameterSet
-from rfpid_common.ros_interface import tick_ns
+from rfpid_common.config_files import ConfigFileError, ParameterSet
+from rfpid_common.ros_interface import ODOM_ORIGIN_BOUND_M, tick_ns
 from rfpid_experiments.headless_run import RunSetup, actuator_limits
 
 
@@ -49,7 +55,12 @@ EXECUTABLES: dict[str, NodeExecutable] = {  # node name → where it lives
                                     "AttitudeLoopNode"),
     "plant": NodeExecutable("rfpid_sim", "rfpid_plant", "rfpid_sim.plant_node", "PlantNode"),
     "recorder": NodeExecutable("rfpid_recording", "rfpid_recorder", "rfpid_recording.recorder_node", "Recorder"),
+    "foxglove_bridge": NodeExecutable("rfpid_bringup", "rfpid_foxglove_bridge", "rfpid_bringup.foxglove_bridge_node",
+                                      "FoxgloveBridgeNode"),
 }
+#: Nodes that run in a process of their own even in ``rfpid launch --composed`` (their work is
+#: not the lockstep's: the recorder writes the file, the bridge serves the Foxglove clients).
+OWN_PROCESS = ("recorder", "foxglove_bridge")
 
 VEHICLE_NODES = ("trajectory", "position_loop", "attitude_loop", "plant")  # per vehicle, in start order
 
@@ -101,20 +112,60 @@ def namespaces(vehicles: int) -> list[str]:
     return [""] if vehicles == 1 else [f"/uav{i + 1}" for i in range(vehicles)]
 
 
+#: Distance between neighbouring vehicles on the start grid [m] (``rfpid launch --start-spacing``).
+DEFAULT_START_SPACING_M = 5.0
+#: The largest start-grid spacing accepted [m].
+MAX_START_SPACING_M = 1000.0
+
+
+def start_grid(vehicles: int, spacing_m: float, columns: int | None = None) -> list[tuple[float, float, float]]:
+    """Where each vehicle's odom frame sits in ``map`` [m]: a row-major grid on the ground.
+
+    Vehicle i (0-based) is at ``(col · spacing_m, row · spacing_m, 0)`` with ``col = i mod
+    columns``, ``row = i div columns``; vehicle 1 at the origin. ``columns`` defaults to
+    ⌈√vehicles⌉ (a square-ish grid). Refused, as a one-line :class:`ConfigFileError` naming the
+    ``rfpid launch`` argument: a spacing that is not a finite number in [0, 1000] m, ``columns``
+    that is not an integer in [1, vehicles], and a grid reaching beyond the plant's
+    ``odom_origin_m`` bound (:data:`~rfpid_common.ros_interface.ODOM_ORIGIN_BOUND_M` per axis)."""
+    number = isinstance(spacing_m, (int, float)) and not isinstance(spacing_m, bool)
+    if not (number and math.isfinite(spacing_m) and 0.0 <= spacing_m <= MAX_START_SPACING_M):
+        got = repr(float(spacing_m)) if number else repr(spacing_m)
+        raise ConfigFileError(f"start-spacing: must be a finite number of metres in [0, {MAX_START_SPACING_M:g}] "
+                              f"(got {got})")
+    if not isinstance(vehicles, int) or isinstance(vehicles, bool) or vehicles < 1:
+        raise ConfigFileError(f"vehicles: must be an integer of at least 1 (got {vehicles!r})")
+    if columns is None:
+        columns = math.isqrt(vehicles)
+        columns += columns * columns < vehicles
+    elif not isinstance(columns, int) or isinstance(columns, bool) or not 1 <= columns <= vehicles:
+        raise ConfigFileError(f"start-columns: must be an integer in [1, {vehicles}], at most the number of vehicles "
+                              f"(got {columns!r})")
+    rows = -(-vehicles // columns)
+    reach_m = (max(columns, rows) - 1) * float(spacing_m)
+    if reach_m > ODOM_ORIGIN_BOUND_M:
+        raise ConfigFileError(f"start-spacing: {vehicles} vehicles {spacing_m:g} m apart, {columns} to a row, reach "
+                              f"{reach_m:g} m from the origin, beyond the plant's bound of {ODOM_ORIGIN_BOUND_M:g} m "
+                              f"(odom_origin_m)")
+    return [(float(i % columns) * spacing_m, float(i // columns) * spacing_m, 0.0) for i in range(vehicles)]
+
+
 #: The full name of the launcher's own node (its flight monitors); ``rfpid launch`` starts no
 #: plant before it subscribes.
 MONITOR_NODE = "/rfpid_launch"
 RECORDER_NODE = "/recorder"
+BRIDGE_NODE = "/foxglove_bridge"
 
 
-def run_overrides(setup: RunSetup, real_time: bool, vehicle: int, namespace: str, recorder: bool,
-                  monitor: str | None, profile: bool = False) -> dict[str, dict]:
+def run_overrides(setup: RunSetup, real_time: bool, vehicle: int, namespace: str, observers: list[str],
+                  monitor: str | None, profile: bool = False,
+                  odom_origin_m: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> dict[str, dict]:
     """The parameters this run sets on top of config/*.yaml, per vehicle node. The plant starts
     once the vehicle's own trajectory, position-loop and attitude-loop nodes, the ``monitor``
     (the launcher's node; ``None`` under ``ros2 launch``) and the recorder subscribe to odometry,
-    by name; the recorder to its other per-tick topics too, and the monitor to the true state
+    by name; the ``observers`` (the recorder, the Foxglove bridge) to its other per-tick topics too, and the monitor to the true state
     when the scenario's sensor model makes odometry differ from it. ``profile``: the nodes time
-    their phases (:mod:`rfpid_common.tick_profile`)."""
+    their phases (:mod:`rfpid_common.tick_profile`). ``odom_origin_m``: the vehicle's place on the
+    start grid (:func:`start_grid`), the plant's ``odom_origin_m`` [m]."""
     config_dir = str(Path(setup.config_dir).resolve())
     seed, init_seed = setup.seed + vehicle, setup.init_seed + vehicle
     own = [f"{namespace}/{name}" for name in ("trajectory", "position_loop", "attitude_loop")]
@@ -128,24 +179,36 @@ def run_overrides(setup: RunSetup, real_time: bool, vehicle: int, namespace: str
         "plant": {"seed": seed, "duration_s": setup.duration_s, "real_time": real_time, "profile": profile,
                   "publish_clock": vehicle == 0, "use_sim_time": False,
                   "start_after_nodes": ",".join(own + ([monitor] if monitor else [])),
-                  "start_after_observers": RECORDER_NODE if recorder else "",
-                  "start_after_truth_nodes": ",".join(truth)},
+                  "start_after_observers": ",".join(observers),
+                  "start_after_truth_nodes": ",".join(truth),
+                  "odom_origin_m": tuple(float(c) for c in odom_origin_m)},
     }
 
 
 def graph_nodes(setup: RunSetup, *, real_time: bool = False, vehicles: int = 1,
                 record: Path | None = None, monitor: str | None = MONITOR_NODE,
-                profile: bool = False) -> list[GraphNode]:
+                profile: bool = False, start_spacing_m: float = DEFAULT_START_SPACING_M,
+                start_columns: int | None = None, foxglove: tuple[str, int] | None = None) -> list[GraphNode]:
     """Every node of the flight ``setup`` describes, in start order (the recorder, when
     ``record`` names an MCAP file, before the plants). ``monitor``: the node that watches the
-    flight (the plants wait for it), ``None`` when nobody does (``ros2 launch``)."""
+    flight (the plants wait for it), ``None`` when nobody does (``ros2 launch``).
+    ``start_spacing_m`` [m], ``start_columns``: the start grid (:func:`start_grid`) that places
+    each vehicle's odom frame in ``map`` (one vehicle: at the origin). ``foxglove`` (host, port):
+    a Foxglove bridge (:mod:`rfpid_bringup.foxglove_bridge_node`) joins the graph before the
+    plants, which wait for it as for the recorder."""
+    grid = start_grid(vehicles, start_spacing_m, start_columns)
+    observers = [RECORDER_NODE] * (record is not None) + [BRIDGE_NODE] * (foxglove is not None)
     parameter_set = ParameterSet(setup.config_dir, overrides=setup.layers)
     nodes: list[GraphNode] = []
     plants: list[GraphNode] = []
     for i, ns in enumerate(namespaces(vehicles)):
-        for name, overrides in run_overrides(setup, real_time, i, ns, record is not None, monitor, profile).items():
+        for name, overrides in run_overrides(setup, real_time, i, ns, observers, monitor, profile, grid[i]).items():
             node = GraphNode(name, ns, {**parameter_set.node(name), **overrides})
             (plants if node.starts_last else nodes).append(node)
+    if foxglove is not None:
+        host, port = foxglove
+        nodes.append(GraphNode(BRIDGE_NODE.lstrip("/"), "", {**parameter_set.node(BRIDGE_NODE.lstrip("/")),
+                                                              "host": host, "port": port, "use_sim_time": False}))
     if record is not None:
         nodes.append(GraphNode(RECORDER_NODE.lstrip("/"), "", {
             "output": str(Path(record).resolve()), "use_sim_time": True,

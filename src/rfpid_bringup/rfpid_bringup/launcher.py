@@ -38,6 +38,7 @@ time to finish its file.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import sys
@@ -45,8 +46,10 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from rfpid_bringup.cli_support import check_domain_id, check_output_path, check_seed_run, print_summary, to_json
-from rfpid_bringup.graph_description import MONITOR_NODE, GraphNode, graph_nodes, namespaces
+from rfpid_bringup.cli_support import (check_domain_id, check_foxglove_host, check_output_path, check_seed_run,
+                                       print_summary, to_json)
+from rfpid_bringup.graph_description import (BRIDGE_NODE, DEFAULT_START_SPACING_M, MONITOR_NODE, OWN_PROCESS, GraphNode,
+                                              graph_nodes, namespaces, start_grid)
 from rfpid_bringup.process_supervisor import NodeExit, ProcessGroup, ros_args
 from rfpid_bringup.ros_environment import isolated_ros_env, pick_domain_id
 from rfpid_bringup.vehicle_capacity import check_vehicles
@@ -95,6 +98,7 @@ class LaunchResult:
     recording: Path | None = None
     composed: bool = False
     process_cpu_s: dict = field(default_factory=dict)   # {process: CPU s during the flight}, when profiling
+    foxglove_url: str | None = None   # where the Foxglove bridge listened (ws://HOST:PORT)
 
     def summaries(self) -> list[dict]:
         """One ``rfpid run --json``-shaped object per vehicle (plus ``namespace``, ``mode``)."""
@@ -125,7 +129,9 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                   domain_id: int | None = None, localhost_only: bool = True, progress: bool = True,
                   record: Path | None = None, startup_timeout_s: float = 30.0, stall_timeout_s: float = 30.0,
                   on_group=None, scenario: str = "nominal", overrides: dict | None = None,
-                  profile: bool = False, composed: bool = False) -> LaunchResult:
+                  profile: bool = False, composed: bool = False, start_spacing_m: float = DEFAULT_START_SPACING_M,
+                  start_columns: int | None = None, foxglove: int | None = None,
+                  foxglove_host: str = "127.0.0.1", announce=None) -> LaunchResult:
     """Run one flight through the node graph; see the module docstring.
 
     ``record``: MCAP file to record every topic into (a recorder node joins the
@@ -136,12 +142,21 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
     the nodes time their phases (:mod:`rfpid_common.tick_profile`); the result holds their sums
     (``VehicleResult.profile``) and every process's CPU time during the flight
     (``LaunchResult.process_cpu_s``, the launcher itself as ``launcher``). ``composed``: the
-    vehicles' nodes run in this process (:mod:`rfpid_bringup.composed_nodes`).
+    vehicles' nodes run in this process (:mod:`rfpid_bringup.composed_nodes`). ``start_spacing_m`` [m],
+    ``start_columns``: the start grid placing each vehicle's odom frame in ``map``
+    (:func:`~rfpid_bringup.graph_description.start_grid`; one vehicle sits at the origin).
+    ``foxglove``: a TCP port (0: any free one) for a Foxglove bridge on ``foxglove_host``
+    (:mod:`rfpid_bringup.foxglove_bridge_node`, a process of its own); the plants start once it
+    listens, and its URL is in ``LaunchResult.foxglove_url``. ``announce(line)`` is told, as soon
+    as each is known, the domain and log folder and the Foxglove URL (``rfpid launch`` prints them).
     """
     import os
 
     check_vehicles(vehicles, real_time)  # what this machine can run, before anything starts
     # Every argument is checked before anything starts (each refusal one line, ConfigFileError).
+    start_grid(vehicles, start_spacing_m, start_columns)   # --start-spacing, --start-columns
+    if foxglove is not None:
+        check_foxglove_port(foxglove_host, foxglove)
     if domain_id is not None:
         check_domain_id(domain_id)
     for key, first in (("seed", seed), ("init_seed", seed if init_seed is None else init_seed)):
@@ -157,6 +172,9 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                            overrides=overrides)
     log_dir.mkdir(parents=True, exist_ok=True)
     domain = pick_domain_id() if domain_id is None else domain_id
+    announce = announce or (lambda line: None)
+    announce(f"graph: ROS_DOMAIN_ID={domain}{' (localhost only)' if localhost_only else ''}, logs in {log_dir}"
+             + (f", recording to {record}" if record is not None else ""))
     env = isolated_ros_env(domain) if localhost_only else {**os.environ, "ROS_DOMAIN_ID": str(domain)}
     # Fast DDS publishes from the calling thread: a lockstep hop costs one thread switch less
     # (measured: real-time factor 3.4 instead of 2.2 on the 20 s figure-8).
@@ -185,7 +203,9 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
         if record.exists():
             raise ConfigFileError(f"record: {record} exists already (one file per run)")
         record.parent.mkdir(parents=True, exist_ok=True)
-    graph = graph_nodes(setup, real_time=real_time, vehicles=vehicles, record=record, profile=profile)
+    graph = graph_nodes(setup, real_time=real_time, vehicles=vehicles, record=record, profile=profile,
+                        start_spacing_m=start_spacing_m, start_columns=start_columns,
+                        foxglove=(foxglove_host, foxglove) if foxglove is not None else None)
     n_ticks = int(round(setup.duration_s / timing.tick_s))
     context = rclpy.Context()
     # Every node of this launch, and its monitor, in one enclave of its own: the graph
@@ -204,6 +224,18 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
             if msg.data != recorded["count"]:
                 recorded.update(count=msg.data, changed=time.monotonic())
         node.create_subscription(UInt64, "/recorder/recorded", on_recorded, LATCHED)
+    bridge_status: dict = {}
+    if foxglove is not None:
+        from std_msgs.msg import String
+
+        from rfpid_common.ros_node_support import LATCHED
+
+        def on_bridge_status(msg) -> None:
+            try:
+                bridge_status.update(json.loads(msg.data))
+            except ValueError:
+                pass
+        node.create_subscription(String, f"{BRIDGE_NODE}/status", on_bridge_status, LATCHED)
     state_topic = "odom" if setup.disturbances.sensor.is_ideal else "ground_truth/odom"
     monitors = [FlightMonitor(node, ns, tick_ns(timing.attitude_rate_hz), timing.ticks_per_position_update, state_topic)
                 for ns in namespaces(vehicles)]
@@ -221,7 +253,7 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
         with ProcessGroup(log_dir, env=env, sigint_timeout_s=2.0, sigterm_timeout_s=1.0) as group:
             files = [(gn, gn.write_params_file(log_dir)) for gn in graph]
             # Composed, every node but the recorder is built here; the rest are processes.
-            composed_here = [(gn, f) for gn, f in files if hosted is not None and gn.name != "recorder"]
+            composed_here = [(gn, f) for gn, f in files if hosted is not None and gn.name not in OWN_PROCESS]
             argvs = [(gn, _node_argv(gn, f, enclave)) for gn, f in files if (gn, f) not in composed_here]
             deadline = time.monotonic() + startup_timeout_s  # starting the processes counts too
             t_nodes = time.monotonic()
@@ -242,6 +274,11 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                     raise ConfigFileError(f"domain-id: domain {domain} holds another graph ({foreign}); "
                                           f"use another --domain-id, or none to get a free one")
             refuse_another_graph()
+            if foxglove is not None:   # the plants start once the bridge listens (its status says where)
+                _wait(executor, group, lambda: "url" in bridge_status, startup_timeout_s,
+                      "the Foxglove bridge did not report its address")
+                announce(f"foxglove: {bridge_status['url']} (Foxglove: Open connection → Foxglove WebSocket; layout "
+                         f"docs/foxglove_layout.json)")
             if on_group is not None:
                 on_group(group, env)
             for gn, f in composed_here:
@@ -306,7 +343,28 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
             else:
                 os.environ[key] = value
     interrupt.check()  # a Ctrl-C after the last step still stops the caller
-    return LaunchResult(setup, results, log_dir, domain, time.monotonic() - t0, record, composed, cpu_s)
+    return LaunchResult(setup, results, log_dir, domain, time.monotonic() - t0, record, composed, cpu_s,
+                        bridge_status.get("url"))
+
+
+def check_foxglove_port(host: str, port: int) -> None:
+    """Refuse, before anything starts, a Foxglove address this machine cannot listen on (one line):
+    a host that is not an address of it, a port outside 0-65535 or one already in use."""
+    import socket
+
+    check_foxglove_host(host)
+    if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+        raise ConfigFileError(f"foxglove: must be a TCP port in 0-65535 (0: any free port), got {port!r}")
+    if port == 0:
+        return
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)   # as a server binds (TIME_WAIT is no conflict)
+        try:
+            probe.bind((host, port))
+        except OSError as err:
+            raise ConfigFileError(f"foxglove: cannot listen on {host}:{port} ({err.strerror}); choose another port, "
+                                  f"or 0 for any free one") from None
 
 
 def _cpu_times(group: ProcessGroup) -> dict[str, float]:

@@ -211,32 +211,37 @@ class QuaternionStampedEncoder:
 
 class ReferenceEncoder:
     """trajectory_msgs/MultiDOFJointTrajectory as ``ros_interface.fill_reference`` writes it: frame
-    ``map``, joint ``base_link``, one point (transform, twist, acceleration), time_from_start 0."""
+    ``frame_id``, one joint ``joint_name``, one point (transform, twist, acceleration), time_from_start 0.
+
+    Defaults ``map`` / ``base_link`` (one vehicle); a vehicle under a namespace passes its
+    ``ros_interface.vehicle_frames`` (``uav2/odom``, ``uav2/base_link``)."""
 
     # From transforms[0]: translation xyz, rotation x = y = 0 (16x), z, w; velocities count 1, pad,
     # linear xyz, angular x = y = 0, z; accelerations count 1, pad, linear xyz (angular stays 0).
     _POINT = Struct("<3d16x2dI4x3d16xdI4x3d")
 
-    def __init__(self) -> None:
+    def __init__(self, frame_id: str = "map", joint_name: str = "base_link") -> None:
         lay = _Layout()
         lay.stamp()
-        lay.string("map")
+        lay.string(frame_id)
         lay.uint32(1)
-        lay.string("base_link")
+        lay.string(joint_name)
         lay.uint32(1)                  # points
         lay.uint32(1)                  # transforms
-        self._at = lay.doubles(7)
+        self._at = lay.doubles(7)      # 8-aligned whatever the strings' lengths: the rest is at fixed distances
         lay.uint32(1)
         velocity_at = lay.doubles(6)
         lay.uint32(1)
         acceleration_at = lay.doubles(6)
         lay.stamp()                    # time_from_start
-        assert (velocity_at - self._at, acceleration_at - self._at) == (64, 120)
+        if (velocity_at - self._at, acceleration_at - self._at) != (64, 120):   # what _POINT assumes
+            raise AssertionError(f"reference layout: velocities at +{velocity_at - self._at}, accelerations at "
+                                 f"+{acceleration_at - self._at} (expected +64, +120)")
         self._buf = lay.buf
 
     def encode(self, t_ns: int, position_m, yaw_rad: float, velocity_mps, yaw_rate_radps: float,
                acceleration_mps2) -> bytes:
-        """Stamp ``t_ns`` [ns]; in map: position [m], yaw [rad], velocity [m/s], yaw rate [rad/s],
+        """Stamp ``t_ns`` [ns]; in ``frame_id``: position [m], yaw [rad], velocity [m/s], yaw rate [rad/s],
         acceleration [m/s²]."""
         buf = self._buf
         _STAMP_LE.pack_into(buf, 4, *divmod(t_ns, _NS))

@@ -11,6 +11,11 @@ against the message-object conversions here, which tests and tools use).
 Timing: every stamp is the sim time of the lockstep tick it belongs to, an
 integer number of nanoseconds, ``k · tick_ns``. Tick indices are recovered
 exactly with :func:`tick_of_ns` (:func:`cdr_tick` from a message's bytes).
+
+Frames (REP-105, several robots): a node takes its frame ids from its namespace
+(:func:`vehicle_frames`): ``map`` / ``base_link`` for one vehicle at the root, ``uavN/odom`` /
+``uavN/base_link`` under ``/uavN``. Every pose of a vehicle is in its odom frame; where that
+frame sits in ``map`` (its place on the start grid) the plant publishes on ``odom_origin``.
 """
 
 from __future__ import annotations
@@ -25,6 +30,30 @@ from rfpid_common.state_estimate import StateEstimate
 ROTOR_NAMES = ("rotor_1", "rotor_2", "rotor_3", "rotor_4")
 AXES = ("x", "y", "z")
 
+#: How far from ``map``'s origin a vehicle's odom frame may sit, per axis [m] (the plant's
+#: ``odom_origin_m`` bound, as ``initial_position_m``'s; the launcher's start grid stays within it).
+ODOM_ORIGIN_BOUND_M = 1.0e4
+
+
+@dataclass(frozen=True)
+class VehicleFrames:
+    """The frame ids of one vehicle's messages: ``odom`` (world, ENU) and ``base`` (body, FLU)."""
+
+    odom: str
+    base: str
+
+
+def vehicle_frames(namespace: str) -> VehicleFrames:
+    """The frames of the vehicle whose nodes run in ``namespace`` (REP-105 with several robots).
+
+    ``""`` or ``"/"`` (one vehicle): ``map`` and ``base_link``, as the paper's single vehicle
+    flies; ``"/uav2"``: ``uav2/odom`` and ``uav2/base_link`` (frame ids carry no leading slash;
+    a nested ``/a/b`` gives ``a/b/odom``)."""
+    prefix = namespace.strip("/")
+    if not prefix:
+        return VehicleFrames("map", "base_link")
+    return VehicleFrames(f"{prefix}/odom", f"{prefix}/base_link")
+
 
 @dataclass(frozen=True)
 class Topic:
@@ -38,17 +67,23 @@ class Topic:
     description: str
 
 
+# The frame column: one vehicle at the root, and vehicle N of several (vehicle_frames).
+_ODOM_TO_BASE = "map → base_link (N vehicles: uavN/odom → uavN/base_link)"
+_ODOM = "map (N vehicles: uavN/odom)"
+_BASE = "base_link (N vehicles: uavN/base_link)"
+
 TOPICS: tuple[Topic, ...] = (
     Topic("/clock", "rosgraph_msgs/msg/Clock", "plant", "-", "s", "every clock_every_ticks ticks (50 Hz sim)", "reliable",
           "sim time; the plant owns it (the lockstep itself runs on message stamps)"),
-    Topic("odom", "nav_msgs/msg/Odometry", "plant", "map → base_link", "m, m/s, rad/s", "every tick", "reliable",
-          "what the controllers measure: pose in map (ENU), twist in base_link (FLU), after the scenario's sensor model (noise, latency); covariances unset"),
-    Topic("ground_truth/odom", "nav_msgs/msg/Odometry", "plant", "map → base_link", "m, m/s, rad/s",
+    Topic("odom", "nav_msgs/msg/Odometry", "plant", _ODOM_TO_BASE, "m, m/s, rad/s", "every tick", "reliable",
+          "what the controllers measure: pose in the odom frame (ENU), twist in the body frame (FLU), "
+          "after the scenario's sensor model (noise, latency); covariances unset"),
+    Topic("ground_truth/odom", "nav_msgs/msg/Odometry", "plant", _ODOM_TO_BASE, "m, m/s, rad/s",
           "every tick, when the scenario's odometry has noise or latency", "reliable",
           "the true state, as `odom` would be without the sensor model (analysis scores this)"),
-    Topic("wind", "geometry_msgs/msg/Vector3Stamped", "plant", "map", "m/s", "every tick, when the scenario has wind",
+    Topic("wind", "geometry_msgs/msg/Vector3Stamped", "plant", _ODOM, "m/s", "every tick, when the scenario has wind",
           "reliable", "wind velocity at the vehicle (steady + Dryden turbulence + gusts) in `vector`"),
-    Topic("imu", "sensor_msgs/msg/Imu", "plant", "base_link", "rad/s, m/s^2", "every tick", "reliable",
+    Topic("imu", "sensor_msgs/msg/Imu", "plant", _BASE, "rad/s, m/s^2", "every tick", "reliable",
           "orientation and body rates as `odom` carries them (sensor model included), true specific force"),
     Topic("rotor_speeds", "sensor_msgs/msg/JointState", "plant", "-", "rad/s", "every tick", "reliable",
           "measured rotor speeds in `velocity`, names rotor_1..rotor_4 (eq. 3 numbering)"),
@@ -56,16 +91,20 @@ TOPICS: tuple[Topic, ...] = (
           "JSON: state (running/ok/failed), reason, tick, t_s, real-time factor, loop-period stats, refused "
           "commands (`rejected` {topic: {kind: count}}, `bad_commands`, `wrong_tick_commands`, "
           "`conflicting_commands`), lockstep re-sends"),
-    Topic("reference", "trajectory_msgs/msg/MultiDOFJointTrajectory", "trajectory", "map", "m, m/s, m/s^2, rad",
+    Topic("odom_origin", "geometry_msgs/msg/PoseStamped", "plant", "map → uavN/odom", "m", "once", "latched",
+          "where this vehicle's odom frame sits in map (its place on the start grid, `odom_origin_m`; identity "
+          "orientation, stamp 0); every other pose of the vehicle is in its odom frame"),
+    Topic("reference", "trajectory_msgs/msg/MultiDOFJointTrajectory", "trajectory", _ODOM, "m, m/s, m/s^2, rad",
           "every tick (streamed ahead)", "reliable",
-          "one point: transforms[0] position + yaw, velocities[0], accelerations[0] of the route at the stamp"),
-    Topic("route", "nav_msgs/msg/Path", "trajectory", "map", "m", "once", "latched",
+          "one point: transforms[0] position + yaw, velocities[0], accelerations[0] of the route at the stamp; "
+          "`joint_names` = [the body frame]"),
+    Topic("route", "nav_msgs/msg/Path", "trajectory", _ODOM, "m", "once", "latched",
           "the whole reference route, sampled"),
-    Topic("obstacles", "visualization_msgs/msg/MarkerArray", "trajectory", "map", "m", "once (urban case)", "latched",
+    Topic("obstacles", "visualization_msgs/msg/MarkerArray", "trajectory", _ODOM, "m", "once (urban case)", "latched",
           "box obstacles of the urban case"),
-    Topic("attitude_setpoint", "geometry_msgs/msg/QuaternionStamped", "position_loop", "map", "-",
-          "every position tick (50 Hz)", "reliable", "desired attitude, map ← base_link (eq. 12)"),
-    Topic("thrust_setpoint", "geometry_msgs/msg/Vector3Stamped", "position_loop", "base_link", "N",
+    Topic("attitude_setpoint", "geometry_msgs/msg/QuaternionStamped", "position_loop", _ODOM, "-",
+          "every position tick (50 Hz)", "reliable", "desired attitude, odom frame ← body frame (eq. 12)"),
+    Topic("thrust_setpoint", "geometry_msgs/msg/Vector3Stamped", "position_loop", _BASE, "N",
           "every position tick", "reliable", "collective thrust command along body z in vector.z (eq. 14)"),
     Topic("position_loop/gains", "sensor_msgs/msg/JointState", "position_loop", "-", "1/s, 1/s^2, -",
           "every position tick", "reliable", "position-PID gains in use, names x.kp, x.ki, x.kd, y.kp, ... in `position`"),

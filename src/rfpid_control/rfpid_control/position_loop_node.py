@@ -12,7 +12,9 @@ is streamed ahead, so it is there; never a newer one).
 
 Publishes ``attitude_setpoint``, ``thrust_setpoint`` and the adaptive
 internals ``position_loop/gains`` (law cascade), ``position_loop/fuzzy`` (FPID, RFPID) and
-``position_loop/rbf`` (RFPID), all stamped with the tick.
+``position_loop/rbf`` (RFPID), all stamped with the tick. Frames from the node's namespace
+(:func:`rfpid_common.ros_interface.vehicle_frames`): ``attitude_setpoint`` in the odom frame
+(``map``, or ``uavN/odom`` under ``/uavN``), ``thrust_setpoint`` in the body frame.
 
 At run time, through the standard parameter services: ``controller``
 (pid/fpid/rfpid; law cascade only), every gain and limit (``se3.*`` too; ``law`` is fixed),
@@ -49,7 +51,7 @@ from rfpid_common.tick_profile import TickProfile
 from rfpid_common.cdr_codec import (JointStateEncoder, QuaternionStampedEncoder, Vector3StampedEncoder,
                                     decode_odometry, decode_reference)
 from rfpid_common.message_checks import EMPTY, odometry_values_problem, reference_point_problem
-from rfpid_common.ros_interface import AXES, cdr_tick, reference_point_of, tick_ns, tick_of_ns
+from rfpid_common.ros_interface import AXES, cdr_tick, reference_point_of, tick_ns, tick_of_ns, vehicle_frames
 from rfpid_common.ros_node_support import (CONFLICTING, LOCKSTEP_WINDOW_TICKS, RELIABLE, CountedWarning,
                                            InputRejections, NodeStatus, RawMessage, SpecParameters, StartupError,
                                            TickInbox, read_raw, run_node)
@@ -131,8 +133,9 @@ class PositionLoopNode(Node):
         self.create_service(SetBool, "~/enable_adaptation", self.srv_enable_adaptation)
         if v["real_time"]:
             self.create_timer(v["odometry_timeout_s"] / 2.0, self.check_stale)
-        self.attitude_encoder = QuaternionStampedEncoder("map")
-        self.thrust_encoder = Vector3StampedEncoder("base_link")
+        frames = vehicle_frames(self.get_namespace())
+        self.attitude_encoder = QuaternionStampedEncoder(frames.odom)
+        self.thrust_encoder = Vector3StampedEncoder(frames.base)
         self.named_encoders: dict[tuple[str, ...], JointStateEncoder] = {}   # gains, fuzzy, rbf: by their names
         self.answer: list[tuple] = []   # (publisher, bytes) of the last position tick (answer to a re-send)
 

@@ -161,6 +161,7 @@ def replay(
     wait_for_subscribers_s: float = 0.0,
     stop: Callable[[], bool] | None = None,
     progress: Callable[[str, int], None] | None = None,
+    on_message: Callable[[str, str, bytes, int], None] | None = None,
     node_name: str = NODE_NAME,
     context=None,
 ) -> ReplayReport:
@@ -170,7 +171,9 @@ def replay(
     selects topics (absolute names; one the file does not have is a
     BagError). ``stop`` is polled between messages (and at least every 0.1 s
     while waiting); when it returns True replay ends with ``interrupted``.
-    ``progress(topic, log_time_ns)`` is called after each published message.
+    ``progress(topic, log_time_ns)`` is called after each published message, and before it
+    ``on_message(topic, type_name, data, log_time_ns)`` (``rfpid replay --foxglove`` hands each
+    message to its bridge there).
     Raises ValueError for a bad ``rate`` and BagError for an unreadable file.
     """
     rate = check_rate(rate)
@@ -217,7 +220,7 @@ def replay(
 
         wanted = list(publishers)
         while not report.interrupted and wanted:
-            if not _play_once(path, wanted, rate, publishers, clock_pub, stop, progress, report):
+            if not _play_once(path, wanted, rate, publishers, clock_pub, stop, progress, report, on_message):
                 break
             report.passes += 1
             if not loop or report.messages_published == 0:
@@ -230,12 +233,13 @@ def replay(
     return report
 
 
-def _play_once(path, topics, rate, publishers, clock_pub, stop, progress, report: ReplayReport) -> bool:
+def _play_once(path, topics, rate, publishers, clock_pub, stop, progress, report: ReplayReport,
+               on_message=None) -> bool:
     """One pass through the recording; False if ``stop`` interrupted it."""
     start_wall = None
     first_ns = 0
     last_clock_ns = None
-    for topic, _type_name, log_ns, data in read_messages(path, topics):
+    for topic, type_name, log_ns, data in read_messages(path, topics):
         if start_wall is None:
             start_wall, first_ns = time.monotonic(), log_ns
         elif not _sleep_until(start_wall + (log_ns - first_ns) / rate / _NS, stop):
@@ -249,6 +253,8 @@ def _play_once(path, topics, rate, publishers, clock_pub, stop, progress, report
             clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=nanosec)))
             last_clock_ns = log_ns
         publishers[topic].publish(bytes(data))
+        if on_message is not None:
+            on_message(topic, type_name, bytes(data), log_ns)
         report.messages_published += 1
         report.topics[topic] = report.topics.get(topic, 0) + 1
         if progress is not None:

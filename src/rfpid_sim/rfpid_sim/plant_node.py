@@ -26,6 +26,14 @@ Disturbances (``wind.*``, ``mismatch.*``, ``fault.*``, ``sensor.*``: a scenario'
 :mod:`rfpid_sim.disturbances`) act in the plant; ``odom`` is what the sensor model makes of the
 true state, measured once per tick (a re-send repeats it).
 
+Frames (:func:`rfpid_common.ros_interface.vehicle_frames` of the node's namespace): ``odom`` and
+``ground_truth/odom`` from the odom frame (``map``, or ``uavN/odom`` under ``/uavN``) to the body
+frame (``base_link``, ``uavN/base_link``), ``imu`` in the body frame, ``wind`` in the odom frame.
+The vehicle flies in its odom frame from ``initial_position_m``; ``odom_origin_m`` says where that
+frame sits in ``map`` (its place on the launcher's start grid), published once, latched, on
+``odom_origin`` (geometry_msgs/PoseStamped in ``map``, stamp 0, identity orientation). It moves
+nothing the vehicle computes.
+
 ``plant/status`` (std_msgs/String, latched) carries a JSON object: ``state``
 (``running``, ``ok`` when ``duration_s`` is reached, ``failed``), ``reason``,
 ``tick``, ``t_s``, counts of refused commands and (lockstep) ``resends``, and in
@@ -40,7 +48,7 @@ import time
 from types import SimpleNamespace
 
 import numpy as np
-from geometry_msgs.msg import Vector3Stamped
+from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import QoSCompatibility, qos_check_compatible
@@ -54,7 +62,7 @@ from rfpid_common.tick_profile import TickProfile
 from rfpid_common.cdr_codec import (ClockEncoder, ImuEncoder, JointStateEncoder, OdometryEncoder, Vector3StampedEncoder,
                                     decode_joint_state)
 from rfpid_common.message_checks import EMPTY, rotor_command_values_problem
-from rfpid_common.ros_interface import ROTOR_NAMES, tick_ns, tick_of_ns
+from rfpid_common.ros_interface import ODOM_ORIGIN_BOUND_M, ROTOR_NAMES, tick_ns, tick_of_ns, vehicle_frames
 from rfpid_common.ros_node_support import (CONFLICTING, LATCHED, LOCKSTEP_WINDOW_TICKS, OFF_GRID, OUTSIDE_WINDOW,
                                            PAST_TICK, RELIABLE, CountedWarning, InputRejections, SpecParameters,
                                            read_raw, run_node)
@@ -81,7 +89,12 @@ NODE_SPECS: tuple[ParamSpec, ...] = (
               "(imu, rotor_speeds, wind, ground_truth/odom: recorders, so they miss no message of tick 0)"),
     ParamSpec("start_after_truth_nodes", "", "also wait until these nodes subscribe to ground_truth/odom (published "
               "when the sensor model is not ideal: the launcher's monitor)"),
-    ParamSpec("initial_position_m", (0.0, 0.0, 0.0), "start position in map [m] (the paper starts at the origin)", length=3, lo=-1.0e4, hi=1.0e4),
+    ParamSpec("initial_position_m", (0.0, 0.0, 0.0), "start position in the vehicle's odom frame (map with one "
+              "vehicle) [m] (the paper starts at the origin)", length=3,
+              lo=-ODOM_ORIGIN_BOUND_M, hi=ODOM_ORIGIN_BOUND_M),
+    ParamSpec("odom_origin_m", (0.0, 0.0, 0.0), "where the vehicle's odom frame sits in map (its place on the start "
+              "grid), published on odom_origin; the flight itself is in the odom frame [m]", length=3,
+              lo=-ODOM_ORIGIN_BOUND_M, hi=ODOM_ORIGIN_BOUND_M),
 )
 # tracking_envelope: declared (config/uav.yaml sets it for the plant) but not checked here: the plant never
 # sees the reference; the launcher checks it on the monitor's samples (rfpid_experiments.flight_outcome).
@@ -135,10 +148,14 @@ class PlantNode(Node):
         self.pub_wind = node.create_publisher(Vector3Stamped, "wind", RELIABLE) if self.plant.wind is not None else None
         self.pub_truth = (node.create_publisher(Odometry, "ground_truth/odom", RELIABLE)
                           if not scenario.sensor.is_ideal else None)
+        self.frames = vehicle_frames(node.get_namespace())
+        self.pub_odom_origin = node.create_publisher(PoseStamped, "odom_origin", LATCHED)
+        self.publish_odom_origin(v["odom_origin_m"])
         # CDR bytes written by rfpid_common.cdr_codec, and the command read raw: no message objects per tick.
-        self.encoders = SimpleNamespace(odom=OdometryEncoder(), imu=ImuEncoder(), clock=ClockEncoder(),
-                                        rotors=JointStateEncoder(ROTOR_NAMES, "velocity"),
-                                        wind=Vector3StampedEncoder("map"))
+        frames = self.frames
+        self.encoders = SimpleNamespace(odom=OdometryEncoder(frames.odom, frames.base), imu=ImuEncoder(frames.base),
+                                        clock=ClockEncoder(), rotors=JointStateEncoder(ROTOR_NAMES, "velocity"),
+                                        wind=Vector3StampedEncoder(frames.odom))
         node.create_subscription(JointState, "rotor_command", self.on_command, RELIABLE, raw=True)
         self.periods: list[float] = []
         self._start_wall: float | None = None
@@ -158,6 +175,15 @@ class PlantNode(Node):
         self._sent_wall = time.monotonic()
 
     # ------------------------------------------------------------ publishing
+    def publish_odom_origin(self, origin_m) -> None:
+        """Once, latched: this vehicle's odom frame in ``map`` (position ``origin_m`` [m], no rotation, stamp 0)."""
+        msg = PoseStamped()
+        msg.header.frame_id = "map"
+        p = msg.pose.position
+        p.x, p.y, p.z = (float(c) for c in origin_m)
+        msg.pose.orientation.w = 1.0
+        self.pub_odom_origin.publish(msg)
+
     def publish_tick(self) -> None:
         if self._start_wall is None:
             self._start_wall = time.monotonic()

@@ -15,6 +15,10 @@ checks it) against the vehicle of the configuration folder (``config_dir``: its 
   wall clock allows) is dropped and counted in ``trajectory/status`` (latched JSON).
 - ``route`` (nav_msgs/Path) and, for the urban case (and waypoints with an obstacle file),
   ``obstacles`` (visualization_msgs/MarkerArray), once, latched (transient local).
+
+Frames from the node's namespace (:func:`rfpid_common.ros_interface.vehicle_frames`): everything
+is in the odom frame (``map``, or ``uavN/odom`` under ``/uavN``), the reference's joint is the body
+frame (``base_link``, ``uavN/base_link``).
 """
 
 from __future__ import annotations
@@ -34,7 +38,7 @@ from rfpid_common.config_files import ConfigFileError, default_config_dir
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, select
 from rfpid_common.tick_profile import TickProfile
 from rfpid_common.cdr_codec import ReferenceEncoder
-from rfpid_common.ros_interface import cdr_tick, tick_ns
+from rfpid_common.ros_interface import cdr_tick, tick_ns, vehicle_frames
 from rfpid_common.ros_node_support import (LATCHED, LOCKSTEP_WINDOW_TICKS, OFF_GRID, OUTSIDE_WINDOW, PAST_TICK,
                                            RELIABLE, InputRejections, NodeStatus, SpecParameters, StartupError,
                                            run_node)
@@ -78,7 +82,9 @@ class TrajectoryNode(Node):
         self.lookahead = v["lookahead_ticks"]
         self.sent_until = -1
         self.pub_ref = self.create_publisher(MultiDOFJointTrajectory, "reference", RELIABLE)
-        self.reference_encoder = ReferenceEncoder()   # CDR bytes (rfpid_common.cdr_codec), no message objects
+        self.frames = vehicle_frames(self.get_namespace())
+        # CDR bytes (rfpid_common.cdr_codec), no message objects
+        self.reference_encoder = ReferenceEncoder(self.frames.odom, self.frames.base)
         self.pub_path = self.create_publisher(PathMsg, "route", LATCHED)
         self.pub_obstacles = self.create_publisher(MarkerArray, "obstacles", LATCHED)
         self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE, raw=True)  # only its stamp is read
@@ -139,10 +145,10 @@ class TrajectoryNode(Node):
 
     def publish_route(self, n: int) -> None:
         path = PathMsg()
-        path.header.frame_id = "map"
+        path.header.frame_id = self.frames.odom
         for point in self.route.path_points(n):
             pose = PoseStamped()
-            pose.header.frame_id = "map"
+            pose.header.frame_id = self.frames.odom
             pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (float(c) for c in point)
             pose.pose.orientation.w = 1.0
             path.poses.append(pose)
@@ -152,7 +158,7 @@ class TrajectoryNode(Node):
         if obstacle_map is not None:
             for i, box in enumerate(obstacle_map.boxes):
                 m = Marker()
-                m.header.frame_id = "map"
+                m.header.frame_id = self.frames.odom
                 m.ns, m.id, m.type, m.action = "obstacles", i, Marker.CUBE, Marker.ADD
                 centre, size = (box.min_m + box.max_m) / 2.0, box.max_m - box.min_m
                 m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(c) for c in centre)
