@@ -124,7 +124,7 @@ def test_package_xml_declares_every_import(pkg):
 def test_bringup_declares_the_packages_whose_executables_it_starts():
     from rfpid_bringup.graph_description import EXECUTABLES
 
-    assert {e.package for e in EXECUTABLES.values()} <= exec_depends("rfpid_bringup")
+    assert {e.package for e in EXECUTABLES.values()} - {"rfpid_bringup"} <= exec_depends("rfpid_bringup")
 
 
 @pytest.mark.parametrize("pkg", sorted(LEVEL))

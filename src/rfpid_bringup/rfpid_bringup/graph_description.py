@@ -161,9 +161,10 @@ def run_overrides(setup: RunSetup, real_time: bool, vehicle: int, namespace: str
                   odom_origin_m: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> dict[str, dict]:
     """The parameters this run sets on top of config/*.yaml, per vehicle node. The plant starts
     once the vehicle's own trajectory, position-loop and attitude-loop nodes, the ``monitor``
-    (the launcher's node; ``None`` under ``ros2 launch``) and the recorder subscribe to odometry,
-    by name; the ``observers`` (the recorder, the Foxglove bridge) to its other per-tick topics too, and the monitor to the true state
-    when the scenario's sensor model makes odometry differ from it. ``profile``: the nodes time
+    (the launcher's node; ``None`` under ``ros2 launch``) and the ``observers`` (the recorder, the
+    Foxglove bridge: full names) subscribe to odometry, by name; the observers to its other
+    per-tick topics too, and the monitor to the true state when the scenario's sensor model makes
+    odometry differ from it. ``profile``: the nodes time
     their phases (:mod:`rfpid_common.tick_profile`). ``odom_origin_m``: the vehicle's place on the
     start grid (:func:`start_grid`), the plant's ``odom_origin_m`` [m]."""
     config_dir = str(Path(setup.config_dir).resolve())
