@@ -73,7 +73,22 @@ def console_script_modules() -> dict[tuple[str, str], str]:
 def test_launch_file_declares_the_issue_arguments(monkeypatch):
     declared, _ = launch_file_nodes(monkeypatch)
     assert declared == {"case", "controller", "seed", "scenario", "duration", "real_time", "record",
-                        "vehicles", "start_spacing", "start_columns"}
+                        "vehicles", "start_spacing", "start_columns", "foxglove", "foxglove_host"}
+
+
+def test_launch_file_starts_the_foxglove_bridge_before_the_plants(monkeypatch):
+    _, actions = launch_file_nodes(monkeypatch, foxglove="8766", foxglove_host="0.0.0.0")
+    names = [a.kwargs["name"] for a in actions]
+    assert names.index("foxglove_bridge") < names.index("plant")
+    bridge = next(a.kwargs for a in actions if a.kwargs["name"] == "foxglove_bridge")
+    assert (bridge["package"], bridge["executable"]) == ("rfpid_bringup", "rfpid_foxglove_bridge")
+    (file,) = bridge["parameters"]
+    params = yaml.safe_load(Path(file).read_text())["/foxglove_bridge"]["ros__parameters"]
+    assert (params["host"], params["port"]) == ("0.0.0.0", 8766)
+    plant = next(a.kwargs for a in actions if a.kwargs["name"] == "plant")
+    (file,) = plant["parameters"]
+    waits = yaml.safe_load(Path(file).read_text())["/plant"]["ros__parameters"]["start_after_observers"]
+    assert "/foxglove_bridge" in waits.split(",")
 
 
 def test_launch_file_places_several_vehicles_on_the_start_grid(monkeypatch):

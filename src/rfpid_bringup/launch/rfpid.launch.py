@@ -2,10 +2,10 @@
 
     ros2 launch rfpid_bringup rfpid.launch.py case:=figure8 controller:=rfpid seed:=0 \\
         [scenario:=windy] [duration:=S] [real_time:=true] [record:=/path/run.mcap] \\
-        [vehicles:=N] [start_spacing:=M] [start_columns:=C]
+        [vehicles:=N] [start_spacing:=M] [start_columns:=C] [foxglove:=PORT] [foxglove_host:=HOST]
 
 It starts what ``rfpid launch`` starts (plant, trajectory, position loop, attitude loop
-and, with ``record``, the recorder), from the same description
+and, with ``record``, the recorder; with ``foxglove``, the Foxglove bridge), from the same description
 (:func:`rfpid_bringup.graph_description.graph_nodes`) with the same parameters files,
 validated the same way (its plant waits for the graph's own nodes by name, but for no
 monitor). Unlike ``rfpid launch`` it keeps the domain and discovery range
@@ -42,6 +42,8 @@ ARGUMENTS = {  # name: (default, description)
     "start_spacing": (str(DEFAULT_START_SPACING_M), "metres between neighbouring vehicles on the start grid in map "
                                                     "(each vehicle flies in its own odom frame uavN/odom)"),
     "start_columns": ("", "vehicles per row of the start grid (empty: the square root of vehicles, rounded up)"),
+    "foxglove": ("", "TCP port of a Foxglove WebSocket bridge (rfpid_foxglove_bridge; empty: none, 0: any free port)"),
+    "foxglove_host": ("127.0.0.1", "address the Foxglove bridge binds to (0.0.0.0: reachable from other machines)"),
 }
 
 
@@ -54,8 +56,9 @@ def launch_nodes(values: dict, params_dir: Path) -> list[dict]:
     record = Path(values["record"]) if values["record"] else None
     real_time = values["real_time"].lower() in ("true", "1", "yes")
     columns = int(values["start_columns"]) if values["start_columns"] else None
+    foxglove = (values["foxglove_host"], int(values["foxglove"])) if values["foxglove"] else None
     nodes = graph_nodes(setup, real_time=real_time, vehicles=int(values["vehicles"]), record=record, monitor=None,
-                        start_spacing_m=float(values["start_spacing"]), start_columns=columns)
+                        start_spacing_m=float(values["start_spacing"]), start_columns=columns, foxglove=foxglove)
     return [dict(package=node.executable.package, executable=node.executable.executable, name=node.name,
                  namespace=node.namespace or None, parameters=[str(node.write_params_file(params_dir))],
                  output="screen")

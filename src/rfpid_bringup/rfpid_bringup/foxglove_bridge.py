@@ -168,14 +168,14 @@ def named_values(names, values) -> dict:
     return out
 
 
-def rotor_color(speed_radps: float, speed_max_radps: float) -> Color:
-    """Blue (stopped) → green (half the bound) → red (the bound), linear in speed."""
+def rotor_rgba(speed_radps: float, speed_max_radps: float) -> tuple[float, float, float, float]:
+    """Blue (stopped) → green (half the bound) → red (the bound), linear in speed; (r, g, b, a)."""
     f = min(max(speed_radps / speed_max_radps, 0.0), 1.0) if math.isfinite(speed_radps) else 1.0
     if f < 0.5:
         u = f / 0.5
-        return Color(r=0.1, g=0.3 + 0.6 * u, b=1.0 - 0.8 * u, a=0.85)
+        return 0.1, 0.3 + 0.6 * u, 1.0 - 0.8 * u, 0.85
     u = (f - 0.5) / 0.5
-    return Color(r=0.1 + 0.9 * u, g=0.9 - 0.75 * u, b=0.2 - 0.1 * u, a=0.85)
+    return 0.1 + 0.9 * u, 0.9 - 0.75 * u, 0.2 - 0.1 * u, 0.85
 
 
 def _stamp(t_ns: int) -> Timestamp:
@@ -385,7 +385,7 @@ class FoxgloveBridge:
         rotors = [CylinderPrimitive(pose=Pose(position=Vector3(x=sx * c, y=sy * c, z=0.1 * r),
                                               orientation=Quaternion(w=1.0)),
                                     size=Vector3(x=0.9 * r, y=0.9 * r, z=0.03 * r),
-                                    color=rotor_color(speed, self.shape.rotor_speed_max_radps))
+                                    color=Color(**dict(zip("rgba", rotor_rgba(speed, self.shape.rotor_speed_max_radps)))))
                   for (sx, sy), speed in zip(_ROTOR_XY, vehicle.rotor_speeds)]
         entity = SceneEntity(timestamp=_stamp(t_ns), frame_id=vehicle.frames.base, id="airframe", frame_locked=True,
                              cubes=[body, *arms], cylinders=rotors)
