@@ -92,6 +92,7 @@ class FoxgloveBridgeNode(Node):
             self.refused.add(topic)
             self.get_logger().warning(f"{topic}: not bridged: type {type_name} is not installed here ({err})")
             return
+        self.bridge.advertise(topic, type_name)   # a client can subscribe before the first message
         qos = subscription_qos([i.qos_profile for i in infos], self.params.values["qos_depth"])
         from_header = stamp_source(type_name, cls)
         message = self.bridge.message
