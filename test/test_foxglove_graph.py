@@ -255,21 +255,27 @@ def test_replay_serves_every_tick_of_the_recording(live, tmp_path):
 def test_a_client_that_stops_reading_loses_nothing_of_the_flight_or_the_recording(tmp_path):
     record = tmp_path / "run.mcap"
     stalled: list[FoxgloveClient] = []
+    threads: list[threading.Thread] = []
+
+    def subscribe_then_stall(client: FoxgloveClient) -> None:
+        # Once the plant's channels are offered, subscribe to everything, then never read again:
+        # websockets stops reading the socket once one frame is queued, the kernel buffer is 4 KB.
+        client.wait_for_channels(["/odom", "/foxglove/transforms", "/imu"], timeout_s=60.0)
+        client.subscribe(list(client.channels))
 
     def announce(line: str) -> None:
         found = re.search(r"foxglove: (ws://\S+)", line)
         if found:
-            # A client that reads a few KB, then nothing: websockets stops reading the socket once one
-            # frame is queued, and the kernel buffer is 4 KB.
             client = FoxgloveClient(found.group(1), max_queue=1, recv_buffer_bytes=4096)
-            client.wait_for_channels(["/reference", "/position_loop/gains"])
-            client.subscribe(list(client.channels))
             stalled.append(client)
+            threads.append(threading.Thread(target=subscribe_then_stall, args=(client,), daemon=True))
+            threads[-1].start()
 
-    duration = 3.0
+    duration = 12.0   # long enough to overflow the kernel's socket buffers and the SDK's backlog
     result = launch_flight(CONFIG_DIR, "figure8", "pid", seed=1, duration_s=duration, progress=False,
                            log_dir=tmp_path / "logs", record=record, foxglove=0, announce=announce)
     assert stalled
+    threads[0].join(5.0)
     vehicle = result.vehicles[0]
     twin = ClosedLoop(load_run_setup(CONFIG_DIR, "figure8", "pid", 1, duration)).run()
     assert vehicle.status == twin.status == "ok"
@@ -280,4 +286,12 @@ def test_a_client_that_stops_reading_loses_nothing_of_the_flight_or_the_recordin
     for topic in ("/odom", "/reference", "/rotor_command", "/rotor_speeds", "/imu"):
         stamps = sorted({t for t, _, _ in bag[topic]})
         assert stamps[:n_ticks] == [k * TICK_NS for k in range(n_ticks)], topic
-    stalled[0].close()
+    # It really stalled: the server dropped what did not fit its backlog (or closed the connection),
+    # so what the client can still read is less than the flight.
+    client = stalled[0]
+    try:
+        client.collect(timeout_s=2.0)
+    finally:
+        client.close()
+    print("stalled client:", {t: len(m) for t, m in client.messages.items() if len(m) > 5}, client.closed)
+    assert "/odom" in client.channels and len(client.messages["/odom"]) < n_ticks
