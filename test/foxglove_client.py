@@ -30,6 +30,17 @@ buffer up to ``net.ipv4.tcp_rmem``'s maximum (tens of MB), which can hold a whol
 ``recv_buffer_bytes`` fixes ``SO_RCVBUF`` before connecting so the stall is reached after a few KB.
 Keepalive pings are off (``ping_interval=None``): a client that never reads would never see the
 pong and would close itself after ``ping_timeout``.
+
+What the SDK's server does with such a client (foxglove-sdk 0.30.3, seen in
+test/test_foxglove_client.py): ``Channel.log`` never blocks; each client has a data queue of
+``message_backlog_size`` messages (default 1024) and, when it is full, the oldest message is
+dropped, so on reading again the client gets what its socket buffers held, a gap, then the newest
+``message_backlog_size`` messages; it stays connected. Control messages (advertise, unadvertise,
+status...) have a second queue of the same size; when that one fills the server sends a status of
+level 2 ("Disconnected because the message backlog on the server is full...") and closes the
+connection. ``WebSocketServer.stop()`` waits for every client connection to end, and for a stalled
+one it does not: close such clients (:meth:`FoxgloveClient.close` reads their backlog first)
+before stopping the server.
 """
 
 from __future__ import annotations
@@ -38,6 +49,7 @@ import base64
 import json
 import socket
 import struct
+import threading
 import time
 from collections import defaultdict
 from collections.abc import Callable, Iterable
@@ -95,7 +107,7 @@ class FoxgloveClient:
             sock.settimeout(None)
         self._ws = connect(url, sock=sock, subprotocols=[SUBPROTOCOL], max_queue=max_queue,
                            open_timeout=open_timeout_s, close_timeout=close_timeout_s,
-                           ping_interval=None, max_size=None)
+                           ping_interval=None, max_size=None, legacy=True)
         if self._ws.subprotocol != SUBPROTOCOL:
             self._ws.close()
             raise ConnectionError(f"server at {url} did not accept subprotocol {SUBPROTOCOL!r}")
@@ -110,6 +122,7 @@ class FoxgloveClient:
         self.statuses: list[dict] = []
         self.others: list = []
         self.closed: str | None = None
+        self._close_timeout_s = close_timeout_s
         deadline = time.monotonic() + open_timeout_s
         while self.server_info is None:
             self._receive_one(deadline)
@@ -122,8 +135,27 @@ class FoxgloveClient:
         self.close()
 
     def close(self) -> None:
-        """Close the connection (closing handshake; gives up after ``close_timeout_s``)."""
-        self._ws.close()
+        """Close the connection: the closing handshake (given up after ``close_timeout_s`` [s]),
+        while the frames still arriving are read and dropped. Not while another thread reads.
+
+        A stalled client's reader is paused behind unread frames, so without the reading it would
+        not see the server's answer to its close frame and would wait the whole ``close_timeout_s``.
+        """
+        closer = threading.Thread(target=self._ws.close, daemon=True)
+        closer.start()
+        while closer.is_alive():
+            try:
+                self._ws.recv(timeout=0.05)
+            except TimeoutError:
+                pass
+            except ConnectionClosed:
+                break
+        closer.join()
+
+    @property
+    def subprotocol(self) -> str | None:
+        """The subprotocol the server accepted."""
+        return self._ws.subprotocol
 
     @property
     def local_port(self) -> int:
@@ -250,6 +282,22 @@ class FoxgloveClient:
                 if until is not None and until(message):
                     return got
 
+    def wait_until(self, predicate: Callable[[], bool], timeout_s: float = 5.0) -> None:
+        """Read until ``predicate()`` (on this client's state: messages, times, channels…) is true;
+        TimeoutError past ``timeout_s`` [s], ConnectionError if the server closes first."""
+        deadline = time.monotonic() + timeout_s
+        while not predicate():
+            try:
+                self._receive_one(deadline)
+            except ConnectionError:
+                if predicate():
+                    return
+                raise
+            except TimeoutError:
+                counts = {topic: len(msgs) for topic, msgs in self.messages.items()}
+                raise TimeoutError(f"condition not met within {timeout_s} s; messages by topic: "
+                                   f"{counts}, times: {len(self.times)}") from None
+
 
 # ---------------------------------------------------------------- decoders
 def decode_json(payload: bytes) -> dict:
@@ -288,12 +336,14 @@ def protobuf_class(channel: dict) -> type:
 
 def decode_protobuf(channel: dict, payload: bytes, *, as_dict: bool = False):
     """A ``protobuf`` channel's payload: the message object, or with ``as_dict`` the dict of
-    ``MessageToDict`` (proto field names kept; int64 fields come as strings there)."""
+    ``MessageToDict`` (proto field names kept, zero scalars included; int64 fields come as
+    strings there, unset message fields are left out)."""
     from google.protobuf import json_format
 
     message = protobuf_class(channel).FromString(payload)
     if as_dict:
-        return json_format.MessageToDict(message, preserving_proto_field_name=True)
+        return json_format.MessageToDict(message, preserving_proto_field_name=True,
+                                         always_print_fields_with_no_presence=True)
     return message
 
 

@@ -556,5 +556,12 @@ class BridgeServer:
         """Connected clients that subscribe to at least one channel."""
         return len(self._clients)
 
-    def stop(self) -> None:
-        self.server.stop()
+    def stop(self, timeout_s: float = 2.0) -> None:
+        """Stop the server, waiting at most ``timeout_s``: the SDK's ``stop`` waits for every
+        connection to end, forever for a client that has stopped reading (the process's exit
+        then closes its socket)."""
+        import threading
+
+        stopper = threading.Thread(target=self.server.stop, daemon=True, name="foxglove-stop")
+        stopper.start()
+        stopper.join(timeout_s)
