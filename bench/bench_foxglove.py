@@ -4,7 +4,7 @@
 
 Flies the same figure-8 RFPID flight through the composed graph three times: without a bridge,
 with ``--foxglove`` and no client, and with a client that subscribes to every channel and reads
-everything (a viewer showing all of it; the client here is a bare ``websockets`` loop). Prints
+everything (a viewer showing all of it: a bare ``websockets`` loop in a process of its own). Prints
 each run's lockstep real-time factor (simulated seconds per wall second of the flight, as the
 plant measures it), its ratio to the run without a bridge, the bridge process's CPU seconds per
 simulated second, and how many messages the client received. One run each, on this machine's
@@ -13,10 +13,9 @@ cores: the bridge shares them with the graph.
 
 import argparse
 import json
+import multiprocessing
 import re
-import struct
 import tempfile
-import threading
 from pathlib import Path
 
 from rfpid_bringup.launcher import launch_flight
@@ -24,45 +23,45 @@ from rfpid_bringup.launcher import launch_flight
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
 
 
-class Reader:
-    """Subscribes to every channel as it is advertised and counts the message frames."""
+def _read(url: str, stop, counted) -> None:
+    """A viewer in a process of its own: subscribe to every channel as it is advertised, count
+    the message frames until ``stop`` is set."""
+    from websockets.sync.client import connect
 
-    def __init__(self, url: str):
-        from websockets.sync.client import connect
-
-        self.ws = connect(url, subprotocols=["foxglove.sdk.v1"], max_size=None, ping_interval=None)
-        self.count = 0
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
-
-    def _run(self) -> None:
-        known: dict[int, str] = {}
+    with connect(url, subprotocols=["foxglove.sdk.v1"], max_size=None, ping_interval=None) as ws:
         subscribed: set[int] = set()
-        while not self.stop.is_set():
+        count = 0
+        while not stop.is_set():
             try:
-                data = self.ws.recv(timeout=0.2)
+                data = ws.recv(timeout=0.2)
             except TimeoutError:
                 continue
             except Exception:  # noqa: BLE001 - the server closed the connection
-                return
+                break
             if isinstance(data, str):
                 message = json.loads(data)
                 if message.get("op") == "advertise":
                     new = [c["id"] for c in message["channels"] if c["id"] not in subscribed]
-                    known.update({c["id"]: c["topic"] for c in message["channels"]})
-                    self.ws.send(json.dumps({"op": "subscribe",
-                                             "subscriptions": [{"id": i, "channelId": i} for i in new]}))
+                    ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": i, "channelId": i} for i in new]}))
                     subscribed |= set(new)
             elif data[:1] == b"\x01":
-                struct.unpack_from("<IQ", data, 1)
-                self.count += 1
+                count += 1
+    counted.value = count
+
+
+class Reader:
+    """:func:`_read` in another process (a viewer does not share the launcher's interpreter)."""
+
+    def __init__(self, url: str):
+        context = multiprocessing.get_context("spawn")
+        self.stop, self.counted = context.Event(), context.Value("q", -1)
+        self.process = context.Process(target=_read, args=(url, self.stop, self.counted), daemon=True)
+        self.process.start()
 
     def close(self) -> int:
         self.stop.set()
-        self.thread.join(5)
-        self.ws.close()
-        return self.count
+        self.process.join(10)
+        return self.counted.value
 
 
 def fly(duration: float, vehicles: int, foxglove: bool, read: bool):
