@@ -106,10 +106,9 @@ def check_poses(client: FoxgloveClient, bag: dict, namespace: str, odom: str, ba
             assert (tf.rotation.x, tf.rotation.y, tf.rotation.z, tf.rotation.w) == (0.0, 0.0, 0.0, 1.0)
     if every_tick:
         assert set(poses) == set(odometry)
-    else:   # live: from the tick the client had subscribed by, every tick to the end
-        first = min(poses)
-        assert set(poses) == {t for t in odometry if t >= first}
-        assert len(poses) >= 0.5 * len(odometry)
+    else:   # live: the viewer subscribed once the plant's channels were offered, and a client that
+        # falls more than the SDK's backlog behind loses its oldest messages: most ticks, the last one
+        assert len(poses) >= 0.5 * len(odometry) and max(poses) == max(odometry)
     return len(poses)
 
 
@@ -224,7 +223,7 @@ def test_live_tracking_error_is_reference_minus_pose_of_the_same_tick(live):
 def test_replay_serves_every_tick_of_the_recording(live, tmp_path):
     _, _, bag, record, _ = live
     proc = subprocess.Popen([sys.executable, "-m", "rfpid_bringup.cli", "replay", str(record), "--foxglove", "0",
-                             "--rate", "2", "--quiet"], stderr=subprocess.PIPE, text=True)
+                             "--rate", "1", "--quiet"], stderr=subprocess.PIPE, text=True)
     try:
         line = ""
         deadline = time.monotonic() + 60

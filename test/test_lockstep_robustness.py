@@ -102,6 +102,22 @@ class Shooter:
         self._thread = threading.Thread(target=run, daemon=True)
         self._thread.start()
 
+    def fire_all(self, shots) -> None:
+        """Fire every shot now, stamped relative to tick 0 (before the plants start), and wait until
+        every matched reader has acknowledged them: nothing depends on this thread's timing."""
+        from rclpy.duration import Duration
+
+        for shot in shots:
+            topic, msg = make_shot(*shot, 0)
+            if topic == "reference":
+                self.own_reference_ticks.add(stamp_ns(msg.header.stamp) // TICK_NS)
+            if topic not in self.pubs:
+                self.pubs[topic] = self.probe.node.create_publisher(String, "/plant/status", LATCHED)
+            self.pubs[topic].publish(msg)
+            self.fired += 1
+        for pub in self.pubs.values():
+            assert pub.wait_for_all_acked(Duration(seconds=30)), pub.topic_name
+
     def close(self) -> None:
         self._stop.set()
         if self._thread is not None:
@@ -188,8 +204,9 @@ def _peak_rss_mb(group) -> float:
     return peak
 
 
-def fly_with(shots, tmp_path, real_time: bool = False, duration_s: float = DURATION_S):
-    """Launch the 2 s PID figure-8 while a Shooter fires ``shots``; (vehicle, shooter, peak node RSS)."""
+def fly_with(shots, tmp_path, real_time: bool = False, duration_s: float = DURATION_S, before_flight: bool = False):
+    """Launch the 2 s PID figure-8 while a Shooter fires ``shots`` (``before_flight``: all of them,
+    stamped from tick 0, acknowledged before the plants start); (vehicle, shooter, peak node RSS)."""
     holder = {}
 
     def on_group(group, env):
@@ -202,7 +219,10 @@ def fly_with(shots, tmp_path, real_time: bool = False, duration_s: float = DURAT
         readers = {"odom": 5, "reference": 3, "attitude_setpoint": 2, "thrust_setpoint": 2}
         shooter.probe.spin_until(lambda: all(shooter.pubs[t].get_subscription_count() >= n for t, n in readers.items()),
                                  30.0, "stray publishers matched by the nodes and the monitor")
-        shooter.start(shots)
+        if before_flight:
+            shooter.fire_all(shots)
+        else:
+            shooter.start(shots)
         holder["rss"] = []
 
         def watch():
@@ -287,9 +307,13 @@ def test_stray_stamps_empty_and_non_finite_messages_neither_stall_nor_change_the
     trajectory are refused and counted; the flight equals headless and memory stays bounded."""
     shots = [("odom", "max_sec", "valid"), ("odom", "far_future", "valid"), ("reference", "position_tick", "empty"),
              ("odom", "next", "nan"), ("odom", "near_future", "inf"), ("reference", "position_tick", "nan"),
-             ("attitude_setpoint", "next", "nan"), ("rotor_command", "next", "inf"),
+             ("attitude_setpoint", "next", "nan"),
              ("reference", "far_future", "valid"), ("odom", "negative", "valid"), ("odom", "off_grid", "valid")]
-    vehicle, shooter, rss_mb = fly_with(shots, tmp_path)
+    # Fired before tick 0 and acknowledged: a 2 s flight can be over (0.4 s wall) before a thread
+    # firing during it gets the CPU, and a shot stamped ahead of a lagging view of the tick lands
+    # in the past (counted as such, not for its content). No rotor command among them: its one
+    # reader, the plant, is not up yet (the plant's refusals: the real-time test below, the fuzz).
+    vehicle, shooter, rss_mb = fly_with(shots, tmp_path, before_flight=True)
     assert shooter.fired == len(shots)
     assert_equals_headless(vehicle, headless_pid)
     # The trajectory node streamed no reference for ticks nobody will fly (it used to publish
@@ -301,7 +325,6 @@ def test_stray_stamps_empty_and_non_finite_messages_neither_stall_nor_change_the
     assert refused["attitude_loop"]["odom"]["stamp outside the lockstep window"] >= 2
     assert refused["position_loop"]["reference"]["empty or malformed message"] == 1
     assert refused["trajectory"]["odom"]["stamp outside the lockstep window"] >= 2
-    assert refused["plant"]["rotor_command"]
     assert rss_mb < 300.0, rss_mb
 
 
