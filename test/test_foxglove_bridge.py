@@ -111,3 +111,73 @@ def test_json_channels_offer_their_fields_by_name():
     assert set(JSON_SCHEMAS["gains"]["properties"]["x"]["properties"]) == {"kp", "ki", "kd"}
     assert set(JSON_SCHEMAS["tracking_error"]["properties"]) == {"x", "y", "z", "norm"}
     assert math.isfinite(len(JSON_SCHEMAS))
+
+
+# ------------------------------------------------------------------ refusals, and the CLI's announcements
+def _refused(capsys, *argv: str) -> str:
+    """``rfpid argv``: exit 2 with one line on stderr (argparse's own usage line excepted)."""
+    from rfpid_bringup.cli import main
+
+    try:
+        code = main(list(argv))
+    except SystemExit as exit_:   # argparse: usage + one error line
+        code = exit_.code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2, (code, err)
+    return err[-1]
+
+
+@pytest.fixture
+def busy_port():
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        sock.listen()
+        yield sock.getsockname()[1]
+
+
+LAUNCH = ("launch", "--case", "figure8", "--controller", "pid", "--duration", "0.5", "--no-record")
+
+
+def test_a_port_in_use_is_refused_in_one_line_before_anything_starts(capsys, tmp_path, busy_port):
+    err = _refused(capsys, *LAUNCH, "--log-dir", str(tmp_path / "logs"), "--foxglove", str(busy_port))
+    assert err.startswith(f"rfpid launch: error: foxglove: cannot listen on 127.0.0.1:{busy_port} (")
+    assert "choose another port, or 0 for any free one" in err
+    assert not (tmp_path / "logs").exists()
+
+
+@pytest.mark.parametrize("argv, says", [
+    (("--foxglove", "70000"), "must be a TCP port in 0-65535"),
+    (("--foxglove", "eighty"), "not a port number: 'eighty'"),
+    (("--foxglove", "0", "--foxglove-host", "no such host.invalid"), "foxglove-host: 'no such host.invalid' is not"),
+])
+def test_bad_foxglove_arguments_of_launch_are_refused_in_one_line(capsys, tmp_path, argv, says):
+    assert says in _refused(capsys, *LAUNCH, "--log-dir", str(tmp_path / "logs"), *argv)
+    assert not (tmp_path / "logs").exists()
+
+
+def test_bad_foxglove_arguments_of_replay_are_refused_in_one_line(capsys, tmp_path, busy_port):
+    from recorded_flight import record_flight
+    from rfpid_experiments.headless_run import load_run_setup
+
+    bag = tmp_path / "run.mcap"
+    record_flight(load_run_setup(REPO / "config", "figure8", "pid", 0, 0.2), bag)
+    assert "--foxglove-wait: must be a number of seconds >= 0" in _refused(
+        capsys, "replay", str(bag), "--foxglove", "0", "--foxglove-wait", "-1")
+    err = _refused(capsys, "replay", str(bag), "--foxglove", str(busy_port), "--quiet")
+    assert err.startswith(f"rfpid replay: error: foxglove: cannot listen on 127.0.0.1:{busy_port} (")
+
+
+def test_rfpid_launch_prints_the_domain_and_the_foxglove_address_before_the_flight(tmp_path):
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "rfpid_bringup.cli", *LAUNCH, "--log-dir", str(tmp_path / "logs"),
+                           "--foxglove", "0"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert lines[0].startswith("rfpid launch: graph: ROS_DOMAIN_ID=") and "(localhost only)" in lines[0]
+    domain = lines[0].split("=")[1].split()[0]
+    assert lines[1].startswith("rfpid launch: foxglove: ws://127.0.0.1:")
+    assert lines[-1].startswith(f"graph: domain {domain}, ")   # the end line names the same domain
