@@ -39,7 +39,8 @@ from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive, FrameTra
 
 from rfpid_common.cdr_codec import (CdrLayoutError, decode_joint_state, decode_odometry, decode_reference,
                                     decode_vector3_stamped)
-from rfpid_common.ros_interface import TOPIC_BY_NAME, ROTOR_NAMES, vehicle_frames
+from rfpid_common.ros_interface import ROTOR_NAMES, TOPIC_BY_NAME, vehicle_frames
+from rfpid_sim import quadrotor_params
 
 _NS = 1_000_000_000
 #: The leaf names of the graph topics the scene reads, longest first (``ground_truth/odom``
@@ -125,8 +126,8 @@ def split_topic(topic: str) -> tuple[str, str] | None:
 class AirframeShape:
     """What the airframe drawing needs: arm length r [m] (eq. 3) and the rotor-speed bound [rad/s]."""
 
-    arm_length_m: float = 0.225
-    rotor_speed_max_radps: float = 1006.6
+    arm_length_m: float = quadrotor_params.DEFAULTS["arm_length_m"]
+    rotor_speed_max_radps: float = quadrotor_params.DEFAULTS["rotor_speed_max_radps"]
 
     @classmethod
     def from_params(cls, values) -> "AirframeShape":
@@ -195,8 +196,7 @@ def _finite(*vectors) -> bool:
 
 
 def _object(properties, extra: bool = False) -> dict:
-    schema = {"type": "object", "properties": {name: {"type": ["number", "null"]} if isinstance(name, str) else name
-                                               for name in properties}}
+    schema = {"type": "object", "properties": {name: {"type": ["number", "null"]} for name in properties}}
     if extra:
         schema["additionalProperties"] = {"type": ["number", "null"]}
     return schema

@@ -51,7 +51,7 @@ from rfpid_common.tick_profile import TickProfile
 from rfpid_common.cdr_codec import (JointStateEncoder, QuaternionStampedEncoder, Vector3StampedEncoder,
                                     decode_odometry, decode_reference)
 from rfpid_common.message_checks import EMPTY, odometry_values_problem, reference_point_problem
-from rfpid_common.ros_interface import AXES, cdr_tick, reference_point_of, tick_ns, tick_of_ns, vehicle_frames
+from rfpid_common.ros_interface import AXES, cdr_tick, reference_point_of, tick_ns, vehicle_frames
 from rfpid_common.ros_node_support import (CONFLICTING, LOCKSTEP_WINDOW_TICKS, RELIABLE, CountedWarning,
                                            InputRejections, NodeStatus, RawMessage, SpecParameters, StartupError,
                                            TickInbox, read_raw, run_node)

@@ -43,7 +43,6 @@ real-time mode loop-period statistics.
 from __future__ import annotations
 
 import json
-import math
 import time
 from types import SimpleNamespace
 

@@ -38,7 +38,8 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("gravity_mps2", 9.81, "gravitational acceleration g [m/s^2]", lo=0.0, hi=100.0),
 )
 
-_DEFAULT_ROTOR_SPEED_MAX = next(s.default for s in SPECS if s.name == "rotor_speed_max_radps")
+DEFAULTS = {s.name: s.default for s in SPECS}   # config/uav.yaml's values, the F450 model
+_DEFAULT_ROTOR_SPEED_MAX = DEFAULTS["rotor_speed_max_radps"]
 
 
 @dataclass(frozen=True)
