@@ -116,14 +116,20 @@ def test_json_channels_offer_their_fields_by_name():
 # ------------------------------------------------------------------ refusals, and the CLI's announcements
 def _refused(capsys, *argv: str) -> str:
     """``rfpid argv``: exit 2 with one line on stderr (argparse's own usage line excepted)."""
+    import signal
+
     from rfpid_bringup.cli import main
 
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         code = main(list(argv))
     except SystemExit as exit_:   # argparse: usage + one error line
         code = exit_.code
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2, (code, err)
+    # The command's Ctrl-C handling is undone (a replay refused after installing it left it behind,
+    # and later Ctrl-Cs in the process did nothing).
+    assert {sig: signal.getsignal(sig) for sig in handlers} == handlers
     return err[-1]
 
 

@@ -99,7 +99,8 @@ def check_poses(client: FoxgloveClient, bag: dict, namespace: str, odom: str, ba
         p, q = odometry[stamp].pose.pose.position, odometry[stamp].pose.pose.orientation
         assert (tf.translation.x, tf.translation.y, tf.translation.z) == (p.x, p.y, p.z)
         assert (tf.rotation.x, tf.rotation.y, tf.rotation.z, tf.rotation.w) == (q.x, q.y, q.z, q.w)
-    if odom != "map":
+    if odom != "map":   # placed on the start grid (from the vehicle's odom_origin on)
+        assert transforms[odom]
         for tf in transforms[odom].values():
             assert tf.parent_frame_id == "map"
             assert (tf.translation.x, tf.translation.y, tf.translation.z) == tuple(origin)

@@ -366,7 +366,8 @@ def test_a_second_launch_in_the_same_domain_is_refused_with_one_line(tmp_path):
             first.terminate()
             first_err = first.communicate(timeout=30)[1]
     assert second.returncode == 2, (second.stderr[-2000:], first_err[-2000:])
-    lines = [line for line in second.stderr.splitlines() if line.strip() and "sim ticks" not in line]
+    lines = [line for line in second.stderr.splitlines() if line.strip() and "sim ticks" not in line
+             and not line.startswith("rfpid launch: graph: ROS_DOMAIN_ID=")]   # the start's announcement
     assert len(lines) == 1 and "Traceback" not in second.stderr, second.stderr[-2000:]
     assert f"domain {domain} holds another graph" in lines[0]
 

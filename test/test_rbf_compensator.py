@@ -479,6 +479,9 @@ ORACLE_CASES = {
 }
 
 
+RTOL, ATOL = 1e-8, 1e-11   # the tick-by-tick agreement with the reference algorithm (see below)
+
+
 @pytest.mark.parametrize("case", list(ORACLE_CASES))
 def test_matches_the_reference_algorithm_tick_by_tick(case):
     over, drive_args = ORACLE_CASES[case]
@@ -491,12 +494,16 @@ def test_matches_the_reference_algorithm_tick_by_tick(case):
         r = comp.step(*args, dt)
         want = ref.step(*args, dt)
         got = (r.k1, r.gains, r.rbf_jacobian, r.identification_error, r.resets)
+        # Rounding differs between the two (numpy's BLAS dot products, whose kernels and FMA use depend
+        # on the CPU, against Python sums) and the adaptation carries it from tick to tick: on an AMD
+        # EPYC "fast, tight box and widths" drifts to 1.4e-9 relative by tick 314. 1e-8 / 1e-11 keep
+        # a 10x margin over that and stay far below what a wrong term or branch changes.
         for name, a, b in zip(("k1", "gains", "rbf_jacobian", "identification_error", "resets"), got, want):
-            assert a == pytest.approx(b, rel=1e-9, abs=1e-12), (case, k, name, a, b)
-        assert comp.last_effective_step == pytest.approx(ref.last_effective_step, rel=1e-9, abs=1e-12), (case, k)
-        np.testing.assert_allclose(comp.weights, ref.w, rtol=1e-9, atol=1e-12, err_msg=f"{case} tick {k}")
-        np.testing.assert_allclose(comp.widths, ref.b, rtol=1e-9, atol=1e-12, err_msg=f"{case} tick {k}")
-        np.testing.assert_allclose(comp.centres, ref.c, rtol=1e-9, atol=1e-12, err_msg=f"{case} tick {k}")
+            assert a == pytest.approx(b, rel=RTOL, abs=ATOL), (case, k, name, a, b)
+        assert comp.last_effective_step == pytest.approx(ref.last_effective_step, rel=RTOL, abs=ATOL), (case, k)
+        np.testing.assert_allclose(comp.weights, ref.w, rtol=RTOL, atol=ATOL, err_msg=f"{case} tick {k}")
+        np.testing.assert_allclose(comp.widths, ref.b, rtol=RTOL, atol=ATOL, err_msg=f"{case} tick {k}")
+        np.testing.assert_allclose(comp.centres, ref.c, rtol=RTOL, atol=ATOL, err_msg=f"{case} tick {k}")
         try:
             args = gen.send(r.gains)
         except StopIteration:

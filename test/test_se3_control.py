@@ -15,6 +15,7 @@ conversions; torques are read back from rotor speeds with the mixer's forward wr
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -508,8 +509,17 @@ def test_se3_nodes_answer_as_the_core_laws_do_and_refuse_a_scheduled_controller(
         fill_odometry(odom, 0, est)
         fill_reference(ref, 0, sample, MultiDOFJointTrajectoryPoint, Transform, Twist)
         pub_ref.publish(ref)
-        pub_odom.publish(odom)
-        probe.spin_until(lambda: 0 in got.get("cmd", {}), 20.0, "rotor command of tick 0")
+        sent = [0.0]
+
+        def answered() -> bool:
+            # Re-send tick 0 as the plant does (every 0.5 s until answered): the attitude loop's reader
+            # of the setpoints may match the position loop's writers after the first answer went out,
+            # and a node answers a re-sent tick again.
+            if time.monotonic() - sent[0] >= 0.5:
+                pub_odom.publish(odom)
+                sent[0] = time.monotonic()
+            return 0 in got.get("cmd", {})
+        probe.spin_until(answered, 20.0, "rotor command of tick 0")
 
         # The same numbers through the core laws, configured from the same files.
         params = ParameterSet(config_dir, overrides=[("test", {"position_loop": {"law": "se3"},

@@ -185,11 +185,11 @@ def cmd_replay(args) -> int:
 
     stop = StopFlag().install()
     served = None
-    if args.foxglove is not None:
-        served = _serve_foxglove(args, summary, topics, stop)
     context = rclpy.Context()
-    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
-    try:
+    try:   # every way out restores the signal handlers (a refused Foxglove port too)
+        if args.foxglove is not None:
+            served = _serve_foxglove(args, summary, topics, stop)
+        rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
         with tqdm(total=None if args.loop else total, unit="msg", file=sys.stderr, disable=args.quiet,
                   desc=args.bag.name, dynamic_ncols=True) as bar:
             started = []

@@ -6,8 +6,9 @@ Foxglove"; the README's channel table is :func:`channels_markdown_table`):
 - **every topic of the graph as it is**: its ROS 2 name, schema ``ros2msg`` (the full message
   definition), encoding ``cdr``, the very bytes the graph published or the recording holds;
 - **a 3-D scene per vehicle**, under ``<ns>/foxglove/``: the frame transforms ``map → <ns>/odom``
-  (the vehicle's place on the start grid, from its ``odom_origin``) and ``<ns>/odom →
-  <ns>/base_link`` (the vehicle's pose, every tick; with one vehicle ``map → base_link``), the
+  (the vehicle's place on the start grid, from its ``odom_origin``, once that has arrived) and
+  ``<ns>/odom → <ns>/base_link`` (the vehicle's pose, every tick; with one vehicle ``map →
+  base_link``), the
   airframe (body, two crossed arms, four rotors coloured by speed), the flown trail, the reference
   point, the route and the urban obstacles;
 - **named scalars as JSON** (tracking error per axis, the position-PID gains, the fuzzy outputs, the
@@ -228,7 +229,7 @@ class _Vehicle:
 
     namespace: str
     has_truth: bool = False
-    origin_m: tuple = (0.0, 0.0, 0.0)
+    origin_m: tuple | None = None   # its odom frame in map (``odom_origin``); None until that arrives
     rotor_speeds: tuple = (0.0, 0.0, 0.0, 0.0)
     last_bucket: dict = field(default_factory=dict)   # stream → t_ns // its period, of the last drawn
     trail: list = field(default_factory=list)
@@ -360,7 +361,7 @@ class FoxgloveBridge:
                               rotation=Quaternion(x=float(quaternion_wxyz[1]), y=float(quaternion_wxyz[2]),
                                                   z=float(quaternion_wxyz[3]), w=float(quaternion_wxyz[0])))
         transforms = [pose]
-        if frames.odom != "map":
+        if frames.odom != "map" and vehicle.origin_m is not None:   # placed in map once odom_origin is in
             transforms.insert(0, FrameTransform(timestamp=_stamp(t_ns), parent_frame_id="map",
                                                 child_frame_id=frames.odom, translation=_vector(vehicle.origin_m),
                                                 rotation=Quaternion(w=1.0)))
