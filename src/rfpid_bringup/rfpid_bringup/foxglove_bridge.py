@@ -268,13 +268,16 @@ class FoxgloveBridge:
         self.latched: dict[int, tuple] = {}             # channel id → (channel, message, log time)
         self.dropped = 0                                # messages that could not be decoded
         self._decoders: dict[str, Callable] = {}
+        self._split: dict[str, tuple[str, str] | None] = {}   # topic → split_topic(topic), once per topic
 
     # ------------------------------------------------------------ input
     def message(self, topic: str, type_name: str, cdr: bytes, log_time_ns: int) -> None:
         """One message of the graph (or a recording): forward it, then update the scene."""
         channel = self.forwarded.get(topic) or self.advertise(topic, type_name)
         channel.log(cdr, log_time=log_time_ns)
-        split = split_topic(topic)
+        split = self._split.get(topic, False)
+        if split is False:
+            split = self._split[topic] = split_topic(topic)
         if split is None:
             return
         namespace, leaf = split

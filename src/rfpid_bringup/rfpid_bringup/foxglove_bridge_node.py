@@ -27,7 +27,7 @@ from rfpid_common.parameter_spec import ParamSpec
 from rfpid_common.ros_interface import leading_stamp_ns
 from rfpid_common.ros_node_support import LATCHED, SpecParameters, run_node
 from rfpid_recording.message_definitions import DefinitionNotFoundError, full_type_name, message_class
-from rfpid_recording.recorder_node import EXCLUDED_TOPICS, _hidden, stamp_source, subscription_qos
+from rfpid_recording.recorder_node import EXCLUDED_TOPICS, hidden_topic, stamp_source, subscription_qos
 from rfpid_sim import quadrotor_params, sim_timing
 
 NODE_NAME = "foxglove_bridge"
@@ -75,7 +75,7 @@ class FoxgloveBridgeNode(Node):
         """Subscribe to every topic that has appeared; publish the status if the clients changed."""
         for topic, types in self.get_topic_names_and_types():
             if topic in self.subscribed or topic in self.refused or topic in EXCLUDED_TOPICS or topic in self.own \
-                    or _hidden(topic):
+                    or hidden_topic(topic):
                 continue
             self._subscribe(topic, types)
         self.publish_status()

@@ -224,7 +224,8 @@ def subscription_qos(offers: list[QoSProfile], depth: int) -> QoSProfile:
     )
 
 
-def _hidden(topic: str) -> bool:
+def hidden_topic(topic: str) -> bool:
+    """A topic with a part starting with ``_`` (ROS hides those from tools)."""
     return any(part.startswith("_") for part in topic.split("/"))
 
 
@@ -292,7 +293,7 @@ class Recorder(Node):
         if self._requested:
             wanted = list(self._requested)
         else:
-            wanted = [t for t in types if t not in EXCLUDED_TOPICS and t not in self._own_topics and not _hidden(t)]
+            wanted = [t for t in types if t not in EXCLUDED_TOPICS and t not in self._own_topics and not hidden_topic(t)]
         record_clock = CLOCK_TOPIC in wanted
         if not record_clock:
             wanted.append(CLOCK_TOPIC)  # subscribed for the log time only
