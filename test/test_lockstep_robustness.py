@@ -343,7 +343,9 @@ def test_a_second_launch_in_the_same_domain_is_refused_with_one_line(tmp_path):
     """Finding 3: two `rfpid launch --domain-id D` at once: the second refuses (exit 2, one line),
     instead of both flying with each other's messages. Composed, its own nodes are up before
     discovery has seen the other graph (CI: a 2 s flight was over first), so the launcher looks
-    again during the flight; 30 s of sim time leave it a few seconds of wall time."""
+    again during the flight; 180 s of sim time leave it half a minute of wall time or more (CI: with
+    the first graph busy on both cores, a 30 s flight, 4.4 s of wall time, was over first too). It
+    is refused as soon as it has seen the other graph, so the length costs nothing when it works."""
     with isolated_domain() as env:
         domain = env["ROS_DOMAIN_ID"]
         first = subprocess.Popen([sys.executable, "-m", "rfpid_bringup.cli", "launch", "--case", "figure8",
@@ -359,9 +361,9 @@ def test_a_second_launch_in_the_same_domain_is_refused_with_one_line(tmp_path):
             finally:
                 probe.close()
             second = subprocess.run([sys.executable, "-m", "rfpid_bringup.cli", "launch", "--case", "figure8",
-                                     "--controller", "pid", "--duration", "30", "--domain-id", domain, "--no-record",
+                                     "--controller", "pid", "--duration", "180", "--domain-id", domain, "--no-record",
                                      "--log-dir", str(tmp_path / "second")],
-                                    env=env, capture_output=True, text=True, timeout=120)
+                                    env=env, capture_output=True, text=True, timeout=300)
         finally:
             first.terminate()
             first_err = first.communicate(timeout=30)[1]
