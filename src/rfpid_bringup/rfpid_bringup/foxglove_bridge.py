@@ -237,10 +237,10 @@ class _Vehicle:
     trail_seen: int = 0
     poses: dict = field(default_factory=dict)        # t_ns → position, waiting for the reference
     references: dict = field(default_factory=dict)   # t_ns → position, waiting for the pose
+    frames: object = None                            # vehicle_frames(namespace), set once
 
-    @property
-    def frames(self):
-        return vehicle_frames(self.namespace)
+    def __post_init__(self) -> None:
+        self.frames = vehicle_frames(self.namespace)
 
 
 class FoxgloveBridge:
@@ -523,15 +523,18 @@ class BridgeServer:
         self.context = foxglove.Context()
         self.subscribed = threading.Event()
         self._clients: dict[int, set[int]] = {}   # client id → the channels it subscribes to
-        bridge_ref: list[FoxgloveBridge] = []
+        # The bridge tells the server each scene's time; the server's listener re-sends the bridge's
+        # latched messages: the bridge is made first, and reaches the server once it exists.
+        self.bridge = FoxgloveBridge(self.context, definition, shape=shape, scene_rate_hz=scene_rate_hz,
+                                     trail_rate_hz=trail_rate_hz,
+                                     broadcast_time=lambda t_ns: self.server.broadcast_time(t_ns))
         served = self
 
         class Listener:
             def on_subscribe(self, client, channel) -> None:
                 served._clients.setdefault(client.id, set()).add(channel.id)
                 served.subscribed.set()
-                if bridge_ref:
-                    bridge_ref[0].resend_latched(channel.id)
+                served.bridge.resend_latched(channel.id)
 
             def on_unsubscribe(self, client, channel) -> None:   # also for each channel of a client that left
                 channels = served._clients.get(client.id, set())
@@ -546,9 +549,6 @@ class BridgeServer:
         except Exception as err:  # noqa: BLE001 - the SDK raises its own error types for a port in use
             raise ConfigFileError(f"foxglove: cannot listen on {host}:{port} ({str(err).splitlines()[0]})") from None
         self.port = self.server.port
-        self.bridge = FoxgloveBridge(self.context, definition, shape=shape, scene_rate_hz=scene_rate_hz,
-                                     trail_rate_hz=trail_rate_hz, broadcast_time=self.server.broadcast_time)
-        bridge_ref.append(self.bridge)
 
     @property
     def url(self) -> str:

@@ -97,10 +97,10 @@ class FoxgloveBridgeNode(Node):
         from_header = stamp_source(type_name, cls)
         message = self.bridge.message
 
-        def on_message(data: bytes) -> None:
-            if from_header == "clock":
-                self.latest_clock_ns = leading_stamp_ns(data) or self.latest_clock_ns
-            t_ns = leading_stamp_ns(data) if from_header == "header" else None
+        def on_message(data: bytes) -> None:   # log time as the recorder takes it
+            t_ns = leading_stamp_ns(data) if from_header in ("clock", "header") else None
+            if from_header == "clock" and t_ns is not None:
+                self.latest_clock_ns = t_ns
             message(topic, type_name, data, self.latest_clock_ns if t_ns is None else t_ns)
         self.subscribed[topic] = self.create_subscription(cls, topic, on_message, qos, raw=True)
 
