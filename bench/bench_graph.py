@@ -34,7 +34,10 @@ def profile_table(result) -> str:
     """The per-tick breakdown of a profiled launch (µs per lockstep tick)."""
     s = result.summaries()[0]
     ticks = round(s["sim_duration_s"] / result.setup.timing.tick_s)
-    per_tick = lambda seconds: 1e6 * seconds / ticks  # noqa: E731
+
+    def per_tick(seconds):
+        return 1e6 * seconds / ticks
+
     profiles = result.vehicles[0].profile
     header = f"{'node':<14}" + "".join(f"{p:>9}" for p in PHASES) + f"{'ours':>9}{'process CPU':>13}{'rclpy/DDS':>11}"
     lines = [header, "-" * len(header)]
@@ -43,7 +46,8 @@ def profile_table(result) -> str:
         phases = profiles.get(node, {}).get("seconds", {})
         ours = sum(phases.values())
         cpu = result.process_cpu_s.get(node)
-        row = f"{node:<14}" + "".join(f"{per_tick(phases.get(p, 0.0)):>9.1f}" for p in PHASES) + f"{per_tick(ours):>9.1f}"
+        row = (f"{node:<14}" + "".join(f"{per_tick(phases.get(p, 0.0)):>9.1f}" for p in PHASES)
+               + f"{per_tick(ours):>9.1f}")
         if not composed:
             row += f"{per_tick(cpu):>13.1f}{per_tick(cpu - ours):>11.1f}" if cpu is not None else ""
         lines.append(row)

@@ -18,7 +18,8 @@ from rfpid_experiments.scenarios import available
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
 
 
-def flight_wall_s(config_dir: Path, case: str, controller: str, scenario: str, duration_s: float) -> tuple[float, float]:
+def flight_wall_s(config_dir: Path, case: str, controller: str, scenario: str,
+                  duration_s: float) -> tuple[float, float]:
     """(sim seconds, wall seconds) of one headless flight, set-up excluded."""
     loop = ClosedLoop(load_run_setup(config_dir, case, controller, seed=0, duration_s=duration_s, scenario=scenario))
     t0 = time.perf_counter()

@@ -63,7 +63,10 @@ def prepare(workdir: Path, modules: list[str]) -> None:
     shutil.copytree(REPO / "config", workdir / "config")
     tests = [t for t in CORE_TESTS if (REPO / t).exists()]
     paths = [f"src/{CORE_MODULES[m]}/{m}.py" for m in modules]
-    toml_list = lambda items: "[" + ", ".join(json.dumps(i) for i in items) + "]"  # noqa: E731
+
+    def toml_list(items):
+        return "[" + ", ".join(json.dumps(i) for i in items) + "]"
+
     (workdir / "pyproject.toml").write_text(
         "[tool.mutmut]\n"
         f"source_paths = [\"src\"]\n"
@@ -113,7 +116,8 @@ def main() -> int:
         total += n
         survivors += [name for name, c in codes.items() if c in (0, 33)]
         print(f"  {module:<18} {killed:5d} / {n:5d} killed  ({100.0 * killed / n if n else 100.0:5.1f} %)")
-    print(f"  {'all':<18} {total_killed:5d} / {total:5d} killed  ({100.0 * total_killed / total if total else 0:5.1f} %)")
+    print(f"  {'all':<18} {total_killed:5d} / {total:5d} killed  "
+          f"({100.0 * total_killed / total if total else 0:5.1f} %)")
     print(f"\nsurviving mutants ({len(survivors)}):")
     for name in survivors:
         print(f"  {name}")

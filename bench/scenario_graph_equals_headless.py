@@ -45,13 +45,15 @@ def main() -> int:
                                              scenario=scenario)).run()
         try:
             launched = launch_flight(args.config_dir, case, controller, args.seed, args.duration, scenario=scenario,
-                                     progress=False, log_dir=Path("runs") / "logs" / "scenario_grid" / f"{scenario}_{case}_{controller}")
+                                     progress=False, log_dir=(Path("runs") / "logs" / "scenario_grid"
+                                                              / f"{scenario}_{case}_{controller}"))
             graph, summary = launched.vehicles[0], launched.summaries()[0]
             status = graph.status
         except LaunchError as err:
             graph, summary, status = None, {}, f"graph: {err}"
         diffs = (float("nan"),) * 3
-        if graph is not None and graph.samples is not None and graph.samples.position_m.shape == headless.samples.position_m.shape:
+        if (graph is not None and graph.samples is not None
+                and graph.samples.position_m.shape == headless.samples.position_m.shape):
             diffs = tuple(float(np.max(np.abs(getattr(graph.samples, f) - getattr(headless.samples, f))))
                           for f in ("position_m", "euler_rad", "rotor_command_radps"))
         same = status == headless.status and all(d <= TOLERANCE for d in diffs)

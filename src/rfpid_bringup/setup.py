@@ -1,4 +1,5 @@
-"""ament_python package rfpid_bringup: The rfpid command, the launcher and its process supervisor, the isolated ROS environment, the Foxglove bridge and the launch file of the node graph; installs the parameter files."""
+"""ament_python package rfpid_bringup: The rfpid command, the launcher and its process supervisor, the isolated
+ROS environment, the Foxglove bridge and the launch file of the node graph; installs the parameter files."""
 
 import glob
 import os
@@ -36,7 +37,8 @@ setup(
     zip_safe=True,
     maintainer='RFPID maintainers',
     maintainer_email='maintainers@rfpid.invalid',
-    description='The rfpid command, the launcher and its process supervisor, the isolated ROS environment, the Foxglove bridge and the launch file of the node graph; installs the parameter files',
+    description=('The rfpid command, the launcher and its process supervisor, the isolated ROS environment, '
+                 'the Foxglove bridge and the launch file of the node graph; installs the parameter files'),
     license='Apache-2.0',
     entry_points={'console_scripts': CONSOLE_SCRIPTS},
 )

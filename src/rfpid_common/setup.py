@@ -1,4 +1,5 @@
-"""ament_python package rfpid_common: What every RFPID package shares: parameter specs and the YAML parameter files, the topic contract, rclpy node support, StateEstimate and quaternion helpers."""
+"""ament_python package rfpid_common: What every RFPID package shares: parameter specs and the YAML parameter
+files, the topic contract, rclpy node support, StateEstimate and quaternion helpers."""
 
 from setuptools import find_packages, setup
 
@@ -22,7 +23,8 @@ setup(
     zip_safe=True,
     maintainer='RFPID maintainers',
     maintainer_email='maintainers@rfpid.invalid',
-    description='What every RFPID package shares: parameter specs and the YAML parameter files, the topic contract, rclpy node support, StateEstimate and quaternion helpers',
+    description=('What every RFPID package shares: parameter specs and the YAML parameter files, the topic contract, '
+                 'rclpy node support, StateEstimate and quaternion helpers'),
     license='Apache-2.0',
     entry_points={'console_scripts': CONSOLE_SCRIPTS},
 )

@@ -1,4 +1,5 @@
-"""ament_python package rfpid_control: Cascade PID, Mamdani fuzzy gain scheduler and RBF gain compensator (FPID/RFPID) and the position-loop and attitude-loop ROS 2 nodes."""
+"""ament_python package rfpid_control: Cascade PID, Mamdani fuzzy gain scheduler and RBF gain compensator
+(FPID/RFPID) and the position-loop and attitude-loop ROS 2 nodes."""
 
 from setuptools import find_packages, setup
 
@@ -11,7 +12,8 @@ DATA_FILES = [
 
 # Executables: every node and tool has a console script; setup.cfg puts them in
 # lib/<package> so that `ros2 run rfpid_control <exe>` finds them after `colcon build`.
-CONSOLE_SCRIPTS = ['rfpid_position_loop = rfpid_control.position_loop_node:main', 'rfpid_attitude_loop = rfpid_control.attitude_loop_node:main']
+CONSOLE_SCRIPTS = ['rfpid_position_loop = rfpid_control.position_loop_node:main',
+                   'rfpid_attitude_loop = rfpid_control.attitude_loop_node:main']
 
 setup(
     name=PACKAGE,
@@ -22,7 +24,8 @@ setup(
     zip_safe=True,
     maintainer='RFPID maintainers',
     maintainer_email='maintainers@rfpid.invalid',
-    description='Cascade PID, Mamdani fuzzy gain scheduler and RBF gain compensator (FPID/RFPID) and the position-loop and attitude-loop ROS 2 nodes',
+    description=('Cascade PID, Mamdani fuzzy gain scheduler and RBF gain compensator (FPID/RFPID) and the '
+                 'position-loop and attitude-loop ROS 2 nodes'),
     license='Apache-2.0',
     entry_points={'console_scripts': CONSOLE_SCRIPTS},
 )

@@ -1,4 +1,5 @@
-"""ament_python package rfpid_experiments: Experiments on the controllers: the headless closed loop, flight metrics, comparisons and their statistics, analysis of recordings, plots and reports."""
+"""ament_python package rfpid_experiments: Experiments on the controllers: the headless closed loop, flight metrics,
+comparisons and their statistics, analysis of recordings, plots and reports."""
 
 from setuptools import find_packages, setup
 
@@ -22,7 +23,8 @@ setup(
     zip_safe=True,
     maintainer='RFPID maintainers',
     maintainer_email='maintainers@rfpid.invalid',
-    description='Experiments on the controllers: the headless closed loop, flight metrics, comparisons and their statistics, analysis of recordings, plots and reports',
+    description=('Experiments on the controllers: the headless closed loop, flight metrics, comparisons and their '
+                 'statistics, analysis of recordings, plots and reports'),
     license='Apache-2.0',
     entry_points={'console_scripts': CONSOLE_SCRIPTS},
 )

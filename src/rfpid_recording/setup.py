@@ -1,4 +1,5 @@
-"""ament_python package rfpid_recording: MCAP recording as rosbag2 writes it: the writer, message definitions, the recorder node, the reader, replay and recovery."""
+"""ament_python package rfpid_recording: MCAP recording as rosbag2 writes it: the writer, message definitions, the
+recorder node, the reader, replay and recovery."""
 
 from setuptools import find_packages, setup
 
@@ -22,7 +23,8 @@ setup(
     zip_safe=True,
     maintainer='RFPID maintainers',
     maintainer_email='maintainers@rfpid.invalid',
-    description='MCAP recording as rosbag2 writes it: the writer, message definitions, the recorder node, the reader, replay and recovery',
+    description=('MCAP recording as rosbag2 writes it: the writer, message definitions, the recorder node, the reader, '
+                 'replay and recovery'),
     license='Apache-2.0',
     entry_points={'console_scripts': CONSOLE_SCRIPTS},
 )

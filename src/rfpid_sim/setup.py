@@ -1,4 +1,5 @@
-"""ament_python package rfpid_sim: The quadrotor plant of the paper (eq. 1-5): dynamics, rotor mixing, air drag, flight envelope, sim timing, and the plant ROS 2 node."""
+"""ament_python package rfpid_sim: The quadrotor plant of the paper (eq. 1-5): dynamics, rotor mixing, air drag,
+flight envelope, sim timing, and the plant ROS 2 node."""
 
 from setuptools import find_packages, setup
 
@@ -22,7 +23,8 @@ setup(
     zip_safe=True,
     maintainer='RFPID maintainers',
     maintainer_email='maintainers@rfpid.invalid',
-    description='The quadrotor plant of the paper (eq. 1-5): dynamics, rotor mixing, air drag, flight envelope, sim timing, and the plant ROS 2 node',
+    description=('The quadrotor plant of the paper (eq. 1-5): dynamics, rotor mixing, air drag, flight envelope, '
+                 'sim timing, and the plant ROS 2 node'),
     license='Apache-2.0',
     entry_points={'console_scripts': CONSOLE_SCRIPTS},
 )

@@ -1,4 +1,5 @@
-"""ament_python package rfpid_trajectory: Figure-8, saddle and urban reference routes, the urban planner and time parameterisation, and the trajectory ROS 2 node."""
+"""ament_python package rfpid_trajectory: Figure-8, saddle and urban reference routes, the urban planner and time
+parameterisation, and the trajectory ROS 2 node."""
 
 from setuptools import find_packages, setup
 
@@ -22,7 +23,8 @@ setup(
     zip_safe=True,
     maintainer='RFPID maintainers',
     maintainer_email='maintainers@rfpid.invalid',
-    description='Figure-8, saddle and urban reference routes, the urban planner and time parameterisation, and the trajectory ROS 2 node',
+    description=('Figure-8, saddle and urban reference routes, the urban planner and time parameterisation, and the '
+                 'trajectory ROS 2 node'),
     license='Apache-2.0',
     entry_points={'console_scripts': CONSOLE_SCRIPTS},
 )

@@ -32,8 +32,10 @@ from rfpid_experiments.headless_run import load_run_setup
 ARGUMENTS = {  # name: (default, description)
     "case": ("figure8", "reference route: figure8, saddle, urban or a training route train_*"),
     "controller": ("pid", "controller variant of config/variants.yaml (pid, fpid, rfpid, rfpid_ff, ...)"),
-    "seed": ("0", "seed of the disturbance (air drag, turbulence, odometry noise) and of the controller initialisation (RBF centres)"),
-    "scenario": ("nominal", "disturbances of config/scenarios/<scenario>.yaml: nominal, windy, gusty, heavy, motor_fault, noisy"),
+    "seed": ("0", "seed of the disturbance (air drag, turbulence, odometry noise) and of the controller initialisation "
+                  "(RBF centres)"),
+    "scenario": ("nominal", "disturbances of config/scenarios/<scenario>.yaml: nominal, windy, gusty, heavy, "
+                            "motor_fault, noisy"),
     "duration": ("", "flight time in sim seconds (empty: the route's own length)"),
     "real_time": ("false", "pace the plant to the wall clock instead of lockstep"),
     "record": ("", "MCAP file to record every topic into (empty: no recording)"),

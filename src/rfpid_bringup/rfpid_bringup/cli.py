@@ -50,7 +50,8 @@ def _vehicles(text: str) -> int:
     try:
         return check_vehicles_bounds(int(text))
     except (ValueError, ConfigError) as err:
-        raise argparse.ArgumentTypeError(str(err) if isinstance(err, ConfigError) else f"not an integer: {text!r}") from None
+        raise argparse.ArgumentTypeError(str(err) if isinstance(err, ConfigError)
+                                         else f"not an integer: {text!r}") from None
 
 
 def _names(text: str) -> list[str]:
@@ -108,7 +109,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "effort and time at saturation. Exit status: 0 flight ok, 1 flight failed (status says "
                     "why), 2 bad input.")
     _add_flight(run)
-    run.add_argument("--json", action="store_true", help="print one JSON object on stdout instead of a readable summary")
+    run.add_argument("--json", action="store_true",
+                     help="print one JSON object on stdout instead of a readable summary")
     _add_common(run)
 
     cmp_ = sub.add_parser(
@@ -128,16 +130,20 @@ def build_parser() -> argparse.ArgumentParser:
                       help="scenarios of config/scenarios/ to fly every controller and route in, or 'all'; with more "
                            "than nominal the report adds the scenario x controller table, its figure and a verdict "
                            "per scenario (default: nominal; installed: " + _scenario_names() + ")")
-    cmp_.add_argument("--seeds", type=int, default=30, metavar="N", help="paired seeds per controller and route (default: 30)")
+    cmp_.add_argument("--seeds", type=int, default=30, metavar="N",
+                      help="paired seeds per controller and route (default: 30)")
     cmp_.add_argument("--vary", choices=("both", "disturbance", "init"), default="both",
                       help="which random stream the seeds vary: both (default), only the disturbance (controller "
                            "initialisation fixed at --first-seed), or only the controller initialisation")
     cmp_.add_argument("--first-seed", type=int, default=0, metavar="S", help="seeds are S, S+1, ... (default: 0)")
-    cmp_.add_argument("--duration", type=float, default=None, metavar="S", help="flight time in sim seconds (default: each route's own)")
-    cmp_.add_argument("--workers", type=int, default=None, metavar="N", help="parallel worker processes (default: one per core)")
+    cmp_.add_argument("--duration", type=float, default=None, metavar="S",
+                      help="flight time in sim seconds (default: each route's own)")
+    cmp_.add_argument("--workers", type=int, default=None, metavar="N",
+                      help="parallel worker processes (default: one per core)")
     add_engine_arguments(cmp_, "batch", "about 6x faster here: 21 s against 2 min for the default grid's 270 "
                                         "flights on 2 cores")
-    cmp_.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (default: results/compare-<UTC time>)")
+    cmp_.add_argument("--out", type=Path, default=None, metavar="DIR",
+                      help="output folder (default: results/compare-<UTC time>)")
     cmp_.add_argument("--graph", action="store_true",
                       help="fly every run through the launched ROS 2 node graph (one after the other), record each "
                            "to <out>/runs/*.mcap and add the analysis report with figures in <out>/analysis/")
@@ -155,7 +161,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "logs go to runs/logs/<time>/ (or --log-dir).")
     _add_flight(launch)
     _add_graph_processes(launch)
-    launch.add_argument("--real-time", action="store_true", help="pace the plant to the wall clock; reports loop-period jitter and deadline misses")
+    launch.add_argument("--real-time", action="store_true",
+                        help="pace the plant to the wall clock; reports loop-period jitter and deadline misses")
     launch.add_argument("--vehicles", type=_vehicles, default=1, metavar="N",
                         help="fly N vehicles in one graph under namespaces /uav1 ... /uavN (4 nodes each; "
                              "at most what this machine can run: 4 a CPU in lockstep, fewer in real time, and 29 "
@@ -174,11 +181,14 @@ def build_parser() -> argparse.ArgumentParser:
     launch.add_argument("--domain-id", type=int, default=None, metavar="ID", help="ROS_DOMAIN_ID (default: a free one)")
     launch.add_argument("--no-localhost-only", dest="localhost_only", action="store_false",
                         help="let discovery leave this machine (default: localhost only)")
-    launch.add_argument("--log-dir", type=Path, default=None, metavar="DIR", help="node logs (default: runs/logs/<UTC time>)")
+    launch.add_argument("--log-dir", type=Path, default=None, metavar="DIR",
+                        help="node logs (default: runs/logs/<UTC time>)")
     launch.add_argument("--record", type=Path, default=None, metavar="PATH",
-                        help="MCAP file for the recording (default: runs/<UTC time>_<case>_<controller>_seed<N>.mcap)")
+                        help="MCAP file for the recording (default: "
+                             "runs/<UTC time>_<case>_<controller>_seed<N>.mcap)")
     launch.add_argument("--no-record", dest="no_record", action="store_true", help="do not record the run")
-    launch.add_argument("--json", action="store_true", help="print one JSON object (per vehicle: {\"vehicles\": [...]})")
+    launch.add_argument("--json", action="store_true",
+                        help="print one JSON object (per vehicle: {\"vehicles\": [...]})")
     add_foxglove_arguments(launch, "the flight live")
     _add_common(launch)
 
@@ -254,7 +264,8 @@ def cmd_compare(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise ConfigFileError(f"workers: must be at least 1 (got {args.workers})")
     engine = headless_engine(args)
-    check_seed_run("first-seed", args.first_seed, args.seeds, f"--first-seed {args.first_seed} and --seeds {args.seeds}")
+    check_seed_run("first-seed", args.first_seed, args.seeds,
+                   f"--first-seed {args.first_seed} and --seeds {args.seeds}")
     out = args.out or Path("results") / time.strftime("compare-%Y%m%dT%H%M%SZ", time.gmtime())
     check_output_path(out, "out", folder=True)
     config_dir = Path(args.config_dir or default_config_dir())
@@ -386,7 +397,8 @@ def cmd_launch(args) -> int:
     record = None if args.no_record else (args.record or default_recording(args.case, args.controller, args.seed))
     try:
         result = launch_flight(args.config_dir or default_config_dir(), args.case, args.controller, args.seed,
-                               args.duration, init_seed=args.init_seed, real_time=args.real_time, vehicles=args.vehicles, record=record,
+                               args.duration, init_seed=args.init_seed, real_time=args.real_time,
+                               vehicles=args.vehicles, record=record,
                                log_dir=args.log_dir, domain_id=args.domain_id, localhost_only=args.localhost_only,
                                scenario=args.scenario, overrides=_waypoint_overrides(args), composed=args.composed,
                                start_spacing_m=args.start_spacing, start_columns=args.start_columns,

@@ -70,7 +70,8 @@ def _print_table(analyses: list[dict], files: dict) -> None:
     header = ("case", "controller", "seed", "status", "ratio", "RMSE [m]", "max err [m]", "effort [rad/s]",
               "sat. [s]", "file")
     rows = [(a["case"], a["controller"], str(a["seed"]), a["status"], value_text(a["length_ratio"], ".4f"),
-             value_text(a["rmse_m"], ".4f"), value_text(a["max_error_m"], ".4f"), value_text(a["control_effort_rms_radps"], ".2f"),
+             value_text(a["rmse_m"], ".4f"), value_text(a["max_error_m"], ".4f"),
+             value_text(a["control_effort_rms_radps"], ".2f"),
              value_text(a["saturation_time_s"], ".3f"), Path(a["file"]).name) for a in analyses]
     widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
     for line in (header, tuple("-" * w for w in widths), *rows):

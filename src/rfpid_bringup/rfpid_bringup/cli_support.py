@@ -94,7 +94,8 @@ def print_summary(summary: dict) -> None:
     rows = [
         ("reference path length", value_text(summary["reference_length_m"], ".3f", " m")),
         ("flown path length", value_text(summary["flown_length_m"], ".3f", " m")),
-        ("length ratio (flown/ref)", value_text(summary["length_ratio"], ".4f", missing="— (the reference did not move)")),
+        ("length ratio (flown/ref)", value_text(summary["length_ratio"], ".4f",
+                                                missing="— (the reference did not move)")),
         ("position RMSE 3-D", value_text(summary["rmse_m"], ".4f", " m")),
         ("position RMSE x / y / z", " / ".join(value_text(v, ".4f") for v in (rx, ry, rz)) + " m"),
         ("max position error", value_text(summary["max_error_m"], ".4f", " m")),

@@ -32,7 +32,8 @@ def add_parsers(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=int, nargs="+", default=None, metavar="S",
                    help="seeds of the training flights (default: 1000 1001; not the test seeds)")
     p.add_argument("--sampler-seed", type=int, default=0, metavar="S", help="seed of the TPE sampler (default: 0)")
-    p.add_argument("--workers", type=int, default=None, metavar="N", help="parallel worker processes (default: one per core)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="parallel worker processes (default: one per core)")
     add_engine_arguments(p, "scalar", "a trial's 6 flights are too few for arrays to pay: batch took 27 s against "
                                       "13 s for 3 RFPID trials on 2 cores")
     p.add_argument("--out", type=Path, default=None, metavar="FILE",
@@ -53,7 +54,8 @@ def cmd_tune(args) -> int:
     config_dir = Path(args.config_dir or default_config_dir())
     seeds = tuple(args.seeds) if args.seeds else tuning.TRAINING_SEEDS
     show = sys.stderr.isatty() or "RFPID_PROGRESS" in os.environ
-    with tqdm(total=args.budget, desc=f"tune {args.controller}", unit="trial", file=sys.stderr, disable=not show) as bar:
+    with tqdm(total=args.budget, desc=f"tune {args.controller}", unit="trial", file=sys.stderr,
+              disable=not show) as bar:
         def on_trial(n: int, value: float, best: float) -> None:
             bar.set_postfix(objective=f"{value:.4f}", best=f"{best:.4f}")
             bar.update(1)

@@ -9,12 +9,12 @@ tick ≤ k and ``rotor_command`` k — the very samples
 
 It hears every publisher in the domain, so it guards what it keeps: a stamp off the tick grid,
 more than ``LOCKSTEP_WINDOW_TICKS`` beyond the odometry received so far (contiguously from tick 0),
-or a setpoint off a position tick is dropped and counted; a second, different message for a tick is kept aside, and once the flight
-is over the messages of such a tick are checked for meaning (:mod:`rfpid_common.message_checks`,
-what the nodes check): one meaningful message is the tick's, two are cross-talk — another
-publisher in the domain said something else for the same tick — and fail the flight
-(:meth:`FlightMonitor.cross_talk`). The plant's and the nodes' status messages are taken only
-when they are JSON objects of the expected shape.
+or a setpoint off a position tick is dropped and counted; a second, different message for a tick
+is kept aside, and once the flight is over the messages of such a tick are checked for meaning
+(:mod:`rfpid_common.message_checks`, what the nodes check): one meaningful message is the tick's,
+two are cross-talk — another publisher in the domain said something else for the same tick — and
+fail the flight (:meth:`FlightMonitor.cross_talk`). The plant's and the nodes' status messages are
+taken only when they are JSON objects of the expected shape.
 """
 
 from __future__ import annotations
@@ -77,7 +77,10 @@ class FlightMonitor:
         self.alternatives: dict[str, dict[int, list[bytes]]] = {}   # store name → tick → other messages
         self.n_alternatives = 0
         self.flooded = False
-        topic = lambda name: f"{self.ns}/{name}"  # noqa: E731
+
+        def topic(name):
+            return f"{self.ns}/{name}"
+
         self.topics = [topic(n) for n in ("odom", "reference", "attitude_setpoint", "thrust_setpoint", "rotor_command")]
         self.scored = "odom" if state_topic == "odom" else "truth"   # the store the samples take the state from
         # Raw: bytes are kept by tick during the flight and decoded once it is over.

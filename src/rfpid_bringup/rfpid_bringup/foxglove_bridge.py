@@ -383,13 +383,15 @@ class FoxgloveBridge:
         grey = Color(r=0.25, g=0.25, b=0.28, a=1.0)
         body = CubePrimitive(pose=Pose(position=Vector3(), orientation=Quaternion(w=1.0)),
                              size=Vector3(x=0.4 * r, y=0.4 * r, z=0.15 * r), color=grey)
-        arms = [CubePrimitive(pose=Pose(position=Vector3(), orientation=Quaternion(z=math.sin(a / 2), w=math.cos(a / 2))),
+        arms = [CubePrimitive(pose=Pose(position=Vector3(),
+                                        orientation=Quaternion(z=math.sin(a / 2), w=math.cos(a / 2))),
                               size=Vector3(x=2.0 * r, y=0.08 * r, z=0.06 * r), color=grey)
                 for a in (math.pi / 4, -math.pi / 4)]
         rotors = [CylinderPrimitive(pose=Pose(position=Vector3(x=sx * c, y=sy * c, z=0.1 * r),
                                               orientation=Quaternion(w=1.0)),
                                     size=Vector3(x=0.9 * r, y=0.9 * r, z=0.03 * r),
-                                    color=Color(**dict(zip("rgba", rotor_rgba(speed, self.shape.rotor_speed_max_radps)))))
+                                    color=Color(**dict(zip("rgba",
+                                                           rotor_rgba(speed, self.shape.rotor_speed_max_radps)))))
                   for (sx, sy), speed in zip(_ROTOR_XY, vehicle.rotor_speeds)]
         entity = SceneEntity(timestamp=_stamp(t_ns), frame_id=vehicle.frames.base, id="airframe", frame_locked=True,
                              cubes=[body, *arms], cylinders=rotors)

@@ -29,7 +29,9 @@ def _plot(title: str, paths: list[tuple[str, str]], y_label: str) -> fl.PlotPane
 
 def foxglove_layout(namespace: str = "") -> dict:
     """The layout for the vehicle of ``namespace`` ("" with one vehicle, ``/uav2`` …), as JSON data."""
-    topic = lambda name: channel_topic(namespace, name)  # noqa: E731
+    def topic(name):
+        return channel_topic(namespace, name)
+
     base = vehicle_frames(namespace).base
     scene = {topic(c.name): fl.BaseRendererSceneUpdateTopicSettings(visible=True)
              for c in CHANNELS if c.schema == "foxglove.SceneUpdate"}
@@ -43,8 +45,10 @@ def foxglove_layout(namespace: str = "") -> dict:
                                                   for k in ("kp1", "rbf_jacobian")], "-")
     fuzzy = _plot("fuzzy kp0 per axis", [(f"{topic('fuzzy')}.{a}.kp0", a) for a in axes], "1/s")
     wind = _plot("wind [m/s]", [(f"{topic('wind')}.{a}", a) for a in (*axes, "speed")], "m/s")
-    column = lambda *panels: fl.SplitContainer(direction="column",  # noqa: E731
-                                               items=[fl.SplitItem(content=p) for p in panels])
+
+    def column(*panels):
+        return fl.SplitContainer(direction="column", items=[fl.SplitItem(content=p) for p in panels])
+
     tabs = fl.TabContainer(tabs=[
         fl.TabItem(title="error and gains", content=column(error, *gains)),
         fl.TabItem(title="fuzzy and RBF", content=column(fuzzy, rbf)),
@@ -58,7 +62,8 @@ def foxglove_layout(namespace: str = "") -> dict:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rfpid_bringup.foxglove_layout",
                                      description="Write the Foxglove layout of one vehicle (JSON).")
-    parser.add_argument("--vehicle", default="", metavar="NS", help="vehicle namespace, e.g. uav2 (default: one vehicle)")
+    parser.add_argument("--vehicle", default="", metavar="NS",
+                        help="vehicle namespace, e.g. uav2 (default: one vehicle)")
     parser.add_argument("-o", "--output", type=Path, default=None, help="file to write (default: stdout)")
     args = parser.parse_args(argv)
     namespace = f"/{args.vehicle.strip('/')}" if args.vehicle.strip("/") else ""

@@ -105,7 +105,8 @@ class LaunchResult:
         out = []
         for i, v in enumerate(self.vehicles):
             s = {"case": self.setup.case, "controller": self.setup.controller,
-                 "scenario": self.setup.scenario.name if self.setup.scenario else "nominal", "seed": self.setup.seed + i,
+                 "scenario": self.setup.scenario.name if self.setup.scenario else "nominal",
+                 "seed": self.setup.seed + i,
                  "init_seed": self.setup.init_seed + i,
                  "namespace": v.namespace or "/", "mode": "graph", "composed": self.composed,
                  "sim_duration_s": (float(v.samples.t_s[-1]) if v.samples is not None and len(v.samples.t_s)
@@ -125,7 +126,8 @@ class LaunchResult:
 
 
 def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, duration_s: float | None = None,
-                  *, init_seed: int | None = None, real_time: bool = False, vehicles: int = 1, log_dir: Path | None = None,
+                  *, init_seed: int | None = None, real_time: bool = False, vehicles: int = 1,
+                  log_dir: Path | None = None,
                   domain_id: int | None = None, localhost_only: bool = True, progress: bool = True,
                   record: Path | None = None, startup_timeout_s: float = 30.0, stall_timeout_s: float = 30.0,
                   on_group=None, scenario: str = "nominal", overrides: dict | None = None,
@@ -288,10 +290,13 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                    startup_timeout_s)
             group.sigint_timeout_s, group.sigterm_timeout_s = 5.0, 3.0  # flying: the recorder finishes its file
             cpu_before = _cpu_times(group) if profile else {}   # composed: the nodes are the launcher's CPU
+
             # Discovery under load can take longer than the wait above: look for another launch (a node
             # with one of our names) again during the flight and after it. A foreign publisher joining
             # mid-flight is cross-talk, which the monitors report as the flight's status.
-            look = lambda: refuse_another_graph(publishers=False)  # noqa: E731
+            def look():
+                return refuse_another_graph(publishers=False)
+
             _fly(executor, group, monitors, n_ticks, progress, stall_timeout_s, real_time, look)
             look()
             cpu_s = {name: cpu - cpu_before[name] for name, cpu in _cpu_times(group).items() if name in cpu_before}
@@ -317,7 +322,8 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                         status = str(err)
                 # Lost track and non-finite metrics, judged on the samples as headless and `rfpid
                 # analyze` judge them (rfpid_experiments.flight_outcome); cross-talk overrides all.
-                outcome = judge_flight(status, samples, setup.tracking, actuator_limits(setup), obstacle_boxes(setup.route))
+                outcome = judge_flight(status, samples, setup.tracking, actuator_limits(setup),
+                                       obstacle_boxes(setup.route))
                 status = m.conflict() or outcome.status
                 metrics = outcome.metrics if status == "ok" else {}
                 results.append(VehicleResult(m.ns, status, samples, metrics, dict(m.status), m.skipped_ticks,
@@ -389,7 +395,8 @@ def foreign_graph(node, graph: list[GraphNode], enclave: str, publishers: bool =
     from rfpid_common.ros_interface import TOPICS
 
     ours = {gn.full_name for gn in graph} | {MONITOR_NODE}
-    foreign = {f"{ns.rstrip('/')}/{name}" for name, ns, node_enclave in node.get_node_names_and_namespaces_with_enclaves()
+    foreign = {f"{ns.rstrip('/')}/{name}"
+               for name, ns, node_enclave in node.get_node_names_and_namespaces_with_enclaves()
                if node_enclave != enclave}
     if foreign & ours:
         return f"another node named {sorted(foreign & ours)[0]}"

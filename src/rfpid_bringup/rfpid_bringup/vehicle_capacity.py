@@ -81,7 +81,8 @@ def vehicle_limit(real_time: bool, cpus: float | None = None, available_bytes: i
     if limit == int(VEHICLES.hi) and by_cpu > limit and by_memory > limit:
         return limit, f"{MAX_PARTICIPANTS} DDS participants on one host"
     if by_memory < by_cpu:
-        return limit, f"memory: {available_bytes / 1e9:.1f} GB available, half of it at {4 * PROCESS_BYTES / 1e9:.1f} GB a vehicle"
+        return limit, (f"memory: {available_bytes / 1e9:.1f} GB available, half of it at "
+                       f"{4 * PROCESS_BYTES / 1e9:.1f} GB a vehicle")
     return limit, cpu_text
 
 

@@ -88,7 +88,8 @@ def load_parameter_file(path: Path) -> dict[str, dict[str, Any]]:
         raise ConfigFileError(f"{path}: expected a mapping of node names to ros__parameters")
     nodes: dict[str, dict[str, Any]] = {}
     for node, body in data.items():
-        if not isinstance(body, dict) or set(body) != {"ros__parameters"} or not isinstance(body["ros__parameters"], dict):
+        if (not isinstance(body, dict) or set(body) != {"ros__parameters"}
+                or not isinstance(body["ros__parameters"], dict)):
             raise ConfigFileError(f"{path}: {node}: expected exactly one key 'ros__parameters' holding a mapping")
         nodes[str(node).lstrip("/") if node != "/**" else "/**"] = body["ros__parameters"]
     return nodes

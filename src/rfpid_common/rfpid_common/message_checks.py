@@ -55,7 +55,8 @@ def _quaternion_problem(w: float, x: float, y: float, z: float) -> str | None:
 
 
 def odometry_values_problem(position, quaternion_wxyz, velocity, angular_velocity) -> str | None:
-    """None for meaningful odometry values (:func:`rfpid_common.cdr_codec.decode_odometry`'s), else the kind of problem."""
+    """None for meaningful odometry values (:func:`rfpid_common.cdr_codec.decode_odometry`'s), else the kind of
+    problem."""
     return (_vector_problem(position, MAX_POSITION_M)
             or _quaternion_problem(*quaternion_wxyz)
             or _vector_problem(velocity, MAX_SPEED_MPS)

@@ -87,7 +87,8 @@ class ParamSpec:
             return ""
         lo = "-inf" if self.lo is None else f"{self.lo:g}"
         hi = "inf" if self.hi is None else f"{self.hi:g}"
-        return f"{'(' if self.lo_open or self.lo is None else '['}{lo}, {hi}{')' if self.hi_open or self.hi is None else ']'}"
+        return (f"{'(' if self.lo_open or self.lo is None else '['}{lo}, "
+                f"{hi}{')' if self.hi_open or self.hi is None else ']'}")
 
     def check(self, value: Any) -> Any:
         """Return ``value`` converted to the spec's Python type, or raise ConfigError."""
@@ -123,7 +124,8 @@ class ParamSpec:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(where, f"must be a number (got {value!r})")
         if isinstance(value, int):
-            raise ConfigError(where, f"must be a floating-point number, write {value}.0 (ROS 2 refuses an integer for a double)")
+            raise ConfigError(where, f"must be a floating-point number, write {value}.0 "
+                                     f"(ROS 2 refuses an integer for a double)")
         if not math.isfinite(value):
             raise ConfigError(where, f"must be finite (got {value!r})")
         self._check_bounds(float(value), value, where)

@@ -73,8 +73,8 @@ _ODOM = "map (N vehicles: uavN/odom)"
 _BASE = "base_link (N vehicles: uavN/base_link)"
 
 TOPICS: tuple[Topic, ...] = (
-    Topic("/clock", "rosgraph_msgs/msg/Clock", "plant", "-", "s", "every clock_every_ticks ticks (50 Hz sim)", "reliable",
-          "sim time; the plant owns it (the lockstep itself runs on message stamps)"),
+    Topic("/clock", "rosgraph_msgs/msg/Clock", "plant", "-", "s", "every clock_every_ticks ticks (50 Hz sim)",
+          "reliable", "sim time; the plant owns it (the lockstep itself runs on message stamps)"),
     Topic("odom", "nav_msgs/msg/Odometry", "plant", _ODOM_TO_BASE, "m, m/s, rad/s", "every tick", "reliable",
           "what the controllers measure: pose in the odom frame (ENU), twist in the body frame (FLU), "
           "after the scenario's sensor model (noise, latency); covariances unset"),
@@ -107,7 +107,8 @@ TOPICS: tuple[Topic, ...] = (
     Topic("thrust_setpoint", "geometry_msgs/msg/Vector3Stamped", "position_loop", _BASE, "N",
           "every position tick", "reliable", "collective thrust command along body z in vector.z (eq. 14)"),
     Topic("position_loop/gains", "sensor_msgs/msg/JointState", "position_loop", "-", "1/s, 1/s^2, -",
-          "every position tick", "reliable", "position-PID gains in use, names x.kp, x.ki, x.kd, y.kp, ... in `position`"),
+          "every position tick", "reliable",
+          "position-PID gains in use, names x.kp, x.ki, x.kd, y.kp, ... in `position`"),
     Topic("position_loop/fuzzy", "sensor_msgs/msg/JointState", "position_loop", "-", "-", "every position tick",
           "reliable", "fuzzy outputs x.kp0, x.ki0, x.kd0, ... and rule activations x.rule_01..21 in `position`"),
     Topic("position_loop/rbf", "sensor_msgs/msg/JointState", "position_loop", "-", "-", "every position tick",
@@ -246,7 +247,8 @@ def reference_point(msg) -> ReferencePoint:
     tf, vel, acc = pt.transforms[0], pt.velocities[0], pt.accelerations[0]
     t, r = tf.translation, tf.rotation
     return reference_point_of(((t.x, t.y, t.z), (r.w, r.x, r.y, r.z), (vel.linear.x, vel.linear.y, vel.linear.z),
-                               (vel.angular.x, vel.angular.y, vel.angular.z), (acc.linear.x, acc.linear.y, acc.linear.z)))
+                               (vel.angular.x, vel.angular.y, vel.angular.z),
+                               (acc.linear.x, acc.linear.y, acc.linear.z)))
 
 
 def reference_point_of(point) -> ReferencePoint:

@@ -1,4 +1,5 @@
-"""What every RFPID node shares: declared parameters from ParamSpec, QoS, lockstep inbox, refused-input counts, status, main().
+"""What every RFPID node shares: declared parameters from ParamSpec, QoS, lockstep inbox, refused-input counts,
+status, main().
 
 This is adapter code (it imports rclpy); the core modules never do.
 
@@ -74,9 +75,11 @@ class StartupError(Exception):
 
 def _descriptor(spec: ParamSpec, read_only: bool) -> ParameterDescriptor:
     rng = spec.range_text()
-    desc = ParameterDescriptor(description=spec.description + (f"; range {rng}" if rng else ""), read_only=read_only)
+    desc = ParameterDescriptor(description=spec.description + (f"; range {rng}" if rng else ""),
+                               read_only=read_only)
     kind = spec.kind
-    if kind == "double" and spec.lo is not None and spec.hi is not None and math.isfinite(spec.lo) and math.isfinite(spec.hi):
+    if (kind == "double" and spec.lo is not None and spec.hi is not None and math.isfinite(spec.lo)
+            and math.isfinite(spec.hi)):
         desc.floating_point_range = [FloatingPointRange(from_value=float(spec.lo), to_value=float(spec.hi), step=0.0)]
     elif kind == "int" and spec.lo is not None and spec.hi is not None:
         desc.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=1)]
@@ -118,14 +121,16 @@ class SpecParameters:
             raise StartupError(f"{node.get_name()}: {unknown[0]}: unknown parameter", key=unknown[0])
         for name, spec in self.specs.items():
             try:
-                value = node.declare_parameter(name, _ros_default(spec), _descriptor(spec, name in self.read_only)).value
+                value = node.declare_parameter(name, _ros_default(spec),
+                                               _descriptor(spec, name in self.read_only)).value
             except rclpy.exceptions.InvalidParameterTypeException as err:
                 raise StartupError(f"{node.get_name()}: {name}: wrong type ({err})".splitlines()[0], key=name) from None
             except rclpy.exceptions.InvalidParameterValueException as err:
                 reason = str(err).split("Reason: ", 1)[-1].rsplit(":", 1)[0]
                 raise StartupError(f"{node.get_name()}: {name}: {reason}", key=name) from None
             try:
-                self.values[name] = spec.check(list(value) if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else value)
+                self.values[name] = spec.check(list(value) if (isinstance(value, (list, tuple))
+                                                               or hasattr(value, "tolist")) else value)
             except ConfigError as err:  # what ROS does not check: list lengths, string choices
                 raise StartupError(f"{node.get_name()}: {err}", key=err.key) from None
         if validate is not None:

@@ -24,13 +24,17 @@ from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.rotor_mixing import RotorMixer
 
 SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec("angle_kp", (10.0, 10.0, 3.0), "angle P gain K_Theta for roll, pitch, yaw (eq. 15) [1/s]", lo=0.0, hi=1000.0, length=3),
-    ParamSpec("max_rate_radps", (3.5, 3.5, 2.0), "bound on the body-rate setpoint about x, y, z [rad/s]", lo=0.0, lo_open=True, hi=100.0, length=3),
-    ParamSpec("rate_kp", (30.0, 30.0, 8.0), "body-rate PID kp about x, y, z (eq. 16) [1/s]", lo=0.0, hi=10000.0, length=3),
+    ParamSpec("angle_kp", (10.0, 10.0, 3.0), "angle P gain K_Theta for roll, pitch, yaw (eq. 15) [1/s]",
+              lo=0.0, hi=1000.0, length=3),
+    ParamSpec("max_rate_radps", (3.5, 3.5, 2.0), "bound on the body-rate setpoint about x, y, z [rad/s]",
+              lo=0.0, lo_open=True, hi=100.0, length=3),
+    ParamSpec("rate_kp", (30.0, 30.0, 8.0), "body-rate PID kp about x, y, z (eq. 16) [1/s]",
+              lo=0.0, hi=10000.0, length=3),
     ParamSpec("rate_ki", (5.0, 5.0, 2.0), "body-rate PID ki [1/s^2]", lo=0.0, hi=10000.0, length=3),
     ParamSpec("rate_kd", (0.3, 0.3, 0.0), "body-rate PID kd [-]", lo=0.0, hi=1000.0, length=3),
     ParamSpec("rate_integral_limit_radps2", 20.0, "bound on the rate PID's integral term [rad/s^2]", lo=0.0, hi=1.0e4),
-    ParamSpec("max_angular_accel_radps2", 200.0, "bound on the rate PID output (angular acceleration) [rad/s^2]", lo=0.0, lo_open=True, hi=1.0e5),
+    ParamSpec("max_angular_accel_radps2", 200.0, "bound on the rate PID output (angular acceleration) [rad/s^2]",
+              lo=0.0, lo_open=True, hi=1.0e5),
     ParamSpec("law", "cascade", "control law: cascade (this module, paper eq. 15-16) or se3 (Lee et al. 2010, "
               "rfpid_control.se3_control)", choices=("cascade", "se3")),
 )

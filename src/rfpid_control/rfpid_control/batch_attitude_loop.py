@@ -64,7 +64,10 @@ class BatchAttitudeLoop:
 
     def __init__(self, configs: Sequence[AttitudeLoopConfig], airframes: Sequence[QuadrotorParams], dt_s: float):
         self.dt_s = float(dt_s)
-        col = lambda f: np.array([f(c) for c in configs], dtype=float)  # noqa: E731
+
+        def col(f):
+            return np.array([f(c) for c in configs], dtype=float)
+
         self.inertia = np.array([af.inertia_kgm2 for af in airframes], dtype=float)
         self.angle_kp = col(lambda c: c.angle_kp)
         self.max_rate_radps = col(lambda c: c.max_rate_radps)

@@ -46,7 +46,8 @@ class BatchGainSchedule:
                 rbf = config.rbf[loop]
                 for axis in range(AXES):
                     top = output_max[AXES * v + axis]
-                    rbf_configs.append(replace(rbf, gain_max=tuple(max(a, float(b)) for a, b in zip(rbf.gain_max, top))))
+                    rbf_configs.append(replace(rbf, gain_max=tuple(max(a, float(b))
+                                                                   for a, b in zip(rbf.gain_max, top))))
                     seeds.append(stream_seed((rbf.seed, int(init_seed)), CONTROLLER_INIT, LOOPS.index(loop), axis))
             self.rbf = BatchRbfGainCompensator(rbf_configs, seeds)
 

@@ -24,7 +24,8 @@ from rfpid_sim.quadrotor_params import QuadrotorParams
 
 @dataclass
 class BatchReference:
-    """N reference samples (ENU ``map``, SI units), one per row (:class:`rfpid_trajectory.reference.ReferenceSample`)."""
+    """N reference samples (ENU ``map``, SI units), one per row
+    (:class:`rfpid_trajectory.reference.ReferenceSample`)."""
 
     position_m: np.ndarray          # (N, 3)
     velocity_mps: np.ndarray        # (N, 3)
@@ -97,8 +98,13 @@ class BatchPositionLoop:
                  gain_schedule=None, velocity_gain_schedule=None):
         self.dt_s = float(dt_s)
         self.airframe = _Airframes(airframes)
-        xyz = lambda xy, z: [[xy, xy, z]]  # noqa: E731
-        rows = lambda f: _column([f(c) for c in configs])  # noqa: E731
+
+        def xyz(xy, z):
+            return [[xy, xy, z]]
+
+        def rows(f):
+            return _column([f(c) for c in configs])
+
         limit_p = np.concatenate([xyz(c.max_speed_xy_mps, c.max_speed_z_mps) for c in configs]).astype(float)
         limit_v = np.concatenate([xyz(c.max_accel_xy_mps2, c.max_accel_z_mps2) for c in configs]).astype(float)
         self.position_pid = BatchPid(rows(lambda c: c.position_kp), rows(lambda c: c.position_ki),
@@ -148,7 +154,8 @@ class BatchPositionLoop:
         self._last_velocity = v
         return self._attitude_and_thrust(a_sp, est.euler_rad[:, 2], ref.yaw_rad)
 
-    def _attitude_and_thrust(self, a_sp: np.ndarray, yaw_rad: np.ndarray, ref_yaw_rad: np.ndarray) -> BatchAttitudeSetpoint:
+    def _attitude_and_thrust(self, a_sp: np.ndarray, yaw_rad: np.ndarray,
+                             ref_yaw_rad: np.ndarray) -> BatchAttitudeSetpoint:
         af = self.airframe
         g = af.gravity_mps2
         yaw_sp = self.yaw(yaw_rad, ref_yaw_rad)
@@ -200,7 +207,8 @@ def matrix_to_quaternion_array(r: np.ndarray) -> np.ndarray:
     use_w = tr > 0.0
     use_x = ~use_w & (r00 >= r11) & (r00 >= r22)
     use_y = ~use_w & ~use_x & (r11 >= r22)
-    q = np.where(use_w[:, None], branch_w, np.where(use_x[:, None], branch_x, np.where(use_y[:, None], branch_y, branch_z)))
+    q = np.where(use_w[:, None], branch_w,
+                 np.where(use_x[:, None], branch_x, np.where(use_y[:, None], branch_y, branch_z)))
     # sum(c * c for c in q) adds from 0: 0 + a² + b² + c² + d², left to right.
     n = np.sqrt(0 + q[:, 0] * q[:, 0] + q[:, 1] * q[:, 1] + q[:, 2] * q[:, 2] + q[:, 3] * q[:, 3])
     sign = np.where(q[:, 0] < 0.0, -1.0, 1.0)
@@ -214,7 +222,10 @@ class BatchSe3PositionLaw:
                  airframes: Sequence[QuadrotorParams], dt_s: float):
         self.dt_s = float(dt_s)
         self.airframe = _Airframes(airframes)
-        rows = lambda f: _column([f(c) for c in configs])  # noqa: E731
+
+        def rows(f):
+            return _column([f(c) for c in configs])
+
         self.kx = _column([k.kx_per_s2 for k in gains])
         self.kv = _column([k.kv_per_s for k in gains])
         self.max_accel_xy_mps2 = rows(lambda c: c.max_accel_xy_mps2)

@@ -81,7 +81,8 @@ SPECS = (
     ParamSpec("fuzzy.kp_scale", 1.0, "output factor: kp0 = kp_scale x fuzzy kp0 (1/s)", lo=0.0, lo_open=True),
     ParamSpec("fuzzy.ki_scale", 1.0, "output factor: ki0 = ki_scale x fuzzy ki0 (1/s^2)", lo=0.0),
     ParamSpec("fuzzy.kd_scale", 1.0, "output factor: kd0 = kd_scale x fuzzy kd0", lo=0.0),
-    ParamSpec("fuzzy.rules_file", "fuzzy_rules.yaml", "rule base YAML (membership functions and 21 rules); a relative path is taken from the config folder"),
+    ParamSpec("fuzzy.rules_file", "fuzzy_rules.yaml",
+              "rule base YAML (membership functions and 21 rules); a relative path is taken from the config folder"),
 )
 
 

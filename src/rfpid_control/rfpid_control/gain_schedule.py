@@ -42,8 +42,8 @@ HEAD_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("scheduled_loops", ("position",), "loops whose PID gains FPID/RFPID schedule: position and/or velocity"),
     ParamSpec("adaptation_enabled", True, "RFPID: let the RBF network learn and compensate (false freezes k1 at 0)"),
 )
-SPECS: tuple[ParamSpec, ...] = HEAD_SPECS + FUZZY_SPECS + RBF_SPECS + renamed_section(FUZZY_SPECS, "fuzzy", "velocity_fuzzy") \
-  + renamed_section(RBF_SPECS, "rbf", "velocity_rbf")
+SPECS: tuple[ParamSpec, ...] = HEAD_SPECS + FUZZY_SPECS + RBF_SPECS \
+  + renamed_section(FUZZY_SPECS, "fuzzy", "velocity_fuzzy") + renamed_section(RBF_SPECS, "rbf", "velocity_rbf")
 
 
 @dataclass(frozen=True)
@@ -124,7 +124,8 @@ class ChannelSchedule:
         for net in self.rbf:
             net.reset()
 
-    def __call__(self, axis: int, e: float, e_rate: float, e_integral: float, y_out: float) -> tuple[float, float, float]:
+    def __call__(self, axis: int, e: float, e_rate: float, e_integral: float,
+                 y_out: float) -> tuple[float, float, float]:
         if self.mode == "pid":
             gains = self._pid_gains(axis)
             self.last[axis] = ChannelInternals(gains=gains)

@@ -35,24 +35,31 @@ from rfpid_control.pid_axis import PidAxis
 from rfpid_sim.quadrotor_params import MIN_THRUST_TO_WEIGHT, QuadrotorParams
 
 SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec("position_kp", (3.0, 3.0, 3.0), "position PID kp per axis x, y, z (eq. 10, 13) [1/s]", lo=0.0, hi=100.0, length=3),
+    ParamSpec("position_kp", (3.0, 3.0, 3.0), "position PID kp per axis x, y, z (eq. 10, 13) [1/s]",
+              lo=0.0, hi=100.0, length=3),
     ParamSpec("position_ki", (0.0, 0.0, 0.0), "position PID ki per axis [1/s^2]", lo=0.0, hi=100.0, length=3),
     ParamSpec("position_kd", (0.0, 0.0, 0.0), "position PID kd per axis [-]", lo=0.0, hi=100.0, length=3),
     ParamSpec("position_integral_limit_mps", 1.0, "bound on the position PID's integral term [m/s]", lo=0.0, hi=100.0),
     ParamSpec("max_speed_xy_mps", 5.0, "horizontal velocity setpoint bound [m/s]", lo=0.0, lo_open=True, hi=100.0),
     ParamSpec("max_speed_z_mps", 3.0, "vertical velocity setpoint bound [m/s]", lo=0.0, lo_open=True, hi=100.0),
-    ParamSpec("velocity_kp", (8.0, 8.0, 8.0), "velocity PID kp per axis (eq. 12, 14) [1/s]", lo=0.0, hi=1000.0, length=3),
+    ParamSpec("velocity_kp", (8.0, 8.0, 8.0), "velocity PID kp per axis (eq. 12, 14) [1/s]",
+              lo=0.0, hi=1000.0, length=3),
     ParamSpec("velocity_ki", (1.0, 1.0, 2.0), "velocity PID ki per axis [1/s^2]", lo=0.0, hi=1000.0, length=3),
     ParamSpec("velocity_kd", (0.05, 0.05, 0.05), "velocity PID kd per axis [-]", lo=0.0, hi=100.0, length=3),
-    ParamSpec("velocity_integral_limit_mps2", 3.0, "bound on the velocity PID's integral term [m/s^2]", lo=0.0, hi=100.0),
-    ParamSpec("max_accel_xy_mps2", 8.0, "horizontal acceleration command bound [m/s^2]", lo=0.0, lo_open=True, hi=100.0),
+    ParamSpec("velocity_integral_limit_mps2", 3.0, "bound on the velocity PID's integral term [m/s^2]",
+              lo=0.0, hi=100.0),
+    ParamSpec("max_accel_xy_mps2", 8.0, "horizontal acceleration command bound [m/s^2]",
+              lo=0.0, lo_open=True, hi=100.0),
     ParamSpec("max_accel_z_mps2", 8.0, "vertical acceleration command bound [m/s^2]", lo=0.0, lo_open=True, hi=100.0),
     ParamSpec("max_tilt_rad", 0.6, "bound on the roll and pitch setpoints [rad]", lo=0.0, lo_open=True, hi=1.5),
     ParamSpec("thrust_min_fraction", 0.05, "lowest thrust command as a fraction of the maximum thrust", lo=0.0, hi=1.0),
-    ParamSpec("thrust_max_fraction", 0.9, "highest thrust command as a fraction of the maximum thrust", lo=0.0, lo_open=True, hi=1.0),
+    ParamSpec("thrust_max_fraction", 0.9, "highest thrust command as a fraction of the maximum thrust",
+              lo=0.0, lo_open=True, hi=1.0),
     ParamSpec("velocity_feedforward", False, "add the reference velocity to the velocity setpoint (not in the paper)"),
-    ParamSpec("acceleration_feedforward", False, "add the reference acceleration to the acceleration command (not in the paper)"),
-    ParamSpec("yaw_mode", "hold", "hold: keep the initial heading; track: follow the reference yaw", choices=("hold", "track")),
+    ParamSpec("acceleration_feedforward", False,
+              "add the reference acceleration to the acceleration command (not in the paper)"),
+    ParamSpec("yaw_mode", "hold", "hold: keep the initial heading; track: follow the reference yaw",
+              choices=("hold", "track")),
     ParamSpec("law", "cascade", "control law: cascade (this module, paper eq. 10-14) or se3 (Lee et al. 2010, "
               "rfpid_control.se3_control; needs controller pid)", choices=("cascade", "se3")),
 )
@@ -97,15 +104,17 @@ class PositionLoopConfig:
             raise ConfigError("thrust_min_fraction", f"must be below thrust_max_fraction (got {lo:g} >= {hi:g})")
         f_max, weight_n = airframe.max_thrust_n, airframe.mass_kg * airframe.gravity_mps2
         if lo * f_max >= weight_n:
-            raise ConfigError("thrust_min_fraction", f"{lo:g} of the maximum thrust {f_max:.2f} N is {lo * f_max:.2f} N, "
-                                                     f"not below the weight of {weight_n:.2f} N: the vehicle could not "
-                                                     f"descend (must be below {weight_n / f_max:.3f})")
+            raise ConfigError("thrust_min_fraction",
+                              f"{lo:g} of the maximum thrust {f_max:.2f} N is {lo * f_max:.2f} N, "
+                              f"not below the weight of {weight_n:.2f} N: the vehicle could not "
+                              f"descend (must be below {weight_n / f_max:.3f})")
         if hi * f_max < MIN_THRUST_TO_WEIGHT * weight_n:
-            raise ConfigError("thrust_max_fraction", f"{hi:g} of the maximum thrust {f_max:.2f} N is {hi * f_max:.2f} N, "
-                                                     f"{hi * f_max / weight_n:.2f} times the weight of {weight_n:.2f} N: "
-                                                     f"no room to climb and turn (thrust-to-weight must be at least "
-                                                     f"{MIN_THRUST_TO_WEIGHT:g}: at least "
-                                                     f"{MIN_THRUST_TO_WEIGHT * weight_n / f_max:.3f})")
+            raise ConfigError("thrust_max_fraction",
+                              f"{hi:g} of the maximum thrust {f_max:.2f} N is {hi * f_max:.2f} N, "
+                              f"{hi * f_max / weight_n:.2f} times the weight of {weight_n:.2f} N: "
+                              f"no room to climb and turn (thrust-to-weight must be at least "
+                              f"{MIN_THRUST_TO_WEIGHT:g}: at least "
+                              f"{MIN_THRUST_TO_WEIGHT * weight_n / f_max:.3f})")
 
 
 @dataclass(frozen=True)

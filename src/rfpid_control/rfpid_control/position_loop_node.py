@@ -65,7 +65,8 @@ from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.sim_timing import SimTiming
 
 NODE_SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec("config_dir", "", "folder that relative file parameters (fuzzy.rules_file) are taken from; empty: the installed config (ament index)"),
+    ParamSpec("config_dir", "", "folder that relative file parameters (fuzzy.rules_file) are taken from; empty: the "
+              "installed config (ament index)"),
     ParamSpec("seed", 0, "run seed: fixes the RBF networks' initial centres with rbf.seed", lo=0, hi=2**31 - 1),
     ParamSpec("real_time", False, "use the newest inputs instead of waiting for each tick's"),
     ParamSpec("odometry_timeout_s", 0.1, "real time: odometry older than this freezes the loop [s]", lo=0.001, hi=60.0),
@@ -306,7 +307,8 @@ class PositionLoopNode(Node):
         from rclpy.parameter import Parameter
 
         result = self.set_parameters([Parameter("adaptation_enabled", value=bool(request.data))])[0]
-        response.success, response.message = result.successful, result.reason or f"adaptation {'on' if request.data else 'off'}"
+        response.success, response.message = (result.successful,
+                                               result.reason or f"adaptation {'on' if request.data else 'off'}")
         return response
 
 

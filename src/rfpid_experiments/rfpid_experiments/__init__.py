@@ -10,11 +10,12 @@ The Python API (:mod:`rfpid_experiments.flights`)::
 
 Modules: flights (the API: fly, fly_grid), headless_run (the closed loop of plant, cascade and
 route in one process), batch_engine (fly_batch: many closed loops at once as arrays, the same
-flights), batch_grid and cluster (batches on every core, or on a Dask cluster), variants (controller variants and tuned files as data), tuning (the
-protocol of ``rfpid tune``), flight_metrics (Table 3 and the metrics beside it), statistics
-(paired comparisons), comparison (controllers x routes x seeds), run_analysis (flights read
-back from MCAP recordings), analysis_report and flight_plots (the paper's tables and
-Figs. 8-13 for our flights). No module imports rclpy.
+flights), batch_grid and cluster (batches on every core, or on a Dask cluster), variants
+(controller variants and tuned files as data), tuning (the protocol of ``rfpid tune``),
+flight_metrics (Table 3 and the metrics beside it), statistics (paired comparisons),
+comparison (controllers x routes x seeds), run_analysis (flights read back from MCAP
+recordings), analysis_report and flight_plots (the paper's tables and Figs. 8-13 for our
+flights). No module imports rclpy.
 """
 
 from rfpid_experiments.flights import Flight, FlightSpec, fly, fly_grid

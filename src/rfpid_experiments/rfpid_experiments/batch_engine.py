@@ -93,8 +93,9 @@ class _ControllerGroup:
             schedules = {}
             if s0.mode != "pid":
                 for loop in s0.schedule.scheduled_loops:
-                    schedules[loop] = BatchGainSchedule(loop, s0.mode, s0.rule_bases[loop], [s.schedule for s in setups],
-                                                        [s.init_seed for s in setups], position_dt)
+                    schedules[loop] = BatchGainSchedule(loop, s0.mode, s0.rule_bases[loop],
+                                                        [s.schedule for s in setups], [s.init_seed for s in setups],
+                                                        position_dt)
             self.position_loop = BatchPositionLoop([s.position for s in setups], airframes, position_dt,
                                                    schedules.get("position"), schedules.get("velocity"))
         if s0.attitude.law == "se3":
@@ -163,7 +164,8 @@ class BatchClosedLoop:
         self.setups = setups
         t = setups[0].timing
         self.plant = BatchQuadrotorPlant([s.airframe for s in setups], t.physics_rate_hz, [s.seed for s in setups],
-                                         [s.disturbances.wind for s in setups], [s.disturbances.mismatch for s in setups])
+                                         [s.disturbances.wind for s in setups],
+                                         [s.disturbances.mismatch for s in setups])
         self.sensor = BatchOdometrySensor([s.disturbances.sensor for s in setups],
                                           [stream_seed(s.seed, SENSOR_NOISE) for s in setups])
         kinds: dict[tuple, list[int]] = {}

@@ -155,7 +155,10 @@ def _seeds_text(results: list[dict]) -> str:
     """"seeds 1–6 (6 flights per controller and route)", naming initialisation seeds when they differ."""
     units = sorted({pairing_unit(r) for r in results})
     seeds, inits = sorted({u[0] for u in units}), sorted({u[1] for u in units})
-    span = (lambda v: f"{v[0]}–{v[-1]}" if len(v) > 1 else f"{v[0]}")
+
+    def span(v):
+        return f"{v[0]}–{v[-1]}" if len(v) > 1 else f"{v[0]}"
+
     text = (f"seeds {span(seeds)}" if all(u[0] == u[1] for u in units)
             else f"disturbance seeds {span(seeds)}, initialisation seeds {span(inits)}")
     return f"{text} ({len(units)} flights per controller and route)"
@@ -184,7 +187,8 @@ def markdown_report(results: list[dict], title: str | None = None, how: str = "H
     failed = [r for r in results if not usable(r, metric)]
     if failed:
         kinds = ", ".join(f"{kind} {n}" for kind, n in failure_counts(results, metric).most_common())
-        lines += [f"Failed flights, {len(failed)} of {len(results)} ({kinds}), left out of the tables and of the pairs:", ""]
+        lines += [f"Failed flights, {len(failed)} of {len(results)} ({kinds}), left out of the tables and of the "
+                  f"pairs:", ""]
         lines += [f"- {r['case']} {display_name(r['controller'])} seed {r['seed']}: {r['status']}" for r in failed]
         lines.append("")
     lines += paired_section(results, comparisons, metric)

@@ -50,7 +50,8 @@ class ActuatorLimits:
 
     def saturated(self, s: FlightSamples) -> np.ndarray:
         eps = 1e-9
-        rotors = (s.rotor_command_radps <= eps).any(axis=1) | (s.rotor_command_radps >= self.rotor_speed_max_radps - eps).any(axis=1)
+        rotors = ((s.rotor_command_radps <= eps).any(axis=1)
+                  | (s.rotor_command_radps >= self.rotor_speed_max_radps - eps).any(axis=1))
         thrust = (s.thrust_setpoint_n <= self.thrust_min_n + eps) | (s.thrust_setpoint_n >= self.thrust_max_n - eps)
         return rotors | thrust
 
@@ -94,10 +95,12 @@ def compute_metrics(s: FlightSamples, limits: ActuatorLimits, obstacle_boxes=Non
         "max_error_m": float(np.max(dist)),
         "attitude_error_range_rad": error_ranges(attitude_err),
         "attitude_error_p01_p99_rad": error_ranges(attitude_err, percentiles=(1.0, 99.0)),
-        "control_effort_rms_radps": float(np.sqrt(np.mean((s.rotor_command_radps - limits.hover_rotor_speed_radps) ** 2))),
+        "control_effort_rms_radps": float(np.sqrt(np.mean((s.rotor_command_radps
+                                                           - limits.hover_rotor_speed_radps) ** 2))),
         "saturation_time_s": float(np.count_nonzero(limits.saturated(s)) * dt),
         "min_obstacle_distance_m": (
-            float(distance_to_boxes_m(s.position_m, [b[0] for b in obstacle_boxes], [b[1] for b in obstacle_boxes]).min())
+            float(distance_to_boxes_m(s.position_m, [b[0] for b in obstacle_boxes],
+                                      [b[1] for b in obstacle_boxes]).min())
             if obstacle_boxes else None),
     }
 

@@ -39,7 +39,8 @@ _SAMPLE_FIELDS = {"position_m": "position", "reference_m": "reference", "euler_r
 @dataclass(frozen=True)
 class FlightOutcome:
     status: str                                  # "ok" / "unknown", or why the flight failed
-    metrics: dict = field(default_factory=dict)  # of the samples whatever the status, non-finite as None; {} without samples
+    metrics: dict = field(default_factory=dict)  # of the samples whatever the status, non-finite as None;
+                                                 # {} without samples
 
 
 def _finite(value: Any) -> bool:

@@ -153,7 +153,8 @@ def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
     position = params.build("position_loop", PositionLoopConfig.from_params)
     params.build("position_loop", lambda _: check_law_controller(position.law, chosen.controller))
     try:  # before anything flies: the whole route against the volume, the obstacles, the vehicle's limits
-        validate_route(route, vehicle_limits(params.node("plant"), params.node("position_loop"), params.node("trajectory")),
+        validate_route(route, vehicle_limits(params.node("plant"), params.node("position_loop"),
+                                             params.node("trajectory")),
                        name=case, tick_s=timing.tick_s)
     except ConfigError as err:
         raise ConfigFileError(str(err)) from None
@@ -187,7 +188,8 @@ class RunResult:
     def summary(self) -> dict:
         """The JSON object of ``rfpid run --json``; metrics are null when the flight failed."""
         s = self.setup
-        out = {"case": s.case, "controller": s.controller, "scenario": s.scenario.name if s.scenario else scenarios.NOMINAL,
+        out = {"case": s.case, "controller": s.controller,
+               "scenario": s.scenario.name if s.scenario else scenarios.NOMINAL,
                "seed": s.seed, "init_seed": s.init_seed,
                "sim_duration_s": float(self.samples.t_s[-1]) if len(self.samples.t_s) else 0.0,
                "status": self.status}

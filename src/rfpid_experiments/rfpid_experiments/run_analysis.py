@@ -73,8 +73,8 @@ REQUIRED_METADATA = ("case", "controller", "seed", "tick_ns", "rotor_speed_max_r
 REQUIRED_TOPICS = ("odom", "reference", "attitude_setpoint", "thrust_setpoint", "rotor_command")
 # The true state, recorded when the scenario's sensor model makes odom differ from it: scored instead.
 GROUND_TRUTH_TOPIC = "ground_truth/odom"
-OPTIONAL_TOPICS = (GROUND_TRUTH_TOPIC, "wind", "position_loop/gains", "position_loop/fuzzy", "position_loop/rbf", "route", "obstacles",
-                   "plant/status")
+OPTIONAL_TOPICS = (GROUND_TRUTH_TOPIC, "wind", "position_loop/gains", "position_loop/fuzzy", "position_loop/rbf",
+                   "route", "obstacles", "plant/status")
 GAIN_NAMES = ("kp", "ki", "kd")
 
 # Defaults of analyze(); see its docstring.
@@ -213,7 +213,8 @@ def _find_namespace(path: Path, topics: Iterable[str], namespace: str | None) ->
     candidates = sorted(t[: -len("/odom")] for t in topics
                         if t.endswith("/odom") and not t.endswith("/" + GROUND_TRUTH_TOPIC))
     if len(candidates) > 1:
-        raise ConfigFileError(f"{path}: several namespaces have an odom topic ({', '.join(c or '/' for c in candidates)}); "
+        raise ConfigFileError(f"{path}: several namespaces have an odom topic "
+                              f"({', '.join(c or '/' for c in candidates)}); "
                               f"choose one with --namespace")
     return candidates[0] if candidates else ""
 
@@ -283,7 +284,8 @@ def _read(path: Path, namespace: str | None):
     return parsed, ns, messages
 
 
-_CHECKS = {"odom": (odometry_problem, lambda m: odometry_estimate(m, 0.0)), "reference": (reference_problem, reference_point),
+_CHECKS = {"odom": (odometry_problem, lambda m: odometry_estimate(m, 0.0)),
+           "reference": (reference_problem, reference_point),
            "rotor_command": (rotor_command_problem, lambda m: tuple(m.velocity)),
            "attitude_setpoint": (attitude_setpoint_problem, lambda m: tuple(getattr(m.quaternion, c) for c in "wxyz")),
            "thrust_setpoint": (thrust_setpoint_problem, lambda m: (m.vector.x, m.vector.y, m.vector.z))}
@@ -443,7 +445,8 @@ def load_flight(path: str | Path, namespace: str | None = None) -> RecordedFligh
     obstacles = _obstacles(msgs["obstacles"][-1]) if msgs["obstacles"] else ()
     return RecordedFlight(
         path=path, namespace=ns, metadata=raw_md, case=meta["case"], controller=meta["controller"],
-        seed=meta["seed"], status=cross_talk[0] if cross_talk else _status(meta["status"], msgs["plant/status"]), tick_ns=tick, limits=limits, samples=samples,
+        seed=meta["seed"], status=cross_talk[0] if cross_talk else _status(meta["status"], msgs["plant/status"]),
+        tick_ns=tick, limits=limits, samples=samples,
         ticks=np.array(kept, dtype=np.int64), skipped_ticks=skipped, scenario=raw_md.get("scenario", "nominal"),
         wind_mps=np.array([(stamp_ns(m.header.stamp) / 1e9, m.vector.x, m.vector.y, m.vector.z) for m in msgs["wind"]])
         if msgs["wind"] else None, tracking=tracking_envelope(path, raw_md),
@@ -557,4 +560,5 @@ def analyze(flight: RecordedFlight, *, attitude_split_s: float = ATTITUDE_SPLIT_
 
 
 __all__ = ["NamedSeries", "ObstacleBox", "RecordedFlight", "REQUIRED_METADATA", "REQUIRED_TOPICS",
-           "analyze", "axis_extent_m", "load_flight", "overshoot_m", "settling_times_s", "TRACKING_KEYS", "tracking_envelope"]
+           "analyze", "axis_extent_m", "load_flight", "overshoot_m", "settling_times_s", "TRACKING_KEYS",
+           "tracking_envelope"]

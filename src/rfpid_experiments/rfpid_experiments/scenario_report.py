@@ -170,7 +170,8 @@ def plot_scenarios(rows: Sequence[dict], path: Path, metric: str = "rmse_m") -> 
         for j, ctrl in enumerate(controllers):
             xs, means, lows, highs = [], [], [], []
             for k, scenario in enumerate(scenarios):
-                row = next((r for r in rows if (r["case"], r["scenario"], r["controller"]) == (case, scenario, ctrl)), None)
+                row = next((r for r in rows if (r["case"], r["scenario"], r["controller"]) == (case, scenario, ctrl)),
+                           None)
                 if row is None or math.isnan(row[metric][0]):
                     continue
                 mean, half = row[metric]
@@ -179,7 +180,8 @@ def plot_scenarios(rows: Sequence[dict], path: Path, metric: str = "rmse_m") -> 
                 means.append(mean * scale)
                 lows.append(min(half, 0.9 * mean * scale))   # a log axis cannot show an interval below 0
                 highs.append(half)
-            ax.bar(xs, means, width * 0.92, yerr=[lows, highs], capsize=2, color=colours[ctrl], label=display_name(ctrl))
+            ax.bar(xs, means, width * 0.92, yerr=[lows, highs], capsize=2, color=colours[ctrl],
+                   label=display_name(ctrl))
         ax.set_xticks(np.arange(len(scenarios)), scenarios)
         ax.set_ylabel(f"{label} [{unit}]")
         ax.set_yscale("log")
@@ -210,7 +212,8 @@ def markdown_report(results: Sequence[dict], scenarios: Sequence[Scenario], out:
     if preamble:
         lines += [preamble.rstrip("\n"), ""]
     lines += ["## Scenarios", "", markdown_table(("scenario", "what the plant does"),
-                                                 [[s.name, s.description] for s in sorted(scenarios, key=lambda s: scenario_sort_key(s.name))],
+                                                 [[s.name, s.description]
+                                                  for s in sorted(scenarios, key=lambda s: scenario_sort_key(s.name))],
                                                  right_from=2), ""]
     m = cells[0].family_size if cells else 0
     n_max = max((c.difference.n for c in cells if c.difference), default=0)
@@ -228,7 +231,8 @@ def markdown_report(results: Sequence[dict], scenarios: Sequence[Scenario], out:
               "(failed flights counted by kind in the flights column and left out).", "", metrics_table(rows), ""]
     failed = [r for r in results if not usable(r, "rmse_m")]
     if failed:
-        lines += ["Failed flights:", ""] + [f"- {r.get('scenario', 'nominal')} {r['case']} {display_name(r['controller'])} "
+        lines += ["Failed flights:", ""] + [f"- {r.get('scenario', 'nominal')} {r['case']} "
+                                            f"{display_name(r['controller'])} "
                                             f"seed {r['seed']}: {r['status']}" for r in failed] + [""]
     lines += ["## Paired comparisons", "", "Route column: scenario · route.", "", paired_table(cells), ""]
     return "\n".join(lines) + "\n"

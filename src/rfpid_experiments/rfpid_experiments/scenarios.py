@@ -82,7 +82,8 @@ def load(config_dir: Path, name: str) -> Scenario:
         parse_params(disturbances.SPECS, flat)
         disturbances.Disturbances.from_params(flat)
     except ConfigError as err:
-        hint = " (a scenario sets wind.*, mismatch.*, fault.* and sensor.* only)" if err.reason == "unknown parameter" else ""
+        hint = (" (a scenario sets wind.*, mismatch.*, fault.* and sensor.* only)" if err.reason == "unknown parameter"
+                else "")
         raise ConfigFileError(f"{path}: plant.{err}{hint}") from None
     return Scenario(name, data["description"].strip(), path, flat)
 

@@ -367,5 +367,6 @@ def paired_comparisons(results: Sequence[dict], comparisons: Sequence[Comparison
 
 __all__ = ["ALPHA", "BETTER", "DEFAULT_COMPARISONS", "LOWER_IS_BETTER", "NOT_COMPUTABLE", "NOT_TESTED", "NO_DIFFERENCE",
            "USABLE_STATUSES", "WORSE", "Comparison", "PairedCell", "PairedDifference", "PairedSample", "cohen_dz",
-           "failure_counts", "failure_kind", "holm_adjust", "outcome_text", "pair_by_seed", "paired_comparisons", "paired_difference", "pairing_unit", "pairs_needed",
+           "failure_counts", "failure_kind", "holm_adjust", "outcome_text", "pair_by_seed", "paired_comparisons",
+           "paired_difference", "pairing_unit", "pairs_needed",
            "rank_biserial", "smallest_wilcoxon_p", "t_interval", "usable", "verdict", "wilcoxon_p"]

@@ -101,8 +101,10 @@ def load_variants(config_dir: Path) -> dict[str, Variant]:
         tune = body.get("tune") or {}
         if not isinstance(tune, Mapping) or set(tune) - {"base", "space"}:
             raise ConfigFileError(f"{where}: tune: expected keys base and space")
-        space = [d for key, spec in (tune.get("space") or {}).items() for d in _dimension(f"{where}: tune.space", key, spec)]
-        variants[str(name)] = Variant(str(name), body["controller"], _node_sections(f"{where}: overrides", body.get("overrides")),
+        space = [d for key, spec in (tune.get("space") or {}).items()
+                 for d in _dimension(f"{where}: tune.space", key, spec)]
+        variants[str(name)] = Variant(str(name), body["controller"],
+                                      _node_sections(f"{where}: overrides", body.get("overrides")),
                                       body.get("tuned"), tune.get("base"), tuple(space))
     for v in variants.values():
         if v.tune_base is not None and v.tune_base not in variants:
@@ -142,7 +144,8 @@ def load_tuned(config_dir: Path, name: str | None) -> TunedFile | None:
     return TunedFile(path, dict(data["provenance"] or {}), _node_sections(f"{path}: parameters", data["parameters"]))
 
 
-def parameter_layers(config_dir: Path, v: Variant, use_tuned: bool = True) -> list[tuple[Path | str, dict[str, dict[str, Any]]]]:
+def parameter_layers(config_dir: Path, v: Variant,
+                     use_tuned: bool = True) -> list[tuple[Path | str, dict[str, dict[str, Any]]]]:
     """What a flight of ``v`` lays over the parameter files: its overrides, then its tuned values."""
     layers: list[tuple[Path | str, dict[str, dict[str, Any]]]] = []
     if v.overrides:
@@ -175,8 +178,9 @@ def tuning_note(tuned: Mapping[str, TunedFile | None], config_dir: Path) -> str:
             lines.append(f"- {name}: **untuned** (config/controller.yaml values)")
             continue
         p = file.provenance
-        lines.append(f"- {name}: `{file.path.relative_to(config_dir) if file.path.is_relative_to(config_dir) else file.path}`"
+        lines.append(f"- {name}: "
+                     f"`{file.path.relative_to(config_dir) if file.path.is_relative_to(config_dir) else file.path}`"
                      f" — {p.get('budget_trials')} trials on {', '.join(p.get('routes', []))}, seeds "
-                     f"{', '.join(map(str, p.get('seeds', [])))}, objective {p.get('best_objective', float('nan')):.4f} "
-                     f"(start {p.get('start_objective', float('nan')):.4f}); {p.get('code_version', '')}")
+                     f"{', '.join(map(str, p.get('seeds', [])))}, objective {p.get('best_objective', float('nan')):.4f}"
+                     f" (start {p.get('start_objective', float('nan')):.4f}); {p.get('code_version', '')}")
     return "\n".join(lines) + "\n"

@@ -108,7 +108,8 @@ def publisher_qos(offered_qos_profiles: str) -> QoSProfile:
         _policy(p.get("durability"), _DURABILITY) == "transient_local" for p in profiles
     )
     if latched:
-        depths = [p.get("depth") for p in profiles if isinstance(p.get("depth"), int) and not isinstance(p.get("depth"), bool)]
+        depths = [p.get("depth") for p in profiles
+                  if isinstance(p.get("depth"), int) and not isinstance(p.get("depth"), bool)]
         depth = max([d for d in depths if d > 0], default=1)
     else:
         depth = VOLATILE_DEPTH
@@ -135,7 +136,8 @@ def select_topics(summary, topics: Iterable[str] | None) -> list[str]:
     selected = list(dict.fromkeys(topics))
     missing = [t for t in selected if t not in summary.topics]
     if missing:
-        raise BagError(f"{summary.path}: has no topic {', '.join(missing)} (it has {', '.join(summary.topics) or 'none'})")
+        raise BagError(f"{summary.path}: has no topic {', '.join(missing)} "
+                       f"(it has {', '.join(summary.topics) or 'none'})")
     return selected
 
 

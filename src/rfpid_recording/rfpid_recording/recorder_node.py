@@ -293,7 +293,8 @@ class Recorder(Node):
         if self._requested:
             wanted = list(self._requested)
         else:
-            wanted = [t for t in types if t not in EXCLUDED_TOPICS and t not in self._own_topics and not hidden_topic(t)]
+            wanted = [t for t in types
+                      if t not in EXCLUDED_TOPICS and t not in self._own_topics and not hidden_topic(t)]
         record_clock = CLOCK_TOPIC in wanted
         if not record_clock:
             wanted.append(CLOCK_TOPIC)  # subscribed for the log time only

@@ -101,7 +101,10 @@ class BatchQuadrotorPlant:
                 made[(a, mm)] = mm.true_airframe(a)
             true.append(made[(a, mm)])
         self.airframes = true
-        col = lambda values: np.array(values, dtype=float).reshape(n)
+
+        def col(values):
+            return np.array(values, dtype=float).reshape(n)
+
         self._mass = col([p.mass_kg for p in true])
         self._jx, self._jy, self._jz = (col([p.inertia_kgm2[k] for p in true]) for k in range(3))
         self._dx, self._dy, self._dz = (col([p.damping_torque_coefficients[k] for p in true]) for k in range(3))
@@ -121,7 +124,8 @@ class BatchQuadrotorPlant:
                 self._mixers.append(RotorMixer(*key))
             mixer_of.append(mixers[key])
         self._mixer_of = np.array(mixer_of, dtype=np.intp).reshape(n)
-        matrices = np.array([np.array([[float(v) for v in row] for row in m.matrix]) for m in self._mixers]).reshape(-1, 4, 4)
+        matrices = np.array([np.array([[float(v) for v in row] for row in m.matrix])
+                             for m in self._mixers]).reshape(-1, 4, 4)
         # (column j, row k, N): _mix[j][k] is M[k, j] of each vehicle's eq. (3) matrix
         self._mix = np.ascontiguousarray(matrices[self._mixer_of].transpose(2, 1, 0))
         # Rotor fault (effectiveness per rotor, from fault.start_s on).
@@ -294,21 +298,25 @@ class BatchQuadrotorPlant:
             mul(o, 0.5, out=o)
         # h_r = J_r (s1 r1 + s2 r2 + s3 r3 + s4 r4), spins s_i = ±1
         mul(_SPIN, r, out=t4)
-        add(t4[0], t4[1], out=h_r), add(h_r, t4[2], out=h_r), add(h_r, t4[3], out=h_r), mul(self._rotor_inertia, h_r, out=h_r)
+        (add(t4[0], t4[1], out=h_r), add(h_r, t4[2], out=h_r), add(h_r, t4[3], out=h_r),
+         mul(self._rotor_inertia, h_r, out=h_r))
         jx, jy, jz = self._jx, self._jy, self._jz
         # mx = tx + (−wy h_r) − (wy jz wz − wz jy wy) − dx |wx| wx   [tx + (−a) is tx − a, exactly]
         o = out[10]
         mul(wy, h_r, out=o), sub(tx, o, out=o)
-        mul(wy, jz, out=t0), mul(t0, wz, out=t0), mul(wz, jy, out=t2), mul(t2, wy, out=t2), sub(t0, t2, out=t0), sub(o, t0, out=o)
+        (mul(wy, jz, out=t0), mul(t0, wz, out=t0), mul(wz, jy, out=t2), mul(t2, wy, out=t2), sub(t0, t2, out=t0),
+         sub(o, t0, out=o))
         np.abs(wx, out=t0), mul(self._dx, t0, out=t0), mul(t0, wx, out=t0), sub(o, t0, out=o), div(o, jx, out=o)
         # my = ty + (wx h_r) − (wz jx wx − wx jz wz) − dy |wy| wy
         o = out[11]
         mul(wx, h_r, out=o), add(ty, o, out=o)
-        mul(wz, jx, out=t0), mul(t0, wx, out=t0), mul(wx, jz, out=t2), mul(t2, wz, out=t2), sub(t0, t2, out=t0), sub(o, t0, out=o)
+        (mul(wz, jx, out=t0), mul(t0, wx, out=t0), mul(wx, jz, out=t2), mul(t2, wz, out=t2), sub(t0, t2, out=t0),
+         sub(o, t0, out=o))
         np.abs(wy, out=t0), mul(self._dy, t0, out=t0), mul(t0, wy, out=t0), sub(o, t0, out=o), div(o, jy, out=o)
         # mz = tz − (wx jy wy − wy jx wx) − dz |wz| wz
         o = out[12]
-        mul(wx, jy, out=t0), mul(t0, wy, out=t0), mul(wy, jx, out=t2), mul(t2, wx, out=t2), sub(t0, t2, out=t0), sub(tz, t0, out=o)
+        (mul(wx, jy, out=t0), mul(t0, wy, out=t0), mul(wy, jx, out=t2), mul(t2, wx, out=t2), sub(t0, t2, out=t0),
+         sub(tz, t0, out=o))
         np.abs(wz, out=t0), mul(self._dz, t0, out=t0), mul(t0, wz, out=t0), sub(o, t0, out=o), div(o, jz, out=o)
         # ϖ̇ = (cmd − ϖ) / T_m
         m4 = out[13:17]

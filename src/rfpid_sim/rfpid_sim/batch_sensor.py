@@ -98,7 +98,8 @@ class BatchOdometrySensor:
             if lat == 0:
                 continue
             members = np.flatnonzero(self._latency == lat)
-            ring = old_rings[lat][:, :, old_cols[members]].copy() if lat in old_rings else np.zeros((lat + 1, 13, members.size))
+            ring = (old_rings[lat][:, :, old_cols[members]].copy() if lat in old_rings
+                    else np.zeros((lat + 1, 13, members.size)))
             self._col[members] = np.arange(members.size)
             self._groups.append((lat, members, ring))
 

@@ -117,7 +117,8 @@ class BatchWindField:
         self.n = n
         self.dt_s = float(dt_s)
         self._table = _BinTable(self.dt_s)
-        self._steady = np.array([[float(c) for c in cfg.steady_mps] for cfg in configs], dtype=float).reshape(n, 3).T.copy()
+        self._steady = np.array([[float(c) for c in cfg.steady_mps] for cfg in configs],
+                                dtype=float).reshape(n, 3).T.copy()
         self._steady.flags.writeable = False
         self._turb = np.zeros((3, n))
         # Gusts: they depend on the time only, so one scalar WindField (without turbulence) per

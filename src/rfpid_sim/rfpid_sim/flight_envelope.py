@@ -16,10 +16,14 @@ from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_params
 from rfpid_sim.quadrotor_plant import QuadrotorPlant
 
 SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec("envelope.volume_min_m", (-20.0, -20.0, 0.0), "lower corner of the allowed flight volume in map (ENU) [m]", length=3, lo=-1.0e6, hi=1.0e6),
-    ParamSpec("envelope.volume_max_m", (100.0, 100.0, 40.0), "upper corner of the allowed flight volume in map (ENU) [m]", length=3, lo=-1.0e6, hi=1.0e6),
-    ParamSpec("envelope.max_tilt_rad", 1.5707963267948966, "tilt (angle between body z and world z) beyond which the vehicle is lost [rad]", lo=0.0, lo_open=True, hi=math.pi),
-    ParamSpec("envelope.hard_landing_speed_mps", 2.0, "a touchdown faster than this, after take-off, is a crash [m/s]", lo=0.0, lo_open=True, hi=1.0e3),
+    ParamSpec("envelope.volume_min_m", (-20.0, -20.0, 0.0),
+              "lower corner of the allowed flight volume in map (ENU) [m]", length=3, lo=-1.0e6, hi=1.0e6),
+    ParamSpec("envelope.volume_max_m", (100.0, 100.0, 40.0),
+              "upper corner of the allowed flight volume in map (ENU) [m]", length=3, lo=-1.0e6, hi=1.0e6),
+    ParamSpec("envelope.max_tilt_rad", 1.5707963267948966, "tilt (angle between body z and world z) beyond which the "
+              "vehicle is lost [rad]", lo=0.0, lo_open=True, hi=math.pi),
+    ParamSpec("envelope.hard_landing_speed_mps", 2.0, "a touchdown faster than this, after take-off, is a crash [m/s]",
+              lo=0.0, lo_open=True, hi=1.0e3),
 )
 
 
@@ -43,7 +47,8 @@ class FlightEnvelope:
         x = plant.x
         if not all(math.isfinite(c) for c in x):
             return f"diverged: non-finite state at t={plant.t_s:.3f} s"
-        speed, rate = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5]), math.sqrt(x[10] * x[10] + x[11] * x[11] + x[12] * x[12])
+        speed, rate = (math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5]),
+                       math.sqrt(x[10] * x[10] + x[11] * x[11] + x[12] * x[12]))
         if speed > MAX_SPEED_MPS or rate > MAX_BODY_RATE_RADPS:
             # Odometry beyond these bounds is refused by every node (rfpid_common.message_checks).
             return f"diverged: speed {speed:.3g} m/s, body rate {rate:.3g} rad/s at t={plant.t_s:.3f} s"

@@ -28,7 +28,8 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("mismatch.inertia_factor", 1.0, "true inertia / nominal inertia [-]", lo=0.1, hi=10.0),
     ParamSpec("mismatch.motor_time_constant_factor", 1.0, "true motor time constant / nominal [-]", lo=0.1, hi=10.0),
     ParamSpec("fault.rotor", 0, "rotor (1-4, eq. 3 numbering) that loses thrust; 0: no fault", lo=0, hi=4),
-    ParamSpec("fault.thrust_fraction", 1.0, "fraction of its thrust and torque the faulty rotor delivers [-]", lo=0.0, hi=1.0),
+    ParamSpec("fault.thrust_fraction", 1.0, "fraction of its thrust and torque the faulty rotor delivers [-]",
+              lo=0.0, hi=1.0),
     ParamSpec("fault.start_s", 0.0, "sim time from which the rotor is faulty [s]", lo=0.0, hi=1.0e6),
 )
 

@@ -37,11 +37,16 @@ AIRBORNE_MIN_Z_M = 1e-6
 NOISE_BLOCK = 1024
 
 SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec("sensor.position_noise_m", 0.0, "standard deviation of the odometry position noise per axis [m]", lo=0.0, hi=10.0),
-    ParamSpec("sensor.velocity_noise_mps", 0.0, "standard deviation of the body-velocity noise per axis [m/s]", lo=0.0, hi=10.0),
-    ParamSpec("sensor.attitude_noise_rad", 0.0, "standard deviation of the attitude noise per body axis [rad]", lo=0.0, hi=1.0),
-    ParamSpec("sensor.rate_noise_radps", 0.0, "standard deviation of the body-rate noise per axis [rad/s]", lo=0.0, hi=10.0),
-    ParamSpec("sensor.latency_ticks", 0, "odometry latency in lockstep ticks (at 250 Hz one tick is 4 ms)", lo=0, hi=1000),
+    ParamSpec("sensor.position_noise_m", 0.0, "standard deviation of the odometry position noise per axis [m]",
+              lo=0.0, hi=10.0),
+    ParamSpec("sensor.velocity_noise_mps", 0.0, "standard deviation of the body-velocity noise per axis [m/s]",
+              lo=0.0, hi=10.0),
+    ParamSpec("sensor.attitude_noise_rad", 0.0, "standard deviation of the attitude noise per body axis [rad]",
+              lo=0.0, hi=1.0),
+    ParamSpec("sensor.rate_noise_radps", 0.0, "standard deviation of the body-rate noise per axis [rad/s]",
+              lo=0.0, hi=10.0),
+    ParamSpec("sensor.latency_ticks", 0, "odometry latency in lockstep ticks (at 250 Hz one tick is 4 ms)",
+              lo=0, hi=1000),
 )
 
 

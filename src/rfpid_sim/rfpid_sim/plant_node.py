@@ -4,10 +4,11 @@ Thin adapter over :class:`rfpid_sim.quadrotor_plant.QuadrotorPlant` (topics and
 units: :mod:`rfpid_common.ros_interface`).
 
 Lockstep (default): the plant publishes ``/clock``, ``odom``, ``imu`` and
-``rotor_speeds`` (and, when the scenario has them, ``wind`` and ``ground_truth/odom``) for tick k, then waits for the ``rotor_command`` stamped k;
-only then does it integrate one tick and publish k+1. Until the command
-arrives it re-sends tick k every ``lockstep_resend_s`` of wall time (so
-nodes that started late still get it; they drop duplicates by stamp).
+``rotor_speeds`` (and, when the scenario has them, ``wind`` and
+``ground_truth/odom``) for tick k, then waits for the ``rotor_command``
+stamped k; only then does it integrate one tick and publish k+1. Until the
+command arrives it re-sends tick k every ``lockstep_resend_s`` of wall time
+(so nodes that started late still get it; they drop duplicates by stamp).
 
 Real time (``real_time: true``): a wall-clock timer steps the plant once per
 tick with the latest valid command, whatever its stamp, and counts deadline
@@ -79,11 +80,14 @@ NODE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("publish_clock", True, "publish /clock (one plant per graph does)"),
     ParamSpec("clock_every_ticks", 5, "publish /clock every this many ticks: nodes with use_sim_time subscribe to it, "
               "the lockstep itself runs on message stamps, so 50 Hz is plenty", lo=1, hi=100000),
-    ParamSpec("lockstep_resend_s", 0.5, "lockstep: re-send the current tick if its command has not come after this wall time [s]", lo=0.01, hi=60.0),
-    ParamSpec("command_timeout_s", 0.1, "real time: a command older than this triggers the failsafe [s]", lo=0.001, hi=60.0),
+    ParamSpec("lockstep_resend_s", 0.5, "lockstep: re-send the current tick if its command has not come after this "
+              "wall time [s]", lo=0.01, hi=60.0),
+    ParamSpec("command_timeout_s", 0.1, "real time: a command older than this triggers the failsafe [s]",
+              lo=0.001, hi=60.0),
     ParamSpec("failsafe_rotor_fraction", 0.95, "failsafe rotor speed as a fraction of the hover speed", lo=0.0, hi=1.0),
     ParamSpec("start_after_nodes", "", "publish tick 0 only once these nodes (full names, comma-separated, e.g. "
-              "/attitude_loop,/position_loop) subscribe to odom and one of them publishes rotor_command (empty: at once)"),
+              "/attitude_loop,/position_loop) subscribe to odom and one of them publishes rotor_command "
+              "(empty: at once)"),
     ParamSpec("start_after_observers", "", "also wait until these nodes subscribe to every other per-tick output "
               "(imu, rotor_speeds, wind, ground_truth/odom: recorders, so they miss no message of tick 0)"),
     ParamSpec("start_after_truth_nodes", "", "also wait until these nodes subscribe to ground_truth/odom (published "
@@ -320,7 +324,8 @@ class PlantNode(Node):
             gates.append((self.pub_truth, observers + truth))
         if not all(_subscribed_by(self, pub, names) for pub, names in gates):
             return False
-        command_publishers = {_full_name(i) for i in self.get_publishers_info_by_topic(self.resolve_topic_name("rotor_command"))}
+        command_publishers = {_full_name(i)
+                              for i in self.get_publishers_info_by_topic(self.resolve_topic_name("rotor_command"))}
         return not nodes or bool(command_publishers & set(nodes))
 
     def observed_publishers(self) -> list:

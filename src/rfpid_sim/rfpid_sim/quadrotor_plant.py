@@ -95,7 +95,8 @@ class QuadrotorPlant:
         self.drag = DragSchedule(params.drag_coefficient_range, params.drag_redraw_interval_s,
                                  stream_seed(seed, DISTURBANCE))
         wind = wind or WindConfig()
-        self.wind = None if wind.is_calm else WindField(wind, self.dt_s, stream_seed(seed, DISTURBANCE, DRYDEN_STREAM_KEY),
+        self.wind = None if wind.is_calm else WindField(wind, self.dt_s,
+                                                        stream_seed(seed, DISTURBANCE, DRYDEN_STREAM_KEY),
                                                         altitude_m=float(initial_position_m[2]))
         # Wind at the vehicle over the current physics step.
         self.wind_mps = (0.0, 0.0, 0.0) if self.wind is None else self.wind.velocity_mps(0.0)

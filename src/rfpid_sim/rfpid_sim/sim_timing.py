@@ -18,7 +18,8 @@ MAX_FLIGHT_DURATION_S = 3600.0
 
 SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("physics_rate_hz", 1000.0, "plant RK4 integration rate [Hz]", lo=1.0, hi=1.0e5),
-    ParamSpec("attitude_rate_hz", 250.0, "attitude and body-rate loop rate = lockstep tick rate [Hz]", lo=1.0, hi=1.0e5),
+    ParamSpec("attitude_rate_hz", 250.0, "attitude and body-rate loop rate = lockstep tick rate [Hz]",
+              lo=1.0, hi=1.0e5),
     ParamSpec("position_rate_hz", 50.0, "position and velocity loop rate (fuzzy/RBF run here) [Hz]", lo=0.1, hi=1.0e5),
 )
 

@@ -55,15 +55,18 @@ ALTITUDE_BIN_M = 0.5
 NOISE_BLOCK = 4096
 
 SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec("wind.steady_mps", (0.0, 0.0, 0.0), "steady wind velocity in map (ENU) [m/s]", lo=-50.0, hi=50.0, length=3),
-    ParamSpec("wind.dryden_wind_at_6m_mps", 0.0, "Dryden turbulence (MIL-F-8785C low altitude): wind speed at 6 m (20 ft) "
-              "setting the intensities (light 7.7, moderate 15.4, severe 23.2) (0: no turbulence) [m/s]", lo=0.0, hi=50.0),
-    ParamSpec("wind.dryden_airspeed_mps", 5.0, "speed at which the frozen turbulence passes the vehicle (the mean wind "
-              "speed for a vehicle holding station) [m/s]", lo=0.5, hi=100.0),
+    ParamSpec("wind.steady_mps", (0.0, 0.0, 0.0), "steady wind velocity in map (ENU) [m/s]",
+              lo=-50.0, hi=50.0, length=3),
+    ParamSpec("wind.dryden_wind_at_6m_mps", 0.0, "Dryden turbulence (MIL-F-8785C low altitude): wind speed at 6 m "
+              "(20 ft) setting the intensities (light 7.7, moderate 15.4, severe 23.2) (0: no turbulence) [m/s]",
+              lo=0.0, hi=50.0),
+    ParamSpec("wind.dryden_airspeed_mps", 5.0, "speed at which the frozen turbulence passes the vehicle (the mean "
+              "wind speed for a vehicle holding station) [m/s]", lo=0.5, hi=100.0),
     ParamSpec("wind.gust_start_s", (0.0,), "1-cosine gusts: start of each gust [s]", lo=0.0, hi=1.0e6),
     ParamSpec("wind.gust_length_s", (1.0,), "length of each gust (rise and fall) [s]", lo=0.0, lo_open=True, hi=1.0e4),
     ParamSpec("wind.gust_amplitude_mps", (0.0,), "peak speed of each gust (0: none) [m/s]", lo=0.0, hi=50.0),
-    ParamSpec("wind.gust_azimuth_rad", (0.0,), "direction each gust blows toward, ENU azimuth from +x [rad]", lo=-10.0, hi=10.0),
+    ParamSpec("wind.gust_azimuth_rad", (0.0,), "direction each gust blows toward, ENU azimuth from +x [rad]",
+              lo=-10.0, hi=10.0),
 )
 
 _GUST_KEYS = ("gust_start_s", "gust_length_s", "gust_amplitude_mps", "gust_azimuth_rad")
@@ -96,7 +99,8 @@ class WindConfig:
                 and not any(self.gust_amplitude_mps))
 
 
-def dryden_scales(altitude_m: float, wind_at_6m_mps: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+def dryden_scales(altitude_m: float,
+                  wind_at_6m_mps: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
     """MIL-F-8785C low-altitude length scales (L_u, L_v, L_w) [m] and intensities (σ_u, σ_v, σ_w)
     [m/s] at ``altitude_m`` (clamped to 10–1000 ft)."""
     h = min(max(altitude_m / FT_M, ALTITUDE_MIN_FT), ALTITUDE_MAX_FT)

@@ -96,11 +96,13 @@ SPECS: tuple[ParamSpec, ...] = (
 LIMIT_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("max_speed_xy_mps", 5.0, "horizontal velocity setpoint bound [m/s]", lo=0.0, lo_open=True, hi=100.0),
     ParamSpec("max_speed_z_mps", 3.0, "vertical velocity setpoint bound [m/s]", lo=0.0, lo_open=True, hi=100.0),
-    ParamSpec("max_accel_xy_mps2", 8.0, "horizontal acceleration command bound [m/s^2]", lo=0.0, lo_open=True, hi=100.0),
+    ParamSpec("max_accel_xy_mps2", 8.0, "horizontal acceleration command bound [m/s^2]",
+              lo=0.0, lo_open=True, hi=100.0),
     ParamSpec("max_accel_z_mps2", 8.0, "vertical acceleration command bound [m/s^2]", lo=0.0, lo_open=True, hi=100.0),
     ParamSpec("max_tilt_rad", 0.6, "bound on the roll and pitch setpoints [rad]", lo=0.0, lo_open=True, hi=1.5),
     ParamSpec("thrust_min_fraction", 0.05, "lowest thrust command as a fraction of the maximum thrust", lo=0.0, hi=1.0),
-    ParamSpec("thrust_max_fraction", 0.9, "highest thrust command as a fraction of the maximum thrust", lo=0.0, lo_open=True, hi=1.0),
+    ParamSpec("thrust_max_fraction", 0.9, "highest thrust command as a fraction of the maximum thrust",
+              lo=0.0, lo_open=True, hi=1.0),
 )
 
 REL_TOL = 1e-9             # a limit holds up to this relative excess (float rounding of exact limits)

@@ -124,7 +124,8 @@ def parse_waypoint_file(data: Any, source: str = "<mapping>") -> WaypointFile:
     points = []
     for i, point in enumerate(raw):
         ok = (isinstance(point, (list, tuple)) and len(point) == 3
-              and all(_is_number(c) and abs(c) <= COORDINATE_LIMIT_M for c in point))  # NaN, inf, 10**400 fail the bound
+              and all(_is_number(c) and abs(c) <= COORDINATE_LIMIT_M  # NaN, inf, 10**400 fail the bound
+                      for c in point))
         if not ok:
             raise _refuse(source, f"waypoints[{i}]", f"must be a list of 3 finite numbers [x, y, z] in metres, each "
                                                     f"within +-{COORDINATE_LIMIT_M:g} (got {point!r:.80})")
