@@ -16,6 +16,10 @@ ROS 2 system). :func:`isolated_ros_env` returns a copy of an environment with:
     it skips any id whose UDP port block (7400 + 250 * id .. + 250, the RTPS
     well-known ports) already has a bound socket in ``/proc/net/udp{,6}``,
     i.e. any domain in which a participant already runs on this host.
+    ``RFPID_DOMAIN_IDS=LO-HI`` narrows the automatic choice to the valid ids
+    from LO to HI: jobs started at the same moment on one host (parallel test
+    workers, CI jobs) each get a range of their own and so can never pick the
+    same id before either has bound its ports.
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``
     Discovery stays on this host: no multicast onto the LAN, so a test graph
     never talks to a robot on the same network and vice versa.
@@ -52,6 +56,7 @@ _PORT_BASE = 7400
 _DOMAIN_GAIN = 250
 _REMOVED = ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVER")
 _BOOTSTRAP_GUARD = "_ROS_WHEELS_BOOTSTRAP_COMPLETE"
+DOMAIN_RANGE_VARIABLE = "RFPID_DOMAIN_IDS"
 
 
 def bound_udp_ports() -> set[int]:
@@ -77,21 +82,42 @@ def domain_in_use(domain_id: int, ports: set[int] | None = None) -> bool:
     return any(lo <= p < lo + _DOMAIN_GAIN for p in ports)
 
 
+def candidate_domain_ids(env: Mapping[str, str] = os.environ) -> tuple[int, ...]:
+    """The ids :func:`pick_domain_id` chooses from: :data:`CANDIDATE_DOMAIN_IDS`, or the valid
+    ids in ``RFPID_DOMAIN_IDS=LO-HI`` (ValueError, naming the variable, if it is malformed or
+    holds no valid id)."""
+    text = env.get(DOMAIN_RANGE_VARIABLE, "").strip()
+    if not text:
+        return CANDIDATE_DOMAIN_IDS
+    lo, sep, hi = text.partition("-")
+    try:
+        if not sep:
+            raise ValueError
+        first, last = int(lo), int(hi)
+    except ValueError:
+        raise ValueError(f"{DOMAIN_RANGE_VARIABLE}={text!r}: expected LO-HI, e.g. 16-40") from None
+    ids = tuple(i for i in VALID_DOMAIN_IDS if first <= i <= last)
+    if not ids:
+        raise ValueError(f"{DOMAIN_RANGE_VARIABLE}={text!r} holds no valid localhost domain id (0-101, 215-232)")
+    return ids
+
+
 def pick_domain_id(pid: int | None = None) -> int:
     """A candidate domain id with no participant on this host, starting from ``pid``.
 
-    Deterministic for a given pid and set of bound ports. Falls back to the
-    pid-derived id when every candidate looks busy.
+    Deterministic for a given pid, ``RFPID_DOMAIN_IDS`` and set of bound ports. Falls back
+    to the pid-derived id when every candidate looks busy.
     """
     pid = os.getpid() if pid is None else pid
+    candidates = candidate_domain_ids()
     ports = bound_udp_ports()
-    n = len(CANDIDATE_DOMAIN_IDS)
+    n = len(candidates)
     start = pid % n
     for k in range(n):
-        domain_id = CANDIDATE_DOMAIN_IDS[(start + k) % n]
+        domain_id = candidates[(start + k) % n]
         if not domain_in_use(domain_id, ports):
             return domain_id
-    return CANDIDATE_DOMAIN_IDS[start]
+    return candidates[start]
 
 
 def isolated_ros_env(domain_id: int | None = None, base: Mapping[str, str] = os.environ) -> dict[str, str]:
