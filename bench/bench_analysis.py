@@ -3,7 +3,7 @@
     .venv/bin/python bench/bench_analysis.py [--case figure8] [--duration 20] [--keep DIR]
 
 Records one flight per controller (PID, FPID, RFPID; headless, written as the graph's messages by
-test/recorded_flight.py), then times `load_flight` and `analyze` per file and `write_report` for
+test/support/recorded_flight.py), then times `load_flight` and `analyze` per file and `write_report` for
 all of them, and prints each as wall seconds per flight and as a ratio to the simulated time.
 """
 
@@ -14,9 +14,10 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "test"))
+sys.path.insert(0, str(ROOT / "test" / "support"))
 
 from recorded_flight import record_flight  # noqa: E402
+
 from rfpid_experiments.analysis_report import write_report  # noqa: E402
 from rfpid_experiments.headless_run import CONTROLLERS, load_run_setup  # noqa: E402
 from rfpid_experiments.run_analysis import analyze, load_flight  # noqa: E402

@@ -25,8 +25,14 @@ from sensor_msgs.msg import Imu, JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from rfpid_common import cdr_codec as cdr
-from rfpid_common.ros_interface import (ROTOR_NAMES, ReferencePoint, fill_joint_state, fill_odometry, fill_reference,
-                                        set_stamp)
+from rfpid_common.ros_interface import (
+    ROTOR_NAMES,
+    ReferencePoint,
+    fill_joint_state,
+    fill_odometry,
+    fill_reference,
+    set_stamp,
+)
 from rfpid_common.state_estimate import StateEstimate
 
 TICK_NS = 4_000_000

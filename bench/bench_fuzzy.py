@@ -2,7 +2,7 @@
 
 Run: ``python bench/bench_fuzzy.py [points]``. Both run the bundled
 ``config/fuzzy_rules.yaml`` on the same seeded (e, ec) pairs. scikit-fuzzy is
-the oracle of test/test_fuzzy_scheduler.py (241-sample universes, coarser than
+the oracle of test/rfpid_control/test_fuzzy_scheduler.py (test/support/fuzzy_oracle.py) (241-sample universes, coarser than
 our 481-point grid), used as a controller would: one ``compute()`` per tick
 with default ControlSystemSimulation settings. Its array mode (all points in
 one ``compute()``) is timed too, per point, for reference. Target: ours ≥ 200×
@@ -18,14 +18,13 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RULES = ROOT / "config" / "fuzzy_rules.yaml"
-for sub in ("src/rfpid_common", "src/rfpid_sim", "src/rfpid_control", "test"):
+for sub in ("src/rfpid_common", "src/rfpid_sim", "src/rfpid_control", "test/support"):
     sys.path.insert(0, str(ROOT / sub))
 
 import numpy as np  # noqa: E402
+from fuzzy_oracle import IDENTITY, skfuzzy_simulation  # noqa: E402
 
-from rfpid_control.fuzzy_scheduler import (  # noqa: E402
-    OUTPUTS, FuzzyGainScheduler, FuzzySchedulerConfig, load_rule_base)
-from test_fuzzy_scheduler import IDENTITY, skfuzzy_simulation  # noqa: E402
+from rfpid_control.fuzzy_scheduler import OUTPUTS, FuzzyGainScheduler, FuzzySchedulerConfig, load_rule_base  # noqa: E402
 
 
 def main(points: int = 100) -> None:

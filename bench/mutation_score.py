@@ -44,10 +44,20 @@ CORE_MODULES = {
 # core module must fail. test_controllers.py (30 closed-loop flights per controller) is left out:
 # a mutant that only it can see is a gap of the unit tests.
 CORE_TESTS = [
-    "test/test_pid_axis.py", "test/test_attitude_loop.py", "test/test_position_loop.py", "test/test_sim_timing.py",
-    "test/test_gain_schedule.py", "test/test_rotor_mixing.py", "test/test_quadrotor_plant.py",
-    "test/test_air_drag.py", "test/test_flight_envelope.py", "test/test_membership.py", "test/test_fuzzy_scheduler.py",
-    "test/test_rbf_compensator.py", "test/test_adaptive_closed_loop.py", "test/test_flight_metrics.py",
+    "test/rfpid_control/test_pid_axis.py",
+    "test/rfpid_control/test_attitude_loop.py",
+    "test/rfpid_control/test_position_loop.py",
+    "test/rfpid_sim/test_sim_timing.py",
+    "test/rfpid_control/test_gain_schedule.py",
+    "test/rfpid_sim/test_rotor_mixing.py",
+    "test/rfpid_sim/test_quadrotor_plant.py",
+    "test/rfpid_sim/test_air_drag.py",
+    "test/rfpid_sim/test_flight_envelope.py",
+    "test/rfpid_control/test_membership.py",
+    "test/rfpid_control/test_fuzzy_scheduler.py",
+    "test/rfpid_control/test_rbf_compensator.py",
+    "test/rfpid_control/test_adaptive_closed_loop.py",
+    "test/rfpid_experiments/test_flight_metrics.py",
 ]
 
 
@@ -75,7 +85,7 @@ def prepare(workdir: Path, modules: list[str]) -> None:
         "pytest_add_cli_args = [\"-p\", \"no:cacheprovider\", \"-q\"]\n"
         "also_copy = [\"test\", \"config\"]\n"
         "use_git_change_detection = false\n")
-    (workdir / "pytest.ini").write_text("[pytest]\ntestpaths = test\n")
+    (workdir / "pytest.ini").write_text("[pytest]\ntestpaths = test\npythonpath = test/support\n")
 
 
 def read_results(workdir: Path) -> dict[str, dict[str, int | None]]:

@@ -7,7 +7,7 @@ For each cell: one lockstep flight through the graph (one process per node, isol
 domain, no recording) and the headless flight of the same configuration and seed; prints the
 status of both, the largest position, attitude and rotor-command differences over the flight,
 and the graph's real-time factor. The tests check graph == headless for a few scenarios in CI
-(test/test_scenario_graph.py); this runs the whole grid (about 10 s of wall time per flight).
+(test/graph/test_scenario_graph.py); this runs the whole grid (about 10 s of wall time per flight).
 Exit status 1 if any cell differs by more than 1e-9 or fails in one mode only.
 """
 

@@ -13,10 +13,20 @@ import sys
 import time
 from pathlib import Path
 
-from rfpid_bringup.cli_support import (EXIT_BAD_INPUT, EXIT_FLIGHT_FAILED, Parser, add_engine_arguments,
-                                       add_foxglove_arguments, check_output_path, check_seed_run, headless_engine,
-                                       print_summary, to_json)
+from rfpid_bringup.cli_support import (
+    EXIT_BAD_INPUT,
+    EXIT_FLIGHT_FAILED,
+    Parser,
+    add_engine_arguments,
+    add_foxglove_arguments,
+    check_output_path,
+    check_seed_run,
+    headless_engine,
+    print_summary,
+    to_json,
+)
 from rfpid_common.config_files import ConfigFileError, default_config_dir
+
 
 def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config-dir", type=Path, default=None,
@@ -236,7 +246,6 @@ def compare_specs(args, config_dir: Path) -> list:
     ``--vary`` stream."""
     from rfpid_experiments import scenarios
     from rfpid_experiments.flights import FlightSpec
-
     from rfpid_trajectory.routes import CASES
 
     cases, controllers = _flat(args.cases), _flat(args.controllers)
@@ -254,9 +263,9 @@ def compare_specs(args, config_dir: Path) -> list:
 def cmd_compare(args) -> int:
     from rfpid_experiments import scenario_report
     from rfpid_experiments.comparison import markdown_report, verdicts
-    from rfpid_experiments.statistics import paired_comparisons
     from rfpid_experiments.flights import GridInterrupted
     from rfpid_experiments.headless_run import load_run_setup
+    from rfpid_experiments.statistics import paired_comparisons
     from rfpid_experiments.variants import tuning_note
 
     if args.seeds < 1:

@@ -31,7 +31,6 @@ from rfpid_common.config_files import ConfigFileError
 from rfpid_recording.mcap_writer import COMPRESSIONS
 
 
-
 def add_parsers(subparsers) -> None:
     """Register ``record``, ``replay`` and ``recover`` on an argparse subparsers object."""
     record = subparsers.add_parser(

@@ -24,14 +24,18 @@ import json
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from rclpy.serialization import deserialize_message
-
-from rfpid_common.message_checks import (attitude_setpoint_problem, odometry_problem, reference_problem,
-                                         rotor_command_problem, thrust_setpoint_problem)
+from rfpid_common.message_checks import (
+    attitude_setpoint_problem,
+    odometry_problem,
+    reference_problem,
+    rotor_command_problem,
+    thrust_setpoint_problem,
+)
 from rfpid_common.ros_interface import cdr_tick
 from rfpid_common.ros_node_support import CONFLICTING, LATCHED, LOCKSTEP_WINDOW_TICKS, RELIABLE_ALL
 from rfpid_experiments.flight_metrics import FlightSamples

@@ -34,12 +34,30 @@ from typing import Callable
 
 import foxglove
 from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
-from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive, FrameTransform, FrameTransforms,
-                               LinePrimitive, Point3, Pose, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive,
-                               Timestamp, Vector3)
+from foxglove.messages import (
+    Color,
+    CubePrimitive,
+    CylinderPrimitive,
+    FrameTransform,
+    FrameTransforms,
+    LinePrimitive,
+    Point3,
+    Pose,
+    Quaternion,
+    SceneEntity,
+    SceneUpdate,
+    SpherePrimitive,
+    Timestamp,
+    Vector3,
+)
 
-from rfpid_common.cdr_codec import (CdrLayoutError, decode_joint_state, decode_odometry, decode_reference,
-                                    decode_vector3_stamped)
+from rfpid_common.cdr_codec import (
+    CdrLayoutError,
+    decode_joint_state,
+    decode_odometry,
+    decode_reference,
+    decode_vector3_stamped,
+)
 from rfpid_common.ros_interface import ROTOR_NAMES, TOPIC_BY_NAME, vehicle_frames
 from rfpid_sim import quadrotor_params
 

@@ -46,10 +46,24 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from rfpid_bringup.cli_support import (check_domain_id, check_foxglove_host, check_output_path, check_seed_run,
-                                       print_summary, to_json)
-from rfpid_bringup.graph_description import (BRIDGE_NODE, DEFAULT_START_SPACING_M, MONITOR_NODE, OWN_PROCESS, GraphNode,
-                                              graph_nodes, namespaces, start_grid)
+from rfpid_bringup.cli_support import (
+    check_domain_id,
+    check_foxglove_host,
+    check_output_path,
+    check_seed_run,
+    print_summary,
+    to_json,
+)
+from rfpid_bringup.graph_description import (
+    BRIDGE_NODE,
+    DEFAULT_START_SPACING_M,
+    MONITOR_NODE,
+    OWN_PROCESS,
+    GraphNode,
+    graph_nodes,
+    namespaces,
+    start_grid,
+)
 from rfpid_bringup.process_supervisor import NodeExit, ProcessGroup, ros_args
 from rfpid_bringup.ros_environment import isolated_ros_env, pick_domain_id
 from rfpid_bringup.vehicle_capacity import check_vehicles

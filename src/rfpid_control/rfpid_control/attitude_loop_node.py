@@ -32,14 +32,22 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from rfpid_common import tick_profile
-from rfpid_common.cdr_codec import (JointStateEncoder, decode_odometry, decode_quaternion_stamped,
-                                    decode_vector3_stamped)
-from rfpid_common.message_checks import (EMPTY, attitude_values_problem, odometry_values_problem,
-                                         thrust_values_problem)
+from rfpid_common.cdr_codec import JointStateEncoder, decode_odometry, decode_quaternion_stamped, decode_vector3_stamped
+from rfpid_common.message_checks import EMPTY, attitude_values_problem, odometry_values_problem, thrust_values_problem
 from rfpid_common.parameter_spec import ParamSpec
 from rfpid_common.ros_interface import ROTOR_NAMES, tick_ns, tick_of_ns
-from rfpid_common.ros_node_support import (CONFLICTING, RELIABLE, CountedWarning, InputRejections, NodeStatus,
-                                           RawMessage, SpecParameters, TickInbox, read_raw, run_node)
+from rfpid_common.ros_node_support import (
+    CONFLICTING,
+    RELIABLE,
+    CountedWarning,
+    InputRejections,
+    NodeStatus,
+    RawMessage,
+    SpecParameters,
+    TickInbox,
+    read_raw,
+    run_node,
+)
 from rfpid_common.state_estimate import StateEstimate
 from rfpid_common.tick_profile import TickProfile
 from rfpid_control import attitude_loop, se3_control

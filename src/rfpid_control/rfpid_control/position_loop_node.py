@@ -45,17 +45,33 @@ from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from rfpid_common import tick_profile
+from rfpid_common.cdr_codec import (
+    JointStateEncoder,
+    QuaternionStampedEncoder,
+    Vector3StampedEncoder,
+    decode_odometry,
+    decode_reference,
+)
 from rfpid_common.config_files import default_config_dir
-from rfpid_common.parameter_spec import ConfigError, ParamSpec
-from rfpid_common.tick_profile import TickProfile
-from rfpid_common.cdr_codec import (JointStateEncoder, QuaternionStampedEncoder, Vector3StampedEncoder,
-                                    decode_odometry, decode_reference)
 from rfpid_common.message_checks import EMPTY, odometry_values_problem, reference_point_problem
+from rfpid_common.parameter_spec import ConfigError, ParamSpec
 from rfpid_common.ros_interface import AXES, cdr_tick, reference_point_of, tick_ns, vehicle_frames
-from rfpid_common.ros_node_support import (CONFLICTING, LOCKSTEP_WINDOW_TICKS, RELIABLE, CountedWarning,
-                                           InputRejections, NodeStatus, RawMessage, SpecParameters, StartupError,
-                                           TickInbox, read_raw, run_node)
+from rfpid_common.ros_node_support import (
+    CONFLICTING,
+    LOCKSTEP_WINDOW_TICKS,
+    RELIABLE,
+    CountedWarning,
+    InputRejections,
+    NodeStatus,
+    RawMessage,
+    SpecParameters,
+    StartupError,
+    TickInbox,
+    read_raw,
+    run_node,
+)
 from rfpid_common.state_estimate import StateEstimate
+from rfpid_common.tick_profile import TickProfile
 from rfpid_control import gain_schedule, position_loop, se3_control
 from rfpid_control.gain_schedule import GainScheduleConfig, build_schedules, load_rule_bases
 from rfpid_control.position_loop import AttitudeSetpoint, PositionLoopConfig

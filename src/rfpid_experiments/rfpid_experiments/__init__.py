@@ -18,7 +18,7 @@ recordings), analysis_report and flight_plots (the paper's tables and Figs. 8-13
 flights). No module imports rclpy.
 """
 
-from rfpid_experiments.flights import Flight, FlightSpec, fly, fly_grid
 from rfpid_experiments.batch_engine import fly_batch  # noqa: E402 - after flights, which it uses
+from rfpid_experiments.flights import Flight, FlightSpec, fly, fly_grid
 
 __all__ = ["Flight", "FlightSpec", "fly", "fly_batch", "fly_grid"]

@@ -16,11 +16,23 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-from rfpid_experiments.analysis_report import case_sort_key, markdown_table, comparison_table, paper_comparison_table
+from rfpid_experiments.analysis_report import case_sort_key, comparison_table, markdown_table, paper_comparison_table
 from rfpid_experiments.flight_plots import controller_order, display_name
-from rfpid_experiments.statistics import (ALPHA, DEFAULT_COMPARISONS, Comparison, PairedCell, PairedDifference,
-                                          failure_counts, pair_by_seed, paired_comparisons, paired_difference,
-                                          pairing_unit, pairs_needed, smallest_wilcoxon_p, usable)
+from rfpid_experiments.statistics import (
+    ALPHA,
+    DEFAULT_COMPARISONS,
+    Comparison,
+    PairedCell,
+    PairedDifference,
+    failure_counts,
+    pair_by_seed,
+    paired_comparisons,
+    paired_difference,
+    pairing_unit,
+    pairs_needed,
+    smallest_wilcoxon_p,
+    usable,
+)
 
 # ------------------------------------------------------------------ paired comparisons
 

@@ -36,8 +36,13 @@ from rfpid_control.attitude_loop import AttitudeLoopConfig
 from rfpid_control.fuzzy_scheduler import RuleBase
 from rfpid_control.gain_schedule import CONTROLLERS, GainScheduleConfig, build_schedules, load_rule_bases
 from rfpid_control.position_loop import PositionLoopConfig
-from rfpid_control.se3_control import (Se3AttitudeGains, Se3PositionGains, build_attitude_law, build_position_law,
-                                       check_law_controller)
+from rfpid_control.se3_control import (
+    Se3AttitudeGains,
+    Se3PositionGains,
+    build_attitude_law,
+    build_position_law,
+    check_law_controller,
+)
 from rfpid_experiments import scenarios, variants
 from rfpid_experiments.flight_metrics import METRIC_KEYS, ActuatorLimits, FlightSamples
 from rfpid_experiments.flight_outcome import judge_flight
@@ -50,11 +55,10 @@ from rfpid_sim.quadrotor_params import QuadrotorParams, check_true_vehicle
 from rfpid_sim.sim_timing import MAX_FLIGHT_DURATION_S, SimTiming
 from rfpid_sim.tracking_envelope import TrackingEnvelope
 from rfpid_trajectory import routes
-from rfpid_trajectory.route_validation import non_finite_field, validate_route, vehicle_limits
 from rfpid_trajectory.planner import PlanningError
+from rfpid_trajectory.route_validation import non_finite_field, validate_route, vehicle_limits
 from rfpid_trajectory.routes import CASES
 from rfpid_trajectory.urban import UrbanConfig
-
 
 # Parameters every node receives through the `/**` sections.
 SHARED_SPECS = (quadrotor_params.SPECS, sim_timing.SPECS)

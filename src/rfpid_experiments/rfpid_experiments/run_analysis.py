@@ -47,7 +47,7 @@ import re
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Iterable
+from typing import Any, Iterable, Mapping
 
 import numpy as np
 import yaml
@@ -56,11 +56,16 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from rfpid_common.config_files import ConfigFileError
-from rfpid_common.message_checks import (attitude_setpoint_problem, odometry_problem, reference_problem,
-                                         rotor_command_problem, thrust_setpoint_problem)
+from rfpid_common.message_checks import (
+    attitude_setpoint_problem,
+    odometry_problem,
+    reference_problem,
+    rotor_command_problem,
+    thrust_setpoint_problem,
+)
+from rfpid_common.parameter_spec import ConfigError
 from rfpid_common.ros_interface import joint_values, odometry_estimate, reference_point, stamp_ns
 from rfpid_common.state_estimate import quaternion_to_euler
-from rfpid_common.parameter_spec import ConfigError
 from rfpid_experiments.flight_metrics import ActuatorLimits, FlightSamples, attitude_error_rad, error_ranges
 from rfpid_experiments.flight_outcome import finite_or_none, judge_flight
 from rfpid_recording.bag_reader import BagError, check_mcap_file

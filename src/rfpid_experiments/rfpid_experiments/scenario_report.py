@@ -23,9 +23,21 @@ from rfpid_experiments.analysis_report import case_sort_key, markdown_table
 from rfpid_experiments.comparison import METRIC_UNITS, paired_table
 from rfpid_experiments.flight_plots import DPI, controller_colours, controller_order, display_name
 from rfpid_experiments.scenarios import REPORT_ORDER, Scenario
-from rfpid_experiments.statistics import (ALPHA, BETTER, NO_DIFFERENCE, WORSE, Comparison, PairedCell,
-                                          failure_counts, outcome_text, paired_comparisons, pairs_needed,
-                                          smallest_wilcoxon_p, t_interval, usable)
+from rfpid_experiments.statistics import (
+    ALPHA,
+    BETTER,
+    NO_DIFFERENCE,
+    WORSE,
+    Comparison,
+    PairedCell,
+    failure_counts,
+    outcome_text,
+    paired_comparisons,
+    pairs_needed,
+    smallest_wilcoxon_p,
+    t_interval,
+    usable,
+)
 
 SCENARIO_COMPARISONS: tuple[Comparison, ...] = (
     Comparison("fpid", "pid", "does fuzzy scheduling beat fixed gains here?"),

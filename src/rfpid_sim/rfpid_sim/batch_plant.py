@@ -43,10 +43,10 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+
 from rfpid_common.batch_state_estimate import rotate_to_body_array
 from rfpid_common.message_checks import MAX_BODY_RATE_RADPS, MAX_SPEED_MPS
 from rfpid_common.seed_streams import DISTURBANCE, stream_seed
-
 from rfpid_sim.batch_wind import BatchWindField, _check_index
 from rfpid_sim.flight_envelope import FlightEnvelope
 from rfpid_sim.model_mismatch import ModelMismatch

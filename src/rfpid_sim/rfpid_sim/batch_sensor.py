@@ -25,8 +25,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from rfpid_common.seed_streams import SENSOR_NOISE, stream_seed
 
+from rfpid_common.seed_streams import SENSOR_NOISE, stream_seed
 from rfpid_sim.batch_wind import _check_index, compact_generator
 from rfpid_sim.odometry_sensor import AIRBORNE_MIN_Z_M, SensorConfig
 

@@ -20,7 +20,7 @@ flight, ``stream_seed(flight_seed, DISTURBANCE, DRYDEN_STREAM_KEY)`` as
 that derivation itself). The turbulence noise is each vehicle's own generator's
 ``standard_normal`` stream — the scalar draws blocks of ``NOISE_BLOCK * 5``, this class
 ``NOISE_CHUNK_STEPS * 5`` at a time; numpy's ``Generator.standard_normal`` gives the same sequence
-whatever the chunk size (``test/test_batch_plant.py`` checks it), and every vehicle consumes 5
+whatever the chunk size (``test/rfpid_sim/test_batch_plant.py`` checks it), and every vehicle consumes 5
 normals per ``advance``, so all buffers are refilled at the same step.
 
 One difference from the scalar, where the scalar fails: a non-finite altitude makes

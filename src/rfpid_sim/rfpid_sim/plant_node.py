@@ -57,15 +57,32 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 
 from rfpid_common import tick_profile
-from rfpid_common.parameter_spec import ParamSpec
-from rfpid_common.tick_profile import TickProfile
-from rfpid_common.cdr_codec import (ClockEncoder, ImuEncoder, JointStateEncoder, OdometryEncoder, Vector3StampedEncoder,
-                                    decode_joint_state)
+from rfpid_common.cdr_codec import (
+    ClockEncoder,
+    ImuEncoder,
+    JointStateEncoder,
+    OdometryEncoder,
+    Vector3StampedEncoder,
+    decode_joint_state,
+)
 from rfpid_common.message_checks import EMPTY, rotor_command_values_problem
+from rfpid_common.parameter_spec import ParamSpec
 from rfpid_common.ros_interface import ODOM_ORIGIN_BOUND_M, ROTOR_NAMES, tick_ns, tick_of_ns, vehicle_frames
-from rfpid_common.ros_node_support import (CONFLICTING, LATCHED, LOCKSTEP_WINDOW_TICKS, OFF_GRID, OUTSIDE_WINDOW,
-                                           PAST_TICK, RELIABLE, CountedWarning, InputRejections, SpecParameters,
-                                           read_raw, run_node)
+from rfpid_common.ros_node_support import (
+    CONFLICTING,
+    LATCHED,
+    LOCKSTEP_WINDOW_TICKS,
+    OFF_GRID,
+    OUTSIDE_WINDOW,
+    PAST_TICK,
+    RELIABLE,
+    CountedWarning,
+    InputRejections,
+    SpecParameters,
+    read_raw,
+    run_node,
+)
+from rfpid_common.tick_profile import TickProfile
 from rfpid_sim import disturbances, flight_envelope, quadrotor_params, sim_timing, tracking_envelope
 from rfpid_sim.disturbances import Disturbances
 from rfpid_sim.flight_envelope import FlightEnvelope

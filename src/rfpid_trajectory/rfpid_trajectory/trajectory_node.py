@@ -28,20 +28,31 @@ import time
 from pathlib import Path
 
 from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import Odometry, Path as PathMsg
+from nav_msgs.msg import Odometry
+from nav_msgs.msg import Path as PathMsg
 from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
 from rfpid_common import tick_profile
+from rfpid_common.cdr_codec import ReferenceEncoder
 from rfpid_common.config_files import ConfigFileError, default_config_dir
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, select
-from rfpid_common.tick_profile import TickProfile
-from rfpid_common.cdr_codec import ReferenceEncoder
 from rfpid_common.ros_interface import cdr_tick, tick_ns, vehicle_frames
-from rfpid_common.ros_node_support import (LATCHED, LOCKSTEP_WINDOW_TICKS, OFF_GRID, OUTSIDE_WINDOW, PAST_TICK,
-                                           RELIABLE, InputRejections, NodeStatus, SpecParameters, StartupError,
-                                           run_node)
+from rfpid_common.ros_node_support import (
+    LATCHED,
+    LOCKSTEP_WINDOW_TICKS,
+    OFF_GRID,
+    OUTSIDE_WINDOW,
+    PAST_TICK,
+    RELIABLE,
+    InputRejections,
+    NodeStatus,
+    SpecParameters,
+    StartupError,
+    run_node,
+)
+from rfpid_common.tick_profile import TickProfile
 from rfpid_sim import quadrotor_params, sim_timing
 from rfpid_sim.sim_timing import SimTiming
 from rfpid_trajectory import route_validation, routes
