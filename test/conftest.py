@@ -1,4 +1,24 @@
-"""Shared test fixtures: the repository's config folder; the hypothesis profile.
+"""The suite's shared fixtures and rules: markers, the core guard, one DDS domain range per worker.
+
+Markers (registered in ``pytest.ini``; docs/architecture.md, "Testing"):
+
+``core``
+    Given to every test not marked ``graph`` or ``process``: no child process, no socket, no
+    rclpy context. While a core test runs, starting a process (``subprocess``, ``os.fork``,
+    ``multiprocessing``), binding or connecting a socket, or initialising an rclpy context raises
+    :class:`CoreTestEscaped` naming the test and what it did, so the marker cannot drift from the
+    truth. ``pytest -m core`` is the loop to run while working on the core.
+``graph``
+    Real nodes over DDS (composed or as processes), in an isolated domain.
+``process``
+    Child processes or sockets, but no DDS graph (CLI runs, the Dask cluster, colcon).
+``slow``
+    Takes more than about 10 s on an idle 2-core machine.
+
+Parallel runs (pytest-xdist, ``-n`` in ``pytest.ini``): each worker gets its own slice of the
+automatic ROS domain ids through ``RFPID_DOMAIN_IDS``, which its graphs and every child they
+start inherit, so two workers can never pick one domain at the same moment; pytest gives each
+worker its own temporary folders.
 
 Property tests draw the same examples on every run (profile ``ci``, the default): a test run
 gives the same verdict on the same code. ``HYPOTHESIS_PROFILE=explore`` draws fresh random
@@ -6,18 +26,73 @@ examples on each run (1000 for a test that sets no count of its own) to look for
 counterexamples; add each one found as an ``@example``.
 """
 
+from __future__ import annotations
+
+import _posixsubprocess
 import os
+import shutil
+import socket
 from pathlib import Path
 
 import pytest
 from hypothesis import settings
+from repo_paths import CONFIG_DIR
+
+from rfpid_bringup.ros_environment import CANDIDATE_DOMAIN_IDS, DOMAIN_RANGE_VARIABLE
 
 settings.register_profile("ci", derandomize=True, database=None)
 settings.register_profile("explore", derandomize=False, max_examples=1000)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
-REPO = Path(__file__).resolve().parents[1]
-CONFIG_DIR = REPO / "config"
+NOT_CORE = ("graph", "process")
+
+
+def worker_domain_range(worker: str, workers: int) -> str:
+    """``LO-HI`` of worker ``gwK``'s contiguous slice of the automatic domain ids (one of ``workers``)."""
+    k = int(worker.removeprefix("gw"))
+    ids = CANDIDATE_DOMAIN_IDS
+    lo, hi = k * len(ids) // workers, (k + 1) * len(ids) // workers
+    return f"{ids[lo]}-{ids[hi - 1]}"
+
+
+def pytest_configure(config):
+    worker = os.environ.get("PYTEST_XDIST_WORKER")
+    if worker:
+        os.environ[DOMAIN_RANGE_VARIABLE] = worker_domain_range(worker, int(os.environ["PYTEST_XDIST_WORKER_COUNT"]))
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Mark ``core`` every test that is not ``graph`` or ``process`` (before ``-m`` selects)."""
+    for item in items:
+        if not any(item.get_closest_marker(m) for m in NOT_CORE):
+            item.add_marker(pytest.mark.core)
+
+
+class CoreTestEscaped(RuntimeError):
+    """A test marked core did something only a graph or process test may do."""
+
+
+@pytest.fixture(autouse=True)
+def _core_tests_stay_core(request, monkeypatch):
+    """Inside a core test, refuse what makes a test ``graph`` or ``process`` (see the module docstring)."""
+    if request.node.get_closest_marker("core") is None:
+        yield
+        return
+    import rclpy.context
+
+    def refuse(what: str):
+        def refused(*args, **kwargs):
+            raise CoreTestEscaped(f"{request.node.nodeid} is marked core but {what}: mark it graph or process")
+        return refused
+
+    monkeypatch.setattr(_posixsubprocess, "fork_exec", refuse("starts a child process"))
+    for name in ("fork", "forkpty", "posix_spawn", "posix_spawnp"):
+        monkeypatch.setattr(os, name, refuse("starts a child process"))
+    for name in ("bind", "connect", "connect_ex"):
+        monkeypatch.setattr(socket.socket, name, refuse("opens a socket"))
+    monkeypatch.setattr(rclpy.context.Context, "init", refuse("initialises an rclpy context"))
+    yield
 
 
 @pytest.fixture
@@ -29,8 +104,6 @@ def config_dir() -> Path:
 def untuned_config_dir(tmp_path) -> Path:
     """The shipped configuration without config/tuned/: every variant flies controller.yaml's values
     (for tests whose expectations are those values)."""
-    import shutil
-
     copy = tmp_path / "config_untuned"
     shutil.copytree(CONFIG_DIR, copy, ignore=shutil.ignore_patterns("tuned"))
     return copy

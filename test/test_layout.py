@@ -3,20 +3,20 @@
     common ← sim ← control, trajectory ← recording ← experiments ← bringup
 
 (docs/architecture.md, "Packages"). Read from the source with ``ast``: every ``import``,
-also those inside functions, counts.
+also those inside functions and relative ones (``from .reference import Route``), counts.
 """
 
 from __future__ import annotations
 
 import ast
 import re
+import shutil
 import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
-
-SRC = Path(__file__).resolve().parents[1] / "src"
+from repo_paths import SRC
 
 # Level of each package; a package may import only packages of a lower level (or its own).
 LEVEL = {"rfpid_common": 0, "rfpid_sim": 1, "rfpid_control": 2, "rfpid_trajectory": 2,
@@ -33,27 +33,65 @@ ROS_PACKAGES = {"rclpy", "rcl_interfaces", "ament_index_python", "builtin_interf
                 "launch", "launch_ros"}
 
 
-def packages() -> list[str]:
-    return sorted(p.name for p in SRC.iterdir() if (p / "package.xml").exists())
+def packages(src: Path = SRC) -> list[str]:
+    return sorted(p.name for p in src.iterdir() if (p / "package.xml").exists())
 
 
-def module_files(pkg: str) -> dict[str, Path]:
+def module_files(pkg: str, src: Path = SRC) -> dict[str, Path]:
     """``{dotted module name: file}`` of a package's Python modules (launch files included)."""
-    out = {f"{pkg}.{f.stem}": f for f in (SRC / pkg / pkg).glob("*.py") if f.stem != "__init__"}
-    out.update({f"{pkg}.launch.{f.name}": f for f in (SRC / pkg / "launch").glob("*.py")})
+    out = {f"{pkg}.{f.stem}": f for f in (src / pkg / pkg).glob("*.py") if f.stem != "__init__"}
+    out.update({f"{pkg}.launch.{f.name}": f for f in (src / pkg / "launch").glob("*.py")})
     return out
 
 
-def imports_of(path: Path) -> set[str]:
-    """Absolute module names ``path`` imports (``from a.b import c`` gives ``a.b`` and ``a.b.c``)."""
+def imports_of(path: Path, module: str = "") -> set[str]:
+    """Absolute module names ``path`` imports (``from a.b import c`` gives ``a.b`` and ``a.b.c``).
+
+    A relative import is resolved against ``module``, the dotted name of ``path``'s module:
+    in ``pkg.routes``, ``from .figure8 import X`` gives ``pkg.figure8`` and ``pkg.figure8.X``,
+    ``from . import saddle`` gives ``pkg`` and ``pkg.saddle``."""
     names: set[str] = set()
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.Import):
             names |= {a.name for a in node.names}
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            names.add(node.module)
-            names |= {f"{node.module}.{a.name}" for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                parts = module.split(".")[:-node.level]
+                if not parts:
+                    raise ValueError(f"{path}: a relative import beyond the top of {module!r}")
+                base = ".".join(parts + ([node.module] if node.module else []))
+            else:
+                base = node.module
+            names.add(base)
+            names |= {f"{base}.{a.name}" for a in node.names}
     return names
+
+
+def module_imports(src: Path = SRC) -> dict[str, tuple[Path, set[str]]]:
+    """``{module: (file, the modules and names it imports)}`` of every package under ``src``."""
+    return {m: (p, imports_of(p, m)) for pkg in packages(src) for m, p in module_files(pkg, src).items()}
+
+
+def import_circles(src: Path = SRC) -> list[str]:
+    """Every circle of module imports under ``src``, as ``a -> b -> a`` (depth-first)."""
+    imports = module_imports(src)
+    edges = {m: {n for n in names if n in imports and n != m} for m, (_, names) in imports.items()}
+    state: dict[str, int] = {}
+    circles = []
+
+    def visit(m: str, stack: list[str]) -> None:
+        state[m] = 1
+        for n in sorted(edges[m]):
+            if state.get(n) == 1:
+                circles.append(" -> ".join(stack[stack.index(n):] + [n]) if n in stack else f"{m} -> {n}")
+            elif n not in state:
+                visit(n, stack + [n])
+        state[m] = 2
+
+    for m in sorted(imports):
+        if m not in state:
+            visit(m, [m])
+    return circles
 
 
 def exec_depends(pkg: str) -> set[str]:
@@ -69,7 +107,7 @@ def test_every_package_is_placed_in_the_graph():
 def test_no_package_imports_one_above_it(pkg):
     upward = []
     for module, path in module_files(pkg).items():
-        for name in imports_of(path):
+        for name in imports_of(path, module):
             top = name.split(".")[0]
             if top in LEVEL and top != pkg and LEVEL[top] >= LEVEL[pkg]:
                 upward.append(f"{module} imports {name}")
@@ -77,24 +115,7 @@ def test_no_package_imports_one_above_it(pkg):
 
 
 def test_no_import_circle_between_modules():
-    modules = {m: p for pkg in packages() for m, p in module_files(pkg).items()}
-    edges = {m: {n for n in imports_of(p) if n in modules and n != m} for m, p in modules.items()}
-    state: dict[str, int] = {}
-    circles = []
-
-    def visit(m: str, stack: list[str]) -> None:
-        state[m] = 1
-        for n in sorted(edges[m]):
-            if state.get(n) == 1:
-                circles.append(" -> ".join(stack[stack.index(n):] + [n]) if n in stack else f"{m} -> {n}")
-            elif n not in state:
-                visit(n, stack + [n])
-        state[m] = 2
-
-    for m in sorted(modules):
-        if m not in state:
-            visit(m, [m])
-    assert not circles
+    assert not import_circles()
 
 
 def test_the_graph_checker_sees_an_upward_import(tmp_path):
@@ -104,12 +125,34 @@ def test_the_graph_checker_sees_an_upward_import(tmp_path):
     assert "rfpid_bringup.cli" in imports_of(bad)
 
 
+def test_relative_imports_are_resolved_against_the_module(tmp_path):
+    mod = tmp_path / "routes.py"
+    mod.write_text("from . import saddle, stop\nfrom .figure8 import Figure8Route\n"
+                   "def f():\n    from ..rfpid_sim import wind\n")
+    assert imports_of(mod, "pkg.sub.routes") >= {"pkg.sub", "pkg.sub.saddle", "pkg.sub.stop", "pkg.sub.figure8",
+                                                 "pkg.sub.figure8.Figure8Route", "pkg.rfpid_sim.wind"}
+    with pytest.raises(ValueError, match="beyond the top"):
+        imports_of(mod, "routes")
+
+
+def test_the_circle_checker_sees_a_circle_through_relative_imports(tmp_path):
+    """A planted circle in a copy of src/: figure8 imports routes (relative, inside a function),
+    which already imports figure8 (relative). The real tree has none; the copy has exactly it."""
+    copy = tmp_path / "src"
+    shutil.copytree(SRC, copy, ignore=shutil.ignore_patterns("build", "*.egg-info", "__pycache__"))
+    figure8 = copy / "rfpid_trajectory" / "rfpid_trajectory" / "figure8.py"
+    figure8.write_text(figure8.read_text() + "\n\ndef _planted():\n    from .routes import make_route\n")
+    circles = import_circles(copy)
+    assert len(circles) == 1, circles
+    assert set(circles[0].split(" -> ")) == {"rfpid_trajectory.figure8", "rfpid_trajectory.routes"}, circles
+
+
 @pytest.mark.parametrize("pkg", sorted(LEVEL))
 def test_package_xml_declares_every_import(pkg):
     declared = exec_depends(pkg)
     missing = []
     for module, path in module_files(pkg).items():
-        for name in imports_of(path):
+        for name in imports_of(path, module):
             top = name.split(".")[0]
             if top in sys.stdlib_module_names or top == pkg:
                 continue
@@ -145,6 +188,6 @@ def test_core_modules_import_no_rclpy():
         for module, path in module_files(pkg).items():
             if module.endswith("_node") or module in RCLPY_MODULES or ".launch." in module:
                 continue
-            if any(name.split(".")[0] == "rclpy" for name in imports_of(path)):
+            if any(name.split(".")[0] == "rclpy" for name in imports_of(path, module)):
                 offenders.append(module)
     assert not offenders

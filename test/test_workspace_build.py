@@ -10,8 +10,8 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from repo_paths import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 PACKAGES = tuple(sorted(p.name for p in (REPO / "src").iterdir() if (p / "package.xml").exists()))
 COLCON = Path(sys.executable).with_name("colcon")
 
