@@ -2,8 +2,8 @@
 
 Run: ``python bench/bench_fuzzy.py [points]``. Both run the bundled
 ``config/fuzzy_rules.yaml`` on the same seeded (e, ec) pairs. scikit-fuzzy is
-the oracle of test/rfpid_control/test_fuzzy_scheduler.py (test/support/fuzzy_oracle.py) (241-sample universes, coarser than
-our 481-point grid), used as a controller would: one ``compute()`` per tick
+the oracle of test/rfpid_control/test_fuzzy_scheduler.py (test/support/fuzzy_oracle.py;
+241-sample universes, coarser than our 481-point grid), used as a controller would: one ``compute()`` per tick
 with default ControlSystemSimulation settings. Its array mode (all points in
 one ``compute()``) is timed too, per point, for reference. Target: ours ≥ 200×
 faster than the per-tick ControlSystemSimulation.

@@ -91,7 +91,8 @@ def test_each_node_alone_from_install_reads_the_installed_config(colcon_workspac
     refused, naming it)."""
     ws = colcon_workspace
     config = ws / "install" / "rfpid_bringup" / "share" / "rfpid_bringup" / "config"
-    files = " ".join(f"--params-file {config / f}" for f in ("uav.yaml", "timing.yaml", "controller.yaml", "routes.yaml"))
+    files = " ".join(f"--params-file {config / f}"
+                     for f in ("uav.yaml", "timing.yaml", "controller.yaml", "routes.yaml"))
     nodes = {"rfpid_sim": ["rfpid_plant"], "rfpid_control": ["rfpid_position_loop", "rfpid_attitude_loop"],
              "rfpid_trajectory": ["rfpid_trajectory"]}
     for pkg, executables in nodes.items():

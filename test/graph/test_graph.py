@@ -146,7 +146,8 @@ def test_out_of_range_parameter_is_refused_over_the_service_with_a_reason(tmp_pa
         # wrong type: an integer for a double, refused by its type (not by the range check, which 2 would fail too)
         assert reasons[4] == "Wrong parameter type, expected 'Type.DOUBLE' got 'Type.INTEGER'", reasons[4]
         assert "read-only" in reasons[5] and "rbf.hidden_nodes" in reasons[5]
-        ok = client.call_async(SetParameters.Request(parameters=[Parameter("max_tilt_rad", value=0.5).to_parameter_msg()]))
+        ok = client.call_async(SetParameters.Request(
+            parameters=[Parameter("max_tilt_rad", value=0.5).to_parameter_msg()]))
         probe.spin_until(ok.done, 10.0, "SetParameters")
         assert ok.result().results[0].successful
 
@@ -277,7 +278,8 @@ def test_plant_alone_steps_only_on_a_valid_command_of_its_tick_and_counts_every_
     """Finding 5 (issue #12): past, negative, off-tick and future stamps are all counted."""
     with nodes(tmp_path, ("plant", None)) as (group, probe):
         odom = {}
-        probe.node.create_subscription(Odometry, "/odom", lambda m: odom.__setitem__(stamp_ns(m.header.stamp), m), RELIABLE)
+        probe.node.create_subscription(Odometry, "/odom", lambda m: odom.__setitem__(stamp_ns(m.header.stamp), m),
+                                       RELIABLE)
         status = _latest_status(probe, "/plant/status")
         pub = probe.node.create_publisher(JointState, "/rotor_command", RELIABLE)
         probe.spin_until(lambda: 0 in odom and pub.get_subscription_count(), 30.0, "tick 0")
@@ -329,7 +331,8 @@ def test_trajectory_node_streams_the_reference_and_latches_the_route(tmp_path):
         sub_ref = probe.node.create_subscription(MultiDOFJointTrajectory, "/reference",
                                                  lambda m: refs.__setitem__(stamp_ns(m.header.stamp), m), RELIABLE)
         probe.node.create_subscription(PathMsg, "/route", lambda m: latched.__setitem__("route", m), LATCHED)
-        probe.node.create_subscription(MarkerArray, "/obstacles", lambda m: latched.__setitem__("obstacles", m), LATCHED)
+        probe.node.create_subscription(MarkerArray, "/obstacles", lambda m: latched.__setitem__("obstacles", m),
+                                       LATCHED)
         pub = probe.node.create_publisher(Odometry, "/odom", RELIABLE)
         probe.spin_until_matched((pub,), (sub_ref,), 30.0, "trajectory node matched")
         probe.spin_until(lambda: "route" in latched and "obstacles" in latched, 30.0, "latched route and obstacles")
@@ -375,7 +378,8 @@ def test_plant_failsafe_when_commands_go_stale(tmp_path):
     with nodes(tmp_path, ("plant", params)) as (group, probe):
         rotors, status = {}, {}
         probe.node.create_subscription(JointState, "/rotor_speeds",
-                                       lambda m: rotors.__setitem__(stamp_ns(m.header.stamp), list(m.velocity)), RELIABLE)
+                                       lambda m: rotors.__setitem__(stamp_ns(m.header.stamp), list(m.velocity)),
+                                       RELIABLE)
         probe.node.create_subscription(String, "/plant/status", lambda m: status.update(json.loads(m.data)), LATCHED)
         probe.node.create_publisher(JointState, "/rotor_command", RELIABLE)  # a publisher, never publishing
         probe.spin_until(lambda: status.get("failsafe_steps", 0) > 0 and len(rotors) > 300, 30.0, "failsafe")
@@ -417,7 +421,8 @@ def test_position_loop_services_reset_and_switch_adaptation(tmp_path):
             return lambda m: got[name].__setitem__(stamp_ns(m.header.stamp), value(m))
 
         subs = [
-            probe.node.create_subscription(Vector3Stamped, "/thrust_setpoint", keep("thrust", lambda m: m.vector.z), RELIABLE),
+            probe.node.create_subscription(Vector3Stamped, "/thrust_setpoint", keep("thrust", lambda m: m.vector.z),
+                                           RELIABLE),
             probe.node.create_subscription(QuaternionStamped, "/attitude_setpoint",
                                            keep("att", lambda m: (m.quaternion.w, m.quaternion.x, m.quaternion.y,
                                                                   m.quaternion.z)), RELIABLE),

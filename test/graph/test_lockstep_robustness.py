@@ -152,7 +152,8 @@ def make_shot(topic: str, stamp: str, content: str, tick: int):
         return topic, String(data=text)
     if topic == "odom":
         msg = Odometry()
-        fill_odometry(msg, 0, StateEstimate(0.0, (0.0, 0.0, 0.3), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
+        fill_odometry(msg, 0, StateEstimate(0.0, (0.0, 0.0, 0.3), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                                            (0.0, 0.0, 0.0)))
         if content == "zero_quaternion":
             msg.pose.pose.orientation.w = 0.0
         elif content in ("nan", "inf", "huge"):
@@ -186,7 +187,8 @@ def make_shot(topic: str, stamp: str, content: str, tick: int):
     else:
         msg = JointState()
         msg.name = ["rotor_1", "rotor_2", "rotor_3", "rotor_4"]
-        msg.velocity = {"nan": [math.nan] * 4, "inf": [math.inf] * 4, "huge": [1e308] * 4, "zero_quaternion": [-1.0] * 4,
+        msg.velocity = {"nan": [math.nan] * 4, "inf": [math.inf] * 4, "huge": [1e308] * 4,
+                        "zero_quaternion": [-1.0] * 4,
                         "empty": [], "oversized": [500.0] * 10000}.get(content, [300.0] * 4)
     msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
     return topic, msg
@@ -250,7 +252,8 @@ def test_the_start_gate_waits_for_named_nodes_not_for_a_number_of_subscribers(tm
         watcher = Probe("echo")   # what `ros2 topic echo /odom` adds: another subscriber
         watcher.node.create_subscription(Odometry, "/odom", lambda m: None, RELIABLE)
         try:
-            probe.spin_until(lambda: probe.node.count_subscribers("/odom") >= 2 and probe.node.count_publishers("/odom"),
+            probe.spin_until(lambda: probe.node.count_subscribers("/odom") >= 2
+                                     and probe.node.count_publishers("/odom"),
                              30.0, "plant and subscribers discovered")
             deadline = time.monotonic() + 2.0
             while time.monotonic() < deadline:
@@ -383,7 +386,8 @@ def test_real_time_finite_nonsense_is_refused_and_counted_and_the_vehicle_flies_
     vehicle, shooter, _ = fly_with(shots, tmp_path, real_time=True, duration_s=3.0)
     assert shooter.fired == len(shots)
     assert vehicle.status == "ok", vehicle.status
-    assert vehicle.metrics["rmse_m"] < 2.0   # flew on (the old code crashed, RMSE inf); real time under load tracks worse
+    assert vehicle.metrics["rmse_m"] < 2.0   # flew on (the old code crashed, RMSE inf); real time under load
+                                             # tracks worse
     refused = vehicle.rejected_inputs
     for node, topic in (("attitude_loop", "odom"), ("attitude_loop", "attitude_setpoint"),
                         ("attitude_loop", "thrust_setpoint"), ("plant", "rotor_command")):

@@ -74,7 +74,8 @@ def test_motor_fault_pid_graph_equals_headless_to_1e9(tmp_path):
     before = headless.samples.t_s < 8.0
     # Same flight until the fault, then the faulty rotor must be driven harder than before.
     assert np.array_equal(nominal.samples.position_m[before], headless.samples.position_m[before])
-    assert np.max(np.abs(nominal.samples.rotor_command_radps[after] - headless.samples.rotor_command_radps[after])) > 1.0
+    assert np.max(np.abs(nominal.samples.rotor_command_radps[after]
+                         - headless.samples.rotor_command_radps[after])) > 1.0
 
 
 def test_noisy_graph_scores_the_true_state_and_equals_headless(tmp_path):

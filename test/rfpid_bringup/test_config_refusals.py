@@ -276,8 +276,10 @@ def test_thrust_bounds_must_leave_room_to_hover(config_dir):
     (fraction 0.368), min must stay below the weight (fraction 0.307)."""
     lowest_max = MARGIN * WEIGHT_N / MAX_THRUST_N
     highest_min = WEIGHT_N / MAX_THRUST_N
-    for key, bad, good in (("thrust_max_fraction", math.floor(lowest_max * 100) / 100, math.ceil(lowest_max * 100) / 100),
-                           ("thrust_min_fraction", math.ceil(highest_min * 100) / 100, math.floor(highest_min * 100) / 100)):
+    for key, bad, good in (("thrust_max_fraction", math.floor(lowest_max * 100) / 100,
+                            math.ceil(lowest_max * 100) / 100),
+                           ("thrust_min_fraction", math.ceil(highest_min * 100) / 100,
+                            math.floor(highest_min * 100) / 100)):
         load_run_setup(config_dir, "figure8", "pid", overrides={f"position_loop.{key}": good})
         with pytest.raises(ConfigFileError) as err:
             load_run_setup(config_dir, "figure8", "pid", overrides={f"position_loop.{key}": bad})

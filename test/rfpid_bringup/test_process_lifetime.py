@@ -109,7 +109,8 @@ stubborn = ("import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); 
 with ProcessGroup(sys.argv[1]) as group:
     main = group.start("from_main", [sys.executable, "-c", stubborn])
     started = {}
-    t = threading.Thread(target=lambda: started.update(node=group.start("from_thread", [sys.executable, "-c", stubborn])))
+    t = threading.Thread(target=lambda: started.update(node=group.start("from_thread",
+                                                                        [sys.executable, "-c", stubborn])))
     t.start(); t.join()          # the thread that asked for the child is gone now
     for node in (main, started["node"]):
         assert node.wait_for_output("ready", 60.0), node.tail()
@@ -290,7 +291,8 @@ def test_ctrl_c_during_startup_stops_every_node_promptly(tmp_path, monkeypatch, 
 def test_sigint_to_a_starting_launcher_ends_it_with_130_and_no_node_left(tmp_path):
     launcher = subprocess.Popen(
         [PY, "-m", "rfpid_bringup.cli", "launch", "--processes", "--case", "figure8", "--controller", "pid",
-         "--vehicles", "2", "--duration", "60", "--record", str(tmp_path / "run.mcap"), "--log-dir", str(tmp_path / "logs")],
+         "--vehicles", "2", "--duration", "60", "--record", str(tmp_path / "run.mcap"),
+         "--log-dir", str(tmp_path / "logs")],
         env=_env(), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
         start_new_session=True)
     seen: set[int] = set()

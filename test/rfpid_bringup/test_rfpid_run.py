@@ -112,7 +112,8 @@ def config_copy(tmp_path, config_dir):
 
 def test_missing_config_file(config_copy):
     (config_copy / "controller.yaml").unlink()
-    one_line_error(run_cli("run", "--case", "figure8", "--config-dir", str(config_copy)), "controller.yaml", "not found")
+    one_line_error(run_cli("run", "--case", "figure8", "--config-dir", str(config_copy)), "controller.yaml",
+                   "not found")
 
 
 def test_malformed_config_file(config_copy):

@@ -77,7 +77,8 @@ def _position_configs(base, rng, n):
     for i in range(n):
         configs.append(dataclasses.replace(
             base, position_kp=tuple(rng.uniform(0.5, 5.0, 3)), position_ki=tuple(rng.choice([0.0, 0.7], 3)),
-            velocity_ki=tuple(rng.choice([0.0, 1.5, 4.0], 3)), velocity_integral_limit_mps2=float(rng.choice([0.2, 3.0])),
+            velocity_ki=tuple(rng.choice([0.0, 1.5, 4.0], 3)),
+            velocity_integral_limit_mps2=float(rng.choice([0.2, 3.0])),
             max_tilt_rad=float(rng.choice([0.1, 0.6])), velocity_feedforward=bool(i % 2),
             acceleration_feedforward=bool(i % 3 == 0), yaw_mode=("track", "hold")[i % 2]))
     return configs

@@ -325,7 +325,8 @@ def test_velocity_gain_schedule_supplies_the_velocity_pid_gains():
     loop.velocity_gain_schedule = rec
     ref = Ref(position_m=(1.0, 0.0, 5.0))
     assert _accel_x_from_pitch(loop.update(state(), ref)) == pytest.approx(2.08, rel=1e-9)
-    assert _accel_x_from_pitch(loop.update(state(velocity_world=(0.1, 0.0, 0.0)), ref)) == pytest.approx(0.702, rel=1e-9)
+    assert _accel_x_from_pitch(loop.update(state(velocity_world=(0.1, 0.0, 0.0)),
+                                           ref)) == pytest.approx(0.702, rel=1e-9)
     # The schedule saw (axis, e_v, ė_v, ∫e_v before the tick, v) for x on both ticks.
     assert rec.calls[0] == pytest.approx((0, 1.0, 0.0, 0.0, 0.0), abs=1e-12)
     assert rec.calls[3] == pytest.approx((0, 0.9, -5.0, 0.02, 0.1), abs=1e-12)

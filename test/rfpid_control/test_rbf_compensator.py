@@ -343,7 +343,8 @@ class ReferenceRbf:
                 self.clip(y / cfg.position_scale_m, -L, L)]
 
     def h(self, x):
-        return [math.exp(-sum((x[i] - cj[i]) ** 2 for i in range(5)) / (2.0 * bj * bj)) for cj, bj in zip(self.c, self.b)]
+        return [math.exp(-sum((x[i] - cj[i]) ** 2 for i in range(5)) / (2.0 * bj * bj))
+                for cj, bj in zip(self.c, self.b)]
 
     def diverged(self, fallback, id_err, x_next=None, y=None):
         self.restore()
@@ -461,11 +462,12 @@ def drive(n, seed, dt=DT, jumps=(), bad=(), k0_of=None):
 ORACLE_CASES = {
     "defaults": ({}, {"n": 400, "seed": 5}),
     "slow plain steps, momentum, no sign prior": (
-        {"learning_rate": 0.02, "momentum": 0.5, "jacobian_sign_prior": False, "jacobian_max": 0.05}, {"n": 400, "seed": 6}),
+        {"learning_rate": 0.02, "momentum": 0.5, "jacobian_sign_prior": False, "jacobian_max": 0.05},
+        {"n": 400, "seed": 6}),
     "fast, tight box and widths": (
         {"learning_rate": 50.0, "max_effective_step": 1.5, "momentum": 0.6, "min_width": 0.65, "input_clip": 0.75,
-         "centre_spread": 0.7, "jacobian_min": 0.02, "jacobian_max": 0.2, "eta_p": 200.0, "eta_i": 100.0, "eta_d": 100.0,
-         "k1_min": [-0.3, -0.2, -0.2], "k1_max": [0.3, 0.2, 0.2]}, {"n": 400, "seed": 7}),
+         "centre_spread": 0.7, "jacobian_min": 0.02, "jacobian_max": 0.2, "eta_p": 200.0, "eta_i": 100.0,
+         "eta_d": 100.0, "k1_min": [-0.3, -0.2, -0.2], "k1_max": [0.3, 0.2, 0.2]}, {"n": 400, "seed": 7}),
     "scales, rate and leak": (
         {"error_scale_m": 0.5, "command_scale_mps": 1.5, "position_scale_m": 5.0, "k1_leak_per_s": 3.0,
          "hidden_nodes": 5, "initial_width": 0.9, "jacobian_min": 0.1, "seed": 9}, {"n": 300, "seed": 8, "dt": 0.01}),
@@ -473,7 +475,8 @@ ORACLE_CASES = {
         {"divergence_error_m": 0.5, "divergence_ticks": 3, "jacobian_min": 0.2},
         {"n": 300, "seed": 9, "jumps": set(range(100, 104)) | set(range(200, 203)), "bad": {150, 151}}),
     "at the gain limits": (
-        {"jacobian_min": 0.3, "gain_max": [2.5, 0.6, 0.5]}, {"n": 300, "seed": 10, "k0_of": lambda e, ei, ed: (2.5, 0.6, 0.0)}),
+        {"jacobian_min": 0.3, "gain_max": [2.5, 0.6, 0.5]},
+        {"n": 300, "seed": 10, "k0_of": lambda e, ei, ed: (2.5, 0.6, 0.0)}),
     "constant jacobian": ({"jacobian_source": "constant", "constant_jacobian": 0.2}, {"n": 200, "seed": 11}),
     "small gains": ({"jacobian_min": 0.3}, {"n": 300, "seed": 12, "k0_of": lambda e, ei, ed: (0.5, 0.05, 0.02)}),
 }

@@ -438,7 +438,8 @@ def test_law_se3_with_a_scheduled_controller_is_refused_by_the_factory():
         assert str(err.value) == f"law: se3 has no scheduled gains; set controller: pid (got controller: {controller})"
     assert isinstance(build_position_law(config, AF, 0.02, controller="pid"), Se3PositionLaw)
     # The cascade takes every controller.
-    assert isinstance(build_position_law(PositionLoopConfig.from_params({}), AF, 0.02, controller="rfpid"), PositionLoop)
+    assert isinstance(build_position_law(PositionLoopConfig.from_params({}), AF, 0.02, controller="rfpid"),
+                      PositionLoop)
 
 
 def test_law_se3_with_a_scheduled_controller_is_refused_by_the_nodes_validation():

@@ -53,7 +53,8 @@ def _grid() -> list[FlightSpec]:
         for case in ("figure8", "saddle", "urban"):
             for controller in CONTROLLERS:
                 seeds = (0, 7) if scenario in ("nominal", "windy") else (3,)
-                specs += [FlightSpec(case, controller, seed, duration_s=DURATION_S, scenario=scenario) for seed in seeds]
+                specs += [FlightSpec(case, controller, seed, duration_s=DURATION_S, scenario=scenario)
+                          for seed in seeds]
     # Failing flights: a tilt bound of 3° the plant passes at a different tick for each controller
     # (a reason at a tick of the flight), and a track lost after 0.2 s above 5 cm (judged on the
     # samples afterwards).

@@ -167,7 +167,8 @@ def test_split_batches_groups_and_cuts():
     batches = split_batches(specs, 3)
     assert batches == split_batches(specs, 3)  # deterministic
     assert sorted(i for b in batches for i in b) == list(range(12))
-    key = lambda i: (specs[i].controller, specs[i].scenario, specs[i].case)  # noqa: E731
+    def key(i):
+        return (specs[i].controller, specs[i].scenario, specs[i].case)
     flat = [i for b in batches for i in b]
     assert flat == sorted(range(12), key=key)  # stable: seeds ascending within a group
     assert [[(specs[i].controller, specs[i].case) for i in b] for b in batches] == [

@@ -124,8 +124,10 @@ def rfpid_cli(*args):
     ("fuzzy_rules.yaml", None, "outside universe", ["fuzzy_rules.yaml", "sets.kp0"]),
     ("controller.yaml", "learning_rate: 0.3", "learning_rate: -0.3", ["controller.yaml", "rbf.learning_rate"]),
     ("controller.yaml", "learning_rate: 0.3", "learning_rate: .nan", ["controller.yaml", "rbf.learning_rate"]),
-    ("controller.yaml", "scheduled_loops: [position]", "scheduled_loops: [attitude]", ["controller.yaml", "scheduled_loops"]),
-    ("controller.yaml", "e_range_m: 2.0\n      ec_range_mps: 2.0", "e_range_m: 0.0\n      ec_range_mps: 2.0", ["controller.yaml", "fuzzy.e_range_m"]),
+    ("controller.yaml", "scheduled_loops: [position]", "scheduled_loops: [attitude]",
+     ["controller.yaml", "scheduled_loops"]),
+    ("controller.yaml", "e_range_m: 2.0\n      ec_range_mps: 2.0", "e_range_m: 0.0\n      ec_range_mps: 2.0",
+     ["controller.yaml", "fuzzy.e_range_m"]),
 ])
 def test_bad_adaptive_config_gives_one_line_error(tmp_path, config_dir, file, old, new, needles):
     import yaml

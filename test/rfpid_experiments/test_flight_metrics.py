@@ -271,7 +271,8 @@ def grid():
                  row("figure8", "fpid", seed, fpid)]
     for seed, (pid, rfpid, fpid) in enumerate([(0.50, 0.49, 0.48), (0.50, 0.47, 0.44), (0.50, 0.48, 0.46),
                                                (0.50, 0.51, 0.52), (0.50, 0.45, 0.40)]):
-        rows += [row("saddle", "pid", seed, pid), row("saddle", "rfpid", seed, rfpid), row("saddle", "fpid", seed, fpid)]
+        rows += [row("saddle", "pid", seed, pid), row("saddle", "rfpid", seed, rfpid),
+                 row("saddle", "fpid", seed, fpid)]
     # A failed flight is not paired: had it counted, RFPID would look far better on the saddle.
     rows += [row("saddle", "pid", 5, 9.0), row("saddle", "rfpid", 5, 0.1, status="crashed: tilt")]
     return rows

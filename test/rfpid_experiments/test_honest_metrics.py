@@ -114,7 +114,8 @@ def test_an_injected_infinite_reference_fails_the_recorded_flight_instead_of_rms
     "ok", and the metrics used to come out infinite under status ok."""
     result = run_flight(CONFIG_DIR, "figure8", "pid", seed=0, duration_s=2.0)
     assert result.status == "ok"
-    injected = dataclasses.replace(result, setup=dataclasses.replace(result.setup, route=InjectedRoute(result.setup.route, 1.0)))
+    injected = dataclasses.replace(result, setup=dataclasses.replace(result.setup,
+                                                                     route=InjectedRoute(result.setup.route, 1.0)))
     path = write_recording(injected, tmp_path / "injected.mcap")
     flight = load_flight(path)
     assert flight.status == "ok"                          # what the plant said
@@ -180,7 +181,8 @@ def test_print_summary_shows_null_metrics_as_dashes(capsys):
 def row(case, controller, seed, rmse, status="ok", scenario="nominal"):
     return {"case": case, "controller": controller, "scenario": scenario, "seed": seed, "init_seed": seed,
             "status": status, "rmse_m": rmse if status == "ok" else None,
-            "max_error_m": 2 * rmse if status == "ok" else None, "control_effort_rms_radps": 10.0 if status == "ok" else None,
+            "max_error_m": 2 * rmse if status == "ok" else None,
+            "control_effort_rms_radps": 10.0 if status == "ok" else None,
             "saturation_time_s": 0.0 if status == "ok" else None, "length_ratio": 1.0 if status == "ok" else None,
             "reference_length_m": 10.0 if status == "ok" else None, "flown_length_m": 10.0 if status == "ok" else None,
             "rmse_xyz_m": [rmse, 0.0, 0.0] if status == "ok" else None, "attitude_error_range_rad": None}

@@ -437,7 +437,8 @@ def test_a_recording_with_two_publishers_of_odometry_is_cross_talk_not_a_flight(
 
     def odom(k, z):
         msg = Odometry()
-        fill_odometry(msg, k * 4_000_000, StateEstimate(0.0, (0.0, 0.0, z), (1.0, 0.0, 0.0, 0.0), (0.0,) * 3, (0.0,) * 3))
+        fill_odometry(msg, k * 4_000_000, StateEstimate(0.0, (0.0, 0.0, z), (1.0, 0.0, 0.0, 0.0), (0.0,) * 3,
+                                                        (0.0,) * 3))
         return msg
 
     junk = odom(1, 1.0)

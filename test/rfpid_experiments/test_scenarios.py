@@ -84,7 +84,8 @@ def test_noisy_latency_is_8_ms_at_the_lockstep_tick(config_dir):
     timing = yaml.safe_load((Path(config_dir) / "timing.yaml").read_text())["/**"]["ros__parameters"]
     assert timing["attitude_rate_hz"] == 250.0
     assert s.latency_ticks == 2 and s.latency_ticks / timing["attitude_rate_hz"] == pytest.approx(0.008)
-    assert s.position_noise_m > 0.0 and s.velocity_noise_mps > 0.0 and s.attitude_noise_rad > 0.0 and s.rate_noise_radps > 0.0
+    assert (s.position_noise_m > 0.0 and s.velocity_noise_mps > 0.0 and s.attitude_noise_rad > 0.0
+            and s.rate_noise_radps > 0.0)
 
 
 # ------------------------------------------------------------------ refusals
@@ -121,12 +122,14 @@ def test_a_path_is_not_a_scenario_name(config_dir, name):
     ("overrides:\n  plant:\n    wind: {steady_mps: [5.0, 0.0, 0.0]}\n", ["description"]),
     ("description: '  '\noverrides: {}\n", ["description"]),
     ("description: x\noverrides: {}\nnotes: y\n", ["description and overrides"]),
-    ("description: int\noverrides:\n  plant:\n    wind: {steady_mps: [5, 0.0, 0.0]}\n", ["plant.wind.steady_mps[0]", "5.0"]),
+    ("description: int\noverrides:\n  plant:\n    wind: {steady_mps: [5, 0.0, 0.0]}\n",
+     ["plant.wind.steady_mps[0]", "5.0"]),
     ("description: bad fraction\noverrides:\n  plant:\n    fault: {rotor: 1, thrust_fraction: 1.2}\n",
      ["plant.fault.thrust_fraction"]),
     ("description: lists\noverrides:\n  plant:\n    wind: {gust_amplitude_mps: [4.0, 4.0]}\n", ["plant.wind.gust_"]),
     ("description: bad yaml\noverrides: {plant: [\n", ["malformed YAML"]),
-    ("description: envelope\noverrides:\n  plant:\n    envelope: {max_tilt_rad: 1.0}\n", ["plant.envelope.max_tilt_rad"]),
+    ("description: envelope\noverrides:\n  plant:\n    envelope: {max_tilt_rad: 1.0}\n",
+     ["plant.envelope.max_tilt_rad"]),
 ])
 def test_damaged_scenarios_are_refused_naming_file_and_key(damaged, text, words):
     path = scenario_file(damaged, "windy")

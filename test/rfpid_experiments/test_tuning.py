@@ -28,7 +28,8 @@ def hand_cost(summary: dict) -> float:
     """The objective of the module docstring, written out again."""
     if summary["status"] != "ok":
         return 10.0
-    return summary["rmse_m"] + 0.001 * summary["control_effort_rms_radps"] + summary["saturation_time_s"] / summary["sim_duration_s"]
+    return (summary["rmse_m"] + 0.001 * summary["control_effort_rms_radps"]
+            + summary["saturation_time_s"] / summary["sim_duration_s"])
 
 
 def test_tuning_flies_only_training_routes_and_trial_zero_is_the_start(config):
@@ -36,7 +37,8 @@ def test_tuning_flies_only_training_routes_and_trial_zero_is_the_start(config):
     assert result.routes_flown == sorted(TRAINING_CASES)
     assert not set(result.routes_flown) & set(TEST_CASES)
     # trial 0 flies the starting values (controller.yaml's PID): its objective by hand
-    start = [hand_cost(rx.fly(case, "pid", seed, config_dir=config).summary) for case in TRAINING_CASES for seed in SEEDS]
+    start = [hand_cost(rx.fly(case, "pid", seed, config_dir=config).summary)
+             for case in TRAINING_CASES for seed in SEEDS]
     assert result.start_objective == pytest.approx(sum(start) / len(start), rel=1e-12)
     assert result.best_objective <= result.start_objective
     kp = result.parameters["position_loop"]["position_kp"]
@@ -83,6 +85,7 @@ def test_the_tuned_file_is_what_the_variant_flies_with_its_provenance(config, tm
 
 
 def test_objective_prices_effort_saturation_and_failure():
-    ok = {"status": "ok", "rmse_m": 0.3, "control_effort_rms_radps": 100.0, "saturation_time_s": 2.0, "sim_duration_s": 20.0}
+    ok = {"status": "ok", "rmse_m": 0.3, "control_effort_rms_radps": 100.0, "saturation_time_s": 2.0,
+          "sim_duration_s": 20.0}
     assert tuning.flight_cost(ok) == pytest.approx(0.3 + 0.1 + 0.1)
     assert tuning.flight_cost({"status": "crashed: hit the ground"}) == 10.0

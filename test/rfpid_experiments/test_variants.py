@@ -76,8 +76,10 @@ def test_unknown_variant_lists_the_known_ones(untuned_config):
     ("pid:\n  controller: pid\n  overides: {}\n", "expected keys"),
     ("pid:\n  controller: pid\n  overrides: {plnt: {mass_kg: 1.0}}\n", "plnt: expected one of"),
     ("pid:\n  controller: pid\n  tune: {base: fpid}\n", "tune.base: unknown variant 'fpid'"),
-    ("pid:\n  controller: pid\n  tune: {space: {position_loop.position_kp: {q: [1.0, 2.0]}}}\n", "unknown element group 'q'"),
-    ("pid:\n  controller: pid\n  tune: {space: {position_loop.velocity_ki: [0.0, 2.0, log]}}\n", "low > 0 on a log scale"),
+    ("pid:\n  controller: pid\n  tune: {space: {position_loop.position_kp: {q: [1.0, 2.0]}}}\n",
+     "unknown element group 'q'"),
+    ("pid:\n  controller: pid\n  tune: {space: {position_loop.velocity_ki: [0.0, 2.0, log]}}\n",
+     "low > 0 on a log scale"),
 ])
 def test_a_bad_variants_file_is_one_line_naming_file_and_key(untuned_config, text, needle):
     (untuned_config / "variants.yaml").write_text(text)

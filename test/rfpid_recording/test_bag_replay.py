@@ -132,14 +132,16 @@ def write_with_rosbags(folder: Path, n: int) -> Path:
     writer.open()
     try:
         volatile = [rosbags_qos(QosDurability.VOLATILE)]
-        clock = writer.add_connection("/clock", "rosgraph_msgs/msg/Clock", typestore=store, offered_qos_profiles=volatile)
+        clock = writer.add_connection("/clock", "rosgraph_msgs/msg/Clock", typestore=store,
+                                      offered_qos_profiles=volatile)
         odom_c = writer.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=store, offered_qos_profiles=volatile)
         route_c = writer.add_connection("/route", "nav_msgs/msg/Path", typestore=store,
                                         offered_qos_profiles=[rosbags_qos(QosDurability.TRANSIENT_LOCAL)])
         writer.write(route_c, 0, serialize_message(route_msg(0)))
         for k in range(n):
             t = k * STEP_NS
-            writer.write(clock, t, store.serialize_cdr(Clock(clock=T(sec=t // 10**9, nanosec=t % 10**9)), Clock.__msgtype__))
+            writer.write(clock, t, store.serialize_cdr(Clock(clock=T(sec=t // 10**9, nanosec=t % 10**9)),
+                                                       Clock.__msgtype__))
             odom = Odometry()
             odom.header.stamp = stamp(t)
             odom.pose.pose.position.x = float(k)

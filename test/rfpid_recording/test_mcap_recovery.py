@@ -169,7 +169,9 @@ def test_clean_file_recovers_unchanged(tmp_path, reference):
         ra, rb = make_reader(a), make_reader(b)
         assert [(m.name, m.metadata) for m in ra.iter_metadata()] == [(m.name, m.metadata) for m in rb.iter_metadata()]
         ca, cb = ra.get_summary(), rb.get_summary()
-    assert [(c.topic, c.metadata) for c in ca.channels.values()] == [(c.topic, c.metadata) for c in cb.channels.values()]
+    assert [(c.topic, c.metadata) for c in ca.channels.values()] == [
+        (c.topic, c.metadata) for c in cb.channels.values()
+    ]
     assert [(s.name, s.encoding, s.data) for s in ca.schemas.values()] == [
         (s.name, s.encoding, s.data) for s in cb.schemas.values()
     ]
@@ -314,7 +316,8 @@ def test_recover_command_names_each_skipped_region(tmp_path, ten_chunks, capsys)
     lines = capsys.readouterr().out.splitlines()
     kept = sum(len(times) for i, (_, _, times) in enumerate(chunks) if i not in (4, 9))
     assert lines[0] == f"saved {kept} messages in 8 chunks from {tmp_path / 'bad.mcap'} into {tmp_path / 'out.mcap'}"
-    assert any(line.startswith(f"skipped {chunks[5][0] - start} damaged bytes at byte {start} (record at byte {start}: ")
+    assert any(line.startswith(f"skipped {chunks[5][0] - start} damaged bytes at byte {start} "
+                               f"(record at byte {start}: ")
                for line in lines), lines
     assert lines[-1] == f"dropped the last 7 bytes (record cut short at byte {chunks[9][0]})"
 
@@ -347,7 +350,8 @@ def test_random_damage_loses_only_the_chunks_it_touches(ten_chunks, chunk, at, r
 
 @pytest.mark.parametrize(
     "content",
-    [b"", b"hello, this is a CSV file\n1,2,3\n", b"\x89MCAP0\r\n", b"\x89MCAP0\r\n\x01\x40\x00\x00\x00\x00\x00\x00\x00ros"],
+    [b"", b"hello, this is a CSV file\n1,2,3\n", b"\x89MCAP0\r\n",
+     b"\x89MCAP0\r\n\x01\x40\x00\x00\x00\x00\x00\x00\x00ros"],
     ids=["empty", "text", "magic-only", "truncated-header"],
 )
 def test_not_mcap_raises_a_clear_value_error(tmp_path, content):

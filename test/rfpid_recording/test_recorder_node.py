@@ -268,7 +268,8 @@ def test_records_every_message_of_a_full_speed_burst(tmp_path, ros_env):
     # mcap_ros2 decodes every message from its own parse of the embedded definitions
     decoded = 0
     with open(output, "rb") as f:
-        for schema, channel, message, ros_msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+        for schema, channel, message, ros_msg in make_reader(
+                f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
             if channel.topic == "/odom":
                 assert ros_msg.header.stamp.sec * 10**9 + ros_msg.header.stamp.nanosec == message.log_time
             decoded += 1

@@ -47,7 +47,8 @@ def numpy_agrees_with_libm(f_numpy, f_math) -> bool:
 
 
 def close(actual, expected, what):
-    np.testing.assert_allclose(np.asarray(actual, float), np.asarray(expected, float), rtol=RTOL, atol=ATOL, err_msg=what)
+    np.testing.assert_allclose(np.asarray(actual, float), np.asarray(expected, float), rtol=RTOL, atol=ATOL,
+                               err_msg=what)
 
 
 @pytest.fixture(scope="module")
@@ -108,7 +109,8 @@ def test_batch_wind_equals_each_wind_field_through_altitude_bins_and_gusts():
         if exact:   # the gusts too (their sum in the scalar's order)
             assert np.array_equal(batch.velocity_mps(t), expected), f"wind at step {k}"
         # Random walk through the 0.5 m bins, sometimes a jump over several, below ground too.
-        alt = alt + rng.normal(0.0, 0.03, alt.size) + np.where(rng.random(alt.size) < 0.01, rng.normal(0, 2.0, alt.size), 0.0)
+        alt = alt + rng.normal(0.0, 0.03, alt.size) + np.where(rng.random(alt.size) < 0.01,
+                                                               rng.normal(0, 2.0, alt.size), 0.0)
         alt = np.clip(alt, -1.0, 9.0)
         before = batch._bin.copy()
         batch.advance(alt)
@@ -132,7 +134,8 @@ def test_batch_wind_of_calm_and_steady_vehicles_has_no_turbulence_state():
 SENSORS = [
     SensorConfig(),                                                                   # ideal
     SensorConfig(0.02, 0.05, 0.0087, 0.02, 2),                                        # the noisy scenario
-    SensorConfig(0.01, 0.0, 0.0, 0.03, 0),                                            # noise, no latency, no attitude noise
+    SensorConfig(0.01, 0.0, 0.0, 0.03, 0),                                            # noise, no latency,
+                                                                                      # no attitude noise
     SensorConfig(latency_ticks=3),                                                    # latency only
     SensorConfig(0.05, 0.1, 0.02, 0.05, 1),
     SensorConfig(0.0, 0.0, 0.05, 0.0, 5),
@@ -175,7 +178,8 @@ def test_batch_sensor_seeds_are_the_scalars_stream():
     cfg = [SensorConfig(0.1, 0.0, 0.0, 0.0, 0)]
     wrong = BatchOdometrySensor(cfg, [40])
     right = BatchOdometrySensor(cfg, [stream_seed(40, SENSOR_NOISE)])
-    args = (0.0, np.full((1, 3), 5.0), np.array([[1.0, 0, 0, 0]]), np.zeros((1, 3)), np.zeros((1, 3)), np.array([False]))
+    args = (0.0, np.full((1, 3), 5.0), np.array([[1.0, 0, 0, 0]]), np.zeros((1, 3)), np.zeros((1, 3)),
+            np.array([False]))
     scalar = Disturbances(sensor=cfg[0]).sensor_model(40)
     from rfpid_common.state_estimate import StateEstimate
     expected = scalar.measure(StateEstimate(0.0, (5.0, 5.0, 5.0), (1.0, 0.0, 0.0, 0.0), (0.0,) * 3, (0.0,) * 3), False)
@@ -242,15 +246,18 @@ def flights(airframe):
             gust_azimuth_rad=(0.0, 1.5, -2.0)), sensor=SENSORS[1]), 11, default, ramp(1.5, 2.5, 3.0, 0.8)),
         # The fault starts exactly at a physics step between two ticks (1502 · 0.001 == 1.502).
         Flight("payload, inertia, slow motors, rotor 2 fault mid-run",
-               Disturbances(mismatch=ModelMismatch(1.3, 1.2, 1.5, 2, 0.8, 1.502)), 13, default, ramp(1.0, 2.0, 3.0, 1.0)),
+               Disturbances(mismatch=ModelMismatch(1.3, 1.2, 1.5, 2, 0.8, 1.502)), 13, default,
+               ramp(1.0, 2.0, 3.0, 1.0)),
         Flight("other airframe, drag redrawn every 0.4 ms, leaves the volume",
                Disturbances(wind=WINDS[5], sensor=SENSORS[5]), 17,
-               dataclasses.replace(default, volume_max_m=(100.0, 100.0, 3.0)), ramp(2.0, 8.0, 9.0, 0.0), airframe=other),
+               dataclasses.replace(default, volume_max_m=(100.0, 100.0, 3.0)), ramp(2.0, 8.0, 9.0, 0.0),
+               airframe=other),
         # Rotor 4 faulty from t = 0.1 s, while still on the ground: the resting test's lift uses √e ϖ.
         Flight("tilting under a torque bias, rotor 4 weak from the start: lost attitude",
                Disturbances(mismatch=ModelMismatch(fault_rotor=4, fault_thrust_fraction=0.9, fault_start_s=0.1),
                             sensor=SENSORS[4]), 19,
-               dataclasses.replace(default, max_tilt_rad=0.04), ramp(1.0, 2.0, 9.0, 0.0), airframe=quarter, bias_tx=0.03),
+               dataclasses.replace(default, max_tilt_rad=0.04), ramp(1.0, 2.0, 9.0, 0.0), airframe=quarter,
+               bias_tx=0.03),
     ]
 
 
@@ -261,8 +268,10 @@ def test_batch_plant_flies_like_each_scalar_plant(airframe):
     frames = [f.airframe or airframe for f in fl]
     scalars = [f.dist.plant(a, 1000.0, f.seed) for f, a in zip(fl, frames)]
     sensors = [f.dist.sensor_model(f.seed) for f in fl]
-    mixers = [RotorMixer(a.arm_length_m, a.thrust_coefficient, a.torque_coefficient, a.rotor_speed_max_radps) for a in frames]
-    batch = BatchQuadrotorPlant(frames, 1000.0, [f.seed for f in fl], [f.dist.wind for f in fl], [f.dist.mismatch for f in fl])
+    mixers = [RotorMixer(a.arm_length_m, a.thrust_coefficient, a.torque_coefficient, a.rotor_speed_max_radps)
+              for a in frames]
+    batch = BatchQuadrotorPlant(frames, 1000.0, [f.seed for f in fl], [f.dist.wind for f in fl],
+                                [f.dist.mismatch for f in fl])
     bsens = BatchOdometrySensor.for_flights([f.dist.sensor for f in fl], [f.seed for f in fl])
     envelopes = [f.envelope for f in fl]
     rng = np.random.default_rng(4)
@@ -284,7 +293,8 @@ def test_batch_plant_flies_like_each_scalar_plant(airframe):
         truth = batch.estimate_arrays()
         for i, (p, s) in enumerate(zip(scalars, sensors)):
             e = p.estimate()
-            for g, w, what in zip(truth, (e.position_m, e.quaternion_wxyz, e.velocity_body_mps, e.angular_velocity_radps),
+            for g, w, what in zip(truth, (e.position_m, e.quaternion_wxyz, e.velocity_body_mps,
+                                          e.angular_velocity_radps),
                                   ("position", "quaternion", "body velocity", "rates")):
                 close(g[i], w, f"true {what} of {fl[i].name} at tick {k}")
             m = s.measure(e, p.on_ground)
@@ -313,7 +323,8 @@ def test_batch_plant_flies_like_each_scalar_plant(airframe):
                 seen["gust"].add(fl[i].name)
         seen["drag redraws"] += int(np.count_nonzero(batch.drag_k != drag_before))
         if bins_before is not None:
-            seen["bins"] |= {fl[int(batch.wind._turb_idx[j])].name for j in np.flatnonzero(batch.wind._bin != bins_before)}
+            seen["bins"] |= {fl[int(batch.wind._turb_idx[j])].name
+                             for j in np.flatnonzero(batch.wind._bin != bins_before)}
         assert batch.step_count == scalars[0].step_count and batch.t_s == scalars[0].t_s
         for i, p in enumerate(scalars):
             what = f"{fl[i].name} at tick {k + 1}"

@@ -95,7 +95,8 @@ def test_rotor_1_delivers_the_stated_fraction_from_the_start_time():
     assert (s.velocity_mps[2] - v0) / 0.001 == pytest.approx(az, rel=1e-4)
     # J·ω̇ is rotor 1's missing 0.2 c_T ϖ² times its arm terms (and 0.2 c_M ϖ² about z).
     assert [a * j for a, j in zip(xdot[10:13], J)] == pytest.approx(
-        [-0.2 * C_T * W ** 2 * R / math.sqrt(2.0), 0.2 * C_T * W ** 2 * R / math.sqrt(2.0), 0.2 * C_M * W ** 2], rel=1e-12)
+        [-0.2 * C_T * W ** 2 * R / math.sqrt(2.0), 0.2 * C_T * W ** 2 * R / math.sqrt(2.0), 0.2 * C_M * W ** 2],
+        rel=1e-12)
 
 
 @pytest.mark.parametrize("rotor, signs", [(1, (-1, 1, 1)), (2, (1, 1, -1)), (3, (1, -1, 1)), (4, (-1, -1, -1))])
@@ -197,7 +198,8 @@ def test_refusals_name_the_key(values, key):
 
 
 def test_from_params_reads_every_field():
-    m = ModelMismatch.from_params({"mismatch": {"mass_factor": 1.3, "inertia_factor": 1.2, "motor_time_constant_factor": 1.5},
+    m = ModelMismatch.from_params({"mismatch": {"mass_factor": 1.3, "inertia_factor": 1.2,
+                                                "motor_time_constant_factor": 1.5},
                                    "fault": {"rotor": 3, "thrust_fraction": 0.7, "start_s": 8.0}})
     assert m == ModelMismatch(1.3, 1.2, 1.5, 3, 0.7, 8.0)
     assert ModelMismatch.from_params({}) == ModelMismatch()

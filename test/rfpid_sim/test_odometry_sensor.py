@@ -59,7 +59,8 @@ Q_TILTED = tuple(unit([0.9, 0.2, -0.3, 0.25]))
 
 def sample(k: int, z: float = 10.0) -> StateEstimate:
     """A distinct, noise-free odometry sample for tick k."""
-    return StateEstimate(k * TICK, (0.1 * k, -0.2 * k, z + 0.01 * k), tuple(unit([1.0, 0.01 * k, -0.02 * k, 0.005 * k])),
+    return StateEstimate(k * TICK, (0.1 * k, -0.2 * k, z + 0.01 * k),
+                         tuple(unit([1.0, 0.01 * k, -0.02 * k, 0.005 * k])),
                          (1.0 + k, 2.0 - k, 0.5 * k), (0.3 * k, -0.1 * k, 0.05 * k))
 
 
@@ -237,7 +238,8 @@ def test_sensor_config_refusals_name_the_key(values, key):
 
 def test_sensor_config_reads_the_noisy_values():
     cfg = SensorConfig.from_params({"sensor": {"position_noise_m": 0.02, "velocity_noise_mps": 0.05,
-                                               "attitude_noise_rad": 0.0087, "rate_noise_radps": 0.02, "latency_ticks": 2}})
+                                               "attitude_noise_rad": 0.0087, "rate_noise_radps": 0.02,
+                                               "latency_ticks": 2}})
     assert cfg == SensorConfig(0.02, 0.05, 0.0087, 0.02, 2)
 
 
@@ -253,7 +255,8 @@ quat = st.tuples(*[st.floats(-1.0, 1.0)] * 4).filter(lambda q: math.sqrt(sum(c *
        grounded=st.lists(st.booleans(), min_size=1, max_size=8))
 def test_any_finite_input_gives_finite_output_and_unit_quaternions(p, v, w, q, sp, sv, sa, sr, latency, seed, grounded):
     cfg = SensorConfig.from_params({"sensor": {"position_noise_m": sp, "velocity_noise_mps": sv,
-                                               "attitude_noise_rad": sa, "rate_noise_radps": sr, "latency_ticks": latency}})
+                                               "attitude_noise_rad": sa, "rate_noise_radps": sr,
+                                               "latency_ticks": latency}})
     sensor = OdometrySensor(cfg, seed)
     qn = tuple(unit(q))
     for k, on_ground in enumerate(grounded):

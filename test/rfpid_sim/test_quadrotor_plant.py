@@ -265,7 +265,8 @@ def test_quaternion_kinematics_constant_body_rate_closed_form():
     T = 0.5
     plant.advance([0.0] * 4, T)
     half = w * T / 2
-    exp_half = np.concatenate([[math.cos(np.linalg.norm(half))], half / np.linalg.norm(half) * math.sin(np.linalg.norm(half))])
+    exp_half = np.concatenate([[math.cos(np.linalg.norm(half))],
+                               half / np.linalg.norm(half) * math.sin(np.linalg.norm(half))])
     expected = qmul(q0, exp_half)
     got = np.array(plant.x[6:10])
     assert np.allclose(plant.x[10:13], w, atol=1e-14)

@@ -123,7 +123,8 @@ def test_earliest_failure_wins():
     fine = samples_of(*line([0.0] * 400))
     volume = "left the flight volume: x=101.00 m outside [-20, 100] at t=1.604 s"
     # The plant stopped the flight after its samples: a lost track inside them came first.
-    assert judge_flight(volume, lost, env, LIMITS).status.startswith("lost track: tracking error above 2 m for 1 s from t=0.400 s")
+    assert judge_flight(volume, lost, env, LIMITS).status.startswith("lost track: tracking error above 2 m "
+                                                                     "for 1 s from t=0.400 s")
     # Tracking fine until the plant's failure: the plant's reason.
     assert judge_flight(volume, fine, env, LIMITS).status == volume
     # The plant flew to the end: lost track fails it, and "unknown" (a recording without status) too.
@@ -202,7 +203,8 @@ def test_cli_run_exits_1_with_the_reason_and_null_metrics(tmp_path, capsys):
     assert all(out[k] is None for k in ("rmse_m", "max_error_m", "length_ratio", "reference_length_m"))
 
 
-# ------------------------------------------------------------------ the same status through the graph and from its recording
+# ------------------------------------------------------------------ the same status through the graph
+# and from its recording
 
 def _config_copy(tmp_path, bound_m: str | None = None):
     import shutil

@@ -292,7 +292,8 @@ WINDY = WindConfig(steady_mps=(4.0, -2.0, 0.0), dryden_wind_at_6m_mps=15.4, dryd
 
 
 def flown_plant(wind, drag_interval_s=1.0, drag_range=(0.07, 0.07), seconds=3.0):
-    p = QuadrotorParams.from_params({"drag_coefficient_range": list(drag_range), "drag_redraw_interval_s": drag_interval_s})
+    p = QuadrotorParams.from_params({"drag_coefficient_range": list(drag_range),
+                                     "drag_redraw_interval_s": drag_interval_s})
     # 2.5 m: below 10 ft, so the turbulence has the ground's scales from the start.
     plant = QuadrotorPlant(p, 1000.0, seed=5, initial_position_m=(0.0, 0.0, 2.5), wind=wind)
     plant.on_ground = False

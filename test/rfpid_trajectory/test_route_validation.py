@@ -211,7 +211,8 @@ def test_the_cli_refuses_with_one_line_and_exit_2(tmp_path, capsys):
     captured = capsys.readouterr()
     assert captured.out == ""
     lines = captured.err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("rfpid run: error: route figure8: ") and "max_speed_xy_mps" in lines[0]
+    assert (len(lines) == 1 and lines[0].startswith("rfpid run: error: route figure8: ")
+            and "max_speed_xy_mps" in lines[0])
 
 
 # ------------------------------------------------------------------ each check, by hand
@@ -289,7 +290,8 @@ class Boxed(Motion):
     obstacle_map = parse_obstacle_map({"space": {"min": [0.0, 0.0, 0.0], "max": [20.0, 20.0, 10.0]},
                                        "start": [1.0, 1.0, 1.0], "goal": [19.0, 19.0, 1.0],
                                        "obstacles": [{"name": "shed", "min": [5.0, 5.0, 0.0], "max": [7.0, 7.0, 3.0]},
-                                                     {"name": "tower", "min": [10.0, 0.0, 0.0], "max": [12.0, 4.0, 9.0]}]},
+                                                     {"name": "tower", "min": [10.0, 0.0, 0.0],
+                                                      "max": [12.0, 4.0, 9.0]}]},
                                       "test map")
     clearance_m = 1.0
 

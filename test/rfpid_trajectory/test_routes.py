@@ -96,9 +96,15 @@ def test_quintic_meets_its_boundary_states():
     T = 1.7
     c = quintic_coefficients(p0, v0, a0, p1, v1, a1, T)
     k = np.arange(6)
-    pos = lambda t: (c * (t ** k)[:, None]).sum(0)
-    vel = lambda t: (c[1:] * (k[1:] * t ** (k[1:] - 1))[:, None]).sum(0)
-    acc = lambda t: (c[2:] * (k[2:] * (k[2:] - 1) * t ** (k[2:] - 2))[:, None]).sum(0)
+    def pos(t):
+        return (c * (t ** k)[:, None]).sum(0)
+
+    def vel(t):
+        return (c[1:] * (k[1:] * t ** (k[1:] - 1))[:, None]).sum(0)
+
+    def acc(t):
+        return (c[2:] * (k[2:] * (k[2:] - 1) * t ** (k[2:] - 2))[:, None]).sum(0)
+
     for got, want in [(pos(0), p0), (vel(0), v0), (acc(0), a0), (pos(T), p1), (vel(T), v1), (acc(T), a1)]:
         np.testing.assert_allclose(got, want, atol=1e-12)
 

@@ -79,19 +79,28 @@ BAD_FILES = [
     ({"waypoints": [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]], "max_speed_mps": 1.0, "max_accel_mps2": 1.0, "speed": 2.0},
      "speed: unknown key"),
     ({"max_speed_mps": 1.0, "max_accel_mps2": 1.0}, "waypoints: missing key"),
-    ({"waypoints": [[0.0, 0.0, 1.0]], "max_speed_mps": 1.0, "max_accel_mps2": 1.0}, "waypoints: needs at least 2 points"),
+    ({"waypoints": [[0.0, 0.0, 1.0]], "max_speed_mps": 1.0, "max_accel_mps2": 1.0},
+     "waypoints: needs at least 2 points"),
     ({"waypoints": "0 0 1, 1 0 1", "max_speed_mps": 1.0, "max_accel_mps2": 1.0}, "waypoints: must be a list"),
-    ({"waypoints": [[0.0, 0.0, 1.0], [1.0, 0.0]], "max_speed_mps": 1.0, "max_accel_mps2": 1.0}, "waypoints[1]: must be"),
-    ({"waypoints": [[0.0, 0.0, 1.0], [1.0, "a", 1.0]], "max_speed_mps": 1.0, "max_accel_mps2": 1.0}, "waypoints[1]: must be"),
-    ("waypoints: [[0.0, 0.0, 1.0], [.nan, 0.0, 1.0]]\nmax_speed_mps: 1.0\nmax_accel_mps2: 1.0\n", "waypoints[1]: must be"),
-    ("waypoints: [[0.0, 0.0, 1.0], [.inf, 0.0, 1.0]]\nmax_speed_mps: 1.0\nmax_accel_mps2: 1.0\n", "waypoints[1]: must be"),
-    ({"waypoints": [[0.0, 0.0, 1.0], [True, 0.0, 1.0]], "max_speed_mps": 1.0, "max_accel_mps2": 1.0}, "waypoints[1]: must be"),
+    ({"waypoints": [[0.0, 0.0, 1.0], [1.0, 0.0]], "max_speed_mps": 1.0, "max_accel_mps2": 1.0},
+     "waypoints[1]: must be"),
+    ({"waypoints": [[0.0, 0.0, 1.0], [1.0, "a", 1.0]], "max_speed_mps": 1.0, "max_accel_mps2": 1.0},
+     "waypoints[1]: must be"),
+    ("waypoints: [[0.0, 0.0, 1.0], [.nan, 0.0, 1.0]]\nmax_speed_mps: 1.0\nmax_accel_mps2: 1.0\n",
+     "waypoints[1]: must be"),
+    ("waypoints: [[0.0, 0.0, 1.0], [.inf, 0.0, 1.0]]\nmax_speed_mps: 1.0\nmax_accel_mps2: 1.0\n",
+     "waypoints[1]: must be"),
+    ({"waypoints": [[0.0, 0.0, 1.0], [True, 0.0, 1.0]], "max_speed_mps": 1.0, "max_accel_mps2": 1.0},
+     "waypoints[1]: must be"),
     ({"waypoints": [[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]], "max_speed_mps": 1.0, "max_accel_mps2": 1.0},
      "waypoints[1]: must differ from waypoints[0]"),
     ({"waypoints": [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]], "max_accel_mps2": 1.0}, "max_speed_mps: missing key"),
-    ({"waypoints": [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]], "max_speed_mps": 0.0, "max_accel_mps2": 1.0}, "max_speed_mps: must be"),
-    ({"waypoints": [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]], "max_speed_mps": "fast", "max_accel_mps2": 1.0}, "max_speed_mps: must be"),
-    ({"waypoints": [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]], "max_speed_mps": 1.0, "max_accel_mps2": 1.0, "max_jerk_mps3": 1e9},
+    ({"waypoints": [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]], "max_speed_mps": 0.0, "max_accel_mps2": 1.0},
+     "max_speed_mps: must be"),
+    ({"waypoints": [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]], "max_speed_mps": "fast", "max_accel_mps2": 1.0},
+     "max_speed_mps: must be"),
+    ({"waypoints": [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]], "max_speed_mps": 1.0, "max_accel_mps2": 1.0,
+      "max_jerk_mps3": 1e9},
      "max_jerk_mps3: must be"),
 ]
 
@@ -144,7 +153,8 @@ SANE = st.floats(min_value=-30.0, max_value=30.0, allow_nan=False)
 @given(points=st.lists(st.tuples(SANE, SANE, st.floats(min_value=0.5, max_value=20.0)), min_size=2, max_size=5),
        speed=st.floats(min_value=0.01, max_value=100.0), accel=st.floats(min_value=0.01, max_value=100.0),
        jerk=st.floats(min_value=0.01, max_value=1000.0))
-def test_any_accepted_file_becomes_a_finite_route_from_the_first_to_the_last_point(tmp_path, points, speed, accel, jerk):
+def test_any_accepted_file_becomes_a_finite_route_from_the_first_to_the_last_point(tmp_path, points, speed, accel,
+                                                                                   jerk):
     path = write(tmp_path, {"waypoints": [list(p) for p in points], "max_speed_mps": speed, "max_accel_mps2": accel,
                             "max_jerk_mps3": jerk})
     try:
@@ -252,7 +262,8 @@ def test_rfpid_run_flies_a_users_file(tmp_path, capsys):
 
     path = write(tmp_path, {"waypoints": [[0.0, 0.0, 1.5], [3.0, 0.0, 1.5]], "max_speed_mps": 1.0,
                             "max_accel_mps2": 1.0})
-    assert main(["run", "--case", "waypoints", "--waypoints", str(path), "--config-dir", str(CONFIG_DIR), "--json"]) == 0
+    assert main(["run", "--case", "waypoints", "--waypoints", str(path), "--config-dir", str(CONFIG_DIR),
+                 "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     # By hand: 3 m at ≤ 1 m/s, rest to rest: at least 3 s after the 2 s climb of 1.5 m.
     assert summary["status"] == "ok" and summary["case"] == "waypoints" and summary["sim_duration_s"] > 5.0
