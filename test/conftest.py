@@ -32,6 +32,7 @@ import _posixsubprocess
 import os
 import shutil
 import socket
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -86,7 +87,8 @@ def _core_tests_stay_core(request, monkeypatch):
             raise CoreTestEscaped(f"{request.node.nodeid} is marked core but {what}: mark it graph or process")
         return refused
 
-    monkeypatch.setattr(_posixsubprocess, "fork_exec", refuse("starts a child process"))
+    monkeypatch.setattr(_posixsubprocess, "fork_exec", refuse("starts a child process"))   # multiprocessing
+    monkeypatch.setattr(subprocess, "_fork_exec", refuse("starts a child process"))        # subprocess's own alias
     for name in ("fork", "forkpty", "posix_spawn", "posix_spawnp"):
         monkeypatch.setattr(os, name, refuse("starts a child process"))
     for name in ("bind", "connect", "connect_ex"):

@@ -16,7 +16,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
-from repo_paths import SRC
+from repo_paths import REPO, SRC
 
 # Level of each package; a package may import only packages of a lower level (or its own).
 LEVEL = {"rfpid_common": 0, "rfpid_sim": 1, "rfpid_control": 2, "rfpid_trajectory": 2,
@@ -191,3 +191,40 @@ def test_core_modules_import_no_rclpy():
             if any(name.split(".")[0] == "rclpy" for name in imports_of(path, module)):
                 offenders.append(module)
     assert not offenders
+
+
+# ----------------------------------------------------------------------------- where each module's tests are
+TEST_DIR = REPO / "test"
+ARCHITECTURE = REPO / "docs" / "architecture.md"
+
+
+def modules_tested_elsewhere() -> dict[str, list[str]]:
+    """``{module: [test files]}`` of docs/architecture.md's table "Modules tested in other files"."""
+    text = ARCHITECTURE.read_text(encoding="utf-8")
+    table = text[text.index("### Modules tested in other files"):]
+    rows = re.findall(r"^\| `([\w.]+)` \| (.+) \|$", table, re.M)
+    return {module: re.findall(r"`(test/[\w/]+\.py)`", files) for module, files in rows}
+
+
+def own_test_file(module: str) -> Path:
+    pkg, _, name = module.partition(".")
+    return TEST_DIR / pkg / f"test_{name}.py"
+
+
+def test_every_module_has_its_test_file_or_says_where_its_tests_are():
+    listed = modules_tested_elsewhere()
+    modules = [m for pkg in packages() for m in module_files(pkg)]
+    missing = [m for m in modules if not own_test_file(m).exists() and m not in listed]
+    assert not missing, f"give these a test/<package>/test_<module>.py or a row in {ARCHITECTURE.name}: {missing}"
+    stale = [m for m in listed if m not in modules or own_test_file(m).exists()]
+    assert not stale, f"rows of modules that are gone or have their own test file now: {stale}"
+    for module, files in listed.items():
+        assert files and all((REPO / f).is_file() for f in files), (module, files)
+
+
+def test_test_files_sit_in_a_package_folder_graph_or_support():
+    allowed = set(LEVEL) | {"graph", "support"}
+    misplaced = [str(p.relative_to(TEST_DIR)) for p in TEST_DIR.rglob("test_*.py")
+                 if p.parent != TEST_DIR and p.relative_to(TEST_DIR).parts[0] not in allowed]
+    assert not misplaced
+    assert sorted(p.name for p in TEST_DIR.glob("test_*.py")) == ["test_layout.py", "test_workspace_build.py"]

@@ -12,6 +12,8 @@ from pathlib import Path
 import pytest
 from repo_paths import REPO
 
+pytestmark = pytest.mark.process
+
 PACKAGES = tuple(sorted(p.name for p in (REPO / "src").iterdir() if (p / "package.xml").exists()))
 COLCON = Path(sys.executable).with_name("colcon")
 
@@ -43,6 +45,7 @@ def colcon_workspace(tmp_path_factory) -> Path:
     return ws
 
 
+@pytest.mark.slow
 def test_colcon_build_puts_executables_where_ros2_run_looks(colcon_workspace):
     ws = colcon_workspace
     for pkg in PACKAGES:
@@ -84,6 +87,7 @@ def test_installed_workspace_runs_from_install_with_its_installed_config(colcon_
     assert json.loads(out)["status"] == "ok"
 
 
+@pytest.mark.slow
 def test_each_node_alone_from_install_reads_the_installed_config(colcon_workspace, tmp_path, ros_env):
     """Started with only ``--ros-args --params-file <installed file>``, outside the source tree:
     each node comes up and ends cleanly on SIGINT; the position loop and the trajectory node
@@ -121,6 +125,7 @@ def test_each_node_alone_from_install_reads_the_installed_config(colcon_workspac
         assert str(config / name) in err and "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_pip_wheels_carry_console_scripts_package_index_and_config(tmp_path):
     for pkg in PACKAGES:
         proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",

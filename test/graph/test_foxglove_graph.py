@@ -27,6 +27,8 @@ from rosbags.highlevel import AnyReader
 from rfpid_bringup.launcher import launch_flight
 from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
 
+pytestmark = pytest.mark.graph
+
 SPACING_M = 6.0
 TICK_NS = 4_000_000
 
@@ -166,6 +168,7 @@ def live(tmp_path_factory):
     return result, client, recorded(record), record, lines
 
 
+@pytest.mark.slow
 def test_launch_announces_the_domain_and_the_foxglove_address_before_the_flight(live):
     result, _, _, _, lines = live
     assert lines[0].startswith(f"graph: ROS_DOMAIN_ID={result.domain_id} (localhost only), logs in ")
@@ -252,6 +255,7 @@ def test_replay_serves_every_tick_of_the_recording(live, tmp_path):
     assert client.times and client.times == sorted(client.times)    # the Time capability: sim time
 
 
+@pytest.mark.slow
 def test_a_client_that_stops_reading_loses_nothing_of_the_flight_or_the_recording(tmp_path):
     record = tmp_path / "run.mcap"
     stalled: list[FoxgloveClient] = []

@@ -29,6 +29,8 @@ from rfpid_common.ros_node_support import RELIABLE
 from rfpid_common.state_estimate import StateEstimate, euler_to_quaternion
 from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
 
+pytestmark = pytest.mark.graph
+
 TICK_NS = 4_000_000  # 250 Hz
 HOVER_EST = StateEstimate(0.0, (0.0, 0.0, 1.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
@@ -40,6 +42,7 @@ def figure8_graph(tmp_path_factory):
                          log_dir=tmp_path_factory.mktemp("figure8"))
 
 
+@pytest.mark.slow
 def test_launched_graph_flies_figure8_and_equals_headless_to_1e9(figure8_graph):
     graph = figure8_graph.vehicles[0]
     assert graph.status == "ok"
@@ -53,6 +56,7 @@ def test_launched_graph_flies_figure8_and_equals_headless_to_1e9(figure8_graph):
         assert graph.metrics[key] == pytest.approx(headless.metrics[key], abs=1e-9)
 
 
+@pytest.mark.slow
 def test_a_variant_with_its_overrides_and_split_seeds_flies_the_graph_equal_to_headless(tmp_path):
     """The variant's overrides and tuned file reach the nodes' parameters, and the two seed streams
     reach the plant (disturbance) and the position loop (RBF initialisation) as headless."""
@@ -85,6 +89,7 @@ def test_killing_a_node_makes_the_launcher_fail_naming_it(tmp_path):
     assert "SIGKILL" in err.value.detail or "-9" in err.value.detail
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("composed", [False, True], ids=["processes", "composed"])
 def test_switching_controller_mode_mid_flight_takes_effect(tmp_path, composed):
     """The position loop's parameter service works the same with the nodes in one process."""
@@ -342,6 +347,7 @@ def test_trajectory_node_streams_the_reference_and_latches_the_route(tmp_path):
         assert len(latched["obstacles"].markers) == 12 and len(latched["route"].poses) > 100
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("composed", [False, True], ids=["processes", "composed"])
 def test_real_time_mode_paces_the_plant_and_reports_jitter(tmp_path, composed):
     result = launch_flight(CONFIG_DIR, "figure8", "pid", duration_s=3.0, real_time=True, progress=False,
@@ -355,6 +361,7 @@ def test_real_time_mode_paces_the_plant_and_reports_jitter(tmp_path, composed):
     assert s["flight_wall_s"] >= 3.0 * 0.95                     # not faster than real time
 
 
+@pytest.mark.slow
 def test_real_time_flies_the_lockstep_controller(tmp_path):
     """Real time differs from lockstep only by real latency (measured: 0.2 mm of RMSE on the
     figure-8), not by pairing odometry with a reference streamed ahead (that lead of 80-100 ms made

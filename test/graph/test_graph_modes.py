@@ -12,6 +12,8 @@ from rfpid_bringup.launcher import launch_flight
 from rfpid_common.tick_profile import PHASES
 from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
 
+pytestmark = pytest.mark.graph
+
 DURATION_S = 5.0   # the take-off and the first seconds of the route: every law and schedule acts
 TICKS = int(DURATION_S * 250)
 
@@ -30,6 +32,7 @@ def assert_equal_to_headless(vehicle, reference) -> None:
         assert vehicle.metrics[key] == pytest.approx(reference.metrics[key], abs=1e-9), key
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", ["pid", "fpid", "rfpid"])
 @pytest.mark.parametrize("case", ["figure8", "saddle", "urban"])
 @pytest.mark.parametrize("composed", [False, True], ids=["processes", "composed"])

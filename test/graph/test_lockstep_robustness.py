@@ -31,6 +31,8 @@ from rfpid_common.ros_node_support import LATCHED, RELIABLE
 from rfpid_common.state_estimate import StateEstimate
 from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
 
+pytestmark = pytest.mark.graph
+
 TICK_NS = 4_000_000
 DURATION_S = 2.0
 
@@ -286,6 +288,7 @@ rclpy.spin(node)
 """
 
 
+@pytest.mark.slow
 def test_passive_subscribers_from_the_start_change_nothing(tmp_path, headless_pid):
     """Finding 1: with `ros2 topic echo /odom`-like subscribers in the domain from the start (a
     process with four reliable ones, enough to open a gate that counts, and one whose QoS can never
@@ -305,6 +308,7 @@ def test_passive_subscribers_from_the_start_change_nothing(tmp_path, headless_pi
 
 
 # ------------------------------------------------------------------ finding 2: stray stamps
+@pytest.mark.slow
 def test_stray_stamps_empty_and_non_finite_messages_neither_stall_nor_change_the_flight(tmp_path, headless_pid):
     """Finding 2: odometry stamped 68 years or 10 s ahead, NaN/inf at near-future ticks and an empty
     trajectory are refused and counted; the flight equals headless and memory stays bounded."""
@@ -331,11 +335,14 @@ def test_stray_stamps_empty_and_non_finite_messages_neither_stall_nor_change_the
     assert rss_mb < 300.0, rss_mb
 
 
+@pytest.mark.slow
 def test_a_meaningful_message_for_a_tick_of_the_flight_fails_it_as_cross_talk(tmp_path):
     """A plausible odometry stamped with the next tick (what a second plant would send) cannot be
-    told from the real one by its content: the flight fails and says so, never 'ok' with it."""
+    told from the real one by its content: the flight fails and says so, never 'ok' with it. The
+    shots (odometry for tick 1, a reference for tick 10) are acknowledged by every reader before
+    the plant starts, so each is in before the real message of its tick, whatever the load."""
     shots = [("odom", "next", "valid")] * 3 + [("reference", "position_tick", "valid")]
-    vehicle, shooter, _ = fly_with(shots, tmp_path, duration_s=6.0)   # long enough for every shot to land in flight
+    vehicle, shooter, _ = fly_with(shots, tmp_path, before_flight=True)
     assert shooter.fired == len(shots)
     assert vehicle.status.startswith("cross-talk"), vehicle.status
     assert vehicle.metrics == {} or vehicle.metrics.get("rmse_m") is None
@@ -378,6 +385,7 @@ def test_a_second_launch_in_the_same_domain_is_refused_with_one_line(tmp_path):
 
 
 # ------------------------------------------------------------------ finding 5: real time
+@pytest.mark.slow
 def test_real_time_finite_nonsense_is_refused_and_counted_and_the_vehicle_flies_on(tmp_path):
     """Finding 5: zero-norm quaternions and 1e308 values injected in real time crashed the vehicle
     (tilt 92°) with every counter at 0. Now each is refused by every node it reaches and counted."""
@@ -400,6 +408,7 @@ def test_real_time_finite_nonsense_is_refused_and_counted_and_the_vehicle_flies_
 SHOT = st.tuples(st.sampled_from(TOPICS), st.sampled_from(STAMPS), st.sampled_from(CONTENTS))
 
 
+@pytest.mark.slow
 @settings(max_examples=5, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
 @given(shots=st.lists(SHOT, min_size=5, max_size=40))
 def test_fuzz_every_input_of_a_lockstep_graph(shots, tmp_path_factory, headless_pid):

@@ -20,6 +20,8 @@ from ros_graph import CONFIG_DIR, nodes
 
 from rfpid_bringup.ros_environment import isolated_ros_env
 
+pytestmark = pytest.mark.graph
+
 NODES = {"plant": "rfpid_sim.plant_node", "position_loop": "rfpid_control.position_loop_node",
          "attitude_loop": "rfpid_control.attitude_loop_node", "trajectory": "rfpid_trajectory.trajectory_node"}
 SHIPPED = [CONFIG_DIR / name for name in ("uav.yaml", "timing.yaml", "controller.yaml", "routes.yaml")]

@@ -14,6 +14,8 @@ from rfpid_bringup.graph_description import EXECUTABLES
 from rfpid_bringup.process_supervisor import ros_args
 from rfpid_common.ros_node_support import LATCHED
 
+pytestmark = pytest.mark.graph
+
 PY = __import__("sys").executable
 
 

@@ -15,6 +15,8 @@ from rosbags.highlevel import AnyReader
 from rfpid_bringup.launcher import launch_flight
 from rfpid_experiments.run_analysis import analyze, load_flight
 
+pytestmark = pytest.mark.graph
+
 DURATION_S = 4.0
 TICKS = int(DURATION_S * 250)
 
@@ -31,6 +33,7 @@ def recorded(tmp_path_factory, request):
     return result, path
 
 
+@pytest.mark.slow
 def test_rosbags_reads_every_message_and_nothing_was_lost(recorded):
     result, path = recorded
     counts, types = {}, {}
@@ -86,6 +89,7 @@ def test_analyze_of_the_recording_equals_what_the_launcher_printed(recorded):
     assert json.loads(json.dumps(analysed["attitude_error_range_rad"])) == printed["attitude_error_range_rad"]
 
 
+@pytest.mark.slow
 def test_a_recorder_frozen_mid_flight_still_records_every_message(tmp_path):
     """SIGSTOP the recorder for 4 s while the graph flies on (≈4000 ticks at lockstep speed): DDS
     delivers the backlog once it thaws and nothing is lost. With the former 100-deep publisher

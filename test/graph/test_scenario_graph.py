@@ -12,6 +12,8 @@ from rfpid_bringup.launcher import launch_flight
 from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
 from rfpid_experiments.run_analysis import load_flight
 
+pytestmark = pytest.mark.graph
+
 
 def _headless(case, controller, seed, duration_s, scenario):
     return ClosedLoop(load_run_setup(CONFIG_DIR, case, controller, seed, duration_s, scenario=scenario)).run()
@@ -34,6 +36,7 @@ def windy_recording(tmp_path_factory):
     return result, path
 
 
+@pytest.mark.slow
 def test_windy_rfpid_graph_equals_headless_to_1e9(windy_recording):
     result, _ = windy_recording
     headless = _headless("figure8", "rfpid", 4, 4.0, "windy")
@@ -63,6 +66,7 @@ def test_windy_recording_carries_the_wind_and_the_scenario(windy_recording):
     assert meta["plant"]["wind.steady_mps"] == [5.0, 0.0, 0.0]
 
 
+@pytest.mark.slow
 def test_motor_fault_pid_graph_equals_headless_to_1e9(tmp_path):
     # The fault starts at 8 s: fly past it.
     result = launch_flight(CONFIG_DIR, "figure8", "pid", seed=2, duration_s=9.0, scenario="motor_fault", progress=False,
@@ -78,6 +82,7 @@ def test_motor_fault_pid_graph_equals_headless_to_1e9(tmp_path):
                          - headless.samples.rotor_command_radps[after])) > 1.0
 
 
+@pytest.mark.slow
 def test_noisy_graph_scores_the_true_state_and_equals_headless(tmp_path):
     path = tmp_path / "noisy.mcap"
     result = launch_flight(CONFIG_DIR, "figure8", "pid", seed=6, duration_s=3.0, scenario="noisy", progress=False,
@@ -98,6 +103,7 @@ def test_noisy_graph_scores_the_true_state_and_equals_headless(tmp_path):
     assert np.max(np.abs(flight.samples.position_m - headless.samples.position_m)) <= 1e-9
 
 
+@pytest.mark.slow
 def test_se3_graph_equals_headless_to_1e9_in_gusts(tmp_path):
     """The SE(3) law runs in the position- and attitude-loop nodes exactly as headless, through
     the first gust of the gusty scenario (6 s)."""

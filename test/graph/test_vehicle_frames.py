@@ -21,6 +21,8 @@ from rfpid_bringup.launcher import launch_flight
 from rfpid_common.config_files import ConfigFileError
 from rfpid_common.ros_interface import VehicleFrames, vehicle_frames
 
+pytestmark = pytest.mark.graph
+
 SPACING_MESSAGE = "start-spacing: must be a finite number of metres in [0, 1000] (got {})"
 
 
@@ -143,6 +145,7 @@ def assert_frames(messages: dict, ns: str, odom: str, base: str, origin_m) -> No
     assert (q.w, q.x, q.y, q.z) == (1.0, 0.0, 0.0, 0.0)
 
 
+@pytest.mark.slow
 def test_two_launched_vehicles_name_their_own_frames_and_start_apart_on_the_grid(tmp_path):
     """Each node process in its namespace (``--ros-args -r __ns:=/uavN``, as ``ros2 run``); wind
     and a sensor latency make the plants publish ``wind`` and ``ground_truth/odom`` too."""

@@ -31,6 +31,8 @@ def _compare(tmp_path, engine: str, *extra: str) -> dict:
     return json.loads((out / "comparison.json").read_text())
 
 
+@pytest.mark.slow
+@pytest.mark.process
 def test_compare_on_the_batch_engine_equals_the_scalar_engine(tmp_path, capsys):
     batch, scalar = _compare(tmp_path, "default"), _compare(tmp_path, "scalar")
     assert (batch["engine"], scalar["engine"]) == ("batch", "scalar")
@@ -43,6 +45,8 @@ def test_compare_on_the_batch_engine_equals_the_scalar_engine(tmp_path, capsys):
     assert batch["verdicts"] == scalar["verdicts"]
 
 
+@pytest.mark.slow
+@pytest.mark.process
 def test_tune_on_the_batch_engine_equals_the_scalar_engine(tmp_path, capsys):
     tuned = {}
     for engine in ("batch", "scalar"):

@@ -59,6 +59,7 @@ def _interrupt_after(cmd: list[str], finished_flights: int, timeout_s: float = 1
         proc.stderr.close()
 
 
+@pytest.mark.process
 def test_headless_compare_stops_on_ctrl_c_and_writes_the_finished_flights(tmp_path):
     """Finding 9: headless compare ignored Ctrl-C until every flight had flown, then threw every
     result away."""
@@ -79,6 +80,7 @@ def test_headless_compare_stops_on_ctrl_c_and_writes_the_finished_flights(tmp_pa
     assert f"interrupted (Ctrl-C) after {finished} of {planned} flights" in (out / "comparison.md").read_text()
 
 
+@pytest.mark.process
 def test_batch_compare_stops_on_ctrl_c_and_keeps_the_finished_batches(tmp_path):
     """The batch engine (the default) finishes its flights a batch at a time: Ctrl-C during the
     batches stops every worker at once and writes the flights of the batches that had ended."""
@@ -124,6 +126,8 @@ def test_fly_grid_interrupted_keeps_the_finished_flights_in_spec_order(monkeypat
     assert [f.summary for f in kept[:2]] == [f.summary for f in fly_grid(specs[:2], workers=1)]
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 def test_graph_compare_stops_on_ctrl_c_and_writes_the_finished_flights(tmp_path):
     out = tmp_path / "out"
     code, err, stopped_s = _interrupt_after(

@@ -167,10 +167,12 @@ def test_launch_refuses_a_recording_that_is_a_folder(capsys, tmp_path):
 
 # ------------------------------------------------------------------ 5. durations have an upper bound
 
+@pytest.mark.process
 def test_run_refuses_a_duration_beyond_an_hour():
     has(refused_cli("run", "--case", "figure8", "--duration", "1e12"), "duration", "3600")
 
 
+@pytest.mark.process
 def test_compare_refuses_a_duration_beyond_an_hour(tmp_path):
     err = refused_cli("compare", "--cases", "figure8", "--controllers", "pid", "--seeds", "1", "--workers", "1",
                       "--duration", "1e12", "--out", str(tmp_path / "cmp"))
@@ -178,6 +180,7 @@ def test_compare_refuses_a_duration_beyond_an_hour(tmp_path):
     assert not (tmp_path / "cmp").exists()
 
 
+@pytest.mark.process
 def test_launch_refuses_a_duration_beyond_an_hour(tmp_path):
     err = refused_cli("launch", "--case", "figure8", "--no-record", "--duration", "1e12",
                       "--log-dir", str(tmp_path / "logs"))

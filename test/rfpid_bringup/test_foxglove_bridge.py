@@ -152,6 +152,7 @@ def busy_port():
 LAUNCH = ("launch", "--case", "figure8", "--controller", "pid", "--duration", "0.5", "--no-record")
 
 
+@pytest.mark.process
 def test_a_port_in_use_is_refused_in_one_line_before_anything_starts(capsys, tmp_path, busy_port):
     err = _refused(capsys, *LAUNCH, "--log-dir", str(tmp_path / "logs"), "--foxglove", str(busy_port))
     assert err.startswith(f"rfpid launch: error: foxglove: cannot listen on 127.0.0.1:{busy_port} (")
@@ -169,6 +170,7 @@ def test_bad_foxglove_arguments_of_launch_are_refused_in_one_line(capsys, tmp_pa
     assert not (tmp_path / "logs").exists()
 
 
+@pytest.mark.process
 def test_bad_foxglove_arguments_of_replay_are_refused_in_one_line(capsys, tmp_path, busy_port):
     from recorded_flight import record_flight
 
@@ -182,6 +184,7 @@ def test_bad_foxglove_arguments_of_replay_are_refused_in_one_line(capsys, tmp_pa
     assert err.startswith(f"rfpid replay: error: foxglove: cannot listen on 127.0.0.1:{busy_port} (")
 
 
+@pytest.mark.graph
 def test_rfpid_launch_prints_the_domain_and_the_foxglove_address_before_the_flight(tmp_path):
     import subprocess
     import sys

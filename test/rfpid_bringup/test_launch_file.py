@@ -17,6 +17,7 @@ import sys
 import types
 from pathlib import Path
 
+import pytest
 import yaml
 from repo_paths import REPO
 
@@ -110,6 +111,8 @@ def test_launch_file_places_several_vehicles_on_the_start_grid(monkeypatch):
     assert row == {"/uav1": [0.0, 0.0, 0.0], "/uav2": [7.0, 0.0, 0.0], "/uav3": [14.0, 0.0, 0.0]}
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 def test_launch_file_nodes_equal_what_rfpid_launch_starts(monkeypatch, tmp_path, ros_env):
     record = tmp_path / "run.mcap"
     _, actions = launch_file_nodes(monkeypatch, case="urban", controller="rfpid", seed="3", duration="1.0",

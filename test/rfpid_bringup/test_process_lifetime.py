@@ -57,6 +57,7 @@ def _kill_tree(pids) -> None:
 # --------------------------------------------------------------------------- rfpid launch, SIGKILLed
 
 
+@pytest.mark.graph
 def test_nodes_die_with_a_sigkilled_launcher(tmp_path):
     """Finding 4: `rfpid launch` killed with SIGKILL left all five nodes flying 20 s later."""
     log_dir = tmp_path / "logs"
@@ -120,6 +121,7 @@ with ProcessGroup(sys.argv[1]) as group:
 """
 
 
+@pytest.mark.process
 def test_group_children_die_with_a_sigkilled_parent_and_outlive_the_thread_that_started_them(tmp_path):
     parent = subprocess.Popen([PY, "-c", PARENT, str(tmp_path)], env=_env(), stdout=subprocess.PIPE, text=True,
                               start_new_session=True)
@@ -142,6 +144,7 @@ def test_group_children_die_with_a_sigkilled_parent_and_outlive_the_thread_that_
         parent.stdout.close()
 
 
+@pytest.mark.process
 def test_parent_death_signal_is_set_and_can_be_turned_off(tmp_path):
     ask = ("import ctypes, signal; c = ctypes.c_int(); ctypes.CDLL(None).prctl(2, ctypes.byref(c), 0, 0, 0); "
            "print('pdeathsig', c.value, flush=True)")
@@ -180,6 +183,7 @@ def _interrupting_popen(monkeypatch, after: int = 1):
     return calls
 
 
+@pytest.mark.process
 def test_ctrl_c_while_a_child_starts_leaves_no_child_behind(tmp_path, monkeypatch):
     """A KeyboardInterrupt raised inside Popen left a child that no teardown knew of."""
     pids = _interrupting_popen(monkeypatch, after=2)
@@ -237,6 +241,7 @@ def _children_of_this_process() -> set[int]:
     return set(children(os.getpid()))
 
 
+@pytest.mark.graph
 def test_startup_timeout_counts_the_time_spent_starting_processes(tmp_path, monkeypatch, config_dir):
     """Starting processes was outside the timed start-up: on a machine short of CPU, 150 starts
     took minutes and the 30 s start-up timeout never fired."""
@@ -258,6 +263,7 @@ def test_startup_timeout_counts_the_time_spent_starting_processes(tmp_path, monk
     assert not _children_of_this_process()
 
 
+@pytest.mark.graph
 def test_ctrl_c_during_startup_stops_every_node_promptly(tmp_path, monkeypatch, config_dir):
     """Ctrl-C during start-up: a child started in the window was left running, and (with many
     vehicles) the teardown hung in rclpy for minutes."""
@@ -288,6 +294,7 @@ def test_ctrl_c_during_startup_stops_every_node_promptly(tmp_path, monkeypatch, 
     assert stopped_s < 10.0, stopped_s         # teardown before the flight: SIGINT, 2 s, SIGTERM, 1 s, SIGKILL
 
 
+@pytest.mark.graph
 def test_sigint_to_a_starting_launcher_ends_it_with_130_and_no_node_left(tmp_path):
     launcher = subprocess.Popen(
         [PY, "-m", "rfpid_bringup.cli", "launch", "--processes", "--case", "figure8", "--controller", "pid",

@@ -62,6 +62,7 @@ def test_domain_id_validity(domain_id):
             isolated_ros_env(domain_id, base={})
 
 
+@pytest.mark.process
 def test_picked_domain_is_a_candidate_and_skips_a_busy_one(monkeypatch):
     monkeypatch.delenv("RFPID_DOMAIN_IDS", raising=False)   # a test worker's own range
     domain_id = pick_domain_id()
@@ -155,6 +156,7 @@ _scalars = st.one_of(
 )
 
 
+@pytest.mark.graph
 @settings(max_examples=40, deadline=None)
 @given(st.dictionaries(st.from_regex(r"\A[a-z][a-z0-9_]{0,8}\Z"), _scalars, max_size=4),
        st.lists(st.floats(allow_nan=False, allow_subnormal=False), min_size=1, max_size=3))
@@ -212,6 +214,7 @@ rclpy.try_shutdown()
 """
 
 
+@pytest.mark.graph
 def test_nodes_talk_in_isolated_domain_and_unexpected_exit_is_reported(tmp_path):
     env = isolated_ros_env()
     with ProcessGroup(tmp_path, env=env, tail_lines=5) as group:
@@ -251,6 +254,7 @@ def _sleeper(*ignored: str, spawn_grandchild: bool = False) -> list[str]:
     return [PY, "-c", "\n".join(lines)]
 
 
+@pytest.mark.process
 def test_teardown_escalates_to_sigkill_and_leaves_no_process(tmp_path):
     with ProcessGroup(tmp_path, sigint_timeout_s=0.5, sigterm_timeout_s=0.5, sigkill_timeout_s=5.0) as group:
         polite = group.start("polite", _sleeper())
@@ -267,6 +271,7 @@ def test_teardown_escalates_to_sigkill_and_leaves_no_process(tmp_path):
     assert group.shutdown() == group.returncodes  # idempotent
 
 
+@pytest.mark.process
 def test_grandchild_left_behind_by_exited_leader_is_killed(tmp_path):
     # The leader exits on SIGINT at once; its grandchild ignores SIGINT and SIGTERM.
     with ProcessGroup(tmp_path, sigint_timeout_s=0.3, sigterm_timeout_s=0.3) as group:
@@ -277,6 +282,7 @@ def test_grandchild_left_behind_by_exited_leader_is_killed(tmp_path):
     assert not alive(grandchild)
 
 
+@pytest.mark.process
 def test_context_manager_tears_down_on_keyboard_interrupt(tmp_path):
     echoed = []
     with pytest.raises(KeyboardInterrupt):
@@ -302,6 +308,7 @@ with ProcessGroup(sys.argv[1]) as group:
 """
 
 
+@pytest.mark.process
 def test_parent_sigterm_tears_down_children(tmp_path):
     pkg_root = str(Path(rfpid_bringup.__file__).resolve().parents[1])
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([pkg_root, os.environ.get("PYTHONPATH", "")]))

@@ -85,6 +85,7 @@ def one_line_error(proc, *needles):
     return err
 
 
+@pytest.mark.process
 def test_help_of_every_subcommand():
     top = run_cli("--help")
     assert top.returncode == 0 and "run" in top.stdout
@@ -92,11 +93,13 @@ def test_help_of_every_subcommand():
     assert sub.returncode == 0 and "--case" in sub.stdout and "--seed" in sub.stdout
 
 
+@pytest.mark.process
 def test_unknown_case_and_controller():
     one_line_error(run_cli("run", "--case", "moon"), "moon")
     one_line_error(run_cli("run", "--case", "figure8", "--controller", "lqr"), "lqr")
 
 
+@pytest.mark.process
 def test_bad_duration():
     one_line_error(run_cli("run", "--case", "figure8", "--duration", "-1"), "duration")
     one_line_error(run_cli("run", "--case", "figure8", "--duration", "nan"), "duration")
@@ -110,17 +113,20 @@ def config_copy(tmp_path, config_dir):
     return dst
 
 
+@pytest.mark.process
 def test_missing_config_file(config_copy):
     (config_copy / "controller.yaml").unlink()
     one_line_error(run_cli("run", "--case", "figure8", "--config-dir", str(config_copy)), "controller.yaml",
                    "not found")
 
 
+@pytest.mark.process
 def test_malformed_config_file(config_copy):
     (config_copy / "uav.yaml").write_text("/**:\n  ros__parameters:\n    mass_kg: [1.4\n")
     one_line_error(run_cli("run", "--case", "figure8", "--config-dir", str(config_copy)), "uav.yaml", "malformed")
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("file,old,new,key", [
     ("uav.yaml", "mass_kg: 1.4", "mass_kg: -1.4", "mass_kg"),
     ("uav.yaml", "mass_kg: 1.4", "mass_kg: 2", "mass_kg"),             # integer for a double

@@ -471,6 +471,7 @@ def test_the_yaml_sections_are_valid_and_match_the_cascade_stiffness(config_dir)
 
 
 # ----------------------------------------------------------------------------- the nodes
+@pytest.mark.graph
 def test_position_loop_node_with_law_se3_and_fpid_exits_2_with_one_line(tmp_path):
     from ros_graph import nodes
 
@@ -481,6 +482,7 @@ def test_position_loop_node_with_law_se3_and_fpid_exits_2_with_one_line(tmp_path
                for line in exit_.tail), exit_.tail
 
 
+@pytest.mark.graph
 def test_se3_nodes_answer_as_the_core_laws_do_and_refuse_a_scheduled_controller(tmp_path, config_dir):
     from geometry_msgs.msg import QuaternionStamped, Transform, Twist, Vector3Stamped
     from nav_msgs.msg import Odometry

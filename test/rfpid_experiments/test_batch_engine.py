@@ -17,6 +17,7 @@ from rfpid_experiments.flights import FlightSpec, fly_spec
 DURATION_S = 3.0
 CONTROLLERS = ("pid", "fpid", "rfpid", "se3", "pid_ff", "rfpid_const_jacobian", "rfpid_no_adaptation")
 SCENARIOS = ("nominal", "windy", "gusty", "heavy", "motor_fault", "noisy")
+CASES = ("figure8", "saddle", "urban")
 RTOL = 1e-9
 
 
@@ -48,13 +49,16 @@ def assert_same_flight(batch: dict, scalar: dict) -> None:
 
 
 def _grid() -> list[FlightSpec]:
+    """Every scenario with every controller (two seeds in nominal and windy), each pair on one
+    route, the route turning with the pair's place in the grid, so that every scenario flies every
+    route and every controller flies every route, in two scenarios or more (a covering of the three
+    pairs of factors; the full cross product only flew each pair more often)."""
     specs = []
-    for scenario in SCENARIOS:
-        for case in ("figure8", "saddle", "urban"):
-            for controller in CONTROLLERS:
-                seeds = (0, 7) if scenario in ("nominal", "windy") else (3,)
-                specs += [FlightSpec(case, controller, seed, duration_s=DURATION_S, scenario=scenario)
-                          for seed in seeds]
+    for i, scenario in enumerate(SCENARIOS):
+        for j, controller in enumerate(CONTROLLERS):
+            seeds = (0, 7) if scenario in ("nominal", "windy") else (3,)
+            specs += [FlightSpec(CASES[(i + j + n) % len(CASES)], controller, seed, duration_s=DURATION_S,
+                                 scenario=scenario) for n, seed in enumerate(seeds)]
     # Failing flights: a tilt bound of 3° the plant passes at a different tick for each controller
     # (a reason at a tick of the flight), and a track lost after 0.2 s above 5 cm (judged on the
     # samples afterwards).
@@ -72,9 +76,14 @@ def grid_flights():
     return specs, fly_batch(specs, on_progress=progress.append), progress
 
 
+@pytest.mark.slow
 def test_a_grid_flown_in_one_batch_equals_every_flight_flown_alone(grid_flights):
     specs, flights, _ = grid_flights
     assert [f.spec for f in flights] == specs
+    pairs = {(a, b) for s in specs
+             for a, b in ((s.scenario, s.case), (s.controller, s.case), (s.scenario, s.controller))}
+    assert pairs >= {(a, b) for x, y in ((SCENARIOS, CASES), (CONTROLLERS, CASES), (SCENARIOS, CONTROLLERS))
+                     for a in x for b in y}
     setups = load_setups(specs)
     assert len({plant_kind(s) for s in setups}) == 1        # one plant for every flight (late odometry included)
     assert len({controller_kind(s) for s in setups}) == 6   # pid, fpid, rfpid (two Jacobians), frozen rfpid, se3
@@ -98,6 +107,7 @@ def test_progress_counts_every_vehicle_second_flown(grid_flights):
     assert sum(progress) == pytest.approx(sum(f.summary["sim_duration_s"] for f in flights), rel=1e-9)
 
 
+@pytest.mark.slow
 def test_a_full_length_rfpid_flight_in_wind_equals_the_scalar_one_sample_by_sample():
     """20 s of RFPID in wind with turbulence: the time series themselves, not only the metrics."""
     specs = [FlightSpec("figure8", "rfpid", seed, scenario="windy") for seed in (0, 1)]

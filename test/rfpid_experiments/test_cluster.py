@@ -39,6 +39,8 @@ from rfpid_experiments.batch_engine import fly_batch
 from rfpid_experiments.cluster import KEY_PREFIX, check_fingerprints, flight_fingerprint, fly_on_cluster, split_batches
 from rfpid_experiments.flights import FlightSpec, GridInterrupted
 
+pytestmark = pytest.mark.process
+
 RFPID_PACKAGES = ("rfpid_common", "rfpid_sim", "rfpid_control", "rfpid_trajectory", "rfpid_recording",
                   "rfpid_experiments", "rfpid_bringup")
 
@@ -188,6 +190,7 @@ def test_split_batches_groups_and_cuts():
 
 # ---- on the cluster ----
 
+@pytest.mark.slow
 def test_grid_on_cluster_equals_local_run(cluster):
     specs = grid(2.0, 3)
     progress: list[float] = []
@@ -231,6 +234,7 @@ def test_fingerprint_check_names_the_differing_worker(tmp_path):
     assert flight_fingerprint([str(copy)])["config"][str(copy)] != ours["config"][str(CONFIG_DIR)]
 
 
+@pytest.mark.slow
 def test_worker_killed_mid_run_run_completes(cluster):
     cluster.wait_for_workers(2)
     specs = grid(6.0, 3)  # 12 flights of 6 s, 6 batches of 2 over 2 workers

@@ -16,6 +16,8 @@ from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
 SEEDS = range(10)
 
 
+@pytest.mark.slow
+@pytest.mark.process
 @pytest.mark.parametrize("controller", ["fpid", "rfpid"])
 def test_adaptive_controllers_fly_every_route_on_ten_seeds(controller, config_dir):
     specs = [FlightSpec(case, controller, seed, config_dir=str(config_dir))
@@ -89,6 +91,7 @@ def test_same_seed_same_rfpid_flight(config_dir):
     assert (a.samples.position_m == b.samples.position_m).all()
 
 
+@pytest.mark.process
 def test_compare_small_grid_fills_every_column(tmp_path, capsys, config_dir):
     out = tmp_path / "cmp"
     code = main(["compare", "--cases", "figure8", "--seeds", "2", "--duration", "5", "--workers", "2",
@@ -119,6 +122,7 @@ def rfpid_cli(*args):
     return subprocess.run(cmd + list(args), capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("file,old,new,needles", [
     ("fuzzy_rules.yaml", None, "unknown set", ["fuzzy_rules.yaml", "kp0", "unknown set"]),
     ("fuzzy_rules.yaml", None, "outside universe", ["fuzzy_rules.yaml", "sets.kp0"]),

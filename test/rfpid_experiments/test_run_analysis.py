@@ -360,6 +360,7 @@ def test_paper_table3_and_ratio_comparison():
 
 # ------------------------------------------------------------------ report, figures, CLI
 
+@pytest.mark.slow
 def test_report_figures_and_json(recordings, tmp_path):
     flights = [load_flight(recordings[n][1]) for n in ("pid", "rfpid", "rebuilt", "urban")]
     files = write_report(flights, tmp_path / "out")

@@ -32,6 +32,8 @@ def hand_cost(summary: dict) -> float:
             + summary["saturation_time_s"] / summary["sim_duration_s"])
 
 
+@pytest.mark.slow
+@pytest.mark.process
 def test_tuning_flies_only_training_routes_and_trial_zero_is_the_start(config):
     result = tuning.tune(config, "pid", budget=3, seeds=SEEDS, workers=2)
     assert result.routes_flown == sorted(TRAINING_CASES)
@@ -57,6 +59,8 @@ def test_a_variant_starts_from_its_tuned_base(config):
         tuning.tune(config, "fpid", budget=1, seeds=SEEDS)
 
 
+@pytest.mark.slow
+@pytest.mark.process
 def test_the_tuned_file_is_what_the_variant_flies_with_its_provenance(config, tmp_path):
     out = subprocess.run([sys.executable, "-m", "rfpid_bringup.cli", "tune", "--controller", "pid", "--budget", "2",
                           "--seeds", "1000", "--config-dir", str(config)], capture_output=True, text=True, timeout=600)

@@ -273,6 +273,7 @@ def test_help_describes_every_subcommand(capsys):
 # --------------------------------------------------------------------------- graphs
 
 
+@pytest.mark.graph
 def test_replay_delivers_every_message_in_order_with_the_recorded_stamps(tmp_path, ros_env):
     n = 300
     path = write_ours(tmp_path / "run.mcap", n)
@@ -296,6 +297,7 @@ def test_replay_delivers_every_message_in_order_with_the_recorded_stamps(tmp_pat
     assert [s for s, _ in got["/clock"]] == sorted(ticks + [ROUTE_STAMP_NS])  # one per new log time
 
 
+@pytest.mark.graph
 def test_replay_of_a_rosbags_file_filters_topics_loops_and_stops_on_sigint(tmp_path, ros_env):
     m = 100
     path = write_with_rosbags(tmp_path / "theirs", m)

@@ -86,6 +86,7 @@ def read_raw(path: Path) -> list[tuple[str, int, bytes]]:
         return [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
 
 
+@pytest.mark.process
 def test_recovers_every_flushed_message_after_sigkill(tmp_path):
     broken, fixed = tmp_path / "killed.mcap", tmp_path / "fixed.mcap"
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(RECORDING_SRC), os.environ.get("PYTHONPATH", "")]))

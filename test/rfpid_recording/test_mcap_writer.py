@@ -158,6 +158,7 @@ def _qos_dict(profile) -> dict:
     }
 
 
+@pytest.mark.graph
 def test_type_hash_and_default_qos_match_what_the_middleware_reports(monkeypatch):
     from rclpy.qos import DurabilityPolicy, QoSProfile
 

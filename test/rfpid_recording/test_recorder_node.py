@@ -245,6 +245,7 @@ def test_record_cli_refuses_bad_input_with_one_line(tmp_path, capsys):
 # --------------------------------------------------------------------------- graphs
 
 
+@pytest.mark.graph
 def test_records_every_message_of_a_full_speed_burst(tmp_path, ros_env):
     n = 400
     output = tmp_path / "run.mcap"
@@ -285,6 +286,7 @@ def test_records_every_message_of_a_full_speed_burst(tmp_path, ros_env):
     assert all(s.type_hash.startswith("RIHS01_") for s in summary.topics.values())
 
 
+@pytest.mark.graph
 def test_cli_record_discovers_topics_and_finishes_on_sigterm(tmp_path, ros_env):
     n = 150
     output = tmp_path / "all.mcap"
@@ -306,6 +308,7 @@ def test_cli_record_discovers_topics_and_finishes_on_sigterm(tmp_path, ros_env):
     assert open_summary(output).metadata["rfpid"] == {"seed": "11"}
 
 
+@pytest.mark.graph
 def test_sigkill_then_recover_keeps_every_flushed_message(tmp_path, ros_env, capsys):
     n = 200
     output = tmp_path / "killed.mcap"
@@ -342,6 +345,7 @@ def test_sigkill_then_recover_keeps_every_flushed_message(tmp_path, ros_env, cap
     assert "already exists" in capsys.readouterr().err
 
 
+@pytest.mark.graph
 def test_recorder_refuses_a_bad_parameter_with_one_line(tmp_path, ros_env):
     proc = start_recorder(ros_env, tmp_path / "x.mcap", flush_interval_s=1)  # an integer for a double
     out, _ = proc.communicate(timeout=TIMEOUT_S)

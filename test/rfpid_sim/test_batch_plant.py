@@ -261,6 +261,7 @@ def flights(airframe):
     ]
 
 
+@pytest.mark.slow
 def test_batch_plant_flies_like_each_scalar_plant(airframe):
     from rfpid_common.state_estimate import StateEstimate  # noqa: F401  (the scalar's type)
 

@@ -255,11 +255,13 @@ def test_rotorpy_statedot_is_the_derivative_we_integrate():
 WIND_MPS = (3.0, -2.0, 0.6)    # steady, along no axis; drag acts on v - v_wind in both models
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("integrator", sorted(INTEGRATORS))
 def test_plant_matches_rotorpy_multirotor_in_still_air(integrator):
     assert_agree(fly_both(integrator=integrator))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("integrator", sorted(INTEGRATORS))
 def test_plant_matches_rotorpy_multirotor_in_steady_wind(integrator):
     """Drag on the air-relative velocity: rotorpy carries the wind in its state."""

@@ -223,6 +223,8 @@ def _config_copy(tmp_path, bound_m: str | None = None):
     return copy
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 @pytest.mark.parametrize("what", ["plant ok, tight bound", "plant failed later"])
 def test_a_launched_flight_and_its_recording_lose_track_exactly_as_headless(what, tmp_path):
     """Lockstep graph flights: (a) a shipped PID figure-8 under a 0.2 m / 0.3 s envelope, which

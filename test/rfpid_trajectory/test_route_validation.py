@@ -388,6 +388,7 @@ def test_the_urban_climb_asks_more_than_the_tilt_limit_and_is_exempt(limits):
     assert report.climb_s == 2.0
 
 
+@pytest.mark.graph
 def test_trajectory_node_alone_refuses_a_route_with_one_line_and_exit_2(tmp_path):
     from ros_graph import nodes
 

@@ -314,6 +314,8 @@ def test_compare_takes_the_waypoints_case(tmp_path, capsys):
     assert all(r["status"] == "ok" for r in document["results"])
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 def test_launched_waypoints_flight_equals_headless(tmp_path):
     """`rfpid launch --case waypoints` in lockstep: the trajectory node reads the same file (config_dir)
     and validates the same route; the flight equals the headless one to 1e-9 (as test_graph)."""

@@ -32,6 +32,8 @@ from foxglove_client import (
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
+pytestmark = pytest.mark.process
+
 HOST = "127.0.0.1"
 
 

@@ -75,10 +75,11 @@ from rfpid_experiments.headless_run import RunSetup, actuator_limits, load_run_s
 
 #: Wall time from starting the graph's nodes to looking for another graph in the domain [s].
 DISCOVERY_SETTLE_S = 0.6
-#: The recorder is stopped once its count of recorded messages has not changed for this long [s]:
-#: longer than Fast DDS's heartbeat period (3 s), after which a reader asks again for a sample
-#: whose first delivery failed (a recorder starved of CPU), so a repair still arrives. With 1 s, a
-#: recorder frozen for 4 s near the end of a fast flight was stopped 207 IMU messages short (CI).
+#: The recorder is stopped once its heartbeats (``/recorder/recorded``, every 0.5 s) have carried
+#: the same message count for this long [s]: longer than Fast DDS's heartbeat period (3 s), after
+#: which a reader asks again for a sample whose first delivery failed (a recorder starved of CPU),
+#: so a repair still arrives. Counted on the recorder's heartbeats, not on this process's clock, a
+#: recorder that is stopped or starved sends none and is waited for, never stopped short.
 RECORDER_SETTLE_S = 3.5
 
 
@@ -230,15 +231,17 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
     rclpy.init(args=["--ros-args", "--enclave", enclave, *(["--disable-stdout-logs"] if composed else [])],
                context=context)
     node = Node(MONITOR_NODE.lstrip("/"), context=context)
-    recorded = {"count": -1, "changed": time.monotonic()}
+    recorded = {"count": -1, "since": 0.0, "heard": 0.0}   # the count, when it was first and last heard
     if record is not None:
         from std_msgs.msg import UInt64
 
         from rfpid_common.ros_node_support import LATCHED
 
         def on_recorded(msg) -> None:
+            now = time.monotonic()
             if msg.data != recorded["count"]:
-                recorded.update(count=msg.data, changed=time.monotonic())
+                recorded.update(count=msg.data, since=now)
+            recorded["heard"] = now
         node.create_subscription(UInt64, "/recorder/recorded", on_recorded, LATCHED)
     bridge_status: dict = {}
     if foxglove is not None:
@@ -343,7 +346,7 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                 results.append(VehicleResult(m.ns, status, samples, metrics, dict(m.status), m.skipped_ticks,
                                              m.rejected_inputs(), m.profiles()))
             if record is not None:  # let the recorder write what is still in flight, then stop it first
-                _wait(executor, group, lambda: time.monotonic() - recorded["changed"] > RECORDER_SETTLE_S, 30.0,
+                _wait(executor, group, lambda: recorded["heard"] - recorded["since"] > RECORDER_SETTLE_S, 30.0,
                       "the recorder did not settle")
                 group.nodes["recorder"].signal_group(signal.SIGINT)
                 _wait(executor, group_without(group, "recorder"), lambda: not group.nodes["recorder"].running, 30.0,

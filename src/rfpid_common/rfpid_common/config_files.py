@@ -57,6 +57,19 @@ def default_config_dir() -> Path:
     return Path(__file__).resolve().parents[3] / "config"
 
 
+#: libyaml's parser when PyYAML has it (about 10x faster; the constructor and resolver are PyYAML's own).
+_FAST_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def parse_yaml(text: str) -> Any:
+    """``yaml.safe_load(text)``, parsed by libyaml when available. A document libyaml refuses is
+    parsed again by PyYAML, so the error (its wording and position) is PyYAML's in either case."""
+    try:
+        return yaml.load(text, Loader=_FAST_LOADER)
+    except yaml.YAMLError:
+        return yaml.safe_load(text)
+
+
 def read_yaml(path: Path) -> Any:
     """Parsed YAML of ``path``; a missing, unreadable, non-UTF-8, malformed or empty file (nothing
     but comments and blank lines) is a ConfigFileError naming it."""
@@ -70,7 +83,7 @@ def read_yaml(path: Path) -> Any:
     except OSError as err:
         raise ConfigFileError(f"{path}: cannot read ({err.strerror or err})") from None
     try:
-        data = yaml.safe_load(text)
+        data = parse_yaml(text)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

@@ -63,8 +63,9 @@ volatile messages published before that are not recorded (as with
 are matched (``get_subscription_count()``) before publishing.
 ``~/recorded`` (std_msgs/UInt64, reliable, transient local): the number of
 messages written so far, published every ``stats_interval_s`` of wall time
-(when it changed) and on close, so that a supervisor can wait until everything
-it published is in.
+(changed or not: a heartbeat, so a supervisor can tell a recorder whose count
+has settled from one that is stopped or starved of CPU) and on close, so that
+a supervisor can wait until everything it published is in.
 
 Stopping. SIGINT and SIGTERM stop spinning (own handlers: the rclpy context
 stays valid), then messages already delivered are drained for up to
@@ -257,7 +258,6 @@ class Recorder(Node):
         self._latest_clock_ns: int | None = None
         self._ready = False
         self._closed = False
-        self._last_published_count = -1
 
         self.writer = Rosbag2McapWriter(
             config.output,
@@ -387,10 +387,7 @@ class Recorder(Node):
             self.writer.flush_if_due()
 
     def _publish_count(self) -> None:
-        count = self.writer.message_count
-        if count != self._last_published_count:
-            self._last_published_count = count
-            self._recorded_pub.publish(UInt64(data=count))
+        self._recorded_pub.publish(UInt64(data=self.writer.message_count))
 
 
 # --------------------------------------------------------------------- running
