@@ -64,10 +64,15 @@ def pytest_configure(config):
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
-    """Mark ``core`` every test that is not ``graph`` or ``process`` (before ``-m`` selects)."""
+    """Mark ``core`` every test that is not ``graph`` or ``process`` (before ``-m`` selects), and
+    put the files with the most ``slow`` tests first: xdist hands out files in this order, so the
+    long ones start at once and the short ones fill the gaps at the end (longest first)."""
+    slow: dict[str, int] = {}
     for item in items:
         if not any(item.get_closest_marker(m) for m in NOT_CORE):
             item.add_marker(pytest.mark.core)
+        slow[item.path] = slow.get(item.path, 0) + (item.get_closest_marker("slow") is not None)
+    items.sort(key=lambda item: -slow[item.path])   # stable: a file's tests keep their order
 
 
 class CoreTestEscaped(RuntimeError):

@@ -381,7 +381,10 @@ def test_plant_failsafe_when_commands_go_stale(tmp_path):
     from std_msgs.msg import String
 
     from rfpid_common.ros_node_support import LATCHED
-    params = {"real_time": True, "initial_position_m": [0.0, 0.0, 5.0], "command_timeout_s": 0.1}
+    # 35 m up: the failsafe descent (a tenth of g at first) takes the plant seconds to the ground,
+    # time enough for a probe starved of CPU; what it waits for is a rotor message of tick 300 or
+    # later (after the 0.1 s timeout), not a count of messages, which a slow reader may miss.
+    params = {"real_time": True, "initial_position_m": [0.0, 0.0, 35.0], "command_timeout_s": 0.1}
     with nodes(tmp_path, ("plant", params)) as (group, probe):
         rotors, status = {}, {}
         probe.node.create_subscription(JointState, "/rotor_speeds",
@@ -389,7 +392,8 @@ def test_plant_failsafe_when_commands_go_stale(tmp_path):
                                        RELIABLE)
         probe.node.create_subscription(String, "/plant/status", lambda m: status.update(json.loads(m.data)), LATCHED)
         probe.node.create_publisher(JointState, "/rotor_command", RELIABLE)  # a publisher, never publishing
-        probe.spin_until(lambda: status.get("failsafe_steps", 0) > 0 and len(rotors) > 300, 30.0, "failsafe")
+        probe.spin_until(lambda: status.get("failsafe_steps", 0) > 0 and rotors and max(rotors) >= 300 * TICK_NS,
+                         30.0, "failsafe")
     hover = math.sqrt(1.4 * 9.81 / (4 * 1.105e-5))
     last = rotors[max(rotors)]
     assert all(c == pytest.approx(0.95 * hover, rel=0.02) for c in last)

@@ -10,19 +10,21 @@ import numpy as np
 import pytest
 
 from rfpid_bringup.cli import main
-from rfpid_experiments.flights import FlightSpec, fly_grid
+from rfpid_experiments.batch_engine import fly_batch
+from rfpid_experiments.flights import FlightSpec
 from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
 
 SEEDS = range(10)
 
 
 @pytest.mark.slow
-@pytest.mark.process
 @pytest.mark.parametrize("controller", ["fpid", "rfpid"])
 def test_adaptive_controllers_fly_every_route_on_ten_seeds(controller, config_dir):
+    # On the batch engine, which flies each of these flights as the scalar one does
+    # (test_batch_engine.py), in a fraction of the time.
     specs = [FlightSpec(case, controller, seed, config_dir=str(config_dir))
              for case in ("figure8", "saddle", "urban") for seed in SEEDS]
-    results = [f.summary for f in fly_grid(specs, workers=2)]
+    results = [f.summary for f in fly_batch(specs)]
     bad = [(r["case"], r["seed"], r["status"]) for r in results if r["status"] != "ok"]
     assert not bad, bad
     # Same sanity bounds as plain PID (test_rfpid_run.py): adaptive gains must not make it worse than that.
