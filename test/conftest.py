@@ -67,7 +67,7 @@ def pytest_collection_modifyitems(config, items):
     """Mark ``core`` every test that is not ``graph`` or ``process`` (before ``-m`` selects), and
     put the files with the most ``slow`` tests first: xdist hands out files in this order, so the
     long ones start at once and the short ones fill the gaps at the end (longest first)."""
-    slow: dict[str, int] = {}
+    slow: dict = {}   # test file → its number of slow tests
     for item in items:
         if not any(item.get_closest_marker(m) for m in NOT_CORE):
             item.add_marker(pytest.mark.core)
