@@ -31,8 +31,10 @@ from __future__ import annotations
 import _posixsubprocess
 import os
 import shutil
+import signal
 import socket
 import subprocess
+import warnings
 from pathlib import Path
 
 import pytest
@@ -100,6 +102,20 @@ def _core_tests_stay_core(request, monkeypatch):
         monkeypatch.setattr(socket.socket, name, refuse("opens a socket"))
     monkeypatch.setattr(rclpy.context.Context, "init", refuse("initialises an rclpy context"))
     yield
+
+
+@pytest.fixture(autouse=True)
+def _signal_handlers_restored(request):
+    """Every test starts with the SIGINT and SIGTERM handlers of the one before: a test (or code it
+    calls in-process) that leaves one changed gets a warning naming it, and the handler back. A
+    SIGINT left ignored would otherwise be inherited by every child the worker starts next."""
+    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    yield
+    for sig, handler in saved.items():
+        if handler is not None and signal.getsignal(sig) != handler:
+            warnings.warn(f"{request.node.nodeid} left the {sig.name} handler changed "
+                          f"({signal.getsignal(sig)!r}); restored", RuntimeWarning, stacklevel=1)
+            signal.signal(sig, handler)
 
 
 @pytest.fixture

@@ -81,6 +81,10 @@ DISCOVERY_SETTLE_S = 0.6
 #: so a repair still arrives. Counted on the recorder's heartbeats, not on this process's clock, a
 #: recorder that is stopped or starved sends none and is waited for, never stopped short.
 RECORDER_SETTLE_S = 3.5
+#: A silence between two heartbeats longer than this [s] starts the settling over: the recorder was
+#: not running (stopped, starved), and the same count on both sides of it says nothing of what
+#: arrived meanwhile (its first heartbeat after a stop comes before the backlog is written).
+RECORDER_HEARTBEAT_GAP_S = 1.5
 
 
 class LaunchError(Exception):
@@ -239,7 +243,7 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
 
         def on_recorded(msg) -> None:
             now = time.monotonic()
-            if msg.data != recorded["count"]:
+            if msg.data != recorded["count"] or now - recorded["heard"] > RECORDER_HEARTBEAT_GAP_S:
                 recorded.update(count=msg.data, since=now)
             recorded["heard"] = now
         node.create_subscription(UInt64, "/recorder/recorded", on_recorded, LATCHED)
