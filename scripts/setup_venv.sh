@@ -25,4 +25,6 @@ echo "[setup] installing $PACKAGES"
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation --force-reinstall \
   $(for p in $PACKAGES; do echo ./src/$p; done)
 rm -rf src/*/build src/*/*.egg-info   # setuptools' in-tree leftovers
+# The numba kernels compile once, here, into the installed packages' __pycache__ (scripts/compile_kernels.py).
+.venv/bin/python scripts/compile_kernels.py
 echo "[setup] ready: .venv/bin/rfpid --help"

@@ -1,4 +1,4 @@
-"""The vectorised plant side (rfpid_sim.batch_wind, batch_sensor, batch_plant) against the scalar classes.
+"""The plant side over N rows (rfpid_sim.wind, odometry_sensor, quadrotor_plant row classes) against the scalar classes.
 
 The oracle is the scalar code itself, built the way a flight builds it:
 ``Disturbances(...).plant(airframe, 1000.0, seed)`` (QuadrotorPlant with its DragSchedule,
@@ -20,10 +20,10 @@ from repo_paths import REPO
 
 from rfpid_common.seed_streams import DISTURBANCE, SENSOR_NOISE, stream_seed
 from rfpid_experiments.headless_run import load_run_setup
-from rfpid_sim import batch_sensor, batch_wind
-from rfpid_sim.batch_plant import BatchQuadrotorPlant
-from rfpid_sim.batch_sensor import BatchOdometrySensor
-from rfpid_sim.batch_wind import BatchWindField
+from rfpid_sim import odometry_sensor, wind
+from rfpid_sim.quadrotor_plant import BatchQuadrotorPlant
+from rfpid_sim.odometry_sensor import BatchOdometrySensor
+from rfpid_sim.wind import BatchWindField
 from rfpid_sim.disturbances import Disturbances
 from rfpid_sim.flight_envelope import FlightEnvelope
 from rfpid_sim.model_mismatch import ModelMismatch
@@ -62,16 +62,16 @@ def test_standard_normal_is_the_same_stream_whatever_the_chunk_size():
     for seed in (0, 12345, stream_seed(7, DISTURBANCE, DRYDEN_STREAM_KEY)):
         scalar = np.random.default_rng(seed)
         expected = np.concatenate([scalar.standard_normal(5), scalar.standard_normal(WIND_NOISE_BLOCK * 5)])
-        chunked = batch_wind.compact_generator(seed)
+        chunked = wind.compact_generator(seed)
         got = [chunked.standard_normal(5)]
         while sum(len(g) for g in got) < expected.size:
-            got.append(chunked.standard_normal(5 * batch_wind.NOISE_CHUNK_STEPS))
+            got.append(chunked.standard_normal(5 * wind.NOISE_CHUNK_STEPS))
         assert np.array_equal(np.concatenate(got)[:expected.size], expected)
         # The sensor's blocks of 12 likewise.
         expected = np.random.default_rng(seed).standard_normal(SENSOR_NOISE_BLOCK * 12)
-        chunked = batch_wind.compact_generator(seed)
-        got = np.concatenate([chunked.standard_normal(12 * batch_sensor.NOISE_CHUNK_TICKS)
-                              for _ in range(SENSOR_NOISE_BLOCK // batch_sensor.NOISE_CHUNK_TICKS)])
+        chunked = wind.compact_generator(seed)
+        got = np.concatenate([chunked.standard_normal(12 * odometry_sensor.NOISE_CHUNK_TICKS)
+                              for _ in range(SENSOR_NOISE_BLOCK // odometry_sensor.NOISE_CHUNK_TICKS)])
         assert np.array_equal(got, expected)
 
 
@@ -412,9 +412,11 @@ def test_violations_give_the_scalar_reasons_for_every_kind(airframe):
     for row, (changes, airborne, td) in cases.items():
         scalar = QuadrotorPlant(airframe, 1000.0, seed=row)
         scalar.advance([0.0] * 4, 0.003)
+        x = scalar.x
         for c, v in changes.items():
-            scalar.x[c] = v
+            x[c] = v
             batch.x[row, c] = v
+        scalar.x = x
         scalar.airborne_once, batch.airborne_once[row] = airborne, airborne
         scalar.touchdown_speed_mps, batch.touchdown_speed_mps[row] = td, td
         reason = envelope.violation(scalar)

@@ -603,3 +603,97 @@ def test_accelerometer_reads_thrust_over_mass_along_body_z_at_any_attitude():
     dragged.set_state(quaternion_wxyz=q, velocity_mps=v, rotor_speed_radps=[w] * 4)
     expected = np.array([0.0, 0.0, f_over_m]) - r.T @ (0.07 * np.linalg.norm(v) * v / 1.4)
     assert dragged.specific_force_body([w] * 4) == pytest.approx(list(expected), abs=1e-12)
+
+
+# ------------------------------------------------------------------ the kernels against the readable oracle
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+from oracles.quadrotor_plant_reference import ReferencePlant  # noqa: E402
+
+from rfpid_sim.model_mismatch import ModelMismatch  # noqa: E402
+from rfpid_sim.quadrotor_plant import BatchQuadrotorPlant  # noqa: E402
+from rfpid_sim.wind import WindConfig  # noqa: E402
+
+FINITE = st.floats(-1.0, 1.0, allow_nan=False)
+
+
+def random_state(rng: np.random.Generator, w_hover: float, grounded: bool) -> list[float]:
+    q = rng.standard_normal(4)
+    q /= np.linalg.norm(q)
+    if grounded:     # at or just below the ground, nearly level, slow rotors: the resting branch and its edge
+        q = np.array([1.0, *rng.normal(0.0, 0.02, 3)])
+        q /= np.linalg.norm(q)
+    z = -abs(rng.normal(0.0, 1e-3)) if grounded else rng.uniform(0.1, 30.0)
+    rotors = rng.uniform(0.0, 1.3 * w_hover, 4) if grounded else rng.uniform(0.3, 1.8, 4) * w_hover
+    return [*rng.uniform(-5, 5, 2), z, *rng.normal(0.0, 3.0, 3), *q, *rng.normal(0.0, 4.0, 3), *rotors]
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), drag=st.floats(0.0, 0.5), wind=st.tuples(FINITE, FINITE, FINITE))
+def test_the_derivative_kernel_is_the_oracles_bit_for_bit(seed, drag, wind):
+    """derivative_row (through QuadrotorPlant.derivative) against the readable eq. (1)–(5) on random
+    states, commands, drag and wind, with a faulty rotor's effectiveness: 0.0 difference, since both
+    compute the same + − × ÷ √ in the same order."""
+    rng = np.random.default_rng(seed)
+    p = QuadrotorParams.from_params({})
+    mismatch = ModelMismatch(mass_factor=1.2, inertia_factor=0.9, fault_rotor=2, fault_thrust_fraction=0.6)
+    plant, oracle = QuadrotorPlant(p, 1000.0, mismatch=mismatch), ReferencePlant(p, 1000.0, mismatch=mismatch)
+    eff = mismatch.rotor_effectiveness(1.0)
+    plant.rotor_effectiveness = oracle.rotor_effectiveness = eff
+    plant.wind_mps = oracle.wind_mps = tuple(20.0 * c for c in wind)
+    x = random_state(rng, p.hover_rotor_speed_radps, grounded=False)
+    cmd = list(rng.uniform(0.0, p.rotor_speed_max_radps, 4))
+    assert plant.derivative(x, cmd, drag) == oracle.derivative(x, cmd, drag)
+
+
+@pytest.mark.parametrize("grounded", [False, True])
+@pytest.mark.parametrize("case", ["calm", "windy", "fault", "short drag interval"])
+def test_the_plant_kernels_fly_as_the_oracle_bit_for_bit(case, grounded):
+    """QuadrotorPlant.advance (rk4_rows, ground_contact_rows, advance_rows) against the readable plant
+    from 40 random states each, 25 ticks of random commands (some beyond [0, ϖ_max], some zero), in
+    the air and at the ground (resting, lifting off, touching down): the state, on_ground,
+    airborne_once and the touchdown speed agree exactly."""
+    wind = WindConfig(steady_mps=(4.0, -2.0, 0.0), dryden_wind_at_6m_mps=15.4, dryden_airspeed_mps=5.0) \
+        if case == "windy" else None
+    mismatch = ModelMismatch(fault_rotor=3, fault_thrust_fraction=0.5, fault_start_s=0.05) if case == "fault" \
+        else None
+    over = {"drag_redraw_interval_s": 0.0105} if case == "short drag interval" else {}
+    p = QuadrotorParams.from_params(over)
+    w = p.hover_rotor_speed_radps
+    rng = np.random.default_rng(hash((case, grounded)) % 2**32)
+    for trial in range(40):
+        plant = QuadrotorPlant(p, 1000.0, seed=trial, wind=wind, mismatch=mismatch)
+        oracle = ReferencePlant(p, 1000.0, seed=trial, wind=wind, mismatch=mismatch)
+        x = random_state(rng, w, grounded)
+        for who in (plant, oracle):
+            who.set_state(x[0:3], x[3:6], x[6:10], x[10:13], x[13:17])
+            who.on_ground = grounded and trial % 2 == 0
+        for k in range(25):
+            cmd = list(rng.uniform(-0.2, 1.4, 4) * w) if k % 7 else [0.0] * 4
+            plant.advance(cmd, 0.004)
+            oracle.advance(cmd, 0.004)
+            assert plant.x == oracle.x, (case, trial, k)
+            assert (plant.on_ground, plant.airborne_once, plant.touchdown_speed_mps) == \
+                (oracle.on_ground, oracle.airborne_once, oracle.touchdown_speed_mps)
+            assert tuple(plant.wind_mps) == tuple(oracle.wind_mps)
+
+
+def test_a_batch_row_is_the_one_vehicle_plant_bit_for_bit():
+    """BatchQuadrotorPlant with 5 rows (different seeds, one with a fault, one windy) against five
+    QuadrotorPlants: the same kernels, so every row equals its plant exactly, through take-off, the
+    air and a landing."""
+    p = QuadrotorParams.from_params({})
+    w = p.hover_rotor_speed_radps
+    winds = [WindConfig()] * 4 + [WindConfig(steady_mps=(3.0, 0.0, 0.0))]
+    faults = [ModelMismatch()] * 3 + [ModelMismatch(fault_rotor=1, fault_thrust_fraction=0.7, fault_start_s=0.5)] \
+        + [ModelMismatch()]
+    batch = BatchQuadrotorPlant([p] * 5, 1000.0, range(5), winds, faults)
+    single = [QuadrotorPlant(p, 1000.0, seed=i, wind=winds[i], mismatch=faults[i]) for i in range(5)]
+    rng = np.random.default_rng(7)
+    for k in range(400):
+        cmd = rng.uniform(0.95, 1.15, (5, 4)) * w if k < 300 else np.full((5, 4), 0.8 * w)
+        batch.advance(cmd, 4)
+        for i, plant in enumerate(single):
+            plant.advance(cmd[i], 0.004)
+            assert batch.x[i].tolist() == plant.x
+            assert bool(batch.on_ground[i]) == plant.on_ground
