@@ -1,7 +1,8 @@
-"""The batch control laws compute, row by row, what the scalar laws compute (issue #14), on random
-states and references that reach the branches a flight rarely does: tilt and thrust clipping, rate
-and integral saturation, rotor saturation (yaw dropped), yaw wrap-around, a vehicle on the ground,
-feed-forward and yaw modes that differ from row to row, Shepperd's four branches."""
+"""The row classes of the control laws (N vehicles) compute, row by row, what the one-vehicle classes
+compute (issue #14; since issue #23 both run the same kernels, so the rows are equal bit for bit), on
+random states and references that reach the branches a flight rarely does: tilt and thrust clipping,
+rate and integral saturation, rotor saturation (yaw dropped), yaw wrap-around, a vehicle on the
+ground, feed-forward and yaw modes that differ from row to row, Shepperd's four branches."""
 
 from __future__ import annotations
 
@@ -12,29 +13,31 @@ import numpy as np
 import pytest
 from repo_paths import CONFIG_DIR
 
-from rfpid_common.batch_state_estimate import BatchStateEstimate, euler_to_quaternion_array, quaternion_to_euler_array
-from rfpid_common.state_estimate import StateEstimate
-from rfpid_control.attitude_loop import AttitudeLoop
-from rfpid_control.batch_attitude_loop import BatchAttitudeLoop, BatchRotorMixer, BatchSe3AttitudeLaw
-from rfpid_control.batch_pid import BatchPid
-from rfpid_control.batch_position_loop import (
+from rfpid_common.state_estimate import (
+    BatchStateEstimate,
+    StateEstimate,
+    euler_to_quaternion_array,
+    quaternion_to_euler_array,
+)
+from rfpid_control.attitude_loop import AttitudeLoop, BatchAttitudeLoop
+from rfpid_control.pid_axis import BatchPid, PidAxis
+from rfpid_control.position_loop import (
+    AttitudeSetpoint,
     BatchAttitudeSetpoint,
     BatchPositionLoop,
     BatchReference,
-    BatchSe3PositionLaw,
-    matrix_to_quaternion_array,
+    PositionLoop,
 )
-from rfpid_control.pid_axis import PidAxis
-from rfpid_control.position_loop import AttitudeSetpoint, PositionLoop
-from rfpid_control.se3_control import (
-    Se3AttitudeGains,
-    Se3AttitudeLaw,
+from rfpid_control.se3_attitude_law import BatchSe3AttitudeLaw, Se3AttitudeGains, Se3AttitudeLaw
+from rfpid_control.se3_position_law import (
+    BatchSe3PositionLaw,
     Se3PositionGains,
     Se3PositionLaw,
     matrix_to_quaternion,
+    matrix_to_quaternion_array,
 )
 from rfpid_experiments.headless_run import load_run_setup
-from rfpid_sim.rotor_mixing import RotorMixer
+from rfpid_sim.rotor_mixing import BatchRotorMixer, RotorMixer
 
 CONFIG = CONFIG_DIR
 N = 40
@@ -150,7 +153,7 @@ def test_matrix_to_quaternion_takes_the_scalar_branch_on_every_row():
     q[:100, 0] = 0.0                   # tr <= 0: the x, y and z branches
     q[100:200, 0] = 1e-3
     q /= np.linalg.norm(q, axis=1)[:, None]
-    from rfpid_control.se3_control import quaternion_to_matrix
+    from rfpid_control.se3_attitude_law import quaternion_to_matrix
     mats = np.array([quaternion_to_matrix(row) for row in q])
     got = matrix_to_quaternion_array(mats)
     for i in range(len(q)):

@@ -1,7 +1,7 @@
 """The SE(3) geometric law (Lee, Leok, McClamroch 2010) as a second law of both loops.
 
-Expectations are worked out here by hand from the module docstring of
-rfpid_control.se3_control, in ENU/FLU with errors desired − actual:
+Expectations are worked out here by hand from the module docstrings of
+rfpid_control.se3_control, se3_position_law and se3_attitude_law, in ENU/FLU with errors desired − actual:
 
     a = k_x ⊙ (p_ref − p) + k_v ⊙ (v_ref − v) + a_ref,  F_d = m (a + g e_z)      Lee eq. (12)
     f = F_d · R e_3 (eq. 15),  b3d = F_d/‖F_d‖,  b2d ∝ b3d × (cos ψ, sin ψ, 0),  R_d = [b2d × b3d, b2d, b3d]
@@ -29,17 +29,9 @@ from rfpid_common.parameter_spec import ConfigError, parse_params
 from rfpid_common.state_estimate import StateEstimate
 from rfpid_control.attitude_loop import AttitudeLoop, AttitudeLoopConfig
 from rfpid_control.position_loop import AttitudeSetpoint, PositionLoop, PositionLoopConfig
-from rfpid_control.se3_control import (
-    Se3AttitudeGains,
-    Se3AttitudeLaw,
-    Se3PositionGains,
-    Se3PositionLaw,
-    attitude_error,
-    build_attitude_law,
-    build_position_law,
-    matrix_to_quaternion,
-    quaternion_to_matrix,
-)
+from rfpid_control.se3_attitude_law import Se3AttitudeGains, Se3AttitudeLaw, attitude_error, quaternion_to_matrix
+from rfpid_control.se3_control import build_attitude_law, build_position_law
+from rfpid_control.se3_position_law import Se3PositionGains, Se3PositionLaw, matrix_to_quaternion
 from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.quadrotor_plant import QuadrotorPlant
 from rfpid_sim.rotor_mixing import RotorMixer

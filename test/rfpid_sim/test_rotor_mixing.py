@@ -12,6 +12,7 @@ from rfpid_sim.rotor_mixing import RotorMixer
 
 P = QuadrotorParams.from_params({})
 MIXER = RotorMixer(P.arm_length_m, P.thrust_coefficient, P.torque_coefficient, P.rotor_speed_max_radps)
+MIXER.rotor_speeds(0.0, 0.0, 0.0, 0.0)   # the kernel loaded before hypothesis times a test
 
 
 @given(st.lists(st.floats(min_value=0.0, max_value=1006.6), min_size=4, max_size=4))

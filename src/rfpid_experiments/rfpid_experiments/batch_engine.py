@@ -40,9 +40,11 @@ from rfpid_common.batch_state_estimate import BatchStateEstimate, quaternion_to_
 from rfpid_common.config_files import ConfigFileError, default_config_dir
 from rfpid_common.parameter_spec import ConfigError, check_seed
 from rfpid_common.seed_streams import SENSOR_NOISE, stream_seed
-from rfpid_control.batch_attitude_loop import BatchAttitudeLoop, BatchSe3AttitudeLaw
+from rfpid_control.attitude_loop import BatchAttitudeLoop
 from rfpid_control.batch_gain_schedule import BatchGainSchedule
-from rfpid_control.batch_position_loop import BatchPositionLoop, BatchReference, BatchSe3PositionLaw
+from rfpid_control.position_loop import BatchPositionLoop, BatchReference
+from rfpid_control.se3_attitude_law import BatchSe3AttitudeLaw
+from rfpid_control.se3_position_law import BatchSe3PositionLaw
 from rfpid_experiments.flight_metrics import FlightSamples
 from rfpid_experiments.flight_outcome import judge_flight
 from rfpid_experiments.flights import Flight, FlightSpec
