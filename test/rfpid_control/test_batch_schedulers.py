@@ -1,13 +1,13 @@
 """Batch FPID scheduler and RFPID compensator against their scalar oracles (paper eq. 17-27).
 
 rfpid_control.batch_fuzzy.BatchFuzzyGainScheduler must equal FuzzyGainScheduler row by row,
-and rfpid_control.batch_rbf.BatchRbfGainCompensator must equal one RbfGainCompensator per row,
+and rfpid_control.rbf_compensator.BatchRbfGainCompensator must equal one RbfGainCompensator per row,
 tick after tick. Tolerances:
 
 * fuzzy gains: |batch - scalar| <= 1e-12 x (output range x scale) (the batch reads the grid
   sums of eq. (17) from prefix-sum tables; the scalar sums with a BLAS dot product);
-* RBF outputs and parameters: |batch - scalar| <= 1e-12 x (1 + |scalar|) (three dot products
-  differ in rounding: OpenBLAS uses fused multiply-adds), reset counts exactly.
+* RBF outputs and parameters: exactly equal (0.0): the batch and the scalar run the same kernel,
+  rbf_compensator.rbf_step_rows, on N rows and on one row.
 """
 
 from __future__ import annotations
@@ -21,15 +21,13 @@ import yaml
 from repo_paths import CONFIG_DIR
 
 from rfpid_common.seed_streams import CONTROLLER_INIT, stream_seed
-from rfpid_control import batch_rbf
 from rfpid_control.batch_fuzzy import BatchFuzzyGainScheduler
-from rfpid_control.batch_rbf import BatchRbfGainCompensator
 from rfpid_control.fuzzy_scheduler import FuzzyGainScheduler, FuzzySchedulerConfig, RuleBase, load_rule_base
 from rfpid_control.gain_schedule import LOOPS
-from rfpid_control.rbf_compensator import RbfConfig, RbfGainCompensator
+from rfpid_control.rbf_compensator import BatchRbfGainCompensator, RbfConfig, RbfGainCompensator
 
 FUZZY_TOL = 1e-12
-RBF_TOL = 1e-12
+RBF_TOL = 0.0   # one kernel for both: bit for bit
 DT = 0.02  # 50 Hz position loop
 
 
@@ -295,14 +293,7 @@ def step_all(batch, scalars, e, ei, er, y, k0):
     return out
 
 
-@pytest.fixture(params=[1024, 5], ids=["one block", "blocks of 5 rows"])
-def chunk_rows(request, monkeypatch):
-    """Rows per block of a step: all 12 rows in one, or blocks of 5, 5 and 2 rows."""
-    monkeypatch.setattr(batch_rbf, "CHUNK_ROWS", request.param)
-    return request.param
-
-
-def test_rbf_batch_equals_scalar_tick_by_tick(rule_base, chunk_rows):
+def test_rbf_batch_equals_scalar_tick_by_tick(rule_base):
     """12 rows of different configs and seeds, 2000 ticks of position-loop-like signals with k0
     from the scalar fuzzy scheduler: every output and every parameter at every tick. The rows
     are built to exercise the branches: the assertions at the end check that they did."""
@@ -351,7 +342,7 @@ def test_rbf_batch_equals_scalar_tick_by_tick(rule_base, chunk_rows):
     assert all(v > 0 for v in hit.values()), hit
 
 
-def test_rbf_take_keeps_the_rows_state(rule_base, chunk_rows):
+def test_rbf_take_keeps_the_rows_state(rule_base):
     """After 300 ticks keep rows (5, 0, 9, 3) in that order; both continue equal to the scalars."""
     spec = rbf_rows(rule_base)
     configs = [r for _, r, _, _ in spec]

@@ -23,10 +23,17 @@ import math
 
 import numpy as np
 import pytest
+from oracles.gain_schedule_reference import ReferenceChannelSchedule
 
 from rfpid_common.config_files import load_parameter_file
 from rfpid_common.parameter_spec import ConfigError
-from rfpid_control.gain_schedule import ChannelSchedule, GainScheduleConfig, build_schedules, load_rule_bases
+from rfpid_control.gain_schedule import (
+    BatchGainSchedule,
+    ChannelSchedule,
+    GainScheduleConfig,
+    build_schedules,
+    load_rule_bases,
+)
 from rfpid_control.pid_axis import PidAxis
 from rfpid_control.position_loop import PositionLoop, PositionLoopConfig
 from rfpid_control.rbf_compensator import RbfGainCompensator
@@ -283,3 +290,90 @@ def test_build_schedules_refuses_an_unknown_controller_naming_the_key(untuned_co
                         controller="lqr")
     assert err.value.key == "controller"
     assert err.value.reason == "must be one of pid, fpid, rfpid (got 'lqr')"
+
+
+# ----------------------------------------------------------------------- against the reference
+# ChannelSchedule and BatchGainSchedule only compose the fuzzy and RBF kernels: both must give the
+# reference's gains (test/support/oracles/gain_schedule_reference.py) to 0.0.
+
+def reference(config_dir, mode, loop="position", seed=0, **over) -> ReferenceChannelSchedule:
+    cfg = gain_config(config_dir, scheduled_loops=[loop], **over)
+    rule_base = load_rule_bases(cfg, config_dir)[loop]
+    return ReferenceChannelSchedule(loop, [(p.kp, p.ki, p.kd) for p in pids()], rule_base, cfg, mode, DT, seed)
+
+
+def schedule_inputs(rng, n: int, rows: int):
+    """n ticks of (e, ė, ∫e, y_out) per row: smooth signals, now and then a jump of y_out or a NaN
+    y_out (a reset of the RBF network; the fuzzy scheduler sees finite errors)."""
+    z, y = np.zeros((rows, 3)), np.zeros(rows)
+    for _ in range(n):
+        z = 0.9 * z + rng.normal(0.0, 0.4, (rows, 3))
+        y = y + DT * np.tanh(z[:, 0]) + np.where(rng.random(rows) < 0.02, 3.0, 0.0)
+        yield z[:, 0].copy(), z[:, 1].copy(), z[:, 2].copy(), np.where(rng.random(rows) < 0.01, math.nan, y)
+
+
+OVERRIDES = {
+    "shipped": {},
+    "scaled, small cap": {"fuzzy.kp_scale": 2.0, "fuzzy.ki_scale": 0.5, "rbf.gain_max": [1.0, 0.2, 0.05],
+                          "rbf.jacobian_min": 0.2, "rbf.divergence_ticks": 2},
+    "no adaptation": {"adaptation_enabled": False},
+    "constant jacobian": {"rbf.jacobian_source": "constant", "rbf.eta_p": 80.0},
+}
+
+
+@pytest.mark.parametrize("mode", ["pid", "fpid", "rfpid"])
+@pytest.mark.parametrize("case", list(OVERRIDES))
+@pytest.mark.parametrize("loop", ["position", "velocity"])
+def test_channel_schedule_equals_the_reference(untuned_config_dir, mode, case, loop):
+    over = OVERRIDES[case]
+    sched = channel(untuned_config_dir, mode, loop=loop, seed=5, **over)
+    ref = reference(untuned_config_dir, mode, loop=loop, seed=5, **over)
+    rng = np.random.default_rng(sorted(OVERRIDES).index(case) + 10 * len(mode) + 100 * len(loop))
+    for k, (e, ed, ei, y) in enumerate(schedule_inputs(rng, 200, 3)):
+        for axis in range(3):
+            want = ref(axis, e[axis], ed[axis], ei[axis], y[axis])
+            assert sched(axis, e[axis], ed[axis], ei[axis], y[axis]) == want, (k, axis)
+    if mode == "rfpid" and sched.adaptation_enabled:
+        assert [n.resets for n in sched.rbf] == [n.resets for n in ref.rbf]
+        assert any(n.resets for n in sched.rbf)
+        for net, want in zip(sched.rbf, ref.rbf):
+            assert np.array_equal(net.weights, want.weights) and np.array_equal(net.centres, want.centres)
+
+
+@pytest.mark.parametrize("mode, case", [("fpid", "shipped"), ("rfpid", "shipped"), ("rfpid", "scaled, small cap"),
+                                        ("rfpid", "no adaptation"), ("rfpid", "constant jacobian")])
+def test_batch_schedule_equals_one_channel_schedule_per_vehicle(untuned_config_dir, mode, case):
+    """Four vehicles of different run seeds and rbf/fuzzy values in one BatchGainSchedule against one
+    ChannelSchedule each: gains to 0.0, tick after tick, and after take() of vehicles (3, 1)."""
+    over = OVERRIDES[case]
+    configs = [gain_config(untuned_config_dir, **{**over, "rbf.eta_p": 10.0 + 7.0 * v,
+                                                  "fuzzy.e_range_m": 1.5 + 0.5 * v}) for v in range(4)]
+    seeds = [3, 17, 3, 400]
+    rule_base = load_rule_bases(configs[0], untuned_config_dir)["position"]
+    batch = BatchGainSchedule("position", mode, rule_base, configs, seeds, DT)
+    scalars = [ChannelSchedule("position", pids(), rule_base, c, mode, DT, seed=s) for c, s in zip(configs, seeds)]
+    rng = np.random.default_rng(7)
+    vehicles = np.arange(4)
+    for k, (e, ed, ei, y) in enumerate(schedule_inputs(rng, 300, 12)):
+        if k == 150:
+            vehicles = np.array([3, 1])
+            batch.take(vehicles)
+        e, ed, ei, y = (v.reshape(4, 3)[vehicles] for v in (e, ed, ei, y))
+        kp, ki, kd = batch(e, ed, ei, y)
+        for row, v in enumerate(vehicles.tolist()):
+            for axis in range(3):
+                want = scalars[v](axis, e[row, axis], ed[row, axis], ei[row, axis], y[row, axis])
+                assert (kp[row, axis], ki[row, axis], kd[row, axis]) == want, (k, v, axis)
+    if batch.rbf is not None:
+        assert batch.rbf.resets.tolist() == [n.resets for v in vehicles.tolist() for n in scalars[v].rbf]
+        assert batch.rbf.resets.any()
+
+
+def test_a_batch_schedule_is_fpid_or_rfpid_with_one_adaptation(untuned_config_dir):
+    cfg = gain_config(untuned_config_dir)
+    rule_base = load_rule_bases(cfg, untuned_config_dir)["position"]
+    with pytest.raises(ValueError, match="fpid or rfpid"):
+        BatchGainSchedule("position", "pid", rule_base, [cfg], [0], DT)
+    with pytest.raises(ValueError, match="adaptation_enabled"):
+        BatchGainSchedule("position", "rfpid", rule_base, [cfg, gain_config(untuned_config_dir,
+                                                                             adaptation_enabled=False)], [0, 1], DT)

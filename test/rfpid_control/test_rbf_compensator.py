@@ -9,10 +9,12 @@ import pytest
 import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from oracles.rbf_compensator_reference import ReferenceRbfGainCompensator
+from plain_python import load_without_jit
 from repo_paths import CONFIG_DIR
 
 from rfpid_common.parameter_spec import ConfigError
-from rfpid_control.rbf_compensator import SPECS, RbfConfig, RbfGainCompensator, RbfStep
+from rfpid_control.rbf_compensator import SPECS, BatchRbfGainCompensator, RbfConfig, RbfGainCompensator, RbfStep
 
 CONFIG = CONFIG_DIR / "controller.yaml"
 DT = 0.02  # 50 Hz position loop (config/timing.yaml)
@@ -665,3 +667,201 @@ def test_overflowing_jacobian_resets():
     assert (r.k1, r.gains, r.rbf_jacobian, r.resets) == ((0.0, 0.0, 0.0), FALLBACK, 0.0, 1)
     assert r.identification_error == pytest.approx(1.0, rel=1e-12)
     assert not comp.weights.any()
+
+
+# -- the kernel against the readable reference (test/support/oracles), bit for bit ---------------
+#
+# rbf_step_rows computes in the reference's operation order (the reference writes the three dot
+# products the old module left to BLAS as left-to-right sums, the kernel's order), so every
+# output and every parameter must be equal to 0.0, through the scalar class and through the
+# batch class at N > 1.
+
+def assert_equal_to_reference(got: RbfStep, want: RbfStep, comp, ref, where) -> None:
+    assert got == want, where
+    assert comp.last_effective_step == ref.last_effective_step, where
+    assert np.array_equal(comp.weights, ref.weights), where
+    assert np.array_equal(comp.widths, ref.widths), where
+    assert np.array_equal(comp.centres, ref.centres), where
+
+
+@pytest.mark.parametrize("case", list(ORACLE_CASES))
+def test_kernel_equals_the_reference_on_the_oracle_flights(case):
+    """The flights of test_matches_the_reference_algorithm_tick_by_tick (which checks that each
+    reaches its branches: normalised step, width and centre clamps, ξ bounds, saturation guard,
+    k1 clip, divergence and bad-input resets), compared with 0.0 tolerance."""
+    over, drive_args = ORACLE_CASES[case]
+    comp = make(**over)
+    ref = ReferenceRbfGainCompensator(comp.config, seed=over.get("seed"))  # make() takes "seed" itself
+    dt = drive_args.get("dt", DT)
+    gen = drive(**drive_args)
+    args = next(gen)
+    for k in range(drive_args["n"]):
+        r = comp.step(*args, dt)
+        assert_equal_to_reference(r, ref.step(*args, dt), comp, ref, (case, k))
+        try:
+            args = gen.send(r.gains)
+        except StopIteration:
+            break
+
+
+def _configs(draw, n_rows: int) -> list[RbfConfig]:
+    """n_rows configurations sharing hidden_nodes and jacobian_source (what a batch must share)."""
+    m = draw(st.integers(1, 9))
+    source = draw(st.sampled_from(["identifier", "identifier", "constant"]))
+    configs = []
+    for _ in range(n_rows):
+        lim = draw(st.floats(0.3, 4.0))
+        width = draw(st.floats(0.1, 2.0))
+        jmax = draw(st.floats(0.01, 2.0))
+        configs.append(RbfConfig(
+            hidden_nodes=m, jacobian_source=source,
+            learning_rate=draw(st.sampled_from([0.0, 0.01, 0.3, 5.0, 1e6])),
+            momentum=draw(st.floats(0.0, 0.95)), max_effective_step=draw(st.floats(0.01, 1.99)),
+            eta_p=draw(st.floats(0.0, 200.0)), eta_i=draw(st.floats(0.0, 100.0)), eta_d=draw(st.floats(0.0, 100.0)),
+            error_scale_m=draw(st.floats(0.1, 5.0)), command_scale_mps=draw(st.floats(0.1, 5.0)),
+            position_scale_m=draw(st.floats(0.5, 50.0)), input_clip=lim,
+            centre_spread=draw(st.floats(0.01, 1.0)) * lim, initial_width=width,
+            min_width=draw(st.floats(0.05, 1.0)) * width, jacobian_max=jmax,
+            jacobian_min=draw(st.floats(0.0, 1.0)) * jmax, jacobian_sign_prior=draw(st.booleans()),
+            constant_jacobian=draw(st.floats(0.0, 1.0)),
+            k1_min=tuple(draw(st.floats(-1.0, 0.0)) for _ in range(3)),
+            k1_max=tuple(draw(st.floats(0.0, 1.0)) for _ in range(3)),
+            gain_max=tuple(draw(st.floats(0.1, 5.0)) for _ in range(3)),
+            k1_leak_per_s=draw(st.floats(0.0, 5.0)), divergence_error_m=draw(st.floats(0.001, 1.0)),
+            divergence_ticks=draw(st.integers(1, 5)), seed=draw(st.integers(0, 2**31))))
+    return configs
+
+
+signal = st.one_of(st.floats(-3.0, 3.0), st.floats(-1e3, 1e3),
+                   st.sampled_from([0.0, -0.0, 1e300, -1e300, 5e-324, math.nan, math.inf, -math.inf]))
+gain0 = st.one_of(st.floats(-1.0, 6.0), st.sampled_from([0.0, 5.0, 2.0, 1e300]))
+
+
+@st.composite
+def batch_flights(draw):
+    """(configs, seeds, dt, ticks): up to 4 rows; per tick and row (e, ∫e, ė, y_out step, k0). y_out
+    walks by small steps (learning), now and then by a jump (divergence); inputs and k0 reach the
+    clips, ±1e300 (overflow), NaN and ±inf (resets)."""
+    n_rows = draw(st.integers(1, 4))
+    configs = _configs(draw, n_rows)
+    seeds = draw(st.lists(st.one_of(st.none(), st.integers(0, 2**40)), min_size=n_rows, max_size=n_rows))
+    dt = draw(st.sampled_from([0.02, 0.004, 0.125, 1.0, 1e-4]))
+    tick = st.tuples(signal, signal, signal, st.one_of(st.floats(-0.05, 0.05), signal), st.tuples(gain0, gain0, gain0))
+    ticks = draw(st.lists(st.lists(tick, min_size=n_rows, max_size=n_rows), min_size=1, max_size=40))
+    return configs, seeds, dt, ticks
+
+
+@settings(max_examples=200, deadline=None)
+@given(batch_flights())
+def test_kernel_equals_the_reference_on_random_rows(flight):
+    """Batch rows, one scalar per row and one reference per row, tick after tick: all equal to 0.0."""
+    configs, seeds, dt, ticks = flight
+    batch = BatchRbfGainCompensator(configs, seeds)
+    scalars = [RbfGainCompensator(c, seed=s) for c, s in zip(configs, seeds)]
+    refs = [ReferenceRbfGainCompensator(c, seed=s) for c, s in zip(configs, seeds)]
+    y = np.zeros(len(configs))
+    with np.errstate(all="ignore"):
+        for k, rows in enumerate(ticks):
+            e, ei, ed, dy, k0 = (np.array(v, dtype=float) for v in zip(*rows))
+            y = y + dy
+            gains, k1, xi, id_err, resets = batch.step(e, ei, ed, y, k0, dt)
+            for r, (comp, ref) in enumerate(zip(scalars, refs)):
+                args = (e[r], ei[r], ed[r], y[r], tuple(k0[r]), dt)
+                want = ref.step(*args)
+                assert_equal_to_reference(comp.step(*args), want, comp, ref, (k, r))
+                got = RbfStep(tuple(k1[r].tolist()), tuple(gains[r].tolist()), float(xi[r]), float(id_err[r]),
+                              int(resets[r]))
+                assert got == want, (k, r)
+                assert batch.last_effective_step[r] == ref.last_effective_step, (k, r)
+                assert np.array_equal(batch.weights[r], ref.weights), (k, r)
+                assert np.array_equal(batch.widths[r], ref.widths), (k, r)
+                assert np.array_equal(batch.centres[r], ref.centres), (k, r)
+
+
+def _rng_config(rng, m: int, source: str) -> RbfConfig:
+    lim, width, jmax = rng.uniform(0.3, 4.0), rng.uniform(0.1, 2.0), rng.uniform(0.01, 2.0)
+    return RbfConfig(
+        hidden_nodes=m, jacobian_source=source, learning_rate=float(rng.choice([0.01, 0.3, 5.0, 1e6])),
+        momentum=rng.uniform(0.0, 0.95), max_effective_step=rng.uniform(0.01, 1.99),
+        eta_p=rng.uniform(0.0, 200.0), eta_i=rng.uniform(0.0, 100.0), eta_d=rng.uniform(0.0, 100.0),
+        error_scale_m=rng.uniform(0.1, 5.0), command_scale_mps=rng.uniform(0.1, 5.0),
+        position_scale_m=rng.uniform(0.5, 50.0), input_clip=lim, centre_spread=rng.uniform(0.01, 1.0) * lim,
+        initial_width=width, min_width=rng.uniform(0.05, 1.0) * width, jacobian_max=jmax,
+        jacobian_min=rng.uniform(0.0, 1.0) * jmax, jacobian_sign_prior=bool(rng.integers(2)),
+        constant_jacobian=rng.uniform(0.0, 1.0), k1_min=tuple(rng.uniform(-1.0, 0.0, 3)),
+        k1_max=tuple(rng.uniform(0.0, 1.0, 3)), gain_max=tuple(rng.uniform(0.1, 5.0, 3)),
+        k1_leak_per_s=rng.uniform(0.0, 5.0), divergence_error_m=rng.uniform(0.001, 1.0),
+        divergence_ticks=int(rng.integers(1, 6)), seed=int(rng.integers(0, 2**31)))
+
+
+def test_kernel_equals_the_reference_on_seeded_rows_through_the_rare_branches():
+    """30 seeded batches of 4 rows, 150 ticks of smooth signals with now and then a y_out jump, a
+    NaN/inf or a ±1e300 input: batch rows equal the reference to 0.0, and the flights reach the
+    rare branches (counted on the reference's outputs): resets by a bad input and by divergence,
+    the normalised step, ξ at both bounds, k1 at a bound, gains at 0 and at gain_max."""
+    seen = dict.fromkeys(("bad-input reset", "divergence reset", "normalised", "xi low", "xi high", "k1 bound",
+                          "gain 0", "gain max"), 0)
+    with np.errstate(all="ignore"):
+        for flight in range(30):
+            rng = np.random.default_rng(1000 + flight)
+            m, source = int(rng.integers(1, 10)), ("identifier", "constant")[flight % 6 == 5]
+            configs = [_rng_config(rng, m, source) for _ in range(4)]
+            seeds = [int(s) for s in rng.integers(0, 2**40, 4)]
+            dt = float(rng.choice([0.02, 0.004, 0.125]))
+            batch = BatchRbfGainCompensator(configs, seeds)
+            refs = [ReferenceRbfGainCompensator(c, seed=s) for c, s in zip(configs, seeds)]
+            z, y = np.zeros((4, 3)), np.zeros(4)
+            for k in range(150):
+                z = 0.9 * z + rng.normal(0.0, 0.5, (4, 3)) * rng.choice([0.1, 1.0, 10.0])
+                y = y + dt * np.tanh(z[:, 0]) + np.where(rng.random(4) < 0.03, rng.normal(0.0, 5.0, 4), 0.0)
+                e, ei, ed = z.T.copy()
+                bad = rng.random(4) < 0.02
+                e[bad] = rng.choice([math.nan, math.inf, -math.inf, 1e300, -1e300], bad.sum())
+                k0 = rng.uniform(-1.0, 6.0, (4, 3))
+                gains, k1, xi, id_err, resets = batch.step(e, ei, ed, y, k0, dt)
+                for r, (ref, cfg) in enumerate(zip(refs, configs)):
+                    before = ref.resets
+                    want = ref.step(e[r], ei[r], ed[r], y[r], tuple(k0[r]), dt)
+                    got = RbfStep(tuple(k1[r].tolist()), tuple(gains[r].tolist()), float(xi[r]), float(id_err[r]),
+                                  int(resets[r]))
+                    assert got == want, (flight, k, r)
+                    assert batch.last_effective_step[r] == ref.last_effective_step, (flight, k, r)
+                    assert np.array_equal(batch.weights[r], ref.weights), (flight, k, r)
+                    assert np.array_equal(batch.widths[r], ref.widths), (flight, k, r)
+                    assert np.array_equal(batch.centres[r], ref.centres), (flight, k, r)
+                    if want.resets > before:
+                        finite = all(math.isfinite(v) for v in (e[r], ei[r], ed[r], y[r]))
+                        seen["divergence reset" if finite and abs(want.identification_error) > cfg.divergence_error_m
+                             else "bad-input reset"] += 1
+                        continue
+                    lo = cfg.jacobian_min if cfg.jacobian_sign_prior else -cfg.jacobian_max
+                    seen["normalised"] += ref.last_effective_step == pytest.approx(cfg.max_effective_step)
+                    seen["xi low"] += want.rbf_jacobian == lo and source == "identifier"
+                    seen["xi high"] += want.rbf_jacobian == cfg.jacobian_max
+                    seen["k1 bound"] += any(v != 0.0 and v in (a, b)
+                                            for v, a, b in zip(want.k1, cfg.k1_min, cfg.k1_max))
+                    seen["gain 0"] += 0.0 in want.gains
+                    seen["gain max"] += any(g == gm for g, gm in zip(want.gains, cfg.gain_max))
+    assert all(v > 0 for v in seen.values()), seen
+
+
+def test_the_kernel_runs_as_plain_python():
+    """NUMBA_DISABLE_JIT=1 (mutmut, coverage): the module's kernels as plain Python give the same
+    numbers as the compiled ones on a flight that trains, saturates and resets."""
+    plain = load_without_jit("rfpid_control.rbf_compensator")
+    over, drive_args = ORACLE_CASES["divergence and bad input"]
+    comp = make(**over)
+    py = plain.RbfGainCompensator(plain.RbfConfig.from_params({"rbf": over}))
+    gen = drive(**{**drive_args, "n": 160})
+    args = next(gen)
+    for k in range(160):
+        r = comp.step(*args, DT)
+        p = py.step(*args, DT)
+        assert (r.k1, r.gains, r.rbf_jacobian, r.identification_error, r.resets) == \
+            (p.k1, p.gains, p.rbf_jacobian, p.identification_error, p.resets), k
+        assert np.array_equal(comp.weights, py.weights), k
+        try:
+            args = gen.send(r.gains)
+        except StopIteration:
+            break
+    assert comp.resets > 0

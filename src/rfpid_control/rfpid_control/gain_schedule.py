@@ -15,23 +15,31 @@ a loop; each axis has its own RBF network.
 Every call leaves its internals in :attr:`ChannelSchedule.last` so nodes can
 publish, and recorders keep, the gains in use, the fuzzy outputs and rule
 activations, and the RBF Jacobian and identification error.
+
+:class:`ChannelSchedule` schedules one loop of one vehicle, axis by axis (the nodes, the headless
+loop); :class:`BatchGainSchedule` one loop of N vehicles at once (the batch engine). Both only
+compose the fuzzy scheduler's and the RBF compensator's kernels (k0, then k0 + k1 inside the RBF
+step); the one piece of configuration they derive, each network's seed and its gain cap, is
+written once (:func:`rbf_seed`, :func:`capped_rbf_config`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_params, renamed_section
 from rfpid_common.seed_streams import CONTROLLER_INIT, stream_seed
+from rfpid_control.batch_fuzzy import BatchFuzzyGainScheduler
 from rfpid_control.fuzzy_scheduler import SPECS as FUZZY_SPECS
 from rfpid_control.fuzzy_scheduler import FuzzyGainScheduler, FuzzySchedulerConfig, RuleBase, load_rule_base
 from rfpid_control.rbf_compensator import SPECS as RBF_SPECS
-from rfpid_control.rbf_compensator import RbfConfig, RbfGainCompensator
+from rfpid_control.rbf_compensator import BatchRbfGainCompensator, RbfConfig, RbfGainCompensator
 
+AXES = 3
 CONTROLLERS = ("pid", "fpid", "rfpid")
 LOOPS = ("position", "velocity")
 SECTIONS = {"position": ("fuzzy", "rbf"), "velocity": ("velocity_fuzzy", "velocity_rbf")}
@@ -68,6 +76,20 @@ class GainScheduleConfig:
         return cls(head["controller"], loops, head["adaptation_enabled"], fuzzy, rbf)
 
 
+def rbf_seed(rbf: RbfConfig, init_seed: int, loop: str, axis: int) -> int:
+    """The seed of one axis's network: the controller-initialisation stream of the config's seed
+    and the run's init seed (rfpid_common.seed_streams), spawn key (loop index, axis)."""
+    return stream_seed((rbf.seed, int(init_seed)), CONTROLLER_INIT, LOOPS.index(loop), axis)
+
+
+def capped_rbf_config(rbf: RbfConfig, output_max) -> RbfConfig:
+    """``rbf`` with the cap of the gains used, ``gain_max``, raised to what the fuzzy scheduler can
+    give by itself (``output_max``: its (kp, ki, kd) maxima). With output scales above 1 (eq. 18) a
+    cap below them would clip RFPID's gains where FPID's are not, a handicap of the comparison
+    rather than a property of the RBF."""
+    return replace(rbf, gain_max=tuple(max(a, float(b)) for a, b in zip(rbf.gain_max, output_max)))
+
+
 @dataclass
 class ChannelInternals:
     """What one axis of a scheduled loop did at its last tick."""
@@ -93,11 +115,8 @@ class ChannelSchedule:
         self.rule_base = rule_base
         self.dt_s = float(dt_s)
         rbf_config = config.rbf[loop]
-        # Each axis's network gets its own centres, from the controller-initialisation stream of
-        # the config's seed and the run's init seed (rfpid_common.seed_streams).
-        self.rbf = [RbfGainCompensator(rbf_config, seed=stream_seed((rbf_config.seed, seed), CONTROLLER_INIT,
-                                                                    LOOPS.index(loop), axis))
-                    for axis in range(3)]
+        # Each axis's network gets its own centres (rbf_seed).
+        self.rbf = [RbfGainCompensator(rbf_config, seed=rbf_seed(rbf_config, seed, loop, axis)) for axis in range(AXES)]
         self.apply_config(config, mode)
         self.last = [ChannelInternals(gains=self._pid_gains(axis)) for axis in range(3)]
 
@@ -108,11 +127,8 @@ class ChannelSchedule:
         self.mode = mode or config.controller
         self.adaptation_enabled = config.adaptation_enabled
         self.fuzzy = FuzzyGainScheduler(self.rule_base, config.fuzzy[self.loop])
-        # The gains used are capped at rbf.gain_max, raised to what the fuzzy scheduler can give by
-        # itself: with output scales above 1 (eq. 18) a cap below them would clip RFPID's gains where
-        # FPID's are not, a handicap of the comparison rather than a property of the RBF.
-        rbf = config.rbf[self.loop]
-        rbf = replace(rbf, gain_max=tuple(max(a, b) for a, b in zip(rbf.gain_max, self.fuzzy.output_max)))
+        # The gains used are capped at rbf.gain_max raised to what the fuzzy scheduler can give.
+        rbf = capped_rbf_config(config.rbf[self.loop], self.fuzzy.output_max)
         for net in self.rbf:
             net.config = rbf
 
@@ -140,6 +156,51 @@ class ChannelSchedule:
                 step.rbf_jacobian, step.identification_error, step.resets)
         self.last[axis] = info
         return info.gains
+
+
+class BatchGainSchedule:
+    """The gains of one scheduled loop for N vehicles: ``schedule(e, e_rate, e_integral, y_out)``
+    with (N, 3) arrays returns (kp, ki, kd), each (N, 3).
+
+    The rows of its fuzzy scheduler (§III, eq. 17-18) and RBF compensators (§IV, eq. 19-27) are the
+    (vehicle, axis) channels, vehicle-major (row = 3·vehicle + axis). ``fpid`` returns the fuzzy gains
+    k0, ``rfpid`` k0 + k1 from the RBF step (or k0 alone with adaptation off), exactly as
+    ChannelSchedule does per axis; a batch holds one mode (the engine groups flights by it)."""
+
+    def __init__(self, loop: str, mode: str, rule_base: RuleBase, configs: Sequence[GainScheduleConfig],
+                 init_seeds: Sequence[int], dt_s: float):
+        if mode not in ("fpid", "rfpid"):
+            raise ValueError(f"a batch gain schedule is fpid or rfpid (got {mode!r}; pid keeps the configured gains)")
+        adaptation = {c.adaptation_enabled for c in configs}
+        if len(adaptation) != 1:
+            raise ValueError("a batch gain schedule needs one adaptation_enabled for all its vehicles")
+        self.dt_s = float(dt_s)
+        self.fuzzy = BatchFuzzyGainScheduler(rule_base, [c.fuzzy[loop] for c in configs for _ in range(AXES)])
+        self.rbf = None
+        if mode == "rfpid" and adaptation.pop():
+            output_max = self.fuzzy.output_max
+            rbf_configs, seeds = [], []
+            for v, (config, init_seed) in enumerate(zip(configs, init_seeds)):
+                rbf = config.rbf[loop]
+                for axis in range(AXES):
+                    rbf_configs.append(capped_rbf_config(rbf, output_max[AXES * v + axis]))
+                    seeds.append(rbf_seed(rbf, init_seed, loop, axis))
+            self.rbf = BatchRbfGainCompensator(rbf_configs, seeds)
+
+    def take(self, index: np.ndarray) -> None:
+        """Keep only the vehicles ``index`` (their three rows each)."""
+        rows = (AXES * np.asarray(index)[:, None] + np.arange(AXES)).ravel()
+        self.fuzzy = self.fuzzy.take(rows)
+        if self.rbf is not None:
+            self.rbf = self.rbf.take(rows)
+
+    def __call__(self, e: np.ndarray, e_rate: np.ndarray, e_integral: np.ndarray, y_out: np.ndarray):
+        n = len(e)
+        k0 = self.fuzzy.infer(e.reshape(-1), e_rate.reshape(-1))
+        gains = k0 if self.rbf is None else self.rbf.step(e.reshape(-1), e_integral.reshape(-1), e_rate.reshape(-1),
+                                                          y_out.reshape(-1), k0, self.dt_s)[0]
+        gains = gains.reshape(n, AXES, 3)
+        return gains[:, :, 0], gains[:, :, 1], gains[:, :, 2]
 
 
 def load_rule_bases(config: GainScheduleConfig, config_dir: str | Path) -> dict[str, RuleBase]:

@@ -137,6 +137,19 @@ sensor fault must not stop the loop, and no NaN is ever returned. k0 and
 dt_s come from our own scheduler and clock: a non-finite k0, or a dt_s that
 is not finite and positive, raises ValueError naming it. identification_error
 is 0.0 on ticks with no prediction (first tick, non-finite input).
+
+Kernel over rows
+----------------
+The whole tick (identifier update, Jacobian, eq. 27, the resets) is one numba kernel over rows,
+:func:`rbf_step_rows`; a row is one (vehicle, axis) channel and rows are independent.
+:class:`BatchRbfGainCompensator` runs it on N rows (the batch engine), :class:`RbfGainCompensator`
+on one row (the position-loop node, the headless loop): batch row r equals
+``RbfGainCompensator(configs[r], seed=seeds[r])`` by construction. Per row the kernel computes in
+the order of the readable reference (``test/support/oracles/rbf_compensator_reference.py``):
+numpy's pairwise order for its sums (Σ over the five inputs, Σ_j w_j h_j / b_j², the finiteness
+test of θ) and left-to-right sums for the three dot products (w·h, ‖g‖², the ξ sum), which a BLAS
+would form in a CPU-dependent order. The initial centres (a seeded Latin hypercube) are drawn with
+numpy outside the kernel; a reset copies them back from the row's initial parameters.
 """
 
 from __future__ import annotations
@@ -146,8 +159,10 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
+from numba import njit
 
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_section, renamed_section
+from rfpid_common.row_index import check_index
 
 N_INPUTS = 5  # eq. (26): p, i, d, e, y_out
 
@@ -246,184 +261,549 @@ class RbfStep:
     resets: int
 
 
-def _clip(v: float, lo: float, hi: float) -> float:
+
+# -- row layout of the kernel's arrays ------------------------------------------------------------
+# params (N, N_PARAMS), one row per compensator row:
+P_LEARNING_RATE, P_MOMENTUM, P_MAX_STEP = 0, 1, 2
+P_ETA = 3                       # 3..5: eta_p, eta_i, eta_d
+P_ERROR_SCALE, P_COMMAND_SCALE, P_POSITION_SCALE, P_INPUT_CLIP, P_MIN_WIDTH = 6, 7, 8, 9, 10
+P_JACOBIAN_MAX, P_JACOBIAN_LO, P_CONSTANT_JACOBIAN, P_CONSTANT = 11, 12, 13, 14
+P_K1_MIN, P_K1_MAX, P_GAIN_MAX = 15, 18, 21   # three each
+P_LEAK, P_DIVERGENCE_ERROR, P_DIVERGENCE_TICKS = 24, 25, 26
+N_PARAMS = 27
+# fstate (N, N_FSTATE): k1 (3), x(k-1) (5), y_out(k-1), the last effective step.
+S_K1, S_X_PREV, S_Y_PREV, S_EFFECTIVE_STEP = 0, 3, 8, 9
+N_FSTATE = 10
+# istate (N, 3) int64: a pair (x(k-1), y_out(k-1)) is stored, the divergence counter, the reset count.
+I_HAS_PREV, I_OVER, I_RESETS = 0, 1, 2
+# inputs (N, 7): e, ∫e, ė, y_out, kp0, ki0, kd0; out (N, 8): gains (3), k1 (3), ξ, identification error.
+N_IN, N_OUT = 7, 8
+O_GAINS, O_K1, O_XI, O_ID_ERR = 0, 3, 6, 7
+
+
+def param_row(cfg: RbfConfig) -> np.ndarray:
+    """The kernel's parameter row of ``cfg`` (layout ``P_*``). The lower bound of ξ is jacobian_min
+    with the sign prior, −jacobian_max without; ``divergence_ticks`` is exact as a float."""
+    row = np.empty(N_PARAMS)
+    row[P_LEARNING_RATE], row[P_MOMENTUM], row[P_MAX_STEP] = cfg.learning_rate, cfg.momentum, cfg.max_effective_step
+    row[P_ETA:P_ETA + 3] = (cfg.eta_p, cfg.eta_i, cfg.eta_d)
+    row[P_ERROR_SCALE], row[P_COMMAND_SCALE], row[P_POSITION_SCALE] = (
+        cfg.error_scale_m, cfg.command_scale_mps, cfg.position_scale_m)
+    row[P_INPUT_CLIP], row[P_MIN_WIDTH] = cfg.input_clip, cfg.min_width
+    row[P_JACOBIAN_MAX] = cfg.jacobian_max
+    row[P_JACOBIAN_LO] = cfg.jacobian_min if cfg.jacobian_sign_prior else -cfg.jacobian_max
+    row[P_CONSTANT_JACOBIAN] = cfg.constant_jacobian
+    row[P_CONSTANT] = 1.0 if cfg.jacobian_source == "constant" else 0.0
+    row[P_K1_MIN:P_K1_MIN + 3] = cfg.k1_min
+    row[P_K1_MAX:P_K1_MAX + 3] = cfg.k1_max
+    row[P_GAIN_MAX:P_GAIN_MAX + 3] = cfg.gain_max
+    row[P_LEAK], row[P_DIVERGENCE_ERROR] = cfg.k1_leak_per_s, cfg.divergence_error_m
+    row[P_DIVERGENCE_TICKS] = cfg.divergence_ticks
+    return row
+
+
+def initial_centres(seed: int, hidden_nodes: int, centre_spread: float) -> np.ndarray:
+    """(m, 5) initial centres: a seeded Latin hypercube over ±centre_spread (per input, one point in
+    each of m strata, the strata shuffled per input)."""
+    m = hidden_nodes
+    rng = np.random.default_rng(seed)
+    strata = np.stack([rng.permutation(m) for _ in range(N_INPUTS)], axis=1)
+    unit = (strata + rng.uniform(0.0, 1.0, size=(m, N_INPUTS))) / m
+    return centre_spread * (2.0 * unit - 1.0)
+
+
+def initial_theta(cfg: RbfConfig, seed: int) -> np.ndarray:
+    """θ0 = (w, b, c): weights 0, widths ``initial_width``, the seeded centres (c_ji at 2m + 5j + i)."""
+    m = cfg.hidden_nodes
+    return np.concatenate((np.zeros(m), np.full(m, cfg.initial_width),
+                           initial_centres(seed, m, cfg.centre_spread).ravel()))
+
+
+# -- kernels ----------------------------------------------------------------------------------------
+
+@njit(cache=True)
+def _clip(v, lo, hi):
+    """lo if v < lo, hi if v > hi, else v (NaN stays NaN)."""
     return lo if v < lo else hi if v > hi else v
 
 
-class RbfGainCompensator:
-    """Online RBF identifier + eq. (27) gain compensation for one axis.
+@njit(cache=True)
+def _pairwise_block(a, start, n):
+    """numpy's pairwise sum of a[start:start + n] for n <= 128: below 8 terms from left to right,
+    else eight running sums combined pairwise, then the rest from left to right."""
+    if n < 8:
+        s = 0.0
+        for i in range(start, start + n):
+            s += a[i]
+        return s
+    r0, r1, r2, r3 = a[start], a[start + 1], a[start + 2], a[start + 3]
+    r4, r5, r6, r7 = a[start + 4], a[start + 5], a[start + 6], a[start + 7]
+    end = n - n % 8
+    for i in range(start + 8, start + end, 8):
+        r0 += a[i]
+        r1 += a[i + 1]
+        r2 += a[i + 2]
+        r3 += a[i + 3]
+        r4 += a[i + 4]
+        r5 += a[i + 5]
+        r6 += a[i + 6]
+        r7 += a[i + 7]
+    s = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    for i in range(start + end, start + n):
+        s += a[i]
+    return s
 
-    The parameters live in one flat vector θ = (w, b, c) so that the momentum
-    step of eq. (22)-(24) is a single vector operation (small-array numpy is
-    dominated by per-call overhead).
+
+@njit(cache=True)
+def pairwise_sum(a, start, n):
+    """Σ a[start:start + n] in numpy's order for a contiguous float64 sum: blocks of <= 128 terms
+    (:func:`_pairwise_block`); longer runs split in two halves at a multiple of 8, summed as
+    (first half) + (second half). The halving is an explicit stack, not a recursive call (numba's
+    cache cannot reload recursive functions)."""
+    if n <= 128:
+        return _pairwise_block(a, start, n)
+    f_start = np.empty(64, dtype=np.int64)
+    f_n = np.empty(64, dtype=np.int64)
+    f_phase = np.zeros(64, dtype=np.int64)
+    vals = np.empty(64)
+    top, nv = 0, 0
+    f_start[0], f_n[0] = start, n
+    while top >= 0:
+        s, k = f_start[top], f_n[top]
+        if k <= 128:
+            vals[nv] = _pairwise_block(a, s, k)
+            nv += 1
+            top -= 1
+            continue
+        half = k // 2
+        half -= half % 8
+        if f_phase[top] == 0:
+            f_phase[top] = 1
+            top += 1
+            f_start[top], f_n[top], f_phase[top] = s, half, 0
+        elif f_phase[top] == 1:
+            f_phase[top] = 2
+            top += 1
+            f_start[top], f_n[top], f_phase[top] = s + half, k - half, 0
+        else:
+            vals[nv - 2] = vals[nv - 2] + vals[nv - 1]
+            nv -= 1
+            top -= 1
+    return vals[0]
+
+
+@njit(cache=True)
+def _gaussians(x, x0, th, m, diff, d2, inv_b2, h):
+    """Eq. (19) at x = x[x0:x0 + 5]: diff_ji = x_i − c_ji, d2_j = ‖x − c_j‖², 1/b_j², h_j."""
+    c0 = 2 * m
+    for j in range(m):
+        s = 0.0                         # numpy's sum of five terms: left to right
+        for i in range(N_INPUTS):
+            d = x[x0 + i] - th[c0 + N_INPUTS * j + i]
+            diff[N_INPUTS * j + i] = d
+            s += d * d
+        d2[j] = s
+        b = th[m + j]
+        inv_b2[j] = 1.0 / (b * b)
+        h[j] = math.exp(-0.5 * s * inv_b2[j])
+
+
+@njit(cache=True)
+def _make_x(g0, g1, g2, e, e_integral, e_rate, e_n, y_n, lim, su, dst, d0):
+    """Eq. (26) into dst[d0:d0 + 5]: x = (p, i, d, e, y_out) normalised and clipped, p = g0·e / su, ..."""
+    dst[d0] = _clip(g0 * e / su, -lim, lim)
+    dst[d0 + 1] = _clip(g1 * e_integral / su, -lim, lim)
+    dst[d0 + 2] = _clip(g2 * e_rate / su, -lim, lim)
+    dst[d0 + 3] = e_n
+    dst[d0 + 4] = y_n
+
+
+@njit(cache=True)
+def _diverge(r, id_err, keep, fb0, fb1, fb2, e, ei, ed, e_n, y_n, yv, lim, su,
+             theta, dtheta, fstate, istate, theta0, init_row, out):
+    """Reset row r to its initial state (θ0, k1 = 0, no pair, counter 0), count it and fall back to
+    the fuzzy gains; ``keep``: this tick (x formed with the fallback gains, y_out) is the next pair."""
+    theta[r, :] = theta0[init_row[r], :]
+    dtheta[r, :] = 0.0
+    for k in range(S_EFFECTIVE_STEP):
+        fstate[r, k] = 0.0
+    istate[r, I_HAS_PREV] = 0
+    istate[r, I_OVER] = 0
+    istate[r, I_RESETS] += 1
+    if keep:
+        _make_x(fb0, fb1, fb2, e, ei, ed, e_n, y_n, lim, su, fstate[r], S_X_PREV)
+        fstate[r, S_Y_PREV] = yv
+        istate[r, I_HAS_PREV] = 1
+    out[r, O_GAINS] = fb0
+    out[r, O_GAINS + 1] = fb1
+    out[r, O_GAINS + 2] = fb2
+    out[r, O_K1] = 0.0
+    out[r, O_K1 + 1] = 0.0
+    out[r, O_K1 + 2] = 0.0
+    out[r, O_XI] = 0.0
+    out[r, O_ID_ERR] = id_err
+
+
+@njit(cache=True)
+def rbf_step_rows(inputs, dt, params, theta, dtheta, fstate, istate, theta0, init_row, out):
+    """One tick of every row, kernel over rows (eq. 19-27 as corrected in the module docstring).
+
+    ``inputs`` (N, 7): e, ∫e, ė, y_out, kp0, ki0, kd0 (k0 finite: the caller checks); ``dt`` > 0 the
+    tick period; ``params`` (N, N_PARAMS) from :func:`param_row`; state, updated in place: ``theta``
+    and ``dtheta`` (N, 7m) θ = (w, b, c) and θ(t−1) − θ(t−2), ``fstate`` (N, N_FSTATE), ``istate``
+    (N, 3); ``theta0[init_row[r]]`` the initial θ of row r. Writes ``out`` (N, 8): gains used, k1,
+    ξ, identification error.
+    """
+    n_theta = theta.shape[1]
+    m = n_theta // 7
+    c0 = 2 * m
+    work = np.empty(2 * n_theta + 8 * m + N_INPUTS)
+    g = work[:n_theta]                              # ∂y_m/∂θ, the layout of θ
+    old = work[n_theta:2 * n_theta]                 # θ before the update
+    diff = work[2 * n_theta:2 * n_theta + 5 * m]
+    d2 = work[2 * n_theta + 5 * m:2 * n_theta + 6 * m]
+    inv_b2 = work[2 * n_theta + 6 * m:2 * n_theta + 7 * m]
+    h = work[2 * n_theta + 7 * m:2 * n_theta + 8 * m]
+    x = work[2 * n_theta + 8 * m:]
+    for r in range(inputs.shape[0]):
+        p = params[r]
+        th = theta[r]
+        dth = dtheta[r]
+        fs = fstate[r]
+        e, ei, ed, yv = inputs[r, 0], inputs[r, 1], inputs[r, 2], inputs[r, 3]
+        kp0, ki0, kd0 = inputs[r, 4], inputs[r, 5], inputs[r, 6]
+        gm0, gm1, gm2 = p[P_GAIN_MAX], p[P_GAIN_MAX + 1], p[P_GAIN_MAX + 2]
+        fb0, fb1, fb2 = _clip(kp0, 0.0, gm0), _clip(ki0, 0.0, gm1), _clip(kd0, 0.0, gm2)
+        lim = p[P_INPUT_CLIP]
+        su, se = p[P_COMMAND_SCALE], p[P_ERROR_SCALE]
+        if not (math.isfinite(e) and math.isfinite(ei) and math.isfinite(ed) and math.isfinite(yv)):
+            _diverge(r, 0.0, False, fb0, fb1, fb2, e, ei, ed, 0.0, 0.0, yv, lim, su,
+                     theta, dtheta, fstate, istate, theta0, init_row, out)
+            continue
+        e_n = _clip(e / se, -lim, lim)
+        y_n = _clip(yv / p[P_POSITION_SCALE], -lim, lim)
+
+        # 1. Identifier: learn the pair (x(k-1), y_out(k)), eq. (19)-(24).
+        id_err = 0.0
+        constant = p[P_CONSTANT] != 0.0
+        if istate[r, I_HAS_PREV] != 0 and not constant:
+            _gaussians(fs, S_X_PREV, th, m, diff, d2, inv_b2, h)
+            y_m = 0.0
+            for j in range(m):
+                y_m += th[j] * h[j]
+            err_v = (yv - fs[S_Y_PREV]) / dt - y_m
+            id_err = dt * err_v
+            if not math.isfinite(id_err):
+                _diverge(r, 0.0, False, fb0, fb1, fb2, e, ei, ed, e_n, y_n, yv, lim, su,
+                         theta, dtheta, fstate, istate, theta0, init_row, out)
+                continue
+            thr = p[P_DIVERGENCE_ERROR]
+            if abs(id_err) > thr:
+                istate[r, I_OVER] += 1
+                if istate[r, I_OVER] >= p[P_DIVERGENCE_TICKS]:
+                    _diverge(r, id_err, True, fb0, fb1, fb2, e, ei, ed, e_n, y_n, yv, lim, su,
+                             theta, dtheta, fstate, istate, theta0, init_row, out)
+                    continue
+            else:
+                istate[r, I_OVER] = 0
+            # g = (∂y_m/∂w, ∂y_m/∂b, ∂y_m/∂c), eq. (22)-(24)
+            for j in range(m):
+                whb = th[j] * h[j] * inv_b2[j]
+                g[j] = h[j]
+                g[m + j] = whb * d2[j] * (1.0 / th[m + j])
+                for i in range(N_INPUTS):
+                    g[c0 + N_INPUTS * j + i] = whb * diff[N_INPUTS * j + i]
+            norm2 = 0.0
+            for k in range(n_theta):
+                norm2 += g[k] * g[k]
+            mu = p[P_LEARNING_RATE]
+            if mu * norm2 > p[P_MAX_STEP]:
+                mu = p[P_MAX_STEP] / norm2           # normalised step: mu_k |g|^2 <= s < 2
+            fs[S_EFFECTIVE_STEP] = mu * norm2
+            thr_v = thr / dt
+            step = mu * _clip(err_v, -thr_v, thr_v)
+            alpha = p[P_MOMENTUM]
+            for k in range(n_theta):
+                old[k] = th[k]
+                th[k] = th[k] + (step * g[k] + alpha * dth[k])
+            mw = p[P_MIN_WIDTH]
+            for j in range(m, c0):
+                if th[j] < mw:
+                    th[j] = mw
+            for k in range(c0, n_theta):
+                if th[k] > lim:
+                    th[k] = lim
+                if th[k] < -lim:
+                    th[k] = -lim
+            if not math.isfinite(pairwise_sum(th, 0, n_theta)):
+                _diverge(r, id_err, False, fb0, fb1, fb2, e, ei, ed, e_n, y_n, yv, lim, su,
+                         theta, dtheta, fstate, istate, theta0, init_row, out)
+                continue
+            for k in range(n_theta):
+                dth[k] = th[k] - old[k]
+
+        # 2. Jacobian at the current input, formed with the gains of the last tick (eq. 25):
+        #    xi = (1/3) sum_{i<=3} sum_j w_j h_j (c_ji - x_i) / b_j^2, chain rule through su.
+        k1p, k1i, k1d = fs[S_K1], fs[S_K1 + 1], fs[S_K1 + 2]
+        gp0, gp1, gp2 = _clip(kp0 + k1p, 0.0, gm0), _clip(ki0 + k1i, 0.0, gm1), _clip(kd0 + k1d, 0.0, gm2)
+        _make_x(gp0, gp1, gp2, e, ei, ed, e_n, y_n, lim, su, x, 0)
+        if constant:  # the ablation: the identifier bypassed, xi a fixed number
+            xi = p[P_CONSTANT_JACOBIAN]
+        else:
+            _gaussians(x, 0, th, m, diff, d2, inv_b2, h)
+            wc = 0.0
+            for j in range(m):
+                h[j] = th[j] * h[j] * inv_b2[j]      # w_j h_j / b_j^2
+                k = c0 + N_INPUTS * j
+                wc += h[j] * (th[k] + th[k + 1] + th[k + 2])
+            xi = wc - pairwise_sum(h, 0, m) * (x[0] + x[1] + x[2])
+            xi /= 3.0 * su
+            if not math.isfinite(xi):
+                _diverge(r, id_err, False, fb0, fb1, fb2, e, ei, ed, e_n, y_n, yv, lim, su,
+                         theta, dtheta, fstate, istate, theta0, init_row, out)
+                continue
+            xi = _clip(xi, p[P_JACOBIAN_LO], p[P_JACOBIAN_MAX])
+
+        # 3. Gain compensation, eq. (27): k1 accumulates, leaks, stays bounded; the PID terms
+        #    are the applied ones, clipped like the network input.
+        common = dt * (e_n * se) * xi * su
+        leak = math.exp(-p[P_LEAK] * dt)
+        for n in range(3):
+            gp = gp0 if n == 0 else gp1 if n == 1 else gp2
+            gmax = p[P_GAIN_MAX + n]
+            dk = p[P_ETA + n] * common * x[n]
+            if (dk > 0.0 and gp >= gmax) or (dk < 0.0 and gp <= 0.0):
+                dk = 0.0  # no integration further into gain saturation
+            kn = _clip(fs[S_K1 + n] * leak + dk, p[P_K1_MIN + n], p[P_K1_MAX + n])
+            fs[S_K1 + n] = kn
+            out[r, O_K1 + n] = kn
+            out[r, O_GAINS + n] = _clip(inputs[r, 4 + n] + kn, 0.0, gmax)
+        out[r, O_XI] = xi
+        out[r, O_ID_ERR] = id_err
+        _make_x(out[r, O_GAINS], out[r, O_GAINS + 1], out[r, O_GAINS + 2], e, ei, ed, e_n, y_n, lim, su,
+                fs, S_X_PREV)
+        fs[S_Y_PREV] = yv
+        istate[r, I_HAS_PREV] = 1
+
+
+# -- the two users of the kernel --------------------------------------------------------------------
+
+def _check_dt(dt_s) -> float:
+    dt = float(dt_s)
+    if not (dt > 0.0 and math.isfinite(dt)):
+        raise ValueError(f"dt_s must be finite and positive (got {dt_s!r})")
+    return dt
+
+
+class RbfGainCompensator:
+    """Online RBF identifier + eq. (27) gain compensation for one axis: one row of
+    :func:`rbf_step_rows`.
+
+    ``config`` may be replaced between ticks (the gain schedule raises ``gain_max``); the initial
+    parameters, drawn at construction, and ``hidden_nodes`` stay those of the first config.
     """
 
     def __init__(self, config: RbfConfig, seed: int | None = None):
-        self.config = config
         self._seed = config.seed if seed is None else int(seed)
-        m, a = config.hidden_nodes, config.centre_spread
-        rng = np.random.default_rng(self._seed)
-        # Latin hypercube: per input, one point in each of m strata, strata shuffled per input.
-        strata = np.stack([rng.permutation(m) for _ in range(N_INPUTS)], axis=1)
-        unit = (strata + rng.uniform(0.0, 1.0, size=(m, N_INPUTS))) / m
-        self._theta0 = np.concatenate((np.zeros(m), np.full(m, config.initial_width),
-                                       (a * (2.0 * unit - 1.0)).ravel()))
-        self._g = np.zeros_like(self._theta0)  # d y_m / d theta, same layout
-        self._g_w = self._g[:m]
-        self._g_b = self._g[m:2 * m]
-        self._g_c = self._g[2 * m:].reshape(m, N_INPUTS)
-        self._sum3 = np.array((1.0, 1.0, 1.0, 0.0, 0.0))  # picks the three PID terms of x
-        self.resets = 0
-        self.last_effective_step = 0.0  # mu_k * |d y_m / d theta|^2 of the last identifier update
-        self._restore()
-
-    # -- state ------------------------------------------------------------
-    def _restore(self) -> None:
-        m = self.config.hidden_nodes
+        self._theta0 = initial_theta(config, self._seed)[None, :]
+        self._init_row = np.zeros(1, dtype=np.int64)
         self._theta = self._theta0.copy()
-        self._w = self._theta[:m]
-        self._b = self._theta[m:2 * m]
-        self._c = self._theta[2 * m:].reshape(m, N_INPUTS)
-        self._dtheta = np.zeros_like(self._theta0)  # theta(t-1) - theta(t-2), for the momentum
-        self._k1 = (0.0, 0.0, 0.0)
-        self._x_prev: np.ndarray | None = None
-        self._y_prev = 0.0
-        self._over = 0
+        self._dtheta = np.zeros_like(self._theta0)
+        self._fstate = np.zeros((1, N_FSTATE))
+        self._istate = np.zeros((1, 3), dtype=np.int64)
+        self._inputs = np.zeros((1, N_IN))
+        self._out = np.zeros((1, N_OUT))
+        self.config = config
+
+    @property
+    def config(self) -> RbfConfig:
+        return self._config
+
+    @config.setter
+    def config(self, config: RbfConfig) -> None:
+        self._config = config
+        self._params = param_row(config)[None, :]
+
+    @property
+    def resets(self) -> int:
+        return int(self._istate[0, I_RESETS])
+
+    @property
+    def last_effective_step(self) -> float:
+        """mu_k * |d y_m / d theta|^2 of the last identifier update."""
+        return float(self._fstate[0, S_EFFECTIVE_STEP])
 
     def reset(self) -> None:
         """Back to the initial state (new flight): identifier, k1 = 0, reset count 0."""
-        self._restore()
-        self.resets = 0
-        self.last_effective_step = 0.0
+        self._theta[:] = self._theta0
+        self._dtheta[:] = 0.0
+        self._fstate[:] = 0.0
+        self._istate[:] = 0
 
     @property
     def centres(self) -> np.ndarray:
-        return self._c.copy()
+        m = self._config.hidden_nodes
+        return self._theta[0, 2 * m:].reshape(m, N_INPUTS).copy()
 
     @property
     def widths(self) -> np.ndarray:
-        return self._b.copy()
+        m = self._config.hidden_nodes
+        return self._theta[0, m:2 * m].copy()
 
     @property
     def weights(self) -> np.ndarray:
-        return self._w.copy()
+        return self._theta[0, :self._config.hidden_nodes].copy()
 
-    # -- one tick ---------------------------------------------------------
     def step(self, e: float, e_integral: float, e_rate: float, y_out: float,
              k0: Sequence[float], dt_s: float) -> RbfStep:
         """Compensation for position error ``e`` (m), ``∫e`` (m s), ``ė`` (m/s), measured
         position ``y_out`` (m), fuzzy gains ``k0 = (kp0, ki0, kd0)`` and tick period ``dt_s``."""
-        cfg = self.config
         kp0, ki0, kd0 = k0
         kp0, ki0, kd0 = float(kp0), float(ki0), float(kd0)
         if not (math.isfinite(kp0) and math.isfinite(ki0) and math.isfinite(kd0)):
             bad = next(i for i, v in enumerate((kp0, ki0, kd0)) if not math.isfinite(v))
             raise ValueError(f"k0[{bad}] must be finite (got {(kp0, ki0, kd0)[bad]!r})")
-        dt = float(dt_s)
-        if not (dt > 0.0 and math.isfinite(dt)):
-            raise ValueError(f"dt_s must be finite and positive (got {dt_s!r})")
-        gm_p, gm_i, gm_d = cfg.gain_max
-        fallback = (_clip(kp0, 0.0, gm_p), _clip(ki0, 0.0, gm_i), _clip(kd0, 0.0, gm_d))
-        e, e_integral, e_rate, yv = float(e), float(e_integral), float(e_rate), float(y_out)
-        if not (math.isfinite(e) and math.isfinite(e_integral) and math.isfinite(e_rate)
-                and math.isfinite(yv)):
-            return self._diverged(fallback, 0.0, None)
+        dt = _check_dt(dt_s)
+        self._inputs[0] = (float(e), float(e_integral), float(e_rate), float(y_out), kp0, ki0, kd0)
+        rbf_step_rows(self._inputs, dt, self._params, self._theta, self._dtheta, self._fstate, self._istate,
+                      self._theta0, self._init_row, self._out)
+        g0, g1, g2, k10, k11, k12, xi, id_err = self._out[0].tolist()
+        return RbfStep((k10, k11, k12), (g0, g1, g2), xi, id_err, int(self._istate[0, I_RESETS]))
 
-        lim = cfg.input_clip
-        su, se = cfg.command_scale_mps, cfg.error_scale_m
-        e_n = _clip(e / se, -lim, lim)
-        y_n = _clip(yv / cfg.position_scale_m, -lim, lim)
 
-        # 1. Identifier: learn the pair (x(k-1), y_out(k)), eq. (19)-(24).
-        id_err = 0.0
-        theta, w, b, c = self._theta, self._w, self._b, self._c
-        constant = cfg.jacobian_source == "constant"
-        if self._x_prev is not None and not constant:
-            diff = self._x_prev - c
-            d2 = (diff * diff).sum(axis=1)
-            inv_b2 = 1.0 / (b * b)
-            h = np.exp(-0.5 * d2 * inv_b2)
-            y_m = float(w @ h)
-            err_v = (yv - self._y_prev) / dt - y_m
-            id_err = dt * err_v
-            if not math.isfinite(id_err):
-                return self._diverged(fallback, 0.0, None)
-            thr = cfg.divergence_error_m
-            if abs(id_err) > thr:
-                self._over += 1
-                if self._over >= cfg.divergence_ticks:
-                    return self._diverged(fallback, id_err, self._make_x(fallback, e, e_integral, e_rate, e_n, y_n), yv)
-            else:
-                self._over = 0
-            whb = w * h * inv_b2
-            self._g_w[:] = h
-            np.multiply(whb * d2, 1.0 / b, out=self._g_b)
-            np.multiply(whb[:, None], diff, out=self._g_c)
-            g = self._g
-            norm2 = float(g @ g)
-            mu = cfg.learning_rate
-            if mu * norm2 > cfg.max_effective_step:
-                mu = cfg.max_effective_step / norm2
-            self.last_effective_step = mu * norm2
-            thr_v = thr / dt
-            old = theta.copy()
-            theta += (mu * _clip(err_v, -thr_v, thr_v)) * g + cfg.momentum * self._dtheta
-            np.maximum(b, cfg.min_width, out=b)
-            np.minimum(c, lim, out=c)
-            np.maximum(c, -lim, out=c)
-            if not math.isfinite(float(theta.sum())):
-                return self._diverged(fallback, id_err, None)
-            np.subtract(theta, old, out=self._dtheta)
+class BatchRbfGainCompensator:
+    """Online RBF identifier + eq. (27) gain compensation for M rows, :func:`rbf_step_rows` over all
+    of them; row r equals ``RbfGainCompensator(configs[r], seed=seeds[r])``. A row is one (vehicle,
+    axis) channel. All rows share ``hidden_nodes`` (the shape of θ) and ``jacobian_source``; every
+    other field of :class:`RbfConfig` may differ per row. Rows with equal initial networks (seed,
+    hidden_nodes, centre_spread, initial_width) share one copy of θ0.
+    """
 
-        # 2. Jacobian at the current input, formed with the gains of the last tick (eq. 25):
-        #    xi = (1/3) sum_{i<=3} sum_j w_j h_j (c_ji - x_i) / b_j^2, chain rule through su.
-        k1p, k1i, k1d = self._k1
-        g_prev = (_clip(kp0 + k1p, 0.0, gm_p), _clip(ki0 + k1i, 0.0, gm_i), _clip(kd0 + k1d, 0.0, gm_d))
-        x = self._make_x(g_prev, e, e_integral, e_rate, e_n, y_n)
-        if constant:  # the ablation: the identifier bypassed, xi a fixed number
-            xi = cfg.constant_jacobian
-        else:
-            diff = x - c
-            d2 = (diff * diff).sum(axis=1)
-            inv_b2 = 1.0 / (b * b)
-            whb = w * np.exp(-0.5 * d2 * inv_b2) * inv_b2
-            xi = float(whb @ (c @ self._sum3)) - float(whb.sum()) * (x[0] + x[1] + x[2])
-            xi /= 3.0 * su
-            if not math.isfinite(xi):
-                return self._diverged(fallback, id_err, None)
-            jmax = cfg.jacobian_max
-            xi = _clip(xi, cfg.jacobian_min if cfg.jacobian_sign_prior else -jmax, jmax)
+    def __init__(self, configs: Sequence[RbfConfig], seeds: Sequence[int | None]):
+        configs = list(configs)
+        seeds = list(seeds)
+        if not configs:
+            raise ValueError("a batch needs at least one row")
+        if len(seeds) != len(configs):
+            raise ValueError(f"one seed per row: {len(configs)} configs, {len(seeds)} seeds")
+        for name in ("hidden_nodes", "jacobian_source"):
+            values = {getattr(c, name) for c in configs}
+            if len(values) > 1:
+                raise ValueError(f"rbf.{name} must be equal on all rows (got {sorted(values)})")
+        self._configs = configs
+        self._seeds = [c.seed if s is None else int(s) for c, s in zip(configs, seeds)]
+        self._params = np.array([param_row(c) for c in configs])
+        table: dict[tuple, int] = {}
+        init_row = []
+        for c, s in zip(configs, self._seeds):
+            init_row.append(table.setdefault((s, c.centre_spread, c.initial_width), len(table)))
+        self._theta0 = np.empty((len(table), 7 * configs[0].hidden_nodes))
+        for (s, spread, width), i in table.items():
+            self._theta0[i] = initial_theta(RbfConfig(hidden_nodes=configs[0].hidden_nodes, centre_spread=spread,
+                                                      initial_width=width), s)
+        self._init_row = np.array(init_row, dtype=np.int64)
+        n = len(configs)
+        self._theta = self._theta0[self._init_row]
+        self._dtheta = np.zeros_like(self._theta)
+        self._fstate = np.zeros((n, N_FSTATE))
+        self._istate = np.zeros((n, 3), dtype=np.int64)
+        self._inputs = np.zeros((n, N_IN))
 
-        # 3. Gain compensation, eq. (27): k1 accumulates, leaks, stays bounded; the PID terms
-        #    are the applied ones, clipped like the network input.
-        common = dt * (e_n * se) * xi * su
-        leak = math.exp(-cfg.k1_leak_per_s * dt)
-        lo, hi = cfg.k1_min, cfg.k1_max
-        k1 = []
-        gains = []
-        for n, (k1n, k0n, gp, gmax, eta) in enumerate(zip(
-                (k1p, k1i, k1d), (kp0, ki0, kd0), g_prev, cfg.gain_max, (cfg.eta_p, cfg.eta_i, cfg.eta_d))):
-            dk = eta * common * x[n]
-            if (dk > 0.0 and gp >= gmax) or (dk < 0.0 and gp <= 0.0):
-                dk = 0.0  # no integration further into gain saturation
-            kn = _clip(k1n * leak + dk, lo[n], hi[n])
-            k1.append(kn)
-            gains.append(_clip(k0n + kn, 0.0, gmax))
-        self._k1 = k1 = tuple(k1)
-        gains = tuple(gains)
-        self._x_prev = self._make_x(gains, e, e_integral, e_rate, e_n, y_n)
-        self._y_prev = yv
-        return RbfStep(k1, gains, xi, id_err, self.resets)
+    # -- state ------------------------------------------------------------
+    @property
+    def size(self) -> int:
+        return len(self._configs)
 
-    def _make_x(self, gains, e: float, e_integral: float, e_rate: float, e_n: float, y_n: float) -> np.ndarray:
-        lim, su = self.config.input_clip, self.config.command_scale_mps
-        return np.array((_clip(gains[0] * e / su, -lim, lim), _clip(gains[1] * e_integral / su, -lim, lim),
-                         _clip(gains[2] * e_rate / su, -lim, lim), e_n, y_n))
+    @property
+    def configs(self) -> list[RbfConfig]:
+        return self._configs
 
-    def _diverged(self, fallback, id_err: float, x_next: np.ndarray | None, y: float = 0.0) -> RbfStep:
-        """Reset the identifier, count it, and fall back to the fuzzy gains (k1 = 0)."""
-        self._restore()
-        self.resets += 1
-        if x_next is not None:
-            self._x_prev, self._y_prev = x_next, y
-        return RbfStep((0.0, 0.0, 0.0), fallback, 0.0, id_err, self.resets)
+    @property
+    def hidden_nodes(self) -> int:
+        return self._configs[0].hidden_nodes
+
+    @property
+    def resets(self) -> np.ndarray:
+        """(M,) resets of each row (a view of the state)."""
+        return self._istate[:, I_RESETS]
+
+    @property
+    def last_effective_step(self) -> np.ndarray:
+        """(M,) mu_k |d y_m / d theta|^2 of each row's last identifier update (a view of the state)."""
+        return self._fstate[:, S_EFFECTIVE_STEP]
+
+    def reset(self) -> None:
+        """Back to the initial state (new flight) on every row: identifier, k1 = 0, reset count 0."""
+        self._theta[:] = self._theta0[self._init_row]
+        self._dtheta[:] = 0.0
+        self._fstate[:] = 0.0
+        self._istate[:] = 0
+
+    @property
+    def centres(self) -> np.ndarray:
+        """(M, m, 5) centres c_j of each row (the scalar's ``centres`` layout)."""
+        m = self.hidden_nodes
+        return self._theta[:, 2 * m:].reshape(-1, m, N_INPUTS).copy()
+
+    @property
+    def widths(self) -> np.ndarray:
+        """(M, m) widths b_j."""
+        m = self.hidden_nodes
+        return self._theta[:, m:2 * m].copy()
+
+    @property
+    def weights(self) -> np.ndarray:
+        """(M, m) output weights w_j."""
+        return self._theta[:, :self.hidden_nodes].copy()
+
+    @property
+    def k1(self) -> np.ndarray:
+        """(M, 3) compensation (kp1, ki1, kd1) of the last tick."""
+        return self._fstate[:, S_K1:S_K1 + 3].copy()
+
+    @property
+    def state_bytes_per_row(self) -> int:
+        """Bytes of per-row state: θ and its last step (2·7m floats), k1, x(k-1), y_out(k-1) and the
+        last effective step (10 floats), the pair flag, the divergence counter and the reset count
+        (3 int64), the parameter row and the index of the row's θ0 (θ0 itself, shared by rows with
+        equal initial networks, not counted)."""
+        return (2 * 7 * self.hidden_nodes + N_FSTATE + N_PARAMS) * 8 + 3 * 8 + 8
+
+    def take(self, index) -> "BatchRbfGainCompensator":
+        """A compensator of the rows ``index`` (int array, in that order), their state carried over."""
+        index = check_index(index, self.size)
+        new = object.__new__(BatchRbfGainCompensator)
+        new._configs = [self._configs[i] for i in index.tolist()]
+        new._seeds = [self._seeds[i] for i in index.tolist()]
+        new._theta0 = self._theta0
+        for name in ("_params", "_init_row", "_theta", "_dtheta", "_fstate", "_istate", "_inputs"):
+            setattr(new, name, np.ascontiguousarray(getattr(self, name)[index]))
+        return new
+
+    # -- one tick ---------------------------------------------------------
+    def step(self, e, e_integral, e_rate, y_out, k0, dt_s: float):
+        """One tick of every row: position error ``e`` (m), ``∫e`` (m s), ``ė`` (m/s), measured
+        position ``y_out`` (m), each (M,), fuzzy gains ``k0`` (M, 3) and the tick period ``dt_s``.
+
+        Returns ``(gains, k1, rbf_jacobian, identification_error, resets)``: (M, 3), (M, 3), (M,),
+        (M,), (M,) int, row r equal to the fields of the scalar's RbfStep.
+        """
+        n = self.size
+        inputs = self._inputs
+        inputs[:, 4:7] = np.asarray(k0, dtype=float).reshape(n, 3)
+        finite_k0 = np.isfinite(inputs[:, 4:7])
+        first = None
+        if not finite_k0.all():
+            first = int(np.flatnonzero(~finite_k0.all(axis=1))[0])
+        if first is None or first > 0:
+            dt = _check_dt(dt_s)
+        if first is not None:
+            col = int(np.flatnonzero(~finite_k0[first])[0])
+            raise ValueError(f"k0[{col}] must be finite (got {float(inputs[first, 4 + col])!r}) (row {first})")
+        for i, v in enumerate((e, e_integral, e_rate, y_out)):
+            inputs[:, i] = v
+        out = np.empty((n, N_OUT))
+        rbf_step_rows(inputs, dt, self._params, self._theta, self._dtheta, self._fstate, self._istate,
+                      self._theta0, self._init_row, out)
+        return (out[:, O_GAINS:O_GAINS + 3], out[:, O_K1:O_K1 + 3], out[:, O_XI], out[:, O_ID_ERR],
+                self._istate[:, I_RESETS].copy())

@@ -8,7 +8,7 @@
   sensor: :mod:`rfpid_sim.batch_plant`, :mod:`rfpid_sim.batch_wind`, :mod:`rfpid_sim.batch_sensor`;
 - the cascade (eq. 10–16) or SE(3), FPID's fuzzy scheduler (§III) and RFPID's RBF compensator
   (§IV): :mod:`rfpid_control.batch_position_loop`, :mod:`rfpid_control.batch_attitude_loop`,
-  :mod:`rfpid_control.batch_gain_schedule`;
+  :mod:`rfpid_control.gain_schedule`;
 - the route, sampled once per distinct route on the tick grid;
 - the flight envelope after every tick: a failed flight leaves the batch with its reason, the
   others go on; a flight that reached its last tick leaves it too;
@@ -41,7 +41,7 @@ from rfpid_common.config_files import ConfigFileError, default_config_dir
 from rfpid_common.parameter_spec import ConfigError, check_seed
 from rfpid_common.seed_streams import SENSOR_NOISE, stream_seed
 from rfpid_control.attitude_loop import BatchAttitudeLoop
-from rfpid_control.batch_gain_schedule import BatchGainSchedule
+from rfpid_control.gain_schedule import BatchGainSchedule
 from rfpid_control.position_loop import BatchPositionLoop, BatchReference
 from rfpid_control.se3_attitude_law import BatchSe3AttitudeLaw
 from rfpid_control.se3_position_law import BatchSe3PositionLaw

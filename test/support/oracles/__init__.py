@@ -1,0 +1,4 @@
+"""Reference implementations: the readable per-equation Python code the kernels in src/ are checked against.
+
+Never imported by src/.
+"""
