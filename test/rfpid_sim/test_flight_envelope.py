@@ -159,3 +159,59 @@ def test_unordered_corners_name_the_key_and_say_why():
         FlightEnvelope.from_params({"envelope.volume_min_m": [0.0, 5.0, 0.0], "envelope.volume_max_m": [1.0, 5.0, 1.0]})
     assert err.value.key == "envelope.volume_max_m"
     assert err.value.reason.startswith("must exceed volume_min_m on every axis (got ")
+
+
+def test_violation_rows_finds_each_rule_at_and_just_past_its_bound_and_the_first_of_two():
+    """The kernel over rows, row by row (hand-made states; the defaults: volume [-20, 100]² × [0, 40] m,
+    90° tilt, 2 m/s hard landing; MAX_SPEED_MPS, MAX_BODY_RATE_RADPS from message_checks)."""
+    import numpy as np
+
+    from rfpid_common.message_checks import MAX_BODY_RATE_RADPS, MAX_SPEED_MPS
+    from rfpid_sim.flight_envelope import (
+        CRASHED,
+        LOST_ATTITUDE,
+        NON_FINITE,
+        OUTSIDE_X,
+        OUTSIDE_Y,
+        OUTSIDE_Z,
+        SANE,
+        TOO_FAST,
+        violation_rows,
+    )
+
+    level = [5.0, 5.0, 5.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    s45 = math.sin(math.radians(45.0))
+
+    def row(**at):
+        x = list(level)
+        for k, v in at.items():
+            x[int(k[1:])] = v
+        return x
+
+    rows = [
+        (row(), False, 0.0, SANE, 0.0),
+        (row(x3=MAX_SPEED_MPS), False, 0.0, SANE, 0.0),                          # at the speed bound
+        (row(x3=MAX_SPEED_MPS * (1 + 1e-12)), False, 0.0, TOO_FAST, MAX_SPEED_MPS * (1 + 1e-12)),
+        (row(x12=MAX_BODY_RATE_RADPS * (1 + 1e-12)), False, 0.0, TOO_FAST, 0.0),
+        (row(x6=s45, x7=s45), False, 0.0, SANE, 0.0),                               # 90° tilt: cos = 0, allowed
+        (row(x6=s45 * 0.999, x7=math.sqrt(1 - (s45 * 0.999) ** 2)), False, 0.0, LOST_ATTITUDE, None),
+        (row(), True, 2.0, SANE, 0.0),                                              # at the hard-landing speed
+        (row(), True, 2.0 + 1e-9, CRASHED, 2.0 + 1e-9),
+        (row(), False, 9.0, SANE, 0.0),                                             # before take-off: no crash
+        (row(x0=-20.0), False, 0.0, SANE, 0.0),
+        (row(x0=-20.0 - 1e-9), False, 0.0, OUTSIDE_X, -20.0 - 1e-9),
+        (row(x1=100.0 + 1e-9), False, 0.0, OUTSIDE_Y, 100.0 + 1e-9),
+        (row(x2=-1e-12), False, 0.0, OUTSIDE_Z, -1e-12),
+        (row(x2=math.nan, x3=1e9), False, 0.0, NON_FINITE, 0.0),                    # two rules: the first
+        (row(x3=1e9, x0=1e9), True, 5.0, TOO_FAST, 1e9),                            # three rules: the first
+    ]
+    n = len(rows)
+    x = np.array([r[0] for r in rows])
+    lo, hi = np.tile([-20.0, -20.0, 0.0], (n, 1)), np.tile([100.0, 100.0, 40.0], (n, 1))
+    code, value = violation_rows(x, lo, hi, np.full(n, math.cos(math.pi / 2)), np.full(n, 2.0),
+                                 np.array([r[1] for r in rows]), np.array([r[2] for r in rows]))
+    assert code.tolist() == [r[3] for r in rows]
+    for i, r in enumerate(rows):
+        if r[4] is not None and r[3] in (TOO_FAST, CRASHED, OUTSIDE_X, OUTSIDE_Y, OUTSIDE_Z):
+            assert value[i, 0] == r[4] or r[3] == TOO_FAST and value[i, 1] > MAX_BODY_RATE_RADPS, i
+    assert value[5, 0] == 1.0 - 2.0 * (x[5, 7] ** 2 + x[5, 8] ** 2) < 0.0

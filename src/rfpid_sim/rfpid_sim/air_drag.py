@@ -12,6 +12,11 @@ from __future__ import annotations
 import numpy as np
 
 
+def draw_index(t_s: float, redraw_interval_s: float) -> int:
+    """Which draw holds at sim time t_s: draw i on [i·T, (i+1)·T), draw 0 also before t = 0."""
+    return int(t_s // redraw_interval_s) if t_s > 0.0 else 0
+
+
 class DragSchedule:
     """Piecewise-constant k_d(t): draw i holds on [i·T, (i+1)·T)."""
 
@@ -21,9 +26,13 @@ class DragSchedule:
         self._rng = np.random.default_rng(seed)
         self._draws: list[float] = []
 
+    def index(self, t_s: float) -> int:
+        """Which draw holds at sim time t_s (0 up to the first redraw, and before t = 0)."""
+        return draw_index(t_s, self.redraw_interval_s)
+
     def coefficient(self, t_s: float) -> float:
         """k_d in force at sim time t_s [N/(m/s)²]."""
-        index = int(t_s // self.redraw_interval_s) if t_s > 0.0 else 0
+        index = self.index(t_s)
         while len(self._draws) <= index:
             self._draws.append(float(self._rng.uniform(self.low, self.high)))
         return self._draws[index]

@@ -2,18 +2,26 @@
 
 A diverged or crashed flight must stop and say why, never report numbers
 that look like a result. Checked after every control tick, headless and in
-the plant node alike.
+the plant node alike (:meth:`FlightEnvelope.violation`, one vehicle) and in the batch engine
+(:meth:`rfpid_sim.quadrotor_plant.BatchQuadrotorPlant.violations`, N vehicles): both call the kernel
+:func:`violation_rows`, which finds the first broken rule of each row; Python only words it.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, Mapping
+
+import numpy as np
+from numba import njit
 
 from rfpid_common.message_checks import MAX_BODY_RATE_RADPS, MAX_SPEED_MPS
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_params
-from rfpid_sim.quadrotor_plant import QuadrotorPlant
+
+# Rule codes of violation_rows, in the order the rules are checked (the first broken one is reported).
+SANE, NON_FINITE, TOO_FAST, LOST_ATTITUDE, CRASHED, OUTSIDE_X, OUTSIDE_Y, OUTSIDE_Z = range(8)
 
 SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("envelope.volume_min_m", (-20.0, -20.0, 0.0),
@@ -42,23 +50,71 @@ class FlightEnvelope:
             raise ConfigError("envelope.volume_max_m", f"must exceed volume_min_m on every axis (got {lo} .. {hi})")
         return cls(*(p[s.name] for s in SPECS))
 
-    def violation(self, plant: QuadrotorPlant) -> str | None:
-        """None while the flight is sane, else a one-line reason (becomes the run's ``status``)."""
-        x = plant.x
-        if not all(math.isfinite(c) for c in x):
-            return f"diverged: non-finite state at t={plant.t_s:.3f} s"
-        speed, rate = (math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5]),
-                       math.sqrt(x[10] * x[10] + x[11] * x[11] + x[12] * x[12]))
-        if speed > MAX_SPEED_MPS or rate > MAX_BODY_RATE_RADPS:
+    @cached_property
+    def rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(volume_min (1, 3), volume_max (1, 3), cos(max tilt) (1,), hard landing speed (1,)): the
+        kernel's rows of this envelope."""
+        return (np.array([self.volume_min_m], dtype=float), np.array([self.volume_max_m], dtype=float),
+                np.array([math.cos(self.max_tilt_rad)]), np.array([self.hard_landing_speed_mps], dtype=float))
+
+    def violation(self, plant) -> str | None:
+        """None while the flight is sane, else a one-line reason (becomes the run's ``status``);
+        ``plant``: a :class:`~rfpid_sim.quadrotor_plant.QuadrotorPlant` (its ``x``, ``t_s``,
+        ``airborne_once``, ``touchdown_speed_mps``)."""
+        lo, hi, cos_tilt, hard = self.rows
+        code, value = violation_rows(np.array([plant.x], dtype=float), lo, hi, cos_tilt, hard,
+                                     np.array([plant.airborne_once]), np.array([plant.touchdown_speed_mps]))
+        return None if code[0] == SANE else self.reason(int(code[0]), value[0], plant.t_s)
+
+    def reason(self, code: int, value: np.ndarray, t_s: float) -> str:
+        """The words of rule ``code`` broken with ``value`` (violation_rows's) at sim time ``t_s``."""
+        if code == NON_FINITE:
+            return f"diverged: non-finite state at t={t_s:.3f} s"
+        if code == TOO_FAST:
             # Odometry beyond these bounds is refused by every node (rfpid_common.message_checks).
-            return f"diverged: speed {speed:.3g} m/s, body rate {rate:.3g} rad/s at t={plant.t_s:.3f} s"
-        qx, qy = x[7], x[8]
-        cos_tilt = 1.0 - 2.0 * (qx * qx + qy * qy)
-        if cos_tilt < math.cos(self.max_tilt_rad):
-            return f"lost attitude: tilt {math.degrees(math.acos(max(-1.0, cos_tilt))):.0f} deg at t={plant.t_s:.3f} s"
-        if plant.airborne_once and plant.touchdown_speed_mps > self.hard_landing_speed_mps:
-            return f"crashed: hit the ground at {plant.touchdown_speed_mps:.2f} m/s at t={plant.t_s:.3f} s"
-        for axis, c, lo, hi in zip("xyz", x[0:3], self.volume_min_m, self.volume_max_m):
-            if not lo <= c <= hi:
-                return f"left the flight volume: {axis}={c:.2f} m outside [{lo:g}, {hi:g}] at t={plant.t_s:.3f} s"
-        return None
+            return f"diverged: speed {value[0]:.3g} m/s, body rate {value[1]:.3g} rad/s at t={t_s:.3f} s"
+        if code == LOST_ATTITUDE:
+            return f"lost attitude: tilt {math.degrees(math.acos(max(-1.0, value[0]))):.0f} deg at t={t_s:.3f} s"
+        if code == CRASHED:
+            return f"crashed: hit the ground at {value[0]:.2f} m/s at t={t_s:.3f} s"
+        axis = code - OUTSIDE_X
+        return (f"left the flight volume: {'xyz'[axis]}={value[0]:.2f} m outside "
+                f"[{self.volume_min_m[axis]:g}, {self.volume_max_m[axis]:g}] at t={t_s:.3f} s")
+
+
+@njit(cache=True)
+def violation_rows(x, lo, hi, cos_tilt, hard_landing, airborne_once, touchdown_speed):
+    """(code (N,), value (N, 2)): the first rule each row of the plant state ``x`` (N×17) breaks —
+    a non-finite state; speed above MAX_SPEED_MPS or body rate above MAX_BODY_RATE_RADPS (value:
+    both); tilt beyond the envelope's (value: cos of the tilt); a touchdown faster than the hard
+    landing speed after take-off (value: that speed); a position outside the volume (value: the
+    coordinate) — or SANE. Envelopes per row: ``lo``/``hi`` N×3, ``cos_tilt``/``hard_landing`` N."""
+    n = x.shape[0]
+    code = np.zeros(n, dtype=np.int64)
+    value = np.zeros((n, 2))
+    for i in range(n):
+        xi = x[i]
+        finite = True
+        for j in range(xi.shape[0]):
+            if not math.isfinite(xi[j]):
+                finite = False
+        if not finite:
+            code[i] = NON_FINITE
+            continue
+        speed = math.sqrt(xi[3] * xi[3] + xi[4] * xi[4] + xi[5] * xi[5])
+        rate = math.sqrt(xi[10] * xi[10] + xi[11] * xi[11] + xi[12] * xi[12])
+        if speed > MAX_SPEED_MPS or rate > MAX_BODY_RATE_RADPS:
+            code[i], value[i, 0], value[i, 1] = TOO_FAST, speed, rate
+            continue
+        tilt = 1.0 - 2.0 * (xi[7] * xi[7] + xi[8] * xi[8])
+        if tilt < cos_tilt[i]:
+            code[i], value[i, 0] = LOST_ATTITUDE, tilt
+            continue
+        if airborne_once[i] and touchdown_speed[i] > hard_landing[i]:
+            code[i], value[i, 0] = CRASHED, touchdown_speed[i]
+            continue
+        for j in range(3):
+            if not lo[i, j] <= xi[j] <= hi[i, j]:
+                code[i], value[i, 0] = OUTSIDE_X + j, xi[j]
+                break
+    return code, value

@@ -52,17 +52,16 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from rfpid_common.message_checks import MAX_BODY_RATE_RADPS, MAX_SPEED_MPS
 from rfpid_common.row_index import check_index
 from rfpid_common.seed_streams import DISTURBANCE, stream_seed
 from rfpid_common.state_estimate import (
     StateEstimate,
-    euler_to_quaternion,
     quaternion_to_euler,
     rotate_to_body,
     rotate_to_body_array,
 )
-from rfpid_sim.air_drag import DragSchedule
+from rfpid_sim.air_drag import DragSchedule, draw_index
+from rfpid_sim.flight_envelope import violation_rows
 from rfpid_sim.model_mismatch import ModelMismatch
 from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.rotor_mixing import RotorMixer
@@ -238,30 +237,6 @@ def clip_commands(cmd, speed_max, out):
             out[i, j] = c
 
 
-@njit(cache=True)
-def envelope_flags(x, lo, hi, cos_tilt, hard_landing, airborne_once, touchdown_speed, max_speed, max_rate):
-    """Rows that may have left their flight envelope (``FlightEnvelope.violation``'s tests as a
-    pre-filter: speed, body rate, tilt, hard landing, volume, non-finite); its own call gives the
-    reason."""
-    n = x.shape[0]
-    flag = np.zeros(n, dtype=np.bool_)
-    for i in range(n):
-        xi = x[i]
-        bad = False
-        for j in range(STATE_SIZE):
-            if not math.isfinite(xi[j]):
-                bad = True
-        speed = math.sqrt(xi[3] * xi[3] + xi[4] * xi[4] + xi[5] * xi[5])
-        rate = math.sqrt(xi[10] * xi[10] + xi[11] * xi[11] + xi[12] * xi[12])
-        bad = bad or speed > max_speed or rate > max_rate
-        bad = bad or (1.0 - 2.0 * (xi[7] * xi[7] + xi[8] * xi[8])) < cos_tilt[i]
-        bad = bad or (airborne_once[i] and touchdown_speed[i] > hard_landing[i])
-        for j in range(3):
-            if not (lo[i, j] <= xi[j] <= hi[i, j]):
-                bad = True
-        flag[i] = bad
-    return flag
-
 
 # ------------------------------------------------------------------ one vehicle
 @dataclass(frozen=True)
@@ -396,9 +371,9 @@ class QuadrotorPlant:
         steps = 1 if duration_s is None else max(1, int(round(duration_s / self.dt_s)))
         wind, mismatch, dt = self.wind, self.mismatch, self.dt_s
         if wind is None and not mismatch.fault_rotor:
-            draws = [self.drag.coefficient((self.step_count + s) * dt) for s in range(steps)]
-            if min(draws) == max(draws):   # one drag over the whole hold: one kernel call
-                self._drag_k[0] = draws[0]
+            t0, t_last = self.t_s, (self.step_count + steps - 1) * dt
+            if self.drag.index(t0) == self.drag.index(t_last):   # one drag over the whole hold: one kernel call
+                self._drag_k[0] = self.drag.coefficient(t0)
                 advance_rows(self._x, self._cmd, self._wind, self._drag_k, self._eff, self._mix, self._air, dt,
                              steps, self._on_ground, self._touchdown, self._airborne)
                 self.step_count += steps
@@ -471,16 +446,6 @@ class QuadrotorPlant:
 
 
 # ------------------------------------------------------------------ N vehicles
-class _PlantRow:
-    """The few attributes FlightEnvelope.violation reads, for one vehicle."""
-
-    __slots__ = ("airborne_once", "t_s", "touchdown_speed_mps", "x")
-
-    def __init__(self, x, t_s, airborne_once, touchdown_speed_mps):
-        self.x, self.t_s = x, t_s
-        self.airborne_once, self.touchdown_speed_mps = airborne_once, touchdown_speed_mps
-
-
 class BatchQuadrotorPlant:
     """N eq. (1)–(5) quadrotors with RK4 at ``physics_rate_hz`` (row i = ``QuadrotorPlant(airframes[i],
     physics_rate_hz, seeds[i], wind=winds[i], mismatch=mismatches[i])``), all starting at rest on
@@ -582,7 +547,8 @@ class BatchQuadrotorPlant:
         current state: QuadrotorPlant.estimate() per vehicle. New arrays."""
         x = self._x
         quaternion = x[:, 6:10].copy()
-        return x[:, 0:3].copy(), quaternion, rotate_to_body_array(quaternion, np.ascontiguousarray(x[:, 3:6])), x[:, 10:13].copy()
+        velocity_body = rotate_to_body_array(quaternion, np.ascontiguousarray(x[:, 3:6]))
+        return x[:, 0:3].copy(), quaternion, velocity_body, x[:, 10:13].copy()
 
     # ------------------------------------------------------------------ events
     def _set_wind(self, t_s: float) -> None:
@@ -607,13 +573,12 @@ class BatchQuadrotorPlant:
             self._drag_table[:, i] = rng.uniform(float(self._drag_lo[i]), float(self._drag_hi[i]), DRAG_BLOCK)
 
     def _drag_index_changes(self, t_s: float) -> bool:
-        return any((int(t_s // interval) if t_s > 0.0 else 0) != clock[0]
-                   for interval, clock in self._drag_clocks.items())
+        return any(draw_index(t_s, interval) != clock[0] for interval, clock in self._drag_clocks.items())
 
     def _update_drag(self, t_s: float) -> None:
         """DragSchedule.coefficient(t_s) per vehicle: draw ⌊t/T⌋ (0 at t ≤ 0) of each stream."""
         for interval, clock in self._drag_clocks.items():
-            index = int(t_s // interval) if t_s > 0.0 else 0
+            index = draw_index(t_s, interval)
             if index == clock[0]:
                 continue
             members = np.flatnonzero(self._drag_interval == interval)
@@ -678,19 +643,11 @@ class BatchQuadrotorPlant:
 
     def violations(self, envelopes: Sequence) -> list[tuple[int, str]]:
         """(row, reason) for every vehicle whose ``FlightEnvelope.violation`` (``envelopes[row]``)
-        gives a reason now, rows ascending; the reason is the envelope's own string."""
+        gives a reason now, rows ascending (the same kernel and words)."""
         lo, hi, cos_tilt, hard, _ = self._envelope_arrays(envelopes)
-        flag = envelope_flags(self._x, lo, hi, cos_tilt, hard, self.airborne_once, self.touchdown_speed_mps,
-                              MAX_SPEED_MPS, MAX_BODY_RATE_RADPS)
-        out = []
+        code, value = violation_rows(self._x, lo, hi, cos_tilt, hard, self.airborne_once, self.touchdown_speed_mps)
         t_s = self.t_s
-        for i in np.flatnonzero(flag).tolist():
-            view = _PlantRow(self._x[i].tolist(), t_s, bool(self.airborne_once[i]),
-                             float(self.touchdown_speed_mps[i]))
-            reason = envelopes[i].violation(view)
-            if reason is not None:
-                out.append((i, reason))
-        return out
+        return [(i, envelopes[i].reason(int(code[i]), value[i], t_s)) for i in np.flatnonzero(code).tolist()]
 
     # ------------------------------------------------------------------ batch bookkeeping
     def take(self, index) -> None:
