@@ -268,3 +268,132 @@ def test_any_finite_input_gives_finite_output_and_unit_quaternions(p, v, w, q, s
         assert abs(math.sqrt(sum(c * c for c in out.quaternion_wxyz)) - 1.0) < 1e-12
         if not cfg.is_ideal and k >= latency and not grounded[k - latency]:
             assert out.position_m[2] > 0.0                           # airborne when measured: z > 0
+
+
+# ------------------------------------------------------------------ the kernel against the oracle
+# oracles.odometry_sensor_reference is the pre-kernel OdometrySensor. The kernel keeps its operation
+# order, and its sin, cos and sqrt are the C library's as CPython's math's are: bitwise equality.
+def reference(cfg, seed):
+    from oracles.odometry_sensor_reference import ReferenceOdometrySensor
+    return ReferenceOdometrySensor(cfg, seed)
+
+
+ORACLE_SENSORS = [
+    SensorConfig(),                                   # ideal
+    SensorConfig(0.02, 0.05, 0.0087, 0.02, 2),        # the noisy scenario
+    SensorConfig(0.01, 0.0, 0.0, 0.03, 0),            # noise, no latency, no attitude noise (δθ = 0)
+    SensorConfig(latency_ticks=3),                    # latency only
+    SensorConfig(0.05, 0.1, 0.02, 0.05, 1),
+    SensorConfig(0.0, 0.0, 0.05, 0.0, 5),
+    SensorConfig(3.0, 0.0, 0.0, 0.0, 0),              # large position noise: the z clamp often
+]
+
+
+def random_truths(rng, n):
+    """n true states, some on the ground (z = 0), some just above it (the clamp), some high."""
+    p = rng.normal(0.0, 3.0, (n, 3))
+    p[:, 2] = np.abs(p[:, 2]) * rng.choice([0.0, 1.0, 1e-7], n)
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    return p, q, rng.normal(0.0, 2.0, (n, 3)), rng.normal(0.0, 1.0, (n, 3)), rng.random(n) < 0.3
+
+
+def as_estimate(t, p, q, v, w):
+    return StateEstimate(t, tuple(p.tolist()), tuple(q.tolist()), tuple(v.tolist()), tuple(w.tolist()))
+
+
+def fields(est):
+    return est.position_m, est.quaternion_wxyz, est.velocity_body_mps, est.angular_velocity_radps
+
+
+@pytest.mark.parametrize("sensor_module", ["compiled", "plain"])
+def test_odometry_sensor_is_the_reference_bit_for_bit(sensor_module):
+    """Every config, grounded and airborne ticks, across the scalar's 1024-tick noise-block refill:
+    the same numbers to the last bit. ``plain``: the kernel as plain Python (NUMBA_DISABLE_JIT)."""
+    if sensor_module == "plain":
+        from plain_python import load_without_jit
+        module, ticks = load_without_jit("rfpid_sim.odometry_sensor"), 150
+    else:
+        from rfpid_sim import odometry_sensor as module
+        ticks = 1100
+    n = len(ORACLE_SENSORS)
+    sensors = [module.OdometrySensor(c, 70 + i) for i, c in enumerate(ORACLE_SENSORS)]
+    oracles = [reference(c, 70 + i) for i, c in enumerate(ORACLE_SENSORS)]
+    rng = np.random.default_rng(6)
+    for k in range(ticks):
+        p, q, v, w, ground = random_truths(rng, n)
+        for i, (s, o) in enumerate(zip(sensors, oracles)):
+            est = as_estimate(k * TICK, p[i], q[i], v[i], w[i])
+            got, expected = s.measure(est, bool(ground[i])), o.measure(est, bool(ground[i]))
+            assert got.t_s == expected.t_s and fields(got) == fields(expected), (k, ORACLE_SENSORS[i])
+
+
+def test_batch_sensor_rows_are_the_reference_bit_for_bit():
+    """N = 7 rows (a reordered subset kept on the way, latency rings included): row i is reference
+    sensor i at every tick, bitwise; the outputs are new arrays each tick."""
+    from rfpid_sim.odometry_sensor import BatchOdometrySensor
+    n = len(ORACLE_SENSORS)
+    seeds = list(range(80, 80 + n))
+    batch = BatchOdometrySensor(ORACLE_SENSORS, seeds)
+    oracles = [reference(c, s) for c, s in zip(ORACLE_SENSORS, seeds)]
+    rng = np.random.default_rng(7)
+    previous = None
+    for k in range(400):
+        if k == 170:
+            keep = [4, 1, 6, 5, 0, 3]
+            batch.take(keep)
+            oracles = [oracles[i] for i in keep]
+        if k == 300:
+            keep = [2, 0]
+            batch.take(np.array(keep))
+            oracles = [oracles[i] for i in keep]
+        p, q, v, w, ground = random_truths(rng, len(oracles))
+        got = batch.measure(k * TICK, p, q, v, w, ground)
+        for i, o in enumerate(oracles):
+            expected = o.measure(as_estimate(k * TICK, p[i], q[i], v[i], w[i]), bool(ground[i]))
+            assert tuple(tuple(g[i].tolist()) for g in got) == fields(expected), (k, i)
+        if previous is not None and len(previous[0]) == len(got[0]):
+            assert not np.shares_memory(previous[0], got[0])
+        previous = got
+
+
+@settings(max_examples=100, deadline=None)
+@given(sp=st.floats(0.0, 10.0), sv=st.floats(0.0, 10.0), sa=st.floats(0.0, 1.0), sr=st.floats(0.0, 10.0),
+       latency=st.integers(0, 6), seed=st.integers(0, 2**32 - 1), grounded=st.lists(st.booleans(), max_size=20),
+       z=st.sampled_from([0.0, 1e-9, 1e-6, 0.5, 100.0]), p=vec3, v=vec3, w=vec3, q=quat)
+def test_any_sensor_is_the_reference_bit_for_bit(sp, sv, sa, sr, latency, seed, grounded, z, p, v, w, q):
+    from rfpid_sim.odometry_sensor import BatchOdometrySensor
+    cfg = SensorConfig(sp, sv, sa, sr, latency)
+    sensor, oracle = OdometrySensor(cfg, seed), reference(cfg, seed)
+    batch = BatchOdometrySensor([SensorConfig(), cfg], [0, seed])
+    qn = tuple(unit(q))
+    for k, on_ground in enumerate(grounded):
+        est = StateEstimate(k * TICK, (p[0], p[1], 0.0 if on_ground else z), qn, v, w)
+        expected = oracle.measure(est, on_ground)
+        assert fields(sensor.measure(est, on_ground)) == fields(expected)
+        rows = batch.measure(k * TICK, np.array([est.position_m] * 2), np.array([qn] * 2), np.array([v] * 2),
+                             np.array([w] * 2), np.array([False, on_ground]))
+        assert tuple(tuple(r[1].tolist()) for r in rows) == fields(expected)
+        assert tuple(tuple(r[0].tolist()) for r in rows) == fields(est)      # the ideal row: the truth
+
+
+@settings(max_examples=300, deadline=None)
+@given(q=quat, dtheta=st.tuples(*[st.floats(-3.0, 3.0)] * 3))
+def test_perturb_quaternion_is_the_references_bit_for_bit(q, dtheta):
+    from oracles.odometry_sensor_reference import perturb_quaternion as ref_perturb
+
+    from rfpid_sim.odometry_sensor import perturb_quaternion_rows
+    assert perturb_quaternion(q, dtheta) == ref_perturb(q, dtheta)
+    rows = perturb_quaternion_rows(np.array([q, q]).T, np.array([dtheta, (0.0, 0.0, 0.0)]).T)
+    assert tuple(rows[:, 0].tolist()) == ref_perturb(q, dtheta) and tuple(rows[:, 1].tolist()) == q
+
+
+def test_batch_sensor_take_refuses_repeats_and_keeps_ideal_rows():
+    from rfpid_sim.odometry_sensor import BatchOdometrySensor
+    batch = BatchOdometrySensor([SensorConfig(), NOISY], [1, 2])
+    with pytest.raises(ValueError):
+        batch.take([1, 1])
+    batch.take([0])
+    p = np.array([[1.0, 2.0, 3.0]])
+    got = batch.measure(0.0, p, np.array([[1.0, 0.0, 0.0, 0.0]]), np.zeros((1, 3)), np.zeros((1, 3)), [False])
+    assert np.array_equal(got[0], p) and batch.n == 1

@@ -451,3 +451,155 @@ def test_the_wind_is_held_over_each_step_at_its_start_value():
     v = plant.state().velocity_mps
     assert v[0] / 0.001 == pytest.approx(a * math.cos(0.7), rel=1e-4)
     assert v[1] / 0.001 == pytest.approx(a * math.sin(0.7), rel=1e-4)
+
+
+# ------------------------------------------------------------------ the kernels against the oracle
+# oracles.wind_reference.ReferenceWindField is the pre-kernel scalar WindField. The Dryden step is
+# + − × only and the kernels keep its operation order; the gusts' cos is the C library's in both
+# (numba compiles math.cos to a call of libm's cos, as CPython's math.cos is): every comparison
+# below is bitwise.
+def reference_field(cfg, seed, altitude=0.0):
+    from oracles.wind_reference import ReferenceWindField
+    return ReferenceWindField(cfg, DT, seed, altitude)
+
+
+ORACLE_WINDS = [
+    WindConfig(),
+    WindConfig(steady_mps=(3.0, -1.0, 0.2)),
+    WindConfig(steady_mps=(5.0, 0.0, 0.0), dryden_wind_at_6m_mps=15.4),
+    WindConfig(dryden_wind_at_6m_mps=7.7, dryden_airspeed_mps=3.0),
+    WindConfig(gust_start_s=(0.3, 0.5, 0.9, 1.0, 0.6), gust_length_s=(0.6, 0.5, 0.2, 0.4, 0.8),
+               gust_amplitude_mps=(4.0, 2.5, 0.0, 3.0, 1.7), gust_azimuth_rad=(0.0, 2.0, 1.0, -2.5, 0.4)),
+    WindConfig(steady_mps=(-2.0, 4.0, 0.0), dryden_wind_at_6m_mps=23.2, dryden_airspeed_mps=8.0,
+               gust_start_s=(0.2,), gust_length_s=(1.5,), gust_amplitude_mps=(5.0,), gust_azimuth_rad=(0.7,)),
+]
+
+
+def altitude_walk(rng, start, steps):
+    """Random walk through the 0.5 m bins, sometimes a jump over several, below ground too."""
+    alt = np.array(start, dtype=float)
+    out = []
+    for _ in range(steps):
+        alt = alt + rng.normal(0.0, 0.03, alt.size) + np.where(rng.random(alt.size) < 0.01,
+                                                               rng.normal(0.0, 2.0, alt.size), 0.0)
+        alt = np.clip(alt, -1.0, 9.0)
+        out.append(alt)
+    return out
+
+
+@pytest.mark.parametrize("wind_module", ["compiled", "plain"])
+def test_wind_field_is_the_reference_bit_for_bit(wind_module):
+    """Every config (calm, steady, turbulent, gusts up to three at once), through altitude bins,
+    below ground and across the scalar's noise-block refill (4096 steps): velocity and turbulence
+    equal to the last bit. ``plain``: the kernels run as plain Python (NUMBA_DISABLE_JIT)."""
+    if wind_module == "plain":
+        from plain_python import load_without_jit
+        module, steps = load_without_jit("rfpid_sim.wind"), 600
+    else:
+        from rfpid_sim import wind as module
+        steps = 4300
+    rng = np.random.default_rng(3)
+    start = [0.0, 1.0, 0.2, 3.3, 0.0, -0.4]
+    fields = [module.WindField(c, DT, 30 + i, a) for i, (c, a) in enumerate(zip(ORACLE_WINDS, start))]
+    oracles = [reference_field(c, 30 + i, a) for i, (c, a) in enumerate(zip(ORACLE_WINDS, start))]
+    for f, o in zip(fields, oracles):
+        assert f.turbulent == o.turbulent and f.gusts == o.gusts and f.steady == o.steady
+        assert f.turbulence_mps == o.turbulence_mps
+        if o.turbulent:
+            assert f.u_dir == o.u_dir
+    for k, alt in enumerate(altitude_walk(rng, start, steps)):
+        t = k * DT
+        for f, o, a in zip(fields, oracles, alt):
+            assert f.velocity_mps(t) == o.velocity_mps(t), (k, o.config)
+            assert f.gust_mps(t) == o.gust_mps(t), (k, o.config)
+            f.advance(float(a))
+            o.advance(float(a))
+            assert f.turbulence_mps == o.turbulence_mps, (k, o.config)
+
+
+def test_batch_wind_rows_are_the_reference_bit_for_bit():
+    """N = 6 rows of mixed configs (and a reordered subset kept half way, as the engine drops
+    finished flights): row i is the reference field i at every step, bitwise."""
+    from rfpid_sim.wind import BatchWindField
+    rng = np.random.default_rng(4)
+    start = np.array([0.0, 1.0, 0.2, 3.3, 0.0, -0.4])
+    seeds = list(range(50, 56))
+    batch = BatchWindField(ORACLE_WINDS, DT, seeds, start)
+    oracles = [reference_field(c, s, a) for c, s, a in zip(ORACLE_WINDS, seeds, start)]
+    rebins = 0
+    for k, alt in enumerate(altitude_walk(rng, start, 2000)):
+        t = k * DT
+        if k == 1100:
+            keep = [5, 2, 0, 3]
+            batch.take(keep)
+            oracles = [oracles[i] for i in keep]
+        alt = alt if k < 1100 else alt[[5, 2, 0, 3]]
+        assert np.array_equal(batch.velocity_mps(t), [o.velocity_mps(t) for o in oracles]), k
+        assert np.array_equal(batch.velocity_rows(t), np.array([o.velocity_mps(t) for o in oracles]).T), k
+        assert np.array_equal(batch.gust_mps(t), [o.gust_mps(t) for o in oracles]), k
+        before = batch._bin.copy()
+        batch.advance(alt)
+        rebins += int(np.count_nonzero(batch._bin != before))
+        for o, a in zip(oracles, alt):
+            o.advance(float(a))
+        assert np.array_equal(batch.turbulence_mps, [o.turbulence_mps for o in oracles]), k
+    assert rebins > 50
+
+
+gust_lists = st.lists(st.tuples(st.floats(0.0, 5.0), st.floats(1e-3, 3.0), st.floats(0.0, 20.0),
+                                st.floats(-10.0, 10.0)), min_size=1, max_size=4)
+
+
+@settings(max_examples=60, deadline=None)
+@given(gusts=gust_lists, w6=st.sampled_from([0.0, 7.7, 23.2]), airspeed=st.floats(0.5, 30.0),
+       steady=st.tuples(st.floats(-20, 20), st.floats(-20, 20), st.floats(-5, 5)), seed=st.integers(0, 2**32 - 1),
+       altitudes=st.lists(st.floats(-3.0, 400.0), min_size=1, max_size=12), data=st.data())
+def test_any_wind_is_the_reference_bit_for_bit(gusts, w6, airspeed, steady, seed, altitudes, data):
+    """Any accepted config, seed and altitude sequence (jumps across many bins, below ground, the
+    1000 ft clamp), the gusts at any time, their window edges t_i and t_i + d_i included."""
+    from rfpid_sim.wind import BatchWindField
+    t0, d, a, psi = (tuple(c) for c in zip(*gusts))
+    cfg = WindConfig(steady_mps=steady, dryden_wind_at_6m_mps=w6, dryden_airspeed_mps=airspeed,
+                     gust_start_s=t0, gust_length_s=d, gust_amplitude_mps=a, gust_azimuth_rad=psi)
+    field, oracle = WindField(cfg, DT, seed, altitudes[0]), reference_field(cfg, seed, altitudes[0])
+    batch = BatchWindField([WindConfig(), cfg], DT, [1, seed], [0.0, altitudes[0]])
+    edges = [x for t, dd in zip(t0, d) for x in (t, t + dd)]
+    times = data.draw(st.lists(st.one_of(st.floats(-1.0, 10.0), st.sampled_from(edges)), min_size=len(altitudes),
+                               max_size=len(altitudes)))
+    for alt, t in zip(altitudes, times):
+        expected = oracle.velocity_mps(t)
+        assert field.velocity_mps(t) == expected and field.gust_mps(t) == oracle.gust_mps(t)
+        assert tuple(batch.velocity_mps(t)[1]) == expected and tuple(batch.velocity_mps(t)[0]) == (0.0, 0.0, 0.0)
+        field.advance(alt)
+        oracle.advance(alt)
+        batch.advance(np.array([0.0, alt]))
+        assert field.turbulence_mps == oracle.turbulence_mps == tuple(batch.turbulence_mps[1])
+
+
+def test_a_non_finite_altitude_keeps_the_bin_and_leaves_the_other_rows_alone():
+    """The reference raises on a NaN altitude (int(nan)); a row keeps its bin (its state is not
+    touched by the altitude between bin changes) and the other rows fly on, bitwise the reference."""
+    from rfpid_sim.wind import BatchWindField
+    cfg = ORACLE_WINDS[2]
+    batch = BatchWindField([cfg, cfg], DT, [7, 8], [2.0, 2.0])
+    other = reference_field(cfg, 8, 2.0)
+    lone = reference_field(cfg, 7, 2.0)
+    with pytest.raises(ValueError):
+        reference_field(cfg, 7, 2.0).advance(math.nan)
+    last = 2.0
+    for k in range(300):
+        bad = math.nan if 100 <= k < 200 else 2.0 + 0.01 * k
+        last = last if math.isnan(bad) else bad
+        batch.advance(np.array([bad, 2.0 + 0.01 * k]))
+        other.advance(2.0 + 0.01 * k)
+        lone.advance(last)                     # the last finite altitude: the bin the row keeps
+        assert tuple(batch.turbulence_mps[1]) == other.turbulence_mps
+        assert tuple(batch.turbulence_mps[0]) == lone.turbulence_mps, k
+    assert batch._bin.tolist() == [9, 9] and np.isfinite(batch.turbulence_mps).all()
+
+
+def test_compact_generator_gives_the_default_rng_stream():
+    from rfpid_sim.wind import compact_generator
+    for seed in (0, 5, 2**63 + 11):
+        expected = np.random.default_rng(seed).standard_normal(1000)
+        assert np.array_equal(compact_generator(seed).standard_normal(1000), expected)

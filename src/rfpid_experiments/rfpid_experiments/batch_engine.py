@@ -5,7 +5,7 @@
 :mod:`rfpid_experiments.headless_run`), every quantity an array over the vehicle axis:
 
 - the plant (eq. 1–5, RK4, drag schedule, wind, model mismatch, ground contact) and the odometry
-  sensor: :mod:`rfpid_sim.batch_plant`, :mod:`rfpid_sim.batch_wind`, :mod:`rfpid_sim.batch_sensor`;
+  sensor: :mod:`rfpid_sim.batch_plant`, :mod:`rfpid_sim.wind`, :mod:`rfpid_sim.odometry_sensor`;
 - the cascade (eq. 10–16) or SE(3), FPID's fuzzy scheduler (§III) and RFPID's RBF compensator
   (§IV): :mod:`rfpid_control.batch_position_loop`, :mod:`rfpid_control.batch_attitude_loop`,
   :mod:`rfpid_control.gain_schedule`;
@@ -36,10 +36,10 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from rfpid_common.batch_state_estimate import BatchStateEstimate, quaternion_to_euler_array
 from rfpid_common.config_files import ConfigFileError, default_config_dir
 from rfpid_common.parameter_spec import ConfigError, check_seed
 from rfpid_common.seed_streams import SENSOR_NOISE, stream_seed
+from rfpid_common.state_estimate import BatchStateEstimate, quaternion_to_euler_array
 from rfpid_control.attitude_loop import BatchAttitudeLoop
 from rfpid_control.gain_schedule import BatchGainSchedule
 from rfpid_control.position_loop import BatchPositionLoop, BatchReference
@@ -49,8 +49,8 @@ from rfpid_experiments.flight_metrics import FlightSamples
 from rfpid_experiments.flight_outcome import judge_flight
 from rfpid_experiments.flights import Flight, FlightSpec
 from rfpid_experiments.headless_run import RunResult, RunSetup, actuator_limits, load_run_setup, obstacle_boxes
-from rfpid_sim.batch_plant import BatchQuadrotorPlant
-from rfpid_sim.batch_sensor import BatchOdometrySensor
+from rfpid_sim.odometry_sensor import BatchOdometrySensor
+from rfpid_sim.quadrotor_plant import BatchQuadrotorPlant
 from rfpid_trajectory.route_validation import non_finite_field
 
 #: Columns of the per-tick log: true position (3), true Euler angles (3), attitude setpoint's Euler
