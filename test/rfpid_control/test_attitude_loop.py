@@ -13,12 +13,23 @@ J ⊙ (kp·e_ω + kd·ė_ω) with e_ω = clip(K_Θ ⊙ e_Θ, ±max_rate) − ω,
 
 import math
 
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from oracles.attitude_loop_reference import ReferenceAttitudeLoop
+from oracles.attitude_loop_reference import wrap_angle as reference_wrap
 
-from rfpid_common.state_estimate import StateEstimate, euler_to_quaternion
-from rfpid_control.attitude_loop import AttitudeLoop, AttitudeLoopConfig
-from rfpid_control.position_loop import AttitudeSetpoint
+from rfpid_common.state_estimate import (
+    BatchStateEstimate,
+    StateEstimate,
+    euler_to_quaternion,
+    euler_to_quaternion_array,
+)
+from rfpid_control.attitude_loop import AttitudeLoop, AttitudeLoopConfig, BatchAttitudeLoop, wrap_angle
+from rfpid_control.position_loop import AttitudeSetpoint, BatchAttitudeSetpoint
 from rfpid_sim.quadrotor_params import QuadrotorParams
+from rfpid_sim.rotor_mixing import mixing_matrix
 
 AF = QuadrotorParams.from_params({})
 J = (2.11e-2, 2.19e-2, 3.66e-2)            # config/uav.yaml, Table 2
@@ -163,3 +174,72 @@ def test_reset_clears_the_rate_integrals_and_the_previous_rate():
     assert [pid.integral for pid in loop.rate_pid] == [0.0, 0.0, 0.0]
     _, tx, _, _ = torque(loop, state(rates=(0.5, 0.0, 0.0)), setpoint())
     assert tx == pytest.approx(J[0] * (-5.0 - 2.0 * 0.5 * DT), rel=1e-9)
+
+
+# ----------------------------------------------------------------------------- the kernel against the oracle
+# attitude_loop_rows (through AttitudeLoop, one row, and BatchAttitudeLoop, N rows) against the pre-kernel
+# scalar code (oracles.attitude_loop_reference), bit for bit, on random states that reach the rate clip, the
+# angular-acceleration clip and the anti-windup, yaw errors across ±π, the ground, and rotor saturation.
+
+
+_WARM = make_loop().update(state(), setpoint())      # kernels loaded before hypothesis times a test
+MATRIX = mixing_matrix(AF.arm_length_m, AF.thrust_coefficient, AF.torque_coefficient)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-1e6, 1e6, allow_nan=False))
+def test_wrap_angle_equals_the_oracle(a):
+    assert wrap_angle(a) == reference_wrap(a)
+
+
+def _random_config(rng):
+    return AttitudeLoopConfig.from_params({
+        "angle_kp": list(rng.uniform(0.0, 20.0, 3)), "max_rate_radps": list(rng.choice([0.5, 3.5, 50.0], 3)),
+        "rate_kp": list(rng.uniform(0.0, 40.0, 3)), "rate_ki": list(rng.choice([0.0, 5.0, 50.0], 3)),
+        "rate_kd": list(rng.choice([0.0, 0.3, 2.0], 3)),
+        "rate_integral_limit_radps2": float(rng.choice([0.5, 20.0])),
+        "max_angular_accel_radps2": float(rng.choice([20.0, 200.0, 5000.0]))})
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), rate_scale=st.sampled_from([0.01, 1.0, 20.0]))
+def test_kernel_equals_the_oracle_bit_for_bit_per_row_and_for_one_vehicle(seed, rate_scale):
+    rng = np.random.default_rng(seed)
+    n, steps = 8, 8
+    configs = [_random_config(rng) for _ in range(n)]
+    batch = BatchAttitudeLoop(configs, [AF] * n, DT)
+    scalar = [AttitudeLoop(c, AF, DT) for c in configs]
+    oracle = [ReferenceAttitudeLoop(c, AF, MATRIX, DT) for c in configs]
+    saturated = 0
+    for step in range(steps):
+        p = rng.uniform(-1.0, 1.0, (n, 3))
+        p[rng.random(n) < 0.3, 2] = 0.0
+        q = rng.normal(size=(n, 4))
+        q /= np.linalg.norm(q, axis=1)[:, None]
+        est = BatchStateEstimate(p, q, np.zeros((n, 3)), rng.normal(0.0, 1.0, (n, 3)) * rate_scale)
+        euler_sp = np.stack((rng.normal(0, 0.5, n), rng.normal(0, 0.5, n), rng.uniform(-4.0, 4.0, n)), axis=1)
+        q_sp = euler_to_quaternion_array(euler_sp[:, 0].copy(), euler_sp[:, 1].copy(), euler_sp[:, 2].copy())
+        thrust = rng.uniform(0.0, 1.3 * AF.max_thrust_n, n)
+        sp = BatchAttitudeSetpoint(q_sp, thrust, euler_sp)
+        got = batch.update(est, sp)
+        for i in range(n):
+            row = StateEstimate(0.0, tuple(p[i].tolist()), tuple(q[i].tolist()), (0.0, 0.0, 0.0),
+                                tuple(est.angular_velocity_radps[i].tolist()))
+            want = oracle[i].update(row, tuple(euler_sp[i].tolist()), float(thrust[i]))
+            assert got[i].tolist() == want
+            assert bool(batch.mixer.saturated[i]) == oracle[i].mixer.saturated
+            sp_i = AttitudeSetpoint(tuple(q_sp[i].tolist()), float(thrust[i]))
+            sp_i.__dict__["euler_rad"] = tuple(euler_sp[i].tolist())     # the same setpoint angles as the rows
+            assert scalar[i].update(row, sp_i) == want
+            assert scalar[i].mixer.saturated is oracle[i].mixer.saturated
+            assert [pid.integral for pid in scalar[i].rate_pid] == [pid.integral for pid in oracle[i].rate_pid]
+            saturated += oracle[i].mixer.saturated
+        if step == 4:
+            batch.reset()
+            for loop in scalar:
+                loop.reset()
+            for loop in oracle:
+                for pid in loop.rate_pid:
+                    pid.integral = 0.0
+                loop._last_rate = None
+    assert saturated > 0       # the mixer's yaw-dropping branch was taken

@@ -16,9 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from oracles.position_loop_reference import ReferencePositionLoop
 
-from rfpid_common.state_estimate import StateEstimate, euler_to_quaternion
-from rfpid_control.position_loop import PositionLoop, PositionLoopConfig
+from rfpid_common.state_estimate import BatchStateEstimate, StateEstimate, euler_to_quaternion
+from rfpid_control.position_loop import BatchPositionLoop, BatchReference, PositionLoop, PositionLoopConfig
 from rfpid_sim.quadrotor_params import QuadrotorParams
 
 AF = QuadrotorParams.from_params({})
@@ -354,3 +357,133 @@ def test_reset_clears_integrals_and_the_previous_velocity():
     # ∫e_p = 0.02 → v_sp = 1 + 0.02 = 1.02; e_v = 0.72, ∫e_v = 0.0144 → a_x = 0.72 + 0.0144 = 0.7344.
     sp = loop.update(state(velocity_world=(0.3, 0.0, 0.0)), ref)
     assert _accel_x_from_pitch(sp) == pytest.approx(0.7344, rel=1e-9)
+
+
+# ----------------------------------------------------------------------------- the kernels against the oracle
+# The position loop's kernels (through PositionLoop, one row, and BatchPositionLoop, N rows) against the
+# pre-kernel scalar code (oracles.position_loop_reference), bit for bit: same operations in the same order
+# (Python's min/max/hypot as rfpid_common.float_semantics writes them). Random states reach the clips (speed,
+# acceleration, tilt, thrust), the anti-windup, the ground, both yaw modes and both feed-forwards.
+
+
+_WARM = make_loop().update(state(), Ref())       # kernels loaded before hypothesis times a test
+
+
+def _random_config(rng, i):
+    values = {"position_kp": list(rng.uniform(0.0, 5.0, 3)), "position_ki": list(rng.choice([0.0, 0.7, 3.0], 3)),
+              "position_kd": list(rng.choice([0.0, 0.2], 3)),
+              "position_integral_limit_mps": float(rng.choice([0.1, 1.0])),
+              "max_speed_xy_mps": float(rng.choice([0.5, 5.0])), "max_speed_z_mps": float(rng.choice([0.3, 3.0])),
+              "velocity_kp": list(rng.uniform(0.5, 10.0, 3)), "velocity_ki": list(rng.choice([0.0, 1.5, 8.0], 3)),
+              "velocity_kd": list(rng.choice([0.0, 0.05, 0.5], 3)),
+              "velocity_integral_limit_mps2": float(rng.choice([0.2, 3.0])),
+              "max_accel_xy_mps2": float(rng.choice([1.0, 8.0])), "max_accel_z_mps2": float(rng.choice([1.0, 8.0])),
+              "max_tilt_rad": float(rng.choice([0.1, 0.6, 1.2])),
+              "thrust_min_fraction": float(rng.choice([0.0, 0.05, 0.2])),
+              "thrust_max_fraction": float(rng.choice([0.6, 0.9, 1.0])),
+              "velocity_feedforward": bool(i % 2), "acceleration_feedforward": bool((i // 2) % 2),
+              "yaw_mode": ("hold", "track")[(i // 4) % 2]}
+    return PositionLoopConfig.from_params(values)
+
+
+def _random_rows(rng, n, scale):
+    p = rng.uniform(-3.0, 3.0, (n, 3)) * scale
+    p[rng.random(n) < 0.25, 2] = 0.0                          # some rows on the ground
+    q = rng.normal(size=(n, 4))
+    q[rng.random(n) < 0.5, 1:3] *= 0.1
+    q /= np.linalg.norm(q, axis=1)[:, None]
+    est = BatchStateEstimate(p, q, rng.normal(0.0, 2.0, (n, 3)) * scale, rng.normal(0.0, 3.0, (n, 3)))
+    ref = BatchReference(rng.uniform(-4.0, 4.0, (n, 3)) * scale, rng.normal(0.0, 2.0, (n, 3)) * scale,
+                         rng.normal(0.0, 4.0, (n, 3)) * scale, rng.uniform(-4.0, 4.0, n))
+    return est, ref
+
+
+def _row_state(est, i):
+    return StateEstimate(0.0, tuple(est.position_m[i].tolist()), tuple(est.quaternion_wxyz[i].tolist()),
+                         tuple(est.velocity_body_mps[i].tolist()), tuple(est.angular_velocity_radps[i].tolist()))
+
+
+@dataclass
+class _RowRef:
+    position_m: tuple
+    velocity_mps: tuple
+    acceleration_mps2: tuple
+    yaw_rad: float
+
+
+def _row_ref(ref, i):
+    return _RowRef(tuple(ref.position_m[i].tolist()), tuple(ref.velocity_mps[i].tolist()),
+                   tuple(ref.acceleration_mps2[i].tolist()), float(ref.yaw_rad[i]))
+
+
+def _schedule(scale):
+    """A gain schedule that depends on every argument (per axis, for the scalar loops)."""
+    def per_axis(axis, e, e_rate, e_integral, y_out):
+        return (scale * (1.0 + abs(e)), 0.5 * scale * abs(e_rate) + 0.1 * axis, 0.01 * abs(e_integral + y_out))
+    return per_axis
+
+
+def _batch_schedule(scale):
+    """The same schedule over (N, 3) arrays (for the row class)."""
+    def batch(e, e_rate, e_integral, y_out):
+        axis = np.arange(3)[None, :] * np.ones_like(e)
+        return scale * (1.0 + np.abs(e)), 0.5 * scale * np.abs(e_rate) + 0.1 * axis, 0.01 * np.abs(e_integral + y_out)
+    return batch
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), scale=st.sampled_from([0.01, 1.0, 10.0]),
+       scheduled=st.sampled_from(["none", "position", "both"]))
+def test_kernels_equal_the_oracle_bit_for_bit_per_row_and_for_one_vehicle(seed, scale, scheduled):
+    rng = np.random.default_rng(seed)
+    n, steps = 8, 6
+    configs = [_random_config(rng, i) for i in range(n)]
+    batch = BatchPositionLoop(configs, [AF] * n, DT)
+    scalar = [PositionLoop(c, AF, DT) for c in configs]
+    oracle = [ReferencePositionLoop(c, AF, DT) for c in configs]
+    if scheduled != "none":
+        batch.gain_schedule = _batch_schedule(1.0)
+        for loop in scalar + oracle:
+            loop.gain_schedule = _schedule(1.0)
+    if scheduled == "both":
+        batch.velocity_gain_schedule = _batch_schedule(2.0)
+        for loop in scalar + oracle:
+            loop.velocity_gain_schedule = _schedule(2.0)
+    for step in range(steps):
+        est, ref = _random_rows(rng, n, scale)
+        sp = batch.update(est, ref)
+        for i in range(n):
+            want_q, want_f = oracle[i].update(_row_state(est, i), _row_ref(ref, i))
+            got = scalar[i].update(_row_state(est, i), _row_ref(ref, i))
+            assert got.quaternion_wxyz == want_q and got.thrust_n == want_f
+            assert tuple(sp.quaternion_wxyz[i].tolist()) == want_q and sp.thrust_n[i] == want_f
+            assert scalar[i].gains_in_use == [tuple(float(k) for k in g) for g in oracle[i].gains_in_use]
+            for mine, theirs in zip(scalar[i].position_pid + scalar[i].velocity_pid,
+                                    oracle[i].position_pid + oracle[i].velocity_pid):
+                assert mine.integral == theirs.integral
+        if step == 3:            # a reset mid-flight clears the integrals and the previous velocity
+            batch.reset()
+            for loop in scalar:
+                loop.reset()
+            for loop in oracle:
+                for pid in loop.position_pid + loop.velocity_pid:
+                    pid.integral = 0.0
+                loop._last_velocity = None
+
+
+def test_the_row_class_keeps_the_rows_it_takes():
+    rng = np.random.default_rng(7)
+    n = 6
+    configs = [_random_config(rng, i) for i in range(n)]
+    batch = BatchPositionLoop(configs, [AF] * n, DT)
+    oracle = [ReferencePositionLoop(c, AF, DT) for c in configs]
+    keep = np.array([4, 1, 2])
+    for step in range(4):
+        if step == 2:
+            batch.take(keep)
+            oracle = [oracle[i] for i in keep]
+        est, ref = _random_rows(rng, len(oracle), 1.0)
+        sp = batch.update(est, ref)
+        for i, o in enumerate(oracle):
+            want_q, want_f = o.update(_row_state(est, i), _row_ref(ref, i))
+            assert tuple(sp.quaternion_wxyz[i].tolist()) == want_q and sp.thrust_n[i] == want_f

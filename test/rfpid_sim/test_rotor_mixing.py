@@ -4,11 +4,12 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
+from oracles.rotor_mixing_reference import ReferenceRotorMixer
 
 from rfpid_sim.quadrotor_params import QuadrotorParams
-from rfpid_sim.rotor_mixing import RotorMixer
+from rfpid_sim.rotor_mixing import BatchRotorMixer, RotorMixer
 
 P = QuadrotorParams.from_params({})
 MIXER = RotorMixer(P.arm_length_m, P.thrust_coefficient, P.torque_coefficient, P.rotor_speed_max_radps)
@@ -161,3 +162,31 @@ def test_wrench_is_computed_in_double_precision_from_float32_speeds():
     got = MIXER.wrench(speeds32)
     assert got.dtype == np.float64
     assert np.allclose(got, hand_wrench(widened), rtol=1e-14, atol=0.0)
+
+
+# ----------------------------------------------------------------------------- the kernel against the oracle
+# rotor_speeds_rows (through RotorMixer.rotor_speeds, one row, and BatchRotorMixer, N rows) against the
+# pre-kernel scalar inverse (oracles.rotor_mixing_reference), bit for bit, feasible or saturated.
+
+
+REFERENCE = ReferenceRotorMixer(MIXER.matrix, P.rotor_speed_max_radps)
+_WRENCH = st.tuples(st.floats(-5.0, 60.0), st.floats(-3.0, 3.0), st.floats(-3.0, 3.0), st.floats(-1.0, 1.0))
+
+
+@settings(max_examples=300, deadline=None)
+@given(_WRENCH)
+def test_one_row_equals_the_oracle_bit_for_bit(wrench):
+    want = REFERENCE.rotor_speeds(*wrench)
+    assert MIXER.rotor_speeds(*wrench) == want
+    assert MIXER.saturated is REFERENCE.saturated
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(_WRENCH, min_size=1, max_size=12))
+def test_rows_equal_the_oracle_bit_for_bit(wrenches):
+    batch = BatchRotorMixer([P] * len(wrenches))
+    w = np.array(wrenches, dtype=float)
+    got = batch.rotor_speeds(w[:, 0], w[:, 1:])
+    for i, wrench in enumerate(wrenches):
+        assert got[i].tolist() == REFERENCE.rotor_speeds(*wrench)
+        assert bool(batch.saturated[i]) == REFERENCE.saturated
