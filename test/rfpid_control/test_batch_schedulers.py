@@ -21,8 +21,13 @@ import yaml
 from repo_paths import CONFIG_DIR
 
 from rfpid_common.seed_streams import CONTROLLER_INIT, stream_seed
-from rfpid_control.batch_fuzzy import BatchFuzzyGainScheduler
-from rfpid_control.fuzzy_scheduler import FuzzyGainScheduler, FuzzySchedulerConfig, RuleBase, load_rule_base
+from rfpid_control.fuzzy_scheduler import (
+    BatchFuzzyGainScheduler,
+    FuzzyGainScheduler,
+    FuzzySchedulerConfig,
+    RuleBase,
+    load_rule_base,
+)
 from rfpid_control.gain_schedule import LOOPS
 from rfpid_control.rbf_compensator import BatchRbfGainCompensator, RbfConfig, RbfGainCompensator
 

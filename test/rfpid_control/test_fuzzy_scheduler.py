@@ -1,4 +1,5 @@
-"""Fuzzy gain scheduler (paper §III, eq. (17)-(18)) against scikit-fuzzy, plus properties."""
+"""Fuzzy gain scheduler (paper §III, eq. (17)-(18)) against scikit-fuzzy, plus properties; its kernel (through
+FuzzyGainScheduler and BatchFuzzyGainScheduler) against the reference of test/support/oracles."""
 
 from __future__ import annotations
 
@@ -11,12 +12,14 @@ import yaml
 from fuzzy_oracle import IDENTITY, skfuzzy_simulation
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from oracles.fuzzy_scheduler_reference import ReferenceFuzzyGainScheduler
 from repo_paths import CONFIG_DIR
 
 from rfpid_common.parameter_spec import ConfigError
 from rfpid_control.fuzzy_scheduler import (
     INPUTS,
     OUTPUTS,
+    BatchFuzzyGainScheduler,
     FuzzyGainScheduler,
     FuzzySchedulerConfig,
     Rule,
@@ -530,3 +533,119 @@ def test_rule_file_is_read_as_utf8_whatever_the_locale():
     finally:
         locale.setlocale(locale.LC_CTYPE, before)
     assert len(rb.rules) == 21
+
+
+# --- the kernel against the reference (test/support/oracles) ------------------------------------------
+# FuzzyGainScheduler (one row) and BatchFuzzyGainScheduler (M rows) run the kernel fuzzy_infer_rows.
+# ReferenceFuzzyGainScheduler is the readable clip-and-max on the grid. Fuzzification and firing
+# strengths are the same operations in the same order: equal (==). The centroid's grid sums are not:
+# the kernel reads them from prefix-sum tables (inclusion-exclusion over overlapping output sets), the
+# reference sums the clipped grid with numpy dot products, so the gains agree to rounding, checked at
+# 1e-12 of each output's range × scale. ``method="grid"`` (the kernel's clip-and-max, summed in grid
+# order) is checked the same way.
+
+KERNEL_TOL = 1e-12
+_INPUT = (st.floats(-8.0, 8.0) | st.sampled_from([0.0, -0.0, 1.5, -1.5, 2.5, 5.0, -5.0, 1e300, -math.inf, math.inf])
+          | st.floats(allow_nan=False))
+_CONFIG = st.builds(FuzzySchedulerConfig, e_range_m=st.sampled_from([0.37, 2.0, 5.0]) | st.floats(0.05, 20.0),
+                    ec_range_mps=st.sampled_from([0.21, 2.0, 5.0]) | st.floats(0.05, 20.0),
+                    kp_scale=st.floats(0.01, 4.0), ki_scale=st.floats(0.0, 4.0), kd_scale=st.floats(0.0, 4.0))
+
+
+def _ranges(rb, config):
+    spans = [rb.variables[n].hi - rb.variables[n].lo for n in OUTPUTS]
+    return np.array(spans) * (config.kp_scale, config.ki_scale, config.kd_scale)
+
+
+def _assert_row_matches(rb, config, e, ec, gains, activations, ref=None):
+    ref = ref or ReferenceFuzzyGainScheduler(rb, config)
+    want = np.array(ref.infer(e, ec))
+    assert np.array_equal(activations, ref.rule_activations), (e, ec)
+    err = np.abs(np.asarray(gains) - want)
+    assert np.all(err <= KERNEL_TOL * _ranges(rb, config)), (e, ec, gains, want)
+
+
+@settings(max_examples=300, deadline=None)
+@given(_CONFIG, _INPUT, _INPUT)
+def test_scalar_kernel_equals_the_reference(rule_base, config, e, ec):
+    scheduler = FuzzyGainScheduler(rule_base, config)
+    gains = scheduler.infer(e, ec)
+    assert all(type(g) is float for g in gains)
+    _assert_row_matches(rule_base, config, e, ec, gains, scheduler.rule_activations)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(_CONFIG, _INPUT, _INPUT), min_size=2, max_size=12), st.sampled_from(["auto", "grid"]))
+def test_batch_rows_equal_the_reference_and_the_scalar(rule_base, rows, method):
+    """M rows with their own configs (the kernel over rows, table or grid method) against the reference
+    row by row; the table method's rows also equal the scalar class (one row of the same kernel) bit for bit."""
+    configs = [c for c, _, _ in rows]
+    e, ec = np.array([x for _, x, _ in rows]), np.array([y for _, _, y in rows])
+    batch = BatchFuzzyGainScheduler(rule_base, configs, method=method)
+    got = batch.infer(e, ec)
+    alpha = batch.rule_activations
+    for r, config in enumerate(configs):
+        _assert_row_matches(rule_base, config, e[r], ec[r], got[r], alpha[r])
+        if method == "auto":
+            scalar = FuzzyGainScheduler(rule_base, config)
+            assert scalar.infer(e[r], ec[r]) == tuple(got[r].tolist())
+            assert np.array_equal(scalar.rule_activations, alpha[r])
+
+
+def test_kernel_on_a_grid_of_breakpoints_and_the_small_rule_base(rule_base, tmp_path):
+    """Every set breakpoint and the points between (memberships 0, 1 and exact halves; several rules at
+    equal strength naming the same set), through the table and the grid method, on the repository's rule
+    base and on the small one (output universes off zero, sets at the width bound)."""
+    small = load_rule_base(write_doc(tmp_path, small_rule_base_doc({"edge": [2.0, 2.03125, 2.0625]})))
+    for rb in (rule_base, small):
+        p_e, p_ec = rb.variables["e"].hi, rb.variables["ec"].hi
+        config = FuzzySchedulerConfig(e_range_m=p_e, ec_range_mps=p_ec, kp_scale=1.3, ki_scale=0.7, kd_scale=2.0)
+        marks = {n: sorted({x for p in rb.variables[n].set_points for x in p}) for n in INPUTS}
+        xs = {n: sorted(set(m) | {(a + b) / 2.0 for a, b in zip(m, m[1:])}) for n, m in marks.items()}
+        pts = [(x, y) for x in xs["e"] for y in xs["ec"]]
+        e, ec = np.array([p[0] for p in pts]), np.array([p[1] for p in pts])
+        ref = ReferenceFuzzyGainScheduler(rb, config)
+        for method in ("auto", "grid"):
+            batch = BatchFuzzyGainScheduler(rb, [config] * len(pts), method=method)
+            got, alpha = batch.infer(e, ec), batch.rule_activations
+            for r in range(len(pts)):
+                _assert_row_matches(rb, config, e[r], ec[r], got[r], alpha[r], ref)
+
+
+def test_kernel_output_max_and_nan_refusals_equal_the_reference(rule_base):
+    configs = [FuzzySchedulerConfig(), FuzzySchedulerConfig(e_range_m=0.8, kp_scale=1.7, ki_scale=0.3, kd_scale=2.9)]
+    batch = BatchFuzzyGainScheduler(rule_base, configs)
+    for r, config in enumerate(configs):
+        want = ReferenceFuzzyGainScheduler(rule_base, config).output_max
+        assert FuzzyGainScheduler(rule_base, config).output_max == want
+        assert tuple(batch.output_max[r].tolist()) == want
+    for e, ec in ((math.nan, 0.0), (0.0, math.nan), (math.nan, math.nan)):
+        with pytest.raises(ValueError) as want:
+            ReferenceFuzzyGainScheduler(rule_base, configs[0]).infer(e, ec)
+        scheduler = FuzzyGainScheduler(rule_base, configs[0])
+        with pytest.raises(ValueError) as got:
+            scheduler.infer(e, ec)
+        assert str(got.value) == str(want.value)
+        assert not scheduler.rule_activations.any()   # refused before anything was computed
+
+
+def test_the_grid_method_is_the_fallback_of_a_wide_rule_base(tmp_path):
+    """More than MAX_TERMS overlapping output-set combinations: the scalar takes the grid method too
+    (the scalar and the rows share one rule-base table), still the reference's numbers."""
+    from rfpid_control.fuzzy_scheduler import MAX_TERMS
+
+    doc = yaml.safe_load(RULES.read_text())
+    for name, top in zip(OUTPUTS, RANGES.tolist()):  # seven sets that all overlap: 127 combinations per output
+        names = list(doc["sets"][name])
+        doc["sets"][name] = {n: [0.0, (0.1 + 0.1 * i) * top, (0.15 + 0.1 * i) * top, top] for i, n in enumerate(names)}
+        for r, rule in enumerate(doc["rules"]):  # every set named by some rule
+            rule[name] = names[(3 * r + len(name)) % len(names)]
+    rb = load_rule_base(write_doc(tmp_path, doc))
+    config = FuzzySchedulerConfig(e_range_m=1.0, ec_range_mps=0.5, kp_scale=0.9, ki_scale=1.1, kd_scale=1.0)
+    scheduler = FuzzyGainScheduler(rb, config)
+    assert scheduler._batch.method == "grid" and scheduler._batch._tables.n_terms > MAX_TERMS
+    ref = ReferenceFuzzyGainScheduler(rb, config)
+    rng = np.random.default_rng(4)
+    for e, ec in rng.uniform(-1.2, 1.2, size=(200, 2)) * (1.0, 0.5):
+        gains = scheduler.infer(e, ec)
+        _assert_row_matches(rb, config, e, ec, gains, scheduler.rule_activations, ref)

@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from oracles.fuzzy_scheduler_reference import reference_trapezoid, reference_trapezoid_grid
 
 from rfpid_control.membership import as_trapezoid, trapezoid, trapezoid_grid
 
@@ -87,3 +90,23 @@ def test_as_trapezoid():
     for bad in ([1.0, 2.0], [1.0, 2.0, 3.0, 4.0, 5.0], []):
         with pytest.raises(ValueError, match=rf"3 \(triangle\) or 4 \(trapezoid\) points, got {len(bad)}$"):
             as_trapezoid(bad)
+
+
+# --- the kernel against the reference (test/support/oracles): the same branches, equal values (==)
+
+_POINT = st.sampled_from([-5.0, -1.5, 0.0, 1.0, 3.0, 5.0]) | st.floats(-10.0, 10.0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(_POINT, min_size=4, max_size=4).map(sorted),
+       st.lists(_POINT | st.sampled_from([-np.inf, np.inf, -0.0]), min_size=1, max_size=20))
+def test_kernel_equals_the_reference_on_random_trapezoids(points, xs):
+    """Random trapezoids, shoulders and triangles among them (repeated breakpoints), probed at their
+    breakpoints, random points and ±inf: trapezoid and trapezoid_grid equal the reference bit for bit."""
+    a, b, c, d = points
+    if a == d:
+        return  # a set of zero width is refused by the loader
+    xs = np.array(xs + points)
+    want = [reference_trapezoid(float(x), a, b, c, d) for x in xs]
+    assert [trapezoid(float(x), a, b, c, d) for x in xs] == want
+    assert trapezoid_grid(xs, a, b, c, d).tolist() == want == reference_trapezoid_grid(xs, a, b, c, d).tolist()

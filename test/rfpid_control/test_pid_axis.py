@@ -2,16 +2,19 @@
 
 Every expected value below is worked out by hand from u = kp·e + ki·∫e dt + kd·ė
 (e = desired − actual), clipped to ±output_limit, with clamping anti-windup and the
-integral term bounded by integral_limit (rfpid_control/pid_axis.py docstring).
+integral term bounded by integral_limit (rfpid_control/pid_axis.py docstring). The second half checks
+the kernel (through PidAxis and BatchPid) against the reference channel of test/support/oracles.
 """
 
 import math
 
+import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
+from oracles.pid_axis_reference import ReferencePidAxis
 
-from rfpid_control.pid_axis import PidAxis
+from rfpid_control.pid_axis import BatchPid, PidAxis, pid_channel_update
 
 
 def test_p_i_d_terms_on_a_hand_computed_sequence():
@@ -167,3 +170,94 @@ def test_the_integral_term_stays_bounded_when_a_scheduled_ki_rises_while_frozen(
     pid.integral = 6.0
     assert pid.update(0.0, 0.0, 0.02, integrate=False, ki=1.0) == pytest.approx(3.0)
     assert pid.integral == pytest.approx(3.0)
+
+
+# ------------------------------------------ the kernel against the reference (test/support/oracles)
+# PidAxis and BatchPid are users of the kernel pid_channel_update; ReferencePidAxis is the channel's
+# arithmetic written as plain Python, in the same operation order, so every value is equal (==).
+
+_LIMITS = st.sampled_from([math.inf, 0.0, 0.3, 1.0, 4.0]) | st.floats(0.0, 10.0)
+_GAIN = st.sampled_from([0.0, 0.5, 2.0]) | st.floats(0.0, 20.0)
+_STEP = st.tuples(st.floats(-50.0, 50.0), st.floats(-50.0, 50.0), st.booleans(),
+                  st.none() | st.tuples(_GAIN, st.sampled_from([0.0, -1.0]) | _GAIN, _GAIN))
+
+
+@settings(max_examples=300, deadline=None)
+@given(_GAIN, st.sampled_from([0.0, -0.5]) | _GAIN, _GAIN, _LIMITS, _LIMITS, st.floats(1e-3, 2.0),
+       st.floats(-20.0, 20.0), st.lists(_STEP, min_size=1, max_size=30))
+def test_pid_axis_equals_the_reference_channel(kp, ki, kd, limit, ilimit, dt, integral0, steps):
+    """Saturation both ways, unwinding, frozen integration, a scheduled ki that rises, falls or is <= 0,
+    a zero integral limit and a stored integral beyond the bound: the same numbers, bit for bit."""
+    pid, ref = PidAxis(kp, ki, kd, limit, ilimit), ReferencePidAxis(kp, ki, kd, limit, ilimit)
+    pid.integral = ref.integral = integral0
+    for e, e_rate, integrate, gains in steps:
+        gains = gains or ()
+        assert pid.update(e, e_rate, dt, integrate, *gains) == ref.update(e, e_rate, dt, integrate, *gains)
+        assert pid.integral == ref.integral
+
+
+def test_pid_axis_reaches_every_branch_of_the_reference():
+    """Hand-picked calls that take each branch: integrating, winding up (frozen), unwinding while
+    saturated, frozen by integrate=False, ki = 0 (no integral), bounded from above and below, clipped
+    at +limit and -limit; compared bit for bit with the reference."""
+    cases = [  # (kp, ki, kd, limit, ilimit, integral0, e, e_rate, integrate)
+        (1.0, 1.0, 0.0, 2.0, math.inf, 0.0, 0.5, 0.0, True),     # integrates
+        (1.0, 1.0, 0.0, 2.0, math.inf, 1.0, 1.5, 0.0, True),     # winding up: frozen, clipped at +2
+        (1.0, 1.0, 0.0, 2.0, math.inf, -1.0, -1.5, 0.0, True),   # winding up negative: clipped at -2
+        (1.0, 1.0, 0.0, 2.0, math.inf, 5.0, -0.5, 0.0, True),    # saturated but unwinding: integrates
+        (1.0, 1.0, 0.0, 2.0, math.inf, 0.7, 1.0, 0.0, False),    # frozen
+        (1.0, 0.0, 0.3, 2.0, 1.0, 9.0, 1.0, 1.0, True),          # ki = 0: the integral is left alone
+        (0.0, 2.0, 0.0, 10.0, 1.0, 3.0, 0.1, 0.0, True),         # bounded from above: 1 / 2
+        (0.0, 2.0, 0.0, 10.0, 1.0, -3.0, -0.1, 0.0, False),      # bounded from below while frozen
+        (0.0, 2.0, 0.0, 10.0, 0.0, 0.4, 0.0, 0.0, True),         # zero integral limit
+    ]
+    for kp, ki, kd, lim, ilim, integral0, e, e_rate, integrate in cases:
+        pid, ref = PidAxis(kp, ki, kd, lim, ilim), ReferencePidAxis(kp, ki, kd, lim, ilim)
+        pid.integral = ref.integral = integral0
+        want = ref.update(e, e_rate, 0.1, integrate)
+        assert pid.update(e, e_rate, 0.1, integrate) == want and pid.integral == ref.integral, (kp, ki, e)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 7), st.integers(0, 2**32 - 1), st.integers(1, 25))
+def test_batch_pid_rows_equal_the_reference_channels(n, seed, steps):
+    """BatchPid on (n, 3) channels (the kernel over rows) against one reference channel each, with
+    per-row integrate flags (n, 1), scheduled gains every other step, and take() of a row subset."""
+    rng = np.random.default_rng(seed)
+    shape = (n, 3)
+    kp, ki, kd = rng.uniform(0, 5, shape), rng.choice([0.0, 0.5, 3.0, -1.0], shape), rng.uniform(0, 0.5, shape)
+    lim, ilim = rng.choice([0.5, 2.0, np.inf], shape), rng.choice([0.0, 0.3, 2.0, np.inf], shape)
+    batch = BatchPid(kp, ki, kd, lim, ilim)
+    refs = [[ReferencePidAxis(kp[i, j], ki[i, j], kd[i, j], lim[i, j], ilim[i, j]) for j in range(3)]
+            for i in range(n)]
+    for step in range(steps):
+        if step == steps // 2 and n > 1:
+            keep = rng.permutation(n)[: n - 1]
+            batch.take(keep)
+            refs = [refs[i] for i in keep]
+        m = len(refs)
+        e, rate = rng.normal(0, 2, (m, 3)), rng.normal(0, 2, (m, 3))
+        integrate = rng.random((m, 1)) > 0.3
+        gains = (rng.uniform(0, 5, (m, 3)), rng.choice([0.0, 2.0, 6.0], (m, 3)), rng.uniform(0, 1, (m, 3))) \
+            if step % 2 else ()
+        out = batch.update(e, rate, 0.05, integrate, *gains)
+        assert out.shape == (m, 3) and batch.integral.shape == (m, 3)
+        for i in range(m):
+            for j in range(3):
+                g = tuple(float(x[i, j]) for x in gains)
+                want = refs[i][j].update(float(e[i, j]), float(rate[i, j]), 0.05, bool(integrate[i, 0]), *g)
+                assert out[i, j] == want and batch.integral[i, j] == refs[i][j].integral
+
+
+def test_batch_pid_keeps_its_arrays_and_reads_a_replaced_integral():
+    """update() replaces ``integral`` by a new array (an array read before the call keeps its values);
+    an integral set from outside is used; one channel row of the kernel is pid_channel_update."""
+
+    batch = BatchPid(np.ones(2), np.ones(2), np.zeros(2), np.full(2, 2.0), np.full(2, np.inf))
+    before = batch.integral
+    batch.update(np.array([0.5, -0.5]), np.zeros(2), 1.0, True)
+    assert before.tolist() == [0.0, 0.0] and batch.integral.tolist() == [0.5, -0.5]
+    batch.integral = np.array([5.0, 0.0])
+    out = batch.update(np.array([-0.5, 0.0]), np.zeros(2), 1.0, np.array([True, False]))
+    assert out.tolist() == [2.0, 0.0] and batch.integral.tolist() == [4.5, 0.0]
+    assert pid_channel_update(-0.5, 0.0, 1.0, True, 1.0, 1.0, 0.0, 2.0, np.inf, 5.0) == (2.0, 4.5)

@@ -25,6 +25,28 @@ scikit-fuzzy run on a fine grid; see test_fuzzy_scheduler.py). An empty
 aggregate (impossible when the input sets cover their universes, which the
 loader checks) gives the universe midpoint.
 
+The inference is one compiled kernel over rows, ``fuzzy_infer_rows`` (numba):
+:class:`BatchFuzzyGainScheduler` runs it on M rows (vehicles × axes, each with
+its own scaling factors), :class:`FuzzyGainScheduler` on one. The grid sums of
+eq. (17) are not formed by clipping every fired set at every grid point (the
+table method). For each output, with A_k = max α over the rules naming set k,
+the aggregate is δ(u) = max_k min(A_k, μ_k(u)), and by inclusion-exclusion
+
+    max_k min(A_k, μ_k) = Σ_{T} (−1)^{|T|+1} min(min_{k∈T} A_k, min_{k∈T} μ_k)
+
+over the sets T of output sets whose memberships overlap somewhere on the grid
+("cliques": with the repository's rule base the single sets and adjacent pairs;
+wider sets give triples too, still exact). Each term is
+F_T(β) = Σ_g w_g min(β, f_T(u_g)) (and the same with w_g u_g) for the fixed
+function f_T = min_{k∈T} μ_k on the grid: piecewise linear in β with knots at the
+grid values of f_T, read from precomputed prefix sums. The piece of β is found
+without a search: β·Q (Q a power of two) names a bucket, a table gives the number
+of knots below the bucket and the (at most 2, usually) knots inside it, and
+comparing β with those is exact. The sums equal the clip-and-max grid sums to
+rounding (~1e-14 of each output, test_fuzzy_scheduler.py checks them against that
+reference). A rule base with more than ``MAX_TERMS`` cliques over the three outputs
+is evaluated by clip-and-max on the grid instead (``method="grid"`` forces it).
+
 The rule table. The paper's Table 1 is an image we do not have, so the 21
 rules in ``config/fuzzy_rules.yaml`` are ours, from the heuristics of §III.B.
 "Growing" means e and ec have the same sign, "shrinking" opposite signs::
@@ -54,16 +76,20 @@ Use::
     scheduler = FuzzyGainScheduler(load_rule_base(config.rules_path(config_dir)), config)
     kp0, ki0, kd0 = scheduler.infer(e, ec)
     scheduler.rule_activations   # 21 firing strengths, YAML rule order
+    rows = BatchFuzzyGainScheduler(rule_base, [config] * 6)
+    gains = rows.infer(e6, ec6)        # (6, 3)
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
+from numba import njit
 
 from rfpid_common.config_files import ConfigFileError, read_yaml
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_section, renamed_section
@@ -72,6 +98,9 @@ from rfpid_control.membership import as_trapezoid, trapezoid, trapezoid_grid
 INPUTS = ("e", "ec")
 OUTPUTS = ("kp0", "ki0", "kd0")
 GRID_POINTS = 481  # samples per output universe; centroid error < 1e-4 of the range with the default sets
+MAX_TERMS = 256        # inclusion-exclusion terms over the three outputs beyond which the grid method is used
+_MIN_BUCKETS = 1024    # Q of the bucket tables (a power of two), raised while a bucket holds > 2 knots
+_MAX_BUCKETS = 1 << 14
 
 SPECS = (
     ParamSpec("fuzzy.e_range_m", 2.0, "position error q_e mapped to the edge of the e universe, eq. (18)",
@@ -250,8 +279,360 @@ def _check_coverage(var: FuzzyVariable, fail) -> None:
             fail(f"sets.{var.name}", f"no set covers {var.name} = {x:g} (the sets must cover the universe)")
 
 
+# --- the inference, compiled (kernel over rows) ------------------------------------------------------
+#
+# The tables of a rule base are packed into one int64 array ``itab`` and one float64 array ``ftab``
+# (few kernel arguments). ``itab`` starts with a header of _H_* fields; ``ftab`` with the input universes
+# (lo, hi of e, ec), the output universes (lo, span of kp0, ki0, kd0) and the input sets (a, b, c, d).
+_H_NE, _H_NEC, _H_NR, _H_METHOD, _H_NK, _H_PAIRS, _H_CONS, _H_FIRST, _H_TERMS, _H_TCOLS, _H_GRID = range(11)
+_HEADER = 11
+_F_IN, _F_OUT, _F_SETS = 0, 4, 10
+# A term record of ``itab`` (_T_* columns, then its member sets): members, buckets Q, offset of the
+# bucket bases (itab), number of bucket-knot tables, their offset (ftab), offset of the pieces' coefficients
+# (ftab, 4 per piece: c0 area, c1 area, c0 moment, c1 moment).
+_T_N, _T_Q, _T_BASE, _T_NBK, _T_BK, _T_COEF, _T_MEMBERS = range(7)
+_FAST, _GRID = 0, 1
+
+
+@njit(cache=True)
+def _fuzzify(value, gain, lo, hi, ftab, sets, n, mu, mu_off):
+    """Eq. (18): x = value / κ saturated at [lo, hi]; mu[mu_off + k] = μ of input set k (membership.trapezoid)."""
+    x = value * gain
+    if lo > x:     # min(max(x, lo), hi) as Python's builtins evaluate it
+        x = lo
+    if hi < x:
+        x = hi
+    for k in range(n):
+        p = sets + 4 * k
+        mu[mu_off + k] = trapezoid(x, ftab[p], ftab[p + 1], ftab[p + 2], ftab[p + 3])
+
+
+@njit(cache=True)
+def _term_sums(o, strength, k0, itab, ftab):
+    """(∫δ du, ∫uδ du) of output o on the grid, from the inclusion-exclusion terms (strength[k0 + k] = A_k).
+
+    The terms are grouped by their first member (in set order): only groups whose first set fired are read.
+    """
+    nk, tcols, terms = itab[_H_NK], itab[_H_TCOLS], itab[_H_TERMS]
+    first = itab[_H_FIRST] + o * (nk + 1)
+    area = 0.0
+    moment = 0.0
+    for k in range(nk):
+        a0 = strength[k0 + k]
+        if a0 > 0.0:
+            for t in range(itab[first + k], itab[first + k + 1]):
+                rec = terms + t * tcols
+                beta = a0
+                for j in range(1, itab[rec + _T_N]):
+                    a = strength[k0 + itab[rec + _T_MEMBERS + j]]
+                    if a < beta:
+                        beta = a
+                if beta > 0.0:
+                    q = itab[rec + _T_Q]
+                    b = int(beta * float(q))
+                    piece = itab[itab[rec + _T_BASE] + b]
+                    bk = itab[rec + _T_BK] + b
+                    for j in range(itab[rec + _T_NBK]):
+                        if beta >= ftab[bk + j * (q + 1)]:
+                            piece += 1
+                    c = itab[rec + _T_COEF] + 4 * piece
+                    area += ftab[c + 1] * beta + ftab[c]
+                    moment += ftab[c + 3] * beta + ftab[c + 2]
+    return area, moment
+
+
+@njit(cache=True)
+def _grid_sums(o, strength, k0, itab, ftab, agg):
+    """(∫δ du, ∫uδ du) of output o by clip-and-max on the grid (strength[k0 + k] = A_k), summed in grid order."""
+    nk = itab[_H_NK]
+    g_n = agg.shape[0]
+    w = itab[_H_GRID]            # ftab: weights w, then w·u, then μ[o, k, :]
+    for g in range(g_n):
+        agg[g] = 0.0
+    for k in range(nk):
+        a = strength[k0 + k]
+        if a > 0.0:
+            mu = w + 2 * g_n + (o * nk + k) * g_n
+            for g in range(g_n):
+                m = ftab[mu + g]
+                v = m if m < a else a
+                if v > agg[g]:
+                    agg[g] = v
+    area = 0.0
+    moment = 0.0
+    for g in range(g_n):
+        area += agg[g] * ftab[w + g]
+        moment += agg[g] * ftab[w + g_n + g]
+    return area, moment
+
+
+@njit(cache=True)
+def fuzzy_infer_rows(e, ec, rows, itab, ftab, alpha, out):
+    """Kernel over rows: Mamdani inference (§III, eq. 17-18) of row i from (e[i], ec[i]).
+
+    ``rows`` (N, 5): 1/κ_e, 1/κ_ec of eq. (18) and the output factors kp_scale, ki_scale, kd_scale;
+    ``itab``/``ftab``: the rule base's tables (:class:`BatchFuzzyGainScheduler`); writes the firing
+    strengths alpha (N, rules) and the gains out (N, 3). Returns -1, or 2·i (e) / 2·i + 1 (ec) for the
+    first row i with a NaN input, before writing anything.
+    """
+    n = e.shape[0]
+    for i in range(n):
+        if e[i] != e[i]:
+            return 2 * i
+        if ec[i] != ec[i]:
+            return 2 * i + 1
+    ne, nec, nr, nk = itab[_H_NE], itab[_H_NEC], itab[_H_NR], itab[_H_NK]
+    mu = np.empty(ne + nec)
+    strength = np.empty(3 * nk)
+    fired = np.empty(nr, dtype=np.int64)
+    agg = np.empty(GRID_POINTS if itab[_H_METHOD] == _GRID else 0)
+    pairs, cons = itab[_H_PAIRS], itab[_H_CONS]
+    for i in range(n):
+        _fuzzify(e[i], rows[i, 0], ftab[_F_IN], ftab[_F_IN + 1], ftab, _F_SETS, ne, mu, 0)
+        _fuzzify(ec[i], rows[i, 1], ftab[_F_IN + 2], ftab[_F_IN + 3], ftab, _F_SETS + 4 * ne, nec, mu, ne)
+        n_fired = 0
+        for r in range(nr):
+            a = mu[itab[pairs + 2 * r]]                 # α = min(μ_e, μ_ec)
+            b = mu[ne + itab[pairs + 2 * r + 1]]
+            if b < a:
+                a = b
+            alpha[i, r] = a
+            if a > 0.0:
+                fired[n_fired] = r
+                n_fired += 1
+        for k in range(3 * nk):
+            strength[k] = 0.0
+        for j in range(n_fired):                        # A_k = max α over the rules naming set k
+            r = fired[j]
+            a = alpha[i, r]
+            for o in range(3):
+                k = o * nk + itab[cons + o * nr + r]
+                if a > strength[k]:
+                    strength[k] = a
+        for o in range(3):
+            if itab[_H_METHOD] == _FAST:
+                area, moment = _term_sums(o, strength, o * nk, itab, ftab)
+            else:
+                area, moment = _grid_sums(o, strength, o * nk, itab, ftab, agg)
+            centroid = moment / area if area > 0.0 else 0.5   # eq. (17); empty aggregate -> midpoint
+            out[i, o] = rows[i, 2 + o] * (ftab[_F_OUT + 2 * o] + ftab[_F_OUT + 2 * o + 1] * centroid)
+    return -1
+
+
+class _Term:
+    """One inclusion-exclusion term of one output: sign × (Σ_g w_g·min(β, f_g), Σ_g w_g·u_g·min(β, f_g))
+    (area, moment), piecewise linear in β with knots v_1 < ... < v_n, the grid values of f."""
+
+    __slots__ = ("members", "q", "base", "bucket_knots", "coef")
+
+    def __init__(self, members: tuple[int, ...], f: np.ndarray, w: np.ndarray, wu: np.ndarray):
+        self.members = members
+        sign = 1.0 if len(members) % 2 else -1.0
+        pos = f > 0.0
+        vals, wa, wm = f[pos], w[pos], wu[pos]
+        order = np.argsort(vals, kind="stable")
+        vals, wa, wm = vals[order], wa[order], wm[order]
+        knots = np.unique(vals)
+        n = knots.size
+        # Piece i (0..n) holds β in [v_i, v_{i+1}) (v_0 = 0, v_{n+1} = inf): there
+        # F = Σ_{f <= v_i} w f + β Σ_{f > v_i} w.
+        cut = np.concatenate(([0], np.searchsorted(vals, knots, side="right")))
+        low = np.concatenate((np.zeros((1, 2)), np.cumsum(np.stack((wa * vals, wm * vals), axis=1), axis=0)))
+        high = np.concatenate((np.cumsum(np.stack((wa, wm), axis=1)[::-1], axis=0)[::-1], np.zeros((1, 2))))
+        c0, c1 = sign * low[cut], sign * high[cut]   # (n + 1, 2): area, moment of each piece
+        self.coef = np.stack((c0[:, 0], c1[:, 0], c0[:, 1], c1[:, 1]), axis=1)  # (n + 1, 4)
+        # Buckets: b = int(β·Q); the knots of bucket b are those with int(v·Q) == b
+        # (v·Q is exact, and monotone in v, so the knots of lower buckets are < β).
+        q = _MIN_BUCKETS
+        while True:
+            kb = (knots * q).astype(np.intp)
+            per = np.bincount(kb, minlength=q + 1)
+            if per.max(initial=0) <= 2 or q >= _MAX_BUCKETS:
+                break
+            q *= 2
+        self.q = q
+        self.base = np.searchsorted(kb, np.arange(q + 1), side="left").astype(np.int64)
+        self.bucket_knots = []  # the j-th knot of each bucket (inf if it has fewer)
+        for j in range(max(1, int(per.max(initial=0)))):
+            at = np.minimum(self.base + j, n - 1)
+            inside = (self.base + j < n) & (kb[at] == np.arange(q + 1))
+            self.bucket_knots.append(np.where(inside, knots[at], np.inf))
+
+
+class _Tables:
+    """What depends on the rule base only (shared by ``take`` copies), packed for ``fuzzy_infer_rows``."""
+
+    def __init__(self, rule_base: RuleBase, method: str):
+        v = rule_base.variables
+        self.n_rules = len(rule_base.rules)
+        outs = [v[name] for name in OUTPUTS]
+        self.out = [(var.lo, var.hi - var.lo) for var in outs]
+        u = np.linspace(0.0, 1.0, GRID_POINTS)
+        w = np.full(GRID_POINTS, 1.0 / (GRID_POINTS - 1))
+        w[[0, -1]] *= 0.5  # trapezoid-rule weights
+        # Per output: the sets some rule names, and every set's grid membership (u in [0, 1]).
+        named = [sorted({var.index(getattr(r, var.name)) for r in rule_base.rules}) for var in outs]
+        n_sets = max(len(var.set_names) for var in outs)
+        grid_mu = np.zeros((len(outs), n_sets, GRID_POINTS))
+        for o, var in enumerate(outs):
+            for k, pts in enumerate(var.set_points):
+                grid_mu[o, k] = trapezoid_grid(var.lo + (var.hi - var.lo) * u, *pts)
+        cliques = [self._cliques(grid_mu[o], named[o]) for o in range(len(outs))]
+        n_terms = sum(len(c) for c in cliques)
+        if method == "auto":
+            method = "fast" if n_terms <= MAX_TERMS else "grid"
+        if method not in ("fast", "grid"):
+            raise ValueError(f"method must be auto, fast or grid (got {method!r})")
+        self.method = method
+        self.n_terms = n_terms
+        self.terms: list[list[_Term]] = []
+        if method == "fast":
+            self.terms = [[_Term(members, np.min(grid_mu[o][list(members)], axis=0), w, w * u) for members in c]
+                          for o, c in enumerate(cliques)]
+        self.itab, self.ftab = self._pack(rule_base, outs, n_sets, grid_mu, w, w * u)
+
+    def _pack(self, rule_base, outs, n_sets, grid_mu, w, wu) -> tuple[np.ndarray, np.ndarray]:
+        v = rule_base.variables
+        ins = (v["e"], v["ec"])
+        ftab: list[float] = [ins[0].lo, ins[0].hi, ins[1].lo, ins[1].hi]
+        for lo, span in self.out:
+            ftab += [lo, span]
+        for var in ins:
+            for pts in var.set_points:
+                ftab += list(pts)
+        rules = rule_base.rules
+        itab = [0] * _HEADER
+        itab[_H_NE], itab[_H_NEC], itab[_H_NR] = len(ins[0].set_names), len(ins[1].set_names), len(rules)
+        itab[_H_METHOD] = _FAST if self.method == "fast" else _GRID
+        itab[_H_NK] = n_sets
+        itab[_H_PAIRS] = len(itab)
+        for r in rules:
+            itab += [ins[0].index(r.e), ins[1].index(r.ec)]
+        itab[_H_CONS] = len(itab)
+        for var in outs:
+            itab += [var.index(getattr(r, var.name)) for r in rules]
+        itab[_H_GRID] = len(ftab)
+        ftab += w.tolist() + wu.tolist() + grid_mu.reshape(-1).tolist()
+        depth = max((len(t.members) for ts in self.terms for t in ts), default=1)
+        tcols = _T_MEMBERS + depth
+        itab[_H_TCOLS] = tcols
+        # Terms of output o with first member k: t in [first[o, k], first[o, k + 1]) (DFS order groups them).
+        itab[_H_FIRST] = len(itab)
+        assert all([t.members[0] for t in ts] == sorted(t.members[0] for t in ts) for ts in self.terms)
+        start = 0
+        for ts in self.terms or [[]] * len(outs):
+            for k in range(n_sets + 1):
+                itab.append(start + sum(1 for term in ts if term.members[0] < k))
+            start += len(ts)
+        itab[_H_TERMS] = len(itab)
+        records = len(itab)
+        itab += [0] * (start * tcols)
+        t = 0
+        for ts in self.terms:
+            for term in ts:
+                rec = records + t * tcols
+                itab[rec + _T_N], itab[rec + _T_Q] = len(term.members), term.q
+                itab[rec + _T_MEMBERS:rec + _T_MEMBERS + len(term.members)] = term.members
+                itab[rec + _T_BASE] = len(itab)
+                itab += term.base.tolist()
+                itab[rec + _T_NBK], itab[rec + _T_BK] = len(term.bucket_knots), len(ftab)
+                for knots in term.bucket_knots:
+                    ftab += knots.tolist()
+                itab[rec + _T_COEF] = len(ftab)
+                ftab += term.coef.reshape(-1).tolist()
+                t += 1
+        return np.array(itab, dtype=np.int64), np.array(ftab, dtype=np.float64)
+
+    @staticmethod
+    def _cliques(mu: np.ndarray, sets: list[int]) -> list[tuple[int, ...]]:
+        """Every non-empty set T of ``sets`` whose memberships min_{k∈T} μ_k are > 0 at some grid point."""
+        found: list[tuple[int, ...]] = []
+
+        def grow(members: tuple[int, ...], f: np.ndarray, rest: list[int]) -> None:
+            for i, k in enumerate(rest):
+                g = np.minimum(f, mu[k])
+                if g.max() > 0.0:
+                    found.append(members + (k,))
+                    if len(found) > MAX_TERMS:
+                        return
+                    grow(members + (k,), g, rest[i + 1:])
+
+        grow((), np.ones(mu.shape[1]), list(sets))
+        return found
+
+
+def _nan_message(code: int) -> str:
+    return f"fuzzy scheduler input {'ec' if code % 2 else 'e'} is NaN"
+
+
+class BatchFuzzyGainScheduler:
+    """(kp0, ki0, kd0) of M rows from (e, ec), eq. (17)-(18): one call of the kernel over rows
+    ``fuzzy_infer_rows``. A row is one (vehicle, axis) channel; rows share one rule base and may
+    differ in the scaling factors of eq. (18) and the output factors (one FuzzySchedulerConfig each).
+
+    ``method``: ``"auto"`` (inclusion-exclusion tables, or the grid method for a rule base
+    with more than ``MAX_TERMS`` overlapping output-set combinations), ``"fast"`` or ``"grid"``.
+    """
+
+    def __init__(self, rule_base: RuleBase, configs: Sequence[FuzzySchedulerConfig], *, method: str = "auto"):
+        self.rule_base = rule_base
+        self._tables = _Tables(rule_base, method)
+        self._set_rows(list(configs))
+
+    def _set_rows(self, configs: list[FuzzySchedulerConfig]) -> None:
+        self.configs = configs
+        v = self.rule_base.variables
+        self._rows = np.array([(v["e"].hi / c.e_range_m, v["ec"].hi / c.ec_range_mps,  # eq. (18): 1/κ = p/q
+                                c.kp_scale, c.ki_scale, c.kd_scale) for c in configs], dtype=float).reshape(-1, 5)
+        self._alpha = np.zeros((len(configs), self._tables.n_rules))
+
+    @property
+    def method(self) -> str:
+        """``"fast"`` (inclusion-exclusion tables) or ``"grid"`` (clip-and-max on the grid)."""
+        return self._tables.method
+
+    @property
+    def size(self) -> int:
+        return len(self.configs)
+
+    @property
+    def rule_activations(self) -> np.ndarray:
+        """(M, rules): firing strength α of each rule at the last ``infer`` (rule-file order); zeros before
+        the first call."""
+        return self._alpha.copy()
+
+    @property
+    def output_max(self) -> np.ndarray:
+        """(M, 3): the largest (kp0, ki0, kd0) of each row, each universe's top × its scale."""
+        top = np.array([lo + span for lo, span in self._tables.out])
+        return self._rows[:, 2:] * top
+
+    def take(self, index) -> "BatchFuzzyGainScheduler":
+        """A scheduler of the rows ``index`` (int array, in that order); the tables are shared."""
+        index = np.asarray(index, dtype=np.intp).reshape(-1)
+        new = object.__new__(BatchFuzzyGainScheduler)
+        new.rule_base = self.rule_base
+        new._tables = self._tables
+        new._set_rows([self.configs[i] for i in index.tolist()])
+        return new
+
+    def infer(self, e: np.ndarray, ec: np.ndarray) -> np.ndarray:
+        """(M, 3) gains (kp0, ki0, kd0) for errors ``e`` (m) and error rates ``ec`` (m/s), each (M,)."""
+        m = self.size
+        e = np.ascontiguousarray(e, dtype=float).reshape(-1)
+        ec = np.ascontiguousarray(ec, dtype=float).reshape(-1)
+        if e.shape != (m,) or ec.shape != (m,):
+            raise ValueError(f"e and ec must have shape ({m},) (got {e.shape} and {ec.shape})")
+        out = np.empty((m, 3))
+        t = self._tables
+        code = fuzzy_infer_rows(e, ec, self._rows, t.itab, t.ftab, self._alpha, out)
+        if code >= 0:
+            raise ValueError(f"{_nan_message(code)} (row {code // 2})")
+        return out
+
+
 class FuzzyGainScheduler:
-    """kp0, ki0, kd0 of the position PID from (e, ec), eq. (17)-(18).
+    """kp0, ki0, kd0 of the position PID from (e, ec), eq. (17)-(18): one row of ``fuzzy_infer_rows``.
 
     ``infer`` keeps the firing strength of every rule of its last call in
     ``rule_activations`` (rule-file order) for recording and plots.
@@ -260,28 +641,12 @@ class FuzzyGainScheduler:
     def __init__(self, rule_base: RuleBase, config: FuzzySchedulerConfig | None = None):
         self.rule_base = rule_base
         self.config = config or FuzzySchedulerConfig()
-        v = rule_base.variables
-        # eq. (18): fuzzy = actual / κ with κ = q / p.
-        self._e_in = (v["e"].hi / self.config.e_range_m, v["e"].lo, v["e"].hi, v["e"].set_points)
-        self._ec_in = (v["ec"].hi / self.config.ec_range_mps, v["ec"].lo, v["ec"].hi, v["ec"].set_points)
-        self._pairs = [(v["e"].index(r.e), v["ec"].index(r.ec)) for r in rule_base.rules]
-        outs = [v[name] for name in OUTPUTS]
-        n_sets = max(len(o.set_names) for o in outs)
-        u = np.linspace(0.0, 1.0, GRID_POINTS)
-        # grid_mu[o, k, :] = membership of set k of output o on the grid (normalised to u in [0, 1]).
-        self._grid_mu = np.zeros((len(outs), n_sets, GRID_POINTS))
-        for o, var in enumerate(outs):
-            for k, pts in enumerate(var.set_points):
-                self._grid_mu[o, k] = trapezoid_grid(var.lo + (var.hi - var.lo) * u, *pts)
-        # consequent[o, r] = index of the set that rule r gives output o.
-        self._consequent = np.array([[var.index(getattr(r, var.name)) for r in rule_base.rules] for var in outs])
-        self._rows = np.arange(len(outs))[:, None]
-        w = np.full(GRID_POINTS, 1.0 / (GRID_POINTS - 1))
-        w[[0, -1]] *= 0.5  # trapezoid-rule weights
-        self._moments = np.stack([w * u, w], axis=1)  # aggregate @ moments = (∫uδ du, ∫δ du)
-        scales = (self.config.kp_scale, self.config.ki_scale, self.config.kd_scale)
-        self._out = [(var.lo, var.hi - var.lo, scale) for var, scale in zip(outs, scales)]
-        self._activations = np.zeros(len(rule_base.rules))
+        self._batch = BatchFuzzyGainScheduler(rule_base, [self.config])
+        self._e, self._ec, self._out = np.zeros(1), np.zeros(1), np.zeros((1, 3))
+        t = self._batch._tables
+        self._tables = (self._batch._rows, t.itab, t.ftab)
+        self._n_rules = t.n_rules
+        self._activations = self._batch.rule_activations[0]
         self._activations.flags.writeable = False
 
     @property
@@ -292,36 +657,17 @@ class FuzzyGainScheduler:
     @property
     def output_max(self) -> tuple[float, float, float]:
         """The largest (kp0, ki0, kd0) the scheduler can give: each output universe's top × its scale."""
-        kp, ki, kd = (scale * (lo + span) for lo, span, scale in self._out)
+        kp, ki, kd = self._batch.output_max[0].tolist()
         return kp, ki, kd
 
     def infer(self, e: float, ec: float) -> tuple[float, float, float]:
         """(kp0, ki0, kd0) in actual units for error ``e`` (m) and error rate ``ec`` (m/s)."""
-        mu_e = self._fuzzify(e, "e", self._e_in)
-        mu_ec = self._fuzzify(ec, "ec", self._ec_in)
-        alpha = np.array([min(mu_e[i], mu_ec[j]) for i, j in self._pairs])
+        self._e[0], self._ec[0] = e, ec
+        alpha = np.empty((1, self._n_rules))   # a new array per call: a recorder may keep the last one
+        code = fuzzy_infer_rows(self._e, self._ec, *self._tables, alpha, self._out)
+        if code >= 0:
+            raise ValueError(_nan_message(code))
         alpha.flags.writeable = False
-        self._activations = alpha
-        fired = np.flatnonzero(alpha)
-        if fired.size:
-            # Clip each fired rule's consequent set at its α (min), join by max. Two rules
-            # naming the same set join as min(max α, μ), the same as clipping at the max.
-            clipped = np.minimum(alpha[fired][None, :, None], self._grid_mu[self._rows, self._consequent[:, fired]])
-            sums = (clipped.max(axis=1) @ self._moments).tolist()
-        else:
-            sums = [(0.0, 0.0)] * len(self._out)
-        gains = []
-        for (moment, area), (lo, span, scale) in zip(sums, self._out):
-            centroid = moment / area if area > 0.0 else 0.5  # eq. (17); empty aggregate -> midpoint
-            gains.append(scale * (lo + span * centroid))
-        kp0, ki0, kd0 = gains
+        self._activations = alpha[0]
+        kp0, ki0, kd0 = self._out.tolist()[0]
         return kp0, ki0, kd0
-
-    @staticmethod
-    def _fuzzify(value: float, name: str, spec) -> list[float]:
-        gain, lo, hi, set_points = spec
-        x = float(value)
-        if x != x:
-            raise ValueError(f"fuzzy scheduler input {name} is NaN")
-        x = min(max(x * gain, lo), hi)
-        return [trapezoid(x, *p) for p in set_points]

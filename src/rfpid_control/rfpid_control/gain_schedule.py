@@ -33,9 +33,14 @@ import numpy as np
 
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_params, renamed_section
 from rfpid_common.seed_streams import CONTROLLER_INIT, stream_seed
-from rfpid_control.batch_fuzzy import BatchFuzzyGainScheduler
 from rfpid_control.fuzzy_scheduler import SPECS as FUZZY_SPECS
-from rfpid_control.fuzzy_scheduler import FuzzyGainScheduler, FuzzySchedulerConfig, RuleBase, load_rule_base
+from rfpid_control.fuzzy_scheduler import (
+    BatchFuzzyGainScheduler,
+    FuzzyGainScheduler,
+    FuzzySchedulerConfig,
+    RuleBase,
+    load_rule_base,
+)
 from rfpid_control.rbf_compensator import SPECS as RBF_SPECS
 from rfpid_control.rbf_compensator import BatchRbfGainCompensator, RbfConfig, RbfGainCompensator
 

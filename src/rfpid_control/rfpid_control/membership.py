@@ -7,11 +7,16 @@ shoulder is a trapezoid whose flat top reaches the universe edge
 (``a == b == lo`` or ``c == d == hi``). Values agree point for point with
 scikit-fuzzy's ``trimf``/``trapmf`` (membership 1 at ``x == b``, also when
 ``a == b``).
+
+``trapezoid`` is a compiled kernel (numba), called from the fuzzy inference
+kernel of rfpid_control.fuzzy_scheduler; ``trapezoid_grid`` is the same
+function over every point of an array.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 
 def as_trapezoid(points) -> tuple[float, float, float, float]:
@@ -24,6 +29,7 @@ def as_trapezoid(points) -> tuple[float, float, float, float]:
     raise ValueError(f"a membership function has 3 (triangle) or 4 (trapezoid) points, got {len(p)}")
 
 
+@njit(cache=True)
 def trapezoid(x: float, a: float, b: float, c: float, d: float) -> float:
     """Membership of the scalar ``x`` in the trapezoid ``(a, b, c, d)`` (plain floats)."""
     if x < a or x > d:
@@ -35,13 +41,17 @@ def trapezoid(x: float, a: float, b: float, c: float, d: float) -> float:
     return (d - x) / (d - c)
 
 
+@njit(cache=True)
+def _trapezoid_points(x: np.ndarray, a: float, b: float, c: float, d: float, out: np.ndarray) -> None:
+    """out[i] = trapezoid(x[i], a, b, c, d) over a 1-D array (rows independent)."""
+    for i in range(x.shape[0]):
+        out[i] = trapezoid(x[i], a, b, c, d)
+
+
 def trapezoid_grid(x: np.ndarray, a: float, b: float, c: float, d: float) -> np.ndarray:
-    """Membership of every point of the array ``x`` in the trapezoid ``(a, b, c, d)``."""
+    """Membership of every point of the array ``x`` in the trapezoid ``(a, b, c, d)`` (same shape, float)."""
     x = np.asarray(x, dtype=float)
-    y = np.zeros_like(x)
-    rise = (x > a) & (x < b)
-    y[rise] = (x[rise] - a) / (b - a)
-    fall = (x > c) & (x < d)
-    y[fall] = (d - x[fall]) / (d - c)
-    y[(x >= b) & (x <= c)] = 1.0
-    return y
+    flat = np.ascontiguousarray(x).reshape(-1)
+    out = np.empty_like(flat)
+    _trapezoid_points(flat, float(a), float(b), float(c), float(d), out)
+    return out.reshape(x.shape)
