@@ -23,8 +23,9 @@ LEVEL = {"rfpid_common": 0, "rfpid_sim": 1, "rfpid_control": 2, "rfpid_trajector
          "rfpid_recording": 3, "rfpid_experiments": 4, "rfpid_bringup": 5}
 
 # Import name → the key a package.xml declares for it (ROS package or rosdep key).
-ROSDEP_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml", "matplotlib": "python3-matplotlib",
-               "mpl_toolkits": "python3-matplotlib", "tqdm": "python3-tqdm", "zstandard": "python3-zstandard",
+ROSDEP_KEYS = {"numpy": "python3-numpy", "numba": "python3-numba", "yaml": "python3-yaml",
+               "matplotlib": "python3-matplotlib", "mpl_toolkits": "python3-matplotlib", "tqdm": "python3-tqdm",
+               "zstandard": "python3-zstandard",
                "mcap": "python3-mcap", "mcap_ros2": "python3-mcap-ros2-support", "scipy": "python3-scipy",
                "optuna": "python3-optuna", "dask": "python3-dask", "distributed": "python3-distributed",
                "foxglove": "python3-foxglove-sdk-pip"}   # no Debian package: rosdep's pip key
