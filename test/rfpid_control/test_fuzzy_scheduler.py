@@ -13,6 +13,7 @@ from fuzzy_oracle import IDENTITY, skfuzzy_simulation
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from oracles.fuzzy_scheduler_reference import ReferenceFuzzyGainScheduler
+from plain_python import load_without_jit
 from repo_paths import CONFIG_DIR
 
 from rfpid_common.parameter_spec import ConfigError
@@ -649,3 +650,25 @@ def test_the_grid_method_is_the_fallback_of_a_wide_rule_base(tmp_path):
     for e, ec in rng.uniform(-1.2, 1.2, size=(200, 2)) * (1.0, 0.5):
         gains = scheduler.infer(e, ec)
         _assert_row_matches(rb, config, e, ec, gains, scheduler.rule_activations, ref)
+
+
+def test_the_kernel_as_plain_python_gives_the_same_numbers(rule_base):
+    """NUMBA_DISABLE_JIT=1's code (what mutmut and coverage run): fuzzy_infer_rows as plain Python, table
+    and grid method, through the row class and the one-row class, equals the compiled kernel bit for bit."""
+    plain = load_without_jit("rfpid_control.fuzzy_scheduler")
+    rng = np.random.default_rng(17)
+    configs = [FuzzySchedulerConfig(), FuzzySchedulerConfig(e_range_m=0.37, ec_range_mps=1.3, kp_scale=1.13,
+                                                            ki_scale=0.41, kd_scale=7.0)] * 30
+    e, ec = rng.uniform(-3.0, 3.0, len(configs)), rng.uniform(-3.0, 3.0, len(configs))
+    e[:4], ec[:4] = (0.0, 1e300, -math.inf, 0.6), (0.0, -2.0, 0.5, 0.0)
+    for method in ("auto", "grid"):
+        compiled = BatchFuzzyGainScheduler(rule_base, configs, method=method)
+        slow = plain.BatchFuzzyGainScheduler(rule_base, configs, method=method)
+        assert np.array_equal(compiled.infer(e, ec), slow.infer(e, ec))
+        assert np.array_equal(compiled.rule_activations, slow.rule_activations)
+    one, plain_one = FuzzyGainScheduler(rule_base, configs[1]), plain.FuzzyGainScheduler(rule_base, configs[1])
+    for x, y in zip(e[:8], ec[:8]):
+        assert one.infer(x, y) == plain_one.infer(x, y)
+        assert np.array_equal(one.rule_activations, plain_one.rule_activations)
+    with pytest.raises(ValueError, match="input ec is NaN"):
+        plain_one.infer(0.0, math.nan)

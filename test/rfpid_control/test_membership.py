@@ -15,6 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from oracles.fuzzy_scheduler_reference import reference_trapezoid, reference_trapezoid_grid
+from plain_python import load_without_jit
 
 from rfpid_control.membership import as_trapezoid, trapezoid, trapezoid_grid
 
@@ -110,3 +111,12 @@ def test_kernel_equals_the_reference_on_random_trapezoids(points, xs):
     want = [reference_trapezoid(float(x), a, b, c, d) for x in xs]
     assert [trapezoid(float(x), a, b, c, d) for x in xs] == want
     assert trapezoid_grid(xs, a, b, c, d).tolist() == want == reference_trapezoid_grid(xs, a, b, c, d).tolist()
+
+
+def test_the_kernels_as_plain_python_give_the_same_numbers():
+    """NUMBA_DISABLE_JIT=1's code (what mutmut and coverage run) equals the compiled kernels."""
+    plain = load_without_jit("rfpid_control.membership")
+    xs = np.union1d(np.linspace(-7.0, 10.0, 341), [p for pts, _ in CASES for p in pts])
+    for points, _ in CASES:
+        assert np.array_equal(plain.trapezoid_grid(xs, *points), trapezoid_grid(xs, *points))
+        assert [plain.trapezoid(float(x), *points) for x in xs] == [trapezoid(float(x), *points) for x in xs]

@@ -13,6 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from oracles.pid_axis_reference import ReferencePidAxis
+from plain_python import load_without_jit
 
 from rfpid_control.pid_axis import BatchPid, PidAxis, pid_channel_update
 
@@ -261,3 +262,26 @@ def test_batch_pid_keeps_its_arrays_and_reads_a_replaced_integral():
     out = batch.update(np.array([-0.5, 0.0]), np.zeros(2), 1.0, np.array([True, False]))
     assert out.tolist() == [2.0, 0.0] and batch.integral.tolist() == [4.5, 0.0]
     assert pid_channel_update(-0.5, 0.0, 1.0, True, 1.0, 1.0, 0.0, 2.0, np.inf, 5.0) == (2.0, 4.5)
+
+
+def test_the_kernels_as_plain_python_give_the_same_numbers():
+    """NUMBA_DISABLE_JIT=1's code (what mutmut and coverage run): the module's kernels as plain Python,
+    through PidAxis and BatchPid, equal the compiled ones and the reference on the same random calls."""
+    plain = load_without_jit("rfpid_control.pid_axis")
+    rng = np.random.default_rng(23)
+    shape = (6, 3)
+    params = (rng.uniform(0, 5, shape), rng.choice([0.0, 0.5, 3.0], shape), rng.uniform(0, 0.5, shape),
+              rng.choice([0.5, 2.0, np.inf], shape), rng.choice([0.0, 0.3, np.inf], shape))
+    compiled_rows, plain_rows = BatchPid(*params), plain.BatchPid(*params)
+    p = [float(x[0, 0]) for x in params]
+    compiled_one, plain_one, ref = PidAxis(*p), plain.PidAxis(*p), ReferencePidAxis(*p)
+    for step in range(40):
+        e, rate = rng.normal(0, 2, shape), rng.normal(0, 2, shape)
+        integrate = rng.random((6, 1)) > 0.3
+        out = compiled_rows.update(e, rate, 0.05, integrate)
+        assert np.array_equal(out, plain_rows.update(e, rate, 0.05, integrate))
+        assert np.array_equal(compiled_rows.integral, plain_rows.integral)
+        args = (float(e[0, 0]), float(rate[0, 0]), 0.05, bool(integrate[0, 0]))
+        want = ref.update(*args)
+        assert compiled_one.update(*args) == want == plain_one.update(*args)
+        assert compiled_one.integral == ref.integral == plain_one.integral
