@@ -29,6 +29,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from rfpid_common.cdr_codec import (
+    decode_joint_state,
+    decode_odometry,
+    decode_quaternion_stamped,
+    decode_reference,
+    decode_vector3_stamped,
+)
 from rfpid_common.message_checks import (
     attitude_setpoint_problem,
     odometry_problem,
@@ -43,6 +50,13 @@ from rfpid_experiments.flight_metrics import FlightSamples
 PROBLEM_OF = {"odom": odometry_problem, "truth": odometry_problem, "reference": reference_problem,
               "attitude_setpoint": attitude_setpoint_problem, "thrust_setpoint": thrust_setpoint_problem,
               "rotor_command": rotor_command_problem}
+# What rfpid_experiments.run_analysis.flight_samples reads of each store's raw CDR (its MESSAGE_FIELDS, decoded
+# without building message objects: the end-of-flight decoding grows with the flight).
+RAW_FIELDS = {"odom": lambda raw: decode_odometry(raw)[1:3], "truth": lambda raw: decode_odometry(raw)[1:3],
+              "reference": lambda raw: decode_reference(raw)[1][0],
+              "rotor_command": lambda raw: decode_joint_state(raw)[3],
+              "attitude_setpoint": lambda raw: decode_quaternion_stamped(raw)[1],
+              "thrust_setpoint": lambda raw: decode_vector3_stamped(raw)[1][2]}
 #: A tick may hold this many different messages of one topic; more, or more than
 #: MAX_ALTERNATIVES in all, and the flight is reported as flooded.
 ALTERNATIVES_PER_TICK = 4
@@ -207,10 +221,11 @@ class FlightMonitor:
         if reason is not None:
             raise CrossTalk(reason)
 
-        msg = {name: {k: deserialize_message(raw, self.types[name]) for k, raw in store.items() if k <= last_tick}
-               for name, store in self.raw.items()}
-        samples, kept, self.skipped_ticks = flight_samples(msg[self.scored], msg["reference"], msg["rotor_command"],
-                                                           msg["attitude_setpoint"], msg["thrust_setpoint"], tick_s)
+        fields = {name: {k: RAW_FIELDS[name](raw) for k, raw in store.items() if k <= last_tick}
+                  for name, store in self.raw.items()}
+        samples, kept, self.skipped_ticks = flight_samples(
+            fields[self.scored], fields["reference"], fields["rotor_command"], fields["attitude_setpoint"],
+            fields["thrust_setpoint"], tick_s)
         if require_all and len(kept) != last_tick + 1:
             raise ValueError(f"{self.ns}: {last_tick + 1 - len(kept)} ticks incomplete")
         return samples

@@ -373,11 +373,14 @@ def tracking_envelope(path: Path, metadata: Mapping[str, str]) -> TrackingEnvelo
 
 
 def flight_samples(odom: Mapping[int, Any], ref: Mapping[int, Any], rotor: Mapping[int, Any],
-                   att: Mapping[int, Any], thrust: Mapping[int, Any], tick_s: float
+                   att: Mapping[int, Any], thrust: Mapping[int, float], tick_s: float
                    ) -> tuple[FlightSamples, list[int], int]:
-    """FlightSamples from messages indexed by tick, as a headless run logs them: at each
-    odometry tick k, the reference and rotor command of k and the newest setpoint at or
-    before k. Ticks lacking any of them are skipped. Returns (samples, kept ticks, skipped)."""
+    """FlightSamples from decoded messages indexed by tick, as a headless run logs them: at each
+    odometry tick k, the reference and rotor command of k and the newest setpoint at or before k.
+    The values are ``odom[k] = (position [m], quaternion (w, x, y, z))``, ``ref[k] = position [m]``,
+    ``rotor[k] = rotor speed commands [rad/s]``, ``att[k] = quaternion (w, x, y, z)``,
+    ``thrust[k] = collective thrust [N]`` (:func:`message_fields` of messages, or the CDR decoders
+    of raw bytes). Ticks lacking any of them are skipped. Returns (samples, kept ticks, skipped)."""
     att_ticks, thrust_ticks = sorted(att), sorted(thrust)
     log_t, log_p, log_ref, log_eul, log_sp, log_cmd, log_thrust, kept = [], [], [], [], [], [], [], []
     ia = it = -1
@@ -390,22 +393,38 @@ def flight_samples(odom: Mapping[int, Any], ref: Mapping[int, Any], rotor: Mappi
         if k not in ref or k not in rotor or ia < 0 or it < 0:
             skipped += 1
             continue
-        t_k = k * tick_s
-        est = odometry_estimate(odom[k], t_k)
-        q = att[att_ticks[ia]].quaternion
-        log_t.append(t_k)
-        log_p.append(est.position_m)
-        log_ref.append(reference_point(ref[k]).position_m)
-        log_eul.append(est.euler_rad)
-        log_sp.append(quaternion_to_euler(q.w, q.x, q.y, q.z))
-        log_cmd.append(tuple(rotor[k].velocity))
-        log_thrust.append(thrust[thrust_ticks[it]].vector.z)
+        position, quaternion = odom[k]
+        log_t.append(k * tick_s)
+        log_p.append(tuple(position))
+        log_ref.append(tuple(ref[k]))
+        log_eul.append(quaternion_to_euler(*quaternion))
+        log_sp.append(quaternion_to_euler(*att[att_ticks[ia]]))
+        log_cmd.append(tuple(rotor[k]))
+        log_thrust.append(thrust[thrust_ticks[it]])
         kept.append(k)
     samples = FlightSamples(
         t_s=np.array(log_t), position_m=np.array(log_p).reshape(-1, 3), reference_m=np.array(log_ref).reshape(-1, 3),
         euler_rad=np.array(log_eul).reshape(-1, 3), euler_setpoint_rad=np.array(log_sp).reshape(-1, 3),
         rotor_command_radps=np.array(log_cmd).reshape(-1, 4), thrust_setpoint_n=np.array(log_thrust))
     return samples, kept, skipped
+
+
+# What flight_samples reads of each message (by topic, message objects).
+MESSAGE_FIELDS = {
+    "odom": lambda m: ((m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z),
+                       (m.pose.pose.orientation.w, m.pose.pose.orientation.x, m.pose.pose.orientation.y,
+                        m.pose.pose.orientation.z)),
+    "reference": lambda m: reference_point(m).position_m,
+    "rotor_command": lambda m: tuple(m.velocity),
+    "attitude_setpoint": lambda m: (m.quaternion.w, m.quaternion.x, m.quaternion.y, m.quaternion.z),
+    "thrust_setpoint": lambda m: m.vector.z,
+}
+
+
+def message_fields(kind: str, by_tick: Mapping[int, Any]) -> dict[int, Any]:
+    """``{tick: what flight_samples reads}`` of messages of ``kind`` (a key of MESSAGE_FIELDS)."""
+    read = MESSAGE_FIELDS[kind]
+    return {k: read(m) for k, m in by_tick.items()}
 
 
 def load_flight(path: str | Path, namespace: str | None = None) -> RecordedFlight:
@@ -436,8 +455,9 @@ def load_flight(path: str | Path, namespace: str | None = None) -> RecordedFligh
         return out
 
     scored = GROUND_TRUTH_TOPIC if msgs[GROUND_TRUTH_TOPIC] else "odom"
-    samples, kept, skipped = flight_samples(by_tick(scored), by_tick("reference"), by_tick("rotor_command"),
-                                            by_tick("attitude_setpoint"), by_tick("thrust_setpoint"), tick / 1e9)
+    fields = {kind: message_fields(kind, by_tick(scored if kind == "odom" else kind)) for kind in MESSAGE_FIELDS}
+    samples, kept, skipped = flight_samples(fields["odom"], fields["reference"], fields["rotor_command"],
+                                            fields["attitude_setpoint"], fields["thrust_setpoint"], tick / 1e9)
     if len(kept) < 2:
         raise ConfigFileError(f"{path}: fewer than 2 complete ticks (odom with reference, rotor command and "
                               f"an earlier setpoint): {len(kept)} of {len(kept) + skipped} odometry ticks")
