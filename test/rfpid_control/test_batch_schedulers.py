@@ -1,6 +1,6 @@
 """Batch FPID scheduler and RFPID compensator against their scalar oracles (paper eq. 17-27).
 
-rfpid_control.batch_fuzzy.BatchFuzzyGainScheduler must equal FuzzyGainScheduler row by row,
+rfpid_control.fuzzy_scheduler.BatchFuzzyGainScheduler must equal FuzzyGainScheduler row by row,
 and rfpid_control.rbf_compensator.BatchRbfGainCompensator must equal one RbfGainCompensator per row,
 tick after tick. Tolerances:
 
