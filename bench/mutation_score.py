@@ -15,12 +15,21 @@ here) per mutant, several times the whole mutmut run for our ~2 000 mutants.
 mutmut derives a module's name from its path below ``src/``, while our packages live in
 ``src/<pkg>/<pkg>/``; the run therefore works in a scratch copy with the layout mutmut expects
 (``src/<pkg>/*.py``, ``test/``, ``config/``), never in the repository.
+
+The laws are numba kernels (docs/architecture.md, "Kernels"). mutmut cannot see inside compiled
+code, so the scratch copy runs them as plain Python: the ``@njit`` decorators of the mutated
+modules are removed (mutmut then trampolines the kernels like any function) and every test runs
+with ``NUMBA_DISABLE_JIT=1`` (a compiled kernel of another module could not call a trampolined
+one). A mutant of a kernel is thus killed by the same unit tests, in the same Python semantics
+the kernels are written to keep.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import re
 import shutil
 import subprocess
 import sys
@@ -36,9 +45,12 @@ CORE_MODULES = {
     "flight_envelope": "rfpid_sim", "air_drag": "rfpid_sim",
     "pid_axis": "rfpid_control", "position_loop": "rfpid_control", "attitude_loop": "rfpid_control",
     "membership": "rfpid_control", "fuzzy_scheduler": "rfpid_control", "rbf_compensator": "rfpid_control",
-    "gain_schedule": "rfpid_control",
+    "gain_schedule": "rfpid_control", "se3_position_law": "rfpid_control", "se3_attitude_law": "rfpid_control",
+    "wind": "rfpid_sim", "odometry_sensor": "rfpid_sim", "state_estimate": "rfpid_common",
     "flight_metrics": "rfpid_experiments",
 }
+# A numba decorator line (``@njit`` with or without arguments).
+NJIT_LINE = re.compile(r"^\s*@(numba\.)?njit\b.*$\n", re.MULTILINE)
 
 # The fast core tests (no DDS, no subprocesses, no grid of closed-loop flights): what a mutant of a
 # core module must fail. test_controllers.py (30 closed-loop flights per controller) is left out:
@@ -58,6 +70,12 @@ CORE_TESTS = [
     "test/rfpid_control/test_rbf_compensator.py",
     "test/rfpid_control/test_adaptive_closed_loop.py",
     "test/rfpid_experiments/test_flight_metrics.py",
+    "test/rfpid_control/test_se3_position_law.py",
+    "test/rfpid_control/test_se3_attitude_law.py",
+    "test/rfpid_control/test_se3_control.py",
+    "test/rfpid_sim/test_wind.py",
+    "test/rfpid_sim/test_odometry_sensor.py",
+    "test/rfpid_common/test_state_estimate.py",
 ]
 
 
@@ -73,6 +91,9 @@ def prepare(workdir: Path, modules: list[str]) -> None:
     shutil.copytree(REPO / "config", workdir / "config")
     tests = [t for t in CORE_TESTS if (REPO / t).exists()]
     paths = [f"src/{CORE_MODULES[m]}/{m}.py" for m in modules]
+    for path in paths:   # the kernels as plain Python functions, which mutmut can mutate
+        module = workdir / path
+        module.write_text(NJIT_LINE.sub("", module.read_text()))
 
     def toml_list(items):
         return "[" + ", ".join(json.dumps(i) for i in items) + "]"
@@ -108,7 +129,7 @@ def main() -> int:
     mutmut = [sys.executable, "-m", "mutmut"]
     command = [*mutmut, "run"] + ([f"--max-children={args.max_children}"] if args.max_children else [])
     t0 = time.monotonic()
-    proc = subprocess.run(command, cwd=args.workdir)
+    proc = subprocess.run(command, cwd=args.workdir, env={**os.environ, "NUMBA_DISABLE_JIT": "1"})
     wall = time.monotonic() - t0
     if proc.returncode != 0:
         print(f"mutmut run failed ({proc.returncode})", file=sys.stderr)
