@@ -93,77 +93,82 @@ def mixer_of(p: QuadrotorParams) -> RotorMixer:
 
 
 # ------------------------------------------------------------------ kernels
-@njit(cache=True)
-def derivative_row(x, cmd, wind, drag_k, eff, mix, air, out):
-    """ẋ of one vehicle into ``out`` (17): eq. (1)–(5) for state ``x`` (17) under the clipped rotor
-    command ``cmd`` (4) [rad/s], wind ``wind`` (3) [m/s], drag coefficient ``drag_k``
-    [N/(m/s)²], rotor effectiveness ``eff`` (4), eq. (3) matrix ``mix`` (4×4) and airframe row
-    ``air``."""
-    m = air[MASS]
-    jx, jy, jz = air[JX], air[JY], air[JZ]
-    vx, vy, vz = x[3], x[4], x[5]
-    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
-    wx, wy, wz = x[10], x[11], x[12]
-    r1, r2, r3, r4 = x[13], x[14], x[15], x[16]
-    s1, s2, s3, s4 = eff[0] * r1 * r1, eff[1] * r2 * r2, eff[2] * r3 * r3, eff[3] * r4 * r4
-    f = mix[0, 0] * s1 + mix[0, 1] * s2 + mix[0, 2] * s3 + mix[0, 3] * s4
-    tx = mix[1, 0] * s1 + mix[1, 1] * s2 + mix[1, 2] * s3 + mix[1, 3] * s4
-    ty = mix[2, 0] * s1 + mix[2, 1] * s2 + mix[2, 2] * s3 + mix[2, 3] * s4
-    tz = mix[3, 0] * s1 + mix[3, 1] * s2 + mix[3, 2] * s3 + mix[3, 3] * s4
+@njit(cache=True, inline="always")
+def derivative_row(s, i, cmd, wind, drag_k, eff, mix, air, out):
+    """ẋ of state ``s`` (17) into ``out`` (17) under vehicle ``i``'s inputs: eq. (1)–(5) with the
+    clipped rotor command ``cmd[i]`` [rad/s], wind ``wind[i]`` [m/s], drag coefficient ``drag_k[i]``
+    [N/(m/s)²], rotor effectiveness ``eff[i]``, eq. (3) matrix ``mix[i]`` (4×4) and airframe row
+    ``air[i]`` (the rows are read by index, not as views: cheaper per row)."""
+    m = air[i, MASS]
+    jx, jy, jz = air[i, JX], air[i, JY], air[i, JZ]
+    vx, vy, vz = s[3], s[4], s[5]
+    qw, qx, qy, qz = s[6], s[7], s[8], s[9]
+    wx, wy, wz = s[10], s[11], s[12]
+    r1, r2, r3, r4 = s[13], s[14], s[15], s[16]
+    s1, s2, s3, s4 = eff[i, 0] * r1 * r1, eff[i, 1] * r2 * r2, eff[i, 2] * r3 * r3, eff[i, 3] * r4 * r4
+    f = mix[i, 0, 0] * s1 + mix[i, 0, 1] * s2 + mix[i, 0, 2] * s3 + mix[i, 0, 3] * s4
+    tx = mix[i, 1, 0] * s1 + mix[i, 1, 1] * s2 + mix[i, 1, 2] * s3 + mix[i, 1, 3] * s4
+    ty = mix[i, 2, 0] * s1 + mix[i, 2, 1] * s2 + mix[i, 2, 2] * s3 + mix[i, 2, 3] * s4
+    tz = mix[i, 3, 0] * s1 + mix[i, 3, 1] * s2 + mix[i, 3, 2] * s3 + mix[i, 3, 3] * s4
     # Thrust along body z: third column of R(q).
     bx = 2.0 * (qx * qz + qw * qy)
     by = 2.0 * (qy * qz - qw * qx)
     bz = 1.0 - 2.0 * (qx * qx + qy * qy)
-    rx, ry, rz = vx - wind[0], vy - wind[1], vz - wind[2]
-    drag = drag_k * math.sqrt(rx * rx + ry * ry + rz * rz) / m
+    rx, ry, rz = vx - wind[i, 0], vy - wind[i, 1], vz - wind[i, 2]
+    drag = drag_k[i] * math.sqrt(rx * rx + ry * ry + rz * rz) / m
     out[0], out[1], out[2] = vx, vy, vz
     out[3] = f * bx / m - drag * rx
     out[4] = f * by / m - drag * ry
-    out[5] = f * bz / m - air[GRAVITY] - drag * rz
+    out[5] = f * bz / m - air[i, GRAVITY] - drag * rz
     # Attitude kinematics.
     out[6] = -0.5 * (qx * wx + qy * wy + qz * wz)
     out[7] = 0.5 * (qw * wx + qy * wz - qz * wy)
     out[8] = 0.5 * (qw * wy + qz * wx - qx * wz)
     out[9] = 0.5 * (qw * wz + qx * wy - qy * wx)
     # Euler's equation with gyroscopic and damping torques; rotors 1, 3 spin +z, 2, 4 −z (Assume 5).
-    h_r = air[ROTOR_INERTIA] * (1.0 * r1 + -1.0 * r2 + 1.0 * r3 + -1.0 * r4)
-    mx = tx + (-wy * h_r) - (wy * jz * wz - wz * jy * wy) - air[DAMP_X] * abs(wx) * wx
-    my = ty + (wx * h_r) - (wz * jx * wx - wx * jz * wz) - air[DAMP_Y] * abs(wy) * wy
-    mz = tz - (wx * jy * wy - wy * jx * wx) - air[DAMP_Z] * abs(wz) * wz
+    h_r = air[i, ROTOR_INERTIA] * (1.0 * r1 + -1.0 * r2 + 1.0 * r3 + -1.0 * r4)
+    mx = tx + (-wy * h_r) - (wy * jz * wz - wz * jy * wy) - air[i, DAMP_X] * abs(wx) * wx
+    my = ty + (wx * h_r) - (wz * jx * wx - wx * jz * wz) - air[i, DAMP_Y] * abs(wy) * wy
+    mz = tz - (wx * jy * wy - wy * jx * wx) - air[i, DAMP_Z] * abs(wz) * wz
     out[10], out[11], out[12] = mx / jx, my / jy, mz / jz
-    tm = air[MOTOR_TC]
+    tm = air[i, MOTOR_TC]
     for j in range(4):
-        out[13 + j] = (cmd[j] - x[13 + j]) / tm
-
-
-@njit(cache=True)
-def _rk4_row(x, cmd, wind, drag_k, eff, mix, air, h, k1, k2, k3, k4, stage):
-    """One classical RK4 step of length ``h`` of one vehicle, in place; the quaternion renormalised."""
-    derivative_row(x, cmd, wind, drag_k, eff, mix, air, k1)
-    for j in range(STATE_SIZE):
-        stage[j] = x[j] + 0.5 * h * k1[j]
-    derivative_row(stage, cmd, wind, drag_k, eff, mix, air, k2)
-    for j in range(STATE_SIZE):
-        stage[j] = x[j] + 0.5 * h * k2[j]
-    derivative_row(stage, cmd, wind, drag_k, eff, mix, air, k3)
-    for j in range(STATE_SIZE):
-        stage[j] = x[j] + h * k3[j]
-    derivative_row(stage, cmd, wind, drag_k, eff, mix, air, k4)
-    h6 = h / 6.0
-    for j in range(STATE_SIZE):
-        x[j] = x[j] + h6 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-    n = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
-    x[6], x[7], x[8], x[9] = x[6] / n, x[7] / n, x[8] / n, x[9] / n
+        out[13 + j] = (cmd[i, j] - s[13 + j]) / tm
 
 
 @njit(cache=True)
 def rk4_rows(x, cmd, wind, drag_k, eff, mix, air, h):
-    """One RK4 step of length ``h`` [s] for every row of ``x`` (N×17), in place (no ground handling);
-    ``cmd`` N×4, ``wind`` N×3, ``drag_k`` N, ``eff`` N×4, ``mix`` N×4×4, ``air`` N×AIRFRAME_COLUMNS."""
-    k1, k2, k3, k4, stage = (np.empty(STATE_SIZE), np.empty(STATE_SIZE), np.empty(STATE_SIZE),
-                             np.empty(STATE_SIZE), np.empty(STATE_SIZE))
+    """One classical RK4 step of length ``h`` [s] for every row of ``x`` (N×17), in place (no ground
+    handling), the quaternion renormalised; ``cmd`` N×4, ``wind`` N×3, ``drag_k`` N, ``eff`` N×4,
+    ``mix`` N×4×4, ``air`` N×AIRFRAME_COLUMNS."""
+    k1, k2, k3, k4 = np.empty(STATE_SIZE), np.empty(STATE_SIZE), np.empty(STATE_SIZE), np.empty(STATE_SIZE)
+    x0, stage = np.empty(STATE_SIZE), np.empty(STATE_SIZE)
+    h6 = h / 6.0
     for i in range(x.shape[0]):
-        _rk4_row(x[i], cmd[i], wind[i], drag_k[i], eff[i], mix[i], air[i], h, k1, k2, k3, k4, stage)
+        for j in range(STATE_SIZE):
+            x0[j] = x[i, j]
+        derivative_row(x0, i, cmd, wind, drag_k, eff, mix, air, k1)
+        for j in range(STATE_SIZE):
+            stage[j] = x0[j] + 0.5 * h * k1[j]
+        derivative_row(stage, i, cmd, wind, drag_k, eff, mix, air, k2)
+        for j in range(STATE_SIZE):
+            stage[j] = x0[j] + 0.5 * h * k2[j]
+        derivative_row(stage, i, cmd, wind, drag_k, eff, mix, air, k3)
+        for j in range(STATE_SIZE):
+            stage[j] = x0[j] + h * k3[j]
+        derivative_row(stage, i, cmd, wind, drag_k, eff, mix, air, k4)
+        for j in range(STATE_SIZE):
+            x0[j] = x0[j] + h6 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        n = math.sqrt(x0[6] * x0[6] + x0[7] * x0[7] + x0[8] * x0[8] + x0[9] * x0[9])
+        x0[6], x0[7], x0[8], x0[9] = x0[6] / n, x0[7] / n, x0[8] / n, x0[9] / n
+        for j in range(STATE_SIZE):
+            x[i, j] = x0[j]
+
+
+@njit(cache=True)
+def state_derivative(s, cmd, wind, drag_k, eff, mix, air, out):
+    """:func:`derivative_row` of one vehicle's state ``s`` under row 0 of the inputs, callable from Python."""
+    derivative_row(s, 0, cmd, wind, drag_k, eff, mix, air, out)
 
 
 @njit(cache=True)
@@ -174,12 +179,12 @@ def ground_contact_rows(x, xy_before, eff, mix, air, on_ground, touchdown_speed,
     otherwise its vertical speed is made non-negative. ``on_ground``, ``touchdown_speed`` (the
     vertical speed at the last touchdown) and ``airborne_once`` are updated in place."""
     for i in range(x.shape[0]):
-        xi = x[i]
-        if xi[2] > 0.0:
-            if not on_ground[i] or xi[5] > 0.0:
+        if x[i, 2] > 0.0:
+            if not on_ground[i] or x[i, 5] > 0.0:
                 on_ground[i] = False
                 airborne_once[i] = True
             continue
+        xi = x[i]
         if not on_ground[i] and xi[5] < 0.0:
             touchdown_speed[i] = -xi[5]
         xi[2] = 0.0
@@ -360,8 +365,8 @@ class QuadrotorPlant:
         """ẋ for state ``x`` under clipped rotor command ``cmd`` and drag coefficient
         (:func:`derivative_row` with the current wind and rotor effectiveness)."""
         out = np.empty(STATE_SIZE)
-        derivative_row(np.array(x, dtype=float), np.array(cmd, dtype=float), self._wind[0], float(drag_k),
-                       self._eff[0], self._mix[0], self._air[0], out)
+        state_derivative(np.array(x, dtype=float), np.array([cmd], dtype=float), self._wind, np.array([drag_k]),
+                         self._eff, self._mix, self._air, out)
         return out.tolist()
 
     def advance(self, rotor_cmd_radps, duration_s: float | None = None) -> None:
