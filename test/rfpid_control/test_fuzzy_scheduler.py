@@ -550,7 +550,8 @@ _INPUT = (st.floats(-8.0, 8.0) | st.sampled_from([0.0, -0.0, 1.5, -1.5, 2.5, 5.0
           | st.floats(allow_nan=False))
 _CONFIG = st.builds(FuzzySchedulerConfig, e_range_m=st.sampled_from([0.37, 2.0, 5.0]) | st.floats(0.05, 20.0),
                     ec_range_mps=st.sampled_from([0.21, 2.0, 5.0]) | st.floats(0.05, 20.0),
-                    kp_scale=st.floats(0.01, 4.0), ki_scale=st.floats(0.0, 4.0), kd_scale=st.floats(0.0, 4.0))
+                    kp_scale=st.floats(0.01, 4.0), ki_scale=st.just(0.0) | st.floats(1e-3, 4.0),
+                    kd_scale=st.just(0.0) | st.floats(1e-3, 4.0))  # no subnormal scale: 1e-12 of it is 0
 
 
 def _ranges(rb, config):

@@ -294,7 +294,7 @@ _T_N, _T_Q, _T_BASE, _T_NBK, _T_BK, _T_COEF, _T_MEMBERS = range(7)
 _FAST, _GRID = 0, 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _fuzzify(value, gain, lo, hi, ftab, sets, n, mu, mu_off):
     """Eq. (18): x = value / κ saturated at [lo, hi]; mu[mu_off + k] = μ of input set k (membership.trapezoid)."""
     x = value * gain
@@ -307,7 +307,7 @@ def _fuzzify(value, gain, lo, hi, ftab, sets, n, mu, mu_off):
         mu[mu_off + k] = trapezoid(x, ftab[p], ftab[p + 1], ftab[p + 2], ftab[p + 3])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _term_sums(o, strength, k0, itab, ftab):
     """(∫δ du, ∫uδ du) of output o on the grid, from the inclusion-exclusion terms (strength[k0 + k] = A_k).
 
@@ -332,16 +332,19 @@ def _term_sums(o, strength, k0, itab, ftab):
                     b = int(beta * float(q))
                     piece = itab[itab[rec + _T_BASE] + b]
                     bk = itab[rec + _T_BK] + b
-                    for j in range(itab[rec + _T_NBK]):
-                        if beta >= ftab[bk + j * (q + 1)]:
-                            piece += 1
+                    nbk = itab[rec + _T_NBK]     # >= 1 tables, usually 2: the first two unrolled
+                    piece += beta >= ftab[bk]
+                    if nbk > 1:
+                        piece += beta >= ftab[bk + q + 1]
+                        for j in range(2, nbk):
+                            piece += beta >= ftab[bk + j * (q + 1)]
                     c = itab[rec + _T_COEF] + 4 * piece
                     area += ftab[c + 1] * beta + ftab[c]
                     moment += ftab[c + 3] * beta + ftab[c + 2]
     return area, moment
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _grid_sums(o, strength, k0, itab, ftab, agg):
     """(∫δ du, ∫uδ du) of output o by clip-and-max on the grid (strength[k0 + k] = A_k), summed in grid order."""
     nk = itab[_H_NK]

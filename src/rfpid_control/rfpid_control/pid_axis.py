@@ -125,7 +125,10 @@ class BatchPid:
         shape = self.kp.shape
 
         def flat(x, dtype=np.float64):
-            return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=dtype), shape)).reshape(-1)
+            x = np.asarray(x, dtype=dtype)
+            if x.shape != shape:
+                x = np.broadcast_to(x, shape)
+            return np.ascontiguousarray(x).reshape(-1)
 
         integral = flat(self.integral).copy()
         u = np.empty(integral.shape)
