@@ -1,11 +1,10 @@
 """The batch engine flies the scalar engine's flights (issue #14): every flight of a grid of routes ×
 controllers × seeds × scenarios, flown together in one batch, has the metrics and status of the
-same flight flown alone by ``rfpid run``'s engine (ClosedLoop), to 1e-9 relative — failing flights
-included, which must leave the batch without disturbing the others."""
+same flight flown alone by ``rfpid run``'s engine (ClosedLoop), bit for bit (both engines call the same
+kernels, one with N rows, the other with one) — failing flights included, which must leave the batch
+without disturbing the others."""
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import pytest
@@ -18,7 +17,6 @@ DURATION_S = 3.0
 CONTROLLERS = ("pid", "fpid", "rfpid", "se3", "pid_ff", "rfpid_const_jacobian", "rfpid_no_adaptation")
 SCENARIOS = ("nominal", "windy", "gusty", "heavy", "motor_fault", "noisy")
 CASES = ("figure8", "saddle", "urban")
-RTOL = 1e-9
 
 
 def _numbers(value, path=""):
@@ -43,9 +41,8 @@ def assert_same_flight(batch: dict, scalar: dict) -> None:
             g = got[path]
             if w is None or g is None:
                 assert g is w, (key, path, g, w)
-            else:
-                assert math.isclose(g, w, rel_tol=RTOL, abs_tol=1e-12), (key + path, g, w, scalar["case"],
-                                                                         scalar["controller"], scalar["scenario"])
+            else:   # exactly: the same bits (NaN is not expected in metrics of a judged flight)
+                assert g == w, (key + path, g, w, scalar["case"], scalar["controller"], scalar["scenario"])
 
 
 def _grid() -> list[FlightSpec]:
@@ -118,7 +115,7 @@ def test_a_full_length_rfpid_flight_in_wind_equals_the_scalar_one_sample_by_samp
         for name in ("position_m", "euler_rad", "euler_setpoint_rad", "rotor_command_radps", "thrust_setpoint_n"):
             got, want = getattr(flight.samples, name), getattr(alone.samples, name)
             assert got.shape == want.shape
-            assert np.max(np.abs(got - want)) <= 1e-9 * max(1.0, float(np.max(np.abs(want)))), name
+            assert np.array_equal(got, want), name
         assert_same_flight(flight.summary, alone.summary)
 
 
