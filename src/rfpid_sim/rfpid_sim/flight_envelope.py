@@ -59,11 +59,11 @@ class FlightEnvelope:
 
     def violation(self, plant) -> str | None:
         """None while the flight is sane, else a one-line reason (becomes the run's ``status``);
-        ``plant``: a :class:`~rfpid_sim.quadrotor_plant.QuadrotorPlant` (its ``x``, ``t_s``,
-        ``airborne_once``, ``touchdown_speed_mps``)."""
+        ``plant``: a :class:`~rfpid_sim.quadrotor_plant.QuadrotorPlant` (its one-row arrays
+        ``envelope_rows`` and its ``t_s``)."""
         lo, hi, cos_tilt, hard = self.rows
-        code, value = violation_rows(np.array([plant.x], dtype=float), lo, hi, cos_tilt, hard,
-                                     np.array([plant.airborne_once]), np.array([plant.touchdown_speed_mps]))
+        x, airborne_once, touchdown_speed = plant.envelope_rows
+        code, value = violation_rows(x, lo, hi, cos_tilt, hard, airborne_once, touchdown_speed)
         return None if code[0] == SANE else self.reason(int(code[0]), value[0], plant.t_s)
 
     def reason(self, code: int, value: np.ndarray, t_s: float) -> str:

@@ -317,6 +317,12 @@ class QuadrotorPlant:
         self._x[0] = value
 
     @property
+    def envelope_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(state (1, 17), airborne_once (1,), touchdown speed (1,)): the arrays themselves, for
+        :func:`rfpid_sim.flight_envelope.violation_rows`."""
+        return self._x, self._airborne, self._touchdown
+
+    @property
     def on_ground(self) -> bool:
         return bool(self._on_ground[0])
 
