@@ -67,7 +67,7 @@ from rfpid_common.cdr_codec import (
 )
 from rfpid_common.message_checks import EMPTY, rotor_command_values_problem
 from rfpid_common.parameter_spec import ParamSpec
-from rfpid_common.ros_interface import ODOM_ORIGIN_BOUND_M, ROTOR_NAMES, tick_ns, tick_of_ns, vehicle_frames
+from rfpid_common.ros_interface import ODOM_ORIGIN_BOUND_M, ROTOR_NAMES, TOPICS, tick_ns, tick_of_ns, vehicle_frames
 from rfpid_common.ros_node_support import (
     CONFLICTING,
     LATCHED,
@@ -106,7 +106,9 @@ NODE_SPECS: tuple[ParamSpec, ...] = (
               "/attitude_loop,/position_loop) subscribe to odom and one of them publishes rotor_command "
               "(empty: at once)"),
     ParamSpec("start_after_observers", "", "also wait until these nodes subscribe to every other per-tick output "
-              "(imu, rotor_speeds, wind, ground_truth/odom: recorders, so they miss no message of tick 0)"),
+              "(imu, rotor_speeds, wind, ground_truth/odom) and to the vehicle's per-tick topics of the other nodes "
+              "that have a publisher (reference, setpoints, rotor_command, telemetry): recorders, so they miss no "
+              "message of tick 0"),
     ParamSpec("start_after_truth_nodes", "", "also wait until these nodes subscribe to ground_truth/odom (published "
               "when the sensor model is not ideal: the launcher's monitor)"),
     ParamSpec("initial_position_m", (0.0, 0.0, 0.0), "start position in the vehicle's odom frame (map with one "
@@ -341,9 +343,18 @@ class PlantNode(Node):
             gates.append((self.pub_truth, observers + truth))
         if not all(_subscribed_by(self, pub, names) for pub, names in gates):
             return False
+        if observers and not all(_subscribers_include(self, topic, observers) for topic in self.others_per_tick_topics()
+                                 if self.get_publishers_info_by_topic(topic)):
+            return False
         command_publishers = {_full_name(i)
                               for i in self.get_publishers_info_by_topic(self.resolve_topic_name("rotor_command"))}
         return not nodes or bool(command_publishers & set(nodes))
+
+    def others_per_tick_topics(self) -> list[str]:
+        """The vehicle's per-tick topics the other nodes publish (reference, setpoints, telemetry,
+        rotor_command: the reliable streams of the topic contract), resolved in this namespace."""
+        return [self.resolve_topic_name(t.name) for t in TOPICS
+                if t.publisher != "plant" and t.qos == "reliable" and not t.name.startswith("/")]
 
     def observed_publishers(self) -> list:
         """The per-tick outputs other than odometry (a recorder must hear each from tick 0)."""
@@ -399,12 +410,17 @@ def _full_name(info) -> str:
     return f"{info.node_namespace.rstrip('/')}/{info.node_name}"
 
 
+def _subscribers_include(node: Node, topic: str, names: list[str]) -> bool:
+    """Every node of ``names`` has a subscription on ``topic``."""
+    return set(names) <= {_full_name(i) for i in node.get_subscriptions_info_by_topic(topic)}
+
+
 def _subscribed_by(node: Node, pub, names: list[str]) -> bool:
     """Every node of ``names`` has a subscription on ``pub``'s topic, and the publisher has
     matched every subscription of the graph whose QoS can match it."""
-    infos = node.get_subscriptions_info_by_topic(pub.topic_name)
-    if not set(names) <= {_full_name(i) for i in infos}:
+    if not _subscribers_include(node, pub.topic_name, names):
         return False
+    infos = node.get_subscriptions_info_by_topic(pub.topic_name)
     compatible = sum(1 for i in infos
                      if qos_check_compatible(pub.qos_profile, i.qos_profile)[0] != QoSCompatibility.ERROR)
     return pub.get_subscription_count() >= compatible
