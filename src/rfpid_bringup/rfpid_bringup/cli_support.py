@@ -120,7 +120,7 @@ def add_engine_arguments(p, default: str, why: str) -> None:
     p.add_argument("--engine", choices=("batch", "scalar"), default=None,
                    help=f"headless engine (default: {default}, {why}; batch with --dask): batch flies many flights at "
                         "once as arrays (rfpid_experiments.batch_engine), scalar flies each in a Python loop of its "
-                        "own; both give the same metrics (to 1e-9)")
+                        "own; both call the same kernels and give the same metrics, bit for bit")
     p.add_argument("--dask", default=None, metavar="ADDRESS",
                    help="send the flights, in batches, to the Dask distributed scheduler at ADDRESS (e.g. "
                         "tcp://host:8786; workers started from the same installation, see README) instead of this "

@@ -34,8 +34,7 @@ def add_parsers(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--sampler-seed", type=int, default=0, metavar="S", help="seed of the TPE sampler (default: 0)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="parallel worker processes (default: one per core)")
-    add_engine_arguments(p, "scalar", "a trial's 6 flights are too few for arrays to pay: batch took 27 s against "
-                                      "13 s for 3 RFPID trials on 2 cores")
+    add_engine_arguments(p, "batch", "60 RFPID trials took 76 s against 103 s scalar on 2 cores, same result")
     p.add_argument("--out", type=Path, default=None, metavar="FILE",
                    help="tuned file to write (default: <config-dir>/tuned/<variant>.yaml)")
     p.add_argument("--config-dir", type=Path, default=None,
