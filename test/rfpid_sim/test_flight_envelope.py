@@ -192,7 +192,12 @@ def test_violation_rows_finds_each_rule_at_and_just_past_its_bound_and_the_first
         (row(), False, 0.0, SANE, 0.0),
         (row(x3=MAX_SPEED_MPS), False, 0.0, SANE, 0.0),                          # at the speed bound
         (row(x3=MAX_SPEED_MPS * (1 + 1e-12)), False, 0.0, TOO_FAST, MAX_SPEED_MPS * (1 + 1e-12)),
+        (row(x4=MAX_SPEED_MPS * (1 + 1e-12)), False, 0.0, TOO_FAST, MAX_SPEED_MPS * (1 + 1e-12)),   # along y
+        (row(x5=-MAX_SPEED_MPS * (1 + 1e-12)), False, 0.0, TOO_FAST, MAX_SPEED_MPS * (1 + 1e-12)),  # along z
+        (row(x3=0.6 * MAX_SPEED_MPS, x4=0.8 * MAX_SPEED_MPS * (1 + 1e-9)), False, 0.0, TOO_FAST, None),  # |v| of two
         (row(x12=MAX_BODY_RATE_RADPS * (1 + 1e-12)), False, 0.0, TOO_FAST, 0.0),
+        (row(x10=MAX_BODY_RATE_RADPS), False, 0.0, SANE, 0.0),                      # at the rate bound
+        (row(x11=-MAX_BODY_RATE_RADPS * (1 + 1e-12)), False, 0.0, TOO_FAST, 0.0),
         (row(x6=s45, x7=s45), False, 0.0, SANE, 0.0),                               # 90° tilt: cos = 0, allowed
         (row(x6=s45 * 0.999, x7=math.sqrt(1 - (s45 * 0.999) ** 2)), False, 0.0, LOST_ATTITUDE, None),
         (row(), True, 2.0, SANE, 0.0),                                              # at the hard-landing speed
@@ -214,4 +219,13 @@ def test_violation_rows_finds_each_rule_at_and_just_past_its_bound_and_the_first
     for i, r in enumerate(rows):
         if r[4] is not None and r[3] in (TOO_FAST, CRASHED, OUTSIDE_X, OUTSIDE_Y, OUTSIDE_Z):
             assert value[i, 0] == r[4] or r[3] == TOO_FAST and value[i, 1] > MAX_BODY_RATE_RADPS, i
-    assert value[5, 0] == 1.0 - 2.0 * (x[5, 7] ** 2 + x[5, 8] ** 2) < 0.0
+    tilted = [i for i, r in enumerate(rows) if r[3] == LOST_ATTITUDE][0]
+    assert value[tilted, 0] == 1.0 - 2.0 * (x[tilted, 7] ** 2 + x[tilted, 8] ** 2) < 0.0
+    spinning = next(i for i, r in enumerate(rows) if r[0][12] > 0.0)
+    assert value[spinning, 1] == MAX_BODY_RATE_RADPS * (1 + 1e-12) and value[spinning, 0] == 0.0   # rate, no speed
+    envelope = FlightEnvelope.from_params({})
+    assert envelope.reason(TOO_FAST, np.array([123.0, 4.5e3]), 1.5) == \
+        "diverged: speed 123 m/s, body rate 4.5e+03 rad/s at t=1.500 s"
+    assert envelope.reason(LOST_ATTITUDE, np.array([0.0, 0.0]), 2.0) == "lost attitude: tilt 90 deg at t=2.000 s"
+    assert envelope.reason(OUTSIDE_Y, np.array([-20.5, 0.0]), 0.25) == \
+        "left the flight volume: y=-20.50 m outside [-20, 100] at t=0.250 s"
