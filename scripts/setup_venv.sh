@@ -18,12 +18,32 @@ if [ ! -x .venv/bin/python ]; then
   echo "[setup] creating .venv with $("$PYTHON" --version)"
   "$PYTHON" -m venv .venv
 fi
+# uv installs the pinned wheels in seconds where pip takes about a minute; it is given the index
+# settings pip has on this machine (pip.conf, PIP_* variables). Should uv fail, pip does the job.
 echo "[setup] installing $REQ into .venv"
-.venv/bin/python -m pip install --quiet --disable-pip-version-check -r "$REQ"
+.venv/bin/python -m pip install --quiet --disable-pip-version-check "uv==0.13.8"
+mapfile -t INDEX_ARGS < <(.venv/bin/python - <<'PY'
+import subprocess, sys
+listed = subprocess.run([sys.executable, "-m", "pip", "config", "list"], capture_output=True, text=True).stdout
+for line in listed.splitlines():
+    key, _, value = line.partition("=")
+    option = key.rsplit(".", 1)[-1]
+    if option in ("index-url", "extra-index-url", "find-links"):
+        for item in value.strip().strip("'\"").split():
+            print(f"--{option}={item}")
+PY
+)
+install() {  # install ARGS...: uv, else pip
+  .venv/bin/uv pip install --python .venv/bin/python --quiet --index-strategy unsafe-best-match "${INDEX_ARGS[@]}" "$@" \
+    || { echo "[setup] uv failed; installing with pip"; .venv/bin/python -m pip install --quiet --disable-pip-version-check "$@"; }
+}
+install -r "$REQ"
 PACKAGES="rfpid_common rfpid_sim rfpid_control rfpid_trajectory rfpid_recording rfpid_experiments rfpid_bringup"
 echo "[setup] installing $PACKAGES"
-.venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation --force-reinstall \
-  $(for p in $PACKAGES; do echo ./src/$p; done)
+.venv/bin/uv pip install --python .venv/bin/python --quiet --no-deps --no-build-isolation --reinstall \
+  $(for p in $PACKAGES; do echo ./src/$p; done) \
+  || .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation --force-reinstall \
+    $(for p in $PACKAGES; do echo ./src/$p; done)
 rm -rf src/*/build src/*/*.egg-info   # setuptools' in-tree leftovers
 # The numba kernels compile once, here, into the installed packages' __pycache__ (scripts/compile_kernels.py).
 .venv/bin/python scripts/compile_kernels.py

@@ -41,7 +41,12 @@ import pytest
 from hypothesis import settings
 from repo_paths import CONFIG_DIR
 
-from rfpid_bringup.ros_environment import CANDIDATE_DOMAIN_IDS, DOMAIN_RANGE_VARIABLE
+from rfpid_bringup.ros_environment import (
+    CANDIDATE_DOMAIN_IDS,
+    DOMAIN_RANGE_VARIABLE,
+    FASTDDS_PROFILE,
+    PROFILES_VARIABLE,
+)
 
 settings.register_profile("ci", derandomize=True, database=None)
 settings.register_profile("explore", derandomize=False, max_examples=1000)
@@ -59,6 +64,9 @@ def worker_domain_range(worker: str, workers: int) -> str:
 
 
 def pytest_configure(config):
+    # The graph's Fast DDS profile (100 ms heartbeats), as the launcher gives it: Fast DDS reads it
+    # when a process creates its first participant, so a test worker sets it before any test does.
+    os.environ.setdefault(PROFILES_VARIABLE, str(FASTDDS_PROFILE))
     worker = os.environ.get("PYTEST_XDIST_WORKER")
     if worker:
         os.environ[DOMAIN_RANGE_VARIABLE] = worker_domain_range(worker, int(os.environ["PYTEST_XDIST_WORKER_COUNT"]))

@@ -33,6 +33,7 @@ setup(
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     data_files=DATA_FILES,
+    package_data={PACKAGE: ['fastdds_profile.xml']},
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='RFPID maintainers',

@@ -1,5 +1,5 @@
 """Both ways of bringing the graph up (a process per node, or composed in the launcher's process)
-fly every route and controller equal to headless; composed flies several vehicles; a profiled
+fly every route and every controller equal to headless (composed: every pair); composed flies several vehicles; a profiled
 launch reports every node's phases."""
 
 from functools import lru_cache
@@ -32,10 +32,19 @@ def assert_equal_to_headless(vehicle, reference) -> None:
         assert vehicle.metrics[key] == pytest.approx(reference.metrics[key], abs=1e-9), key
 
 
+ROUTES_AND_CONTROLLERS = [(case, controller) for case in ("figure8", "saddle", "urban")
+                          for controller in ("pid", "fpid", "rfpid")]
+# A process per node: each route once and each controller once (the laws in a node do not depend
+# on where the node runs; what the processes add is DDS between processes, which every pair
+# crosses alike). Composed: every pair.
+PROCESS_PAIRS = [("figure8", "pid"), ("saddle", "fpid"), ("urban", "rfpid")]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("controller", ["pid", "fpid", "rfpid"])
-@pytest.mark.parametrize("case", ["figure8", "saddle", "urban"])
-@pytest.mark.parametrize("composed", [False, True], ids=["processes", "composed"])
+@pytest.mark.parametrize("composed,case,controller",
+                         [(False, *pair) for pair in PROCESS_PAIRS] + [(True, *pair) for pair in ROUTES_AND_CONTROLLERS],
+                         ids=[f"processes-{c}-{k}" for c, k in PROCESS_PAIRS]
+                         + [f"composed-{c}-{k}" for c, k in ROUTES_AND_CONTROLLERS])
 def test_every_route_and_controller_flies_the_graph_equal_to_headless(composed, case, controller, tmp_path):
     result = launch_flight(CONFIG_DIR, case, controller, seed=4, duration_s=DURATION_S, progress=False,
                            log_dir=tmp_path, composed=composed)

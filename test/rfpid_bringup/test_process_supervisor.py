@@ -8,6 +8,7 @@ import signal
 import socket
 import subprocess
 import sys
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,8 @@ import rfpid_bringup
 from rfpid_bringup.process_supervisor import NodeExitedError, ProcessGroup, describe_returncode, ros_args
 from rfpid_bringup.ros_environment import (
     CANDIDATE_DOMAIN_IDS,
+    FASTDDS_PROFILE,
+    PROFILES_VARIABLE,
     VALID_DOMAIN_IDS,
     candidate_domain_ids,
     domain_in_use,
@@ -44,6 +47,25 @@ def test_isolated_env_sets_isolation_and_leaves_base_alone():
     assert "ROS_LOCALHOST_ONLY" not in env and "ROS_STATIC_PEERS" not in env
     assert env["PATH"] == "/bin"
     assert base["ROS_DOMAIN_ID"] == "0" and "ROS_LOCALHOST_ONLY" in base
+
+
+def test_isolated_env_gives_the_graph_profile_unless_the_user_has_one():
+    assert isolated_ros_env(42, base={})[PROFILES_VARIABLE] == str(FASTDDS_PROFILE)
+    assert isolated_ros_env(42, base={PROFILES_VARIABLE: "/mine.xml"})[PROFILES_VARIABLE] == "/mine.xml"
+
+
+def test_the_graph_profile_sets_a_100_ms_heartbeat_on_every_writer_and_nothing_else():
+    """Read as Fast DDS reads it: the default data-writer profile's heartbeat period (the XML
+    parser's element names; a misspelt one is refused by Fast DDS with an error, ignored here)."""
+    ns = {"d": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    root = ET.parse(FASTDDS_PROFILE).getroot()
+    profiles = root.find("d:profiles", ns)
+    assert [child.tag.split("}")[1] for child in profiles] == ["data_writer"]
+    writer = profiles.find("d:data_writer", ns)
+    assert writer.get("is_default_profile") == "true"
+    assert [child.tag.split("}")[1] for child in writer] == ["times"]
+    period = writer.find("d:times/d:heartbeatPeriod", ns)
+    assert int(period.find("d:sec", ns).text) * 10**9 + int(period.find("d:nanosec", ns).text) == 100_000_000
 
 
 def test_bootstrap_guard_dropped_without_library_path():
@@ -223,6 +245,8 @@ def test_nodes_talk_in_isolated_domain_and_unexpected_exit_is_reported(tmp_path)
         assert listener.wait_for_output("heard hello", STARTUP_S), listener.tail()
         assert listener.wait_for_output(f"listener domain {env['ROS_DOMAIN_ID']}", 1.0)
         assert group.exited() == [] and group.wait_any(timeout_s=0.0) is None
+        # The supervisor has read a line of the talker's (its tail is what the report shows).
+        assert talker.wait_for_output("talker sent", STARTUP_S)
 
         os.kill(talker.pid, signal.SIGKILL)  # an unexpected death
         report = group.wait_any(timeout_s=STARTUP_S)
@@ -234,6 +258,7 @@ def test_nodes_talk_in_isolated_domain_and_unexpected_exit_is_reported(tmp_path)
             group.check()
         assert [e.name for e in err.value.exits] == ["talker"]
         assert talker.log_path.read_text().count("talker sent") >= len(report.tail)
+        assert "XMLPARSER" not in talker.log_path.read_text()  # Fast DDS read the graph's profile
 
     assert not alive(talker.pid) and not alive(listener.pid)
     assert group.returncodes == {"talker": -signal.SIGKILL, "listener": 0}

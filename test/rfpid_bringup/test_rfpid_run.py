@@ -75,6 +75,17 @@ def run_cli(*args):
     return subprocess.run(cmd + list(args), capture_output=True, text=True, timeout=120)
 
 
+def run_main(capsys, *args):
+    """The command's ``main`` in this process (what the console script calls, without a Python
+    start-up per case): ``(exit code, stdout, stderr)``, argparse's exits included."""
+    try:
+        code = main(list(args))
+    except SystemExit as stop:
+        code = stop.code
+    out, err = capsys.readouterr()
+    return subprocess.CompletedProcess(["rfpid", *args], code, out, err)
+
+
 def one_line_error(proc, *needles):
     assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
     err = proc.stderr.strip()
@@ -94,15 +105,18 @@ def test_help_of_every_subcommand():
 
 
 @pytest.mark.process
-def test_unknown_case_and_controller():
+def test_unknown_case_from_the_console_script():
     one_line_error(run_cli("run", "--case", "moon"), "moon")
-    one_line_error(run_cli("run", "--case", "figure8", "--controller", "lqr"), "lqr")
 
 
-@pytest.mark.process
-def test_bad_duration():
-    one_line_error(run_cli("run", "--case", "figure8", "--duration", "-1"), "duration")
-    one_line_error(run_cli("run", "--case", "figure8", "--duration", "nan"), "duration")
+def test_unknown_case_and_controller(capsys):
+    one_line_error(run_main(capsys, "run", "--case", "moon"), "moon")
+    one_line_error(run_main(capsys, "run", "--case", "figure8", "--controller", "lqr"), "lqr")
+
+
+def test_bad_duration(capsys):
+    one_line_error(run_main(capsys, "run", "--case", "figure8", "--duration", "-1"), "duration")
+    one_line_error(run_main(capsys, "run", "--case", "figure8", "--duration", "nan"), "duration")
 
 
 @pytest.fixture
@@ -120,13 +134,12 @@ def test_missing_config_file(config_copy):
                    "not found")
 
 
-@pytest.mark.process
-def test_malformed_config_file(config_copy):
+def test_malformed_config_file(config_copy, capsys):
     (config_copy / "uav.yaml").write_text("/**:\n  ros__parameters:\n    mass_kg: [1.4\n")
-    one_line_error(run_cli("run", "--case", "figure8", "--config-dir", str(config_copy)), "uav.yaml", "malformed")
+    one_line_error(run_main(capsys, "run", "--case", "figure8", "--config-dir", str(config_copy)), "uav.yaml",
+                   "malformed")
 
 
-@pytest.mark.process
 @pytest.mark.parametrize("file,old,new,key", [
     ("uav.yaml", "mass_kg: 1.4", "mass_kg: -1.4", "mass_kg"),
     ("uav.yaml", "mass_kg: 1.4", "mass_kg: 2", "mass_kg"),             # integer for a double
@@ -137,12 +150,12 @@ def test_malformed_config_file(config_copy):
     ("timing.yaml", "position_rate_hz: 50.0", "position_rate_hz: 60.0", "position_rate_hz"),
     ("controller.yaml", "max_tilt_rad: 0.6", "max_tilt_rad: 0.6\n    max_tlit_rad: 0.5", "max_tlit_rad"),
 ])
-def test_out_of_range_or_wrong_value_names_file_and_key(config_copy, file, old, new, key):
+def test_out_of_range_or_wrong_value_names_file_and_key(config_copy, capsys, file, old, new, key):
     path = config_copy / file
     text = path.read_text()
     assert old in text
     path.write_text(text.replace(old, new))
-    one_line_error(run_cli("run", "--case", "figure8", "--config-dir", str(config_copy)), file, key)
+    one_line_error(run_main(capsys, "run", "--case", "figure8", "--config-dir", str(config_copy)), file, key)
 
 
 def test_diverging_flight_reports_status_not_numbers(config_copy, capsys):

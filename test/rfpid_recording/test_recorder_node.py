@@ -58,7 +58,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, Float64MultiArray, UInt64
+from std_msgs.msg import Bool, Float64MultiArray, String, UInt64
 
 n, recorder = int(sys.argv[1]), sys.argv[2]
 def stamp(ns):
@@ -79,9 +79,11 @@ from rfpid_common.ros_node_support import RELIABLE  # as the graph's nodes publi
 pubs = {name: node.create_publisher(cls, name, RELIABLE) for name, cls in
         [("/odom", Odometry), ("/clock", Clock), ("/joints", JointState), ("/gains", Float64MultiArray)]}
 print("latched", flush=True)
-state = {"ready": False, "recorded": -1}
+state = {"ready": False, "recorded": -1, "per_topic": {}}
 node.create_subscription(Bool, recorder + "/ready", lambda m: state.update(ready=m.data), latched)
 node.create_subscription(UInt64, recorder + "/recorded", lambda m: state.update(recorded=m.data), latched)
+node.create_subscription(String, recorder + "/recorded_per_topic",
+                         lambda m: state.update(per_topic=json.loads(m.data)), latched)
 deadline = time.monotonic() + 60
 while (not state["ready"] or any(p.get_subscription_count() == 0 for p in pubs.values())) \
         and time.monotonic() < deadline:
@@ -103,9 +105,10 @@ for k in range(n):
     pubs["/gains"].publish(Float64MultiArray(data=[float(k)]))
 expected = 4 * n + 1
 deadline = time.monotonic() + 60
-while state["recorded"] < expected and time.monotonic() < deadline:
+while (state["recorded"] < expected or sum(state["per_topic"].values()) < expected) and time.monotonic() < deadline:
     rclpy.spin_once(node, timeout_sec=0.05)
-print(json.dumps({"published": expected, "recorded": state["recorded"]}), flush=True)
+print(json.dumps({"published": expected, "recorded": state["recorded"], "per_topic": state["per_topic"]}),
+      flush=True)
 sys.stdin.readline()  # stay alive (publishers matched) until the test closes stdin
 """
 
@@ -256,6 +259,8 @@ def test_records_every_message_of_a_full_speed_burst(tmp_path, ros_env):
                                   flush_interval_s=0.5)
         result = finish_talker(talker)
         assert result["recorded"] == result["published"] == 4 * n + 1  # zero loss, seen live
+        # The per-topic counts a supervisor compares with what it sent.
+        assert result["per_topic"] == {"/route": 1, "/odom": n, "/clock": n, "/joints": n, "/gains": n}
         code, log = end(recorder, signal.SIGINT)
     finally:
         stop_talker(talker)

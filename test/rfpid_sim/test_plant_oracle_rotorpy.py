@@ -65,7 +65,7 @@ START_VELOCITY_MPS = (2.0, -1.0, 0.5)
 START_EULER_RAD = (0.2, -0.15, 0.8)
 START_RATES_RADPS = (0.3, -0.4, 0.25)
 
-# Agreement required over the whole 5 s, at every physics step.
+# Agreement required over the whole flight, at every physics step.
 TOL_POSITION_M = 1e-6
 TOL_ATTITUDE_RAD = 1e-6
 TOL_VELOCITY_MPS = 1e-6
@@ -149,12 +149,17 @@ def rotorpy_own_step(vehicle: Multirotor, s: np.ndarray, cmd: np.ndarray, h: flo
 
 
 INTEGRATORS = {"rk4": rotorpy_rk4_step, "rotorpy_step": rotorpy_own_step}
+# Seconds flown with each: rotorpy's own step runs a DOP853 solve_ivp per physics step (5 ms each);
+# 1.5 s of it (about 3 m of travel, 150 command changes) shows that its integrator agrees with
+# the RK4 of its derivative, which flies the whole DURATION_S.
+FLOWN_S = {"rk4": DURATION_S, "rotorpy_step": 1.5}
 TIGHT_SOLVE_IVP = {"method": "DOP853", "rtol": 1e-12, "atol": 1e-12}
 
 
 def fly_both(wind_mps=None, integrator: str = "rk4") -> dict:
     """Fly our plant and rotorpy's model on the same seeded random rotor commands near hover for
-    5 s; return the largest differences over every physics step (and the lowest altitude)."""
+    ``FLOWN_S[integrator]``; return the largest differences over every physics step (and the
+    lowest altitude)."""
     p = oracle_params()
     kwargs = {} if wind_mps is None else {"wind": WindConfig(steady_mps=tuple(wind_mps))}
     plant = QuadrotorPlant(p, RATE_HZ, seed=0, initial_position_m=START_POSITION_M, **kwargs)
@@ -175,7 +180,7 @@ def fly_both(wind_mps=None, integrator: str = "rk4") -> dict:
         "rotor_speeds": np.full(4, hover)})
 
     rng = np.random.default_rng(SEED)
-    steps = int(round(DURATION_S * RATE_HZ))
+    steps = int(round(FLOWN_S[integrator] * RATE_HZ))
     h = plant.dt_s
     worst = dict(position=0.0, attitude=0.0, velocity=0.0, rates=0.0, rotors=0.0, min_altitude=math.inf)
     cmd = None
@@ -192,7 +197,7 @@ def fly_both(wind_mps=None, integrator: str = "rk4") -> dict:
         worst["rates"] = max(worst["rates"], float(np.max(np.abs(ours.angular_velocity_radps - s[10:13]))))
         worst["rotors"] = max(worst["rotors"], float(np.max(np.abs(ours.rotor_speed_radps - s[16:20]))))
         worst["min_altitude"] = min(worst["min_altitude"], float(ours.position_m[2]))
-    assert plant.t_s == DURATION_S
+    assert plant.t_s == FLOWN_S[integrator]
     if wind_mps is not None:
         assert np.array_equal(s[13:16], np.asarray(wind_mps, float))    # rotorpy's wind state stayed put
     # How far the flight went, so that agreement is not that of two vehicles sitting still.

@@ -210,6 +210,15 @@ class FlightMonitor:
                 gaps.append(f"{self.ns}/{name}: {len(lost)} ticks missing from {lost[0]}")
         return "; ".join(gaps) or None
 
+    def recording_floor(self, last_tick: int) -> dict[str, int]:
+        """The fewest messages per topic of this vehicle that a complete recording of ticks
+        0..last_tick holds: as many as this monitor kept of each topic it reads, and one per tick of
+        the plant's other per-tick streams (``imu``, ``rotor_speeds``)."""
+        floor = {self.topic_of[name]: len(store) for name, store in self.raw.items()}
+        for name in ("imu", "rotor_speeds"):
+            floor[f"{self.ns}/{name}"] = last_tick + 1
+        return floor
+
     def samples(self, last_tick: int, tick_s: float, require_all: bool = True) -> FlightSamples:
         """Samples for ticks 0..last_tick, built as ``rfpid analyze`` builds them from a recording
         (:func:`rfpid_experiments.run_analysis.flight_samples`). Lockstep: every tick must be there

@@ -45,6 +45,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Mapping
 
 from rfpid_bringup.cli_support import (
     check_domain_id,
@@ -65,7 +66,7 @@ from rfpid_bringup.graph_description import (
     start_grid,
 )
 from rfpid_bringup.process_supervisor import NodeExit, ProcessGroup, ros_args
-from rfpid_bringup.ros_environment import isolated_ros_env, pick_domain_id
+from rfpid_bringup.ros_environment import FASTDDS_PROFILE, PROFILES_VARIABLE, isolated_ros_env, pick_domain_id
 from rfpid_bringup.vehicle_capacity import check_vehicles
 from rfpid_common.config_files import ConfigFileError
 from rfpid_common.ros_interface import tick_ns
@@ -75,12 +76,14 @@ from rfpid_experiments.headless_run import RunSetup, actuator_limits, load_run_s
 
 #: Wall time from starting the graph's nodes to looking for another graph in the domain [s].
 DISCOVERY_SETTLE_S = 0.6
-#: The recorder is stopped once its heartbeats (``/recorder/recorded``, every 0.5 s) have carried
-#: the same message count for this long [s]: longer than Fast DDS's heartbeat period (3 s), after
-#: which a reader asks again for a sample whose first delivery failed (a recorder starved of CPU),
-#: so a repair still arrives. Counted on the recorder's heartbeats, not on this process's clock, a
-#: recorder that is stopped or starved sends none and is waited for, never stopped short.
-RECORDER_SETTLE_S = 3.5
+#: The recorder is stopped once it holds every message the monitors received (one per tick of each
+#: per-tick topic, :meth:`FlightMonitor.recording_floor`) and its heartbeats (``/recorder/recorded``,
+#: every 0.5 s) have then carried the same message count for this long [s], for the topics no
+#: monitor counts (statuses, the clock): several of the writers' heartbeat periods (100 ms,
+#: ``fastdds_profile.xml``), after which a reader asks again for a sample whose first delivery
+#: failed, so a repair still arrives. Counted on the recorder's heartbeats, not on this process's
+#: clock, a recorder that is stopped or starved sends none and is waited for, never stopped short.
+RECORDER_SETTLE_S = 1.0
 #: A silence between two heartbeats longer than this [s] starts the settling over: the recorder was
 #: not running (stopped, starved), and the same count on both sides of it says nothing of what
 #: arrived meanwhile (its first heartbeat after a stop comes before the backlog is written).
@@ -200,11 +203,12 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
     # Fast DDS publishes from the calling thread: a lockstep hop costs one thread switch less
     # (measured: real-time factor 3.4 instead of 2.2 on the 20 s figure-8).
     env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
+    env.setdefault(PROFILES_VARIABLE, str(FASTDDS_PROFILE))   # 100 ms heartbeats: a recording completes at once
     # Every node's log lines go into the log folder (rcl's file log), not to the terminal: a node
     # process's output is its log file, and composed nodes log through this process's rcl.
     env["ROS_LOG_DIR"] = str(log_dir.resolve())
     ros_keys = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION", "RMW_FASTRTPS_PUBLICATION_MODE",
-                "ROS_LOG_DIR")
+                "ROS_LOG_DIR", PROFILES_VARIABLE)
     saved_env = {key: os.environ.get(key) for key in ros_keys}
     for key in ros_keys:  # this process joins the graph's domain for the monitor (restored at the end)
         if key in env:
@@ -236,8 +240,9 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                context=context)
     node = Node(MONITOR_NODE.lstrip("/"), context=context)
     recorded = {"count": -1, "since": 0.0, "heard": 0.0}   # the count, when it was first and last heard
+    recorded_per_topic: dict[str, int] = {}
     if record is not None:
-        from std_msgs.msg import UInt64
+        from std_msgs.msg import String, UInt64
 
         from rfpid_common.ros_node_support import LATCHED
 
@@ -246,7 +251,14 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
             if msg.data != recorded["count"] or now - recorded["heard"] > RECORDER_HEARTBEAT_GAP_S:
                 recorded.update(count=msg.data, since=now)
             recorded["heard"] = now
+
+        def on_recorded_per_topic(msg) -> None:
+            try:
+                recorded_per_topic.update(json.loads(msg.data))
+            except (ValueError, TypeError):
+                pass
         node.create_subscription(UInt64, "/recorder/recorded", on_recorded, LATCHED)
+        node.create_subscription(String, "/recorder/recorded_per_topic", on_recorded_per_topic, LATCHED)
     bridge_status: dict = {}
     if foxglove is not None:
         from std_msgs.msg import String
@@ -266,7 +278,7 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
 
     # Ctrl-C only sets a flag, turned into KeyboardInterrupt between steps (never inside rclpy or a fork)
     interrupt = _Interrupt()
-    executor = _Spinner(EventsExecutor(context=context), interrupt)
+    executor = _Spinner(EventsExecutor(context=context), interrupt, nodes=(node,))
     executor.executor.add_node(node)
     hosted = ComposedNodes(context, executor.executor, log_dir) if composed else None
     executor.hosted = hosted
@@ -323,6 +335,7 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
             cpu_s = {name: cpu - cpu_before[name] for name, cpu in _cpu_times(group).items() if name in cpu_before}
             executor.spin_once(timeout_sec=0.1)  # the nodes' last refusal counts (published within 50 ms)
             results = []
+            recording_floor: dict[str, int] = {}
             for m in monitors:
                 state = m.status.get("state")
                 status = "ok" if state == "ok" else m.status.get("reason") or f"plant state {state}"
@@ -337,6 +350,7 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                     else:
                         _wait(executor, group, lambda: m.missing(flown) is None, 10.0,
                               lambda: f"the monitor did not get every message ({m.missing(flown)})")
+                    recording_floor.update(m.recording_floor(flown))
                     try:
                         samples = m.samples(flown, timing.tick_s, require_all=not real_time)
                     except CrossTalk as err:
@@ -350,6 +364,9 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                 results.append(VehicleResult(m.ns, status, samples, metrics, dict(m.status), m.skipped_ticks,
                                              m.rejected_inputs(), m.profiles()))
             if record is not None:  # let the recorder write what is still in flight, then stop it first
+                _wait(executor, group, lambda: recording_short_of(recording_floor, recorded_per_topic) is None, 30.0,
+                      lambda: f"the recorder did not get every message "
+                              f"({recording_short_of(recording_floor, recorded_per_topic)})")
                 _wait(executor, group, lambda: recorded["heard"] - recorded["since"] > RECORDER_SETTLE_S, 30.0,
                       "the recorder did not settle")
                 group.nodes["recorder"].signal_group(signal.SIGINT)
@@ -436,16 +453,21 @@ def foreign_graph(node, graph: list[GraphNode], enclave: str, publishers: bool =
 class _Spinner:
     """``spin_once(t)`` that runs every ready callback for ``t`` seconds (the executor's own runs
     just one), inside the executor's loop (``spin_until_future_complete`` of a future that never
-    completes, with the timeout the wheel's EventsExecutor needs); raises KeyboardInterrupt
-    after the slice once ``interrupt`` has seen Ctrl-C."""
+    completes, with the timeout the wheel's EventsExecutor needs), sweeping the subscriptions of
+    ``nodes`` and of the composed nodes between slices (``SubscriptionSweep``); raises
+    KeyboardInterrupt after the slice once ``interrupt`` has seen Ctrl-C."""
 
-    def __init__(self, executor, interrupt: "_Interrupt | None" = None):
+    def __init__(self, executor, interrupt: "_Interrupt | None" = None, nodes: tuple = ()):
         from rclpy.task import Future
+
+        from rfpid_common.ros_node_support import SubscriptionSweep
 
         self.executor = executor
         self.interrupt = interrupt or _Interrupt()
+        self.nodes = nodes
         self.hosted = None   # the composed nodes (ComposedNodes) whose callbacks this executor runs
         self._never = Future()   # spin_until_future_complete of it runs callbacks until the timeout
+        self._sweep = SubscriptionSweep()
 
     def spin_once(self, timeout_sec: float) -> None:
         end = time.monotonic() + timeout_sec
@@ -453,6 +475,7 @@ class _Spinner:
         while time.monotonic() < end:
             try:
                 self.executor.spin_until_future_complete(self._never, timeout_sec=max(end - time.monotonic(), 0.001))
+                self._sweep([*self.nodes, *(self.hosted.nodes.values() if self.hosted is not None else ())])
             except Exception as err:  # noqa: BLE001 - a composed node's callback raised: fail naming it
                 if self.hosted is None:
                     raise
@@ -513,6 +536,16 @@ def _start(executor: _Spinner, group: ProcessGroup, nodes: list, deadline: float
 def default_recording(case: str, controller: str, seed: int, folder: Path = Path("runs")) -> Path:
     """runs/<UTC time>_<case>_<controller>_seed<N>.mcap"""
     return folder / f"{time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())}_{case}_{controller}_seed{seed}.mcap"
+
+
+def recording_short_of(floor: Mapping[str, int], recorded: Mapping[str, int]) -> str | None:
+    """None when the recorder's per-topic counts reach ``floor`` on every topic, else the first
+    topic short of it and by how much (the recorder's counts as it last published them)."""
+    for topic, wanted in sorted(floor.items()):
+        held = recorded.get(topic, 0)
+        if held < wanted:
+            return f"{topic}: {held} of at least {wanted} messages"
+    return None
 
 
 class group_without:

@@ -29,6 +29,14 @@ ROS 2 system). :func:`isolated_ros_env` returns a copy of an environment with:
     the child fail to load, and guarantees every node of the graph uses the
     same middleware.
 
+``FASTRTPS_DEFAULT_PROFILES_FILE`` (unless already set)
+    :data:`FASTDDS_PROFILE`, this package's Fast DDS profile: reliable writers
+    send a heartbeat every 100 ms instead of every 3 s, so a reader that missed
+    a sample (a recorder starved of CPU) is repaired within a fraction of a
+    second, and a launcher waiting for a recording to complete waits that long.
+    Fast DDS reads the file once per process, when its first participant is
+    created.
+
 It also removes ``ROS_LOCALHOST_ONLY`` (deprecated in Jazzy; when set it
 overrides the discovery range), ``ROS_STATIC_PEERS`` (would add peers beyond
 localhost) and ``ROS_DISCOVERY_SERVER`` (would route discovery through a
@@ -44,6 +52,7 @@ in that case the guard is dropped and the child bootstraps itself.
 from __future__ import annotations
 
 import os
+from pathlib import Path
 from typing import Mapping
 
 #: Domain ids valid for localhost discovery (ROS 2 documents 0-101 and 215-232).
@@ -57,6 +66,10 @@ _DOMAIN_GAIN = 250
 _REMOVED = ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVER")
 _BOOTSTRAP_GUARD = "_ROS_WHEELS_BOOTSTRAP_COMPLETE"
 DOMAIN_RANGE_VARIABLE = "RFPID_DOMAIN_IDS"
+#: The environment variable through which Fast DDS 2 finds a default XML profile.
+PROFILES_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
+#: The graph's Fast DDS profile (installed with this package): the writers' heartbeat period.
+FASTDDS_PROFILE = Path(__file__).with_name("fastdds_profile.xml")
 
 
 def bound_udp_ports() -> set[int]:
@@ -138,4 +151,5 @@ def isolated_ros_env(domain_id: int | None = None, base: Mapping[str, str] = os.
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
+    env.setdefault(PROFILES_VARIABLE, str(FASTDDS_PROFILE))
     return env

@@ -15,6 +15,10 @@ The EventsExecutor of these wheels hangs in ``spin()`` without a timeout; the
 nodes spin it in slices, ``spin_until_future_complete`` of a future that never completes with a
 timeout: every ready callback runs inside the executor's own loop, without a Python call per
 callback as ``spin_once`` has (measured: an in-process round trip 12 instead of 16 µs).
+Between slices, :class:`SubscriptionSweep` takes what waits in any subscription: the
+EventsExecutor is edge-triggered, and a subscription flooded while its process did not run can
+stop getting events with samples waiting in its reader (measured: a recorder frozen for 4 s
+mid-flight then recorded none of the position loop's topics, in 1 run of 3).
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ from typing import Any, Callable, Iterable
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -47,9 +52,10 @@ from rfpid_common.tick_profile import TickProfile
 # Every per-tick stream is reliable and keeps STREAM_HISTORY_DEPTH samples on the publisher side.
 # A sample whose first delivery fails (a reader's shared-memory port or socket buffer full while
 # its process is starved of CPU) is repaired only after the reader's NACK answers the writer's
-# next heartbeat (Fast DDS: every 3 s), and only while the writer still holds it. At ~1000
-# ticks per wall second a 100-deep history lost ticks under load (seen in CI); 10000 covers
-# the heartbeat period with room to spare (measured: node memory unchanged, ~75 MB each).
+# next heartbeat (Fast DDS's default: every 3 s; 100 ms with the launcher's profile, but a node
+# started alone may run without it), and only while the writer still holds it. At ~1000 ticks
+# per wall second, 10000 samples cover the default period with room to spare (measured: node
+# memory unchanged, ~75 MB each), as a reader frozen for seconds needs.
 STREAM_HISTORY_DEPTH = 10_000
 RELIABLE = QoSProfile(depth=STREAM_HISTORY_DEPTH, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
@@ -366,16 +372,61 @@ class StopFlag:
         self._previous.clear()
 
 
+def take_pending(node: Node) -> int:
+    """Take every message waiting in ``node``'s subscriptions and run its callback on it, as the
+    executor would (our callbacks take the message only); returns how many it took."""
+    taken = 0
+    for sub in list(node.subscriptions):
+        while True:
+            try:
+                with sub.handle:
+                    got = sub.handle.take_message(sub.msg_type, sub.raw)
+            except InvalidHandle:   # destroyed meanwhile
+                break
+            if got is None:
+                break
+            taken += 1
+            sub.callback(got[0])
+    return taken
+
+
+#: How often a spinning loop sweeps its nodes' subscriptions [s] (:class:`SubscriptionSweep`).
+SWEEP_PERIOD_S = 0.1
+
+
+class SubscriptionSweep:
+    """:func:`take_pending` over some nodes, at most every ``period_s`` of wall time: the
+    level-triggered complement of the edge-triggered EventsExecutor (see the module docstring).
+    Call it between executor slices, in the thread that spins them."""
+
+    def __init__(self, period_s: float = SWEEP_PERIOD_S):
+        self.period_s = period_s
+        self._due = 0.0
+        self.taken = 0   # messages the executor had not delivered, so far
+
+    def __call__(self, nodes: Iterable[Node]) -> int:
+        now = time.monotonic()
+        if now < self._due:
+            return 0
+        self._due = now + self.period_s
+        taken = sum(take_pending(node) for node in nodes)
+        self.taken += taken
+        return taken
+
+
 def spin(node: Node, stop: StopFlag) -> None:
-    """Spin ``node`` on the EventsExecutor (with the timeout loop this wheel needs) until ``stop``."""
+    """Spin ``node`` on the EventsExecutor (with the timeout loop this wheel needs) until ``stop``,
+    sweeping its subscriptions between slices (:class:`SubscriptionSweep`)."""
     from rclpy.experimental import EventsExecutor
 
     executor = EventsExecutor()
     executor.add_node(node)
     never = Future()   # runs every callback for 0.2 s per call, in the executor's C++ loop
+    sweep = SubscriptionSweep(period_s=0.0)
     try:
         while not stop.stop and rclpy.ok():
             executor.spin_until_future_complete(never, timeout_sec=0.2)
+            sweep([node])
     finally:
         executor.remove_node(node)
         executor.shutdown()

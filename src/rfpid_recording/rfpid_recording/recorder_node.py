@@ -66,6 +66,10 @@ messages written so far, published every ``stats_interval_s`` of wall time
 (changed or not: a heartbeat, so a supervisor can tell a recorder whose count
 has settled from one that is stopped or starved of CPU) and on close, so that
 a supervisor can wait until everything it published is in.
+``~/recorded_per_topic`` (std_msgs/String, reliable, transient local): the same
+count per topic, a JSON object ``{topic: messages written}``, published with
+``~/recorded``: a supervisor that knows what its graph published (a launcher's
+monitor holds every per-tick message) waits until each topic holds that much.
 
 Stopping. SIGINT and SIGTERM stop spinning (own handlers: the rclpy context
 stays valid), then messages already delivered are drained for up to
@@ -98,11 +102,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from std_msgs.msg import Bool, UInt64
+from std_msgs.msg import Bool, String, UInt64
 
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_params
 from rfpid_common.ros_interface import leading_stamp_ns
-from rfpid_common.ros_node_support import LATCHED, STREAM_HISTORY_DEPTH, StopFlag
+from rfpid_common.ros_node_support import LATCHED, STREAM_HISTORY_DEPTH, StopFlag, SubscriptionSweep
 from rfpid_recording.mcap_writer import COMPRESSIONS, OfferedQos, Rosbag2McapWriter, qos_profiles_yaml
 from rfpid_recording.message_definitions import DefinitionNotFoundError, definition_text, full_type_name, message_class
 
@@ -251,7 +255,7 @@ class Recorder(Node):
                 raise ConfigError(name, str(err).splitlines()[0]) from None
         self.config = config = RecorderConfig.from_params(values)
 
-        self._own_topics = {self.resolve_topic_name("~/ready"), self.resolve_topic_name("~/recorded")}
+        self._own_topics = {self.resolve_topic_name(t) for t in ("~/ready", "~/recorded", "~/recorded_per_topic")}
         self._requested = [self.resolve_topic_name(t) for t in config.topics]
         self._subscriptions_by_topic: dict[str, Any] = {}
         self._refused: set[str] = set()
@@ -267,6 +271,7 @@ class Recorder(Node):
         )
         self._ready_pub = self.create_publisher(Bool, "~/ready", LATCHED)
         self._recorded_pub = self.create_publisher(UInt64, "~/recorded", LATCHED)
+        self._per_topic_pub = self.create_publisher(String, "~/recorded_per_topic", LATCHED)
         self._ready_pub.publish(Bool(data=False))
         steady = Clock(clock_type=ClockType.STEADY_TIME)  # never sim time: /clock may stop
         self._timers = [
@@ -387,6 +392,7 @@ class Recorder(Node):
             self.writer.flush_if_due()
 
     def _publish_count(self) -> None:
+        self._per_topic_pub.publish(String(data=json.dumps(self.writer.message_counts, sort_keys=True)))
         self._recorded_pub.publish(UInt64(data=self.writer.message_count))
 
 
@@ -399,14 +405,17 @@ def spin_until_stopped(recorder: Recorder, stop: StopFlag) -> None:
 
     executor = EventsExecutor(context=recorder.context)
     executor.add_node(recorder)
+    sweep = SubscriptionSweep()   # what the executor's events missed (rfpid_common.ros_node_support)
     try:
         while not stop.stop and rclpy.ok(context=recorder.context):
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            sweep([recorder])
         deadline = time.monotonic() + DRAIN_S
         quiet_since = time.monotonic()
         count = recorder.message_count
         while not stop.hurry and time.monotonic() < deadline and rclpy.ok(context=recorder.context):
             executor.spin_once(timeout_sec=DRAIN_QUIET_S / 4)
+            sweep([recorder])
             if recorder.message_count != count:
                 count, quiet_since = recorder.message_count, time.monotonic()
             elif time.monotonic() - quiet_since >= DRAIN_QUIET_S:
