@@ -21,7 +21,7 @@ fi
 # uv installs the pinned wheels in seconds where pip takes about a minute; it is given the index
 # settings pip has on this machine (pip.conf, PIP_* variables). Should uv fail, pip does the job.
 echo "[setup] installing $REQ into .venv"
-.venv/bin/python -m pip install --quiet --disable-pip-version-check "uv==0.13.8"
+.venv/bin/python -m pip install -qq --disable-pip-version-check "uv==0.13.8"   # -qq: errors only
 mapfile -t INDEX_ARGS < <(.venv/bin/python - <<'PY'
 import subprocess, sys
 listed = subprocess.run([sys.executable, "-m", "pip", "config", "list"], capture_output=True, text=True).stdout

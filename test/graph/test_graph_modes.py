@@ -1,6 +1,6 @@
 """Both ways of bringing the graph up (a process per node, or composed in the launcher's process)
-fly every route and every controller equal to headless (composed: every pair); composed flies several vehicles; a profiled
-launch reports every node's phases."""
+fly every route and every controller equal to headless (composed: every pair); composed flies
+several vehicles; a profiled launch reports every node's phases."""
 
 from functools import lru_cache
 
@@ -42,7 +42,8 @@ PROCESS_PAIRS = [("figure8", "pid"), ("saddle", "fpid"), ("urban", "rfpid")]
 
 @pytest.mark.slow
 @pytest.mark.parametrize("composed,case,controller",
-                         [(False, *pair) for pair in PROCESS_PAIRS] + [(True, *pair) for pair in ROUTES_AND_CONTROLLERS],
+                         [(False, *pair) for pair in PROCESS_PAIRS]
+                         + [(True, *pair) for pair in ROUTES_AND_CONTROLLERS],
                          ids=[f"processes-{c}-{k}" for c, k in PROCESS_PAIRS]
                          + [f"composed-{c}-{k}" for c, k in ROUTES_AND_CONTROLLERS])
 def test_every_route_and_controller_flies_the_graph_equal_to_headless(composed, case, controller, tmp_path):

@@ -27,7 +27,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectory
 
 from rfpid_bringup.launcher import launch_flight
 from rfpid_common.ros_interface import fill_odometry, fill_reference, stamp_ns
-from rfpid_common.ros_node_support import LATCHED, RELIABLE
+from rfpid_common.ros_node_support import LATCHED, OFF_GRID, OUTSIDE_WINDOW, PAST_TICK, RELIABLE
 from rfpid_common.state_estimate import StateEstimate
 from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
 
@@ -350,12 +350,12 @@ def test_a_meaningful_message_for_a_tick_of_the_flight_fails_it_as_cross_talk(tm
 
 # ------------------------------------------------------------------ finding 3: another graph
 def test_a_second_launch_in_the_same_domain_is_refused_with_one_line(tmp_path):
-    """Finding 3: two `rfpid launch --domain-id D` at once: the second refuses (exit 2, one line),
-    instead of both flying with each other's messages. Composed, its own nodes are up before
-    discovery has seen the other graph (CI: a 2 s flight was over first), so the launcher looks
-    again during the flight; 180 s of sim time leave it half a minute of wall time or more (CI: with
-    the first graph busy on both cores, a 30 s flight, 4.4 s of wall time, was over first too). It
-    is refused as soon as it has seen the other graph, so the length costs nothing when it works."""
+    """Finding 3: two `rfpid launch --domain-id D` at once: the second refuses (exit 2, one line)
+    as soon as it sees the first, and the first flies on, instead of both flying with each other's
+    messages. Composed, the second's own nodes are up before discovery has seen the other graph,
+    so it looks again during its flight (every half second, also while the lockstep graph keeps
+    its executor busy); its flight is long enough to outlast discovery on a loaded machine and
+    costs nothing when it works."""
     with isolated_domain() as env:
         domain = env["ROS_DOMAIN_ID"]
         first = subprocess.Popen([sys.executable, "-m", "rfpid_bringup.cli", "launch", "--case", "figure8",
@@ -368,12 +368,16 @@ def test_a_second_launch_in_the_same_domain_is_refused_with_one_line(tmp_path):
             probe.node.create_subscription(Odometry, "/odom", flying.append, RELIABLE)
             try:
                 probe.spin_until(lambda: len(flying) > 10, 60.0, "the first graph flying")
+                second = subprocess.run([sys.executable, "-m", "rfpid_bringup.cli", "launch", "--case", "figure8",
+                                         "--controller", "pid", "--duration", "180", "--domain-id", domain,
+                                         "--no-record", "--log-dir", str(tmp_path / "second")],
+                                        env=env, capture_output=True, text=True, timeout=300)
+                # The first, older launch flies on after the second gave way.
+                seen = len(flying)
+                probe.spin_until(lambda: len(flying) > seen + 10, 30.0, "the first graph flying on")
+                assert first.poll() is None
             finally:
                 probe.close()
-            second = subprocess.run([sys.executable, "-m", "rfpid_bringup.cli", "launch", "--case", "figure8",
-                                     "--controller", "pid", "--duration", "180", "--domain-id", domain, "--no-record",
-                                     "--log-dir", str(tmp_path / "second")],
-                                    env=env, capture_output=True, text=True, timeout=300)
         finally:
             first.terminate()
             first_err = first.communicate(timeout=30)[1]
@@ -382,6 +386,7 @@ def test_a_second_launch_in_the_same_domain_is_refused_with_one_line(tmp_path):
              and not line.startswith("rfpid launch: graph: ROS_DOMAIN_ID=")]   # the start's announcement
     assert len(lines) == 1 and "Traceback" not in second.stderr, second.stderr[-2000:]
     assert f"domain {domain} holds another graph" in lines[0]
+    assert "holds another graph" not in first_err, first_err[-2000:]
 
 
 # ------------------------------------------------------------------ finding 5: real time
@@ -399,11 +404,19 @@ def test_real_time_finite_nonsense_is_refused_and_counted_and_the_vehicle_flies_
     assert vehicle.status == "ok", vehicle.status
     assert math.isfinite(vehicle.metrics["rmse_m"])
     refused = vehicle.rejected_inputs
+    content_kinds = {"not a unit quaternion", "value beyond its physical bound"}
+    stamp_kinds = {PAST_TICK, OUTSIDE_WINDOW, OFF_GRID}
     for node, topic in (("attitude_loop", "odom"), ("attitude_loop", "attitude_setpoint"),
                         ("attitude_loop", "thrust_setpoint"), ("plant", "rotor_command")):
-        assert sum(refused[node][topic].values()) == 10, (node, topic, refused[node])  # every shot it got
+        kinds = refused[node][topic]
+        # Every shot it got (10) is refused: for its content, or for its stamp when it arrived after
+        # the tick it named was computed. Real time, the graph's own late messages are refused for
+        # their stamps too (more of them the less CPU is left), but never for their content.
+        assert sum(kinds.values()) >= 10, (node, topic, refused[node])
+        assert sum(n for kind, n in kinds.items() if kind in content_kinds) <= 10, (node, topic, refused[node])
+        assert set(kinds) <= content_kinds | stamp_kinds, (node, topic, refused[node])
     meaning = {kind for per_topic in refused.values() for kinds in per_topic.values() for kind in kinds}
-    assert {"not a unit quaternion", "value beyond its physical bound"} <= meaning, refused
+    assert content_kinds <= meaning, refused
 
 
 # ------------------------------------------------------------------ fuzz

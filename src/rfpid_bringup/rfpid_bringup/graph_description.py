@@ -153,6 +153,9 @@ def start_grid(vehicles: int, spacing_m: float, columns: int | None = None) -> l
 #: plant before it subscribes.
 MONITOR_NODE = "/rfpid_launch"
 RECORDER_NODE = "/recorder"
+#: How often a launch's recorder publishes its counts [s] (its own default is 0.5 s): the launcher
+#: stops it once a few of them carry the same count.
+RECORDER_STATS_INTERVAL_S = 0.1
 BRIDGE_NODE = "/foxglove_bridge"
 
 
@@ -212,7 +215,7 @@ def graph_nodes(setup: RunSetup, *, real_time: bool = False, vehicles: int = 1,
                                                               "host": host, "port": port, "use_sim_time": False}))
     if record is not None:
         nodes.append(GraphNode(RECORDER_NODE.lstrip("/"), "", {
-            "output": str(Path(record).resolve()), "use_sim_time": True,
+            "output": str(Path(record).resolve()), "use_sim_time": True, "stats_interval_s": RECORDER_STATS_INTERVAL_S,
             "metadata_json": json.dumps(recording_metadata(setup, real_time, vehicles))}))
     return nodes + plants
 

@@ -78,12 +78,12 @@ from rfpid_experiments.headless_run import RunSetup, actuator_limits, load_run_s
 DISCOVERY_SETTLE_S = 0.6
 #: The recorder is stopped once it holds every message the monitors received (one per tick of each
 #: per-tick topic, :meth:`FlightMonitor.recording_floor`) and its heartbeats (``/recorder/recorded``,
-#: every 0.5 s) have then carried the same message count for this long [s], for the topics no
-#: monitor counts (statuses, the clock): several of the writers' heartbeat periods (100 ms,
-#: ``fastdds_profile.xml``), after which a reader asks again for a sample whose first delivery
-#: failed, so a repair still arrives. Counted on the recorder's heartbeats, not on this process's
-#: clock, a recorder that is stopped or starved sends none and is waited for, never stopped short.
-RECORDER_SETTLE_S = 1.0
+#: every ``RECORDER_STATS_INTERVAL_S``) have then carried the same message count for this long [s],
+#: for the topics no monitor counts (statuses, the clock): five of the writers' heartbeat periods
+#: (100 ms, ``fastdds_profile.xml``), after each of which a reader asks again for a sample whose
+#: first delivery failed, so a repair still arrives. Counted on the recorder's heartbeats, not on
+#: this process's clock, a recorder that is stopped or starved sends none and is waited for.
+RECORDER_SETTLE_S = 0.5
 #: A silence between two heartbeats longer than this [s] starts the settling over: the recorder was
 #: not running (stopped, starved), and the same count on both sides of it says nothing of what
 #: arrived meanwhile (its first heartbeat after a stop comes before the backlog is written).
@@ -235,7 +235,7 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
     context = rclpy.Context()
     # Every node of this launch, and its monitor, in one enclave of its own: the graph
     # introspection tells its nodes from any other graph's, whatever their names.
-    enclave = f"/rfpid/launch_{os.getpid()}_{time.monotonic_ns()}"
+    enclave = launch_enclave(os.getpid(), time.monotonic_ns())
     rclpy.init(args=["--ros-args", "--enclave", enclave, *(["--disable-stdout-logs"] if composed else [])],
                context=context)
     node = Node(MONITOR_NODE.lstrip("/"), context=context)
@@ -278,7 +278,7 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
 
     # Ctrl-C only sets a flag, turned into KeyboardInterrupt between steps (never inside rclpy or a fork)
     interrupt = _Interrupt()
-    executor = _Spinner(EventsExecutor(context=context), interrupt, nodes=(node,))
+    executor = _Spinner(EventsExecutor(context=context), interrupt, node)
     executor.executor.add_node(node)
     hosted = ComposedNodes(context, executor.executor, log_dir) if composed else None
     executor.hosted = hosted
@@ -292,10 +292,11 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
             argvs = [(gn, _node_argv(gn, f, enclave)) for gn, f in files if (gn, f) not in composed_here]
             deadline = time.monotonic() + startup_timeout_s  # starting the processes counts too
             t_nodes = time.monotonic()
+            # The processes first (the recorder, composed): they start while the composed nodes are built here.
+            _start(executor, group, [a for a in argvs if not a[0].starts_last], deadline, startup_timeout_s)
             for gn, f in composed_here:
                 if not gn.starts_last:
                     hosted.add(gn, f)
-            _start(executor, group, [a for a in argvs if not a[0].starts_last], deadline, startup_timeout_s)
             own = {gn.full_name for gn in graph if not gn.starts_last} | {MONITOR_NODE}
             _wait(executor, group, lambda: own <= graph_names(node, enclave) and all(m.connected() for m in monitors),
                   startup_timeout_s, "the graph did not connect", deadline=deadline)
@@ -426,16 +427,45 @@ def graph_names(node, enclave: str | None = None) -> set[str]:
             if enclave is None or node_enclave == enclave}
 
 
+ENCLAVE_PREFIX = "/rfpid/launch_"
+
+
+def launch_enclave(pid: int, started_ns: int) -> str:
+    """The enclave of every node of one launch: its process id and its start on the host's
+    monotonic clock (the same clock for every process of the host)."""
+    return f"{ENCLAVE_PREFIX}{pid}_{started_ns}"
+
+
+def launch_started_ns(enclave: str) -> int | None:
+    """When the launch of ``enclave`` started (``launch_enclave``), or None for an enclave that is
+    not a launch's."""
+    if not enclave.startswith(ENCLAVE_PREFIX):
+        return None
+    pid, _, started = enclave[len(ENCLAVE_PREFIX):].partition("_")
+    return int(started) if pid.isdigit() and started.isdigit() else None
+
+
+def yields_to(enclave: str, other: str) -> bool:
+    """Whether the launch of ``enclave`` gives way to the nodes of enclave ``other`` in one domain:
+    to any node that is not a launch's, and to a launch that started earlier (ties: the lower
+    enclave name). The younger of two launches refuses; the older flies on."""
+    mine, theirs = launch_started_ns(enclave), launch_started_ns(other)
+    if theirs is None or mine is None:
+        return True
+    return (theirs, other) < (mine, enclave)
+
+
 def foreign_graph(node, graph: list[GraphNode], enclave: str, publishers: bool = True) -> str | None:
-    """What in the domain is not this launch's graph (``None``: nothing): a node of another
+    """What in the domain this launch must give way to (``None``: nothing): a node of another
     enclave with one of our names (another launch in the same domain), or (``publishers``) a
-    publisher on one of our topics from a node that is not of our enclave."""
+    publisher on one of our topics from a node that is not of our enclave — counting only nodes
+    this launch yields to (:func:`yields_to`: a younger launch refuses itself when it sees us)."""
     from rfpid_common.ros_interface import TOPICS
 
     ours = {gn.full_name for gn in graph} | {MONITOR_NODE}
     foreign = {f"{ns.rstrip('/')}/{name}"
                for name, ns, node_enclave in node.get_node_names_and_namespaces_with_enclaves()
-               if node_enclave != enclave}
+               if node_enclave != enclave and yields_to(enclave, node_enclave)}
     if foreign & ours:
         return f"another node named {sorted(foreign & ours)[0]}"
     if not publishers:
@@ -450,31 +480,47 @@ def foreign_graph(node, graph: list[GraphNode], enclave: str, publishers: bool =
     return None
 
 
+#: The longest the launcher's executor runs callbacks before it looks at the flight again [s].
+SLICE_S = 0.05
+
+
 class _Spinner:
     """``spin_once(t)`` that runs every ready callback for ``t`` seconds (the executor's own runs
-    just one), inside the executor's loop (``spin_until_future_complete`` of a future that never
-    completes, with the timeout the wheel's EventsExecutor needs), sweeping the subscriptions of
-    ``nodes`` and of the composed nodes between slices (``SubscriptionSweep``); raises
-    KeyboardInterrupt after the slice once ``interrupt`` has seen Ctrl-C."""
+    just one), inside the executor's loop, in slices of at most :data:`SLICE_S` (a timer on
+    ``node`` ends each), sweeping the subscriptions of ``node`` and of the composed nodes between
+    slices (``SubscriptionSweep``); raises KeyboardInterrupt after the slice once ``interrupt``
+    has seen Ctrl-C."""
 
-    def __init__(self, executor, interrupt: "_Interrupt | None" = None, nodes: tuple = ()):
+    def __init__(self, executor, interrupt: "_Interrupt | None" = None, node=None):
+        from rclpy.clock import Clock, ClockType
         from rclpy.task import Future
 
         from rfpid_common.ros_node_support import SubscriptionSweep
 
         self.executor = executor
         self.interrupt = interrupt or _Interrupt()
-        self.nodes = nodes
+        self.nodes = () if node is None else (node,)
         self.hosted = None   # the composed nodes (ComposedNodes) whose callbacks this executor runs
-        self._never = Future()   # spin_until_future_complete of it runs callbacks until the timeout
         self._sweep = SubscriptionSweep()
+        # spin_until_future_complete of a future runs callbacks until it completes or the timeout;
+        # the executor looks at its timeout only when no callback is ready, which never happens
+        # while a lockstep graph flies in this process, so a steady-clock timer ends each slice.
+        self._slice = Future()
+        if node is not None:
+            node.create_timer(SLICE_S, self._end_slice, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._new_slice = Future
+
+    def _end_slice(self) -> None:
+        if not self._slice.done():
+            self._slice.set_result(None)
 
     def spin_once(self, timeout_sec: float) -> None:
         end = time.monotonic() + timeout_sec
         self.interrupt.check()
         while time.monotonic() < end:
             try:
-                self.executor.spin_until_future_complete(self._never, timeout_sec=max(end - time.monotonic(), 0.001))
+                self._slice = self._new_slice()
+                self.executor.spin_until_future_complete(self._slice, timeout_sec=max(end - time.monotonic(), 0.001))
                 self._sweep([*self.nodes, *(self.hosted.nodes.values() if self.hosted is not None else ())])
             except Exception as err:  # noqa: BLE001 - a composed node's callback raised: fail naming it
                 if self.hosted is None:

@@ -22,10 +22,12 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from rfpid_common.state_estimate import StateEstimate
+if TYPE_CHECKING:   # imported where it is built: the recorder and the bridge never load the kernels' numba
+    from rfpid_common.state_estimate import StateEstimate
 
 ROTOR_NAMES = ("rotor_1", "rotor_2", "rotor_3", "rotor_4")
 AXES = ("x", "y", "z")
@@ -202,6 +204,8 @@ def fill_odometry(msg, t_ns: int, est: StateEstimate) -> None:
 
 def odometry_estimate(msg, t_s: float) -> StateEstimate:
     """The StateEstimate an Odometry message carries (``t_s`` from its tick)."""
+    from rfpid_common.state_estimate import StateEstimate
+
     p, q, v, w = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear, msg.twist.twist.angular
     return StateEstimate(t_s, (p.x, p.y, p.z), (q.w, q.x, q.y, q.z), (v.x, v.y, v.z), (w.x, w.y, w.z))
 
