@@ -6,6 +6,8 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
+import time
 import zipfile
 from pathlib import Path
 
@@ -102,13 +104,17 @@ def test_each_node_alone_from_install_reads_the_installed_config(colcon_workspac
     for pkg, executables in nodes.items():
         for exe in executables:
             proc = sourced(ws, f"exec {ws / 'install' / pkg / 'lib' / pkg / exe} --ros-args {files}", tmp_path, ros_env)
-            try:
-                out, err = proc.communicate(timeout=4)
-                raise AssertionError(f"{exe} exited ({proc.returncode}): {err[-2000:]}")
-            except subprocess.TimeoutExpired:  # still running: it started
-                pass
+            lines = []   # stderr, read as it comes: the node says when it is up
+            reader = threading.Thread(target=lambda: lines.extend(iter(proc.stderr.readline, "")), daemon=True)
+            reader.start()
+            deadline = time.monotonic() + 60.0
+            while not any(" up: " in line for line in lines) and proc.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert proc.poll() is None and any(" up: " in line for line in lines), f"{exe}: {''.join(lines)[-2000:]}"
             proc.send_signal(signal.SIGINT)
-            out, err = proc.communicate(timeout=30)
+            proc.wait(timeout=30)
+            reader.join(10)
+            err = "".join(lines)
             assert proc.returncode == 0 and "Traceback" not in err, f"{exe}: {err[-2000:]}"
     damaged = {"fuzzy_rules.yaml": ("rfpid_control", "rfpid_position_loop", "-p controller:=fpid"),
                "urban_obstacles.yaml": ("rfpid_trajectory", "rfpid_trajectory", "-p case:=urban")}

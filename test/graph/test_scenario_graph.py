@@ -1,5 +1,7 @@
 """Scenarios through the real node graph (isolated DDS domain): the plant node flies the same
-disturbances as the headless loop, to the last bit, and publishes and records what it did."""
+disturbances as the headless loop, to the last bit, and publishes and records what it did. The
+graphs are composed, as `rfpid launch` brings them up by default (a process per node flies the same
+nodes: test_graph_modes.py)."""
 
 import json
 
@@ -32,7 +34,7 @@ def windy_recording(tmp_path_factory):
     folder = tmp_path_factory.mktemp("windy")
     path = folder / "windy.mcap"
     result = launch_flight(CONFIG_DIR, "figure8", "rfpid", seed=4, duration_s=4.0, scenario="windy", progress=False,
-                           log_dir=folder, record=path)
+                           log_dir=folder, record=path, composed=True)
     return result, path
 
 
@@ -70,7 +72,7 @@ def test_windy_recording_carries_the_wind_and_the_scenario(windy_recording):
 def test_motor_fault_pid_graph_equals_headless_to_1e9(tmp_path):
     # The fault starts at 8 s: fly past it.
     result = launch_flight(CONFIG_DIR, "figure8", "pid", seed=2, duration_s=9.0, scenario="motor_fault", progress=False,
-                           log_dir=tmp_path)
+                           log_dir=tmp_path, composed=True)
     headless = _headless("figure8", "pid", 2, 9.0, "motor_fault")
     _assert_equal_flights(result.vehicles[0], headless)
     nominal = _headless("figure8", "pid", 2, 9.0, "nominal")
@@ -86,7 +88,7 @@ def test_motor_fault_pid_graph_equals_headless_to_1e9(tmp_path):
 def test_noisy_graph_scores_the_true_state_and_equals_headless(tmp_path):
     path = tmp_path / "noisy.mcap"
     result = launch_flight(CONFIG_DIR, "figure8", "pid", seed=6, duration_s=3.0, scenario="noisy", progress=False,
-                           log_dir=tmp_path, record=path)
+                           log_dir=tmp_path, record=path, composed=True)
     headless = _headless("figure8", "pid", 6, 3.0, "noisy")
     _assert_equal_flights(result.vehicles[0], headless)
     messages = read_all(path)
@@ -108,7 +110,7 @@ def test_se3_graph_equals_headless_to_1e9_in_gusts(tmp_path):
     """The SE(3) law runs in the position- and attitude-loop nodes exactly as headless, through
     the first gust of the gusty scenario (6 s)."""
     result = launch_flight(CONFIG_DIR, "figure8", "se3", seed=5, duration_s=7.0, scenario="gusty", progress=False,
-                           log_dir=tmp_path)
+                           log_dir=tmp_path, composed=True)
     headless = _headless("figure8", "se3", 5, 7.0, "gusty")
     _assert_equal_flights(result.vehicles[0], headless)
     cascade = _headless("figure8", "pid_ff", 5, 7.0, "gusty")

@@ -242,7 +242,7 @@ def test_a_launched_flight_and_its_recording_lose_track_exactly_as_headless(what
     assert headless.status.startswith("lost track: tracking error above"), headless.status
     record = tmp_path / "run.mcap"
     result = launch_flight(config, "figure8", "pid", 0, duration, progress=False, log_dir=tmp_path / "logs",
-                           record=record, scenario=scenario)
+                           record=record, scenario=scenario, composed=True)
     vehicle = result.vehicles[0]
     assert vehicle.plant_status["state"] == ("ok" if tight else "failed")
     if not tight:

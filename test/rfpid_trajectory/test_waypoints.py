@@ -323,7 +323,7 @@ def test_launched_waypoints_flight_equals_headless(tmp_path):
 
     args = dict(case="waypoints", controller="pid", seed=2, duration_s=10.0)
     graph = launch_flight(CONFIG_DIR, args["case"], args["controller"], args["seed"], args["duration_s"],
-                          progress=False, log_dir=tmp_path).vehicles[0]
+                          progress=False, log_dir=tmp_path, composed=True).vehicles[0]
     headless = ClosedLoop(load_run_setup(CONFIG_DIR, args["case"], args["controller"], args["seed"],
                                          args["duration_s"])).run()
     assert graph.status == headless.status == "ok"

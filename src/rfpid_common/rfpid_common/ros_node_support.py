@@ -441,9 +441,11 @@ def run_node(factory: Callable[[list[str] | None], Node], args: list[str] | None
     or a ConfigError of a config built in the node's constructor) ends with the file (or ``-p``
     rule) that set its key (:func:`blame`).
 
-    SIGINT and SIGTERM end the spin (rclpy's own handlers are off: they would shut the context
-    down first), then the node's ``close()`` runs while the context is still up (the plant
-    publishes its last status there), and the node exits 0 without a traceback.
+    Once built, the node logs one line (``up: /name spins until SIGINT or SIGTERM``), so a person
+    or a supervisor that started it alone knows it is waiting. SIGINT and SIGTERM end the spin
+    (rclpy's own handlers are off: they would shut the context down first), then the node's
+    ``close()`` runs while the context is still up (the plant publishes its last status there),
+    and the node exits 0 without a traceback.
     """
     stop = StopFlag().install()  # before init: a signal during start-up still ends cleanly
     argv = list(sys.argv if args is None else args)
@@ -458,6 +460,7 @@ def run_node(factory: Callable[[list[str] | None], Node], args: list[str] | None
     node, built = None, []
     try:
         node = _construct(factory, args, built)
+        node.get_logger().info(f"up: {node.get_fully_qualified_name()} spins until SIGINT or SIGTERM")
         spin(node, stop)
     except (StartupError, ConfigError) as err:
         print(f"error: {blame(err, built[0] if built else None, argv)}", file=sys.stderr)
