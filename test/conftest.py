@@ -112,17 +112,37 @@ def _core_tests_stay_core(request, monkeypatch):
     yield
 
 
+def _os_ignores(sig: int) -> bool:
+    """Whether the process's disposition of ``sig`` is SIG_IGN as the kernel sees it (sigaction),
+    which Python's ``signal.getsignal`` does not show when C code (a library's handler) set it."""
+    import ctypes
+
+    class SigAction(ctypes.Structure):   # glibc's struct sigaction on Linux
+        _fields_ = [("handler", ctypes.c_void_p), ("mask", ctypes.c_ulong * 16), ("flags", ctypes.c_int),
+                    ("restorer", ctypes.c_void_p)]
+
+    action = SigAction()
+    if ctypes.CDLL(None, use_errno=True).sigaction(sig, None, ctypes.byref(action)) != 0:
+        return False
+    return action.handler == 1   # SIG_IGN
+
+
 @pytest.fixture(autouse=True)
 def _signal_handlers_restored(request):
     """Every test starts with the SIGINT and SIGTERM handlers of the one before: a test (or code it
     calls in-process) that leaves one changed gets a warning naming it, and the handler back. A
-    SIGINT left ignored would otherwise be inherited by every child the worker starts next."""
+    SIGINT left ignored would otherwise be inherited by every child the worker starts next (and
+    Ctrl-C tests fail in cascade), also when C code ignored it behind Python's back."""
     saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
     yield
     for sig, handler in saved.items():
         if handler is not None and signal.getsignal(sig) != handler:
             warnings.warn(f"{request.node.nodeid} left the {sig.name} handler changed "
                           f"({signal.getsignal(sig)!r}); restored", RuntimeWarning, stacklevel=1)
+            signal.signal(sig, handler)
+        elif handler not in (None, signal.SIG_IGN) and _os_ignores(sig):
+            warnings.warn(f"{request.node.nodeid} left {sig.name} ignored at the OS level (Python's handler "
+                          f"{handler!r} not called); restored", RuntimeWarning, stacklevel=1)
             signal.signal(sig, handler)
 
 

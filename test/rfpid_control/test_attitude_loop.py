@@ -63,7 +63,7 @@ def setpoint(roll=0.0, pitch=0.0, yaw=0.0, thrust=HOVER_N) -> AttitudeSetpoint:
 
 def torque(loop, est, sp):
     speeds = loop.update(est, sp)
-    assert not loop.mixer.saturated
+    assert not loop.saturated
     return hand_wrench(speeds)
 
 
@@ -231,7 +231,7 @@ def test_kernel_equals_the_oracle_bit_for_bit_per_row_and_for_one_vehicle(seed, 
             sp_i = AttitudeSetpoint(tuple(q_sp[i].tolist()), float(thrust[i]))
             sp_i.__dict__["euler_rad"] = tuple(euler_sp[i].tolist())     # the same setpoint angles as the rows
             assert scalar[i].update(row, sp_i) == want
-            assert scalar[i].mixer.saturated is oracle[i].mixer.saturated
+            assert scalar[i].saturated is oracle[i].mixer.saturated
             assert [pid.integral for pid in scalar[i].rate_pid] == [pid.integral for pid in oracle[i].rate_pid]
             saturated += oracle[i].mixer.saturated
         if step == 4:

@@ -177,7 +177,7 @@ def test_batch_attitude_loop_equals_attitude_loop_per_row(setup):
         for i in range(N):
             want = scalar[i].update(_row(est, i), AttitudeSetpoint(tuple(q[i]), float(thrust[i])))
             assert np.allclose(cmd[i], want, rtol=TOL, atol=TOL)
-            saturated += scalar[i].mixer.saturated
+            saturated += scalar[i].saturated
     assert saturated > 0   # the yaw-dropping branch of the mixer was taken
 
 

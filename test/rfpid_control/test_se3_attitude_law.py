@@ -65,7 +65,7 @@ def test_kernels_equal_the_oracle_bit_for_bit_per_row_and_for_one_vehicle(seed, 
             want = oracle[i].update(row, sp_i.quaternion_wxyz, sp_i.thrust_n)
             assert tuple(torque[i].tolist()) == want_t == scalar[i].torque(row, sp_i)
             assert got[i].tolist() == want == scalar[i].update(row, sp_i)
-            assert scalar[i].mixer.saturated is oracle[i].mixer.saturated
+            assert scalar[i].saturated is oracle[i].mixer.saturated
             assert bool(batch.mixer.saturated[i]) == oracle[i].mixer.saturated
             saturated += oracle[i].mixer.saturated
     assert saturated > 0

@@ -265,7 +265,7 @@ def test_torque_is_j_times_minus_kr_er_minus_kw_omega_plus_the_gyroscopic_term(y
     expected = J * (-kr * e_r - kw * omega) + np.cross(omega, J * omega)
     law = attitude_law()
     speeds = law.update(state(q=q, rates=omega), AttitudeSetpoint(q_d, M * G))
-    assert not law.mixer.saturated
+    assert not law.saturated
     wrench = MIXER.wrench(speeds)
     assert wrench[0] == pytest.approx(M * G, rel=1e-9)
     assert np.allclose(wrench[1:], expected, rtol=1e-9, atol=1e-12)

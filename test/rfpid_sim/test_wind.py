@@ -535,7 +535,9 @@ def test_batch_wind_rows_are_the_reference_bit_for_bit():
             oracles = [oracles[i] for i in keep]
         alt = alt if k < 1100 else alt[[5, 2, 0, 3]]
         assert np.array_equal(batch.velocity_mps(t), [o.velocity_mps(t) for o in oracles]), k
-        assert np.array_equal(batch.velocity_rows(t), np.array([o.velocity_mps(t) for o in oracles]).T), k
+        out = np.full((batch.n, 3), np.nan)
+        assert batch.velocity_into(t, out) is out   # what the plant calls each step, into its own array
+        assert np.array_equal(out, [o.velocity_mps(t) for o in oracles]), k
         assert np.array_equal(batch.gust_mps(t), [o.gust_mps(t) for o in oracles]), k
         before = batch._bin.copy()
         batch.advance(alt)

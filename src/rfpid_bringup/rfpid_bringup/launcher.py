@@ -491,24 +491,23 @@ class _Spinner:
     slices (``SubscriptionSweep``); raises KeyboardInterrupt after the slice once ``interrupt``
     has seen Ctrl-C."""
 
-    def __init__(self, executor, interrupt: "_Interrupt | None" = None, node=None):
+    def __init__(self, executor, interrupt: "_Interrupt", node):
         from rclpy.clock import Clock, ClockType
         from rclpy.task import Future
 
         from rfpid_common.ros_node_support import SubscriptionSweep
 
         self.executor = executor
-        self.interrupt = interrupt or _Interrupt()
-        self.nodes = () if node is None else (node,)
+        self.interrupt = interrupt
+        self.node = node
         self.hosted = None   # the composed nodes (ComposedNodes) whose callbacks this executor runs
         self._sweep = SubscriptionSweep()
         # spin_until_future_complete of a future runs callbacks until it completes or the timeout;
         # the executor looks at its timeout only when no callback is ready, which never happens
         # while a lockstep graph flies in this process, so a steady-clock timer ends each slice.
-        self._slice = Future()
-        if node is not None:
-            node.create_timer(SLICE_S, self._end_slice, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._new_slice = Future
+        self._slice = Future()
+        node.create_timer(SLICE_S, self._end_slice, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _end_slice(self) -> None:
         if not self._slice.done():
@@ -521,7 +520,7 @@ class _Spinner:
             try:
                 self._slice = self._new_slice()
                 self.executor.spin_until_future_complete(self._slice, timeout_sec=max(end - time.monotonic(), 0.001))
-                self._sweep([*self.nodes, *(self.hosted.nodes.values() if self.hosted is not None else ())])
+                self._sweep([self.node, *(self.hosted.nodes.values() if self.hosted is not None else ())])
             except Exception as err:  # noqa: BLE001 - a composed node's callback raised: fail naming it
                 if self.hosted is None:
                     raise

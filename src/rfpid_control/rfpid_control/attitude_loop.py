@@ -30,7 +30,7 @@ from rfpid_common.state_estimate import BatchStateEstimate, StateEstimate
 from rfpid_control.pid_axis import BatchPid, pid_channel_update
 from rfpid_control.position_loop import AttitudeSetpoint, BatchAttitudeSetpoint, PidChannelView
 from rfpid_sim.quadrotor_params import QuadrotorParams
-from rfpid_sim.rotor_mixing import BatchRotorMixer, RotorMixer, rotor_speeds_row
+from rfpid_sim.rotor_mixing import BatchRotorMixer, rotor_speeds_row
 
 SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("angle_kp", (10.0, 10.0, 3.0), "angle P gain K_Theta for roll, pitch, yaw (eq. 15) [1/s]",
@@ -166,8 +166,6 @@ class AttitudeLoop:
         self.dt_s = float(dt_s)
         self.airframe = airframe
         self.inertia = tuple(airframe.inertia_kgm2)
-        self.mixer = RotorMixer(airframe.arm_length_m, airframe.thrust_coefficient,
-                                airframe.torque_coefficient, airframe.rotor_speed_max_radps)
         self.rows = BatchAttitudeLoop([config], [airframe], dt_s)
         self.config = config
         self.rate_pid = [PidChannelView(self.rows.rate_pid, (0, i)) for i in range(3)]
@@ -191,5 +189,9 @@ class AttitudeLoop:
         self._thrust[0] = sp.thrust_n
         self._on_ground[0] = est.on_ground
         out = self.rows.step(x[0], self._thrust, x[1], x[2], self._on_ground)
-        self.mixer.saturated = bool(self.rows.mixer.saturated[0])
         return out[0].tolist()
+
+    @property
+    def saturated(self) -> bool:
+        """Whether the last command hit a rotor's speed bound (the mixer's saturation priority acted)."""
+        return bool(self.rows.mixer.saturated[0])

@@ -31,7 +31,7 @@ from rfpid_common.state_estimate import BatchStateEstimate, StateEstimate
 from rfpid_control.attitude_loop import AttitudeLoopConfig
 from rfpid_control.position_loop import AttitudeSetpoint, BatchAttitudeSetpoint
 from rfpid_sim.quadrotor_params import QuadrotorParams
-from rfpid_sim.rotor_mixing import BatchRotorMixer, RotorMixer, rotor_speeds_row
+from rfpid_sim.rotor_mixing import BatchRotorMixer, rotor_speeds_row
 
 ATTITUDE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("se3.kr_per_s2", (300.0, 300.0, 24.0),
@@ -226,8 +226,6 @@ class Se3AttitudeLaw:
         self.dt_s = float(dt_s)
         self.airframe = airframe
         self.inertia = tuple(float(j) for j in airframe.inertia_kgm2)
-        self.mixer = RotorMixer(airframe.arm_length_m, airframe.thrust_coefficient,
-                                airframe.torque_coefficient, airframe.rotor_speed_max_radps)
         self.rows = BatchSe3AttitudeLaw([config], [gains], [airframe], dt_s)
         self.config, self.gains = config, gains
         self._q = np.zeros((2, 1, 4))       # setpoint, vehicle
@@ -261,5 +259,9 @@ class Se3AttitudeLaw:
         self._fill(est, sp)
         self._thrust[0] = sp.thrust_n
         out = self.rows.step(self._q[0], self._thrust, self._q[1], self._w)
-        self.mixer.saturated = bool(self.rows.mixer.saturated[0])
         return out[0].tolist()
+
+    @property
+    def saturated(self) -> bool:
+        """Whether the last command hit a rotor's speed bound (the mixer's saturation priority acted)."""
+        return bool(self.rows.mixer.saturated[0])

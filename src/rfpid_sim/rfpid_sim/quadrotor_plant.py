@@ -563,7 +563,7 @@ class BatchQuadrotorPlant:
 
     # ------------------------------------------------------------------ events
     def _set_wind(self, t_s: float) -> None:
-        self._wind[:] = self.wind.velocity_rows(t_s).T
+        self.wind.velocity_into(t_s, self._wind)
 
     def _update_faults(self, t_s: float) -> None:
         """ModelMismatch.rotor_effectiveness(t_s) per vehicle (a fault, once started, stays)."""

@@ -464,10 +464,6 @@ class BatchWindField:
         """(N, 3) v_wind at ``t_s`` [m/s, ENU]: steady + turbulence (current state) + gusts (a new array)."""
         return self.velocity_into(t_s, np.empty((self.n, 3)))
 
-    def velocity_rows(self, t_s: float) -> np.ndarray:
-        """(3, N) v_wind at ``t_s``, component-major (a transposed view of a new array)."""
-        return self.velocity_mps(t_s).T
-
     def take(self, index) -> None:
         """Keep only the vehicles ``index`` (int array, in that order, each at most once)."""
         index = check_index(index, self.n)
