@@ -20,6 +20,8 @@ if [ ! -x .venv/bin/python ]; then
 fi
 # uv installs the pinned wheels in seconds where pip takes about a minute; it is given the index
 # settings pip has on this machine (pip.conf, PIP_* variables). Should uv fail, pip does the job.
+# --compile-bytecode, as pip does: with PYTHONDONTWRITEBYTECODE set, a venv without .pyc files
+# compiles numpy, scipy, numba and rclpy from source in every process it starts.
 echo "[setup] installing $REQ into .venv"
 .venv/bin/python -m pip install -qq --disable-pip-version-check "uv==0.13.8"   # -qq: errors only
 mapfile -t INDEX_ARGS < <(.venv/bin/python - <<'PY'
@@ -34,13 +36,14 @@ for line in listed.splitlines():
 PY
 )
 install() {  # install ARGS...: uv, else pip
-  .venv/bin/uv pip install --python .venv/bin/python --quiet --index-strategy unsafe-best-match "${INDEX_ARGS[@]}" "$@" \
+  .venv/bin/uv pip install --python .venv/bin/python --quiet --compile-bytecode --index-strategy unsafe-best-match \
+    "${INDEX_ARGS[@]}" "$@" \
     || { echo "[setup] uv failed; installing with pip"; .venv/bin/python -m pip install --quiet --disable-pip-version-check "$@"; }
 }
 install -r "$REQ"
 PACKAGES="rfpid_common rfpid_sim rfpid_control rfpid_trajectory rfpid_recording rfpid_experiments rfpid_bringup"
 echo "[setup] installing $PACKAGES"
-.venv/bin/uv pip install --python .venv/bin/python --quiet --no-deps --no-build-isolation --reinstall \
+.venv/bin/uv pip install --python .venv/bin/python --quiet --compile-bytecode --no-deps --no-build-isolation --reinstall \
   $(for p in $PACKAGES; do echo ./src/$p; done) \
   || .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation --force-reinstall \
     $(for p in $PACKAGES; do echo ./src/$p; done)
