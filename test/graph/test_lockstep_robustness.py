@@ -409,14 +409,15 @@ def test_real_time_finite_nonsense_is_refused_and_counted_and_the_vehicle_flies_
     for node, topic in (("attitude_loop", "odom"), ("attitude_loop", "attitude_setpoint"),
                         ("attitude_loop", "thrust_setpoint"), ("plant", "rotor_command")):
         kinds = refused[node][topic]
-        # Every shot it got (10) is refused: for its content, or for its stamp when it arrived after
-        # the tick it named was computed. Real time, the graph's own late messages are refused for
-        # their stamps too (more of them the less CPU is left), but never for their content.
+        # Every shot it got (10) is refused: for its content when it arrives in time for the tick it
+        # names, else for its stamp (a node keeps only the tick it computes next; how many arrive in
+        # time depends on the CPU left, none with two busy burners beside the suite). The graph's own
+        # late messages are refused for their stamps too, never for their content. That content is
+        # refused whatever the timing is shown in lockstep by
+        # test_stray_stamps_empty_and_non_finite_messages_neither_stall_nor_change_the_flight.
         assert sum(kinds.values()) >= 10, (node, topic, refused[node])
         assert sum(n for kind, n in kinds.items() if kind in content_kinds) <= 10, (node, topic, refused[node])
         assert set(kinds) <= content_kinds | stamp_kinds, (node, topic, refused[node])
-    meaning = {kind for per_topic in refused.values() for kinds in per_topic.values() for kind in kinds}
-    assert content_kinds <= meaning, refused
 
 
 # ------------------------------------------------------------------ fuzz
