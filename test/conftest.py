@@ -131,10 +131,17 @@ def _os_ignores(sig: int) -> bool:
 def _signal_handlers_restored(request):
     """Every test starts with the SIGINT and SIGTERM handlers of the one before: a test (or code it
     calls in-process) that leaves one changed gets a warning naming it, and the handler back. A
-    SIGINT left ignored would otherwise be inherited by every child the worker starts next (and
-    Ctrl-C tests fail in cascade), also when C code ignored it behind Python's back."""
+    SIGINT left ignored (or blocked) would otherwise be inherited by every child the worker starts
+    next (and Ctrl-C tests fail in cascade), also when C code did it behind Python's back."""
     saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    blocked_before = signal.pthread_sigmask(signal.SIG_BLOCK, [])
     yield
+    # Blocked in this (main) thread: never delivered here, and blocked in every child forked from it.
+    for sig in set(signal.pthread_sigmask(signal.SIG_BLOCK, [])) - set(blocked_before):
+        if sig in saved:
+            warnings.warn(f"{request.node.nodeid} left {sig.name} blocked in the main thread; unblocked",
+                          RuntimeWarning, stacklevel=1)
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, [sig])
     for sig, handler in saved.items():
         if handler is not None and signal.getsignal(sig) != handler:
             warnings.warn(f"{request.node.nodeid} left the {sig.name} handler changed "
