@@ -133,6 +133,11 @@ def _signal_handlers_restored(request):
     calls in-process) that leaves one changed gets a warning naming it, and the handler back. A
     SIGINT left ignored (or blocked) would otherwise be inherited by every child the worker starts
     next (and Ctrl-C tests fail in cascade), also when C code did it behind Python's back."""
+    # Start from an OS-level state that matches Python's view: re-installing Python's handler also
+    # undoes a handler that C code put under it (which signal.getsignal cannot see).
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        if signal.getsignal(sig) is not None:
+            signal.signal(sig, signal.getsignal(sig))
     saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
     blocked_before = signal.pthread_sigmask(signal.SIG_BLOCK, [])
     yield
