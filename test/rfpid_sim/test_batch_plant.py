@@ -44,8 +44,12 @@ def numpy_agrees_with_libm(f_numpy, f_math) -> bool:
 
 
 def close(actual, expected, what):
-    np.testing.assert_allclose(np.asarray(actual, float), np.asarray(expected, float), rtol=RTOL, atol=ATOL,
-                               err_msg=what)
+    """np.testing.assert_allclose, which this test calls 10⁵ times: values plainly within the
+    tolerance (isclose's own test, |a - e| <= atol + rtol |e|) pass without its report machinery."""
+    a, e = np.asarray(actual, float), np.asarray(expected, float)
+    if a.shape == e.shape and bool(np.all(np.abs(a - e) <= ATOL + RTOL * np.abs(e))):
+        return
+    np.testing.assert_allclose(a, e, rtol=RTOL, atol=ATOL, err_msg=what)
 
 
 @pytest.fixture(scope="module")

@@ -564,6 +564,22 @@ class _Tables:
         return found
 
 
+TABLES_CACHE_SIZE = 8
+_tables_by_rule_base: dict[tuple, _Tables] = {}
+
+
+def _shared_tables(rule_base: RuleBase, method: str) -> _Tables:
+    """The ``_Tables`` of a rule base, built once per process (about 35 ms) and shared, read only, by
+    every scheduler of that rule base: each flight, node and ``take`` copy builds a scheduler."""
+    key = (tuple(rule_base.variables.items()), rule_base.rules, method)
+    tables = _tables_by_rule_base.get(key)
+    if tables is None:
+        if len(_tables_by_rule_base) >= TABLES_CACHE_SIZE:
+            _tables_by_rule_base.pop(next(iter(_tables_by_rule_base)))
+        tables = _tables_by_rule_base[key] = _Tables(rule_base, method)
+    return tables
+
+
 def _nan_message(code: int) -> str:
     return f"fuzzy scheduler input {'ec' if code % 2 else 'e'} is NaN"
 
@@ -579,7 +595,7 @@ class BatchFuzzyGainScheduler:
 
     def __init__(self, rule_base: RuleBase, configs: Sequence[FuzzySchedulerConfig], *, method: str = "auto"):
         self.rule_base = rule_base
-        self._tables = _Tables(rule_base, method)
+        self._tables = _shared_tables(rule_base, method)
         self._set_rows(list(configs))
 
     def _set_rows(self, configs: list[FuzzySchedulerConfig]) -> None:

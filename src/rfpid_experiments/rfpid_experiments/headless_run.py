@@ -23,6 +23,7 @@ lays its plant disturbances over the files, after the variant's layers.
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
@@ -68,6 +69,49 @@ NODE_SPECS = {
     "attitude_loop": (attitude_loop.SPECS, se3_control.ATTITUDE_SPECS),
     "trajectory": (routes.SPECS,),
 }
+
+
+# Planned and validated routes of this process, by what they are made of: a compare or a tuning run
+# flies one route with many seeds and gains, and planning (urban: 0.7 s) and validating (0.2 s, a
+# sample per tick) it again for each flight cost more than a short flight does. Routes are pure
+# functions of time, so flights may share one.
+ROUTE_CACHE_SIZE = 32
+_ROUTE_FILES = ("urban.obstacles_file", "waypoints.file", "waypoints.obstacles_file")
+_planned: OrderedDict[tuple, Any] = OrderedDict()
+_validated: OrderedDict[tuple, None] = OrderedDict()
+
+
+def _remember(cache: OrderedDict, key: tuple, value: Any) -> None:
+    cache[key] = value
+    while len(cache) > ROUTE_CACHE_SIZE:
+        cache.popitem(last=False)
+
+
+def _planned_route(case: str, values: Mapping[str, Any], config_dir: Path) -> tuple[tuple, Any]:
+    """(key, route) of ``routes.make_route``, planned once per key: the case, the route's parameters
+    and the size and modification time of each file they name (an edited file is planned anew)."""
+    stamps = []
+    for name in _ROUTE_FILES:
+        if values.get(name):
+            path = Path(values[name]) if Path(values[name]).is_absolute() else config_dir / values[name]
+            try:
+                stat = path.stat()
+                stamps.append((str(path), stat.st_mtime_ns, stat.st_size))
+            except OSError:   # make_route says what is wrong with it
+                stamps.append((str(path), None, None))
+    key = (case, repr(sorted(values.items())), str(config_dir), tuple(stamps))
+    if key not in _planned:
+        _remember(_planned, key, routes.make_route(case, values, config_dir))
+    return key, _planned[key]
+
+
+def _validate_once(route_key: tuple, route: Any, limits: Any, *, name: str, tick_s: float) -> None:
+    """``validate_route`` of a route from :func:`_planned_route`, once per route, limits and tick
+    (a refusal is raised again each time: only passes are remembered)."""
+    key = (route_key, limits, name, tick_s)
+    if key not in _validated:
+        validate_route(route, limits, name=name, tick_s=tick_s)
+        _remember(_validated, key, None)
 
 
 @dataclass(frozen=True)
@@ -138,13 +182,13 @@ def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
 
     def plan(values):
         try:
-            return routes.make_route(case, select(values, routes.SPECS), Path(config_dir))
+            return _planned_route(case, select(values, routes.SPECS), Path(config_dir))
         except PlanningError as err:  # no route through the obstacles: the obstacles file is to blame
             obstacles = Path(UrbanConfig.from_params(select(values, routes.SPECS)).obstacles_file)
             raise ConfigFileError(f"{obstacles if obstacles.is_absolute() else Path(config_dir) / obstacles}: "
                                   f"no urban route: {err}") from None
 
-    route = params.build("trajectory", plan)
+    route_key, route = params.build("trajectory", plan)
 
     def check_route_length(_):
         if duration_s is None and route.duration_s > MAX_FLIGHT_DURATION_S:  # the flight would last as long
@@ -157,8 +201,8 @@ def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
     position = params.build("position_loop", PositionLoopConfig.from_params)
     params.build("position_loop", lambda _: check_law_controller(position.law, chosen.controller))
     try:  # before anything flies: the whole route against the volume, the obstacles, the vehicle's limits
-        validate_route(route, vehicle_limits(params.node("plant"), params.node("position_loop"),
-                                             params.node("trajectory")),
+        _validate_once(route_key, route, vehicle_limits(params.node("plant"), params.node("position_loop"),
+                                                        params.node("trajectory")),
                        name=case, tick_s=timing.tick_s)
     except ConfigError as err:
         raise ConfigFileError(str(err)) from None
