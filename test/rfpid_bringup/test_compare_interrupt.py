@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
-from proc_table import group_members
+from proc_table import group_members, signal_state
 
 import rfpid_bringup
 from rfpid_experiments.flights import FlightSpec, GridInterrupted, fly_grid
@@ -44,12 +44,16 @@ def _interrupt_after(cmd: list[str], finished_flights: int, timeout_s: float = 1
             assert time.monotonic() < deadline, err.decode(errors="replace")
             err += proc.stderr.read() or b""
             time.sleep(0.02)
+        # How each process of the group handles SIGINT when it is sent (for the failure message).
+        states = "; ".join(f"{pid}: {signal_state(pid)}" for pid in group_members(proc.pid))
         os.killpg(proc.pid, signal.SIGINT)
         t0 = time.monotonic()
         proc.wait(timeout=60)
         stopped_s = time.monotonic() - t0
         time.sleep(0.2)
         err += proc.stderr.read() or b""
+        if proc.returncode != 130:
+            err += f"\n[signal masks at the Ctrl-C] {states}; this test process: {signal_state(os.getpid())}".encode()
         assert not group_members(proc.pid), "worker processes outlived the command"
         return proc.returncode, err.decode(errors="replace"), stopped_s
     finally:

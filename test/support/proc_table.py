@@ -49,3 +49,14 @@ def children(pid: int) -> dict[int, str]:
 def group_members(pgid: int) -> list[int]:
     """Live processes of process group ``pgid``."""
     return [pid for pid, fields in live_processes() if int(fields[2]) == pgid]
+
+
+def signal_state(pid: int) -> str:
+    """The SigBlk / SigIgn / SigCgt masks of ``/proc/<pid>/status`` (bit n-1 is signal n; SIGINT is
+    0x2), for failure messages of tests that signal a process; "" if it is gone."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            lines = [line.split() for line in f if line.startswith(("SigBlk", "SigIgn", "SigCgt"))]
+    except OSError:
+        return ""
+    return " ".join(f"{name}{value.lstrip('0') or '0'}" for name, value in lines)
