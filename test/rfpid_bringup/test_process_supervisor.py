@@ -54,18 +54,49 @@ def test_isolated_env_gives_the_graph_profile_unless_the_user_has_one():
     assert isolated_ros_env(42, base={PROFILES_VARIABLE: "/mine.xml"})[PROFILES_VARIABLE] == "/mine.xml"
 
 
-def test_the_graph_profile_sets_a_100_ms_heartbeat_on_every_writer_and_nothing_else():
-    """Read as Fast DDS reads it: the default data-writer profile's heartbeat period (the XML
-    parser's element names; a misspelt one is refused by Fast DDS with an error, ignored here)."""
+def test_the_graph_profile_sets_a_100_ms_heartbeat_and_a_10_s_shm_health_check_and_nothing_else():
+    """Read as Fast DDS reads it: the default data-writer profile's heartbeat period, and the
+    default participant's transports (the built-in pair, shared memory with its port health check
+    at 10 s). A misspelt element is refused by Fast DDS with an error (the next test), ignored here."""
     ns = {"d": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
-    root = ET.parse(FASTDDS_PROFILE).getroot()
-    profiles = root.find("d:profiles", ns)
-    assert [child.tag.split("}")[1] for child in profiles] == ["data_writer"]
+    tags = lambda element: [child.tag.split("}")[1] for child in element]  # noqa: E731
+    profiles = ET.parse(FASTDDS_PROFILE).getroot().find("d:profiles", ns)
+    assert tags(profiles) == ["transport_descriptors", "participant", "data_writer"]
     writer = profiles.find("d:data_writer", ns)
     assert writer.get("is_default_profile") == "true"
-    assert [child.tag.split("}")[1] for child in writer] == ["times"]
+    assert tags(writer) == ["times"]
     period = writer.find("d:times/d:heartbeatPeriod", ns)
     assert int(period.find("d:sec", ns).text) * 10**9 + int(period.find("d:nanosec", ns).text) == 100_000_000
+    transports = {d.find("d:transport_id", ns).text: d for d in profiles.find("d:transport_descriptors", ns)}
+    assert {tid: d.find("d:type", ns).text for tid, d in transports.items()} == {"rfpid_shm": "SHM",
+                                                                               "rfpid_udp": "UDPv4"}
+    assert tags(transports["rfpid_shm"]) == ["transport_id", "type", "healthy_check_timeout_ms"]
+    assert int(transports["rfpid_shm"].find("d:healthy_check_timeout_ms", ns).text) == 10_000
+    assert tags(transports["rfpid_udp"]) == ["transport_id", "type"]
+    participant = profiles.find("d:participant", ns)
+    assert participant.get("is_default_profile") == "true"
+    rtps = participant.find("d:rtps", ns)
+    assert tags(rtps) == ["userTransports", "useBuiltinTransports"]
+    assert [t.text for t in rtps.find("d:userTransports", ns)] == ["rfpid_shm", "rfpid_udp"]
+    assert rtps.find("d:useBuiltinTransports", ns).text == "false"
+
+
+@pytest.mark.process
+@pytest.mark.parametrize("profile", ["graph", "misspelt"])
+def test_fast_dds_reads_the_graph_profile_without_an_error(profile, tmp_path):
+    """A node process on the graph's profile: Fast DDS logs no XMLPARSER error (it logs one for a
+    copy with one element misspelt, which shows that the check can fail)."""
+    path = FASTDDS_PROFILE
+    if profile == "misspelt":
+        path = tmp_path / "misspelt.xml"
+        path.write_text(FASTDDS_PROFILE.read_text().replace("healthy_check_timeout_ms", "healthy_check_timeout"))
+    env = {**isolated_ros_env(pick_domain_id()), PROFILES_VARIABLE: str(path)}
+    code = ("import rclpy; from std_msgs.msg import String; rclpy.init(); "
+            "rclpy.create_node('profile_probe').create_publisher(String, 'probe', 10); print('up')")
+    done = subprocess.run([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                          text=True, timeout=60)   # Fast DDS logs its errors on stdout
+    assert done.returncode == 0 and done.stdout.endswith("up\n"), done.stdout
+    assert ("XMLPARSER" in done.stdout) == (profile == "misspelt"), done.stdout
 
 
 def test_bootstrap_guard_dropped_without_library_path():

@@ -33,9 +33,11 @@ ROS 2 system). :func:`isolated_ros_env` returns a copy of an environment with:
     :data:`FASTDDS_PROFILE`, this package's Fast DDS profile: reliable writers
     send a heartbeat every 100 ms instead of every 3 s, so a reader that missed
     a sample (a recorder starved of CPU) is repaired within a fraction of a
-    second, and a launcher waiting for a recording to complete waits that long.
-    Fast DDS reads the file once per process, when its first participant is
-    created.
+    second, and a launcher waiting for a recording to complete waits that long;
+    the shared-memory transport's port health check is 10 s instead of 1 s, so
+    a reader stopped for seconds (SIGSTOP, CPU starvation) is not cut off from
+    its writers for good. Fast DDS reads the file once per process, when its
+    first participant is created.
 
 It also removes ``ROS_LOCALHOST_ONLY`` (deprecated in Jazzy; when set it
 overrides the discovery range), ``ROS_STATIC_PEERS`` (would add peers beyond
@@ -68,7 +70,7 @@ _BOOTSTRAP_GUARD = "_ROS_WHEELS_BOOTSTRAP_COMPLETE"
 DOMAIN_RANGE_VARIABLE = "RFPID_DOMAIN_IDS"
 #: The environment variable through which Fast DDS 2 finds a default XML profile.
 PROFILES_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
-#: The graph's Fast DDS profile (installed with this package): the writers' heartbeat period.
+#: The graph's Fast DDS profile (installed with this package): writers' heartbeat, SHM health check.
 FASTDDS_PROFILE = Path(__file__).with_name("fastdds_profile.xml")
 
 

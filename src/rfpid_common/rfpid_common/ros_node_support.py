@@ -432,6 +432,26 @@ def spin(node: Node, stop: StopFlag) -> None:
         executor.shutdown()
 
 
+#: How long a node that ends waits for its readers to acknowledge what it sent last [s].
+FINAL_ACK_TIMEOUT_S = 2.0
+
+
+def wait_for_acks(publishers: Iterable, timeout_s: float) -> None:
+    """Wait, at most ``timeout_s`` in all, until every matched reader has acknowledged every
+    sample of the reliable ``publishers``: a sample not yet delivered when its process exits
+    (a node's last status, a replay's last messages) is lost with the writer's history."""
+    from rclpy.duration import Duration
+
+    deadline = time.monotonic() + timeout_s
+    for pub in publishers:
+        if pub.qos_profile.reliability != ReliabilityPolicy.RELIABLE:
+            continue
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return
+        pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+
+
 def run_node(factory: Callable[[list[str] | None], Node], args: list[str] | None = None) -> int:
     """``main()`` of a node: init, build, spin, clean shutdown.
 
@@ -445,7 +465,8 @@ def run_node(factory: Callable[[list[str] | None], Node], args: list[str] | None
     or a supervisor that started it alone knows it is waiting. SIGINT and SIGTERM end the spin
     (rclpy's own handlers are off: they would shut the context down first), then the node's
     ``close()`` runs while the context is still up (the plant publishes its last status there),
-    and the node exits 0 without a traceback.
+    its readers acknowledge what it sent (:func:`wait_for_acks`, at most
+    :data:`FINAL_ACK_TIMEOUT_S`), and the node exits 0 without a traceback.
     """
     stop = StopFlag().install()  # before init: a signal during start-up still ends cleanly
     argv = list(sys.argv if args is None else args)
@@ -472,6 +493,8 @@ def run_node(factory: Callable[[list[str] | None], Node], args: list[str] | None
             close = getattr(node, "close", None)
             if close is not None and rclpy.ok():
                 close()
+            if rclpy.ok():
+                wait_for_acks(node.publishers, FINAL_ACK_TIMEOUT_S)
             node.destroy_node()
         elif built:  # refused while being built: free what its constructor made
             try:

@@ -52,11 +52,10 @@ from typing import Callable, Iterable
 import rclpy
 import yaml
 from builtin_interfaces.msg import Time
-from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from rfpid_common.ros_node_support import RELIABLE, STREAM_HISTORY_DEPTH
+from rfpid_common.ros_node_support import RELIABLE, STREAM_HISTORY_DEPTH, wait_for_acks
 from rfpid_recording.bag_reader import BagError, open_summary, read_messages
 from rfpid_recording.message_definitions import full_type_name, message_class, type_hash
 from rfpid_recording.recorder_node import CLOCK_TOPIC
@@ -228,7 +227,7 @@ def replay(
             if not loop or report.messages_published == 0:
                 break
 
-        _wait_for_acks(list(publishers.values()) + ([clock_pub] if clock_pub is not None else []))
+        wait_for_acks(list(publishers.values()) + ([clock_pub] if clock_pub is not None else []), ACK_TIMEOUT_S)
     finally:
         report.wall_s = time.monotonic() - started
         node.destroy_node()
@@ -264,12 +263,3 @@ def _play_once(path, topics, rate, publishers, clock_pub, stop, progress, report
     return True
 
 
-def _wait_for_acks(publishers) -> None:
-    deadline = time.monotonic() + ACK_TIMEOUT_S
-    for pub in publishers:
-        if pub.qos_profile.reliability != ReliabilityPolicy.RELIABLE:
-            continue
-        left = deadline - time.monotonic()
-        if left <= 0:
-            return
-        pub.wait_for_all_acked(Duration(nanoseconds=int(left * _NS)))
