@@ -63,7 +63,17 @@ def worker_domain_range(worker: str, workers: int) -> str:
     return f"{ids[lo]}-{ids[hi - 1]}"
 
 
+def sigint_as_from_a_terminal() -> None:
+    """Give SIGINT Python's handler if this process started with it ignored. A non-interactive
+    shell starts a background job (``.ci/run &``, ``nohup … &``) with SIGINT and SIGQUIT ignored,
+    Python then leaves SIGINT ignored, and every child a test starts inherits that: the tests of
+    Ctrl-C would send a signal nobody receives. The suite runs as if started from a terminal."""
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def pytest_configure(config):
+    sigint_as_from_a_terminal()   # in the main process and in every xdist worker
     # The graph's Fast DDS profile (100 ms heartbeats), as the launcher gives it: Fast DDS reads it
     # when a process creates its first participant, so a test worker sets it before any test does.
     os.environ.setdefault(PROFILES_VARIABLE, str(FASTDDS_PROFILE))
