@@ -134,6 +134,22 @@ def test_compare_refuses_every_seed_out_of_range_before_flying(capsys, tmp_path)
     assert not out.exists()   # nothing flown, nothing written
 
 
+def test_compare_refuses_a_grid_too_large_at_once_naming_the_largest_that_fits(capsys, tmp_path):
+    """`--seeds 10000000` printed nothing for a minute (it built ten million flights first): a grid
+    above 100 000 headless (1 000 graph) flights is refused in one line, with the seeds that fit."""
+    out = tmp_path / "cmp"
+    common = ("compare", "--cases", "figure8", "--controllers", "pid", "--out", str(out))
+    err = refused(capsys, *common, "--seeds", "10000000")
+    has(err, "10,000,000 flights", "1 scenario(s) x 1 case(s) x 1 controller(s) x 10000000 seeds",
+        "100,000 one headless compare", "--seeds 100000 at a time")
+    err = refused(capsys, "compare", "--cases", "figure8", "saddle", "--controllers", "pid", "fpid", "rfpid",
+                  "--seeds", "16667", "--out", str(out))   # 6 flights a seed: 100 002
+    has(err, "100,002 flights", "--seeds 16666 at a time")
+    has(refused(capsys, *common, "--seeds", "1001", "--graph"), "1,001 flights", "1,000 one graph compare",
+        "--seeds 1000 at a time")
+    assert not out.exists()
+
+
 # ------------------------------------------------------------------ 3. domain ids
 
 @pytest.mark.parametrize("domain", ["300", "-5", "150"])

@@ -1,6 +1,7 @@
 """Node processes never outlive the process that started them, and a launch is bounded.
 
-- a launcher killed with SIGKILL (it can clean nothing up) takes every node with it;
+- a launcher killed with SIGKILL (it can clean nothing up) takes every node with it, and a
+  SIGKILLed ``rfpid compare`` its flight workers;
 - a ProcessGroup child dies with its parent even when it ignores SIGTERM, and a child started
   from a short-lived thread is not killed when that thread ends;
 - ``--vehicles`` above what this machine can run is refused in one line (exit 2) before any
@@ -91,6 +92,36 @@ def test_nodes_die_with_a_sigkilled_launcher(tmp_path):
             launcher.wait()
         _kill_tree(p for p in nodes if alive(p))
         launcher.stdout.close()
+
+
+@pytest.mark.process
+@pytest.mark.parametrize("engine", ["batch", "scalar"])
+def test_flight_workers_die_with_a_sigkilled_compare(engine, tmp_path):
+    """A job scheduler's time limit (SIGKILL) on `rfpid compare` left its two workers running,
+    re-parented to init, 17 minutes later: they now die with it."""
+    compare = subprocess.Popen(
+        [PY, "-m", "rfpid_bringup.cli", "compare", "--cases", "figure8", "--controllers", "pid", "--seeds", "400",
+         "--engine", engine, "--workers", "2", "--out", str(tmp_path / "out")],
+        env=_env(), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        start_new_session=True)
+    workers: dict[int, str] = {}
+    try:
+        def flying():
+            if compare.poll() is not None:
+                raise AssertionError(f"compare exited: {compare.stderr.read().decode(errors='replace')}")
+            found = {pid: cmd for pid, cmd in children(compare.pid).items() if "rfpid_bringup.cli compare" in cmd}
+            return found if len(found) >= 2 else None
+        workers = wait_until(flying, STARTUP_S, "the two flight workers of the compare")
+        os.kill(compare.pid, signal.SIGKILL)
+        compare.wait(timeout=10)
+        wait_until(lambda: not any(alive(pid) for pid in workers), GONE_S,
+                   f"the compare's workers to die (alive: {[p for p in workers if alive(p)]})")
+    finally:
+        if compare.poll() is None:
+            compare.kill()
+            compare.wait()
+        _kill_tree(p for p in workers if alive(p))
+        compare.stderr.close()
 
 
 def _size(path: Path) -> int:

@@ -76,8 +76,8 @@ def test_a_non_finite_sample_fails_the_flight_naming_the_metrics_and_the_sample(
     # (length_ratio = flown / inf = 0 is finite; the flight fails on the others.)
     assert out.status == ("metrics not computable: non-finite reference_length_m, rmse_m, rmse_xyz_m, "
                           "max_error_m (first non-finite sample: reference at t=1.200 s)")
-    assert out.metrics["rmse_m"] is None and out.metrics["rmse_xyz_m"][0] is None
-    assert out.metrics["rmse_xyz_m"][1] == 0.0          # the finite parts stay
+    # a failed flight has no metrics at all: every key there, every value None
+    assert out.metrics == dict.fromkeys(judge_flight("ok", s, TrackingEnvelope(), LIMITS).metrics)
     to_json(out.metrics)                                  # nothing non-finite left
     # A NaN in the rotor command: effort only.
     cmd = s.rotor_command_radps.copy()
@@ -85,9 +85,12 @@ def test_a_non_finite_sample_fails_the_flight_naming_the_metrics_and_the_sample(
     out = judge_flight("ok", dataclasses.replace(s, rotor_command_radps=cmd), TrackingEnvelope(), LIMITS)
     assert out.status == ("metrics not computable: non-finite control_effort_rms_radps "
                           "(first non-finite sample: rotor command at t=0.040 s)")
-    # An already failed flight keeps its reason.
+    # An already failed flight keeps its reason, and has no metrics although its samples are finite.
     assert judge_flight("crashed: hit the ground at 3.00 m/s at t=0.900 s", bad, TrackingEnvelope(),
                         LIMITS).status.startswith("crashed")
+    crashed = judge_flight("crashed: hit the ground at 3.00 m/s at t=0.900 s", s, TrackingEnvelope(), LIMITS)
+    assert crashed.metrics and all(value is None for value in crashed.metrics.values())
+    assert judge_flight("ok", s, TrackingEnvelope(), LIMITS).metrics["rmse_m"] == 0.0
     # No samples at all: nothing to compute.
     assert judge_flight("ok", None, TrackingEnvelope(), LIMITS).status == "metrics not computable: no samples"
 

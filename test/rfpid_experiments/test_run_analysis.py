@@ -30,7 +30,7 @@ from rfpid_experiments.analysis_report import (
     summarise,
     write_report,
 )
-from rfpid_experiments.flight_metrics import FlightSamples
+from rfpid_experiments.flight_metrics import METRIC_KEYS, FlightSamples
 from rfpid_experiments.headless_run import load_run_setup, run_flight
 from rfpid_experiments.run_analysis import analyze, load_flight, overshoot_m, settling_times_s
 from rfpid_recording.mcap_writer import Rosbag2McapWriter
@@ -195,6 +195,30 @@ def test_status_absent_reads_unknown(recordings, tmp_path):
     result, _ = recordings["rebuilt"]
     path = write_recording(result, tmp_path / "nostatus.mcap", metadata_override={"status": None})
     assert analyze(load_flight(path))["status"] == "unknown"
+
+
+@pytest.mark.parametrize("status", ["plant state running", "crashed: hit the ground"])
+def test_a_flight_that_is_not_ok_has_null_metrics_in_every_output(recordings, tmp_path, capsys, status):
+    """An unfinished flight (a recovered recording whose plant was still running) and a crashed one:
+    no RMSE on stdout, in analysis.json or in report.md, although their samples would give one."""
+    result, _ = recordings["rebuilt"]
+    path = write_recording(result, tmp_path / "failed.mcap", metadata_override={"status": status})
+    a = analyze(load_flight(path))
+    assert a["status"] == status and a["samples"] == len(result.samples.t_s)
+    for key in (*METRIC_KEYS, "attitude_error_range_start_rad", "attitude_error_range_rest_rad",
+                "settling_time_s", "overshoot_m", "overshoot_percent"):
+        assert a[key] is None, key
+    args = parser().parse_args(["analyze", str(path), "--out", str(tmp_path / "o"), "--json"])
+    assert args.handler(args) == 0
+    run = json.loads(capsys.readouterr().out)["runs"][0]
+    written = json.loads((tmp_path / "o" / "analysis.json").read_text())["runs"][0]
+    assert run["status"] == written["status"] == status
+    assert run["rmse_m"] is None and written["rmse_m"] is None
+    assert f"{result.metrics['rmse_m']:.4f}" not in (tmp_path / "o" / "report.md").read_text()
+    args = parser().parse_args(["analyze", str(path), "--out", str(tmp_path / "o2")])
+    assert args.handler(args) == 0
+    row = next(line for line in capsys.readouterr().out.splitlines() if status in line)
+    assert f"{result.metrics['rmse_m']:.4f}" not in row
 
 
 # ------------------------------------------------------------------ bad input: one line naming the file

@@ -67,7 +67,9 @@ def test_the_tuned_file_is_what_the_variant_flies_with_its_provenance(config, tm
     assert out.returncode == 0, out.stderr
     assert "best objective" in out.stdout
     path = config / "tuned" / "pid.yaml"
-    document = yaml.safe_load(path.read_text())
+    assert f"wrote {path}" in out.stdout
+    written = path.read_bytes()
+    document = yaml.safe_load(written)
     provenance = document["provenance"]
     assert provenance["routes"] == sorted(TRAINING_CASES) and provenance["seeds"] == [1000]
     assert provenance["budget_trials"] == 2 and "rmse_m" in provenance["objective"]
@@ -86,6 +88,59 @@ def test_the_tuned_file_is_what_the_variant_flies_with_its_provenance(config, tm
     note = tuning_note({"pid": setup.tuned, "rfpid": None}, config)
     assert "tuned/pid.yaml" in note and "rfpid: **untuned**" in note
     json.dumps(provenance)  # provenance is plain data
+    # one trial finds only the start, worse than the file's two trials: the file is kept, and said so
+    again = subprocess.run([sys.executable, "-m", "rfpid_bringup.cli", "tune", "--controller", "pid", "--budget", "1",
+                            "--seeds", "1000", "--config-dir", str(config)], capture_output=True, text=True,
+                           timeout=600)
+    assert again.returncode == 0, again.stderr
+    assert f"kept {path}: its recorded objective {provenance['best_objective']:.4f} is no worse" in again.stdout
+    assert path.read_bytes() == written
+
+
+def _result(objective: float, seeds=(1000,)) -> tuning.TuneResult:
+    """A tuning result as tune() returns one (no flights: write_tuned only files it)."""
+    return tuning.TuneResult(variant="pid", best_objective=objective, start_objective=0.9, best={"x": 1.0},
+                             parameters={"position_loop": {"position_kp": [1.0, 1.0, 1.0]}},
+                             routes_flown=sorted(TRAINING_CASES), seeds=list(seeds), trials=3, wall_s=1.0,
+                             base_file=None)
+
+
+def _recorded(path) -> float:
+    return yaml.safe_load(path.read_text())["provenance"]["best_objective"]
+
+
+@pytest.mark.process   # the provenance's code_version asks git
+def test_a_tuned_file_is_replaced_only_by_a_better_comparable_result_or_by_force(config):
+    path = config / "tuned" / "pid.yaml"
+    assert not path.exists()
+    first = tuning.write_tuned(config, _result(0.5), "rfpid tune", 0)
+    assert first == tuning.TunedWrite(path, True) and _recorded(path) == 0.5
+    for objective in (0.8, 0.5):   # worse, and equal: kept, byte for byte
+        before = path.read_bytes()
+        kept = tuning.write_tuned(config, _result(objective), "rfpid tune", 0)
+        assert not kept.written and kept.path == path and path.read_bytes() == before
+        assert kept.reason == f"its recorded objective 0.5000 is no worse than the {objective:.4f} found now"
+    better = tuning.write_tuned(config, _result(0.4), "rfpid tune", 0)
+    assert better.written and _recorded(path) == 0.4
+    forced = tuning.write_tuned(config, _result(0.9), "rfpid tune", 0, force=True)
+    assert forced.written and _recorded(path) == 0.9
+
+
+@pytest.mark.process   # the provenance's code_version asks git
+def test_a_tuned_file_measured_otherwise_or_unreadable_is_kept_unless_forced(config, tmp_path):
+    path = config / "tuned" / "pid.yaml"
+    tuning.write_tuned(config, _result(0.5, seeds=(1000, 1001)), "rfpid tune", 0)
+    kept = tuning.write_tuned(config, _result(0.1), "rfpid tune", 0)   # better, but on other seeds
+    assert not kept.written and _recorded(path) == 0.5
+    assert kept.reason.startswith("its objective 0.5000 was measured on routes train_circle, train_lissajous, "
+                                  "train_steps x seeds 1000, 1001") and "cannot be compared" in kept.reason
+    mine = tmp_path / "mine.yaml"
+    for text in ("parameters: {}\n", "provenance: {best_objective: fast}\n", "{{{ not yaml\n"):
+        mine.write_text(text)
+        kept = tuning.write_tuned(config, _result(0.1), "rfpid tune", 0, out=mine)
+        assert not kept.written and mine.read_text() == text
+        assert kept.reason == "it records no objective this run can be compared with"
+    assert tuning.write_tuned(config, _result(0.1), "rfpid tune", 0, out=mine, force=True).written
 
 
 def test_objective_prices_effort_saturation_and_failure():

@@ -129,7 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "every controller variant flies every route with the same seeds, so the comparison is "
                     "paired. Variants fly their tuned parameters (config/tuned/, from `rfpid tune` on the "
                     "training routes) and the report says which. Writes comparison.md (Table 3 beside the "
-                    "paper's, tracking metrics as mean +- 95%% interval over seeds, paired comparisons with "
+                    "paper's, tracking metrics as mean +- 95% interval over seeds, paired comparisons with "
                     "Wilcoxon signed-rank p-values, Holm-corrected, and effect sizes) and comparison.json "
                     "(every flight's metrics) to the output folder, and prints the Markdown.")
     cmp_.add_argument("--controllers", nargs="+", type=_names, default=[["pid", "fpid", "rfpid"]], metavar="NAME",
@@ -241,9 +241,16 @@ def cmd_run(args) -> int:
     return 0 if flight.status == "ok" else EXIT_FLIGHT_FAILED
 
 
+#: The most flights one ``rfpid compare`` flies, headless and through the graph. Its results are
+#: held for the paired statistics (~3 KB a flight), and at the batch engine's ~40 ms per figure-8
+#: flight on 2 cores (a recorded graph flight: ~13 s) these grids take about an hour (or 4 hours):
+#: a larger experiment is run in parts with --first-seed.
+MAX_COMPARE_FLIGHTS = {"headless": 100_000, "graph": 1_000}
+
+
 def compare_specs(args, config_dir: Path) -> list:
     """The flights of a comparison: scenarios x cases x seeds x controllers, the seeds varying the
-    ``--vary`` stream."""
+    ``--vary`` stream; a grid larger than :data:`MAX_COMPARE_FLIGHTS` is refused before it is built."""
     from rfpid_experiments import scenarios
     from rfpid_experiments.flights import FlightSpec
     from rfpid_trajectory.routes import CASES
@@ -252,10 +259,19 @@ def compare_specs(args, config_dir: Path) -> list:
     unknown = [c for c in cases if c not in CASES]
     if unknown:
         raise ConfigFileError(f"cases: unknown case {unknown[0]!r} (expected one of {', '.join(CASES)})")
+    flown = scenarios.parse_list(",".join(_flat(args.scenarios)), config_dir)
+    mode = "graph" if args.graph else "headless"
+    per_seed = len(flown) * len(cases) * len(controllers)
+    if per_seed * args.seeds > MAX_COMPARE_FLIGHTS[mode]:
+        most = max(1, MAX_COMPARE_FLIGHTS[mode] // per_seed)
+        raise ConfigFileError(
+            f"seeds: {args.seeds} seeds make {per_seed * args.seeds:,} flights ({len(flown)} scenario(s) x "
+            f"{len(cases)} case(s) x {len(controllers)} controller(s) x {args.seeds} seeds), more than the "
+            f"{MAX_COMPARE_FLIGHTS[mode]:,} one {mode} compare flies; run at most --seeds {most} at a time "
+            f"(--first-seed S for the next part)")
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     pairs = {"both": [(s, s) for s in seeds], "disturbance": [(s, args.first_seed) for s in seeds],
              "init": [(args.first_seed, s) for s in seeds]}[args.vary]
-    flown = scenarios.parse_list(",".join(_flat(args.scenarios)), config_dir)
     return [FlightSpec(case, ctrl, seed, init_seed, args.duration, {}, str(config_dir), scenario=scenario)
             for scenario in flown for case in cases for seed, init_seed in pairs for ctrl in controllers]
 

@@ -19,7 +19,9 @@ controller. Objective, lower is better: the mean over routes x seeds of
 (a failed flight costs 10). A variant with a tune.base starts from that variant's tuned file
 (fpid from pid, rfpid from fpid): tune those first. Writes config/tuned/<variant>.yaml with the
 parameters and their provenance (command, routes, seeds, objective, budget, code version);
-`rfpid run/launch/compare` then fly the variant with them.
+`rfpid run/launch/compare` then fly the variant with them. A tuned file already there is kept
+(and said so) when its recorded objective is no worse than the one found, or was measured on
+other routes or seeds; --force replaces it.
 """
 
 
@@ -37,6 +39,9 @@ def add_parsers(subparsers) -> argparse.ArgumentParser:
     add_engine_arguments(p, "batch", "60 RFPID trials took 76 s against 103 s scalar on 2 cores, same result")
     p.add_argument("--out", type=Path, default=None, metavar="FILE",
                    help="tuned file to write (default: <config-dir>/tuned/<variant>.yaml)")
+    p.add_argument("--force", action="store_true",
+                   help="replace the tuned file even if its recorded objective is better than the one found, or "
+                        "was measured on other routes or seeds (without it such a file is kept, and said so)")
     p.add_argument("--config-dir", type=Path, default=None,
                    help="configuration folder (default: $RFPID_CONFIG_DIR, else the installed config)")
     return p
@@ -61,11 +66,15 @@ def cmd_tune(args) -> int:
 
         result = tuning.tune(config_dir, args.controller, args.budget, seeds, workers=args.workers,
                              sampler_seed=args.sampler_seed, on_trial=on_trial, engine=engine, dask=args.dask)
-    path = tuning.write_tuned(config_dir, result, tuning.command_line(), args.sampler_seed, out=args.out)
+    written = tuning.write_tuned(config_dir, result, tuning.command_line(), args.sampler_seed, out=args.out,
+                                 force=args.force)
     print(f"rfpid tune {args.controller}: best objective {result.best_objective:.4f} "
           f"(start {result.start_objective:.4f}) after {result.trials} trials on {', '.join(result.routes_flown)} "
           f"x seeds {', '.join(map(str, result.seeds))} in {result.wall_s:.0f} s")
     for name, value in result.best.items():
         print(f"  {name} = {value:.6g}")
-    print(f"wrote {path}")
+    if written.written:
+        print(f"wrote {written.path}")
+    else:
+        print(f"kept {written.path}: {written.reason}; --force replaces it, --out FILE writes elsewhere")
     return 0

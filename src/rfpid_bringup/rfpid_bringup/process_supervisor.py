@@ -60,7 +60,6 @@ the group signals, and grandchildren get no parent-death signal. Linux only
 from __future__ import annotations
 
 import collections
-import ctypes
 import json
 import numbers
 import os
@@ -74,6 +73,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
+
+from rfpid_common.parent_death import PR_SET_PDEATHSIG, libc_prctl
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")
 _POLL_S = 0.02
@@ -211,26 +212,20 @@ def _live_pgids(pgids: set[int]) -> set[int]:
 
 # --------------------------------------------------------------------------- dying with the parent
 
-_PR_SET_PDEATHSIG = 1
-_prctl = None
-
-
 def _parent_death_preexec(sig: int):
-    """A ``preexec_fn``: the child gets ``sig`` when the thread that forked it dies.
+    """A ``preexec_fn``: the child gets ``sig`` when the thread that forked it dies
+    (:mod:`rfpid_common.parent_death`).
 
-    Runs in the child between fork and exec, so it only calls a ctypes function resolved
+    Runs in the child between fork and exec, so it only calls the ctypes function resolved
     beforehand and ``os`` functions. If the parent is already gone (it died before ``prctl``
     ran), the child exits at once instead of running orphaned.
     """
-    global _prctl
-    if _prctl is None:
-        _prctl = ctypes.CDLL(None, use_errno=True).prctl
-        _prctl.argtypes = [ctypes.c_int, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong]
-        _prctl.restype = ctypes.c_int
-    prctl, parent = _prctl, os.getpid()
+    prctl, parent = libc_prctl(), os.getpid()
 
     def preexec() -> None:
-        if prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0) != 0 or os.getppid() != parent:
+        if prctl is None:
+            return
+        if prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0) != 0 or os.getppid() != parent:
             os._exit(255)
 
     return preexec

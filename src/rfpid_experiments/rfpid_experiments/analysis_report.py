@@ -230,6 +230,9 @@ def jsonable(value):
 
 
 def _triple(values, digits: int, none: str = "—") -> str:
+    """x / y / z of ``values``; "—" for a failed flight's (None: it has no metrics)."""
+    if values is None:
+        return "—"
     return " / ".join(none if v is None else f"{v:.{digits}f}" for v in values)
 
 
@@ -268,10 +271,9 @@ def _step_section(analyses: list[dict]) -> list[str]:
     body = []
     for (_, controller), group in group_rows(analyses).items():
         for a in group:
-            over_pct = " / ".join("—" if v is None else f"{v:.1f}" for v in a["overshoot_percent"])
-            body.append([display_name(controller), str(a["seed"]), _triple(a["settling_band_m"], 3),
-                         _triple(a["settling_time_s"], 2, none="not settled"),
-                         _triple(a["overshoot_m"], 3), over_pct])
+            settled = "—" if a["settling_time_s"] is None else _triple(a["settling_time_s"], 2, none="not settled")
+            body.append([display_name(controller), str(a["seed"]), _triple(a["settling_band_m"], 3), settled,
+                         _triple(a["overshoot_m"], 3), _triple(a["overshoot_percent"], 1)])
     return ["Settling time: from when the position error of an axis stays within the band (5 % of the "
             "route's extent on that axis, at least 5 cm) to the end; \"not settled\": outside it at the end. "
             "Overshoot: how far the flown position leaves the range of the reference (and the take-off "

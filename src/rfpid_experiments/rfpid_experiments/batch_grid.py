@@ -22,7 +22,7 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Callable, Sequence
 
 from rfpid_experiments.batch_engine import fly_batch
-from rfpid_experiments.flights import Flight, FlightSpec, GridInterrupted, _worker_ignores_sigint, collect
+from rfpid_experiments.flights import Flight, FlightSpec, GridInterrupted, collect, init_flight_worker
 
 #: At most this many flights per batch: the batch keeps every flight's time series until it ends
 #: (~0.56 MB per 20 s flight), so a grid of thousands is flown as several batches per worker.
@@ -31,9 +31,9 @@ MAX_BATCH = 1024
 _progress_queue = None
 
 
-def _init_worker(progress_queue) -> None:
+def _init_worker(parent_pid: int, progress_queue) -> None:
     global _progress_queue
-    _worker_ignores_sigint()
+    init_flight_worker(parent_pid)
     _progress_queue = progress_queue
 
 
@@ -88,7 +88,7 @@ def fly_grid_batched(specs: Sequence[FlightSpec], workers: int | None = None,
     reader = threading.Thread(target=drain, daemon=True) if progress is not None else None
     if reader is not None:
         reader.start()
-    pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(progress,))
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(os.getpid(), progress))
     try:
         collect(pool, lambda: {pool.submit(_fly_batch_reporting, [specs[i] for i in b]): b for b in batches}, keep,
                 results)

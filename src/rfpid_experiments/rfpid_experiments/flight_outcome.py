@@ -16,6 +16,10 @@ recording end with the same status:
    reference injected on the topic) fails with the metrics named: a summary never carries a
    NaN or an infinity. An undefined ratio is not a failure: ``length_ratio`` of a flight
    whose reference did not move (too short to have a length) is None (JSON ``null``).
+
+A flight that is not ``ok`` (or ``unknown``) has every metric None: a crashed, lost or
+unfinished flight (a recovered recording whose plant was still running) has no RMSE to
+report, in a summary, ``rfpid analyze``'s output or a comparison alike.
 """
 
 from __future__ import annotations
@@ -39,8 +43,8 @@ _SAMPLE_FIELDS = {"position_m": "position", "reference_m": "reference", "euler_r
 @dataclass(frozen=True)
 class FlightOutcome:
     status: str                                  # "ok" / "unknown", or why the flight failed
-    metrics: dict = field(default_factory=dict)  # of the samples whatever the status, non-finite as None;
-                                                 # {} without samples
+    metrics: dict = field(default_factory=dict)  # of the samples, non-finite as None; every one None
+                                                 # for a failed flight; {} without samples
 
 
 def _finite(value: Any) -> bool:
@@ -91,6 +95,8 @@ def judge_flight(plant_status: str, samples: FlightSamples | None, tracking: Tra
             where = first_non_finite_sample(samples)
             status = f"{NOT_COMPUTABLE}: non-finite {', '.join(bad)}" + (f" (first non-finite sample: {where})"
                                                                           if where else "")
+    if status not in USABLE_STATUSES:
+        return FlightOutcome(status, dict.fromkeys(metrics))
     return FlightOutcome(status, finite_or_none(metrics))
 
 

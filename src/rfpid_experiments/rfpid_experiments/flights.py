@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
 
 from rfpid_common.config_files import default_config_dir
+from rfpid_common.parent_death import die_with_parent
 from rfpid_experiments.flight_metrics import FlightSamples
 from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
 
@@ -92,10 +93,13 @@ class GridInterrupted(KeyboardInterrupt):
         super().__init__(f"interrupted: {self.finished} of {len(flights)} flights finished")
 
 
-def _worker_ignores_sigint() -> None:
-    """Workers leave Ctrl-C (which a terminal sends to the whole process group) to the parent,
-    which stops them; otherwise each would abandon only its current flight and go on."""
+def init_flight_worker(parent_pid: int) -> None:
+    """Initialiser of a flight worker process. It leaves Ctrl-C (which a terminal sends to the
+    whole process group) to the parent, which stops it; otherwise each would abandon only its
+    current flight and go on. It dies with its parent (:func:`rfpid_common.parent_death.die_with_parent`,
+    SIGKILL: it only computes), so a command killed by a job scheduler leaves no worker running."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent(parent_pid)
 
 
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
@@ -162,7 +166,7 @@ def fly_grid(specs: Iterable[FlightSpec], workers: int | None = None, keep_sampl
         except KeyboardInterrupt:
             raise GridInterrupted(results) from None
         return results  # type: ignore[return-value]
-    pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_ignores_sigint)
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=init_flight_worker, initargs=(os.getpid(),))
 
     def hand_out(i: int, flight: Flight) -> None:
         results[i] = flight

@@ -67,7 +67,7 @@ from rfpid_common.parameter_spec import ConfigError
 from rfpid_common.ros_interface import joint_values, odometry_estimate, reference_point, stamp_ns
 from rfpid_common.state_estimate import quaternion_to_euler
 from rfpid_experiments.flight_metrics import ActuatorLimits, FlightSamples, attitude_error_rad, error_ranges
-from rfpid_experiments.flight_outcome import finite_or_none, judge_flight
+from rfpid_experiments.flight_outcome import USABLE_STATUSES, finite_or_none, judge_flight
 from rfpid_recording.bag_reader import BagError, check_mcap_file
 from rfpid_sim.tracking_envelope import TrackingEnvelope
 
@@ -537,8 +537,8 @@ def analyze(flight: RecordedFlight, *, attitude_split_s: float = ATTITUDE_SPLIT_
       ``status`` is judged as ``rfpid run`` and ``rfpid launch`` judge it
       (:func:`~rfpid_experiments.flight_outcome.judge_flight`): the recorded plant status, then lost
       track (``tracking``, default the recording's own :attr:`RecordedFlight.tracking`), then
-      non-finite metrics. Metrics are computed whatever the status; a comparison leaves failed
-      runs out. Any NaN or infinity in the result (a non-finite sample) is None.
+      non-finite metrics. A flight that is not ``ok`` (or ``unknown``) has every metric None;
+      any NaN or infinity in the result (a non-finite sample) is None.
     * ``attitude_error_range_start_rad`` / ``attitude_error_range_rest_rad``: roll, pitch, yaw
       tracking-error ranges [min, max] (setpoint − actual, wrapped) over t ∈ [0, ``attitude_split_s``]
       and over t > ``attitude_split_s`` (None if the flight ends before), the two phases the paper
@@ -564,18 +564,22 @@ def analyze(flight: RecordedFlight, *, attitude_split_s: float = ATTITUDE_SPLIT_
                            [(b.min_m, b.max_m) for b in flight.obstacles] or None)
     out["status"] = outcome.status
     out.update(outcome.metrics)
-    err = attitude_error_rad(s)
-    start = s.t_s <= attitude_split_s
     out["attitude_split_s"] = float(attitude_split_s)
-    out["attitude_error_range_start_rad"] = error_ranges(err[start])
-    out["attitude_error_range_rest_rad"] = error_ranges(err[~start])
     extent = axis_extent_m(s)
     band = np.maximum(settling_band_fraction * extent, settling_band_min_m)
     out["settling_band_m"] = [float(b) for b in band]
-    out["settling_time_s"] = settling_times_s(s, band)
-    over = overshoot_m(s)
-    out["overshoot_m"] = [float(v) for v in over]
-    out["overshoot_percent"] = [float(100.0 * o / e) if e > 1e-9 else None for o, e in zip(over, extent)]
+    if outcome.status in USABLE_STATUSES:
+        err = attitude_error_rad(s)
+        start = s.t_s <= attitude_split_s
+        out["attitude_error_range_start_rad"] = error_ranges(err[start])
+        out["attitude_error_range_rest_rad"] = error_ranges(err[~start])
+        out["settling_time_s"] = settling_times_s(s, band)
+        over = overshoot_m(s)
+        out["overshoot_m"] = [float(v) for v in over]
+        out["overshoot_percent"] = [float(100.0 * o / e) if e > 1e-9 else None for o, e in zip(over, extent)]
+    else:   # a failed or unfinished flight has no metrics (flight_outcome)
+        out.update(dict.fromkeys(("attitude_error_range_start_rad", "attitude_error_range_rest_rad",
+                                  "settling_time_s", "overshoot_m", "overshoot_percent")))
     out["final_adaptive_state"] = {
         "gains": _final_state(flight.gains, lambda k: k in GAIN_NAMES),
         "fuzzy": _final_state(flight.fuzzy, lambda k: not k.startswith("rule")),

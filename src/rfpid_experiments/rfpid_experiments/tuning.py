@@ -37,6 +37,7 @@ import yaml
 
 from rfpid_common.code_version import code_version
 from rfpid_common.config_files import ConfigFileError, ParameterSet
+from rfpid_common.parent_death import die_with_parent
 from rfpid_experiments import variants as variant_files
 from rfpid_experiments.flights import FlightSpec, fly_summary
 from rfpid_trajectory.routes import TEST_CASES, TRAINING_CASES
@@ -131,7 +132,8 @@ class _TrialFlights:
             raise ConfigFileError("dask: the cluster flies the batch engine; drop --engine scalar")
         self.engine, self.dask = engine, dask
         self.workers = workers or os.cpu_count() or 1
-        self.pool = ProcessPoolExecutor(max_workers=self.workers) if dask is None else None
+        self.pool = (ProcessPoolExecutor(max_workers=self.workers, initializer=die_with_parent, initargs=(os.getpid(),))
+                     if dask is None else None)   # workers end with the command, also when it is SIGKILLed
 
     def __enter__(self) -> "_TrialFlights":
         return self
@@ -207,12 +209,46 @@ def tune(config_dir: Path, name: str, budget: int, seeds: Sequence[int] = TRAINI
                       budget, time.monotonic() - t0, base_file)
 
 
-def write_tuned(config_dir: Path, result: TuneResult, command: str, sampler_seed: int, out: Path | None = None) -> Path:
-    """``config/tuned/<variant>.yaml`` (or ``out``) with the parameters and their provenance."""
+@dataclass(frozen=True)
+class TunedWrite:
+    """What :func:`write_tuned` did: ``path`` written, or kept as it was for ``reason``."""
+    path: Path
+    written: bool
+    reason: str = ""
+
+
+def kept_reason(path: Path, result: TuneResult) -> str:
+    """Why the tuned file at ``path`` must not be replaced by ``result`` ("" if it may): it holds a
+    recorded objective no worse than ``result``'s on the same routes, seeds and objective, or one
+    that cannot be compared with it (other routes, seeds or objective, or none that can be read)."""
+    if not path.exists():
+        return ""
+    try:
+        provenance = (yaml.safe_load(path.read_text(encoding="utf-8")) or {}).get("provenance") or {}
+        recorded = float(provenance["best_objective"])
+        measured_on = (list(provenance["routes"]), [int(x) for x in provenance["seeds"]], provenance["objective"])
+    except (OSError, UnicodeDecodeError, yaml.YAMLError, AttributeError, KeyError, TypeError, ValueError):
+        return "it records no objective this run can be compared with"
+    if measured_on != (list(result.routes_flown), list(result.seeds), OBJECTIVE):
+        routes, seeds, _ = measured_on
+        return (f"its objective {recorded:.4f} was measured on routes {', '.join(map(str, routes))} x seeds "
+                f"{', '.join(map(str, seeds))} (or by another objective), so it cannot be compared with this run's")
+    if not recorded > result.best_objective:
+        return f"its recorded objective {recorded:.4f} is no worse than the {result.best_objective:.4f} found now"
+    return ""
+
+
+def write_tuned(config_dir: Path, result: TuneResult, command: str, sampler_seed: int, out: Path | None = None,
+                force: bool = False) -> TunedWrite:
+    """``config/tuned/<variant>.yaml`` (or ``out``) with the parameters and their provenance,
+    unless the file there is better or cannot be compared (:func:`kept_reason`) and not ``force``."""
     import optuna
 
     v = variant_files.variant(config_dir, result.variant)
     path = Path(out) if out is not None else variant_files.tuned_path(config_dir, v.tuned or v.name)
+    reason = "" if force else kept_reason(path, result)
+    if reason:
+        return TunedWrite(path, False, reason)
     path.parent.mkdir(parents=True, exist_ok=True)
     provenance = {
         "command": command, "variant": result.variant,
@@ -231,7 +267,7 @@ def write_tuned(config_dir: Path, result: TuneResult, command: str, sampler_seed
               "# Written by rfpid_experiments/tuning.py; `rfpid compare` uses it for this variant.\n")
     path.write_text(header + yaml.safe_dump({"provenance": provenance, "parameters": result.parameters},
                                             sort_keys=False, default_flow_style=None))
-    return path
+    return TunedWrite(path, True)
 
 
 def command_line(argv: Sequence[str] | None = None) -> str:
