@@ -1,4 +1,4 @@
-"""Every node started alone ends on SIGINT (Ctrl-C) and SIGTERM with exit 0 and no traceback;
+"""Every node started alone ends on SIGINT (Ctrl-C), SIGTERM and SIGHUP with exit 0 and no traceback;
 the plant publishes its last status before its context shuts down."""
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ def node_command(name: str, tmp_path) -> list[str]:
     return [PY, "-m", EXECUTABLES[name].module, *ros_args(params_files=PARAMS_FILES)]
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP], ids=["SIGINT", "SIGTERM", "SIGHUP"])
 @pytest.mark.parametrize("name", sorted(EXECUTABLES))
 def test_a_node_alone_ends_cleanly_on_a_signal(name, sig, tmp_path):
     from std_msgs.msg import String

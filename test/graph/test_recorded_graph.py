@@ -131,3 +131,33 @@ def test_a_recorder_frozen_mid_flight_still_records_every_message(tmp_path):
         assert len(stamps[topic]) == ticks + 1 + resends, topic
         assert sorted(set(stamps[topic])) == [k * 4_000_000 for k in range(ticks + 1)], topic
     assert set(range(0, ticks * 4_000_000, 4_000_000)) <= set(stamps["/rotor_command"])
+
+
+@pytest.mark.graph
+def test_a_full_disk_stops_the_recorded_flight_with_one_line_naming_what_is_kept(tmp_path):
+    """The recorder's file stops growing mid-flight (a file-size limit set on its process: writes
+    fail as on a full disk): the launch ends with one line (no node log dumped) naming the file,
+    the messages and chunks intact and the recover command; recover saves exactly those."""
+    import re
+    import resource
+
+    from rfpid_bringup.launcher import LaunchError
+    from rfpid_recording.mcap_recovery import recover
+
+    limit = 200 * 1024
+    path = tmp_path / "full.mcap"
+
+    def limit_the_recorders_file(group, _env):
+        resource.prlimit(group.nodes["recorder"].pid, resource.RLIMIT_FSIZE, (limit, limit))
+
+    with pytest.raises(LaunchError) as failed:
+        launch_flight(CONFIG_DIR, "figure8", "pid", seed=0, duration_s=24.0, record=path, progress=False,
+                      log_dir=tmp_path / "logs", on_group=limit_the_recorders_file)
+    line = str(failed.value)
+    assert "\n" not in line and not failed.value.detail, (line, failed.value.detail)
+    said = re.fullmatch(rf"recording stopped: writing {re.escape(str(path))} failed \(File too large\); (\d+) "
+                        rf"messages in (\d+) chunks are intact: `rfpid recover {re.escape(str(path))} FIXED.mcap` "
+                        r"makes them a readable file", line)
+    assert said, line
+    report = recover(path, tmp_path / "fixed.mcap")
+    assert (report.messages_saved, report.chunks_saved) == (int(said[1]), int(said[2])) and report.messages_saved > 0

@@ -30,8 +30,8 @@ def _env() -> dict[str, str]:
                 PYTHONPATH=os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]))
 
 
-def _interrupt_after(cmd: list[str], finished_flights: int, timeout_s: float = 120.0):
-    """Run ``cmd`` in its own session; Ctrl-C (SIGINT to its process group) once its progress bar
+def _interrupt_after(cmd: list[str], finished_flights: int, timeout_s: float = 120.0, sig: int = signal.SIGINT):
+    """Run ``cmd`` in its own session; Ctrl-C (``sig`` to its process group) once its progress bar
     shows at least ``finished_flights`` flights done. Returns (exit code, stderr, seconds from Ctrl-C to exit)."""
     proc = subprocess.Popen(cmd, env=_env(), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, start_new_session=True)
@@ -46,13 +46,13 @@ def _interrupt_after(cmd: list[str], finished_flights: int, timeout_s: float = 1
             time.sleep(0.02)
         # How each process of the group handles SIGINT when it is sent (for the failure message).
         states = "; ".join(f"{pid}: {signal_state(pid)}" for pid in group_members(proc.pid))
-        os.killpg(proc.pid, signal.SIGINT)
+        os.killpg(proc.pid, sig)
         t0 = time.monotonic()
         proc.wait(timeout=60)
         stopped_s = time.monotonic() - t0
         time.sleep(0.2)
         err += proc.stderr.read() or b""
-        if proc.returncode != 130:
+        if proc.returncode != (130 if sig == signal.SIGINT else 128 + sig):
             err += f"\n[signal masks at the Ctrl-C] {states}; this test process: {signal_state(os.getpid())}".encode()
         assert not group_members(proc.pid), "worker processes outlived the command"
         return proc.returncode, err.decode(errors="replace"), stopped_s
@@ -82,6 +82,28 @@ def test_headless_compare_stops_on_ctrl_c_and_writes_the_finished_flights(tmp_pa
     assert len(document["results"]) == finished and all(r["status"] == "ok" for r in document["results"])
     assert f"{finished} of {planned} flights" in err
     assert f"interrupted (Ctrl-C) after {finished} of {planned} flights" in (out / "comparison.md").read_text()
+
+
+@pytest.mark.process
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+def test_headless_compare_stops_on_sigterm_or_sighup_as_on_ctrl_c_with_the_signals_exit_status(sig, tmp_path):
+    """A job scheduler (SIGTERM to the group) or a closed terminal (SIGHUP): the flights that
+    finished are written, the exit status is 128 + the signal's number, no traceback."""
+    out = tmp_path / "out"
+    planned = 40
+    code, err, stopped_s = _interrupt_after(
+        [PY, "-m", "rfpid_bringup.cli", "compare", "--cases", "figure8", "--controllers", "pid",
+         "--seeds", "40", "--duration", "4", "--workers", "2", "--engine", "scalar", "--out", str(out)],
+        finished_flights=3, sig=sig)
+    assert code == 128 + sig, err
+    assert stopped_s < 5.0, stopped_s
+    assert "Traceback" not in err, err
+    document = json.loads((out / "comparison.json").read_text())
+    finished = document["interrupted"]["finished"]
+    assert 3 <= finished < planned and len(document["results"]) == finished
+    name = signal.Signals(sig).name
+    assert f"rfpid compare: stopped by {name}: {finished} of {planned} flights finished" in err
+    assert f"stopped by {name} after {finished} of {planned} flights" in (out / "comparison.md").read_text()
 
 
 @pytest.mark.process

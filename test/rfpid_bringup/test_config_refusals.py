@@ -105,6 +105,30 @@ def test_unknown_node_section_is_refused_naming_file_and_section(capsys, config_
     has(err, "uav.yaml", "plnt", "unknown node")
 
 
+@pytest.fixture
+def tuned_config_copy(tmp_path, config_dir):
+    """A copy to damage, with its tuned files (which lay values over controller.yaml's)."""
+    dst = tmp_path / "tuned_config"
+    shutil.copytree(config_dir, dst)
+    return dst
+
+
+@pytest.mark.parametrize("controller, old, new, needles", [
+    ("pid", "position_kp: [3.0, 3.0, 3.0]", 'position_kp: "fast"', ("position_kp", "must be a list")),
+    ("rfpid", "k1_min: [-1.0, -0.2, -0.02]", "k1_min: [2.0, -0.2, -0.02]", ("k1_min",)),
+])
+def test_a_bad_value_in_a_file_is_refused_also_where_a_tuned_file_replaces_it(capsys, tuned_config_copy, controller,
+                                                                               old, new, needles):
+    """`position_kp: "fast"` in controller.yaml flew pid (the tuned file sets position_kp), and
+    k1_min above k1_max flew rfpid: each file is now checked as a file, naming it."""
+    edit(tuned_config_copy / "controller.yaml", old, new)
+    tuned = (tuned_config_copy / "tuned").glob("*.yaml")
+    assert any(needles[0] in path.read_text() for path in tuned)   # the tuned layer does set the key
+    err = refused(capsys, "run", "--case", "figure8", "--controller", controller, "--duration", "0.1",
+                  "--config-dir", str(tuned_config_copy))
+    has(err, "controller.yaml", *needles)
+
+
 # ------------------------------------------------------------------ 2. seeds, checked up front everywhere
 
 def test_run_refuses_seeds_outside_the_nodes_range(capsys):

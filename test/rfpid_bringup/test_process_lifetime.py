@@ -353,3 +353,44 @@ def test_sigint_to_a_starting_launcher_ends_it_with_130_and_no_node_left(tmp_pat
             launcher.wait()
         _kill_tree(p for p in seen if alive(p))
         launcher.stderr.close()
+
+
+@pytest.mark.graph
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+def test_sigterm_or_sighup_to_a_flying_launcher_ends_it_cleanly_with_a_closed_recording(sig, tmp_path):
+    """A service manager (SIGTERM) or a closed terminal (SIGHUP) mid-flight: the launcher tears the
+    graph down as on Ctrl-C (they raised SystemExit at whatever bytecode ran), exits 128 + the
+    signal's number with one line and no traceback, no node is left, and the recording is closed
+    (its summary readable, no recovery needed)."""
+    from rfpid_recording.bag_reader import open_summary
+
+    record = tmp_path / "run.mcap"
+    launcher = subprocess.Popen(
+        [PY, "-m", "rfpid_bringup.cli", "launch", "--case", "figure8", "--controller", "pid", "--real-time",
+         "--duration", "120", "--record", str(record), "--log-dir", str(tmp_path / "logs")],
+        env=_env(), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        start_new_session=True)
+    seen: set[int] = set()
+    try:
+        sizes: set[int] = set()
+
+        def flying():
+            seen.update(children(launcher.pid))
+            sizes.add(_size(record))
+            assert launcher.poll() is None, launcher.stderr.read()
+            return len(sizes - {0}) >= 2     # the recorder has flushed chunks of the flight
+        wait_until(flying, STARTUP_S, "the launch to fly and record")
+        launcher.send_signal(sig)
+        launcher.wait(timeout=60)
+        err = launcher.stderr.read()
+        assert launcher.returncode == 128 + sig, err
+        assert f"rfpid launch: stopped by {signal.Signals(sig).name}" in err and "Traceback" not in err, err
+        wait_until(lambda: not any(alive(p) for p in seen), GONE_S, "every node to be gone")
+        summary = open_summary(record)
+        assert summary.message_count > 0
+    finally:
+        if launcher.poll() is None:
+            launcher.kill()
+            launcher.wait()
+        _kill_tree(p for p in seen if alive(p))
+        launcher.stderr.close()

@@ -148,3 +148,13 @@ def test_objective_prices_effort_saturation_and_failure():
           "sim_duration_s": 20.0}
     assert tuning.flight_cost(ok) == pytest.approx(0.3 + 0.1 + 0.1)
     assert tuning.flight_cost({"status": "crashed: hit the ground"}) == 10.0
+
+
+def test_the_command_in_the_provenance_names_no_path_of_this_machine(tmp_path):
+    config = tmp_path / "somewhere" / "config_copy"
+    argv = ["tune", "--controller", "pid", "--config-dir", str(config), "--out", str(config / "tuned" / "x.yaml"),
+            "--seeds", "1000"]
+    assert tuning.command_line(argv, config_dir=config) == (
+        "rfpid tune --controller pid --config-dir config --out config/tuned/x.yaml --seeds 1000")
+    assert tuning.command_line(["tune", "--out", str(tmp_path / "elsewhere.yaml")], config_dir=config) == (
+        f"rfpid tune --out {tmp_path / 'elsewhere.yaml'}")   # outside the folder: as typed

@@ -21,7 +21,7 @@ from repo_paths import SRC
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
-from rfpid_recording.mcap_recovery import NotMcapError, recover
+from rfpid_recording.mcap_recovery import NotMcapError, intact, recover
 from rfpid_recording.mcap_writer import TRANSIENT_LOCAL_QOS_YAML, Rosbag2McapWriter
 
 RECORDING_SRC = SRC / "rfpid_recording"
@@ -192,6 +192,10 @@ def test_truncated_file_keeps_exactly_the_complete_chunks(reference, cut_fractio
         report = recover(broken, fixed)
         assert report.messages_saved == expected
         assert report.chunks_saved == len(complete)
+        # intact() (a recorder's full disk) says the same without writing a file
+        scanned = intact(broken)
+        assert (scanned.messages_saved, scanned.chunks_saved, scanned.bytes_dropped, scanned.topics) == (
+            expected, len(complete), report.bytes_dropped, report.topics)
         with AnyReader([fixed]) as reader:
             assert reader.message_count == expected
             assert [t for _, t, _ in reader.messages()] == [k * STEP_NS for k in range(expected)]

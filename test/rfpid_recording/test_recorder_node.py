@@ -351,6 +351,42 @@ def test_sigkill_then_recover_keeps_every_flushed_message(tmp_path, ros_env, cap
 
 
 @pytest.mark.graph
+def test_a_full_disk_ends_the_recording_in_one_line_keeping_what_was_flushed(tmp_path, ros_env):
+    """A write that fails (here the file-size limit RLIMIT_FSIZE, which a test can set without root:
+    the write fails with EFBIG as it fails with ENOSPC on a full disk) ends the recording: exit 3,
+    one line naming the file, the messages and chunks intact and the recover command, no
+    traceback; `rfpid recover` then saves exactly those messages and chunks."""
+    import re
+    import resource
+
+    limit = 64 * 1024
+    output = tmp_path / "full.mcap"
+    talker = start_talker(ros_env, 4000)
+    try:
+        params = {"output": str(output), "use_sim_time": True, "topics": TOPICS, "flush_interval_s": 0.05}
+        recorder = subprocess.Popen(
+            [PY, "-m", "rfpid_recording.recorder_node", *ros_args(params=params)], env=ros_env, text=True,
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit)))
+        out, _ = recorder.communicate(timeout=TIMEOUT_S)
+    finally:
+        stop_talker(talker)
+    assert recorder.returncode == 3, out
+    assert "Traceback" not in out, out
+    errors = [line for line in out.splitlines() if line.startswith("recorder: error: ")]
+    assert len(errors) == 1, out
+    said = re.fullmatch(rf"recorder: error: recording stopped: writing {re.escape(str(output))} failed "
+                        r"\(File too large\); (\d+) messages in (\d+) chunks are intact: "
+                        rf"`rfpid recover {re.escape(str(output))} FIXED.mcap` makes them a readable file", errors[0])
+    assert said, errors[0]
+    messages, chunks = int(said[1]), int(said[2])
+    assert messages > 0 and chunks > 0
+    assert output.stat().st_size <= limit
+    report = recover(output, tmp_path / "fixed.mcap")
+    assert (report.messages_saved, report.chunks_saved) == (messages, chunks)
+
+
+@pytest.mark.graph
 def test_recorder_refuses_a_bad_parameter_with_one_line(tmp_path, ros_env):
     proc = start_recorder(ros_env, tmp_path / "x.mcap", flush_interval_s=1)  # an integer for a double
     out, _ = proc.communicate(timeout=TIMEOUT_S)

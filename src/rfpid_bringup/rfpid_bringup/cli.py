@@ -25,6 +25,7 @@ from rfpid_bringup.cli_support import (
     print_summary,
     to_json,
 )
+from rfpid_bringup.process_supervisor import Terminated
 from rfpid_common.config_files import ConfigFileError, default_config_dir
 
 
@@ -131,7 +132,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "training routes) and the report says which. Writes comparison.md (Table 3 beside the "
                     "paper's, tracking metrics as mean +- 95% interval over seeds, paired comparisons with "
                     "Wilcoxon signed-rank p-values, Holm-corrected, and effect sizes) and comparison.json "
-                    "(every flight's metrics) to the output folder, and prints the Markdown.")
+                    "(every flight's metrics) to the output folder, and prints the Markdown. Exit status: 0, 2 bad "
+                    "input; Ctrl-C 130, SIGTERM 143, SIGHUP 129, each after the flights that finished are "
+                    "written.")
     cmp_.add_argument("--controllers", nargs="+", type=_names, default=[["pid", "fpid", "rfpid"]], metavar="NAME",
                       help=f"controller variants (default: pid fpid rfpid; installed: {_variant_names()})")
     cmp_.add_argument("--cases", nargs="+", type=_names, default=[list(TEST_CASES)], metavar="CASE",
@@ -168,7 +171,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "in an isolated ROS_DOMAIN_ID with localhost-only discovery, fly the route in lockstep sim "
                     "time (or paced to the wall clock with --real-time), print the same metrics as `rfpid run`, "
                     "and tear the graph down. If a node dies (or, composed, raises), name it and exit 1. Node "
-                    "logs go to runs/logs/<time>/ (or --log-dir).")
+                    "logs go to runs/logs/<time>/ (or --log-dir). Exit status: 0 every vehicle ok, 1 a flight "
+                    "failed or a node died, 2 bad input; Ctrl-C 130, SIGTERM 143, SIGHUP 129, each after the "
+                    "graph is torn down and the recording closed.")
     _add_flight(launch)
     _add_graph_processes(launch)
     launch.add_argument("--real-time", action="store_true",
@@ -277,12 +282,7 @@ def compare_specs(args, config_dir: Path) -> list:
 
 
 def cmd_compare(args) -> int:
-    from rfpid_experiments import scenario_report
-    from rfpid_experiments.comparison import markdown_report, verdicts
-    from rfpid_experiments.flights import GridInterrupted
     from rfpid_experiments.headless_run import load_run_setup
-    from rfpid_experiments.statistics import paired_comparisons
-    from rfpid_experiments.variants import tuning_note
 
     if args.seeds < 1:
         raise ConfigFileError(f"seeds: must be at least 1 (got {args.seeds})")
@@ -302,10 +302,67 @@ def cmd_compare(args) -> int:
                 config_dir, spec.case, spec.controller, spec.seed, spec.duration_s, init_seed=spec.init_seed,
                 scenario=spec.scenario)
     out.mkdir(parents=True, exist_ok=True)
+    show = sys.stderr.isatty() or "RFPID_PROGRESS" in os.environ
+    with _StopSignals() as stop:
+        return _compare(args, engine, specs, setups, out, config_dir, show, stop)
+
+
+class _StopSignals:
+    """SIGTERM and SIGHUP stop a compare as Ctrl-C does: at once, the flights that finished are
+    written, and the exit status is the signal's (130 Ctrl-C, 143 SIGTERM, 129 SIGHUP)."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+    def __enter__(self) -> "_StopSignals":
+        import threading
+
+        self.signum = signal.SIGINT
+        self._saved = {}
+        if threading.current_thread() is threading.main_thread():
+            self._saved = {sig: signal.getsignal(sig) for sig in self.SIGNALS}
+            for sig in (signal.SIGTERM, signal.SIGHUP):
+                signal.signal(sig, self._raise)
+        return self
+
+    def _raise(self, signum, frame) -> None:
+        self.signum = signum
+        raise KeyboardInterrupt
+
+    def stopped_by(self, signum: int) -> None:
+        """A flight through the graph was stopped by ``signum`` (its launcher raised it)."""
+        self.signum = signum
+
+    def hold(self) -> None:
+        """From here on the finished flights are written whatever signal follows."""
+        if self._saved:
+            for sig in self.SIGNALS:
+                signal.signal(sig, signal.SIG_IGN)
+
+    @property
+    def code(self) -> int:
+        return 130 if self.signum == signal.SIGINT else 128 + self.signum
+
+    @property
+    def words(self) -> str:
+        return "interrupted" if self.signum == signal.SIGINT else f"stopped by {signal.Signals(self.signum).name}"
+
+    def __exit__(self, *exc) -> None:
+        for sig, handler in self._saved.items():
+            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+
+
+def _compare(args, engine: str, specs: list, setups: dict, out: Path, config_dir: Path, show: bool,
+             stop: _StopSignals) -> int:
+    """The flights of a compare and its report (:func:`cmd_compare`, which checked every input)."""
     from tqdm import tqdm
 
-    show = sys.stderr.isatty() or "RFPID_PROGRESS" in os.environ
-    interrupted = False  # Ctrl-C: stop at once, report the flights that finished, exit 130
+    from rfpid_experiments import scenario_report
+    from rfpid_experiments.comparison import markdown_report, verdicts
+    from rfpid_experiments.flights import GridInterrupted
+    from rfpid_experiments.statistics import paired_comparisons
+    from rfpid_experiments.variants import tuning_note
+
+    interrupted = False  # Ctrl-C, SIGTERM, SIGHUP: stop at once, report the flights that finished
     if engine != "batch":
         progress = tqdm(total=len(specs), desc="flights", unit="flight", file=sys.stderr, disable=not show)
     else:  # batches finish their flights together: count sim time flown, summed over vehicles
@@ -315,24 +372,25 @@ def cmd_compare(args) -> int:
                                                      "[{elapsed}<{remaining}, {rate_fmt}]")
     with progress as bar:
         if args.graph:
-            results, recordings, interrupted = _compare_through_graph(specs, out, bar, args.composed)
+            results, recordings, interrupted = _compare_through_graph(specs, out, bar, args.composed, stop)
         else:
             try:
                 results = [f.summary for f in _fly_headless(specs, engine, args, bar)]
-            except GridInterrupted as stop:
-                results, interrupted = [f.summary for f in stop.flights if f is not None], True
+            except GridInterrupted as grid:
+                results, interrupted = [f.summary for f in grid.flights if f is not None], True
     if interrupted:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the finished flights are written whatever follows
+        stop.hold()
         if not results:
-            print(f"rfpid compare: interrupted: 0 of {len(specs)} flights finished; nothing written", file=sys.stderr)
-            return 130
+            print(f"rfpid compare: {stop.words}: 0 of {len(specs)} flights finished; nothing written", file=sys.stderr)
+            return stop.code
     how = ("Flights through the launched ROS 2 node graph (lockstep), each recorded" if args.graph else
            f"Headless flights ({engine} engine{' on the Dask cluster at ' + args.dask if args.dask else ''})")
     how += "; the seeds vary " + {"both": "the disturbance and the controller initialisation",
                                   "disturbance": "only the disturbance (controller initialisation fixed)",
                                   "init": "only the controller initialisation (disturbance fixed)"}[args.vary]
     if interrupted:
-        how += f"; interrupted (Ctrl-C) after {len(results)} of {len(specs)} flights: only those are in this report"
+        how += (f"; {'interrupted (Ctrl-C)' if stop.code == 130 else stop.words} after {len(results)} of "
+                f"{len(specs)} flights: only those are in this report")
     tuned = {ctrl: setup.tuned for (_, ctrl, _), setup in setups.items()}
     flown = {s.scenario.name: s.scenario for s in setups.values()}
     if len(flown) == 1:  # the paper's experiment, in one scenario
@@ -368,9 +426,9 @@ def cmd_compare(args) -> int:
     (out / "comparison.json").write_text(to_json(document, indent=1))
     print(to_json(document) if args.json else report)
     if interrupted:
-        print(f"rfpid compare: interrupted: {len(results)} of {len(specs)} flights finished; wrote them to "
+        print(f"rfpid compare: {stop.words}: {len(results)} of {len(specs)} flights finished; wrote them to "
               f"{out / 'comparison.md'} and {out / 'comparison.json'}", file=sys.stderr)
-        return 130
+        return stop.code
     print(f"rfpid compare: wrote {out / 'comparison.md'} and {out / 'comparison.json'}", file=sys.stderr)
     return 0
 def _fly_headless(specs, engine: str, args, bar):
@@ -388,10 +446,11 @@ def _fly_headless(specs, engine: str, args, bar):
     return fly_grid_batched(specs, args.workers, on_progress=bar.update)
 
 
-def _compare_through_graph(specs, out: Path, bar, composed: bool) -> tuple[list[dict], list[Path], bool]:
+def _compare_through_graph(specs, out: Path, bar, composed: bool,
+                           stop: _StopSignals) -> tuple[list[dict], list[Path], bool]:
     """Fly ``specs`` one by one through the launched graph, recording each; summaries + files, and
-    whether Ctrl-C stopped it (the graph of the flight in progress torn down, its partial
-    recording removed, the finished flights kept)."""
+    whether Ctrl-C, SIGTERM or SIGHUP stopped it (noted in ``stop``; the graph of the flight in
+    progress torn down, its partial recording removed, the finished flights kept)."""
     from rfpid_bringup.launcher import LaunchError, launch_flight
 
     results, recordings = [], []
@@ -405,7 +464,9 @@ def _compare_through_graph(specs, out: Path, bar, composed: bool) -> tuple[list[
                                      log_dir=out / "logs" / path.stem, scenario=spec.scenario, composed=composed)
             summary = launched.summaries()[0]
             recordings.append(path)
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, Terminated) as why:   # the launcher stopped its graph first
+            if isinstance(why, Terminated):
+                stop.stopped_by(why.signum)
             path.unlink(missing_ok=True)
             return results, recordings, True
         except LaunchError as err:
@@ -459,6 +520,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"rfpid {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Terminated as stop:   # SIGTERM / SIGHUP, raised once what was started is stopped
+        print(f"rfpid {args.command}: stopped by {stop.name}", file=sys.stderr)
+        return stop.code
 
 
 if __name__ == "__main__":

@@ -10,8 +10,8 @@ Each handler takes the parsed ``args``, returns an exit code, and raises
 :class:`~rfpid_common.config_files.ConfigFileError` (one line) for bad input:
 a missing file, a file that is not MCAP or is truncated, a replay rate ≤ 0,
 an output that already exists. ``record`` and ``replay`` initialise and shut
-down rclpy themselves and install their own SIGINT/SIGTERM handlers: Ctrl-C
-(or SIGTERM) ends the recording with a complete file, and ends a replay
+down rclpy themselves and install their own SIGINT/SIGTERM/SIGHUP handlers: Ctrl-C
+(or SIGTERM, SIGHUP) ends the recording with a complete file, and ends a replay
 after the message in flight; both then exit 0. rclpy is imported only inside
 the handlers, so ``rfpid --help`` stays fast.
 
@@ -40,7 +40,7 @@ def add_parsers(subparsers) -> None:
                     "MCAP file laid out as rosbag2 writes it: raw CDR bytes, the message definitions, the "
                     "publishers' offered QoS, and a metadata record. Log time is sim time (the header "
                     "stamp, or /clock). Latched topics are received even when published before the "
-                    "recorder started. Ctrl-C or SIGTERM finishes the file and exits 0; chunks reach the "
+                    "recorder started. Ctrl-C, SIGTERM or SIGHUP finishes the file and exits 0; chunks reach the "
                     "disk at least every --flush-interval seconds, so after a SIGKILL 'rfpid recover' "
                     "saves all but the last seconds. The graph is the one of $ROS_DOMAIN_ID.")
     record.add_argument("-o", "--output", required=True, type=Path, metavar="OUT.mcap",
@@ -132,7 +132,7 @@ def _run_recorder(overrides) -> int:
 
     from rfpid_common.parameter_spec import ConfigError
     from rfpid_common.ros_node_support import StopFlag
-    from rfpid_recording.recorder_node import Recorder, spin_until_stopped
+    from rfpid_recording.recorder_node import EXIT_WRITE_FAILED, Recorder, spin_until_stopped
 
     stop = StopFlag().install()
     context = rclpy.Context()
@@ -146,6 +146,10 @@ def _run_recorder(overrides) -> int:
         except OSError as err:
             raise ConfigFileError(f"{err.filename or 'output'}: {err.strerror}") from None
         spin_until_stopped(recorder, stop)
+        recorder.close()
+        if recorder.write_failure is not None:   # a full disk: what is kept, and how to read it
+            print(f"rfpid record: error: {recorder.write_failure}", file=sys.stderr)
+            return EXIT_WRITE_FAILED
     finally:
         if recorder is not None:
             recorder.close()  # logs what it wrote

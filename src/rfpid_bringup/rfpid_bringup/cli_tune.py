@@ -66,8 +66,8 @@ def cmd_tune(args) -> int:
 
         result = tuning.tune(config_dir, args.controller, args.budget, seeds, workers=args.workers,
                              sampler_seed=args.sampler_seed, on_trial=on_trial, engine=engine, dask=args.dask)
-    written = tuning.write_tuned(config_dir, result, tuning.command_line(), args.sampler_seed, out=args.out,
-                                 force=args.force)
+    written = tuning.write_tuned(config_dir, result, tuning.command_line(config_dir=config_dir), args.sampler_seed,
+                                 out=args.out, force=args.force)
     print(f"rfpid tune {args.controller}: best objective {result.best_objective:.4f} "
           f"(start {result.start_objective:.4f}) after {result.trials} trials on {', '.join(result.routes_flown)} "
           f"x seeds {', '.join(map(str, result.seeds))} in {result.wall_s:.0f} s")

@@ -29,11 +29,12 @@ as ``rfpid run``; in lockstep the flight itself equals the headless one.
 Bounds: ``vehicles`` above what this machine can run (:func:`vehicle_limit`:
 its CPUs and memory, measured costs below; never more than 29, the 120 DDS
 participants one host takes) is refused before anything starts. The start-up
-timeout covers starting the processes as well as their connecting. Ctrl-C
-only sets a flag, raised as KeyboardInterrupt between steps (never inside an
-rclpy callback or a starting process); before the flight the teardown is
-short (SIGINT, 2 s, SIGTERM, 1 s, SIGKILL), during it the recorder gets the
-time to finish its file.
+timeout covers starting the processes as well as their connecting. Ctrl-C,
+SIGTERM and SIGHUP only set a flag, raised between steps (never inside an
+rclpy callback or a starting process) as KeyboardInterrupt or, for the other
+two, :class:`~rfpid_bringup.process_supervisor.Terminated` (exit status 143,
+129); before the flight the teardown is short (SIGINT, 2 s, SIGTERM, 1 s,
+SIGKILL), during it the recorder gets the time to finish its file.
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping
+from typing import Any, Mapping
 
 from rfpid_bringup.cli_support import (
     check_domain_id,
@@ -65,7 +66,7 @@ from rfpid_bringup.graph_description import (
     namespaces,
     start_grid,
 )
-from rfpid_bringup.process_supervisor import NodeExit, ProcessGroup, ros_args
+from rfpid_bringup.process_supervisor import NodeExit, ProcessGroup, Terminated, ros_args
 from rfpid_bringup.ros_environment import FASTDDS_PROFILE, PROFILES_VARIABLE, isolated_ros_env, pick_domain_id
 from rfpid_bringup.vehicle_capacity import check_vehicles
 from rfpid_common.config_files import ConfigFileError
@@ -73,6 +74,7 @@ from rfpid_common.ros_interface import tick_ns
 from rfpid_experiments.flight_metrics import METRIC_KEYS, FlightSamples
 from rfpid_experiments.flight_outcome import finite_or_none, judge_flight
 from rfpid_experiments.headless_run import RunSetup, actuator_limits, load_run_setup, obstacle_boxes
+from rfpid_recording.recorder_node import EXIT_WRITE_FAILED
 
 #: Wall time from starting the graph's nodes to looking for another graph in the domain [s].
 DISCOVERY_SETTLE_S = 0.6
@@ -276,16 +278,16 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
                 for ns in namespaces(vehicles)]
     from rclpy.experimental import EventsExecutor
 
-    # Ctrl-C only sets a flag, turned into KeyboardInterrupt between steps (never inside rclpy or a fork)
+    # Ctrl-C, SIGTERM and SIGHUP only set a flag, raised between steps (never inside rclpy or a fork)
     interrupt = _Interrupt()
     executor = _Spinner(EventsExecutor(context=context), interrupt, node)
     executor.executor.add_node(node)
     hosted = ComposedNodes(context, executor.executor, log_dir) if composed else None
     executor.hosted = hosted
     try:
-        interrupt.install()
         # Until the flight starts, teardown is quick (nothing to save yet): SIGINT, 2 s, SIGTERM, 1 s, SIGKILL.
         with ProcessGroup(log_dir, env=env, sigint_timeout_s=2.0, sigterm_timeout_s=1.0) as group:
+            interrupt.install()   # over the group's SIGTERM / SIGHUP handlers, which raise at once
             files = [(gn, gn.write_params_file(log_dir)) for gn in graph]
             # Composed, every node but the recorder is built here; the rest are processes.
             composed_here = [(gn, f) for gn, f in files if hosted is not None and gn.name not in OWN_PROCESS]
@@ -532,7 +534,8 @@ class _Spinner:
 
 
 class _Interrupt:
-    """SIGINT as a flag, raised as KeyboardInterrupt by :meth:`check` (main thread only).
+    """SIGINT, SIGTERM and SIGHUP as a flag, raised by :meth:`check` (main thread only): SIGINT as
+    KeyboardInterrupt, the others as :class:`~rfpid_bringup.process_supervisor.Terminated`.
 
     Python raises KeyboardInterrupt at whatever bytecode runs when the signal arrives: inside a
     subscription callback the EventsExecutor is running (after which ``destroy_node`` was seen to
@@ -541,28 +544,34 @@ class _Interrupt:
     notes the signal and the launcher raises it between steps.
     """
 
+    SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
     def __init__(self):
-        self.seen = False
-        self._previous = None
+        self.seen: int | None = None   # the first signal received
+        self._previous: dict[int, Any] = {}
 
     def _handler(self, signum, frame) -> None:
-        self.seen = True
+        if self.seen is None:
+            self.seen = signum
 
     def install(self) -> "_Interrupt":
         import threading
 
         if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGINT, self._handler)
+            self._previous = {sig: signal.signal(sig, self._handler) for sig in self.SIGNALS}
         return self
 
     def check(self) -> None:
-        if self.seen:
+        if self.seen == signal.SIGINT:
             raise KeyboardInterrupt
+        if self.seen is not None:
+            raise Terminated(self.seen)
 
     def restore(self) -> None:
-        if self._previous is not None and signal.getsignal(signal.SIGINT) == self._handler:
-            signal.signal(signal.SIGINT, self._previous)
-        self._previous = None
+        for sig, previous in self._previous.items():
+            if signal.getsignal(sig) == self._handler:
+                signal.signal(sig, previous if previous is not None else signal.SIG_DFL)
+        self._previous = {}
 
 
 def _start(executor: _Spinner, group: ProcessGroup, nodes: list, deadline: float, timeout_s: float) -> None:
@@ -612,6 +621,9 @@ def _check_group(group: ProcessGroup) -> None:
     exits = group.exited()
     if exits:
         dead: NodeExit = exits[0]
+        said = [line for line in dead.tail if line.startswith("recorder: error: recording stopped")]
+        if dead.returncode == EXIT_WRITE_FAILED and said:   # a full disk: the flight stops, its line says what is kept
+            raise LaunchError(said[-1].removeprefix("recorder: error: "))
         raise LaunchError(f"node '{dead.name}' died ({dead.returncode})", str(dead))
 
 

@@ -36,7 +36,7 @@ so grandchildren count) to be gone, then SIGTERM and ``sigterm_timeout_s``,
 then SIGKILL and ``sigkill_timeout_s``; then all leaders are reaped. A second
 SIGINT or a SIGTERM during teardown skips to the next signal at once. Inside
 the ``with`` block SIGTERM and SIGHUP to the supervisor raise
-``SystemExit(128 + signum)`` so teardown runs and the supervisor exits with the
+:class:`Terminated` (``SystemExit(128 + signum)``) so teardown runs and the supervisor exits with the
 conventional code. A signal that arrives while a child is being started is held
 back until the child is registered (raised inside ``Popen`` it would leave a
 child no teardown knows of, or be lost in an at-fork hook).
@@ -229,6 +229,15 @@ def _parent_death_preexec(sig: int):
             os._exit(255)
 
     return preexec
+
+
+class Terminated(SystemExit):
+    """SIGTERM or SIGHUP ended the command: exit status ``128 + signum``, as a shell reports it."""
+
+    def __init__(self, signum: int):
+        super().__init__(128 + signum)
+        self.signum = signum
+        self.name = signal.Signals(signum).name
 
 
 class _Spawner:
@@ -587,7 +596,7 @@ class ProcessGroup:
 
     @staticmethod
     def _on_terminate(signum, frame) -> None:
-        raise SystemExit(128 + signum)
+        raise Terminated(signum)
 
     @staticmethod
     def _install(handlers: Mapping[int, Callable]) -> dict[int, Any]:

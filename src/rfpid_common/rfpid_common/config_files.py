@@ -11,11 +11,11 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence, TypeVar
+from typing import Any, Callable, Iterable, Mapping, Sequence, TypeVar
 
 import yaml
 
-from rfpid_common.parameter_spec import ConfigError, flatten
+from rfpid_common.parameter_spec import ConfigError, ParamSpec, flatten
 
 T = TypeVar("T")
 
@@ -132,6 +132,20 @@ class ParameterSet:
                 if section not in known:
                     raise ConfigFileError(f"{source}: {section}: unknown node section (expected "
                                           f"{', '.join(known[:-1])} or {known[-1]})")
+
+    def check_values(self, node: str, specs: Iterable[ParamSpec]) -> None:
+        """Check every value each layer sets for ``node`` against its spec, naming the layer that
+        holds it: a refused value is refused also when a later layer replaces it (a tuned file
+        over ``controller.yaml``), so a file is valid as a file, whatever is laid over it."""
+        by_name = {spec.name: spec for spec in specs}
+        for source, sections in self.layers:
+            for section in ("/**", node):
+                for key, value in flatten(sections.get(section, {})).items():
+                    if key in by_name:
+                        try:
+                            by_name[key].check(value)
+                        except ConfigError as err:
+                            raise ConfigFileError(f"{source}: {err}") from None
 
     def node(self, name: str) -> dict[str, Any]:
         """Flattened parameters of node ``name`` (in each layer ``/**`` first, then its own)."""

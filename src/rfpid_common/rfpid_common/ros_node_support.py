@@ -349,7 +349,8 @@ class CountedWarning:
 
 
 class StopFlag:
-    """Set by SIGINT/SIGTERM (installed with :meth:`install`); the second signal sets ``hurry``."""
+    """Set by SIGINT, SIGTERM or SIGHUP (installed with :meth:`install`: Ctrl-C, a service manager,
+    a closed terminal); the second signal sets ``hurry``."""
 
     def __init__(self):
         self.stop = False
@@ -362,7 +363,7 @@ class StopFlag:
         self.stop = True
 
     def install(self) -> StopFlag:
-        for signum in (signal.SIGINT, signal.SIGTERM):
+        for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
             self._previous[signum] = signal.signal(signum, self._handler)
         return self
 
@@ -462,7 +463,7 @@ def run_node(factory: Callable[[list[str] | None], Node], args: list[str] | None
     rule) that set its key (:func:`blame`).
 
     Once built, the node logs one line (``up: /name spins until SIGINT or SIGTERM``), so a person
-    or a supervisor that started it alone knows it is waiting. SIGINT and SIGTERM end the spin
+    or a supervisor that started it alone knows it is waiting. SIGINT, SIGTERM and SIGHUP end the spin
     (rclpy's own handlers are off: they would shut the context down first), then the node's
     ``close()`` runs while the context is still up (the plant publishes its last status there),
     its readers acknowledge what it sent (:func:`wait_for_acks`, at most

@@ -94,16 +94,19 @@ class GridInterrupted(KeyboardInterrupt):
 
 
 def init_flight_worker(parent_pid: int) -> None:
-    """Initialiser of a flight worker process. It leaves Ctrl-C (which a terminal sends to the
-    whole process group) to the parent, which stops it; otherwise each would abandon only its
-    current flight and go on. It dies with its parent (:func:`rfpid_common.parent_death.die_with_parent`,
+    """Initialiser of a flight worker process. It leaves Ctrl-C, SIGTERM and SIGHUP (which a
+    terminal, a job scheduler or a closed session send to the whole process group) to the parent,
+    which stops it; otherwise each would abandon only its current flight and go on, or die under
+    the parent's pool. It dies with its parent (:func:`rfpid_common.parent_death.die_with_parent`,
     SIGKILL: it only computes), so a command killed by a job scheduler leaves no worker running."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_IGN)
     die_with_parent(parent_pid)
 
 
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
-    """End the pool now: queued flights cancelled, running ones killed (SIGTERM; they only compute)."""
+    """End the pool now: queued flights cancelled, running ones killed (SIGKILL: they only compute,
+    and ignore the other signals, :func:`init_flight_worker`)."""
     import threading
 
     processes = list((getattr(pool, "_processes", None) or {}).values())  # no public API before 3.14
@@ -114,7 +117,7 @@ def _stop_workers(pool: ProcessPoolExecutor) -> None:
     try:
         for process in processes:
             if process.is_alive():
-                process.terminate()
+                process.kill()
         pool.shutdown(wait=True, cancel_futures=True)
     finally:
         if previous is not None:

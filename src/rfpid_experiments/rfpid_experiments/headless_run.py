@@ -171,14 +171,13 @@ def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
         layers.append(flown.layer())
     if overrides:
         layers.append(("overrides", variants.dotted_overrides(overrides)))
+    # The configuration files alone first: a value they refuse is refused also where a variant,
+    # a tuned file or a scenario lays another over it (each file is valid as a file).
+    _node_configs(ParameterSet(config_dir))
     params = ParameterSet(config_dir, overrides=layers)
-    params.check_sections(tuple(NODE_SPECS))
-    for node, specs in NODE_SPECS.items():
-        params.build(node, lambda values, specs=specs: reject_unknown(values, *SHARED_SPECS, *specs))
-    airframe = params.build("plant", QuadrotorParams.from_params)
-    disturbed = params.build("plant", Disturbances.from_params)
-    params.build("plant", lambda _: check_true_vehicle(airframe, disturbed.mismatch))
-    timing = params.build("plant", SimTiming.from_params)
+    configs = _node_configs(params)
+    airframe, disturbed, timing, schedule, position = (configs[k] for k in (
+        "airframe", "disturbances", "timing", "schedule", "position"))
 
     def plan(values):
         try:
@@ -197,8 +196,6 @@ def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
                                    f"({MAX_FLIGHT_DURATION_S:g} s of sim time)")
 
     params.build("trajectory", check_route_length)
-    schedule = params.build("position_loop", GainScheduleConfig.from_params)
-    position = params.build("position_loop", PositionLoopConfig.from_params)
     params.build("position_loop", lambda _: check_law_controller(position.law, chosen.controller))
     try:  # before anything flies: the whole route against the volume, the obstacles, the vehicle's limits
         _validate_once(route_key, route, vehicle_limits(params.node("plant"), params.node("position_loop"),
@@ -214,16 +211,33 @@ def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
         case=case, controller=controller, mode=chosen.controller, seed=int(seed),
         init_seed=int(seed if init_seed is None else init_seed),
         duration_s=float(duration_s) if duration_s is not None else float(route.duration_s),
-        airframe=airframe, timing=timing, disturbances=disturbed,
-        envelope=params.build("plant", FlightEnvelope.from_params),
-        position=position, schedule=schedule, rule_bases=rule_bases,
-        attitude=params.build("attitude_loop", AttitudeLoopConfig.from_params),
-        se3_position=params.build("position_loop", Se3PositionGains.from_params),
-        se3_attitude=params.build("attitude_loop", Se3AttitudeGains.from_params),
+        airframe=airframe, timing=timing, disturbances=disturbed, envelope=configs["envelope"],
+        position=position, schedule=schedule, rule_bases=rule_bases, attitude=configs["attitude"],
+        se3_position=configs["se3_position"], se3_attitude=configs["se3_attitude"],
         route=route, config_dir=Path(config_dir), layers=tuple(layers),
         tuned=variants.load_tuned(config_dir, chosen.tuned) if use_tuned else None, scenario=flown,
-        tracking=params.build("plant", TrackingEnvelope.from_params),
+        tracking=configs["tracking"],
     )
+
+
+def _node_configs(params: ParameterSet) -> dict[str, Any]:
+    """Every config the nodes build from ``params``, each value checked in the layer that sets it
+    (ConfigFileError naming that file or layer), unknown keys and sections refused."""
+    params.check_sections(tuple(NODE_SPECS))
+    for node, specs in NODE_SPECS.items():
+        params.check_values(node, [spec for group in (*SHARED_SPECS, *specs) for spec in group])
+        params.build(node, lambda values, specs=specs: reject_unknown(values, *SHARED_SPECS, *specs))
+    airframe = params.build("plant", QuadrotorParams.from_params)
+    disturbed = params.build("plant", Disturbances.from_params)
+    params.build("plant", lambda _: check_true_vehicle(airframe, disturbed.mismatch))
+    return {"airframe": airframe, "disturbances": disturbed, "timing": params.build("plant", SimTiming.from_params),
+            "envelope": params.build("plant", FlightEnvelope.from_params),
+            "tracking": params.build("plant", TrackingEnvelope.from_params),
+            "schedule": params.build("position_loop", GainScheduleConfig.from_params),
+            "position": params.build("position_loop", PositionLoopConfig.from_params),
+            "se3_position": params.build("position_loop", Se3PositionGains.from_params),
+            "attitude": params.build("attitude_loop", AttitudeLoopConfig.from_params),
+            "se3_attitude": params.build("attitude_loop", Se3AttitudeGains.from_params)}
 
 
 @dataclass

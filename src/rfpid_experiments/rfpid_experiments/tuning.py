@@ -270,5 +270,14 @@ def write_tuned(config_dir: Path, result: TuneResult, command: str, sampler_seed
     return TunedWrite(path, True)
 
 
-def command_line(argv: Sequence[str] | None = None) -> str:
-    return "rfpid " + " ".join(sys.argv[1:] if argv is None else argv)
+def command_line(argv: Sequence[str] | None = None, config_dir: Path | None = None) -> str:
+    """The ``rfpid`` command as typed, for a tuned file's provenance: without this machine's paths,
+    a path inside ``config_dir`` written as ``config/…`` (the folder the tuned file belongs to)."""
+    words = list(sys.argv[1:] if argv is None else argv)
+    if config_dir is not None:
+        root = Path(config_dir).resolve()
+        for i, word in enumerate(words):
+            path = Path(word).resolve() if word and not word.startswith("-") else None
+            if path is not None and (path == root or root in path.parents):
+                words[i] = Path("config", path.relative_to(root)).as_posix()
+    return "rfpid " + " ".join(words)

@@ -301,6 +301,38 @@ def recover(broken: str | Path, fixed: str | Path, *, compression: str = "zstd")
     broken, fixed = Path(broken), Path(fixed)
     if fixed.exists() and broken.resolve() == fixed.resolve():
         raise ValueError(f"{fixed}: recovering a file onto itself is refused")
+    with open(fixed, "xb") as dst:
+        try:
+            return _recover_into(broken, dst, compression)
+        except BaseException:
+            dst.close()
+            fixed.unlink(missing_ok=True)
+            raise
+
+
+class _Discard:
+    """A binary stream that keeps nothing but its length (what :func:`intact` recovers into)."""
+
+    def __init__(self):
+        self._length = 0
+
+    def write(self, data) -> int:
+        self._length += len(data)
+        return len(data)
+
+    def tell(self) -> int:
+        return self._length
+
+    def flush(self) -> None:
+        pass
+
+
+def intact(broken: str | Path) -> RecoveryReport:
+    """What :func:`recover` would save from ``broken``, without writing anything (e.g. on a full disk)."""
+    return _recover_into(Path(broken), _Discard(), "none")
+
+
+def _recover_into(broken: Path, dst, compression: str) -> RecoveryReport:
     with open(broken, "rb") as src:
         size = os.fstat(src.fileno()).st_size
         if src.read(len(MAGIC)) != MAGIC:
@@ -313,15 +345,9 @@ def recover(broken: str | Path, fixed: str | Path, *, compression: str = "zstd")
                 header = None
             if not isinstance(header, Header):
                 raise NotMcapError(f"{broken}: not an MCAP file (its header record is missing or cut short)")
-            with open(fixed, "xb") as dst:
-                try:
-                    copier = _Copier(dst, header, compression, _summary_definitions(data))
-                    damaged, end, reason = _copy_records(data, len(MAGIC) + len(first), copier)
-                    copier.finish()
-                except BaseException:
-                    dst.close()
-                    fixed.unlink(missing_ok=True)
-                    raise
+            copier = _Copier(dst, header, compression, _summary_definitions(data))
+            damaged, end, reason = _copy_records(data, len(MAGIC) + len(first), copier)
+            copier.finish()
     if end < size and not reason:
         reason = f"record cut short at byte {end}"
     return RecoveryReport(

@@ -447,6 +447,15 @@ class Rosbag2McapWriter:
         """Messages handed to the OS in complete chunks (they survive a SIGKILL of this process)."""
         return self._messages_flushed
 
+    def abandon(self) -> None:
+        """Close the file without its summary and footer, after a write failed (a full disk): what
+        the last successful flush handed to the OS stays, for ``rfpid recover``. Never raises."""
+        self._closed = True
+        try:
+            self._stream.close()
+        except OSError:
+            pass
+
     @property
     def message_counts(self) -> dict[str, int]:
         """Messages written per topic."""

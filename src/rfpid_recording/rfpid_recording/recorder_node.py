@@ -71,10 +71,16 @@ count per topic, a JSON object ``{topic: messages written}``, published with
 ``~/recorded``: a supervisor that knows what its graph published (a launcher's
 monitor holds every per-tick message) waits until each topic holds that much.
 
-Stopping. SIGINT and SIGTERM stop spinning (own handlers: the rclpy context
+Stopping. SIGINT, SIGTERM and SIGHUP stop spinning (own handlers: the rclpy context
 stays valid), then messages already delivered are drained for up to
 :data:`DRAIN_S`, then the file is closed (summary, footer, final rosbag2
 metadata) and the process exits 0. A second signal skips the drain.
+
+A write that fails (a full disk, a quota, a file-size limit) ends the
+recording at once: the file is closed without its summary (what the last
+successful flush handed to the OS stays), the node logs one line naming the
+file, the messages and chunks intact and the ``rfpid recover`` command, and
+exits :data:`EXIT_WRITE_FAILED`; a launcher stops the flight with that line.
 
 Executor: ``rclpy.experimental.EventsExecutor`` driven by ``spin_once`` with
 a timeout (its calls without a timeout busy-loop in the Jazzy wheel). Measured
@@ -107,6 +113,7 @@ from std_msgs.msg import Bool, String, UInt64
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_params
 from rfpid_common.ros_interface import leading_stamp_ns
 from rfpid_common.ros_node_support import LATCHED, STREAM_HISTORY_DEPTH, StopFlag, SubscriptionSweep
+from rfpid_recording.mcap_recovery import intact
 from rfpid_recording.mcap_writer import COMPRESSIONS, OfferedQos, Rosbag2McapWriter, qos_profiles_yaml
 from rfpid_recording.message_definitions import DefinitionNotFoundError, definition_text, full_type_name, message_class
 
@@ -136,6 +143,10 @@ TOPICS_DESCRIPTION = "topics to record; empty: every topic of the graph (re-chec
 
 
 # --------------------------------------------------------------------- config
+
+
+#: Exit status of a recorder whose file could not be written (a full disk): the line it printed says what is kept.
+EXIT_WRITE_FAILED = 3
 
 
 def metadata_from_json(text: str) -> dict[str, str]:
@@ -262,6 +273,7 @@ class Recorder(Node):
         self._latest_clock_ns: int | None = None
         self._ready = False
         self._closed = False
+        self.write_failure: str | None = None   # one line, once a write of the file failed
 
         self.writer = Rosbag2McapWriter(
             config.output,
@@ -324,7 +336,13 @@ class Recorder(Node):
         for sub in self._subscriptions_by_topic.values():
             self.destroy_subscription(sub)
         self._subscriptions_by_topic.clear()
-        self.writer.close()
+        if self.write_failure is not None:
+            return
+        try:
+            self.writer.close()
+        except OSError as err:   # the summary and footer did not fit
+            self._write_failed(err)
+            return
         self._publish_count()
         counts = self.writer.message_counts
         self.get_logger().info(
@@ -360,9 +378,37 @@ class Recorder(Node):
             + ("" if record else " (for the clock only)")
         )
 
+    def _write_failed(self, err: OSError) -> None:
+        """Stop recording after a failed write: keep what the OS holds, say so in one line."""
+        if self.write_failure is not None:
+            return
+        self.writer.abandon()
+        out = self.config.output
+        try:   # what `rfpid recover` will save, read back from the file (nothing written)
+            kept = intact(out)
+            kept_text = (f"{kept.messages_saved} messages in {kept.chunks_saved} chunks are intact: "
+                         f"`rfpid recover {out} FIXED.mcap` makes them a readable file")
+        except (OSError, ValueError):   # not even the MCAP header reached the disk
+            kept_text = "nothing readable was kept"
+        self.write_failure = f"recording stopped: writing {out} failed ({err.strerror or err}); {kept_text}"
+        self._closed = True
+        for timer in self._timers:
+            timer.cancel()
+        for sub in self._subscriptions_by_topic.values():
+            self.destroy_subscription(sub)
+        self._subscriptions_by_topic.clear()
+        self.get_logger().error(self.write_failure)
+
     def _callback(self, topic: str, source: str, record: bool) -> Callable[[bytes], None]:
-        write = self.writer.write
         now = self.get_clock().now
+
+        def write(topic: str, data: bytes, log_time_ns: int) -> None:
+            if self.write_failure is not None:
+                return
+            try:
+                self.writer.write(topic, data, log_time_ns)
+            except OSError as err:
+                self._write_failed(err)
 
         if source == "clock":
             def on_clock(data: bytes) -> None:
@@ -389,7 +435,10 @@ class Recorder(Node):
 
     def _flush_if_due(self) -> None:
         if not self._closed:
-            self.writer.flush_if_due()
+            try:
+                self.writer.flush_if_due()
+            except OSError as err:
+                self._write_failed(err)
 
     def _publish_count(self) -> None:
         self._per_topic_pub.publish(String(data=json.dumps(self.writer.message_counts, sort_keys=True)))
@@ -407,9 +456,11 @@ def spin_until_stopped(recorder: Recorder, stop: StopFlag) -> None:
     executor.add_node(recorder)
     sweep = SubscriptionSweep()   # what the executor's events missed (rfpid_common.ros_node_support)
     try:
-        while not stop.stop and rclpy.ok(context=recorder.context):
+        while not stop.stop and recorder.write_failure is None and rclpy.ok(context=recorder.context):
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
             sweep([recorder])
+        if recorder.write_failure is not None:
+            return
         deadline = time.monotonic() + DRAIN_S
         quiet_since = time.monotonic()
         count = recorder.message_count
@@ -438,6 +489,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"recorder: error: {err}", file=sys.stderr)
             return 2
         spin_until_stopped(recorder, stop)
+        recorder.close()
+        if recorder.write_failure is not None:
+            print(f"recorder: error: {recorder.write_failure}", file=sys.stderr)
+            return EXIT_WRITE_FAILED
         return 0
     finally:
         if recorder is not None:
