@@ -4,7 +4,7 @@
 
 Each flight is a headless run of the variant ``rfpid`` (with its tuned parameters, when
 config/tuned/rfpid.yaml exists) with one in-memory override; the flights of a sweep run in
-parallel on every core. Prints the RMSE, control effort and the largest kp compensation per value.
+parallel on every core. Prints the RMSE, control effort and the largest tracking error per value.
 """
 
 import numpy as np

@@ -298,7 +298,10 @@ def test_replay_delivers_every_message_in_order_with_the_recorded_stamps(tmp_pat
 
 
 @pytest.mark.graph
-def test_replay_of_a_rosbags_file_filters_topics_loops_and_stops_on_sigint(tmp_path, ros_env):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP], ids=["SIGINT", "SIGTERM", "SIGHUP"])
+def test_replay_of_a_rosbags_file_filters_topics_loops_and_stops_on_a_signal(tmp_path, ros_env, sig):
+    """Ctrl-C, a service manager's SIGTERM and a closed terminal's SIGHUP each end a looping
+    replay after the message in flight, exit 0, with its one-line account."""
     m = 100
     path = write_with_rosbags(tmp_path / "theirs", m)
     ticks = [k * STEP_NS for k in range(m)]
@@ -309,7 +312,7 @@ def test_replay_of_a_rosbags_file_filters_topics_loops_and_stops_on_sigint(tmp_p
                                 env=ros_env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         got = json.loads(read_line(listener))
-        replayer.send_signal(signal.SIGINT)
+        replayer.send_signal(sig)
         _, err = replayer.communicate(timeout=TIMEOUT_S)
     finally:
         listener.kill()

@@ -87,7 +87,7 @@ def _add_flight(p: argparse.ArgumentParser) -> None:
                         f"config/tuned/ has them (default: pid; installed: {_variant_names()})")
     p.add_argument("--seed", type=int, default=0,
                    help="seed of the disturbance (the random air-drag sequence; default: 0); same seed, same "
-                        "disturbance (with --vehicles N, vehicle i gets seed + i)")
+                        "disturbance (rfpid launch --vehicles N: vehicle i gets seed + i)")
     p.add_argument("--init-seed", type=int, default=None, metavar="S",
                    help="seed of the controller's initialisation (the RBF networks' initial centres; default: --seed)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
@@ -389,7 +389,7 @@ def _compare(args, engine: str, specs: list, setups: dict, out: Path, config_dir
                                   "disturbance": "only the disturbance (controller initialisation fixed)",
                                   "init": "only the controller initialisation (disturbance fixed)"}[args.vary]
     if interrupted:
-        how += (f"; {'interrupted (Ctrl-C)' if stop.code == 130 else stop.words} after {len(results)} of "
+        how += (f"; {'interrupted (Ctrl-C)' if stop.signum == signal.SIGINT else stop.words} after {len(results)} of "
                 f"{len(specs)} flights: only those are in this report")
     tuned = {ctrl: setup.tuned for (_, ctrl, _), setup in setups.items()}
     flown = {s.scenario.name: s.scenario for s in setups.values()}
@@ -431,6 +431,8 @@ def _compare(args, engine: str, specs: list, setups: dict, out: Path, config_dir
         return stop.code
     print(f"rfpid compare: wrote {out / 'comparison.md'} and {out / 'comparison.json'}", file=sys.stderr)
     return 0
+
+
 def _fly_headless(specs, engine: str, args, bar):
     """The flights of a headless compare, on ``engine`` and the machine(s) the arguments name."""
     from rfpid_experiments.flights import fly_grid

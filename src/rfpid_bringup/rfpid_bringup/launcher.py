@@ -576,7 +576,7 @@ class _Interrupt:
 
 def _start(executor: _Spinner, group: ProcessGroup, nodes: list, deadline: float, timeout_s: float) -> None:
     """Start ``nodes`` ((GraphNode, argv) pairs), within the start-up time: on a machine short of CPU a
-    start waits for its child to be scheduled, so 150 of them once took minutes, never timed."""
+    start waits for its child to be scheduled, and many starts can take minutes."""
     for i, (graph_node, argv) in enumerate(nodes):
         executor.interrupt.check()
         _check_group(group)
