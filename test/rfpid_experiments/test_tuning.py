@@ -158,3 +158,22 @@ def test_the_command_in_the_provenance_names_no_path_of_this_machine(tmp_path):
         "rfpid tune --controller pid --config-dir config --out config/tuned/x.yaml --seeds 1000")
     assert tuning.command_line(["tune", "--out", str(tmp_path / "elsewhere.yaml")], config_dir=config) == (
         f"rfpid tune --out {tmp_path / 'elsewhere.yaml'}")   # outside the folder: as typed
+
+
+def test_tune_does_not_write_into_the_installed_configuration_which_setup_replaces(tmp_path, capsys, monkeypatch):
+    """Without --config-dir the tuned file went into the virtual environment's copy of config/,
+    which the next scripts/setup_venv.sh silently replaced. Refused in one line before any flight;
+    a configuration folder of one's own (or --out) is written as before."""
+    from rfpid_bringup.cli import main
+    from rfpid_common.config_files import default_config_dir, installed_copy
+
+    installed = tmp_path / "venv" / "share" / "rfpid_bringup" / "config"
+    monkeypatch.setenv("RFPID_CONFIG_DIR", str(installed))
+    assert default_config_dir() == installed and installed_copy(installed)
+    assert not installed_copy(tmp_path / "config") and not installed_copy(tmp_path / "share" / "config")
+    assert main(["tune", "--controller", "pid", "--budget", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"rfpid tune: error: config-dir: {installed} is the installed copy of the configuration, "
+                   "which the next setup or build replaces, so the tuned file is not written there; pass "
+                   "--config-dir DIR (e.g. the repository's config/) or --out FILE")
+    assert not installed.exists()

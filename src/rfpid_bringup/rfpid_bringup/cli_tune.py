@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from rfpid_bringup.cli_support import add_engine_arguments, headless_engine
-from rfpid_common.config_files import ConfigFileError, default_config_dir
+from rfpid_common.config_files import ConfigFileError, default_config_dir, installed_copy
 
 DESCRIPTION = """\
 Tune a controller variant's free parameters (the tune.space of config/variants.yaml) on the
@@ -38,7 +38,8 @@ def add_parsers(subparsers) -> argparse.ArgumentParser:
                    help="parallel worker processes (default: one per core)")
     add_engine_arguments(p, "batch", "60 RFPID trials took 76 s against 103 s scalar on 2 cores, same result")
     p.add_argument("--out", type=Path, default=None, metavar="FILE",
-                   help="tuned file to write (default: <config-dir>/tuned/<variant>.yaml)")
+                   help="tuned file to write (default: <config-dir>/tuned/<variant>.yaml; never into the installed "
+                        "copy of the configuration, which setup replaces)")
     p.add_argument("--force", action="store_true",
                    help="replace the tuned file even if its recorded objective is better than the one found, or "
                         "was measured on other routes or seeds (without it such a file is kept, and said so)")
@@ -56,6 +57,11 @@ def cmd_tune(args) -> int:
         raise ConfigFileError(f"budget: must be at least 1 trial (got {args.budget})")
     engine = headless_engine(args)
     config_dir = Path(args.config_dir or default_config_dir())
+    if args.out is None and installed_copy(config_dir):
+        raise ConfigFileError(
+            f"config-dir: {config_dir} is the installed copy of the configuration, which the next setup or build "
+            f"replaces, so the tuned file is not written there; pass --config-dir DIR (e.g. the repository's "
+            f"config/) or --out FILE")
     seeds = tuple(args.seeds) if args.seeds else tuning.TRAINING_SEEDS
     show = sys.stderr.isatty() or "RFPID_PROGRESS" in os.environ
     with tqdm(total=args.budget, desc=f"tune {args.controller}", unit="trial", file=sys.stderr,

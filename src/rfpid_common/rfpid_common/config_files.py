@@ -57,6 +57,12 @@ def default_config_dir() -> Path:
     return Path(__file__).resolve().parents[3] / "config"
 
 
+def installed_copy(config_dir: Path) -> bool:
+    """Is ``config_dir`` an installed copy (``share/rfpid_bringup/config`` of a virtual environment
+    or a colcon install), which the next ``scripts/setup_venv.sh`` or build replaces?"""
+    return Path(config_dir).resolve().parts[-3:] == ("share", CONFIG_PACKAGE, "config")
+
+
 #: libyaml's parser when PyYAML has it (about 10x faster; the constructor and resolver are PyYAML's own).
 _FAST_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
