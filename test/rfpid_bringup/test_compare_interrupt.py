@@ -52,7 +52,7 @@ def _interrupt_after(cmd: list[str], finished_flights: int, timeout_s: float = 1
         stopped_s = time.monotonic() - t0
         time.sleep(0.2)
         err += proc.stderr.read() or b""
-        if proc.returncode != (130 if sig == signal.SIGINT else 128 + sig):
+        if proc.returncode not in (130 if sig == signal.SIGINT else 128 + sig, -signal.SIGKILL):
             err += f"\n[signal masks at the Ctrl-C] {states}; this test process: {signal_state(os.getpid())}".encode()
         assert not group_members(proc.pid), "worker processes outlived the command"
         return proc.returncode, err.decode(errors="replace"), stopped_s
@@ -103,7 +103,25 @@ def test_headless_compare_stops_on_sigterm_or_sighup_as_on_ctrl_c_with_the_signa
     assert 3 <= finished < planned and len(document["results"]) == finished
     name = signal.Signals(sig).name
     assert f"rfpid compare: stopped by {name}: {finished} of {planned} flights finished" in err
+    streamed = [json.loads(line) for line in (out / "flights.jsonl").read_text().splitlines()]
+    assert sorted(map(json.dumps, streamed)) == sorted(map(json.dumps, document["results"]))
     assert f"stopped by {name} after {finished} of {planned} flights" in (out / "comparison.md").read_text()
+
+
+@pytest.mark.process
+def test_a_sigkilled_compare_keeps_every_flight_it_finished_in_flights_jsonl(tmp_path):
+    """SIGKILL (a job scheduler's limit, the OOM killer) leaves no report, but each finished flight's
+    summary was handed to the OS as it finished: every line a whole, ok flight, none twice."""
+    out = tmp_path / "out"
+    code, err, _ = _interrupt_after(
+        [PY, "-m", "rfpid_bringup.cli", "compare", "--cases", "figure8", "--controllers", "pid", "fpid",
+         "--seeds", "40", "--duration", "4", "--workers", "2", "--engine", "scalar", "--out", str(out)],
+        finished_flights=4, sig=signal.SIGKILL)
+    assert code == -signal.SIGKILL, err
+    assert not (out / "comparison.json").exists()
+    streamed = [json.loads(line) for line in (out / "flights.jsonl").read_text().splitlines()]
+    assert len(streamed) >= 4 and all(f["status"] == "ok" and f["rmse_m"] > 0 for f in streamed)
+    assert len({(f["controller"], f["seed"]) for f in streamed}) == len(streamed)
 
 
 @pytest.mark.process

@@ -132,9 +132,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "training routes) and the report says which. Writes comparison.md (Table 3 beside the "
                     "paper's, tracking metrics as mean +- 95% interval over seeds, paired comparisons with "
                     "Wilcoxon signed-rank p-values, Holm-corrected, and effect sizes) and comparison.json "
-                    "(every flight's metrics) to the output folder, and prints the Markdown. Exit status: 0, 2 bad "
-                    "input; Ctrl-C 130, SIGTERM 143, SIGHUP 129, each after the flights that finished are "
-                    "written.")
+                    "(every flight's metrics) to the output folder, and prints the Markdown; flights.jsonl there "
+                    "gets each flight's summary as it finishes, so a run killed on the way keeps them. Exit "
+                    "status: 0, 2 bad input; Ctrl-C 130, SIGTERM 143, SIGHUP 129, each after the flights that "
+                    "finished are written.")
     cmp_.add_argument("--controllers", nargs="+", type=_names, default=[["pid", "fpid", "rfpid"]], metavar="NAME",
                       help=f"controller variants (default: pid fpid rfpid; installed: {_variant_names()})")
     cmp_.add_argument("--cases", nargs="+", type=_names, default=[list(TEST_CASES)], metavar="CASE",
@@ -370,17 +371,23 @@ def _compare(args, engine: str, specs: list, setups: dict, out: Path, config_dir
         progress = tqdm(total=round(total_s, 3), desc=f"{len(specs)} flights", unit="vehicle-s", file=sys.stderr,
                         disable=not show, bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} vehicle-s "
                                                      "[{elapsed}<{remaining}, {rate_fmt}]")
+    stream = _FlightStream(out)
     with progress as bar:
-        if args.graph:
-            results, recordings, interrupted = _compare_through_graph(specs, out, bar, args.composed, stop)
-        else:
-            try:
-                results = [f.summary for f in _fly_headless(specs, engine, args, bar)]
-            except GridInterrupted as grid:
-                results, interrupted = [f.summary for f in grid.flights if f is not None], True
+        try:
+            if args.graph:
+                results, recordings, interrupted = _compare_through_graph(specs, out, bar, args.composed, stop,
+                                                                          stream)
+            else:
+                try:
+                    results = [f.summary for f in _fly_headless(specs, engine, args, bar, stream)]
+                except GridInterrupted as grid:
+                    results, interrupted = [f.summary for f in grid.flights if f is not None], True
+        finally:
+            stream.close()
     if interrupted:
         stop.hold()
         if not results:
+            (out / _FlightStream.NAME).unlink(missing_ok=True)   # empty
             print(f"rfpid compare: {stop.words}: 0 of {len(specs)} flights finished; nothing written", file=sys.stderr)
             return stop.code
     how = ("Flights through the launched ROS 2 node graph (lockstep), each recorded" if args.graph else
@@ -433,23 +440,46 @@ def _compare(args, engine: str, specs: list, setups: dict, out: Path, config_dir
     return 0
 
 
-def _fly_headless(specs, engine: str, args, bar):
-    """The flights of a headless compare, on ``engine`` and the machine(s) the arguments name."""
+def _fly_headless(specs, engine: str, args, bar, stream: "_FlightStream"):
+    """The flights of a headless compare, on ``engine`` and the machine(s) the arguments name;
+    each finished flight's summary goes to ``stream`` at once."""
     from rfpid_experiments.flights import fly_grid
 
+    def done(flight) -> None:
+        stream.write(flight.summary)
+        if engine == "scalar":
+            bar.update(1)
+
     if engine == "scalar":
-        return fly_grid(specs, args.workers, on_done=lambda f: bar.update(1))
+        return fly_grid(specs, args.workers, on_done=done)
     if args.dask is not None:
         from rfpid_experiments.cluster import fly_on_cluster
 
-        return fly_on_cluster(specs, args.dask, on_progress=bar.update)
+        return fly_on_cluster(specs, args.dask, on_progress=bar.update, on_done=done)
     from rfpid_experiments.batch_grid import fly_grid_batched
 
-    return fly_grid_batched(specs, args.workers, on_progress=bar.update)
+    return fly_grid_batched(specs, args.workers, on_progress=bar.update, on_done=done)
 
 
-def _compare_through_graph(specs, out: Path, bar, composed: bool,
-                           stop: _StopSignals) -> tuple[list[dict], list[Path], bool]:
+class _FlightStream:
+    """``<out>/flights.jsonl``: each finished flight's summary, one JSON line, handed to the OS
+    as it finishes, so a compare killed or stopped on the way keeps every flight it flew."""
+
+    NAME = "flights.jsonl"
+
+    def __init__(self, out: Path):
+        self._file = open(out / self.NAME, "w", encoding="utf-8")
+
+    def write(self, summary: dict) -> None:
+        self._file.write(to_json(summary) + "\n")
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def _compare_through_graph(specs, out: Path, bar, composed: bool, stop: _StopSignals,
+                           stream: _FlightStream) -> tuple[list[dict], list[Path], bool]:
     """Fly ``specs`` one by one through the launched graph, recording each; summaries + files, and
     whether Ctrl-C, SIGTERM or SIGHUP stopped it (noted in ``stop``; the graph of the flight in
     progress torn down, its partial recording removed, the finished flights kept)."""
@@ -475,6 +505,7 @@ def _compare_through_graph(specs, out: Path, bar, composed: bool,
             summary = {"case": spec.case, "controller": spec.controller, "scenario": spec.scenario, "seed": spec.seed,
                        "init_seed": spec.init_seed, "status": f"graph: {err}"}
         results.append(summary)
+        stream.write(summary)
         bar.update(1)
     return results, recordings, False
 

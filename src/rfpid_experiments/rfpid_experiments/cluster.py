@@ -256,15 +256,16 @@ def _batch_result(future, address: str) -> list[Flight]:
 
 def fly_on_cluster(specs: Sequence[FlightSpec], address: str, batch_size: int = 256,
                    on_progress: Callable[[float], None] | None = None, retries: int = 3, *,
-                   connect_timeout_s: float = CONNECT_TIMEOUT_S) -> list[Flight]:
+                   connect_timeout_s: float = CONNECT_TIMEOUT_S,
+                   on_done: Callable[[Flight], None] | None = None) -> list[Flight]:
     """Fly ``specs`` on the Dask cluster whose scheduler is at ``address`` (``tcp://HOST:8786``),
     in batches (:func:`split_batches`) of at most ``batch_size`` specs, and at most
     ``ceil(len(specs) / W)`` with W workers connected at the start (so that each gets work;
     the flights do not depend on the batching), each batch a task ``fly_batch(batch_specs)``
     retried up to ``retries`` times when it raises. Returns the flights (summaries, no time
     series) in spec order, equal to ``fly_batch(specs)`` run here. ``on_progress(vehicle_seconds)``
-    is called once per finished batch with the sum of its flights' ``summary["sim_duration_s"]``.
-    See the module docstring for errors and Ctrl-C."""
+    is called once per finished batch with the sum of its flights' ``summary["sim_duration_s"]``,
+    ``on_done(flight)`` for each flight of it. See the module docstring for errors and Ctrl-C."""
     specs = list(specs)
     split_batches(specs[:1], batch_size)  # refuses a bad batch_size before connecting
     if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
@@ -289,6 +290,9 @@ def fly_on_cluster(specs: Sequence[FlightSpec], address: str, batch_size: int = 
         for future in as_completed(list(futures), loop=client.loop):
             _place(flights, batches[futures[future]], _batch_result(future, address), specs)
             future.release()  # the cluster may forget it
+            if on_done is not None:
+                for i in batches[futures[future]]:
+                    on_done(flights[i])
             if on_progress is not None:
                 on_progress(sum(float(flights[i].summary.get("sim_duration_s") or 0.0)
                                 for i in batches[futures[future]]))
