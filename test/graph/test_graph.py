@@ -244,14 +244,15 @@ def test_attitude_loop_alone_answers_and_a_bad_setpoint_never_reaches_the_rotors
         pub_thrust = probe.node.create_publisher(Vector3Stamped, "/thrust_setpoint", RELIABLE)
         probe.spin_until_matched((pub_odom, pub_att, pub_thrust), (sub_cmd,), 30.0, "attitude loop matched")
 
-        def setpoint(k, quaternion, thrust):
+        def setpoint(k, quaternion, thrust=None):   # thrust None: the tick's thrust was sent already
             a, t = QuaternionStamped(), Vector3Stamped()
             set_stamp(a.header.stamp, k * TICK_NS)
             set_stamp(t.header.stamp, k * TICK_NS)
             a.quaternion.w, a.quaternion.x, a.quaternion.y, a.quaternion.z = quaternion
-            t.vector.z = thrust
             pub_att.publish(a)
-            pub_thrust.publish(t)
+            if thrust is not None:
+                t.vector.z = thrust
+                pub_thrust.publish(t)
 
         def fly(ticks):  # as the plant does: odometry k+1 only once command k is out
             for k in ticks:
@@ -269,7 +270,9 @@ def test_attitude_loop_alone_answers_and_a_bad_setpoint_never_reaches_the_rotors
         probe.spin_until(lambda: status.get("rejected", {}).get("attitude_setpoint", {}).get("not a unit quaternion"),
                          10.0, "the zero quaternion counted")
         assert 5 * TICK_NS not in cmds                     # tick 5 waits for a valid setpoint of tick 5
-        setpoint(5, euler_to_quaternion(0.2, 0.0, 0.0), 14.0)
+        # The valid attitude completes tick 5 (its thrust came with the refused ones): another thrust
+        # for tick 5 sent with it could arrive after the tick is computed, and be refused for that.
+        setpoint(5, euler_to_quaternion(0.2, 0.0, 0.0))
         probe.spin_until(lambda: 5 * TICK_NS in cmds, 10.0, "command of tick 5")
         fly(range(6, 10))
         assert all(math.isfinite(c) for v in cmds.values() for c in v)

@@ -38,10 +38,13 @@ from rfpid_common.cdr_codec import (
 )
 from rfpid_common.message_checks import (
     attitude_setpoint_problem,
+    attitude_values_problem,
     odometry_problem,
     reference_problem,
     rotor_command_problem,
+    rotor_command_values_problem,
     thrust_setpoint_problem,
+    thrust_values_problem,
 )
 from rfpid_common.ros_interface import cdr_tick
 from rfpid_common.ros_node_support import CONFLICTING, LATCHED, LOCKSTEP_WINDOW_TICKS, RELIABLE_ALL
@@ -57,6 +60,10 @@ RAW_FIELDS = {"odom": lambda raw: decode_odometry(raw)[1:3], "truth": lambda raw
               "rotor_command": lambda raw: decode_joint_state(raw)[3],
               "attitude_setpoint": lambda raw: decode_quaternion_stamped(raw)[1],
               "thrust_setpoint": lambda raw: decode_vector3_stamped(raw)[1][2]}
+# The nodes' checks of the commands a tick may lack in real time, on RAW_FIELDS' values (see samples()).
+COMMAND_PROBLEM_OF = {"rotor_command": lambda speeds: rotor_command_values_problem((), speeds),
+                      "attitude_setpoint": attitude_values_problem,
+                      "thrust_setpoint": lambda thrust_z: thrust_values_problem((0.0, 0.0, thrust_z))}
 #: A tick may hold this many different messages of one topic; more, or more than
 #: MAX_ALTERNATIVES in all, and the flight is reported as flooded.
 ALTERNATIVES_PER_TICK = 4
@@ -232,6 +239,12 @@ class FlightMonitor:
 
         fields = {name: {k: RAW_FIELDS[name](raw) for k, raw in store.items() if k <= last_tick}
                   for name, store in self.raw.items()}
+        if not require_all:
+            # Real time: a node that misses a tick sends nothing for it, so a command another
+            # publisher sent for that tick, which the nodes refused, may be the only one there.
+            # The tick's command is then unknown: the tick is incomplete, not one with that value.
+            for name, problem in COMMAND_PROBLEM_OF.items():
+                fields[name] = {k: v for k, v in fields[name].items() if problem(v) is None}
         samples, kept, self.skipped_ticks = flight_samples(
             fields[self.scored], fields["reference"], fields["rotor_command"], fields["attitude_setpoint"],
             fields["thrust_setpoint"], tick_s)
