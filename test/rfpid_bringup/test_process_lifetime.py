@@ -58,40 +58,48 @@ def _kill_tree(pids) -> None:
 # --------------------------------------------------------------------------- rfpid launch, SIGKILLed
 
 
+def _sigkill_once_flying(argv: list[str], flying, what: str) -> dict[int, str]:
+    """Start ``rfpid argv`` in a session of its own; once ``flying(proc)`` returns the children it
+    waits for (pid -> command line), SIGKILL the command and wait until every one of them is gone.
+    Returns those children."""
+    proc = subprocess.Popen([PY, "-m", "rfpid_bringup.cli", *argv], env=_env(), stdin=subprocess.DEVNULL,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    kids: dict[int, str] = {}
+    try:
+        def ready():
+            if proc.poll() is not None:
+                raise AssertionError(f"rfpid {argv[0]} exited: {proc.stderr.read().decode(errors='replace')}")
+            return flying(proc)
+        kids = wait_until(ready, STARTUP_S, what)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        wait_until(lambda: not any(alive(pid) for pid in kids), GONE_S,
+                   f"the children of the SIGKILLed rfpid {argv[0]} to die (alive: {[p for p in kids if alive(p)]})")
+        return kids
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        _kill_tree(p for p in kids if alive(p))
+        proc.stderr.close()
+
+
 @pytest.mark.graph
 def test_nodes_die_with_a_sigkilled_launcher(tmp_path):
     """Finding 4: `rfpid launch` killed with SIGKILL left all five nodes flying 20 s later."""
-    log_dir = tmp_path / "logs"
-    launcher = subprocess.Popen(
-        [PY, "-m", "rfpid_bringup.cli", "launch", "--processes", "--case", "figure8", "--controller", "pid",
-         "--real-time", "--duration", "120", "--record", str(tmp_path / "run.mcap"), "--log-dir", str(log_dir)],
-        env=_env(), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-        start_new_session=True)
-    nodes: dict[int, str] = {}
-    try:
-        # flying: five nodes, and the recorder has flushed chunks of the flight (once a second)
-        sizes: set[int] = set()
+    record = tmp_path / "run.mcap"
+    sizes: set[int] = set()
 
-        def flying():
-            sizes.add(_size(tmp_path / "run.mcap"))
-            if launcher.poll() is not None:
-                raise AssertionError(f"the launcher exited: {launcher.stdout.read().decode(errors='replace')}")
-            return len(children(launcher.pid)) == 5 and len(sizes - {0}) >= 3
-        wait_until(flying, STARTUP_S, "the five nodes of the launch to fly")
+    def flying(launcher):  # five nodes, and the recorder has flushed chunks of the flight (once a second)
+        sizes.add(_size(record))
         nodes = children(launcher.pid)
-        assert sorted(n.split(" -m ")[1].split()[0] for n in nodes.values()) == sorted(
-            ["rfpid_sim.plant_node", "rfpid_trajectory.trajectory_node", "rfpid_control.position_loop_node",
-             "rfpid_control.attitude_loop_node", "rfpid_recording.recorder_node"]), nodes
-        os.kill(launcher.pid, signal.SIGKILL)
-        launcher.wait(timeout=10)
-        wait_until(lambda: not any(alive(pid) for pid in nodes), GONE_S,
-                   f"the launcher's nodes to die (alive: {[nodes[p] for p in nodes if alive(p)]})")
-    finally:
-        if launcher.poll() is None:
-            launcher.kill()
-            launcher.wait()
-        _kill_tree(p for p in nodes if alive(p))
-        launcher.stdout.close()
+        return nodes if len(nodes) == 5 and len(sizes - {0}) >= 3 else None
+    nodes = _sigkill_once_flying(["launch", "--processes", "--case", "figure8", "--controller", "pid", "--real-time",
+                                  "--duration", "120", "--record", str(record), "--log-dir", str(tmp_path / "logs")],
+                                 flying, "the five nodes of the launch to fly")
+    assert sorted(n.split(" -m ")[1].split()[0] for n in nodes.values()) == sorted(
+        ["rfpid_sim.plant_node", "rfpid_trajectory.trajectory_node", "rfpid_control.position_loop_node",
+         "rfpid_control.attitude_loop_node", "rfpid_recording.recorder_node"]), nodes
 
 
 @pytest.mark.process
@@ -99,29 +107,12 @@ def test_nodes_die_with_a_sigkilled_launcher(tmp_path):
 def test_flight_workers_die_with_a_sigkilled_compare(engine, tmp_path):
     """A job scheduler's time limit (SIGKILL) on `rfpid compare` left its two workers running,
     re-parented to init, 17 minutes later: they now die with it."""
-    compare = subprocess.Popen(
-        [PY, "-m", "rfpid_bringup.cli", "compare", "--cases", "figure8", "--controllers", "pid", "--seeds", "400",
-         "--engine", engine, "--workers", "2", "--out", str(tmp_path / "out")],
-        env=_env(), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-        start_new_session=True)
-    workers: dict[int, str] = {}
-    try:
-        def flying():
-            if compare.poll() is not None:
-                raise AssertionError(f"compare exited: {compare.stderr.read().decode(errors='replace')}")
-            found = {pid: cmd for pid, cmd in children(compare.pid).items() if "rfpid_bringup.cli compare" in cmd}
-            return found if len(found) >= 2 else None
-        workers = wait_until(flying, STARTUP_S, "the two flight workers of the compare")
-        os.kill(compare.pid, signal.SIGKILL)
-        compare.wait(timeout=10)
-        wait_until(lambda: not any(alive(pid) for pid in workers), GONE_S,
-                   f"the compare's workers to die (alive: {[p for p in workers if alive(p)]})")
-    finally:
-        if compare.poll() is None:
-            compare.kill()
-            compare.wait()
-        _kill_tree(p for p in workers if alive(p))
-        compare.stderr.close()
+    def flying(compare):
+        found = {pid: cmd for pid, cmd in children(compare.pid).items() if "rfpid_bringup.cli compare" in cmd}
+        return found if len(found) >= 2 else None
+    _sigkill_once_flying(["compare", "--cases", "figure8", "--controllers", "pid", "--seeds", "400",
+                          "--engine", engine, "--workers", "2", "--out", str(tmp_path / "out")],
+                         flying, "the two flight workers of the compare")
 
 
 def _size(path: Path) -> int:

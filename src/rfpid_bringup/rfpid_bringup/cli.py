@@ -329,10 +329,6 @@ class _StopSignals:
         self.signum = signum
         raise KeyboardInterrupt
 
-    def stopped_by(self, signum: int) -> None:
-        """A flight through the graph was stopped by ``signum`` (its launcher raised it)."""
-        self.signum = signum
-
     def hold(self) -> None:
         """From here on the finished flights are written whatever signal follows."""
         if self._saved:
@@ -498,7 +494,7 @@ def _compare_through_graph(specs, out: Path, bar, composed: bool, stop: _StopSig
             recordings.append(path)
         except (KeyboardInterrupt, Terminated) as why:   # the launcher stopped its graph first
             if isinstance(why, Terminated):
-                stop.stopped_by(why.signum)
+                stop.signum = why.signum
             path.unlink(missing_ok=True)
             return results, recordings, True
         except LaunchError as err:

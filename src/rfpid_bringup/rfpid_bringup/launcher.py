@@ -74,7 +74,7 @@ from rfpid_common.ros_interface import tick_ns
 from rfpid_experiments.flight_metrics import METRIC_KEYS, FlightSamples
 from rfpid_experiments.flight_outcome import finite_or_none, judge_flight
 from rfpid_experiments.headless_run import RunSetup, actuator_limits, load_run_setup, obstacle_boxes
-from rfpid_recording.recorder_node import EXIT_WRITE_FAILED
+from rfpid_recording.recorder_node import ERROR_PREFIX, EXIT_WRITE_FAILED
 
 #: Wall time from starting the graph's nodes to looking for another graph in the domain [s].
 DISCOVERY_SETTLE_S = 0.6
@@ -621,9 +621,9 @@ def _check_group(group: ProcessGroup) -> None:
     exits = group.exited()
     if exits:
         dead: NodeExit = exits[0]
-        said = [line for line in dead.tail if line.startswith("recorder: error: recording stopped")]
+        said = [line for line in dead.tail if line.startswith(ERROR_PREFIX)]
         if dead.returncode == EXIT_WRITE_FAILED and said:   # a full disk: the flight stops, its line says what is kept
-            raise LaunchError(said[-1].removeprefix("recorder: error: "))
+            raise LaunchError(said[-1].removeprefix(ERROR_PREFIX))
         raise LaunchError(f"node '{dead.name}' died ({dead.returncode})", str(dead))
 
 

@@ -127,7 +127,14 @@ class ParameterSet:
                  overrides: Sequence[tuple[Path | str, Mapping[str, Mapping[str, Any]]]] = ()):
         self.config_dir = Path(config_dir)
         self.layers = [(self.config_dir / name, load_parameter_file(self.config_dir / name)) for name in files]
+        self._files = len(self.layers)
         self.layers += [(source, dict(sections)) for source, sections in overrides]
+
+    def files_only(self) -> "ParameterSet":
+        """The same set without its ``overrides``: the configuration files alone (not read again)."""
+        alone = object.__new__(ParameterSet)
+        alone.config_dir, alone._files, alone.layers = self.config_dir, self._files, self.layers[:self._files]
+        return alone
 
     def check_sections(self, nodes: Sequence[str]) -> None:
         """Refuse a section of a parameter file that is neither ``/**`` nor one of ``nodes`` (a

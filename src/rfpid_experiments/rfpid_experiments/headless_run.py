@@ -173,8 +173,8 @@ def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
         layers.append(("overrides", variants.dotted_overrides(overrides)))
     # The configuration files alone first: a value they refuse is refused also where a variant,
     # a tuned file or a scenario lays another over it (each file is valid as a file).
-    _node_configs(ParameterSet(config_dir))
     params = ParameterSet(config_dir, overrides=layers)
+    _node_configs(params.files_only())
     configs = _node_configs(params)
     airframe, disturbed, timing, schedule, position = (configs[k] for k in (
         "airframe", "disturbances", "timing", "schedule", "position"))

@@ -145,8 +145,10 @@ TOPICS_DESCRIPTION = "topics to record; empty: every topic of the graph (re-chec
 # --------------------------------------------------------------------- config
 
 
-#: Exit status of a recorder whose file could not be written (a full disk): the line it printed says what is kept.
+#: Exit status of a recorder whose file could not be written (a full disk): its last line, which
+#: starts with ERROR_PREFIX, says what is kept.
 EXIT_WRITE_FAILED = 3
+ERROR_PREFIX = "recorder: error: "
 
 
 def metadata_from_json(text: str) -> dict[str, str]:
@@ -330,14 +332,7 @@ class Recorder(Node):
         """Stop recording and finish the file. Safe to call twice."""
         if self._closed:
             return
-        self._closed = True
-        for timer in self._timers:
-            timer.cancel()
-        for sub in self._subscriptions_by_topic.values():
-            self.destroy_subscription(sub)
-        self._subscriptions_by_topic.clear()
-        if self.write_failure is not None:
-            return
+        self._stop_listening()
         try:
             self.writer.close()
         except OSError as err:   # the summary and footer did not fit
@@ -391,13 +386,17 @@ class Recorder(Node):
         except (OSError, ValueError):   # not even the MCAP header reached the disk
             kept_text = "nothing readable was kept"
         self.write_failure = f"recording stopped: writing {out} failed ({err.strerror or err}); {kept_text}"
+        self._stop_listening()
+        self.get_logger().error(self.write_failure)
+
+    def _stop_listening(self) -> None:
+        """No more messages, flushes or counts: timers cancelled, subscriptions destroyed."""
         self._closed = True
         for timer in self._timers:
             timer.cancel()
         for sub in self._subscriptions_by_topic.values():
             self.destroy_subscription(sub)
         self._subscriptions_by_topic.clear()
-        self.get_logger().error(self.write_failure)
 
     def _callback(self, topic: str, source: str, record: bool) -> Callable[[bytes], None]:
         now = self.get_clock().now
@@ -486,12 +485,12 @@ def main(argv: list[str] | None = None) -> int:
         try:
             recorder = Recorder()
         except (ConfigError, OSError) as err:
-            print(f"recorder: error: {err}", file=sys.stderr)
+            print(f"{ERROR_PREFIX}{err}", file=sys.stderr)
             return 2
         spin_until_stopped(recorder, stop)
         recorder.close()
         if recorder.write_failure is not None:
-            print(f"recorder: error: {recorder.write_failure}", file=sys.stderr)
+            print(f"{ERROR_PREFIX}{recorder.write_failure}", file=sys.stderr)
             return EXIT_WRITE_FAILED
         return 0
     finally:
