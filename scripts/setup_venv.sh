@@ -2,6 +2,7 @@
 # Create (or update) .venv with the pinned dependencies and install the seven RFPID packages.
 #   scripts/setup_venv.sh         runtime dependencies
 #   scripts/setup_venv.sh --dev   plus the test dependencies (pytest, hypothesis, rosbags, scikit-fuzzy, rotorpy, colcon)
+#                                 and the example controller plug-in of examples/rfpid_example_controller
 # Needs python3 >= 3.10 with the venv module (Debian/Ubuntu: apt-get install python3-venv).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -47,7 +48,15 @@ echo "[setup] installing $PACKAGES"
   $(for p in $PACKAGES; do echo ./src/$p; done) \
   || .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation --force-reinstall \
     $(for p in $PACKAGES; do echo ./src/$p; done)
-rm -rf src/*/build src/*/*.egg-info   # setuptools' in-tree leftovers
+if [ "$REQ" = requirements-dev.txt ]; then
+  # The example controller plug-in (examples/rfpid_example_controller), which the tests fly through every tool.
+  echo "[setup] installing examples/rfpid_example_controller"
+  .venv/bin/uv pip install --python .venv/bin/python --quiet --compile-bytecode --no-deps --no-build-isolation --reinstall \
+    ./examples/rfpid_example_controller \
+    || .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
+      --force-reinstall ./examples/rfpid_example_controller
+fi
+rm -rf src/*/build src/*/*.egg-info examples/*/build examples/*/*.egg-info   # setuptools' in-tree leftovers
 # The numba kernels compile once, here, into the installed packages' __pycache__ (scripts/compile_kernels.py).
 .venv/bin/python scripts/compile_kernels.py
 echo "[setup] ready: .venv/bin/rfpid --help"

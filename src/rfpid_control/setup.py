@@ -14,6 +14,9 @@ DATA_FILES = [
 # lib/<package> so that `ros2 run rfpid_control <exe>` finds them after `colcon build`.
 CONSOLE_SCRIPTS = ['rfpid_position_loop = rfpid_control.position_loop_node:main',
                    'rfpid_attitude_loop = rfpid_control.attitude_loop_node:main']
+# Controller plug-ins (rfpid_control.controller_plugins): ours are registered as anyone's are.
+CONTROLLERS = ['cascade = rfpid_control.builtin_controllers:CASCADE',
+               'se3 = rfpid_control.builtin_controllers:SE3']
 
 setup(
     name=PACKAGE,
@@ -27,5 +30,5 @@ setup(
     description=('Cascade PID, Mamdani fuzzy gain scheduler and RBF gain compensator (FPID/RFPID) and the '
                  'position-loop and attitude-loop ROS 2 nodes'),
     license='Apache-2.0',
-    entry_points={'console_scripts': CONSOLE_SCRIPTS},
+    entry_points={'console_scripts': CONSOLE_SCRIPTS, 'rfpid.controllers': CONTROLLERS},
 )

@@ -506,7 +506,7 @@ def test_position_loop_services_reset_and_switch_adaptation(tmp_path):
         ref = SimpleNamespace(position_m=(0.1, 0.0, 1.1), velocity_mps=(0.0, 0.0, 0.0),
                               acceleration_mps2=(0.0, 0.0, 0.0), yaw_rad=0.0, yaw_rate_radps=0.0)
         reply = call(reset_int, Trigger.Request())
-        assert reply.success and reply.message == "position and velocity integrators reset"
+        assert reply.success and reply.message == "cascade position law reset"
         fresh = tick(45, HOVER_EST, ref)
         integrated = tick(46, HOVER_EST, ref)
         assert integrated["thrust"] != fresh["thrust"] and integrated["att"] != fresh["att"]

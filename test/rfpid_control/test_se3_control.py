@@ -30,11 +30,20 @@ from rfpid_common.state_estimate import StateEstimate
 from rfpid_control.attitude_loop import AttitudeLoop, AttitudeLoopConfig
 from rfpid_control.position_loop import AttitudeSetpoint, PositionLoop, PositionLoopConfig
 from rfpid_control.se3_attitude_law import Se3AttitudeGains, Se3AttitudeLaw, attitude_error, quaternion_to_matrix
-from rfpid_control.se3_control import build_attitude_law, build_position_law
+from rfpid_control.controller_plugins import LawContext, build_law
 from rfpid_control.se3_position_law import Se3PositionGains, Se3PositionLaw, matrix_to_quaternion
 from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.quadrotor_plant import QuadrotorPlant
 from rfpid_sim.rotor_mixing import RotorMixer
+
+
+def build_position_law(config, airframe, dt_s, values=None, *, controller="pid"):
+    """The position law ``config.law`` names, through the plug-in registry as the nodes build it."""
+    return build_law("position", LawContext(config.law, "position", values or {}, config, airframe, dt_s), controller)
+
+
+def build_attitude_law(config, airframe, dt_s, values=None):
+    return build_law("attitude", LawContext(config.law, "attitude", values or {}, config, airframe, dt_s))
 
 AF = QuadrotorParams.from_params({})
 M, G = 1.4, 9.81                               # config/uav.yaml, Table 2 (F450 mass)
@@ -358,7 +367,7 @@ def test_closed_loop_take_off_hover_and_circle_with_both_se3_laws():
     yaw = 0.2                                      # within the yaw torque the rotors have at hover
     pos = build_position_law(PositionLoopConfig.from_params({"law": "se3", "yaw_mode": "track"}), AF, 0.02)
     att = build_attitude_law(AttitudeLoopConfig.from_params({"law": "se3"}), AF, 0.004)
-    assert isinstance(pos, Se3PositionLaw) and isinstance(att, Se3AttitudeLaw)
+    assert isinstance(pos.law, Se3PositionLaw) and isinstance(att.law, Se3AttitudeLaw)
     plant = QuadrotorPlant(AF, 1000.0, seed=0)
     log = []
     sp = None
@@ -387,16 +396,16 @@ def test_closed_loop_take_off_hover_and_circle_with_both_se3_laws():
 
 
 # ----------------------------------------------------------------------------- configuration
-def test_the_law_is_chosen_from_config_by_the_factories():
-    assert isinstance(build_position_law(PositionLoopConfig.from_params({}), AF, 0.02), PositionLoop)
-    assert isinstance(build_attitude_law(AttitudeLoopConfig.from_params({}), AF, 0.004), AttitudeLoop)
+def test_the_law_is_chosen_from_config_through_the_plug_in_registry():
+    assert isinstance(build_position_law(PositionLoopConfig.from_params({}), AF, 0.02).law, PositionLoop)
+    assert isinstance(build_attitude_law(AttitudeLoopConfig.from_params({}), AF, 0.004).law, AttitudeLoop)
     values = {"law": "se3", "se3.kx_per_s2": [1.0, 2.0, 3.0], "max_tilt_rad": 0.5}
     law = build_position_law(PositionLoopConfig.from_params(values), AF, 0.02, values)
-    assert isinstance(law, Se3PositionLaw)
+    assert isinstance(law.law, Se3PositionLaw)
     assert law.gains == Se3PositionGains((1.0, 2.0, 3.0), (8.0, 8.0, 8.0))
-    gains = Se3AttitudeGains((1.0, 1.0, 1.0), (2.0, 2.0, 2.0))
-    att = build_attitude_law(AttitudeLoopConfig.from_params({"law": "se3"}), AF, 0.004, gains)
-    assert isinstance(att, Se3AttitudeLaw) and att.gains is gains
+    values = {"law": "se3", "se3.kr_per_s2": [1.0, 1.0, 1.0], "se3.kw_per_s": [2.0, 2.0, 2.0]}
+    att = build_attitude_law(AttitudeLoopConfig.from_params(values), AF, 0.004, values)
+    assert isinstance(att.law, Se3AttitudeLaw) and att.gains == Se3AttitudeGains((1.0, 1.0, 1.0), (2.0, 2.0, 2.0))
 
 
 def test_se3_defaults_match_the_cascade_stiffness():
@@ -409,7 +418,6 @@ def test_se3_defaults_match_the_cascade_stiffness():
 
 
 @pytest.mark.parametrize("values, key", [
-    ({"law": "lqr"}, "law"),
     ({"se3.kx_per_s2": [1.0, -1.0, 1.0]}, "se3.kx_per_s2[1]"),
     ({"se3.kv_per_s": [1.0, 1.0]}, "se3.kv_per_s"),
     ({"se3.kx": [1.0, 1.0, 1.0]}, "se3.kx"),                 # a typo in the section
@@ -428,9 +436,9 @@ def test_law_se3_with_a_scheduled_controller_is_refused_by_the_factory():
         with pytest.raises(ConfigError) as err:
             build_position_law(config, AF, 0.02, controller=controller)
         assert str(err.value) == f"law: se3 has no scheduled gains; set controller: pid (got controller: {controller})"
-    assert isinstance(build_position_law(config, AF, 0.02, controller="pid"), Se3PositionLaw)
+    assert isinstance(build_position_law(config, AF, 0.02, controller="pid").law, Se3PositionLaw)
     # The cascade takes every controller.
-    assert isinstance(build_position_law(PositionLoopConfig.from_params({}), AF, 0.02, controller="rfpid"),
+    assert isinstance(build_position_law(PositionLoopConfig.from_params({}), AF, 0.02, controller="rfpid").law,
                       PositionLoop)
 
 

@@ -38,9 +38,10 @@ def _add_common(p: argparse.ArgumentParser) -> None:
 def _variant_names() -> str:
     """The variants of the installed config/variants.yaml, for --help (empty if it is unreadable)."""
     try:
-        from rfpid_experiments.variants import load_variants
+        from rfpid_experiments.variants import load_variants, plugin_names
 
-        return ", ".join(load_variants(default_config_dir()))
+        plugins = plugin_names(default_config_dir())
+        return ", ".join(load_variants(default_config_dir())) + (f"; plug-ins: {', '.join(plugins)}" if plugins else "")
     except ConfigFileError:
         return "see config/variants.yaml"
 
@@ -208,10 +209,11 @@ def build_parser() -> argparse.ArgumentParser:
     add_foxglove_arguments(launch, "the flight live")
     _add_common(launch)
 
-    from rfpid_bringup import cli_analyze, cli_bags, cli_tune
+    from rfpid_bringup import cli_analyze, cli_bags, cli_controllers, cli_tune
 
     cli_tune.add_parsers(sub)
     cli_analyze.add_parsers(sub)
+    cli_controllers.add_parsers(sub)
     cli_bags.add_parsers(sub)
     return parser
 
@@ -530,10 +532,10 @@ def cmd_launch(args) -> int:
 
 
 def _commands() -> dict:
-    from rfpid_bringup import cli_analyze, cli_bags, cli_tune
+    from rfpid_bringup import cli_analyze, cli_bags, cli_controllers, cli_tune
 
     return {"run": cmd_run, "compare": cmd_compare, "launch": cmd_launch, "tune": cli_tune.cmd_tune,
-            "analyze": cli_analyze.cmd_analyze,
+            "analyze": cli_analyze.cmd_analyze, "controllers": cli_controllers.cmd_controllers,
             **cli_bags.COMMANDS}
 
 

@@ -66,6 +66,11 @@ LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=Relia
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
+class NodeFailure(Exception):
+    """A node that cannot go on (e.g. its control law broke in flight): one line; :func:`run_node`
+    prints it, closes the node as on a signal and exits 1."""
+
+
 class StartupError(Exception):
     """A node cannot start: one line naming the parameter and the reason.
 
@@ -467,7 +472,8 @@ def run_node(factory: Callable[[list[str] | None], Node], args: list[str] | None
     (rclpy's own handlers are off: they would shut the context down first), then the node's
     ``close()`` runs while the context is still up (the plant publishes its last status there),
     its readers acknowledge what it sent (:func:`wait_for_acks`, at most
-    :data:`FINAL_ACK_TIMEOUT_S`), and the node exits 0 without a traceback.
+    :data:`FINAL_ACK_TIMEOUT_S`), and the node exits 0 without a traceback. A :class:`NodeFailure`
+    raised while spinning ends it the same way, its line on stderr, exit 1.
     """
     stop = StopFlag().install()  # before init: a signal during start-up still ends cleanly
     argv = list(sys.argv if args is None else args)
@@ -487,6 +493,9 @@ def run_node(factory: Callable[[list[str] | None], Node], args: list[str] | None
     except (StartupError, ConfigError) as err:
         print(f"error: {blame(err, built[0] if built else None, argv)}", file=sys.stderr)
         return 2
+    except NodeFailure as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
     except ExternalShutdownException:
         pass
     finally:

@@ -44,8 +44,8 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("rate_integral_limit_radps2", 20.0, "bound on the rate PID's integral term [rad/s^2]", lo=0.0, hi=1.0e4),
     ParamSpec("max_angular_accel_radps2", 200.0, "bound on the rate PID output (angular acceleration) [rad/s^2]",
               lo=0.0, lo_open=True, hi=1.0e5),
-    ParamSpec("law", "cascade", "control law: cascade (this module, paper eq. 15-16) or se3 (Lee et al. 2010, "
-              "rfpid_control.se3_control)", choices=("cascade", "se3")),
+    ParamSpec("law", "cascade", "control law: an installed controller plug-in (`rfpid controllers`): cascade "
+              "(this module, paper eq. 15-16), se3 (Lee et al. 2010), or another's"),
 )
 
 
@@ -177,6 +177,10 @@ class AttitudeLoop:
         """Take the gains and limits of ``c`` (at start-up, or changed while flying; integrals kept)."""
         self.config = c
         self.rows.configure(0, c, self.airframe)
+
+    def apply_params(self, context) -> None:
+        """The controller-plug-in form of :meth:`apply_config` (rfpid_control.controller_plugins)."""
+        self.apply_config(context.config)
 
     def reset(self) -> None:
         self.rows.reset()

@@ -1,28 +1,29 @@
 """Attitude-loop node: odometry + attitude/thrust setpoint → rotor speed commands.
 
-Thin adapter over :class:`rfpid_control.attitude_loop.AttitudeLoop` (``law: cascade``, the
-default) or :class:`rfpid_control.se3_control.Se3AttitudeLaw` (``law: se3``, gains
-``se3.*``). Runs on
+Thin adapter over the attitude law that ``law`` names, a controller plug-in
+(:mod:`rfpid_control.controller_plugins`): :class:`rfpid_control.attitude_loop.AttitudeLoop`
+(``cascade``, the default), :class:`rfpid_control.se3_attitude_law.Se3AttitudeLaw` (``se3``,
+gains ``se3.*``) or an installed plug-in's, with its parameters ``NAME.*``. Runs on
 every lockstep tick k: it waits for the odometry stamped k and for the
 setpoint of the latest position tick m ≤ k (m = k on a position tick), then
 publishes ``rotor_command`` stamped k. In real time it answers each odometry
 with the newest setpoint.
 
 Gains and limits can be changed at run time through the parameter services (``law`` is
-fixed); ``~/reset_integrators`` (std_srvs/Trigger) clears the rate integrators (law se3 has
-none).
+fixed; a plug-in without ``apply_params`` keeps its own for the run); ``~/reset_integrators``
+(std_srvs/Trigger) resets the law (the cascade's rate integrators; se3 has none).
 
 Bad input: every message is checked before it is kept (:mod:`rfpid_common.message_checks`:
 finite, unit quaternions, magnitudes inside physical bounds; stamps inside the lockstep window of
 :class:`~rfpid_common.ros_node_support.TickInbox`); a refused one is dropped, so it can neither be
 used nor block the valid message of its tick, logged once per kind and counted in
-``attitude_loop/status`` (latched JSON). A command that would not be finite repeats the last
-valid one; a non-finite command is never published.
+``attitude_loop/status`` (latched JSON). A law that raises, or returns anything but four finite
+rotor speeds, ends the node with one line naming it (exit 1): a non-finite command is never
+published, and the flight fails with that line.
 """
 
 from __future__ import annotations
 
-import math
 import sys
 
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
@@ -39,21 +40,22 @@ from rfpid_common.ros_interface import ROTOR_NAMES, tick_ns, tick_of_ns
 from rfpid_common.ros_node_support import (
     CONFLICTING,
     RELIABLE,
-    CountedWarning,
     InputRejections,
+    NodeFailure,
     NodeStatus,
     RawMessage,
     SpecParameters,
+    StartupError,
     TickInbox,
     read_raw,
     run_node,
 )
 from rfpid_common.state_estimate import StateEstimate
 from rfpid_common.tick_profile import TickProfile
-from rfpid_control import attitude_loop, se3_control
+from rfpid_control import attitude_loop, controller_plugins
 from rfpid_control.attitude_loop import AttitudeLoopConfig
 from rfpid_control.position_loop import AttitudeSetpoint
-from rfpid_control.se3_control import Se3AttitudeGains, Se3AttitudeLaw, build_attitude_law
+from rfpid_control.controller_plugins import LawContext, PluginError, build_law, law_of
 from rfpid_sim import quadrotor_params, sim_timing
 from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.sim_timing import SimTiming
@@ -61,14 +63,20 @@ from rfpid_sim.sim_timing import SimTiming
 NODE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("real_time", False, "use the newest inputs instead of waiting for each tick's"),
 )
-SPECS = (quadrotor_params.SPECS + sim_timing.SPECS + attitude_loop.SPECS + se3_control.ATTITUDE_SPECS
+SPECS = (quadrotor_params.SPECS + sim_timing.SPECS + attitude_loop.SPECS + controller_plugins.loop_specs("attitude")
          + tick_profile.SPECS + NODE_SPECS)
 STRUCTURAL = {s.name for s in quadrotor_params.SPECS + sim_timing.SPECS + tick_profile.SPECS + NODE_SPECS} | {"law"}
 
 
 def _validate(values) -> None:
     AttitudeLoopConfig.from_params(values)
-    Se3AttitudeGains.from_params(values)
+    law_of("attitude", values["law"])
+
+
+def _context(values, timing: SimTiming) -> LawContext:
+    """What the attitude law is built from (and given again when a parameter changes)."""
+    return LawContext(values["law"], "attitude", values, AttitudeLoopConfig.from_params(values),
+                      QuadrotorParams.from_params(values), timing.tick_s)
 
 
 class AttitudeLoopNode(Node):
@@ -77,8 +85,10 @@ class AttitudeLoopNode(Node):
         self.params = SpecParameters(self, SPECS, read_only=STRUCTURAL, validate=_validate, on_change=self.on_params)
         v = self.params.values
         self.timing = SimTiming.from_params(v)
-        self.loop = build_attitude_law(AttitudeLoopConfig.from_params(v), QuadrotorParams.from_params(v),
-                                       self.timing.tick_s, v)
+        try:
+            self.loop = build_law("attitude", _context(v, self.timing))
+        except PluginError as err:
+            raise StartupError(f"attitude_loop: {err}") from None
         self.tick_ns = tick_ns(self.timing.attitude_rate_hz)
         self.every = self.timing.ticks_per_position_update
         self.real_time = v["real_time"]
@@ -88,14 +98,12 @@ class AttitudeLoopNode(Node):
         self.thrust = TickInbox(self.every, 0, real_time_tick_s)
         self.setpoint: AttitudeSetpoint | None = None
         self.setpoint_tick = -1
-        self.last_command: list[float] | None = None
         self.answered_odom = None
         self.rejected = InputRejections(self)
         self.profile = TickProfile(v["profile"])
         self.status = NodeStatus(self, "attitude_loop", self.rejected, lambda: {"inbox_high_water": {
             "odom": self.odom.high_water, "attitude_setpoint": self.attitude.high_water,
             "thrust_setpoint": self.thrust.high_water}}, self.profile)
-        self.bad_output = CountedWarning(self, "non-finite rotor command computed, last command repeated")
         self.pub_cmd = self.create_publisher(JointState, "rotor_command", RELIABLE)
         # Raw: read with rfpid_common.cdr_codec, no message objects on the lockstep chain.
         self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE, raw=True)
@@ -171,13 +179,10 @@ class AttitudeLoopNode(Node):
         t = profile.start()
         _, position, quaternion, velocity, angular_velocity = odom.msg
         est = StateEstimate(k * self.timing.tick_s, position, quaternion, velocity, angular_velocity)
-        command = self.loop.update(est, self.setpoint)
-        if not all(math.isfinite(c) for c in command):
-            self.bad_output(f"tick {k}")
-            command = self.last_command
-        if command is None:
-            return
-        self.last_command = command
+        try:
+            command = self.loop.update(est, self.setpoint)
+        except PluginError as err:   # a law that breaks ends the node: the flight fails with its line
+            raise NodeFailure(f"attitude_loop: tick {k}: {err}") from None
         t = profile.lap("compute", t)
         self.command_bytes = self.command_encoder.encode(k * self.tick_ns, command)
         t = profile.lap("encode", t)
@@ -189,18 +194,16 @@ class AttitudeLoopNode(Node):
         self.status.publish()
 
     def on_params(self, names: list[str]) -> None:
-        v = self.params.values
-        if isinstance(self.loop, Se3AttitudeLaw):
-            self.loop.apply_config(AttitudeLoopConfig.from_params(v), Se3AttitudeGains.from_params(v))
-        else:
-            self.loop.apply_config(AttitudeLoopConfig.from_params(v))
+        try:
+            self.loop.apply_params(_context(self.params.values, self.timing))
+        except PluginError as err:
+            raise NodeFailure(f"attitude_loop: {err}") from None
         self.get_logger().info(f"parameters changed: {', '.join(names)}")
 
     def srv_reset_integrators(self, request, response):
         self.loop.reset()
         response.success = True
-        response.message = ("law se3 has no integrators" if isinstance(self.loop, Se3AttitudeLaw)
-                            else "rate integrators reset")
+        response.message = f"{self.loop.name} attitude law reset"
         return response
 
 

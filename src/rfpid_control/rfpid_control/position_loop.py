@@ -78,8 +78,8 @@ SPECS: tuple[ParamSpec, ...] = (
               "add the reference acceleration to the acceleration command (not in the paper)"),
     ParamSpec("yaw_mode", "hold", "hold: keep the initial heading; track: follow the reference yaw",
               choices=("hold", "track")),
-    ParamSpec("law", "cascade", "control law: cascade (this module, paper eq. 10-14) or se3 (Lee et al. 2010, "
-              "rfpid_control.se3_control; needs controller pid)", choices=("cascade", "se3")),
+    ParamSpec("law", "cascade", "control law: an installed controller plug-in (`rfpid controllers`): cascade "
+              "(this module, paper eq. 10-14), se3 (Lee et al. 2010; needs controller pid), or another's"),
 )
 
 
@@ -475,6 +475,10 @@ class PositionLoop:
         """Take the gains and limits of ``c`` (at start-up, or changed while flying; integrals kept)."""
         self.config = c
         self.rows.configure(0, c, self.airframe)
+
+    def apply_params(self, context) -> None:
+        """The controller-plug-in form of :meth:`apply_config` (rfpid_control.controller_plugins)."""
+        self.apply_config(context.config)
 
     def reset(self) -> None:
         self.rows.reset()

@@ -1,10 +1,11 @@
 """Position-loop node: odometry + reference → attitude and thrust setpoint (FPID/RFPID gains).
 
-Thin adapter over :class:`rfpid_control.position_loop.PositionLoop` and
-:mod:`rfpid_control.gain_schedule` (``law: cascade``, the default), or over
-:class:`rfpid_control.se3_control.Se3PositionLaw` (``law: se3``, gains ``se3.*``; it has no
-PID gains to schedule, so it needs ``controller: pid`` and publishes neither
-``position_loop/gains`` nor the fuzzy and RBF internals). Runs on position ticks (every
+Thin adapter over the position law that ``law`` names, a controller plug-in
+(:mod:`rfpid_control.controller_plugins`): :class:`rfpid_control.position_loop.PositionLoop` with
+:mod:`rfpid_control.gain_schedule` (``cascade``, the default), or a law without PID gains to
+schedule, which needs ``controller: pid`` and publishes neither ``position_loop/gains`` nor the
+fuzzy and RBF internals: :class:`rfpid_control.se3_position_law.Se3PositionLaw` (``se3``, gains
+``se3.*``) or an installed plug-in's (parameters ``NAME.*``). Runs on position ticks (every
 ``attitude_rate_hz / position_rate_hz`` lockstep ticks): in lockstep it waits
 for the odometry and the reference stamped with that tick; in real time it
 uses the newest odometry and the reference of that odometry's tick (the reference
@@ -12,12 +13,14 @@ is streamed ahead, so it is there; never a newer one).
 
 Publishes ``attitude_setpoint``, ``thrust_setpoint`` and the adaptive
 internals ``position_loop/gains`` (law cascade), ``position_loop/fuzzy`` (FPID, RFPID) and
-``position_loop/rbf`` (RFPID), all stamped with the tick. Frames from the node's namespace
+``position_loop/rbf`` (RFPID), and ``position_loop/telemetry`` (the values a plug-in names in its
+``telemetry``), all stamped with the tick. Frames from the node's namespace
 (:func:`rfpid_common.ros_interface.vehicle_frames`): ``attitude_setpoint`` in the odom frame
 (``map``, or ``uavN/odom`` under ``/uavN``), ``thrust_setpoint`` in the body frame.
 
 At run time, through the standard parameter services: ``controller``
-(pid/fpid/rfpid; law cascade only), every gain and limit (``se3.*`` too; ``law`` is fixed),
+(pid/fpid/rfpid; law cascade only), every gain and limit (``se3.*`` too, and a plug-in's if it
+has ``apply_params``; ``law`` is fixed),
 ``adaptation_enabled``, and the RBF learning rates. Services: ``~/reset_integrators``,
 ``~/reset_rbf`` (std_srvs/Trigger), ``~/enable_adaptation`` (std_srvs/SetBool).
 
@@ -28,12 +31,12 @@ the next position tick only, the reference up to ``LOCKSTEP_WINDOW_TICKS`` ahead
 dropped, so it can neither be used nor block the valid message of its tick, logged once per kind
 and counted in ``position_loop/status`` (latched JSON). In real time, odometry older than
 ``odometry_timeout_s`` freezes the loop: it holds its last setpoint and does not integrate.
-Nothing non-finite is published.
+Nothing non-finite is published: a law that raises or returns a non-finite or malformed setpoint
+ends the node with one line naming it (exit 1), and the flight fails with that line.
 """
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 
@@ -62,6 +65,7 @@ from rfpid_common.ros_node_support import (
     RELIABLE,
     CountedWarning,
     InputRejections,
+    NodeFailure,
     NodeStatus,
     RawMessage,
     SpecParameters,
@@ -72,10 +76,10 @@ from rfpid_common.ros_node_support import (
 )
 from rfpid_common.state_estimate import StateEstimate
 from rfpid_common.tick_profile import TickProfile
-from rfpid_control import gain_schedule, position_loop, se3_control
+from rfpid_control import controller_plugins, gain_schedule, position_loop
 from rfpid_control.gain_schedule import GainScheduleConfig, build_schedules, load_rule_bases
 from rfpid_control.position_loop import AttitudeSetpoint, PositionLoopConfig
-from rfpid_control.se3_control import Se3PositionGains, Se3PositionLaw, build_position_law, check_law_controller
+from rfpid_control.controller_plugins import LawContext, PluginError, build_law, law_of
 from rfpid_sim import quadrotor_params, sim_timing
 from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.sim_timing import SimTiming
@@ -88,7 +92,7 @@ NODE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("odometry_timeout_s", 0.1, "real time: odometry older than this freezes the loop [s]", lo=0.001, hi=60.0),
 )
 SPECS = (quadrotor_params.SPECS + sim_timing.SPECS + position_loop.SPECS + gain_schedule.SPECS
-         + se3_control.POSITION_SPECS + tick_profile.SPECS + NODE_SPECS)
+         + controller_plugins.loop_specs("position") + tick_profile.SPECS + NODE_SPECS)
 # Fixed for a run: the airframe, the rates, the control law, the structure of the networks and rule bases.
 STRUCTURAL = {s.name for s in quadrotor_params.SPECS + sim_timing.SPECS + tick_profile.SPECS + NODE_SPECS} | {
     "law", "scheduled_loops", "fuzzy.rules_file", "velocity_fuzzy.rules_file"} | {
@@ -98,8 +102,13 @@ STRUCTURAL = {s.name for s in quadrotor_params.SPECS + sim_timing.SPECS + tick_p
 def _validate(values) -> None:
     config = PositionLoopConfig.from_params(values)
     schedule = GainScheduleConfig.from_params(values)
-    Se3PositionGains.from_params(values)
-    check_law_controller(config.law, schedule.controller)
+    law_of("position", config.law, schedule.controller)
+
+
+def _context(values, airframe: QuadrotorParams, timing: SimTiming) -> LawContext:
+    """What the position law is built from (and given again when a parameter changes)."""
+    return LawContext(values["law"], "position", values, PositionLoopConfig.from_params(values), airframe,
+                      1.0 / timing.position_rate_hz, values["seed"])
 
 
 class PositionLoopNode(Node):
@@ -111,15 +120,19 @@ class PositionLoopNode(Node):
         self.timing = SimTiming.from_params(v)
         config = PositionLoopConfig.from_params(v)
         schedule = GainScheduleConfig.from_params(v)
-        self.loop = build_position_law(config, self.airframe, 1.0 / self.timing.position_rate_hz, v,
-                                       controller=schedule.controller)
+        try:
+            self.loop = build_law("position", _context(v, self.airframe, self.timing), schedule.controller)
+        except PluginError as err:
+            raise StartupError(f"position_loop: {err}") from None
         self.schedules = {}
-        if config.law == "cascade":
+        # A law with PID gains to schedule (the cascade) publishes them; FPID/RFPID schedule them.
+        self.scheduled_law = "fpid" in law_of("position", config.law).gain_sources
+        if self.scheduled_law:
             try:
                 rule_bases = load_rule_bases(schedule, v["config_dir"] or default_config_dir())
             except ConfigError as err:
                 raise StartupError(f"position_loop: {err}") from None
-            self.schedules = build_schedules(schedule, rule_bases, self.loop, v["seed"])
+            self.schedules = build_schedules(schedule, rule_bases, self.loop.law, v["seed"])
         self.tick_ns = tick_ns(self.timing.attitude_rate_hz)
         self.every = self.timing.ticks_per_position_update
         real_time_tick_s = self.timing.tick_s if v["real_time"] else None
@@ -134,13 +147,14 @@ class PositionLoopNode(Node):
         self.profile = TickProfile(v["profile"])
         self.status = NodeStatus(self, "position_loop", self.rejected, lambda: {"inbox_high_water": {
             "odom": self.odom.high_water, "reference": self.refs.high_water}}, self.profile)
-        self.bad_output = CountedWarning(self, "non-finite setpoint computed, last setpoint held")
         self.stale_odom = CountedWarning(self, "odometry stale, loop frozen")
         self.pub_att = self.create_publisher(QuaternionStamped, "attitude_setpoint", RELIABLE)
         self.pub_thrust = self.create_publisher(Vector3Stamped, "thrust_setpoint", RELIABLE)
         self.pub_gains = self.create_publisher(JointState, "position_loop/gains", RELIABLE)
         self.pub_fuzzy = self.create_publisher(JointState, "position_loop/fuzzy", RELIABLE)
         self.pub_rbf = self.create_publisher(JointState, "position_loop/rbf", RELIABLE)
+        self.pub_telemetry = (self.create_publisher(JointState, "position_loop/telemetry", RELIABLE)
+                              if self.loop.telemetry_names else None)
         # Raw: only every ``every``-th tick is a position tick; the others are dropped by
         # their stamp without decoding; the rest is read with rfpid_common.cdr_codec.
         self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE, raw=True)
@@ -230,15 +244,14 @@ class PositionLoopNode(Node):
         self.last_ref = ref
         _, position, quaternion, velocity, angular_velocity = odom
         est = StateEstimate(k * self.timing.tick_s, position, quaternion, velocity, angular_velocity)
-        sp = self.loop.update(est, ref)
-        if not _finite(sp.quaternion_wxyz + (sp.thrust_n,)):
-            self.bad_output(f"tick {k}")
-            sp = self.last_sp
-            if sp is None:
-                return
+        try:
+            sp = self.loop.update(est, ref)
+            telemetry = self.loop.telemetry()
+        except PluginError as err:   # a law that breaks ends the node: the flight fails with its line
+            raise NodeFailure(f"position_loop: tick {k}: {err}") from None
         self.last_sp = sp
         profile.lap("compute", t)
-        self.publish(k, sp)
+        self.publish(k, sp, telemetry)
         profile.tick()
 
     def check_stale(self) -> None:
@@ -247,14 +260,17 @@ class PositionLoopNode(Node):
             self.stale_odom()
 
     # ------------------------------------------------------------ outputs
-    def publish(self, k: int, sp: AttitudeSetpoint) -> None:
-        """The setpoint of tick k and the adaptive internals, as CDR bytes (kept in ``answer``)."""
+    def publish(self, k: int, sp: AttitudeSetpoint, telemetry: list[float]) -> None:
+        """The setpoint of tick k, the adaptive internals and the law's telemetry, as CDR bytes (kept
+        in ``answer``)."""
         profile = self.profile
         t = profile.start()
         t_ns = k * self.tick_ns
         answer = [(self.pub_att, self.attitude_encoder.encode(t_ns, sp.quaternion_wxyz)),
                   (self.pub_thrust, self.thrust_encoder.encode(t_ns, 0.0, 0.0, sp.thrust_n))]
-        if not isinstance(self.loop, Se3PositionLaw):   # se3: no PID gains, no schedule
+        if self.pub_telemetry is not None:
+            answer.append((self.pub_telemetry, self._named(list(self.loop.telemetry_names), t_ns, telemetry)))
+        if self.scheduled_law:
             names, values = [], []
             for axis, g in zip(AXES, self.loop.gains_in_use):
                 names += [f"{axis}.kp", f"{axis}.ki", f"{axis}.kd"]
@@ -294,10 +310,10 @@ class PositionLoopNode(Node):
     # ------------------------------------------------------------ run-time changes
     def on_params(self, names: list[str]) -> None:
         v = self.params.values
-        if isinstance(self.loop, Se3PositionLaw):
-            self.loop.apply_config(PositionLoopConfig.from_params(v), Se3PositionGains.from_params(v))
-        else:
-            self.loop.apply_config(PositionLoopConfig.from_params(v))
+        try:
+            self.loop.apply_params(_context(v, self.airframe, self.timing))
+        except PluginError as err:
+            raise NodeFailure(f"position_loop: {err}") from None
         schedule = GainScheduleConfig.from_params(v)
         for sched in self.schedules.values():
             sched.apply_config(schedule)
@@ -309,8 +325,7 @@ class PositionLoopNode(Node):
     def srv_reset_integrators(self, request, response):
         self.loop.reset()
         response.success = True
-        response.message = ("law se3 has no integrators" if isinstance(self.loop, Se3PositionLaw)
-                            else "position and velocity integrators reset")
+        response.message = f"{self.loop.name} position law reset"
         return response
 
     def srv_reset_rbf(self, request, response):
@@ -326,10 +341,6 @@ class PositionLoopNode(Node):
         response.success, response.message = (result.successful,
                                                result.reason or f"adaptation {'on' if request.data else 'off'}")
         return response
-
-
-def _finite(values) -> bool:
-    return all(math.isfinite(float(c)) for c in values)
 
 
 def main(args=None) -> int:

@@ -240,6 +240,10 @@ class Se3AttitudeLaw:
             self.gains = gains
         self.rows.configure(0, config, self.airframe, gains)
 
+    def apply_params(self, context) -> None:
+        """The controller-plug-in form of :meth:`apply_config`: the bound and ``se3.*`` gains."""
+        self.apply_config(context.config, Se3AttitudeGains.from_params(context.values))
+
     def reset(self) -> None:
         """No integrators: nothing to clear."""
 

@@ -15,9 +15,9 @@ position k_x = position_kp·velocity_kp = 3·8, k_v = velocity_kp = 8; attitude 
 angle_kp·rate_kp = 10·30 (yaw 3·8), k_Ω = rate_kp = 30 (yaw 8).
 
 The laws live in modules of their own, each written once as kernels over rows:
-:mod:`rfpid_control.se3_position_law` and :mod:`rfpid_control.se3_attitude_law`; this module
-chooses the law of each loop from its config (:func:`build_position_law`,
-:func:`build_attitude_law`).
+:mod:`rfpid_control.se3_position_law` and :mod:`rfpid_control.se3_attitude_law`; the plug-in
+``se3`` of :mod:`rfpid_control.builtin_controllers` registers them, and each loop's ``law``
+parameter chooses it (:mod:`rfpid_control.controller_plugins`).
 
 Position law (:class:`~rfpid_control.se3_position_law.Se3PositionLaw`, at ``position_rate_hz``)::
 
@@ -62,58 +62,14 @@ Departures from Lee et al., each for one reason:
 
 No integrators: ``Se3PositionLaw.reset`` and ``Se3AttitudeLaw.reset`` clear nothing.
 FPID/RFPID schedule PID gains, which this law does not have: ``law: se3`` requires
-``controller: pid`` (:func:`check_law_controller`).
+``controller: pid`` (its gain sources).
 """
 
 from __future__ import annotations
 
-from typing import Any, Mapping
-
-from rfpid_common.parameter_spec import ConfigError
-from rfpid_control.attitude_loop import AttitudeLoop, AttitudeLoopConfig
-from rfpid_control.position_loop import PositionLoop, PositionLoopConfig
 from rfpid_control.se3_attitude_law import ATTITUDE_SPECS, Se3AttitudeGains, Se3AttitudeLaw
 from rfpid_control.se3_position_law import POSITION_SPECS, Se3PositionGains, Se3PositionLaw
-from rfpid_sim.quadrotor_params import QuadrotorParams
 
-# The se3 law of both loops as the nodes and the headless loop configure it: its parameters, gains and laws.
+# The se3 law of both loops: its parameters, gains and laws.
 __all__ = ["ATTITUDE_SPECS", "POSITION_SPECS", "Se3AttitudeGains", "Se3AttitudeLaw", "Se3PositionGains",
-           "Se3PositionLaw", "build_attitude_law", "build_position_law", "check_law_controller"]
-
-
-# ----------------------------------------------------------------------------- choosing the law
-def check_law_controller(law: str, controller: str) -> None:
-    """``law: se3`` has no PID gains for FPID/RFPID to schedule: refuse any controller but pid."""
-    if law == "se3" and controller != "pid":
-        raise ConfigError("law", f"se3 has no scheduled gains; set controller: pid (got controller: {controller})")
-
-
-def _gains(cls, given):
-    if given is None or isinstance(given, Mapping):
-        return cls.from_params(given)
-    if not isinstance(given, cls):
-        raise TypeError(f"expected {cls.__name__} or a parameter mapping (got {type(given).__name__})")
-    return given
-
-
-def build_position_law(config: PositionLoopConfig, airframe: QuadrotorParams, dt_s: float,
-                       se3: Se3PositionGains | Mapping[str, Any] | None = None, *,
-                       controller: str = "pid") -> PositionLoop | Se3PositionLaw:
-    """The position loop ``config.law`` names: a PositionLoop (cascade; attach FPID/RFPID with
-    ``gain_schedule.build_schedules`` afterwards) or an Se3PositionLaw with gains ``se3`` (a
-    Se3PositionGains, or the loop's parameter mapping whose ``se3.*`` keys are read; None: the
-    defaults). ``controller`` is the gain source that will fly (after any override): ConfigError
-    if the law cannot take it."""
-    check_law_controller(config.law, controller)
-    if config.law == "se3":
-        return Se3PositionLaw(config, _gains(Se3PositionGains, se3), airframe, dt_s)
-    return PositionLoop(config, airframe, dt_s)
-
-
-def build_attitude_law(config: AttitudeLoopConfig, airframe: QuadrotorParams, dt_s: float,
-                       se3: Se3AttitudeGains | Mapping[str, Any] | None = None) -> AttitudeLoop | Se3AttitudeLaw:
-    """The attitude loop ``config.law`` names: an AttitudeLoop (cascade) or an Se3AttitudeLaw with
-    gains ``se3`` (a Se3AttitudeGains, or the loop's parameter mapping; None: the defaults)."""
-    if config.law == "se3":
-        return Se3AttitudeLaw(config, _gains(Se3AttitudeGains, se3), airframe, dt_s)
-    return AttitudeLoop(config, airframe, dt_s)
+           "Se3PositionLaw"]

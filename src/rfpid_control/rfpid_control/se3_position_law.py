@@ -266,6 +266,10 @@ class Se3PositionLaw:
             self.gains = gains
         self.rows.configure(0, config, self.airframe, gains)
 
+    def apply_params(self, context) -> None:
+        """The controller-plug-in form of :meth:`apply_config`: limits and ``se3.*`` gains."""
+        self.apply_config(context.config, Se3PositionGains.from_params(context.values))
+
     def reset(self) -> None:
         """No integrators: nothing to clear (the held heading is kept, as PositionLoop keeps it)."""
 

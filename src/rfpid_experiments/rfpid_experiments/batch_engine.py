@@ -40,15 +40,20 @@ from rfpid_common.config_files import ConfigFileError, default_config_dir
 from rfpid_common.parameter_spec import ConfigError, check_seed
 from rfpid_common.seed_streams import SENSOR_NOISE, stream_seed
 from rfpid_common.state_estimate import BatchStateEstimate, quaternion_to_euler_array
-from rfpid_control.attitude_loop import BatchAttitudeLoop
+from rfpid_control.controller_plugins import LawContext, PluginError, bad_output, build_batch_law, law_failure, law_of
 from rfpid_control.gain_schedule import BatchGainSchedule
-from rfpid_control.position_loop import BatchPositionLoop, BatchReference
-from rfpid_control.se3_attitude_law import BatchSe3AttitudeLaw
-from rfpid_control.se3_position_law import BatchSe3PositionLaw
+from rfpid_control.position_loop import BatchReference
 from rfpid_experiments.flight_metrics import FlightSamples
 from rfpid_experiments.flight_outcome import judge_flight
 from rfpid_experiments.flights import Flight, FlightSpec
-from rfpid_experiments.headless_run import RunResult, RunSetup, actuator_limits, load_run_setup, obstacle_boxes
+from rfpid_experiments.headless_run import (
+    ClosedLoop,
+    RunResult,
+    RunSetup,
+    actuator_limits,
+    load_run_setup,
+    obstacle_boxes,
+)
 from rfpid_sim.odometry_sensor import BatchOdometrySensor
 from rfpid_sim.quadrotor_plant import BatchQuadrotorPlant
 from rfpid_trajectory.route_validation import non_finite_field
@@ -69,13 +74,29 @@ def controller_kind(s: RunSetup) -> tuple:
     """What must be equal for two flights of a batch to share their controllers' arrays: the control
     laws, and for FPID/RFPID the scheduled loops, their rule bases and the RBF structure."""
     key: tuple = (s.position.law, s.attitude.law)
-    if s.position.law == "cascade" and s.mode != "pid":
+    if s.mode != "pid":
         loops = s.schedule.scheduled_loops
         key += (s.mode, loops, s.schedule.adaptation_enabled, tuple(s.rule_bases[loop].path for loop in loops))
         if s.mode == "rfpid" and s.schedule.adaptation_enabled:
             key += tuple((s.schedule.rbf[loop].hidden_nodes, s.schedule.rbf[loop].jacobian_source,
                           s.schedule.rbf[loop].jacobian_sign_prior) for loop in loops)
     return key
+
+
+def law_contexts(setups: Sequence[RunSetup]) -> tuple[list[LawContext], list[LawContext]]:
+    """The position-law and attitude-law contexts of ``setups`` (headless_run.build_laws, per row)."""
+    t = setups[0].timing
+    return ([LawContext(s.position.law, "position", s.position_values, s.position, s.airframe,
+                        1.0 / t.position_rate_hz, s.init_seed) for s in setups],
+            [LawContext(s.attitude.law, "attitude", s.attitude_values, s.attitude, s.airframe, t.tick_s, s.init_seed)
+             for s in setups])
+
+
+def per_flight_laws(s: RunSetup) -> list[str]:
+    """The laws of ``s`` that have no form over rows (a plug-in without ``batch``): its flights are
+    flown one by one, by the scalar engine, inside a batch run."""
+    return [f"{law} ({loop})" for loop, law in (("position", s.position.law), ("attitude", s.attitude.law))
+            if law_of(loop, law).batch is None]
 
 
 class _ControllerGroup:
@@ -85,30 +106,54 @@ class _ControllerGroup:
     def __init__(self, setups: Sequence[RunSetup], rows: np.ndarray):
         self.rows = rows
         s0 = setups[0]
-        t = s0.timing
-        airframes = [s.airframe for s in setups]
-        position_dt = 1.0 / t.position_rate_hz
-        if s0.position.law == "se3":
-            self.position_loop = BatchSe3PositionLaw([s.position for s in setups], [s.se3_position for s in setups],
-                                                     airframes, position_dt)
-        else:
-            schedules = {}
-            if s0.mode != "pid":
-                for loop in s0.schedule.scheduled_loops:
-                    schedules[loop] = BatchGainSchedule(loop, s0.mode, s0.rule_bases[loop],
-                                                        [s.schedule for s in setups], [s.init_seed for s in setups],
-                                                        position_dt)
-            self.position_loop = BatchPositionLoop([s.position for s in setups], airframes, position_dt,
-                                                   schedules.get("position"), schedules.get("velocity"))
-        if s0.attitude.law == "se3":
-            self.attitude_loop = BatchSe3AttitudeLaw([s.attitude for s in setups], [s.se3_attitude for s in setups],
-                                                     airframes, t.tick_s)
-        else:
-            self.attitude_loop = BatchAttitudeLoop([s.attitude for s in setups], airframes, t.tick_s)
-        self.setpoint = None
+        position, attitude = law_contexts(setups)
+        self.names = (s0.position.law, s0.attitude.law)
+        self.setpoint, self.broken = None, None
+        try:
+            self._build(setups, position, attitude)
+        except PluginError as err:   # ClosedLoop: a law that cannot be built fails its flights before tick 0
+            self.broken = str(err)
+
+    def _build(self, setups: Sequence[RunSetup], position: list[LawContext], attitude: list[LawContext]) -> None:
+        s0 = setups[0]
+        self.position_loop = build_batch_law("position", position)
+        if s0.mode != "pid":   # FPID/RFPID schedule the cascade's gains (law_of checked the law takes them)
+            schedules = {loop: BatchGainSchedule(loop, s0.mode, s0.rule_bases[loop], [s.schedule for s in setups],
+                                                 [s.init_seed for s in setups], position[0].dt_s)
+                         for loop in s0.schedule.scheduled_loops}
+            self.position_loop.gain_schedule = schedules.get("position")
+            self.position_loop.velocity_gain_schedule = schedules.get("velocity")
+        self.attitude_loop = build_batch_law("attitude", attitude)
+
+    def update(self, k: int, every: int, t_s: float, est: BatchStateEstimate, ref: BatchReference) -> tuple:
+        """(rotor commands (n, 4), {group row: why it failed}) of tick k: the position law on a position
+        tick, then the attitude law; a law that raises fails every row, a row whose output is not
+        finite fails alone (controller_plugins.bad_output: the scalar engine's words)."""
+        n = len(self.rows)
+        if self.broken is not None:
+            return None, dict.fromkeys(range(n), self.broken)
+        loop, failed = "position", {}
+        try:
+            if k % every == 0:
+                sp = self.setpoint = self.position_loop.update(est, ref)
+                out = np.concatenate([np.reshape(sp.quaternion_wxyz, (n, 4)), np.reshape(sp.thrust_n, (n, 1))], 1)
+                failed = self._non_finite(loop, out, t_s)
+            loop = "attitude"
+            cmd = np.reshape(np.asarray(self.attitude_loop.update(est, self.setpoint), dtype=float), (n, 4))
+        except Exception as err:  # noqa: BLE001 - a law's failure, reported in one line for its flights
+            line = law_failure(self.names[loop == "attitude"], loop, f"update raised {type(err).__name__}: {err}")
+            return None, {**dict.fromkeys(range(n), line), **failed}
+        return cmd, {**self._non_finite("attitude", cmd, t_s), **failed}
+
+    def _non_finite(self, loop: str, out: np.ndarray, t_s: float) -> dict[int, str]:
+        name = self.names[loop == "attitude"]
+        return {int(r): law_failure(name, loop, bad_output(loop, out[r].tolist(), "", t_s))
+                for r in np.flatnonzero(~np.isfinite(out).all(axis=1))}
 
     def take(self, members: np.ndarray) -> None:
         """Keep only the group's rows ``members`` (positions within the group)."""
+        if self.broken is not None:
+            return
         self.position_loop.take(members)
         self.attitude_loop.take(members)
         if self.setpoint is not None:
@@ -204,16 +249,27 @@ class BatchClosedLoop:
             ref = routes.at(route_rows, k)
             cmd = np.empty((len(alive), 4))
             row = log[k]
+            broken: dict[int, str] = {}        # batch row -> why its law broke at this tick
             for group in self.groups:
                 rows = group.rows
                 whole = len(self.groups) == 1
                 est = BatchStateEstimate(*(m if whole else m[rows] for m in measured))
-                if k % every == 0:
-                    group.setpoint = group.position_loop.update(est, ref if whole else ref.take(rows))
-                cmd[rows] = group.attitude_loop.update(est, group.setpoint)
+                out, failed = group.update(k, every, k * tick_s, est, ref if whole else ref.take(rows))
+                broken.update((int(rows[r]), why) for r, why in failed.items())
+                if out is None:
+                    continue
+                cmd[rows] = out
                 flights = alive[rows]
                 row[flights, 6:9] = group.setpoint.euler_rad
                 row[flights, 13] = group.setpoint.thrust_n
+            if broken:   # ClosedLoop.run: the flight fails at this tick, which is not logged
+                for r, why in broken.items():
+                    status[alive[r]] = why
+                keep = np.setdiff1d(np.arange(len(alive)), list(broken))
+                position, quaternion, cmd = position[keep], quaternion[keep], cmd[keep]
+                alive, route_rows, envelopes = self._take(keep, alive, route_rows, envelopes)
+                if not len(alive):
+                    break
             row[alive, 0:3] = position
             row[alive, 3:6] = quaternion_to_euler_array(quaternion)
             row[alive, 9:13] = cmd
@@ -273,11 +329,17 @@ class BatchClosedLoop:
 
 
 def fly_setups(setups: Sequence[RunSetup], on_progress: Callable[[float], None] | None = None) -> list[RunResult]:
-    """Fly validated setups on the batch engine, one batch per :func:`plant_kind`; results in setup order."""
+    """Fly validated setups on the batch engine, one batch per :func:`plant_kind` (a setup with a law
+    that has no form over rows, :func:`per_flight_laws`, by the scalar engine); results in setup order."""
     groups: dict[tuple, list[int]] = {}
-    for i, s in enumerate(setups):
-        groups.setdefault(plant_kind(s), []).append(i)
     results: list[RunResult | None] = [None] * len(setups)
+    for i, s in enumerate(setups):
+        if per_flight_laws(s):   # a law without a form over rows: flown alone, as `rfpid run` flies it
+            results[i] = ClosedLoop(s).run()
+            if on_progress is not None:
+                on_progress(float(results[i].samples.t_s[-1]) if len(results[i].samples.t_s) else 0.0)
+        else:
+            groups.setdefault(plant_kind(s), []).append(i)
     for indices in groups.values():
         for i, result in zip(indices, BatchClosedLoop([setups[i] for i in indices]).run(on_progress)):
             results[i] = result

@@ -31,19 +31,13 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from rfpid_common.config_files import ConfigFileError, ParameterSet
-from rfpid_common.parameter_spec import ConfigError, check_seed, reject_unknown, select
-from rfpid_control import attitude_loop, gain_schedule, position_loop, se3_control
+from rfpid_common.parameter_spec import ConfigError, check_seed, parse_params, reject_unknown, select
+from rfpid_control import attitude_loop, controller_plugins, gain_schedule, position_loop
 from rfpid_control.attitude_loop import AttitudeLoopConfig
 from rfpid_control.fuzzy_scheduler import RuleBase
 from rfpid_control.gain_schedule import CONTROLLERS, GainScheduleConfig, build_schedules, load_rule_bases
 from rfpid_control.position_loop import PositionLoopConfig
-from rfpid_control.se3_control import (
-    Se3AttitudeGains,
-    Se3PositionGains,
-    build_attitude_law,
-    build_position_law,
-    check_law_controller,
-)
+from rfpid_control.controller_plugins import LawContext, PluginError, build_law, law_of
 from rfpid_experiments import scenarios, variants
 from rfpid_experiments.flight_metrics import METRIC_KEYS, ActuatorLimits, FlightSamples
 from rfpid_experiments.flight_outcome import judge_flight
@@ -65,8 +59,8 @@ from rfpid_trajectory.urban import UrbanConfig
 SHARED_SPECS = (quadrotor_params.SPECS, sim_timing.SPECS)
 NODE_SPECS = {
     "plant": (flight_envelope.SPECS, tracking_envelope.SPECS, disturbances.SPECS),
-    "position_loop": (position_loop.SPECS, gain_schedule.SPECS, se3_control.POSITION_SPECS),
-    "attitude_loop": (attitude_loop.SPECS, se3_control.ATTITUDE_SPECS),
+    "position_loop": (position_loop.SPECS, gain_schedule.SPECS, controller_plugins.loop_specs("position")),
+    "attitude_loop": (attitude_loop.SPECS, controller_plugins.loop_specs("attitude")),
     "trajectory": (routes.SPECS,),
 }
 
@@ -132,8 +126,8 @@ class RunSetup:
     schedule: GainScheduleConfig
     rule_bases: dict[str, RuleBase]
     attitude: AttitudeLoopConfig
-    se3_position: Se3PositionGains   # used when position.law is se3
-    se3_attitude: Se3AttitudeGains   # used when attitude.law is se3
+    position_values: dict       # the position loop's parameters (its law's own under "<law>.")
+    attitude_values: dict       # the attitude loop's parameters
     route: Any  # rfpid_trajectory Route
     config_dir: Path
     layers: tuple = ()          # what the variant, its tuned file, the scenario and the caller lay over the files
@@ -196,7 +190,7 @@ def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
                                    f"({MAX_FLIGHT_DURATION_S:g} s of sim time)")
 
     params.build("trajectory", check_route_length)
-    params.build("position_loop", lambda _: check_law_controller(position.law, chosen.controller))
+    params.build("position_loop", lambda _: law_of("position", position.law, chosen.controller))
     try:  # before anything flies: the whole route against the volume, the obstacles, the vehicle's limits
         _validate_once(route_key, route, vehicle_limits(params.node("plant"), params.node("position_loop"),
                                                         params.node("trajectory")),
@@ -213,7 +207,7 @@ def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
         duration_s=float(duration_s) if duration_s is not None else float(route.duration_s),
         airframe=airframe, timing=timing, disturbances=disturbed, envelope=configs["envelope"],
         position=position, schedule=schedule, rule_bases=rule_bases, attitude=configs["attitude"],
-        se3_position=configs["se3_position"], se3_attitude=configs["se3_attitude"],
+        position_values=_loop_values(params, "position_loop"), attitude_values=_loop_values(params, "attitude_loop"),
         route=route, config_dir=Path(config_dir), layers=tuple(layers),
         tuned=variants.load_tuned(config_dir, chosen.tuned) if use_tuned else None, scenario=flown,
         tracking=configs["tracking"],
@@ -235,9 +229,15 @@ def _node_configs(params: ParameterSet) -> dict[str, Any]:
             "tracking": params.build("plant", TrackingEnvelope.from_params),
             "schedule": params.build("position_loop", GainScheduleConfig.from_params),
             "position": params.build("position_loop", PositionLoopConfig.from_params),
-            "se3_position": params.build("position_loop", Se3PositionGains.from_params),
             "attitude": params.build("attitude_loop", AttitudeLoopConfig.from_params),
-            "se3_attitude": params.build("attitude_loop", Se3AttitudeGains.from_params)}
+            "attitude_law": params.build("attitude_loop", lambda v: law_of("attitude", v.get("law", "cascade")))}
+
+
+def _loop_values(params: ParameterSet, node: str) -> dict[str, Any]:
+    """Every parameter of loop node ``node`` by name, defaults filled in (what the node's
+    ``SpecParameters`` hold): a law's :class:`~rfpid_control.controller_plugins.LawContext` values."""
+    groups = (*SHARED_SPECS, *NODE_SPECS[node])
+    return parse_params([s for g in groups for s in g], select(params.node(node), *groups))
 
 
 @dataclass
@@ -261,27 +261,55 @@ class RunResult:
 
 
 class ClosedLoop:
-    """Plant + route + cascade for one :class:`RunSetup`; ``run()`` flies it."""
+    """Plant + route + the two loops' laws for one :class:`RunSetup`; ``run()`` flies it. A law
+    that breaks (:class:`~rfpid_control.controller_plugins.PluginError`, when built or in flight)
+    fails the flight with its line."""
 
     def __init__(self, setup: RunSetup):
         self.setup = setup
         t = setup.timing
         self.plant = setup.disturbances.plant(setup.airframe, t.physics_rate_hz, setup.seed)
         self.sensor = setup.disturbances.sensor_model(setup.seed)
-        self.position_loop = build_position_law(setup.position, setup.airframe, 1.0 / t.position_rate_hz,
-                                                setup.se3_position, controller=setup.mode)
-        self.schedules = (build_schedules(setup.schedule, setup.rule_bases, self.position_loop, setup.init_seed,
-                                          controller=setup.mode) if setup.position.law == "cascade" else {})
-        self.attitude_loop = build_attitude_law(setup.attitude, setup.airframe, t.tick_s, setup.se3_attitude)
         self.route = setup.route
+        self.broken: str | None = None
+        self.schedules: dict = {}
+        try:
+            self.position_loop, self.attitude_loop = build_laws(setup)
+        except PluginError as err:
+            self.broken = str(err)
+            return
+        if "fpid" in law_of("position", setup.position.law).gain_sources:
+            self.schedules = build_schedules(setup.schedule, setup.rule_bases, self.position_loop.law,
+                                             setup.init_seed, controller=setup.mode)
 
     def run(self, on_tick: Callable[[int, int], None] | None = None) -> RunResult:
+        s = self.setup
+        logs: tuple[list, ...] = ([], [], [], [], [], [], [])
+        if self.broken is not None:
+            status = self.broken
+        else:
+            try:
+                status = self._fly(logs, on_tick)
+            except PluginError as err:   # the law broke in flight: the ticks logged so far are kept
+                status = str(err)
+        log_t, log_p, log_ref, log_eul, log_sp, log_cmd, log_thrust = logs
+        samples = FlightSamples(
+            t_s=np.array(log_t), position_m=np.array(log_p), reference_m=np.array(log_ref),
+            euler_rad=np.array(log_eul), euler_setpoint_rad=np.array(log_sp),
+            rotor_command_radps=np.array(log_cmd), thrust_setpoint_n=np.array(log_thrust))
+        # The plant's status, then lost track and non-finite metrics, judged on the samples as the
+        # launcher and `rfpid analyze` judge them (rfpid_experiments.flight_outcome).
+        outcome = judge_flight(status, samples, s.tracking, actuator_limits(s), obstacle_boxes(s.route))
+        return RunResult(setup=s, status=outcome.status, samples=samples,
+                         metrics=outcome.metrics if outcome.status == "ok" else {})
+
+    def _fly(self, logs: tuple[list, ...], on_tick) -> str:
+        """The tick loop (module docstring), logging into ``logs``; returns the flight's status."""
         s, plant = self.setup, self.plant
         tick_s = s.timing.tick_s
         every = s.timing.ticks_per_position_update
         n_ticks = int(round(s.duration_s / tick_s))
-        log_t, log_p, log_ref, log_eul, log_sp, log_cmd, log_thrust = [], [], [], [], [], [], []
-        status = "ok"
+        log_t, log_p, log_ref, log_eul, log_sp, log_cmd, log_thrust = logs
         sp = None
         for k in range(n_ticks + 1):
             t_k = k * tick_s
@@ -290,8 +318,7 @@ class ClosedLoop:
             ref = self.route.sample(t_k)
             bad = non_finite_field(ref)
             if bad is not None:  # a route gone bad in flight (e.g. a user's Route): failed, never a NaN setpoint
-                status = f"reference: non-finite {bad} at t={t_k:.3f} s"
-                break
+                return f"reference: non-finite {bad} at t={t_k:.3f} s"
             if k % every == 0:
                 sp = self.position_loop.update(est, ref)
             cmd = self.attitude_loop.update(est, sp)
@@ -307,19 +334,21 @@ class ClosedLoop:
             plant.advance(cmd, tick_s)
             reason = s.envelope.violation(plant)
             if reason is not None:
-                status = reason
-                break
+                return reason
             if on_tick is not None:
                 on_tick(k + 1, n_ticks)
-        samples = FlightSamples(
-            t_s=np.array(log_t), position_m=np.array(log_p), reference_m=np.array(log_ref),
-            euler_rad=np.array(log_eul), euler_setpoint_rad=np.array(log_sp),
-            rotor_command_radps=np.array(log_cmd), thrust_setpoint_n=np.array(log_thrust))
-        # The plant's status, then lost track and non-finite metrics, judged on the samples as the
-        # launcher and `rfpid analyze` judge them (rfpid_experiments.flight_outcome).
-        outcome = judge_flight(status, samples, s.tracking, actuator_limits(s), obstacle_boxes(s.route))
-        return RunResult(setup=s, status=outcome.status, samples=samples,
-                         metrics=outcome.metrics if outcome.status == "ok" else {})
+        return "ok"
+
+
+def build_laws(setup: RunSetup) -> tuple:
+    """(position law, attitude law) that ``setup``'s ``law`` parameters name, each a
+    :class:`~rfpid_control.controller_plugins.CheckedLaw` (PluginError when one cannot be built)."""
+    t = setup.timing
+    position = LawContext(setup.position.law, "position", setup.position_values, setup.position, setup.airframe,
+                          1.0 / t.position_rate_hz, setup.init_seed)
+    attitude = LawContext(setup.attitude.law, "attitude", setup.attitude_values, setup.attitude, setup.airframe,
+                          t.tick_s, setup.init_seed)
+    return build_law("position", position, setup.mode), build_law("attitude", attitude)
 
 
 def obstacle_boxes(route) -> list | None:

@@ -5,6 +5,10 @@ overrides per node and the tuned parameters ``rfpid tune`` found for it, so an a
 (a constant Jacobian, frozen adaptation, feed-forward) is an entry of the file, never a code
 path. :func:`parameter_layers` gives what a flight of a variant lays over the parameter files,
 in order: the variant's overrides, then its tuned file.
+
+An installed controller plug-in (:mod:`rfpid_control.controller_plugins`) that the file does not
+name is a variant too (:func:`plugin_variant`): gain source pid, its law in the loops it has, its
+tuned file ``config/tuned/<name>.yaml`` and the plug-in's own tuning space.
 """
 
 from __future__ import annotations
@@ -15,9 +19,13 @@ from typing import Any, Mapping
 
 from rfpid_common.config_files import ConfigFileError, read_yaml
 from rfpid_common.parameter_spec import flatten
+from rfpid_control import controller_plugins
+from rfpid_control.controller_plugins import LOOPS, PluginError
 from rfpid_control.gain_schedule import CONTROLLERS
+from rfpid_control.position_loop import SPECS as POSITION_LOOP_SPECS
 
 VARIANTS_FILE = "variants.yaml"
+DEFAULT_LAW = next(s.default for s in POSITION_LOOP_SPECS if s.name == "law")
 TUNED_DIR = "tuned"
 NODES = ("plant", "trajectory", "position_loop", "attitude_loop")
 # Element groups of vector parameters in a tuning space: axes (x, y, z) and gain triples (kp, ki, kd).
@@ -112,12 +120,40 @@ def load_variants(config_dir: Path) -> dict[str, Variant]:
     return variants
 
 
+def plugin_variant(name: str) -> Variant | None:
+    """The variant of the installed controller plug-in ``name`` (None when none is installed under
+    that name; ConfigFileError with the plug-in's line when it is broken)."""
+    entry = controller_plugins.installed().get(name)
+    if entry is None or name == DEFAULT_LAW:
+        return None
+    try:
+        plugin = controller_plugins.plugin(name)
+        where = f"plug-in {name}: tuning_space"
+        space = [d for key, spec in plugin.tuning_space.items() for d in _dimension(where, key, spec)]
+    except (PluginError, ConfigFileError) as err:
+        raise ConfigFileError(f"controller: {err}") from None
+    overrides = {f"{loop}_loop": {"law": name} for loop in LOOPS if plugin.law(loop) is not None}
+    return Variant(name, "pid", overrides, name, None, tuple(space))
+
+
+def plugin_names(config_dir: Path) -> list[str]:
+    """The installed plug-ins that are variants of their own: not named by config/variants.yaml,
+    and not the default law (``cascade``, which pid, fpid and rfpid fly)."""
+    named = set(load_variants(config_dir)) | {DEFAULT_LAW}
+    return [n for n in controller_plugins.installed() if n not in named]
+
+
 def variant(config_dir: Path, name: str) -> Variant:
+    """Variant ``name`` of ``config_dir/variants.yaml``, else the installed plug-in of that name."""
     variants = load_variants(config_dir)
-    if name not in variants:
+    if name in variants:
+        return variants[name]
+    found = plugin_variant(name)
+    if found is None:
         raise ConfigFileError(f"controller: unknown controller {name!r} (variants of "
-                              f"{Path(config_dir) / VARIANTS_FILE}: {', '.join(variants)})")
-    return variants[name]
+                              f"{Path(config_dir) / VARIANTS_FILE}: {', '.join(variants)}; controller plug-ins: "
+                              f"{', '.join(plugin_names(config_dir)) or 'none'})")
+    return found
 
 
 def tuned_path(config_dir: Path, name: str) -> Path:

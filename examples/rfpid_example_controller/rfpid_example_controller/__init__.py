@@ -1,0 +1,1 @@
+"""An RFPID controller plug-in outside the RFPID tree: ``pd_ff`` (see :mod:`.pd_ff`)."""
