@@ -214,7 +214,13 @@ def test_fingerprint_check_names_the_differing_worker(tmp_path):
     other_code = {**ours, "code": "0123456789abcdef numpy 0.0"}
     no_folder = {**ours, "config": {**ours["config"], str(CONFIG_DIR): None}}
     other_files = {**ours, "config": {**ours["config"], None: "fedcba9876543210"}}
+    assert ours["plugins"]["pd_ff"] == "rfpid-example-controller==0.1.0"   # the example plug-in, installed by setup
+    no_plugin = {**ours, "plugins": {k: v for k, v in ours["plugins"].items() if k != "pd_ff"}}
+    other_plugin = {**ours, "plugins": {**ours["plugins"], "pd_ff": "rfpid-example-controller==0.0.9"}}
     cases = [(other_code, "runs other code than this client"),
+             (no_plugin, "has other controller plug-ins than this client (pd_ff: absent there, "
+                         "rfpid-example-controller==0.1.0 here)"),
+             (other_plugin, "(pd_ff: rfpid-example-controller==0.0.9 there, rfpid-example-controller==0.1.0 here)"),
              (no_folder, f"has no configuration folder {CONFIG_DIR}"),
              (other_files, "sees other files in the default configuration folder"),
              (ModuleNotFoundError("No module named 'rfpid_experiments.batch_engine'"), "cannot run rfpid")]

@@ -103,6 +103,11 @@ CHANNELS: tuple[BridgeChannel, ...] = (
     BridgeChannel("rbf", "JSON", "-", "-", "every position tick (RFPID)",
                   "`x.kp1`, `x.ki1`, `x.kd1`, `x.rbf_jacobian`, `x.identification_error`, `x.resets` "
                   "(`position_loop/rbf`)"),
+    BridgeChannel("telemetry", "JSON", "-", "the law's", "every position tick (a position law that names telemetry)",
+                  "the position law's named values, e.g. `a_cmd.x` (`position_loop/telemetry`: a controller "
+                  "plug-in's `telemetry`)"),
+    BridgeChannel("attitude_telemetry", "JSON", "-", "the law's", "every tick (an attitude law that names telemetry)",
+                  "the attitude law's named values (`attitude_loop/telemetry`)"),
     BridgeChannel("wind", "JSON", "uavN/odom", "m/s", "scene rate, when the scenario has wind",
                   "`x`, `y`, `z`, `speed`: the wind at the vehicle"),
 )
@@ -111,6 +116,7 @@ _CHANNEL_BY_NAME = {c.name: c for c in CHANNELS}
 FEEDS = {"odom": ("transforms", "airframe", "trail"), "ground_truth/odom": ("transforms", "airframe", "trail"),
          "reference": ("reference_point", "tracking_error"), "route": ("route",), "obstacles": ("obstacles",),
          "position_loop/gains": ("gains",), "position_loop/fuzzy": ("fuzzy",), "position_loop/rbf": ("rbf",),
+         "position_loop/telemetry": ("telemetry",), "attitude_loop/telemetry": ("attitude_telemetry",),
          "wind": ("wind",)}
 #: Rotor positions in base_link (FLU) per unit arm length, eq. (3) numbering (rfpid_sim.rotor_mixing).
 _ROTOR_XY = ((1.0, 1.0), (1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0))
@@ -232,6 +238,9 @@ JSON_SCHEMAS = {
     "gains": _per_axis(("kp", "ki", "kd")),
     "fuzzy": _per_axis(("kp0", "ki0", "kd0"), extra=True),     # and rule_01 … rule_NN
     "rbf": _per_axis(("kp1", "ki1", "kd1", "rbf_jacobian", "identification_error", "resets")),
+    # A plug-in's telemetry: the names it declares (`a.x` nests as {"a": {"x": …}}), not known here.
+    "telemetry": {"type": "object", "additionalProperties": {"type": ["number", "null", "object"]}},
+    "attitude_telemetry": {"type": "object", "additionalProperties": {"type": ["number", "null", "object"]}},
 }
 
 
@@ -514,7 +523,8 @@ _HANDLERS = {
     "rotor_speeds": FoxgloveBridge._rotor_speeds, "wind": FoxgloveBridge._wind,
     "odom_origin": FoxgloveBridge._odom_origin, "route": FoxgloveBridge._route,
     "obstacles": FoxgloveBridge._obstacles,
-    **{f"position_loop/{name}": _named_handler(name) for name in ("gains", "fuzzy", "rbf")},
+    **{f"position_loop/{name}": _named_handler(name) for name in ("gains", "fuzzy", "rbf", "telemetry")},
+    "attitude_loop/telemetry": _named_handler("attitude_telemetry"),
 }
 
 

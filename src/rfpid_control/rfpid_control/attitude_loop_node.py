@@ -105,6 +105,9 @@ class AttitudeLoopNode(Node):
             "odom": self.odom.high_water, "attitude_setpoint": self.attitude.high_water,
             "thrust_setpoint": self.thrust.high_water}}, self.profile)
         self.pub_cmd = self.create_publisher(JointState, "rotor_command", RELIABLE)
+        names = self.loop.telemetry_names
+        self.pub_telemetry = self.create_publisher(JointState, "attitude_loop/telemetry", RELIABLE) if names else None
+        self.telemetry_encoder = JointStateEncoder(names, "position") if names else None
         # Raw: read with rfpid_common.cdr_codec, no message objects on the lockstep chain.
         self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE, raw=True)
         self.create_subscription(QuaternionStamped, "attitude_setpoint", self.on_attitude, RELIABLE, raw=True)
@@ -181,12 +184,15 @@ class AttitudeLoopNode(Node):
         est = StateEstimate(k * self.timing.tick_s, position, quaternion, velocity, angular_velocity)
         try:
             command = self.loop.update(est, self.setpoint)
+            telemetry = self.loop.telemetry()
         except PluginError as err:   # a law that breaks ends the node: the flight fails with its line
             raise NodeFailure(f"attitude_loop: tick {k}: {err}") from None
         t = profile.lap("compute", t)
         self.command_bytes = self.command_encoder.encode(k * self.tick_ns, command)
         t = profile.lap("encode", t)
         self.pub_cmd.publish(self.command_bytes)
+        if self.pub_telemetry is not None:
+            self.pub_telemetry.publish(self.telemetry_encoder.encode(k * self.tick_ns, telemetry))
         profile.lap("publish", t)
         profile.tick()
 

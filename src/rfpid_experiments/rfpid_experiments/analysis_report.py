@@ -313,7 +313,8 @@ FIGURES = (("routes", "reference vs flown route, 3-D and top view (Figs. 8, 11, 
            ("axes", "x, y, z against time and tracking error (Figs. 9, 12, 15)", flight_plots.plot_axis_tracking),
            ("euler_error", "Euler-angle tracking error (Figs. 10, 13)", flight_plots.plot_euler_error),
            ("gains", "position-PID gains over time", flight_plots.plot_gains),
-           ("rbf", "RBF gain compensation", flight_plots.plot_rbf_state))
+           ("rbf", "RBF gain compensation", flight_plots.plot_rbf_state),
+           ("telemetry", "control-law telemetry (controller plug-ins)", flight_plots.plot_telemetry))
 
 
 def write_report(flights: Sequence[RecordedFlight], out_dir: str | Path,

@@ -60,6 +60,7 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 from rfpid_common.config_files import ConfigFileError, default_config_dir
+from rfpid_control import controller_plugins
 from rfpid_experiments.batch_engine import fly_batch
 from rfpid_experiments.flights import Flight, FlightSpec, GridInterrupted
 
@@ -187,7 +188,13 @@ def flight_fingerprint(config_dirs: Sequence[str | None]) -> dict:
     for config_dir in config_dirs:
         folder = Path(config_dir) if config_dir else default_config_dir()
         configs[config_dir] = _folder_digest(folder) if folder.is_dir() else None
-    return {"code": code_fingerprint(), "config": configs}
+    return {"code": code_fingerprint(), "config": configs, "plugins": plugin_versions()}
+
+
+def plugin_versions() -> dict[str, str]:
+    """``name → distribution==version`` of every installed controller plug-in (rfpid_control.controller_plugins):
+    a flight of a plug-in's law depends on its code as it depends on ours."""
+    return {name: controller_plugins.plugin_version(name) for name in controller_plugins.installed()}
 
 
 def check_fingerprints(ours: dict, theirs: dict, address: str) -> None:
@@ -198,6 +205,12 @@ def check_fingerprints(ours: dict, theirs: dict, address: str) -> None:
             raise ConfigFileError(f"dask: worker {worker} of {address} cannot run rfpid "
                                   f"({type(fingerprint).__name__}: {_first_line(fingerprint)}): "
                                   f"start the workers from the same installation as this client")
+        if fingerprint.get("plugins") != ours["plugins"]:
+            there = fingerprint.get("plugins") or {}
+            name = next(n for n in sorted({*ours["plugins"], *there}) if ours["plugins"].get(n) != there.get(n))
+            raise ConfigFileError(f"dask: worker {worker} of {address} has other controller plug-ins than this client "
+                                  f"({name}: {there.get(name, 'absent')} there, {ours['plugins'].get(name, 'absent')} "
+                                  f"here): install the same plug-ins where the workers run")
         if fingerprint["code"] != ours["code"]:
             raise ConfigFileError(f"dask: worker {worker} of {address} runs other code than this client "
                                   f"({fingerprint['code']} there, {ours['code']} here): its flights would differ; "

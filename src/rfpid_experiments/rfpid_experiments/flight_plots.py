@@ -14,6 +14,7 @@ nothing to draw):
   whole flight and, beside it, after the take-off window;
 * :func:`plot_gains` — kp, ki, kd in use per axis over time, with the fuzzy
   outputs kp0, ki0, kd0 dotted where the recording has them;
+* :func:`plot_telemetry` — the values a law names as telemetry (controller plug-ins), over time
 * :func:`plot_rbf_state` — RBF compensation kp1, ki1, kd1, Jacobian estimate
   and identification error per axis, identifier resets marked.
 
@@ -335,5 +336,33 @@ def plot_rbf_state(flights: Sequence[RecordedFlight], path: str | Path) -> Path 
     return _save(fig, path)
 
 
+def plot_telemetry(flights: Sequence[RecordedFlight], path: str | Path) -> Path | None:
+    """The values each flight's laws name as telemetry (a controller plug-in's, e.g. ``a_cmd.x``),
+    one panel per loop and name, over time. None if no flight recorded any."""
+    panels = list(dict.fromkeys((loop, name) for f in flights for loop, series in f.telemetry.items()
+                                for name in series.names))
+    if not panels:
+        return None
+    fig = Figure(figsize=(12.5, 2.2 * len(panels) + 1.0), layout="constrained")
+    fig.get_layout_engine().set(rect=(0, 0, 1, 0.94))
+    axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
+    colours = controller_colours({f.controller for f in flights})
+    with_telemetry = [f for f in flights if f.telemetry]
+    for c, runs in _by_controller(with_telemetry).items():
+        style = _line_style(runs)
+        for f in runs:
+            for ax, (loop, name) in zip(axes, panels):
+                series = f.telemetry.get(loop)
+                if series is not None and name in series:
+                    ax.step(series.t_s, series[name], where="post", color=colours[c], **style)
+    for ax, (loop, name) in zip(axes, panels):
+        ax.grid(True, alpha=0.3)
+        ax.set_ylabel(f"{loop}: {name}")
+    axes[-1].set_xlabel("t [s]")
+    _legend(fig, with_telemetry, reference=False)
+    _title(fig, flights, "control-law telemetry")
+    return _save(fig, path)
+
+
 __all__ = ["controller_colours", "controller_order", "display_name", "plot_axis_tracking", "plot_euler_error",
-           "plot_gains", "plot_rbf_state", "plot_routes"]
+           "plot_gains", "plot_rbf_state", "plot_routes", "plot_telemetry"]

@@ -79,7 +79,7 @@ REQUIRED_TOPICS = ("odom", "reference", "attitude_setpoint", "thrust_setpoint", 
 # The true state, recorded when the scenario's sensor model makes odom differ from it: scored instead.
 GROUND_TRUTH_TOPIC = "ground_truth/odom"
 OPTIONAL_TOPICS = (GROUND_TRUTH_TOPIC, "wind", "position_loop/gains", "position_loop/fuzzy", "position_loop/rbf",
-                   "route", "obstacles", "plant/status")
+                   "position_loop/telemetry", "attitude_loop/telemetry", "route", "obstacles", "plant/status")
 GAIN_NAMES = ("kp", "ki", "kd")
 
 # Defaults of analyze(); see its docstring.
@@ -146,6 +146,7 @@ class RecordedFlight:
     gains: NamedSeries | None = None
     fuzzy: NamedSeries | None = None
     rbf: NamedSeries | None = None
+    telemetry: dict[str, NamedSeries] = field(default_factory=dict)   # loop ("position", "attitude") → its law's
     route_m: np.ndarray | None = None          # (M, 3) from the route topic
     obstacles: tuple[ObstacleBox, ...] = field(default_factory=tuple)
     scenario: str = "nominal"                  # config/scenarios/<scenario>.yaml the plant flew
@@ -478,6 +479,8 @@ def load_flight(path: str | Path, namespace: str | None = None) -> RecordedFligh
         gains=_named_series(msgs["position_loop/gains"]),
         fuzzy=_named_series(msgs["position_loop/fuzzy"]),
         rbf=_named_series(msgs["position_loop/rbf"]),
+        telemetry={loop: series for loop in ("position", "attitude")
+                   if (series := _named_series(msgs[f"{loop}_loop/telemetry"])) is not None},
         route_m=route, obstacles=obstacles)
 
 
