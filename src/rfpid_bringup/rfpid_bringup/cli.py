@@ -358,7 +358,7 @@ def _compare(args, engine: str, specs: list, setups: dict, out: Path, config_dir
     from rfpid_experiments import scenario_report
     from rfpid_experiments.comparison import markdown_report, verdicts
     from rfpid_experiments.flights import GridInterrupted
-    from rfpid_experiments.statistics import paired_comparisons
+    from rfpid_experiments.statistics import DEFAULT_COMPARISONS, paired_comparisons, with_newcomers
     from rfpid_experiments.variants import tuning_note
 
     interrupted = False  # Ctrl-C, SIGTERM, SIGHUP: stop at once, report the flights that finished
@@ -401,10 +401,14 @@ def _compare(args, engine: str, specs: list, setups: dict, out: Path, config_dir
     if len(flown) == 1:  # the paper's experiment, in one scenario
         only = next(iter(flown.values()))
         how += f"; scenario {only.name}: {only.description.rstrip('.')}"
-        report = markdown_report(results, how=how, preamble=tuning_note(tuned, config_dir))
-        sentences, cells = verdicts(results), paired_comparisons(results)
+        controllers = list(dict.fromkeys(s.controller for s in specs))
+        asked = with_newcomers(DEFAULT_COMPARISONS, controllers)
+        report = markdown_report(results, how=how, preamble=tuning_note(tuned, config_dir), comparisons=asked)
+        sentences, cells = verdicts(results, asked), paired_comparisons(results, asked)
     else:  # where does adaptation pay: scenario x controller
-        cells = scenario_report.paired_cells(results)
+        controllers = list(dict.fromkeys(s.controller for s in specs))
+        cells = scenario_report.paired_cells(results, with_newcomers(scenario_report.SCENARIO_COMPARISONS,
+                                                                     controllers))
         report = scenario_report.markdown_report(results, list(flown.values()), out, how=how,
                                                  preamble=tuning_note(tuned, config_dir), cells=cells)
         sentences = [scenario_report.scenario_sentence(s, cells) for s in flown]

@@ -207,7 +207,7 @@ def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
         duration_s=float(duration_s) if duration_s is not None else float(route.duration_s),
         airframe=airframe, timing=timing, disturbances=disturbed, envelope=configs["envelope"],
         position=position, schedule=schedule, rule_bases=rule_bases, attitude=configs["attitude"],
-        position_values=_loop_values(params, "position_loop"), attitude_values=_loop_values(params, "attitude_loop"),
+        position_values=node_values(params, "position_loop"), attitude_values=node_values(params, "attitude_loop"),
         route=route, config_dir=Path(config_dir), layers=tuple(layers),
         tuned=variants.load_tuned(config_dir, chosen.tuned) if use_tuned else None, scenario=flown,
         tracking=configs["tracking"],
@@ -233,9 +233,10 @@ def _node_configs(params: ParameterSet) -> dict[str, Any]:
             "attitude_law": params.build("attitude_loop", lambda v: law_of("attitude", v.get("law", "cascade")))}
 
 
-def _loop_values(params: ParameterSet, node: str) -> dict[str, Any]:
-    """Every parameter of loop node ``node`` by name, defaults filled in (what the node's
-    ``SpecParameters`` hold): a law's :class:`~rfpid_control.controller_plugins.LawContext` values."""
+def node_values(params: ParameterSet, node: str) -> dict[str, Any]:
+    """Every parameter of node ``node`` by name, defaults filled in (what the node's
+    ``SpecParameters`` hold; for a loop, a law's :class:`~rfpid_control.controller_plugins.LawContext`
+    values)."""
     groups = (*SHARED_SPECS, *NODE_SPECS[node])
     return parse_params([s for g in groups for s in g], select(params.node(node), *groups))
 
@@ -371,4 +372,5 @@ def run_flight(config_dir: Path, case: str, controller: str, seed: int = 0,
                                      overrides=overrides, scenario=scenario)).run()
 
 
-__all__ = ["CASES", "CONTROLLERS", "ClosedLoop", "ConfigError", "RunResult", "RunSetup", "load_run_setup", "run_flight"]
+__all__ = ["CASES", "CONTROLLERS", "ClosedLoop", "ConfigError", "RunResult", "RunSetup", "build_laws", "load_run_setup",
+           "node_values", "run_flight"]

@@ -64,6 +64,19 @@ DEFAULT_COMPARISONS: tuple[Comparison, ...] = (
 )
 
 
+def with_newcomers(comparisons: Sequence[Comparison], controllers: Sequence[str]) -> tuple[Comparison, ...]:
+    """``comparisons`` and, for each of ``controllers`` that none of them names (a controller
+    plug-in, a variant of the user's), the question whether it beats each flown controller they
+    do name (its baselines), in the order flown; with no such baseline, each newcomer against the
+    newcomers flown before it."""
+    named = {c for pair in comparisons for c in (pair.a, pair.b)}
+    flown = list(dict.fromkeys(controllers))
+    new = [c for c in flown if c not in named]
+    bases = [c for c in flown if c in named]
+    extra = [Comparison(c, base, f"does {c} beat {base}?")
+             for i, c in enumerate(new) for base in (bases or new[:i])]
+    return tuple(comparisons) + tuple(extra)
+
 # ------------------------------------------------------------------ one sample of differences
 
 def t_interval(values: Sequence[float], confidence: float = CONFIDENCE) -> tuple[float, float]:

@@ -40,6 +40,7 @@ from rfpid_common.config_files import ConfigFileError, ParameterSet
 from rfpid_common.parent_death import die_with_parent
 from rfpid_experiments import variants as variant_files
 from rfpid_experiments.flights import FlightSpec, fly_summary
+from rfpid_experiments.headless_run import node_values
 from rfpid_trajectory.routes import TEST_CASES, TRAINING_CASES
 
 EFFORT_WEIGHT = 1.0e-3       # m per rad/s of RMS rotor command above hover
@@ -102,7 +103,7 @@ def _parameters(dimensions, point: dict[str, float], start: ParameterSet,
         if d.elements is None:
             params[key] = float(point[d.name])
         else:
-            vector = list(params.get(key, start.node(node)[key]))
+            vector = list(params.get(key, node_values(start, node)[key]))
             for i in d.elements:
                 vector[i] = float(point[d.name])
             params[key] = vector
@@ -114,7 +115,7 @@ def _start_point(dimensions, start: ParameterSet) -> dict[str, float]:
     point = {}
     for d in dimensions:
         node, _, key = d.key.partition(".")
-        value = start.node(node)[key]
+        value = node_values(start, node)[key]
         value = float(value if d.elements is None else value[d.elements[0]])
         point[d.name] = min(max(value, d.low), d.high)
     return point
