@@ -624,7 +624,9 @@ def _check_group(group: ProcessGroup) -> None:
         said = [line for line in dead.tail if line.startswith(ERROR_PREFIX)]
         if dead.returncode == EXIT_WRITE_FAILED and said:   # a full disk: the flight stops, its line says what is kept
             raise LaunchError(said[-1].removeprefix(ERROR_PREFIX))
-        raise LaunchError(f"node '{dead.name}' died ({dead.returncode})", str(dead))
+        # A node that stopped itself said why in one line (ros_node_support.NodeFailure: e.g. its control law broke).
+        why = [line.removeprefix("error: ") for line in dead.tail if line.startswith("error: ")]
+        raise LaunchError(f"node '{dead.name}' died ({dead.returncode})" + (f": {why[-1]}" if why else ""), str(dead))
 
 
 def _wait(executor, group, done, timeout_s: float, what: str, deadline: float | None = None) -> None:

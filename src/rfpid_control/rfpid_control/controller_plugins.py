@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 import re
+import reprlib
 from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import metadata
@@ -317,7 +318,7 @@ class CheckedLaw:
             values = _floats((*q, getattr(out, "thrust_n", None))) if q is not None else None
         else:
             values = _floats(out) if not isinstance(out, (str, bytes)) else None
-        problem = bad_output(self.loop, values, type(out).__name__, est.t_s)
+        problem = bad_output(self.loop, values, reprlib.repr(out), est.t_s)
         if problem is not None:
             raise PluginError(law_failure(self.name, self.loop, problem))
         if self.loop == "attitude":

@@ -1,0 +1,100 @@
+"""Controller plug-ins through the node graph: the example plug-in (examples/rfpid_example_controller)
+flies the launched graph as `rfpid run` flies it, its telemetry recorded; a plug-in that breaks
+in flight fails the flight with its line and the recording keeps the ticks before; a node started
+alone refuses a law that is not installed in one line."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from fake_plugins import installed_in
+from ros_graph import CONFIG_DIR
+from rosbags.highlevel import AnyReader
+
+from rfpid_bringup.launcher import LaunchError, launch_flight
+from rfpid_bringup.ros_environment import isolated_ros_env
+from rfpid_common.state_estimate import StateEstimate
+from rfpid_control.controller_plugins import LawContext
+from rfpid_example_controller.pd_ff import PdFfLaw
+from rfpid_experiments.flight_metrics import METRIC_KEYS
+from rfpid_experiments.headless_run import load_run_setup, run_flight
+from rfpid_experiments.run_analysis import load_flight
+
+pytestmark = pytest.mark.graph
+
+
+class _Ref:
+    def __init__(self, msg):
+        point = msg.points[0]
+        t, v, a = point.transforms[0].translation, point.velocities[0].linear, point.accelerations[0].linear
+        q = point.transforms[0].rotation
+        self.position_m, self.velocity_mps = np.array([t.x, t.y, t.z]), np.array([v.x, v.y, v.z])
+        self.acceleration_mps2 = np.array([a.x, a.y, a.z])
+        self.yaw_rad = float(np.arctan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z)))
+
+
+@pytest.mark.parametrize("composed", [False, True], ids=["processes", "composed"])
+def test_the_example_plugin_flies_the_graph_as_headless_and_its_telemetry_is_recorded(tmp_path, composed):
+    path = tmp_path / "run.mcap"
+    launched = launch_flight(CONFIG_DIR, "figure8", "pd_ff", seed=1, duration_s=2.0, record=path, progress=False,
+                             log_dir=tmp_path / "logs", composed=composed)
+    graph = launched.summaries()[0]
+    headless = run_flight(CONFIG_DIR, "figure8", "pd_ff", seed=1, duration_s=2.0).summary()
+    assert graph["status"] == headless["status"] == "ok"
+    assert {k: graph[k] for k in METRIC_KEYS} == {k: headless[k] for k in METRIC_KEYS}   # bit for bit
+    # rosbags (an independent reader) sees the telemetry; fed the recorded odometry and reference of
+    # each position tick, a fresh PdFfLaw gives the recorded setpoints and telemetry exactly.
+    by_topic: dict[str, dict[int, object]] = {}
+    with AnyReader([path]) as reader:
+        for conn, _t, raw in reader.messages():
+            if conn.topic in ("/odom", "/reference", "/attitude_setpoint", "/position_loop/telemetry"):
+                msg = reader.deserialize(raw, conn.msgtype)
+                stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+                by_topic.setdefault(conn.topic, {})[stamp] = msg
+    telemetry = by_topic["/position_loop/telemetry"]
+    assert len(telemetry) == len(by_topic["/attitude_setpoint"]) == 101      # 2 s at 50 Hz, ticks 0 ... 100
+    assert list(next(iter(telemetry.values())).name) == ["a_cmd.x", "a_cmd.y", "a_cmd.z"]
+    setup = load_run_setup(CONFIG_DIR, "figure8", "pd_ff", seed=1, duration_s=2.0)
+    law = PdFfLaw(LawContext("pd_ff", "position", setup.position_values, setup.position, setup.airframe, 0.02))
+    for stamp in sorted(telemetry):
+        odom = by_topic["/odom"][stamp]
+        pose, twist = odom.pose.pose, odom.twist.twist
+        est = StateEstimate(stamp / 1e9, (pose.position.x, pose.position.y, pose.position.z),
+                            (pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z),
+                            (twist.linear.x, twist.linear.y, twist.linear.z),
+                            (twist.angular.x, twist.angular.y, twist.angular.z))
+        sp = law.update(est, _Ref(by_topic["/reference"][stamp]))
+        q = by_topic["/attitude_setpoint"][stamp].quaternion
+        assert (q.w, q.x, q.y, q.z) == sp.quaternion_wxyz
+        assert list(telemetry[stamp].position) == law.telemetry()
+    assert load_flight(path).telemetry["position"].names == ("a_cmd.x", "a_cmd.y", "a_cmd.z")
+
+
+@pytest.mark.parametrize("composed", [False, True], ids=["processes", "composed"])
+def test_a_plugin_that_breaks_in_flight_fails_the_graph_flight_with_its_line_and_the_recording_is_kept(
+        tmp_path, monkeypatch, composed):
+    folder = tmp_path / "site"
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(p for p in (str(folder), os.environ.get("PYTHONPATH")) if p))
+    path = tmp_path / "run.mcap"
+    with installed_in(folder):
+        with pytest.raises(LaunchError) as err:
+            launch_flight(CONFIG_DIR, "figure8", "raises_late", seed=0, duration_s=1.0, record=path, progress=False,
+                          log_dir=tmp_path / "logs", composed=composed)
+    assert "node 'position_loop'" in str(err.value)
+    assert "plug-in raises_late: position law: update raised RuntimeError: boom" in str(err.value)
+    assert "\n" not in str(err.value)
+    with AnyReader([path]) as reader:   # what was recorded before the law broke at t = 0.5 s is there
+        stamps = [t for conn, t, _ in reader.messages() if conn.topic == "/attitude_setpoint"]
+    assert len(stamps) == 25   # position ticks 0 ... 24 (t < 0.5 s)
+
+
+def test_a_node_alone_refuses_a_law_that_is_not_installed_in_one_line():
+    proc = subprocess.run([sys.executable, "-m", "rfpid_control.position_loop_node", "--ros-args", "-p", "law:=lqr"],
+                          env=isolated_ros_env(), capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert "law: plug-in lqr: not installed (installed: cascade, " in proc.stderr
