@@ -224,7 +224,7 @@ def test_every_module_has_its_test_file_or_says_where_its_tests_are():
 
 
 def test_test_files_sit_in_a_package_folder_graph_or_support():
-    allowed = set(LEVEL) | {"graph", "support"}
+    allowed = set(LEVEL) | {"graph", "support", "examples"}   # examples: the example packages' own suites, run
     misplaced = [str(p.relative_to(TEST_DIR)) for p in TEST_DIR.rglob("test_*.py")
                  if p.parent != TEST_DIR and p.relative_to(TEST_DIR).parts[0] not in allowed]
     assert not misplaced
