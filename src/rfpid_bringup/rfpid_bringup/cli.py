@@ -393,6 +393,13 @@ def _compare(args, engine: str, specs: list, setups: dict, out: Path, config_dir
     how += "; the seeds vary " + {"both": "the disturbance and the controller initialisation",
                                   "disturbance": "only the disturbance (controller initialisation fixed)",
                                   "init": "only the controller initialisation (disturbance fixed)"}[args.vary]
+    if engine == "batch" and not args.graph:
+        from rfpid_experiments.batch_engine import per_flight_laws
+
+        alone = sorted({f"{ctrl}: {', '.join(laws)}" for (_, ctrl, _), setup in setups.items()
+                        if (laws := per_flight_laws(setup))})
+        if alone:   # a plug-in without a form over rows: the batch engine flies its flights one by one
+            how += f"; flown one flight at a time, the law having no form over rows ({'; '.join(alone)})"
     if interrupted:
         how += (f"; {'interrupted (Ctrl-C)' if stop.signum == signal.SIGINT else stop.words} after {len(results)} of "
                 f"{len(specs)} flights: only those are in this report")
