@@ -98,3 +98,42 @@ def test_a_node_alone_refuses_a_law_that_is_not_installed_in_one_line():
     assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
     assert "law: plug-in lqr: not installed (installed: cascade, " in proc.stderr
+
+
+@pytest.mark.slow
+def test_a_replayed_plugin_flight_serves_its_telemetry_on_the_foxglove_channel(tmp_path):
+    """Recorded, then `rfpid replay --foxglove`: the telemetry channel carries each recorded
+    position_loop/telemetry message, its names nested ({"a_cmd": {"x": …}})."""
+    import re
+    import time
+
+    from foxglove_client import FoxgloveClient, decode_json
+
+    record = tmp_path / "run.mcap"
+    launch_flight(CONFIG_DIR, "figure8", "pd_ff", seed=0, duration_s=1.0, record=record, progress=False,
+                  log_dir=tmp_path / "logs", composed=True)
+    with AnyReader([record]) as reader:
+        recorded = {t: dict(zip(m.name, m.position)) for conn, t, raw in reader.messages()
+                    if conn.topic == "/position_loop/telemetry"
+                    for m in [reader.deserialize(raw, conn.msgtype)]}
+    proc = subprocess.Popen([sys.executable, "-m", "rfpid_bringup.cli", "replay", str(record), "--foxglove", "0",
+                             "--rate", "1", "--quiet"], stderr=subprocess.PIPE, text=True, env=isolated_ros_env())
+    try:
+        line, deadline = "", time.monotonic() + 60
+        while "ws://" not in line and time.monotonic() < deadline:
+            line = proc.stderr.readline()
+            assert line or proc.poll() is None, "replay ended before serving"
+        client = FoxgloveClient(re.search(r"ws://[\d.]+:\d+", line).group(0), max_queue=None)
+        client.wait_for_channels(["/foxglove/telemetry"])
+        assert client.channels["/foxglove/telemetry"]["schemaName"] == "rfpid.telemetry"
+        client.subscribe(list(client.channels))
+        client.collect(timeout_s=120.0)
+        assert proc.wait(timeout=30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    served = client.messages["/foxglove/telemetry"]
+    assert len(served) == len(recorded) == 51
+    for message in served:   # the recorder logs each message at its header stamp
+        named = decode_json(message.payload)
+        assert {f"a_cmd.{k}": v for k, v in named["a_cmd"].items()} == recorded[message.log_time_ns]
