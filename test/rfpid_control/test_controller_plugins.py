@@ -203,3 +203,27 @@ def test_the_batch_engine_fails_only_the_rows_whose_output_is_not_finite(tmp_pat
     for a, b in zip(scalar, batch):
         assert len(a.samples.t_s) == len(b.samples.t_s) and (a.samples.position_m == b.samples.position_m).all()
         assert a.metrics == b.metrics
+
+
+def test_a_variant_of_variants_yaml_flies_a_plugin_law_with_its_parameters_checked_in_its_file(tmp_path):
+    import shutil
+
+    import yaml
+
+    from rfpid_experiments.headless_run import run_flight
+
+    config = tmp_path / "config"
+    shutil.copytree(default_config_dir(), config)
+    variants = yaml.safe_load((config / "variants.yaml").read_text())
+    variants["pd_ff_soft"] = {"controller": "pid", "overrides": {"position_loop": {
+        "law": "pd_ff", "pd_ff.kp_per_s2": [2.0, 2.0, 4.0], "pd_ff.drag_compensation": False}}}
+    (config / "variants.yaml").write_text(yaml.safe_dump(variants))
+    setup = load_run_setup(config, "figure8", "pd_ff_soft", duration_s=1.0)
+    assert setup.position.law == "pd_ff" and setup.position_values["pd_ff.kp_per_s2"] == (2.0, 2.0, 4.0)
+    assert setup.position_values["pd_ff.kd_per_s"] == (6.0, 6.0, 8.0)          # the plug-in's default
+    assert run_flight(config, "figure8", "pd_ff_soft", duration_s=1.0).status == "ok"
+    variants["pd_ff_soft"]["overrides"]["position_loop"]["pd_ff.kp_per_s2"] = [2.0, -1.0, 4.0]
+    (config / "variants.yaml").write_text(yaml.safe_dump(variants))
+    with pytest.raises(ConfigFileError) as err:
+        load_run_setup(config, "figure8", "pd_ff_soft", duration_s=1.0)
+    assert "variants.yaml (variant pd_ff_soft)" in str(err.value) and "pd_ff.kp_per_s2[1]" in str(err.value)
