@@ -184,8 +184,9 @@ def _fly_both(controller: str, seeds=(0, 1), duration_s=1.0):
 ])
 def test_a_flight_the_plugin_breaks_fails_with_its_line_null_metrics_and_the_ticks_before_kept(
         tmp_path, controller, status, ticks):
-    """Headless and batch engine alike (a plug-in without a form over rows is flown alone by the
-    batch engine): the tick the law broke on is not logged, every earlier one is."""
+    """Headless and batch engine alike: over rows (raises_late, unbuildable) and flown alone by the
+    batch engine (wrong_shape, nan_attitude: no form over rows). The tick the law broke on is not
+    logged, every earlier one is."""
     with installed_in(tmp_path / "site"):
         scalar, batch = _fly_both(controller)
     for r in scalar + batch:

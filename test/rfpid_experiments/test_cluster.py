@@ -205,6 +205,9 @@ def test_grid_on_cluster_equals_local_run(cluster):
     assert fly_on_cluster([], cluster.address) == []
     by_path = [FlightSpec("saddle", "fpid", seed=4, duration_s=1.0, config_dir=str(CONFIG_DIR))]  # workers see it
     assert_same_flights(fly_on_cluster(by_path, cluster.address), fly_batch(by_path), by_path)
+    plugin = [FlightSpec("figure8", "pd_ff", seed=s, duration_s=1.0) for s in (0, 1)]   # the example plug-in
+    flown = fly_on_cluster(plugin, cluster.address)
+    assert_same_flights(flown, fly_batch(plugin), plugin) and all(f.status == "ok" for f in flown)
 
 
 def test_fingerprint_check_names_the_differing_worker(tmp_path):

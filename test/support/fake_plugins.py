@@ -4,12 +4,12 @@ puts on ``sys.path``, or that a child process gets through ``PYTHONPATH`` (:func
 
 Each misbehaving law wraps the cascade (so it flies until it breaks):
 
-- ``raises_late``: its position law raises RuntimeError("boom") from t = 0.5 s;
+- ``raises_late``: its position law (also over rows) raises RuntimeError("boom") from t = 0.5 s;
 - ``wrong_shape``: its position law returns a tuple (1, 2, 3) from t = 0.2 s;
 - ``nan_attitude``: its attitude law returns NaN rotor speeds from t = 0.3 s;
 - ``nan_odd_seeds``: its attitude law (also over rows) returns NaN from t = 0.3 s for odd
   initialisation seeds only;
-- ``unbuildable``: building its position law raises ValueError("no gains");
+- ``unbuildable``: building its position law (also over rows) raises ValueError("no gains");
 - ``broken_import``: its module does not exist; ``not_a_plugin``: the object is a dict;
   ``bad_spec``: a parameter not named ``bad_spec.*``; ``old_api``: api_version 0.
 """
@@ -35,7 +35,7 @@ import numpy as np
 from rfpid_common.parameter_spec import ParamSpec
 from rfpid_control.attitude_loop import AttitudeLoop, BatchAttitudeLoop
 from rfpid_control.controller_plugins import ControlLaw, ControllerPlugin
-from rfpid_control.position_loop import PositionLoop
+from rfpid_control.position_loop import BatchPositionLoop, PositionLoop
 
 
 class Late:
@@ -50,6 +50,22 @@ class Late:
 
 def boom(est):
     raise RuntimeError("boom")
+
+
+class LateRows:
+    """The cascade's position law over rows until ``t_s`` (its own clock: one period per update), then boom."""
+    def __init__(self, cs, t_s):
+        self.inner = BatchPositionLoop([c.config for c in cs], [c.airframe for c in cs], cs[0].dt_s)
+        self.t, self.dt, self.t_s = 0.0, cs[0].dt_s, t_s
+    def update(self, est, ref):
+        if self.t >= self.t_s - 1e-9:
+            raise RuntimeError("boom")
+        self.t += self.dt
+        return self.inner.update(est, ref)
+    def take(self, index):
+        self.inner.take(index)
+    def reset(self):
+        self.inner.reset()
 
 
 class NanAttitude:
@@ -86,12 +102,13 @@ def unbuildable(c):
     raise ValueError("no gains")
 
 
-RAISES_LATE = ControllerPlugin("raises_late", 1, position=ControlLaw(build=lambda c: Late(c, 0.5, boom)))
+RAISES_LATE = ControllerPlugin("raises_late", 1, position=ControlLaw(build=lambda c: Late(c, 0.5, boom),
+                                                                      batch=lambda cs: LateRows(cs, 0.5)))
 WRONG_SHAPE = ControllerPlugin("wrong_shape", 1, position=ControlLaw(build=lambda c: Late(c, 0.2, lambda e: (1, 2, 3))))
 NAN_ATTITUDE = ControllerPlugin("nan_attitude", 1, attitude=ControlLaw(build=NanAttitude))
 NAN_ODD_SEEDS = ControllerPlugin("nan_odd_seeds", 1, attitude=ControlLaw(build=lambda c: NanAttitude(c, True),
                                                                           batch=NanAttitudeRows))
-UNBUILDABLE = ControllerPlugin("unbuildable", 1, position=ControlLaw(build=unbuildable))
+UNBUILDABLE = ControllerPlugin("unbuildable", 1, position=ControlLaw(build=unbuildable, batch=unbuildable))
 NOT_A_PLUGIN = {"name": "not_a_plugin"}
 BAD_SPEC = ControllerPlugin("bad_spec", 1, position=ControlLaw(build=unbuildable,
                                                                specs=(ParamSpec("kp", 1.0, "no prefix"),)))

@@ -251,8 +251,8 @@ def build_batch_law(loop: str, contexts: Sequence[LawContext]) -> Any:
     except (ConfigError, PluginError):
         raise
     except Exception as err:  # noqa: BLE001 - a plug-in's failure, reported in one line
-        raise PluginError(f"plug-in {contexts[0].name}: building its {loop} law over rows raised "
-                          f"{type(err).__name__}: {err}") from None
+        raise PluginError(f"plug-in {contexts[0].name}: building its {loop} law raised {type(err).__name__}: "
+                          f"{err}") from None   # the words of build_law: every engine fails the flight alike
 
 
 def _finite(values) -> bool:

@@ -294,10 +294,13 @@ class ClosedLoop:
             except PluginError as err:   # the law broke in flight: the ticks logged so far are kept
                 status = str(err)
         log_t, log_p, log_ref, log_eul, log_sp, log_cmd, log_thrust = logs
-        samples = FlightSamples(
-            t_s=np.array(log_t), position_m=np.array(log_p), reference_m=np.array(log_ref),
-            euler_rad=np.array(log_eul), euler_setpoint_rad=np.array(log_sp),
-            rotor_command_radps=np.array(log_cmd), thrust_setpoint_n=np.array(log_thrust))
+        samples = FlightSamples(   # shaped also when no tick was flown (a law that could not be built)
+            t_s=np.array(log_t, dtype=float), position_m=np.array(log_p, dtype=float).reshape(-1, 3),
+            reference_m=np.array(log_ref, dtype=float).reshape(-1, 3),
+            euler_rad=np.array(log_eul, dtype=float).reshape(-1, 3),
+            euler_setpoint_rad=np.array(log_sp, dtype=float).reshape(-1, 3),
+            rotor_command_radps=np.array(log_cmd, dtype=float).reshape(-1, 4),
+            thrust_setpoint_n=np.array(log_thrust, dtype=float))
         # The plant's status, then lost track and non-finite metrics, judged on the samples as the
         # launcher and `rfpid analyze` judge them (rfpid_experiments.flight_outcome).
         outcome = judge_flight(status, samples, s.tracking, actuator_limits(s), obstacle_boxes(s.route))
