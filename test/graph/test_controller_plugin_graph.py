@@ -12,6 +12,7 @@ import sys
 import numpy as np
 import pytest
 from fake_plugins import installed_in
+from rfpid_example_controller.pd_ff import PdFfLaw
 from ros_graph import CONFIG_DIR
 from rosbags.highlevel import AnyReader
 
@@ -19,7 +20,6 @@ from rfpid_bringup.launcher import LaunchError, launch_flight
 from rfpid_bringup.ros_environment import isolated_ros_env
 from rfpid_common.state_estimate import StateEstimate
 from rfpid_control.controller_plugins import LawContext
-from rfpid_example_controller.pd_ff import PdFfLaw
 from rfpid_experiments.flight_metrics import METRIC_KEYS
 from rfpid_experiments.headless_run import load_run_setup, run_flight
 from rfpid_experiments.run_analysis import load_flight

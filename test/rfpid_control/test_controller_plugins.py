@@ -86,9 +86,11 @@ def test_broken_distributions_are_listed_with_their_reason_and_refused_when_chos
     with installed_in(tmp_path / "site"):
         found = cp.installed()
         assert found["raises_late"].error is None and found["raises_late"].origin == "rfpid_fake_plugins"
-        assert found["broken_import"].error == ("plug-in broken_import: cannot be loaded (rfpid_no_such_module:PLUGIN): "
-                                                "ModuleNotFoundError: No module named 'rfpid_no_such_module'")
-        assert found["not_a_plugin"].error == "plug-in not_a_plugin: the entry point gives a dict, not a ControllerPlugin"
+        assert found["broken_import"].error == (
+            "plug-in broken_import: cannot be loaded (rfpid_no_such_module:PLUGIN): "
+            "ModuleNotFoundError: No module named 'rfpid_no_such_module'")
+        assert found["not_a_plugin"].error == ("plug-in not_a_plugin: the entry point gives a dict, "
+                                               "not a ControllerPlugin")
         assert found["bad_spec"].error.startswith("plug-in bad_spec: position parameter 'kp' must be a ParamSpec")
         assert found["old_api"].error == "plug-in old_api: api_version 0; this RFPID speaks 1"
         with pytest.raises(ConfigError) as err:
@@ -154,6 +156,7 @@ def test_good_outputs_pass_as_the_loops_types_and_telemetry_is_checked_against_i
 
 def test_a_law_is_built_from_its_context_behind_the_checks():
     from rfpid_example_controller.pd_ff import PdFfLaw
+
     from rfpid_sim.quadrotor_params import QuadrotorParams
 
     values = {"pd_ff.kp_per_s2": [1.0, 2.0, 3.0], "pd_ff.kd_per_s": [4.0, 5.0, 6.0], "pd_ff.drag_compensation": False}
@@ -199,7 +202,8 @@ def test_a_flight_the_plugin_breaks_fails_with_its_line_null_metrics_and_the_tic
 def test_the_batch_engine_fails_only_the_rows_whose_output_is_not_finite(tmp_path):
     with installed_in(tmp_path / "site"):
         scalar, batch = _fly_both("nan_odd_seeds", seeds=(0, 1, 2, 3))
-    line = "plug-in nan_odd_seeds: attitude law: update returned non-finite rotor speeds [nan, nan, nan, nan] at t=0.300 s"
+    line = ("plug-in nan_odd_seeds: attitude law: update returned non-finite rotor speeds [nan, nan, nan, nan] "
+            "at t=0.300 s")
     assert [r.status for r in batch] == ["ok", line, "ok", line] == [r.status for r in scalar]
     for a, b in zip(scalar, batch):
         assert len(a.samples.t_s) == len(b.samples.t_s) and (a.samples.position_m == b.samples.position_m).all()

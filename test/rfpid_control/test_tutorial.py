@@ -37,7 +37,8 @@ def layered_venv(folder: Path) -> Path:
                                 check=True).stdout.strip())
     (child / "_rfpid_suite.pth").write_text(f"import site; site.addsitedir({sysconfig.get_paths()['purelib']!r})\n")
     rfpid = folder / "bin" / "rfpid"
-    rfpid.write_text(f"#!{folder / 'bin' / 'python'}\nimport sys\nfrom rfpid_bringup.cli import main\nsys.exit(main())\n")
+    rfpid.write_text(f"#!{folder / 'bin' / 'python'}\n"
+                     "import sys\nfrom rfpid_bringup.cli import main\nsys.exit(main())\n")
     rfpid.chmod(0o755)
     return folder
 

@@ -54,8 +54,8 @@ from rfpid_common.state_estimate import StateEstimate
 from rfpid_common.tick_profile import TickProfile
 from rfpid_control import attitude_loop, controller_plugins
 from rfpid_control.attitude_loop import AttitudeLoopConfig
-from rfpid_control.position_loop import AttitudeSetpoint
 from rfpid_control.controller_plugins import LawContext, PluginError, build_law, law_of
+from rfpid_control.position_loop import AttitudeSetpoint
 from rfpid_sim import quadrotor_params, sim_timing
 from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.sim_timing import SimTiming

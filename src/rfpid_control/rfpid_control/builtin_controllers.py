@@ -39,19 +39,20 @@ CASCADE = ControllerPlugin(
         description="attitude P -> rate PID -> X-quad mixing, eq. (15)-(16)"),
 )
 
+def _se3_law(law, rows, gains, specs, description: str) -> ControlLaw:
+    """One loop's SE(3) law: its class for one vehicle and over rows, with its ``se3.*`` gains."""
+    return ControlLaw(
+        build=lambda c: law(c.config, gains.from_params(c.values), c.airframe, c.dt_s),
+        batch=lambda cs: rows([c.config for c in cs], [gains.from_params(c.values) for c in cs],
+                              [c.airframe for c in cs], cs[0].dt_s),
+        specs=specs, description=description)
+
+
 SE3 = ControllerPlugin(
     name="se3", api_version=API_VERSION,
     description="geometric tracking control on SE(3), Lee, Leok and McClamroch 2010",
-    position=ControlLaw(
-        build=lambda c: Se3PositionLaw(c.config, Se3PositionGains.from_params(c.values), c.airframe, c.dt_s),
-        batch=lambda cs: BatchSe3PositionLaw([c.config for c in cs], [Se3PositionGains.from_params(c.values)
-                                                                      for c in cs], [c.airframe for c in cs],
-                                             cs[0].dt_s),
-        specs=POSITION_SPECS, description="Lee eq. (12)-(15) with the cascade's acceleration and tilt limits"),
-    attitude=ControlLaw(
-        build=lambda c: Se3AttitudeLaw(c.config, Se3AttitudeGains.from_params(c.values), c.airframe, c.dt_s),
-        batch=lambda cs: BatchSe3AttitudeLaw([c.config for c in cs], [Se3AttitudeGains.from_params(c.values)
-                                                                      for c in cs], [c.airframe for c in cs],
-                                             cs[0].dt_s),
-        specs=ATTITUDE_SPECS, description="Lee eq. (10)-(11), (16) with Omega_d = 0"),
+    position=_se3_law(Se3PositionLaw, BatchSe3PositionLaw, Se3PositionGains, POSITION_SPECS,
+                      "Lee eq. (12)-(15) with the cascade's acceleration and tilt limits"),
+    attitude=_se3_law(Se3AttitudeLaw, BatchSe3AttitudeLaw, Se3AttitudeGains, ATTITUDE_SPECS,
+                      "Lee eq. (10)-(11), (16) with Omega_d = 0"),
 )

@@ -77,9 +77,9 @@ from rfpid_common.ros_node_support import (
 from rfpid_common.state_estimate import StateEstimate
 from rfpid_common.tick_profile import TickProfile
 from rfpid_control import controller_plugins, gain_schedule, position_loop
+from rfpid_control.controller_plugins import LawContext, PluginError, build_law, law_of
 from rfpid_control.gain_schedule import GainScheduleConfig, build_schedules, load_rule_bases
 from rfpid_control.position_loop import AttitudeSetpoint, PositionLoopConfig
-from rfpid_control.controller_plugins import LawContext, PluginError, build_law, law_of
 from rfpid_sim import quadrotor_params, sim_timing
 from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.sim_timing import SimTiming

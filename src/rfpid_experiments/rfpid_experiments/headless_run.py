@@ -34,10 +34,10 @@ from rfpid_common.config_files import ConfigFileError, ParameterSet
 from rfpid_common.parameter_spec import ConfigError, check_seed, parse_params, reject_unknown, select
 from rfpid_control import attitude_loop, controller_plugins, gain_schedule, position_loop
 from rfpid_control.attitude_loop import AttitudeLoopConfig
+from rfpid_control.controller_plugins import LawContext, PluginError, build_law, law_of
 from rfpid_control.fuzzy_scheduler import RuleBase
 from rfpid_control.gain_schedule import CONTROLLERS, GainScheduleConfig, build_schedules, load_rule_bases
 from rfpid_control.position_loop import PositionLoopConfig
-from rfpid_control.controller_plugins import LawContext, PluginError, build_law, law_of
 from rfpid_experiments import scenarios, variants
 from rfpid_experiments.flight_metrics import METRIC_KEYS, ActuatorLimits, FlightSamples
 from rfpid_experiments.flight_outcome import judge_flight

@@ -211,8 +211,9 @@ def tuning_note(tuned: Mapping[str, TunedFile | None], config_dir: Path) -> str:
              "`config/controller.yaml` where it has none.", ""]
     for name, file in tuned.items():
         if file is None:
-            lines.append(f"- {name}: **untuned** (config/controller.yaml values" +
-                         (", its law's parameters at their defaults)" if name in controller_plugins.installed() else ")"))
+            plugin = name in controller_plugins.installed()
+            lines.append(f"- {name}: **untuned** (config/controller.yaml values"
+                         + (", its law's parameters at their defaults)" if plugin else ")"))
             continue
         p = file.provenance
         lines.append(f"- {name}: "
