@@ -312,18 +312,33 @@ class CheckedLaw:
             raise PluginError(law_failure(self.name, self.loop, f"{what} raised {type(err).__name__}: {err}")) from None
 
     def update(self, est, arg):
-        out = self._call("update", self.law.update, est, arg)
+        try:
+            out = self.law.update(est, arg)
+        except Exception as err:  # noqa: BLE001 - the law's failure, reported in one line
+            raise PluginError(law_failure(self.name, self.loop, f"update raised {type(err).__name__}: {err}")) from None
+        isfinite = math.isfinite
+        if self.loop == "position":   # the common case first: the loop's own type, finite (~0.5 us)
+            if type(out) is AttitudeSetpoint and len(q := out.quaternion_wxyz) == 4 and isfinite(q[0]) \
+                    and isfinite(q[1]) and isfinite(q[2]) and isfinite(q[3]) and isfinite(out.thrust_n):
+                return out
+        elif type(out) is list and len(out) == 4 and isfinite(out[0]) and isfinite(out[1]) and isfinite(out[2]) \
+                and isfinite(out[3]):
+            return out
+        return self._checked(out, est.t_s)
+
+    def _checked(self, out, t_s: float):
+        """``out`` as the loop's type, or PluginError saying what is wrong with it."""
         if self.loop == "position":
             q = getattr(out, "quaternion_wxyz", None)
             values = _floats((*q, getattr(out, "thrust_n", None))) if q is not None else None
         else:
             values = _floats(out) if not isinstance(out, (str, bytes)) else None
-        problem = bad_output(self.loop, values, reprlib.repr(out), est.t_s)
+        problem = bad_output(self.loop, values, reprlib.repr(out), t_s)
         if problem is not None:
             raise PluginError(law_failure(self.name, self.loop, problem))
         if self.loop == "attitude":
             return values
-        return out if type(out) is AttitudeSetpoint else AttitudeSetpoint(tuple(values[:4]), values[4])
+        return AttitudeSetpoint(tuple(values[:4]), values[4])
 
     def reset(self) -> None:
         self._call("reset", self.law.reset)
