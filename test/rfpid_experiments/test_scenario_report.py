@@ -94,3 +94,11 @@ def test_compare_refuses_an_unknown_scenario_in_one_line(config_dir, capsys):
     assert main(["compare", "--config-dir", str(config_dir), "--scenarios", "nominal,typhoon", "--seeds", "1"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "typhoon" in err and "windy" in err
+
+
+def test_with_too_few_seeds_the_scenario_sentence_says_so_instead_of_counting_routes_won():
+    rows = [r for r in _results() if r["seed"] < 3]          # 3 seeds: no Wilcoxon p can pass Holm's α/m
+    cells = scenario_report.paired_cells(rows)
+    text = scenario_report.scenario_sentence("windy", cells)
+    assert text.startswith("**windy**: FPID vs PID: too few pairs for a verdict.")
+    assert "0/1 routes" not in text and "beats PID on" not in text

@@ -266,3 +266,45 @@ def test_cells_are_plain_data():
     doc = json.loads(json.dumps(jsonable(cell.as_dict())))
     assert doc["comparison"] == {"a": "fpid", "b": "pid", "question": "does fuzzy scheduling beat fixed gains?"}
     assert doc["difference"]["n"] == 6 and doc["verdict"] == BETTER and doc["sample"]["pairs"][0] == [1, 1]
+
+
+# ------------------------------------------------------------------ reports that read right at any n
+
+def test_a_difference_the_seeds_do_not_move_is_called_deterministic_not_given_an_effect_size():
+    # a − b = −100 mm on every seed to 1e-7 m (the paper's drag moves nothing): s_d ≈ 4e-8 m, d_z ≈ −2.5e6.
+    rows = grid(offsets_mm=(-100.0, -100.0001, -99.9999, -100.0, -100.0001, -99.9999))
+    (cell,) = paired_comparisons(rows)
+    d = cell.difference
+    assert d.deterministic and d.spread == pytest.approx(math.sqrt(4 * 1e-14 / 5), rel=1e-3)
+    assert abs(d.cohen_dz) > 1e6                                   # what the report must not print
+    (text,) = verdicts(rows)
+    assert "d_z" not in text and "a deterministic difference, the same on every seed to within 8.9e-05 mm" in text
+    paired = markdown_report(rows)[markdown_report(rows).index("## Paired comparisons"):]
+    (row,) = [line for line in paired.splitlines() if line.startswith("| figure8 |")]
+    assert "| deterministic |" in row
+    assert "(-100.0 mm, deterministic)" in paired
+    # Spread above 1 % of the mean: an ordinary difference, with its d_z.
+    assert not paired_comparisons(grid())[0].difference.deterministic   # s_d = 18.7 mm of 35 mm
+
+
+def test_too_few_pairs_for_any_verdict_is_said_first_and_no_route_count_reads_as_a_finding():
+    rows = grid(offsets_mm=(-10, -20, -30))   # 3 pairs: p ≥ 2/2³ = 0.25; a verdict needs 2/2ⁿ ≤ 0.05: n = 6
+    paired = markdown_report(rows)[markdown_report(rows).index("## Paired comparisons"):]
+    first = paired.splitlines()[2]
+    assert first.startswith("**Too few pairs for any verdict**: with m = 1 tests a verdict needs at least 6 pairs")
+    assert "these results have at most 3" in first
+    assert "FPID vs PID (does fuzzy scheduling beat fixed gains?): FPID is not testable with 3 pairs on figure8 " \
+           "(-20.0 mm)." in paired
+    assert "**Too few pairs" not in markdown_report(grid())   # 6 pairs reach p = 0.031
+
+
+def test_in_words_is_one_summary_per_question_over_its_routes():
+    # 3 routes: m = 3, a verdict needs 2/2ⁿ ≤ 0.05/3, n = 7; 8 pairs each.
+    worse, mixed = (10, 20, 30, 40, 50, 60, 70, 80), (-10, 20, -30, 40, -50, 60, -70, 80)
+    rows = (grid("figure8", offsets_mm=tuple(-x for x in worse)) + grid("saddle", offsets_mm=worse)
+            + grid("urban", offsets_mm=mixed))
+    paired = markdown_report(rows)[markdown_report(rows).index("In words:"):]
+    bullets = [line for line in paired.splitlines() if line.startswith("- ")]
+    assert bullets == ["- FPID vs PID (does fuzzy scheduling beat fixed gains?): FPID is better than PID on figure8 "
+                       "(-45.0 mm); worse than PID on saddle (+45.0 mm); not distinguishable from PID on urban "
+                       "(+5.0 mm)."]

@@ -20,7 +20,9 @@ from rfpid_experiments.analysis_report import case_sort_key, comparison_table, m
 from rfpid_experiments.flight_plots import controller_order, display_name
 from rfpid_experiments.statistics import (
     ALPHA,
+    BETTER,
     DEFAULT_COMPARISONS,
+    WORSE,
     Comparison,
     PairedCell,
     PairedDifference,
@@ -71,6 +73,16 @@ def _difference(cell: PairedCell, brackets: bool) -> str:
             f"95 % CI [{lo:+.1f}, {hi:+.1f}] {unit}")
 
 
+def _effect(cell: PairedCell) -> str:
+    """The effect sizes, or why there is none: a deterministic difference (the seeds do not move it)."""
+    d = cell.difference
+    if d.deterministic:
+        _, scale, unit = METRIC_UNITS[cell.metric]
+        return (f"a deterministic difference, the same on every seed to within {d.spread * scale:.2g} {unit} "
+                f"(the seeds do not move it), so no effect size applies")
+    return f"Cohen's d_z = {_num(d.cohen_dz)}, rank-biserial r = {_num(d.rank_biserial)}"
+
+
 def _drops(cell: PairedCell) -> str:
     s, (a, b) = cell.sample, (display_name(cell.comparison.a), display_name(cell.comparison.b))
     return (f"{s.dropped} pair{'' if s.dropped == 1 else 's'} dropped "
@@ -91,8 +103,7 @@ def _sentence(cell: PairedCell, alpha: float) -> str:
     return (f"{head}: {cell.verdict_text(display_name)} on {label} "
             f"(Holm-adjusted p = {_p(cell.holm_p)} {'≤' if cell.holm_p <= alpha else '>'} α = {alpha:g}, "
             f"{cell.family_size} tests); {numbers}; Wilcoxon signed-rank p = {_p(d.wilcoxon_p)}; "
-            f"Cohen's d_z = {_num(d.cohen_dz)}, rank-biserial r = {_num(d.rank_biserial)}; "
-            f"{a} lower on {d.wins}/{d.n} seeds; {_drops(cell)}. {question}")
+            f"{_effect(cell)}; {a} lower on {d.wins}/{d.n} seeds; {_drops(cell)}. {question}")
 
 
 def verdicts(results: list[dict], comparisons: Sequence[Comparison] = DEFAULT_COMPARISONS,
@@ -118,7 +129,8 @@ def paired_table(cells: Sequence[PairedCell]) -> str:
         d = c.difference
         body.append([c.case, f"{display_name(c.comparison.a)} vs {display_name(c.comparison.b)}",
                      str(d.n if d else 0), str(c.sample.dropped), _difference(c, brackets=True) if d else "—",
-                     _p(d.wilcoxon_p if d else None), _p(c.holm_p), _num(d.cohen_dz) if d else "—",
+                     _p(d.wilcoxon_p if d else None), _p(c.holm_p),
+                     ("deterministic" if d.deterministic else _num(d.cohen_dz)) if d else "—",
                      _num(d.rank_biserial) if d else "—", f"{d.wins}/{d.n}" if d else "—",
                      c.verdict_text(display_name)])
     return markdown_table(PAIRED_HEADER, body, right_from=2)
@@ -151,10 +163,38 @@ def paired_section(results: list[dict], comparisons: Sequence[Comparison] = DEFA
          f"difference\" needs at least {pairs_needed(m, alpha)} pairs on some row." if m else
          "No row has the 2 pairs a test needs."), "",
         "Questions:", ""]
+    if not any(c.reachable(alpha) for c in cells):   # said first: no row can give a verdict
+        lines[2:2] = [f"**Too few pairs for any verdict**: with m = {m} tests a verdict needs at least "
+                      f"{pairs_needed(m, alpha)} pairs on a row, and these results have at most {n_max}. The "
+                      "differences below are measured, not tested.", ""]
     asked = dict.fromkeys(c.comparison for c in cells)
     lines += [f"- {display_name(q.a)} vs {display_name(q.b)}: {q.question}" for q in asked] + [""]
-    lines += [paired_table(cells), "In words:", ""] + [f"- {_sentence(c, alpha)}" for c in cells] + [""]
+    lines += [paired_table(cells), "In words:", ""]
+    lines += [f"- {question_summary(q, [c for c in cells if c.comparison == q], alpha)}" for q in asked] + [""]
     return lines
+
+
+def question_summary(question: Comparison, cells: Sequence[PairedCell], alpha: float = ALPHA) -> str:
+    """A few words per question: the routes on which a is better, worse, not distinguishable or not
+    testable, each with its mean difference (the table and comparison.json have the rest)."""
+    a, b = display_name(question.a), display_name(question.b)
+    _, scale, unit = METRIC_UNITS[cells[0].metric]
+    groups: dict[str, list[str]] = {}
+    for c in cells:
+        d = c.difference
+        if d is None or c.holm_p is None:
+            groups.setdefault("not tested (too few paired flights) on", []).append(c.case)
+            continue
+        where = f"{c.case} ({d.mean * scale:+.1f} {unit}{', deterministic' if d.deterministic else ''})"
+        if c.verdict in (BETTER, WORSE):
+            groups.setdefault(f"{'better' if c.verdict == BETTER else 'worse'} than {b} on", []).append(where)
+        elif not c.reachable(alpha):
+            groups.setdefault(f"not testable with {d.n} pairs on", []).append(where)
+        else:
+            groups.setdefault(f"not distinguishable from {b} on", []).append(where)
+    said = "; ".join(f"{what} {', '.join(routes)}" for what, routes in groups.items())
+    dropped = [f"{c.case} {_drops(c)}" for c in cells if c.sample.dropped]
+    return f"{a} vs {b} ({question.question}): {a} is {said}" + (f"; {'; '.join(dropped)}." if dropped else ".")
 
 
 LENGTH_RATIO_NOTE = (

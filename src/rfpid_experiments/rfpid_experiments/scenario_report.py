@@ -160,7 +160,9 @@ def scenario_sentence(scenario: str, cells: Sequence[PairedCell]) -> str:
     lead = []
     for a, b in VERDICT_PAIRS:
         pair = [c for c in mine if (c.comparison.a, c.comparison.b) == (a, b)]
-        if pair:
+        if pair and not any(c.reachable() for c in pair):   # 0 of n would read as a finding
+            lead.append(f"{display_name(a)} vs {display_name(b)}: too few pairs for a verdict")
+        elif pair:
             won = sum(c.verdict == BETTER for c in pair)
             lead.append(f"{display_name(a)} beats {display_name(b)} on {won}/{len(pair)} routes")
     return f"**{scenario}**: " + ", ".join(lead) + ". " + ". ".join(parts) + "."

@@ -136,6 +136,11 @@ def rank_biserial(differences: Sequence[float]) -> float:
     return (r_plus - r_minus) / (r_plus + r_minus)
 
 
+#: Differences whose standard deviation is at most this fraction of their mean (or all zero) are
+#: deterministic: the seeds do not move them, so an effect size (d_z, thousands) says nothing.
+DETERMINISTIC_SPREAD = 0.01
+
+
 @dataclass(frozen=True)
 class PairedDifference:
     """Statistics of the paired differences a − b (see the module docstring for each)."""
@@ -143,6 +148,7 @@ class PairedDifference:
     n: int
     mean: float          # d̄, units of the metric
     half_width: float    # of the 95 % t interval of d̄ (NaN for n = 1)
+    spread: float        # standard deviation of the differences (ddof = 1; NaN for n = 1)
     b_mean: float        # mean of b over the same seeds
     wilcoxon_p: float | None  # two-sided; None: no test (n < 2)
     cohen_dz: float
@@ -152,6 +158,12 @@ class PairedDifference:
     @property
     def interval(self) -> tuple[float, float]:
         return self.mean - self.half_width, self.mean + self.half_width
+
+    @property
+    def deterministic(self) -> bool:
+        """Two or more pairs whose differences the seeds do not move: spread ≤
+        :data:`DETERMINISTIC_SPREAD` · |d̄| (every difference 0 included)."""
+        return self.n >= 2 and self.spread <= DETERMINISTIC_SPREAD * abs(self.mean)
 
     @property
     def relative(self) -> float:
@@ -171,7 +183,8 @@ def paired_difference(a_values: Sequence[float], b_values: Sequence[float]) -> P
         raise ValueError(f"need two equally long, non-empty samples (got {a.shape} and {b.shape})")
     d = a - b
     mean, half = t_interval(d)
-    return PairedDifference(n=int(d.size), mean=mean, half_width=half, b_mean=float(np.mean(b)),
+    spread = float(np.std(d, ddof=1)) if d.size > 1 else math.nan
+    return PairedDifference(n=int(d.size), mean=mean, half_width=half, spread=spread, b_mean=float(np.mean(b)),
                             wilcoxon_p=wilcoxon_p(d), cohen_dz=cohen_dz(d), rank_biserial=rank_biserial(d),
                             wins=int(np.count_nonzero(d < 0)))
 
@@ -321,6 +334,10 @@ class PairedCell:
     holm_p: float | None                 # None: not tested (n < 2)
     family_size: int                     # m of the Holm correction
     verdict: str
+
+    def reachable(self, alpha: float = ALPHA) -> bool:
+        """Whether this cell's pairs could give a verdict at all (n ≥ :func:`pairs_needed` of its family)."""
+        return self.difference is not None and self.difference.n >= pairs_needed(max(self.family_size, 1), alpha)
 
     def verdict_text(self, name=str) -> str:
         """The verdict as a phrase, controllers shown by ``name``: "A better than B", "A worse than
