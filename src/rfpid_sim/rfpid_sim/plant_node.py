@@ -38,7 +38,8 @@ nothing the vehicle computes.
 ``plant/status`` (std_msgs/String, latched) carries a JSON object: ``state``
 (``running``, ``ok`` when ``duration_s`` is reached, ``failed``), ``reason``,
 ``tick``, ``t_s``, counts of refused commands and (lockstep) ``resends``, and in
-real-time mode loop-period statistics.
+real-time mode loop-period statistics (p50, p99, max of a fixed-memory histogram,
+:mod:`rfpid_common.period_histogram`, and the deadline misses).
 """
 
 from __future__ import annotations
@@ -47,7 +48,6 @@ import json
 import time
 from types import SimpleNamespace
 
-import numpy as np
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -67,6 +67,7 @@ from rfpid_common.cdr_codec import (
 )
 from rfpid_common.message_checks import EMPTY, rotor_command_values_problem
 from rfpid_common.parameter_spec import ParamSpec
+from rfpid_common.period_histogram import PeriodHistogram
 from rfpid_common.ros_interface import ODOM_ORIGIN_BOUND_M, ROTOR_NAMES, TOPICS, tick_ns, tick_of_ns, vehicle_frames
 from rfpid_common.ros_node_support import (
     CONFLICTING,
@@ -179,7 +180,7 @@ class PlantNode(Node):
                                         clock=ClockEncoder(), rotors=JointStateEncoder(ROTOR_NAMES, "velocity"),
                                         wind=Vector3StampedEncoder(frames.odom))
         node.create_subscription(JointState, "rotor_command", self.on_command, RELIABLE, raw=True)
-        self.periods: list[float] = []
+        self.periods = PeriodHistogram()   # fixed memory over an hour of real time
         self._start_wall: float | None = None
         self.deadline_misses = 0
         self.resends = 0  # lockstep ticks published again because their command was late
@@ -250,10 +251,10 @@ class PlantNode(Node):
         if self._start_wall is not None:
             wall = time.monotonic() - self._start_wall
             status.update(flight_wall_s=wall, real_time_factor=self.k * self.tick_s / wall if wall > 0 else None)
-        if self.params.values["real_time"] and self.periods:
-            p = np.array(self.periods) * 1e3
-            status.update(period_p50_ms=float(np.percentile(p, 50)), period_p99_ms=float(np.percentile(p, 99)),
-                          period_max_ms=float(p.max()), deadline_misses=self.deadline_misses, steps=len(p))
+        if self.params.values["real_time"] and self.periods.count:
+            p = self.periods
+            status.update(period_p50_ms=p.percentile_s(50) * 1e3, period_p99_ms=p.percentile_s(99) * 1e3,
+                          period_max_ms=p.max_s * 1e3, deadline_misses=self.deadline_misses, steps=p.count)
         refused = self.rejected.counts.get("rotor_command", {})
         stamp_kinds = (PAST_TICK, OUTSIDE_WINDOW, OFF_GRID)
         status.update(bad_commands=sum(n for kind, n in refused.items() if kind not in stamp_kinds + (CONFLICTING,)),
@@ -389,7 +390,7 @@ class PlantNode(Node):
         now = time.monotonic()
         if self._last_step_wall is not None:
             period = now - self._last_step_wall
-            self.periods.append(period)
+            self.periods.add(period)
             if period > 2.0 * self.tick_s:
                 self.deadline_misses += 1
         self._last_step_wall = now
