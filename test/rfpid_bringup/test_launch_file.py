@@ -163,3 +163,14 @@ def test_launch_file_is_installed_where_ros2_launch_looks():
     """pip (like colcon) installs it into share/rfpid_bringup/launch of the prefix."""
     installed = Path(sys.prefix) / "share" / "rfpid_bringup" / "launch" / "rfpid.launch.py"
     assert installed.read_text() == LAUNCH_FILE.read_text()
+
+
+def test_launch_file_flies_a_controller_plugin_by_its_name(monkeypatch):
+    """`ros2 launch rfpid_bringup rfpid.launch.py controller:=pd_ff`: the example plug-in's law reaches the
+    position-loop node's parameters file (the attitude loop keeps the cascade; the node declares the
+    plug-in's parameters with their defaults, test_controller_plugin_graph flies it)."""
+    _, actions = launch_file_nodes(monkeypatch, case="figure8", controller="pd_ff", seed="0", duration="1.0")
+    files = {a.kwargs["name"]: yaml.safe_load(Path(a.kwargs["parameters"][0]).read_text()) for a in actions}
+    position = files["position_loop"]["/position_loop"]["ros__parameters"]
+    attitude = files["attitude_loop"]["/attitude_loop"]["ros__parameters"]
+    assert position["law"] == "pd_ff" and attitude.get("law", "cascade") == "cascade"
