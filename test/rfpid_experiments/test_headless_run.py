@@ -47,3 +47,27 @@ def test_a_refused_route_is_refused_every_time(config_dir):
         with pytest.raises(ConfigFileError, match="max_speed_xy_mps"):
             load_run_setup(config_dir, "figure8", "pid", 0, 3.0, overrides=too_fast)
     assert load_run_setup(config_dir, "figure8", "pid", 0, 3.0).case == "figure8"   # the same route passes
+
+
+def test_a_value_a_user_set_that_the_variant_replaces_is_named_once_with_its_layer(tmp_path, capsys):
+    """Edit position_kp in a copy of controller.yaml: the tuned pid variant flies its own gain, and
+    `rfpid run` says which key of which file the tuned file replaced; the shipped values say nothing."""
+    from rfpid_bringup.cli import main
+
+    config = tmp_path / "config"
+    shutil.copytree(REPO / "config", config)
+    text = (config / "controller.yaml").read_text()
+    assert "position_kp: [3.0, 3.0, 3.0]" in text
+    (config / "controller.yaml").write_text(text.replace("position_kp: [3.0, 3.0, 3.0]",
+                                                         "position_kp: [4.0, 4.0, 4.0]"))
+    setup = load_run_setup(config, "figure8", "pid", duration_s=1.0)
+    tuned = setup.tuned.parameters["position_loop"]["position_kp"]
+    assert setup.replaced == (f"position_loop.position_kp (controller.yaml: [4.0, 4.0, 4.0] -> tuned/pid.yaml: "
+                              f"{tuned!r})",)
+    assert load_run_setup(REPO / "config", "figure8", "pid", duration_s=1.0).replaced == ()   # the shipped files
+    assert load_run_setup(config, "figure8", "pid", duration_s=1.0, use_tuned=False).replaced == ()
+    assert main(["run", "--case", "figure8", "--controller", "pid", "--duration", "1", "--json",
+                 "--config-dir", str(config)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["rfpid run: note: the controller variant replaces 1 value set in the configuration files: "
+                   f"position_loop.position_kp (controller.yaml: [4.0, 4.0, 4.0] -> tuned/pid.yaml: {tuned!r})"]

@@ -240,8 +240,13 @@ def _waypoint_overrides(args) -> dict | None:
 def cmd_run(args) -> int:
     from rfpid_experiments.flights import fly
 
+    from rfpid_experiments.headless_run import replaced_note
+
     flight = fly(args.case, args.controller, args.seed, init_seed=args.init_seed, duration_s=args.duration,
                  config_dir=args.config_dir, scenario=args.scenario, overrides=_waypoint_overrides(args))
+    note = replaced_note(flight.replaced)
+    if note:
+        print(f"rfpid run: {note}", file=sys.stderr)
     if args.json:
         print(to_json(flight.summary))
     else:
@@ -304,6 +309,11 @@ def cmd_compare(args) -> int:
             setups[spec.case, spec.controller, spec.scenario] = load_run_setup(
                 config_dir, spec.case, spec.controller, spec.seed, spec.duration_s, init_seed=spec.init_seed,
                 scenario=spec.scenario)
+    from rfpid_experiments.headless_run import replaced_note
+
+    note = replaced_note(entry for setup in setups.values() for entry in setup.replaced)
+    if note:
+        print(f"rfpid compare: {note}", file=sys.stderr)
     out.mkdir(parents=True, exist_ok=True)
     show = sys.stderr.isatty() or "RFPID_PROGRESS" in os.environ
     with _StopSignals() as stop:

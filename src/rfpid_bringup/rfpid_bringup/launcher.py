@@ -73,7 +73,7 @@ from rfpid_common.config_files import ConfigFileError
 from rfpid_common.ros_interface import tick_ns
 from rfpid_experiments.flight_metrics import METRIC_KEYS, FlightSamples
 from rfpid_experiments.flight_outcome import finite_or_none, judge_flight
-from rfpid_experiments.headless_run import RunSetup, actuator_limits, load_run_setup, obstacle_boxes
+from rfpid_experiments.headless_run import RunSetup, actuator_limits, load_run_setup, obstacle_boxes, replaced_note
 from rfpid_recording.recorder_node import ERROR_PREFIX, EXIT_WRITE_FAILED
 
 #: Wall time from starting the graph's nodes to looking for another graph in the domain [s].
@@ -199,6 +199,8 @@ def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, d
     log_dir.mkdir(parents=True, exist_ok=True)
     domain = pick_domain_id() if domain_id is None else domain_id
     announce = announce or (lambda line: None)
+    if (note := replaced_note(setup.replaced)) is not None:
+        announce(note)
     announce(f"graph: ROS_DOMAIN_ID={domain}{' (localhost only)' if localhost_only else ''}, logs in {log_dir}"
              + (f", recording to {record}" if record is not None else ""))
     env = isolated_ros_env(domain) if localhost_only else {**os.environ, "ROS_DOMAIN_ID": str(domain)}

@@ -168,6 +168,23 @@ class ParameterSet:
                 merged.update(flatten(sections.get(key, {})))
         return merged
 
+    def replaced(self, node: str, layers: range) -> list[tuple[str, Any, Path, Any, Path | str]]:
+        """(key, value in the files, the file, value used, the layer) of each parameter of ``node``
+        that a configuration file sets and one of the override ``layers`` (indices of ``overrides``)
+        replaces with another value: what a user who edits that file would not see fly."""
+        files = self.files_only()
+        out = []
+        for key, value in files.node(node).items():
+            last = None
+            for i in layers:
+                source, sections = self.layers[self._files + i]
+                for section in ("/**", node):
+                    if key in (flat := flatten(sections.get(section, {}))):
+                        last = (flat[key], source)
+            if last is not None and last[0] != value:
+                out.append((key, value, files.source_of(node, key), *last))
+        return out
+
     def source_of(self, node: str, key: str) -> Path | str | None:
         """The last layer that sets ``key`` for ``node`` (the one whose value is used)."""
         found = None

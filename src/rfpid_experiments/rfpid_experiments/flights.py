@@ -54,6 +54,7 @@ class Flight:
     status: str                       # "ok", or why the flight failed
     summary: dict                     # the `rfpid run --json` object
     samples: FlightSamples | None     # per tick: t_s, position_m, reference_m, euler_rad, ... (numpy)
+    replaced: tuple[str, ...] = ()    # values set in the files that the variant replaces (RunSetup.replaced)
 
     @property
     def metrics(self) -> dict:
@@ -67,7 +68,7 @@ def fly_spec(spec: FlightSpec, keep_samples: bool = True, on_tick: Callable[[int
                            init_seed=spec.init_seed, overrides=dict(spec.overrides) or None,
                            use_tuned=spec.use_tuned, scenario=spec.scenario)
     result = ClosedLoop(setup).run(on_tick)
-    return Flight(spec, result.status, result.summary(), result.samples if keep_samples else None)
+    return Flight(spec, result.status, result.summary(), result.samples if keep_samples else None, setup.replaced)
 
 
 def fly(case: str, controller: str = "pid", seed: int = 0, *, init_seed: int | None = None,

@@ -25,12 +25,13 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from rfpid_common.config_files import ConfigFileError, ParameterSet
+from rfpid_common.config_files import ConfigFileError, ParameterSet, default_config_dir
 from rfpid_common.parameter_spec import ConfigError, check_seed, parse_params, reject_unknown, select
 from rfpid_control import attitude_loop, controller_plugins, gain_schedule, position_loop
 from rfpid_control.attitude_loop import AttitudeLoopConfig
@@ -134,6 +135,7 @@ class RunSetup:
     tuned: TunedFile | None = None
     scenario: Scenario | None = None
     tracking: TrackingEnvelope = TrackingEnvelope()  # lost track: checked on the samples after the flight
+    replaced: tuple[str, ...] = ()  # values a user set in the files that the variant or its tuned file replace
 
 
 def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
@@ -160,6 +162,7 @@ def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
                 raise ConfigFileError(str(err)) from None
     chosen = variants.variant(config_dir, controller)
     layers = variants.parameter_layers(config_dir, chosen, use_tuned)
+    variant_layers = range(len(layers))   # the variant's overrides and its tuned file
     flown = scenarios.load(config_dir, scenario)
     if flown.layer() is not None:
         layers.append(flown.layer())
@@ -210,7 +213,7 @@ def load_run_setup(config_dir: Path, case: str, controller: str, seed: int = 0,
         position_values=node_values(params, "position_loop"), attitude_values=node_values(params, "attitude_loop"),
         route=route, config_dir=Path(config_dir), layers=tuple(layers),
         tuned=variants.load_tuned(config_dir, chosen.tuned) if use_tuned else None, scenario=flown,
-        tracking=configs["tracking"],
+        tracking=configs["tracking"], replaced=_user_values_replaced(params, variant_layers),
     )
 
 
@@ -231,6 +234,59 @@ def _node_configs(params: ParameterSet) -> dict[str, Any]:
             "position": params.build("position_loop", PositionLoopConfig.from_params),
             "attitude": params.build("attitude_loop", AttitudeLoopConfig.from_params),
             "attitude_law": params.build("attitude_loop", lambda v: law_of("attitude", v.get("law", "cascade")))}
+
+
+def _user_values_replaced(params: ParameterSet, layers: range) -> tuple[str, ...]:
+    """``node.key (file: value -> layer: value)`` for each value a user set in a configuration file
+    that the variant's overrides or tuned file replace: the edit does not fly, and ``rfpid run`` /
+    ``launch`` / ``compare`` say so once. A user's value is one that differs from the shipped
+    configuration (the installed ``config/``, when the flight reads another folder; else the
+    parameter's default)."""
+    shipped = _shipped_values(params.config_dir)
+    out = []
+    for node, groups in NODE_SPECS.items():
+        specs = {s.name: s for g in (*SHARED_SPECS, *groups) for s in g}
+        for key, value, file, used, layer in params.replaced(node, layers):
+            spec = specs.get(key)
+            if spec is None:
+                continue
+            reference = shipped[node].get(key, spec.default) if shipped is not None else spec.default
+            if spec.check(value) != spec.check(reference):
+                out.append(f"{node}.{key} ({Path(file).name}: {value!r} -> {_short(layer)}: {used!r})")
+    return tuple(out)
+
+
+def _shipped_values(config_dir: Path) -> dict[str, dict[str, Any]] | None:
+    """Each node's values in the installed configuration files, or None when ``config_dir`` is that
+    folder (or there is none)."""
+    shipped = default_config_dir()
+    try:
+        if not shipped.is_dir() or shipped.resolve() == Path(config_dir).resolve():
+            return None
+        return _read_shipped(str(shipped.resolve()))
+    except (OSError, ConfigFileError):
+        return None
+
+
+@lru_cache(maxsize=4)
+def _read_shipped(folder: str) -> dict[str, dict[str, Any]]:
+    files = ParameterSet(Path(folder))
+    return {node: files.node(node) for node in NODE_SPECS}
+
+
+def _short(source) -> str:
+    """A layer's name as a note shows it: a file by its name below the config folder, else as given."""
+    path = Path(str(source).split(" (variant ")[0])
+    return f"{path.parent.name}/{path.name}" if path.parent.name == "tuned" else str(source).replace(str(path), path.name)
+
+
+def replaced_note(entries) -> str | None:
+    """The one line that tells a user which of their values the variants' layers replace (None: none)."""
+    entries = list(dict.fromkeys(entries))
+    if not entries:
+        return None
+    return (f"note: the controller variant replaces {len(entries)} value{'s' if len(entries) > 1 else ''} set in "
+            f"the configuration files: {'; '.join(entries)}")
 
 
 def node_values(params: ParameterSet, node: str) -> dict[str, Any]:
