@@ -239,7 +239,6 @@ def _waypoint_overrides(args) -> dict | None:
 
 def cmd_run(args) -> int:
     from rfpid_experiments.flights import fly
-
     from rfpid_experiments.headless_run import replaced_note
 
     flight = fly(args.case, args.controller, args.seed, init_seed=args.init_seed, duration_s=args.duration,
