@@ -275,9 +275,10 @@ def _read_shipped(folder: str) -> dict[str, dict[str, Any]]:
 
 
 def _short(source) -> str:
-    """A layer's name as a note shows it: a file by its name below the config folder, else as given."""
-    path = Path(str(source).split(" (variant ")[0])
-    return f"{path.parent.name}/{path.name}" if path.parent.name == "tuned" else str(source).replace(str(path), path.name)
+    """A layer as a note names it: ``tuned/pid.yaml``, ``variants.yaml (variant pid_ff)``."""
+    path, _, rest = str(source).partition(" (")
+    name = f"tuned/{Path(path).name}" if Path(path).parent.name == "tuned" else Path(path).name
+    return name + (f" ({rest}" if rest else "")
 
 
 def replaced_note(entries) -> str | None:
