@@ -172,12 +172,14 @@ def test_fly_grid_interrupted_keeps_the_finished_flights_in_spec_order(monkeypat
 
 @pytest.mark.slow
 @pytest.mark.graph
-def test_graph_compare_stops_on_ctrl_c_and_writes_the_finished_flights(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl_c", "SIGTERM"])
+def test_graph_compare_stops_on_ctrl_c_or_sigterm_and_writes_the_finished_flights(tmp_path, sig):
     out = tmp_path / "out"
     code, err, stopped_s = _interrupt_after(
         [PY, "-m", "rfpid_bringup.cli", "compare", "--graph", "--cases", "figure8", "--controllers", "pid",
-         "--seeds", "5", "--duration", "20", "--out", str(out)], finished_flights=1, timeout_s=180.0)
-    assert code == 130, err
+         "--seeds", "5", "--duration", "20", "--out", str(out)], finished_flights=1, timeout_s=180.0, sig=sig)
+    assert code == (130 if sig == signal.SIGINT else 128 + sig), err
+    assert "Traceback" not in err, err
     assert stopped_s < 10.0, stopped_s         # the graph of the flight in progress torn down
     document = json.loads((out / "comparison.json").read_text())
     assert document["interrupted"] == {"finished": len(document["results"]), "planned": 5}
