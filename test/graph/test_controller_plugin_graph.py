@@ -137,3 +137,36 @@ def test_a_replayed_plugin_flight_serves_its_telemetry_on_the_foxglove_channel(t
     for message in served:   # the recorder logs each message at its header stamp
         named = decode_json(message.payload)
         assert {f"a_cmd.{k}": v for k, v in named["a_cmd"].items()} == recorded[message.log_time_ns]
+
+
+def test_a_law_that_reads_the_imu_and_rotor_speeds_gets_the_same_ticks_values_in_the_graph_as_headless(
+        tmp_path, monkeypatch):
+    """reads=("imu", "rotor_speeds"): the attitude node waits for both of each tick, as for the
+    odometry; what the law read (its telemetry) equals the recorded imu and rotor_speeds of that tick
+    and, value for value, what the headless loop gave it; the flight, which they move, is bit-equal."""
+    from rfpid_experiments.headless_run import ClosedLoop
+
+    folder = tmp_path / "site"
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(p for p in (str(folder), os.environ.get("PYTHONPATH")) if p))
+    path = tmp_path / "run.mcap"
+    with installed_in(folder):
+        launched = launch_flight(CONFIG_DIR, "figure8", "reads_both", seed=0, duration_s=1.0, record=path,
+                                 progress=False, log_dir=tmp_path / "logs")
+        loop = ClosedLoop(load_run_setup(CONFIG_DIR, "figure8", "reads_both", seed=0, duration_s=1.0))
+        headless = loop.run()
+    graph = launched.summaries()[0]
+    assert graph["status"] == headless.status == "ok" and graph["rejected_inputs"] == {}
+    assert {k: graph[k] for k in METRIC_KEYS} == {k: headless.summary()[k] for k in METRIC_KEYS}
+    by_topic: dict[str, dict[int, object]] = {}
+    with AnyReader([path]) as reader:
+        for conn, _t, raw in reader.messages():
+            if conn.topic in ("/imu", "/rotor_speeds", "/attitude_loop/telemetry"):
+                msg = reader.deserialize(raw, conn.msgtype)
+                by_topic.setdefault(conn.topic, {})[msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec] = msg
+    telemetry = [by_topic["/attitude_loop/telemetry"][t] for t in sorted(by_topic["/attitude_loop/telemetry"])]
+    assert len(telemetry) == 251
+    for stamp, msg in by_topic["/attitude_loop/telemetry"].items():
+        imu, rotors = by_topic["/imu"][stamp], by_topic["/rotor_speeds"][stamp]
+        acc = imu.linear_acceleration
+        assert list(msg.position) == [acc.x, acc.y, acc.z, *rotors.velocity]
+    assert [tuple(m.position) for m in telemetry] == loop.attitude_loop.law.seen[:251]

@@ -35,6 +35,7 @@ from rfpid_common.cdr_codec import (
     QuaternionStampedEncoder,
     ReferenceEncoder,
     Vector3StampedEncoder,
+    decode_imu,
     decode_joint_state,
     decode_odometry,
     decode_quaternion_stamped,
@@ -353,6 +354,26 @@ def test_decode_odometry_reads_what_rclpy_wrote(case):
     assert bits(decode_odometry(memoryview(raw))) == bits(expected)
 
 
+@st.composite
+def imu_messages(draw):
+    msg = Imu()
+    t = header(draw, msg)
+    q = quaternion(draw, msg.orientation)
+    w, a = vector(draw, msg.angular_velocity), vector(draw, msg.linear_acceleration)
+    for cov in ("orientation_covariance", "angular_velocity_covariance", "linear_acceleration_covariance"):
+        setattr(msg, cov, list(draw(floats(9))))
+    return msg, (t, q, w, a)
+
+
+@SETTINGS
+@given(imu_messages())
+def test_decode_imu_reads_what_rclpy_wrote(case):
+    msg, expected = case
+    raw = serialize_message(msg)
+    assert bits(decode_imu(raw)) == bits(expected)
+    assert bits(decode_imu(memoryview(raw))) == bits(expected)
+
+
 @SETTINGS
 @given(joint_state_messages())
 def test_decode_joint_state_reads_what_rclpy_wrote(case):
@@ -463,7 +484,7 @@ def test_big_endian_stamped_vector_and_quaternion_are_read():
 
 # ================================================================ 4. malformed buffers
 DECODERS = {"odometry": decode_odometry, "joint_state": decode_joint_state, "vector3": decode_vector3_stamped,
-            "quaternion": decode_quaternion_stamped, "reference": decode_reference}
+            "quaternion": decode_quaternion_stamped, "reference": decode_reference, "imu": decode_imu}
 X = (1.0, 2.0, 3.0, 0.5, 0.5, 0.5, 0.5, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0)
 ODOM_LE = OdometryEncoder().encode(10**9, X[0:3], X[3:7], X[7:10], X[10:13])
 ROTORS_LE = JointStateEncoder(ROTOR_NAMES, "velocity").encode(4_000_000, X[0:4])
@@ -475,6 +496,7 @@ WHOLE_MESSAGES = [
     ("vector3", Vector3StampedEncoder("base_link").encode(5, 1.0, 2.0, 3.0)),
     ("quaternion", QuaternionStampedEncoder("map").encode(5, X[3:7])),
     ("reference", REFERENCE_LE), ("reference", BE_REFERENCE),
+    ("imu", ImuEncoder("uav1/base_link").encode(4_000_000, X[3:7], X[0:3], X[7:10])),
 ]
 
 

@@ -75,6 +75,8 @@ def test_a_law_the_loop_cannot_fly_is_refused_on_the_law_parameter():
      "plug-in x: position telemetry names must be distinct non-empty strings"),
     (ControllerPlugin("x", 1, position=_law(gain_sources=("lqr",))),
      "plug-in x: position gain_sources must be some of pid, fpid, rfpid"),
+    (ControllerPlugin("x", 1, attitude=_law(reads=("gps",))),
+     "plug-in x: attitude reads must be a tuple of some of imu, rotor_speeds"),
 ])
 def test_a_plugin_that_does_not_keep_the_interface_is_refused_in_one_line(plugin, message):
     with pytest.raises(PluginError) as err:
@@ -232,3 +234,17 @@ def test_a_variant_of_variants_yaml_flies_a_plugin_law_with_its_parameters_check
     with pytest.raises(ConfigFileError) as err:
         load_run_setup(config, "figure8", "pd_ff_soft", duration_s=1.0)
     assert "variants.yaml (variant pd_ff_soft)" in str(err.value) and "pd_ff.kp_per_s2[1]" in str(err.value)
+
+
+def test_a_law_that_reads_the_imu_and_rotor_speeds_gets_the_plants_values_of_each_tick_headless(tmp_path):
+    """Measured: the specific force and rotor speeds the plant node publishes at that tick; by hand at
+    rest on the ground (tick 0): +g up, rotors stopped. The batch engine flies it alone, the same."""
+    with installed_in(tmp_path / "site"):
+        setup = load_run_setup(default_config_dir(), "figure8", "reads_both", duration_s=0.2)
+        loop = ClosedLoop(setup)
+        result = loop.run()
+        (batch,) = fly_setups([setup])
+    seen = loop.attitude_loop.law.seen
+    assert result.status == batch.status == "ok" and len(seen) == 51
+    assert seen[0] == (0.0, 0.0, 9.81, 0.0, 0.0, 0.0, 0.0)
+    assert seen[30][3:] != (0.0, 0.0, 0.0, 0.0) and (result.samples.position_m == batch.samples.position_m).all()

@@ -10,6 +10,8 @@ Each misbehaving law wraps the cascade (so it flies until it breaks):
 - ``nan_odd_seeds``: its attitude law (also over rows) returns NaN from t = 0.3 s for odd
   initialisation seeds only;
 - ``unbuildable``: building its position law (also over rows) raises ValueError("no gains");
+- ``reads_both``: an attitude law that reads the IMU and the rotor speeds (the cascade's command plus
+  1e-6 · a_z + 1e-9 · ϖ_i, so what it read moves the flight), its telemetry what it read;
 - ``broken_import``: its module does not exist; ``not_a_plugin``: the object is a dict;
   ``bad_spec``: a parameter not named ``bad_spec.*``; ``old_api``: api_version 0.
 """
@@ -26,7 +28,8 @@ DIST = "rfpid_fake_plugins-0.0.7.dist-info"
 ENTRY_POINTS = {
     "raises_late": f"{MODULE}:RAISES_LATE", "wrong_shape": f"{MODULE}:WRONG_SHAPE",
     "nan_attitude": f"{MODULE}:NAN_ATTITUDE", "nan_odd_seeds": f"{MODULE}:NAN_ODD_SEEDS",
-    "unbuildable": f"{MODULE}:UNBUILDABLE", "broken_import": "rfpid_no_such_module:PLUGIN",
+    "unbuildable": f"{MODULE}:UNBUILDABLE", "reads_both": f"{MODULE}:READS_BOTH",
+    "broken_import": "rfpid_no_such_module:PLUGIN",
     "not_a_plugin": f"{MODULE}:NOT_A_PLUGIN", "bad_spec": f"{MODULE}:BAD_SPEC", "old_api": f"{MODULE}:OLD_API",
 }
 
@@ -102,12 +105,28 @@ def unbuildable(c):
     raise ValueError("no gains")
 
 
+class ReadsBoth:
+    def __init__(self, c):
+        self.inner, self.seen = AttitudeLoop(c.config, c.airframe, c.dt_s), []
+    def update(self, est, sp, measured):
+        a, w = measured.specific_force_body_mps2, measured.rotor_speeds_radps
+        self.seen.append((*a, *w))
+        return [c + 1e-6 * a[2] + 1e-9 * w[i] for i, c in enumerate(self.inner.update(est, sp))]
+    def telemetry(self):
+        return list(self.seen[-1])
+    def reset(self):
+        self.inner.reset()
+
+
 RAISES_LATE = ControllerPlugin("raises_late", 1, position=ControlLaw(build=lambda c: Late(c, 0.5, boom),
                                                                       batch=lambda cs: LateRows(cs, 0.5)))
 WRONG_SHAPE = ControllerPlugin("wrong_shape", 1, position=ControlLaw(build=lambda c: Late(c, 0.2, lambda e: (1, 2, 3))))
 NAN_ATTITUDE = ControllerPlugin("nan_attitude", 1, attitude=ControlLaw(build=NanAttitude))
 NAN_ODD_SEEDS = ControllerPlugin("nan_odd_seeds", 1, attitude=ControlLaw(build=lambda c: NanAttitude(c, True),
                                                                           batch=NanAttitudeRows))
+READS_BOTH = ControllerPlugin("reads_both", 1, attitude=ControlLaw(
+    build=ReadsBoth, reads=("imu", "rotor_speeds"),
+    telemetry=("a.x", "a.y", "a.z", "rotor_1", "rotor_2", "rotor_3", "rotor_4")))
 UNBUILDABLE = ControllerPlugin("unbuildable", 1, position=ControlLaw(build=unbuildable, batch=unbuildable))
 NOT_A_PLUGIN = {"name": "not_a_plugin"}
 BAD_SPEC = ControllerPlugin("bad_spec", 1, position=ControlLaw(build=unbuildable,

@@ -271,6 +271,7 @@ class _Order:
         self.head = Struct(order + "iII")                 # stamp, then the frame_id's length
         self.u32 = Struct(order + "I")
         self.odometry = Struct(order + "7d288x6d288x")    # pose, covariance, twist, covariance
+        self.imu = Struct(order + "4d72x3d72x3d72x")      # orientation, angular velocity, acceleration, each + cov.
         self.vector3 = Struct(order + "3d")
         self.quaternion = Struct(order + "4d")
         self.transform = Struct(order + "7d")
@@ -356,6 +357,21 @@ def decode_odometry(raw) -> tuple:
     except StructError as exc:
         raise _too_short("nav_msgs/Odometry", exc) from None
     return sec * _NS + nanosec, v[0:3], (v[6], v[3], v[4], v[5]), v[7:10], v[10:13]
+
+
+def decode_imu(raw) -> tuple:
+    """sensor_msgs/Imu → (t_ns, orientation (w, x, y, z), angular velocity [rad/s], linear acceleration [m/s²])."""
+    order = _order(raw)
+    size = len(raw)
+    try:
+        sec, nanosec, length = order.head.unpack_from(raw, 4)
+        at = 16 + length
+        if at > size:
+            raise _past_end("header.frame_id", at, size)
+        v = order.imu.unpack_from(raw, at + ((4 - at) & 7))
+    except StructError as exc:
+        raise _too_short("sensor_msgs/Imu", exc) from None
+    return sec * _NS + nanosec, (v[3], v[0], v[1], v[2]), v[4:7], v[7:10]
 
 
 def decode_joint_state(raw) -> tuple:

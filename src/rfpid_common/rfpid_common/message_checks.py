@@ -125,6 +125,15 @@ def thrust_setpoint_problem(msg) -> str | None:
     return thrust_values_problem((t.x, t.y, t.z))
 
 
+MAX_SPECIFIC_FORCE_MPS2 = 1.0e4
+
+
+def imu_values_problem(quaternion_wxyz, angular_velocity, linear_acceleration) -> str | None:
+    """None for an IMU reading: a unit quaternion, finite body rates and specific force inside their bounds."""
+    return (_quaternion_problem(*quaternion_wxyz) or _vector_problem(angular_velocity, MAX_BODY_RATE_RADPS)
+            or _vector_problem(linear_acceleration, MAX_SPECIFIC_FORCE_MPS2))
+
+
 def rotor_command_values_problem(names, speeds) -> str | None:
     """None for the four rotors' speeds (names rotor_1..rotor_4 or none) in [0, MAX_ROTOR_SPEED_RADPS] rad/s."""
     if len(speeds) != 4 or (len(names) and tuple(names) != ROTOR_NAMES):

@@ -44,8 +44,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from rfpid_common.cdr_codec import CdrLayoutError
+from rfpid_common.cdr_codec import CdrLayoutError, decode_imu, decode_joint_state
 from rfpid_common.config_files import ConfigFileError, read_yaml
+from rfpid_common.message_checks import EMPTY, imu_values_problem, rotor_command_values_problem
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, flatten
 from rfpid_common.tick_profile import TickProfile
 
@@ -262,6 +263,46 @@ class TickInbox:
         if len(self.items) > 1:
             newest = max(self.items)
             self.items = {newest: self.items[newest]}
+
+
+class LawReads:
+    """The plant's messages a control law reads besides the odometry (its ``reads``: ``imu``,
+    ``rotor_speeds``; rfpid_control.controller_plugins), one inbox each, kept by tick as the
+    odometry is. Lockstep: :meth:`ready` once every one of tick k is in; real time: once one of
+    each has come (the newest is used). :meth:`take` gives {read: values}: the IMU's specific
+    force (body FLU, m/s²), the measured rotor speeds (rad/s)."""
+
+    CHECKS = {"imu": (decode_imu, lambda v: imu_values_problem(*v[1:4]), lambda v: tuple(v[3])),
+              "rotor_speeds": (decode_joint_state, lambda v: rotor_command_values_problem(v[1], v[3]),
+                               lambda v: tuple(v[3]))}
+
+    def __init__(self, reads: Iterable[str], step: int, real_time_tick_s: float | None):
+        self.real_time = real_time_tick_s is not None
+        self.inboxes = {read: TickInbox(step, 0, real_time_tick_s) for read in reads}
+        self.latest: dict[str, tuple] = {}
+
+    def put(self, read: str, k: int, raw: bytes) -> str | None:
+        """Keep ``read``'s message ``raw`` of tick k; else why not (a refusal to count)."""
+        decoder, problem_of, value_of = self.CHECKS[read]
+        inbox = self.inboxes[read]
+        reason = inbox.refusal(k)
+        if reason is None:
+            values = read_raw(decoder, raw)
+            reason = EMPTY if values is None else problem_of(values) or inbox.keep(k, value_of(values))
+        if reason is None and self.real_time:
+            inbox.newest_only()
+            self.latest[read] = inbox.items[max(inbox.items)]
+        return reason
+
+    def ready(self, k: int) -> bool:
+        if self.real_time:
+            return len(self.latest) == len(self.inboxes)
+        return all(inbox.has(k) for inbox in self.inboxes.values())
+
+    def take(self, k: int) -> dict[str, tuple]:
+        if self.real_time:
+            return dict(self.latest)
+        return {read: inbox.take(k) for read, inbox in self.inboxes.items()}
 
 
 class RawMessage:

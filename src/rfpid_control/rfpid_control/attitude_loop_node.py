@@ -29,18 +29,19 @@ import sys
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
 from rfpid_common import tick_profile
 from rfpid_common.cdr_codec import JointStateEncoder, decode_odometry, decode_quaternion_stamped, decode_vector3_stamped
 from rfpid_common.message_checks import EMPTY, attitude_values_problem, odometry_values_problem, thrust_values_problem
 from rfpid_common.parameter_spec import ParamSpec
-from rfpid_common.ros_interface import ROTOR_NAMES, tick_ns, tick_of_ns
+from rfpid_common.ros_interface import ROTOR_NAMES, cdr_tick, tick_ns, tick_of_ns
 from rfpid_common.ros_node_support import (
     CONFLICTING,
     RELIABLE,
     InputRejections,
+    LawReads,
     NodeFailure,
     NodeStatus,
     RawMessage,
@@ -54,7 +55,7 @@ from rfpid_common.state_estimate import StateEstimate
 from rfpid_common.tick_profile import TickProfile
 from rfpid_control import attitude_loop, controller_plugins
 from rfpid_control.attitude_loop import AttitudeLoopConfig
-from rfpid_control.controller_plugins import LawContext, PluginError, build_law, law_of
+from rfpid_control.controller_plugins import LawContext, Measured, PluginError, build_law, law_of
 from rfpid_control.position_loop import AttitudeSetpoint
 from rfpid_sim import quadrotor_params, sim_timing
 from rfpid_sim.quadrotor_params import QuadrotorParams
@@ -112,6 +113,11 @@ class AttitudeLoopNode(Node):
         self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE, raw=True)
         self.create_subscription(QuaternionStamped, "attitude_setpoint", self.on_attitude, RELIABLE, raw=True)
         self.create_subscription(Vector3Stamped, "thrust_setpoint", self.on_thrust, RELIABLE, raw=True)
+        # What the law reads besides the odometry (its `reads`), of the same tick.
+        self.reads = LawReads(self.loop.reads, 1, real_time_tick_s)
+        for read in self.loop.reads:
+            self.create_subscription(Imu if read == "imu" else JointState, read,
+                                     lambda raw, read=read: self.on_read(read, raw), RELIABLE, raw=True)
         self.create_service(Trigger, "~/reset_integrators", self.srv_reset_integrators)
         self.command_encoder = JointStateEncoder(ROTOR_NAMES, "velocity")
         self.command_bytes: bytes | None = None   # the last command published (answer to a re-sent tick)
@@ -128,6 +134,14 @@ class AttitudeLoopNode(Node):
                 self.rejected("odom", odometry_values_problem(*values[1:]) or CONFLICTING, f"tick {k}")
             return
         self._put(self.odom, "odom", raw, values, odometry_values_problem)
+
+    def on_read(self, read: str, raw: bytes) -> None:
+        k = cdr_tick(raw, self.tick_ns)
+        reason = self.reads.put(read, k, raw)
+        if reason is not None:
+            self.rejected(read, reason, f"tick {k}")
+            return
+        self.try_compute()
 
     def on_attitude(self, raw: bytes) -> None:
         self._put(self.attitude, "attitude_setpoint", raw, read_raw(decode_quaternion_stamped, raw),
@@ -172,18 +186,18 @@ class AttitudeLoopNode(Node):
                     if not (self.attitude.has(m) and self.thrust.has(m)):
                         return
                     self._take_setpoint(m)
-            if self.setpoint is None:
+            if self.setpoint is None or not self.reads.ready(k):
                 return
             self.answered_odom = self.odom.take(k)
-            self.compute(k, self.answered_odom)
+            self.compute(k, self.answered_odom, self.reads.take(k))
 
-    def compute(self, k: int, odom: RawMessage) -> None:
+    def compute(self, k: int, odom: RawMessage, read: dict) -> None:
         profile = self.profile
         t = profile.start()
         _, position, quaternion, velocity, angular_velocity = odom.msg
         est = StateEstimate(k * self.timing.tick_s, position, quaternion, velocity, angular_velocity)
         try:
-            command = self.loop.update(est, self.setpoint)
+            command = self.loop.update(est, self.setpoint, Measured(read.get("imu"), read.get("rotor_speeds")))
             telemetry = self.loop.telemetry()
         except PluginError as err:   # a law that breaks ends the node: the flight fails with its line
             raise NodeFailure(f"attitude_loop: tick {k}: {err}") from None

@@ -25,7 +25,11 @@ Stable in version 1 (a plug-in states ``api_version=1``; a later version keeps a
   files, ``--ros-args -p``, SetParameters and their one-line refusals treat them as ours),
   ``telemetry`` (names of recorded values), ``gain_sources`` (which ``controller`` values it can
   fly: only the cascade takes the fuzzy and RBF schedules), ``batch`` (a builder of the law over
-  N rows for the batch engine; without one, the flights of the law are flown one by one);
+  N rows for the batch engine; without one, the flights of the law are flown one by one),
+  ``reads`` (what it reads besides the odometry, of :data:`READS`: the plant's ``imu`` and
+  ``rotor_speeds`` of the same tick, given to ``update`` as a third argument, :class:`Measured`;
+  the loop nodes wait for them as for the odometry; the batch engine flies such a law one flight
+  at a time);
 - :attr:`ControllerPlugin.tuning_space`: ``rfpid tune --controller NAME``'s search space when
   ``config/variants.yaml`` has no variant of that name.
 
@@ -51,6 +55,9 @@ API_VERSION = 1
 ENTRY_POINT_GROUP = "rfpid.controllers"
 LOOPS = ("position", "attitude")
 GAIN_SOURCES = ("pid", "fpid", "rfpid")
+#: What a law may read besides the odometry: the plant's ``imu`` (its specific force) and
+#: ``rotor_speeds`` (the measured rotor speeds), of the same tick (an INDI law needs both).
+READS = ("imu", "rotor_speeds")
 _NAME = re.compile(r"[a-z][a-z0-9_]*\Z")
 
 
@@ -84,6 +91,16 @@ class LawContext:
 
 
 @dataclass(frozen=True)
+class Measured:
+    """What a law that reads more than the odometry gets as ``update``'s third argument: of the
+    same tick, the IMU's specific force [m/s², body FLU] (``imu`` in its ``reads``) and the
+    measured rotor speeds [rad/s, eq. (3) numbering] (``rotor_speeds``); None where not read."""
+
+    specific_force_body_mps2: tuple[float, float, float] | None = None
+    rotor_speeds_radps: tuple[float, float, float, float] | None = None
+
+
+@dataclass(frozen=True)
 class ControlLaw:
     """One loop's law of a plug-in (interface version 1)."""
 
@@ -93,6 +110,7 @@ class ControlLaw:
     gain_sources: tuple[str, ...] = ("pid",)
     batch: Callable[[Sequence[LawContext]], Any] | None = None
     description: str = ""
+    reads: tuple[str, ...] = ()      # of READS: then update(est, arg, measured: Measured)
 
 
 @dataclass(frozen=True)
@@ -154,6 +172,8 @@ def check_plugin(name: str, plugin: Any) -> ControllerPlugin:
             raise PluginError(f"{where}: {loop} telemetry names must be distinct non-empty strings")
         if not law.gain_sources or set(law.gain_sources) - set(GAIN_SOURCES):
             raise PluginError(f"{where}: {loop} gain_sources must be some of {', '.join(GAIN_SOURCES)}")
+        if not isinstance(law.reads, tuple) or set(law.reads) - set(READS):
+            raise PluginError(f"{where}: {loop} reads must be a tuple of some of {', '.join(READS)}")
     if not isinstance(plugin.tuning_space, Mapping):
         raise PluginError(f"{where}: tuning_space must be a mapping of node.parameter to bounds")
     return plugin
@@ -237,7 +257,7 @@ def build_law(loop: str, context: LawContext, controller: str = "pid") -> "Check
     for method in ("update", "reset"):
         if not callable(getattr(built, method, None)):
             raise PluginError(f"plug-in {name}: its {loop} law object has no {method}() method")
-    return CheckedLaw(name, loop, built, law.telemetry)
+    return CheckedLaw(name, loop, built, law.telemetry, law.reads)
 
 
 def build_batch_law(loop: str, contexts: Sequence[LawContext]) -> Any:
@@ -291,10 +311,10 @@ class CheckedLaw:
     finite quaternion components and a finite thrust (position) or four finite rotor speeds
     (attitude), else PluginError (:func:`bad_output`). Other attributes are the law's own (``law``)."""
 
-    def __init__(self, name: str, loop: str, law: Any, telemetry_names: tuple[str, ...]):
-        self.name, self.loop, self.law, self.telemetry_names = name, loop, law, telemetry_names
+    def __init__(self, name: str, loop: str, law: Any, telemetry_names: tuple[str, ...], reads: tuple[str, ...] = ()):
+        self.name, self.loop, self.law, self.telemetry_names, self.reads = name, loop, law, telemetry_names, reads
 
-    _OWN = frozenset({"name", "loop", "law", "telemetry_names"})
+    _OWN = frozenset({"name", "loop", "law", "telemetry_names", "reads"})
 
     def __getattr__(self, attr: str) -> Any:
         return getattr(self.law, attr)
@@ -311,9 +331,11 @@ class CheckedLaw:
         except Exception as err:  # noqa: BLE001 - the law's failure, reported in one line
             raise PluginError(law_failure(self.name, self.loop, f"{what} raised {type(err).__name__}: {err}")) from None
 
-    def update(self, est, arg):
+    def update(self, est, arg, measured: Measured | None = None):
+        """The law's output for odometry ``est`` and ``arg`` (the reference, or the attitude
+        setpoint), checked; ``measured`` goes to a law that reads more (its ``reads``)."""
         try:
-            out = self.law.update(est, arg)
+            out = self.law.update(est, arg, measured) if self.reads else self.law.update(est, arg)
         except Exception as err:  # noqa: BLE001 - the law's failure, reported in one line
             raise PluginError(law_failure(self.name, self.loop, f"update raised {type(err).__name__}: {err}")) from None
         isfinite = math.isfinite

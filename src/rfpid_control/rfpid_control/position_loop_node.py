@@ -43,7 +43,7 @@ import time
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -65,6 +65,7 @@ from rfpid_common.ros_node_support import (
     RELIABLE,
     CountedWarning,
     InputRejections,
+    LawReads,
     NodeFailure,
     NodeStatus,
     RawMessage,
@@ -77,7 +78,7 @@ from rfpid_common.ros_node_support import (
 from rfpid_common.state_estimate import StateEstimate
 from rfpid_common.tick_profile import TickProfile
 from rfpid_control import controller_plugins, gain_schedule, position_loop
-from rfpid_control.controller_plugins import LawContext, PluginError, build_law, law_of
+from rfpid_control.controller_plugins import LawContext, Measured, PluginError, build_law, law_of
 from rfpid_control.gain_schedule import GainScheduleConfig, build_schedules, load_rule_bases
 from rfpid_control.position_loop import AttitudeSetpoint, PositionLoopConfig
 from rfpid_sim import quadrotor_params, sim_timing
@@ -159,6 +160,11 @@ class PositionLoopNode(Node):
         # their stamp without decoding; the rest is read with rfpid_common.cdr_codec.
         self.create_subscription(Odometry, "odom", self.on_odom, RELIABLE, raw=True)
         self.create_subscription(MultiDOFJointTrajectory, "reference", self.on_reference, RELIABLE, raw=True)
+        # What the law reads besides the odometry (its `reads`), of the position tick.
+        self.reads = LawReads(self.loop.reads, self.every, real_time_tick_s)
+        for read in self.loop.reads:
+            self.create_subscription(Imu if read == "imu" else JointState, read,
+                                     lambda raw, read=read: self.on_read(read, raw), RELIABLE, raw=True)
         self.create_service(Trigger, "~/reset_integrators", self.srv_reset_integrators)
         self.create_service(Trigger, "~/reset_rbf", self.srv_reset_rbf)
         self.create_service(SetBool, "~/enable_adaptation", self.srv_enable_adaptation)
@@ -188,6 +194,16 @@ class PositionLoopNode(Node):
             self.last_odom_wall = time.monotonic()
             self.stale = False
             self.try_compute()
+
+    def on_read(self, read: str, raw: bytes) -> None:
+        k = cdr_tick(raw, self.tick_ns)
+        if k > 0 and k % self.every:
+            return  # not a position tick
+        reason = self.reads.put(read, k, raw)
+        if reason is not None:
+            self.rejected(read, reason, f"tick {k}")
+            return
+        self.try_compute()
 
     def on_reference(self, raw: bytes) -> None:
         k = cdr_tick(raw, self.tick_ns)
@@ -229,12 +245,14 @@ class PositionLoopNode(Node):
                 return
             else:
                 ref_tick = k
+            if not self.reads.ready(k):
+                return
             odom = self.odom.take(k)
             self.answered_odom = odom.raw
             ref = self.refs.take(ref_tick).msg if ref_tick is not None else None
-            self.compute(k, odom.msg, ref)
+            self.compute(k, odom.msg, ref, self.reads.take(k))
 
-    def compute(self, k: int, odom: tuple, ref: tuple | None) -> None:
+    def compute(self, k: int, odom: tuple, ref: tuple | None, read: dict | None = None) -> None:
         """Tick k from its decoded odometry and reference (``None``: the last reference, real time)."""
         profile = self.profile
         t = profile.start()
@@ -245,7 +263,8 @@ class PositionLoopNode(Node):
         _, position, quaternion, velocity, angular_velocity = odom
         est = StateEstimate(k * self.timing.tick_s, position, quaternion, velocity, angular_velocity)
         try:
-            sp = self.loop.update(est, ref)
+            read = read or {}
+            sp = self.loop.update(est, ref, Measured(read.get("imu"), read.get("rotor_speeds")))
             telemetry = self.loop.telemetry()
         except PluginError as err:   # a law that breaks ends the node: the flight fails with its line
             raise NodeFailure(f"position_loop: tick {k}: {err}") from None

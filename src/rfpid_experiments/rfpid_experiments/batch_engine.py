@@ -93,10 +93,11 @@ def law_contexts(setups: Sequence[RunSetup]) -> tuple[list[LawContext], list[Law
 
 
 def per_flight_laws(s: RunSetup) -> list[str]:
-    """The laws of ``s`` that have no form over rows (a plug-in without ``batch``): its flights are
-    flown one by one, by the scalar engine, inside a batch run."""
+    """The laws of ``s`` that have no form over rows (a plug-in without ``batch``, or one that reads
+    the IMU or rotor speeds, which the batch engine does not give): its flights are flown one by one,
+    by the scalar engine, inside a batch run."""
     return [f"{law} ({loop})" for loop, law in (("position", s.position.law), ("attitude", s.attitude.law))
-            if law_of(loop, law).batch is None]
+            if law_of(loop, law).batch is None or law_of(loop, law).reads]
 
 
 class _ControllerGroup:

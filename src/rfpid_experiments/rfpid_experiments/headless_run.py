@@ -35,7 +35,7 @@ from rfpid_common.config_files import ConfigFileError, ParameterSet, default_con
 from rfpid_common.parameter_spec import ConfigError, check_seed, parse_params, reject_unknown, select
 from rfpid_control import attitude_loop, controller_plugins, gain_schedule, position_loop
 from rfpid_control.attitude_loop import AttitudeLoopConfig
-from rfpid_control.controller_plugins import LawContext, PluginError, build_law, law_of
+from rfpid_control.controller_plugins import LawContext, Measured, PluginError, build_law, law_of
 from rfpid_control.fuzzy_scheduler import RuleBase
 from rfpid_control.gain_schedule import CONTROLLERS, GainScheduleConfig, build_schedules, load_rule_bases
 from rfpid_control.position_loop import PositionLoopConfig
@@ -371,18 +371,22 @@ class ClosedLoop:
         every = s.timing.ticks_per_position_update
         n_ticks = int(round(s.duration_s / tick_s))
         log_t, log_p, log_ref, log_eul, log_sp, log_cmd, log_thrust = logs
-        sp = None
+        reads = set(self.position_loop.reads) | set(self.attitude_loop.reads)
+        sp, measured, cmd = None, None, [0.0] * 4
         for k in range(n_ticks + 1):
             t_k = k * tick_s
             truth = plant.estimate()
             est = self.sensor.measure(truth, plant.on_ground)
+            if reads:   # what the plant node publishes on imu and rotor_speeds at this tick
+                measured = Measured(plant.specific_force_body(cmd) if "imu" in reads else None,
+                                    tuple(plant.rotor_speeds_radps) if "rotor_speeds" in reads else None)
             ref = self.route.sample(t_k)
             bad = non_finite_field(ref)
             if bad is not None:  # a route gone bad in flight (e.g. a user's Route): failed, never a NaN setpoint
                 return f"reference: non-finite {bad} at t={t_k:.3f} s"
             if k % every == 0:
-                sp = self.position_loop.update(est, ref)
-            cmd = self.attitude_loop.update(est, sp)
+                sp = self.position_loop.update(est, ref, measured)
+            cmd = self.attitude_loop.update(est, sp, measured)
             log_t.append(t_k)
             log_p.append(truth.position_m)
             log_ref.append(ref.position_m)
