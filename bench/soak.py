@@ -151,6 +151,12 @@ def _misses_per_minute(path: Path, namespace: str = "") -> list[int]:
     return per_minute
 
 
+def _looped_s(flight_s: float) -> float:
+    """The figure-8's own duration for a flight of ``flight_s``: the route (climb and stop included) may
+    last at most an hour, so it loops for all but the last 10 s, which the vehicle hovers."""
+    return max(1.0, flight_s - 10.0)
+
+
 def realtime(args) -> None:
     from rfpid_bringup.launcher import launch_flight
 
@@ -160,7 +166,7 @@ def realtime(args) -> None:
         t0 = time.monotonic()
         result = launch_flight(CONFIG_DIR, "figure8", args.controller, duration_s=duration, real_time=True,
                                record=record, progress=False, log_dir=Path(tmp) / "logs",
-                               overrides={"trajectory.figure8.duration_s": duration})
+                               overrides={"trajectory.figure8.duration_s": _looped_s(duration)})
         wall = time.monotonic() - t0
         v = result.vehicles[0]
         print(f"soak realtime: {args.controller} figure-8 looped, {duration:.0f} s sim in {wall:.0f} s wall, "
@@ -183,7 +189,7 @@ def vehicles(args) -> None:
         t0 = time.monotonic()
         result = launch_flight(CONFIG_DIR, "figure8", args.controller, duration_s=duration, vehicles=args.vehicles,
                                composed=True, record=record, progress=False, log_dir=Path(tmp) / "logs",
-                               overrides={"trajectory.figure8.duration_s": duration})
+                               overrides={"trajectory.figure8.duration_s": _looped_s(duration)})
         wall = time.monotonic() - t0
         print(f"soak vehicles: {args.vehicles} x {args.controller} composed, lockstep, {duration:.0f} s sim in "
               f"{wall:.0f} s wall ({duration / wall:.2f} x real time), statuses "
