@@ -372,21 +372,21 @@ class ClosedLoop:
         n_ticks = int(round(s.duration_s / tick_s))
         log_t, log_p, log_ref, log_eul, log_sp, log_cmd, log_thrust = logs
         reads = set(self.position_loop.reads) | set(self.attitude_loop.reads)
-        sp, measured, cmd = None, None, [0.0] * 4
+        sp, measured, cmd = None, (), [0.0] * 4   # measured: update's third argument, for laws that read more
         for k in range(n_ticks + 1):
             t_k = k * tick_s
             truth = plant.estimate()
             est = self.sensor.measure(truth, plant.on_ground)
             if reads:   # what the plant node publishes on imu and rotor_speeds at this tick
-                measured = Measured(plant.specific_force_body(cmd) if "imu" in reads else None,
-                                    tuple(plant.rotor_speeds_radps) if "rotor_speeds" in reads else None)
+                measured = (Measured(plant.specific_force_body(cmd) if "imu" in reads else None,
+                                     tuple(plant.rotor_speeds_radps) if "rotor_speeds" in reads else None),)
             ref = self.route.sample(t_k)
             bad = non_finite_field(ref)
             if bad is not None:  # a route gone bad in flight (e.g. a user's Route): failed, never a NaN setpoint
                 return f"reference: non-finite {bad} at t={t_k:.3f} s"
             if k % every == 0:
-                sp = self.position_loop.update(est, ref, measured)
-            cmd = self.attitude_loop.update(est, sp, measured)
+                sp = self.position_loop.update(est, ref, *measured)
+            cmd = self.attitude_loop.update(est, sp, *measured)
             log_t.append(t_k)
             log_p.append(truth.position_m)
             log_ref.append(ref.position_m)
