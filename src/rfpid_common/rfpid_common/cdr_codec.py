@@ -359,8 +359,9 @@ def decode_odometry(raw) -> tuple:
     return sec * _NS + nanosec, v[0:3], (v[6], v[3], v[4], v[5]), v[7:10], v[10:13]
 
 
-def decode_imu(raw) -> tuple:
-    """sensor_msgs/Imu → (t_ns, orientation (w, x, y, z), angular velocity [rad/s], linear acceleration [m/s²])."""
+def _stamped_body(raw, body: str, what: str) -> tuple[int, tuple]:
+    """(t_ns, the float64 fields of ``body``) of a message that is a header and a fixed body
+    (``body``: the name of an :class:`_Order` Struct), ``what`` naming the type in errors."""
     order = _order(raw)
     size = len(raw)
     try:
@@ -368,10 +369,15 @@ def decode_imu(raw) -> tuple:
         at = 16 + length
         if at > size:
             raise _past_end("header.frame_id", at, size)
-        v = order.imu.unpack_from(raw, at + ((4 - at) & 7))
+        return sec * _NS + nanosec, getattr(order, body).unpack_from(raw, at + ((4 - at) & 7))
     except StructError as exc:
-        raise _too_short("sensor_msgs/Imu", exc) from None
-    return sec * _NS + nanosec, (v[3], v[0], v[1], v[2]), v[4:7], v[7:10]
+        raise _too_short(what, exc) from None
+
+
+def decode_imu(raw) -> tuple:
+    """sensor_msgs/Imu → (t_ns, orientation (w, x, y, z), angular velocity [rad/s], linear acceleration [m/s²])."""
+    t_ns, v = _stamped_body(raw, "imu", "sensor_msgs/Imu")
+    return t_ns, (v[3], v[0], v[1], v[2]), v[4:7], v[7:10]
 
 
 def decode_joint_state(raw) -> tuple:
@@ -409,32 +415,13 @@ def decode_joint_state(raw) -> tuple:
 
 def decode_vector3_stamped(raw) -> tuple:
     """geometry_msgs/Vector3Stamped → (t_ns, (x, y, z))."""
-    order = _order(raw)
-    size = len(raw)
-    try:
-        sec, nanosec, length = order.head.unpack_from(raw, 4)
-        at = 16 + length
-        if at > size:
-            raise _past_end("header.frame_id", at, size)
-        v = order.vector3.unpack_from(raw, at + ((4 - at) & 7))
-    except StructError as exc:
-        raise _too_short("geometry_msgs/Vector3Stamped", exc) from None
-    return sec * _NS + nanosec, v
+    return _stamped_body(raw, "vector3", "geometry_msgs/Vector3Stamped")
 
 
 def decode_quaternion_stamped(raw) -> tuple:
     """geometry_msgs/QuaternionStamped → (t_ns, (w, x, y, z))."""
-    order = _order(raw)
-    size = len(raw)
-    try:
-        sec, nanosec, length = order.head.unpack_from(raw, 4)
-        at = 16 + length
-        if at > size:
-            raise _past_end("header.frame_id", at, size)
-        x, y, z, w = order.quaternion.unpack_from(raw, at + ((4 - at) & 7))
-    except StructError as exc:
-        raise _too_short("geometry_msgs/QuaternionStamped", exc) from None
-    return sec * _NS + nanosec, (w, x, y, z)
+    t_ns, (x, y, z, w) = _stamped_body(raw, "quaternion", "geometry_msgs/QuaternionStamped")
+    return t_ns, (w, x, y, z)
 
 
 def _structs(order: _Order, raw, at: int, size: int, item: Struct, what: str):
