@@ -170,3 +170,31 @@ def test_a_law_that_reads_the_imu_and_rotor_speeds_gets_the_same_ticks_values_in
         acc = imu.linear_acceleration
         assert list(msg.position) == [acc.x, acc.y, acc.z, *rotors.velocity]
     assert [tuple(m.position) for m in telemetry] == loop.attitude_loop.law.seen[:251]
+
+
+def test_a_plugins_parameters_change_at_run_time_through_apply_params_or_are_refused_as_fixed(tmp_path, monkeypatch):
+    """SetParameters on a plug-in's parameters: checked by its spec like ours; taken by a law with
+    apply_params (pd_ff); refused in one line by a loop whose law has none (fixed_params)."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    from ros_graph import nodes
+
+    folder = tmp_path / "site"
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(p for p in (str(folder), os.environ.get("PYTHONPATH")) if p))
+    with installed_in(folder), nodes(tmp_path, ("position_loop", {"law": "pd_ff"}),
+                                     ("attitude_loop", {"law": "fixed_params"})) as (group, probe):
+        def set_on(node: str, name: str, value):
+            client = probe.node.create_client(SetParameters, f"/{node}/set_parameters")
+            assert client.wait_for_service(timeout_sec=30.0)
+            future = client.call_async(SetParameters.Request(parameters=[Parameter(name, value=value)
+                                                                         .to_parameter_msg()]))
+            probe.spin_until(future.done, 10.0, "SetParameters")
+            return future.result().results[0]
+
+        taken = set_on("position_loop", "pd_ff.kp_per_s2", [2.0, 2.0, 4.0])
+        refused = set_on("position_loop", "pd_ff.kp_per_s2", [2.0, -1.0, 4.0])
+        fixed = set_on("attitude_loop", "fixed_params.gain", 2.0)
+        assert taken.successful, taken.reason
+        assert not refused.successful and refused.reason.startswith("pd_ff.kp_per_s2[1]: must be in [0, 1000]")
+        assert not fixed.successful and fixed.reason == "fixed_params.gain: cannot change while running"
+        assert group.exited() == []

@@ -12,6 +12,8 @@ Each misbehaving law wraps the cascade (so it flies until it breaks):
 - ``unbuildable``: building its position law (also over rows) raises ValueError("no gains");
 - ``reads_both``: an attitude law that reads the IMU and the rotor speeds (the cascade's command plus
   1e-6 · a_z + 1e-9 · ϖ_i, so what it read moves the flight), its telemetry what it read;
+- ``fixed_params``: an attitude law (the cascade's) with a parameter ``fixed_params.gain`` and no
+  ``apply_params``, so the parameter is fixed for the run;
 - ``broken_import``: its module does not exist; ``not_a_plugin``: the object is a dict;
   ``bad_spec``: a parameter not named ``bad_spec.*``; ``old_api``: api_version 0.
 """
@@ -29,6 +31,7 @@ ENTRY_POINTS = {
     "raises_late": f"{MODULE}:RAISES_LATE", "wrong_shape": f"{MODULE}:WRONG_SHAPE",
     "nan_attitude": f"{MODULE}:NAN_ATTITUDE", "nan_odd_seeds": f"{MODULE}:NAN_ODD_SEEDS",
     "unbuildable": f"{MODULE}:UNBUILDABLE", "reads_both": f"{MODULE}:READS_BOTH",
+    "fixed_params": f"{MODULE}:FIXED_PARAMS",
     "broken_import": "rfpid_no_such_module:PLUGIN",
     "not_a_plugin": f"{MODULE}:NOT_A_PLUGIN", "bad_spec": f"{MODULE}:BAD_SPEC", "old_api": f"{MODULE}:OLD_API",
 }
@@ -82,6 +85,16 @@ class NanAttitude:
         pass
 
 
+class AttitudeLoopOnly:
+    """The cascade's attitude law without its apply_params."""
+    def __init__(self, c):
+        self.inner = AttitudeLoop(c.config, c.airframe, c.dt_s)
+    def update(self, est, sp):
+        return self.inner.update(est, sp)
+    def reset(self):
+        self.inner.reset()
+
+
 class NanAttitudeRows:
     def __init__(self, cs):
         self.inner = BatchAttitudeLoop([c.config for c in cs], [c.airframe for c in cs], cs[0].dt_s)
@@ -127,6 +140,9 @@ NAN_ODD_SEEDS = ControllerPlugin("nan_odd_seeds", 1, attitude=ControlLaw(build=l
 READS_BOTH = ControllerPlugin("reads_both", 1, attitude=ControlLaw(
     build=ReadsBoth, reads=("imu", "rotor_speeds"),
     telemetry=("a.x", "a.y", "a.z", "rotor_1", "rotor_2", "rotor_3", "rotor_4")))
+FIXED_PARAMS = ControllerPlugin("fixed_params", 1, attitude=ControlLaw(
+    build=AttitudeLoopOnly,
+    specs=(ParamSpec("fixed_params.gain", 1.0, "a gain the law reads once", lo=0.0),)))
 UNBUILDABLE = ControllerPlugin("unbuildable", 1, position=ControlLaw(build=unbuildable, batch=unbuildable))
 NOT_A_PLUGIN = {"name": "not_a_plugin"}
 BAD_SPEC = ControllerPlugin("bad_spec", 1, position=ControlLaw(build=unbuildable,

@@ -90,6 +90,8 @@ class AttitudeLoopNode(Node):
             self.loop = build_law("attitude", _context(v, self.timing))
         except PluginError as err:
             raise StartupError(f"attitude_loop: {err}") from None
+        if not callable(getattr(self.loop.law, "apply_params", None)):   # the law keeps its parameters for the run
+            self.params.read_only |= {s.name for s in law_of("attitude", self.loop.name).specs}
         self.tick_ns = tick_ns(self.timing.attitude_rate_hz)
         self.every = self.timing.ticks_per_position_update
         self.real_time = v["real_time"]

@@ -125,6 +125,8 @@ class PositionLoopNode(Node):
             self.loop = build_law("position", _context(v, self.airframe, self.timing), schedule.controller)
         except PluginError as err:
             raise StartupError(f"position_loop: {err}") from None
+        if not callable(getattr(self.loop.law, "apply_params", None)):   # the law keeps its parameters for the run
+            self.params.read_only |= {s.name for s in law_of("position", config.law).specs}
         self.schedules = {}
         # A law with PID gains to schedule (the cascade) publishes them; FPID/RFPID schedule them.
         self.scheduled_law = "fpid" in law_of("position", config.law).gain_sources
