@@ -340,15 +340,21 @@ def _skip_strings(order: _Order, raw, at: int, size: int, what: str) -> int:
     return at
 
 
+def _header(order: _Order, raw, size: int) -> tuple[int, int]:
+    """(stamp [ns], offset after ``header.frame_id``) of a message that starts with a std_msgs/Header."""
+    sec, nanosec, length = order.head.unpack_from(raw, 4)
+    at = 16 + length
+    if at > size:
+        raise _past_end("header.frame_id", at, size)
+    return sec * _NS + nanosec, at
+
+
 def decode_odometry(raw) -> tuple:
     """nav_msgs/Odometry → (t_ns, position [m], quaternion (w, x, y, z), body velocity [m/s], body rates [rad/s])."""
     order = _order(raw)
     size = len(raw)
     try:
-        sec, nanosec, length = order.head.unpack_from(raw, 4)
-        at = 16 + length
-        if at > size:
-            raise _past_end("header.frame_id", at, size)
+        t_ns, at = _header(order, raw, size)
         at += -at & 3
         at += 4 + order.u32.unpack_from(raw, at)[0]
         if at > size:
@@ -356,7 +362,7 @@ def decode_odometry(raw) -> tuple:
         v = order.odometry.unpack_from(raw, at + ((4 - at) & 7))
     except StructError as exc:
         raise _too_short("nav_msgs/Odometry", exc) from None
-    return sec * _NS + nanosec, v[0:3], (v[6], v[3], v[4], v[5]), v[7:10], v[10:13]
+    return t_ns, v[0:3], (v[6], v[3], v[4], v[5]), v[7:10], v[10:13]
 
 
 def _stamped_body(raw, body: str, what: str) -> tuple[int, tuple]:
@@ -365,11 +371,8 @@ def _stamped_body(raw, body: str, what: str) -> tuple[int, tuple]:
     order = _order(raw)
     size = len(raw)
     try:
-        sec, nanosec, length = order.head.unpack_from(raw, 4)
-        at = 16 + length
-        if at > size:
-            raise _past_end("header.frame_id", at, size)
-        return sec * _NS + nanosec, getattr(order, body).unpack_from(raw, at + ((4 - at) & 7))
+        t_ns, at = _header(order, raw, size)
+        return t_ns, getattr(order, body).unpack_from(raw, at + ((4 - at) & 7))
     except StructError as exc:
         raise _too_short(what, exc) from None
 
@@ -385,10 +388,7 @@ def decode_joint_state(raw) -> tuple:
     order = _order(raw)
     size = len(raw)
     try:
-        sec, nanosec, length = order.head.unpack_from(raw, 4)
-        at = 16 + length
-        if at > size:
-            raise _past_end("header.frame_id", at, size)
+        t_ns, at = _header(order, raw, size)
         at += -at & 3
         (count,) = order.u32.unpack_from(raw, at)
         at += 4
@@ -410,7 +410,7 @@ def decode_joint_state(raw) -> tuple:
         effort, at = _double_sequence(order, raw, at, size, "effort")
     except StructError as exc:
         raise _too_short("sensor_msgs/JointState", exc) from None
-    return sec * _NS + nanosec, tuple(names), position, velocity, effort
+    return t_ns, tuple(names), position, velocity, effort
 
 
 def decode_vector3_stamped(raw) -> tuple:
@@ -444,10 +444,7 @@ def decode_reference(raw) -> tuple:
     order = _order(raw)
     size = len(raw)
     try:
-        sec, nanosec, length = order.head.unpack_from(raw, 4)
-        at = 16 + length
-        if at > size:
-            raise _past_end("header.frame_id", at, size)
+        t_ns, at = _header(order, raw, size)
         at = _skip_strings(order, raw, at, size, "joint_names")
         at += -at & 3
         (count,) = order.u32.unpack_from(raw, at)
@@ -470,4 +467,4 @@ def decode_reference(raw) -> tuple:
     if first is not None and None not in first:
         tf, vel, acc = first
         point = (tf[0:3], (tf[6], tf[3], tf[4], tf[5]), vel[0:3], vel[3:6], acc[0:3])
-    return sec * _NS + nanosec, point
+    return t_ns, point

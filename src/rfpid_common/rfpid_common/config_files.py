@@ -173,17 +173,13 @@ class ParameterSet:
         that a configuration file sets and one of the override ``layers`` (indices of ``overrides``)
         replaces with another value: what a user who edits that file would not see fly."""
         files = self.files_only()
-        out = []
-        for key, value in files.node(node).items():
-            last = None
-            for i in layers:
-                source, sections = self.layers[self._files + i]
-                for section in ("/**", node):
-                    if key in (flat := flatten(sections.get(section, {}))):
-                        last = (flat[key], source)
-            if last is not None and last[0] != value:
-                out.append((key, value, files.source_of(node, key), *last))
-        return out
+        laid: dict[str, tuple[Any, Path | str]] = {}   # key -> (value, layer) of the last layer setting it
+        for i in layers:
+            source, sections = self.layers[self._files + i]
+            for section in ("/**", node):
+                laid.update((key, (value, source)) for key, value in flatten(sections.get(section, {})).items())
+        return [(key, value, files.source_of(node, key), *laid[key]) for key, value in files.node(node).items()
+                if key in laid and laid[key][0] != value]
 
     def source_of(self, node: str, key: str) -> Path | str | None:
         """The last layer that sets ``key`` for ``node`` (the one whose value is used)."""

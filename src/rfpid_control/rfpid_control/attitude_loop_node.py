@@ -199,7 +199,8 @@ class AttitudeLoopNode(Node):
         _, position, quaternion, velocity, angular_velocity = odom.msg
         est = StateEstimate(k * self.timing.tick_s, position, quaternion, velocity, angular_velocity)
         try:
-            command = self.loop.update(est, self.setpoint, Measured(read.get("imu"), read.get("rotor_speeds")))
+            measured = Measured(read.get("imu"), read.get("rotor_speeds")) if read else None
+            command = self.loop.update(est, self.setpoint, measured)
             telemetry = self.loop.telemetry()
         except PluginError as err:   # a law that breaks ends the node: the flight fails with its line
             raise NodeFailure(f"attitude_loop: tick {k}: {err}") from None

@@ -265,8 +265,8 @@ class PositionLoopNode(Node):
         _, position, quaternion, velocity, angular_velocity = odom
         est = StateEstimate(k * self.timing.tick_s, position, quaternion, velocity, angular_velocity)
         try:
-            read = read or {}
-            sp = self.loop.update(est, ref, Measured(read.get("imu"), read.get("rotor_speeds")))
+            measured = Measured(read.get("imu"), read.get("rotor_speeds")) if read else None
+            sp = self.loop.update(est, ref, measured)
             telemetry = self.loop.telemetry()
         except PluginError as err:   # a law that breaks ends the node: the flight fails with its line
             raise NodeFailure(f"position_loop: tick {k}: {err}") from None
