@@ -458,3 +458,30 @@ def test_the_launch_summary_lists_refused_inputs_per_node_topic_and_kind(capsys)
     import json
 
     assert json.loads(capsys.readouterr().out)["rejected_inputs"] == refused
+
+
+# ------------------------------------------------------------------ a flight longer than the monitor's memory
+LONG_S = 24.0   # 6 001 ticks: the monitor's first block of 4 096 ticks goes to disk at tick 5 096
+
+
+@pytest.mark.slow
+def test_a_flight_longer_than_the_monitors_memory_equals_headless(tmp_path):
+    """The monitor moves the ticks the flight left behind to disk (rfpid_bringup.tick_store); the
+    samples it rebuilds from them are the headless flight's, tick for tick."""
+    headless = ClosedLoop(load_run_setup(CONFIG_DIR, "figure8", "pid", seed=4, duration_s=LONG_S)).run()
+    result = launch_flight(CONFIG_DIR, "figure8", "pid", seed=4, duration_s=LONG_S, progress=False,
+                           log_dir=tmp_path / "logs")
+    vehicle = result.vehicles[0]
+    assert_equals_headless(vehicle, headless)
+    assert np.array_equal(vehicle.samples.thrust_setpoint_n, headless.samples.thrust_setpoint_n)
+    assert np.array_equal(vehicle.samples.euler_setpoint_rad, headless.samples.euler_setpoint_rad)
+
+
+@pytest.mark.slow
+def test_cross_talk_on_a_tick_that_went_to_disk_still_fails_the_flight(tmp_path):
+    """A second odometry for tick 1 is settled when tick 1's block leaves memory, long before the
+    flight ends: the flight still fails as cross-talk."""
+    shots = [("odom", "next", "valid")] * 3
+    vehicle, shooter, _ = fly_with(shots, tmp_path, duration_s=LONG_S, before_flight=True)
+    assert shooter.fired == len(shots)
+    assert vehicle.status.startswith("cross-talk"), vehicle.status

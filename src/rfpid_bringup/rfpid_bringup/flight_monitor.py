@@ -10,11 +10,15 @@ tick ≤ k and ``rotor_command`` k — the very samples
 It hears every publisher in the domain, so it guards what it keeps: a stamp off the tick grid,
 more than ``LOCKSTEP_WINDOW_TICKS`` beyond the odometry received so far (contiguously from tick 0),
 or a setpoint off a position tick is dropped and counted; a second, different message for a tick
-is kept aside, and once the flight is over the messages of such a tick are checked for meaning
+is kept aside, and once the flight is over (or the tick leaves memory, :mod:`rfpid_bringup.tick_store`)
+the messages of such a tick are checked for meaning
 (:mod:`rfpid_common.message_checks`, what the nodes check): one meaningful message is the tick's,
 two are cross-talk — another publisher in the domain said something else for the same tick — and
 fail the flight (:meth:`FlightMonitor.cross_talk`). The plant's and the nodes' status messages are
-taken only when they are JSON objects of the expected shape.
+taken only when they are JSON objects of the expected shape. Each message is decoded at arrival
+(:mod:`rfpid_common.cdr_codec`) into a row of a :class:`~rfpid_bringup.tick_store.TickStore`,
+which moves the rows the flight left behind to disk: the monitor's memory does not grow with the
+flight's length (about one byte per tick and topic).
 """
 
 from __future__ import annotations
@@ -24,11 +28,11 @@ import json
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from rfpid_bringup.tick_store import NEW, OTHER, STALE, TickStore
 from rfpid_common.cdr_codec import (
     decode_joint_state,
     decode_odometry,
@@ -37,33 +41,46 @@ from rfpid_common.cdr_codec import (
     decode_vector3_stamped,
 )
 from rfpid_common.message_checks import (
-    attitude_setpoint_problem,
+    EMPTY,
     attitude_values_problem,
-    odometry_problem,
-    reference_problem,
-    rotor_command_problem,
+    odometry_values_problem,
+    reference_point_problem,
     rotor_command_values_problem,
-    thrust_setpoint_problem,
     thrust_values_problem,
 )
-from rfpid_common.ros_interface import cdr_tick
+from rfpid_common.ros_interface import ROTOR_NAMES, cdr_tick
 from rfpid_common.ros_node_support import CONFLICTING, LATCHED, LOCKSTEP_WINDOW_TICKS, RELIABLE_ALL
 from rfpid_experiments.flight_metrics import FlightSamples
 
-PROBLEM_OF = {"odom": odometry_problem, "truth": odometry_problem, "reference": reference_problem,
-              "attitude_setpoint": attitude_setpoint_problem, "thrust_setpoint": thrust_setpoint_problem,
-              "rotor_command": rotor_command_problem}
-# What rfpid_experiments.run_analysis.flight_samples reads of each store's raw CDR (its MESSAGE_FIELDS, decoded
-# without building message objects: the end-of-flight decoding grows with the flight).
-RAW_FIELDS = {"odom": lambda raw: decode_odometry(raw)[1:3], "truth": lambda raw: decode_odometry(raw)[1:3],
-              "reference": lambda raw: decode_reference(raw)[1][0],
-              "rotor_command": lambda raw: decode_joint_state(raw)[3],
-              "attitude_setpoint": lambda raw: decode_quaternion_stamped(raw)[1],
-              "thrust_setpoint": lambda raw: decode_vector3_stamped(raw)[1][2]}
-# The nodes' checks of the commands a tick may lack in real time, on RAW_FIELDS' values (see samples()).
-COMMAND_PROBLEM_OF = {"rotor_command": lambda speeds: rotor_command_values_problem((), speeds),
-                      "attitude_setpoint": attitude_values_problem,
-                      "thrust_setpoint": lambda thrust_z: thrust_values_problem((0.0, 0.0, thrust_z))}
+
+def _odometry_row(raw):
+    _, p, q, v, w = decode_odometry(raw)
+    return (*p, *q, *v, *w)
+
+
+def _reference_row(raw):
+    point = decode_reference(raw)[1]
+    return None if point is None else tuple(c for part in point for c in part)
+
+
+def _rotor_command_row(raw):
+    _, names, _, speeds, _ = decode_joint_state(raw)   # the fifth column: the names are rotor_1..4 or none
+    return (*speeds, float(not names or names == ROTOR_NAMES)) if len(speeds) == 4 else None
+
+
+# Per store: (columns, raw → row, row → problem (what the nodes check, rfpid_common.message_checks),
+# row → what rfpid_experiments.run_analysis.flight_samples reads).
+_ODOMETRY = (13, _odometry_row, lambda r: odometry_values_problem(r[0:3], r[3:7], r[7:10], r[10:13]),
+             lambda r: (tuple(r[0:3]), tuple(r[3:7])))
+STORES = {
+    "odom": _ODOMETRY, "truth": _ODOMETRY,
+    "reference": (16, _reference_row, lambda r: reference_point_problem((r[0:3], r[3:7], r[7:10], r[10:13], r[13:16])),
+                  lambda r: tuple(r[0:3])),
+    "rotor_command": (5, _rotor_command_row,
+                      lambda r: rotor_command_values_problem((), r[0:4]) if r[4] else EMPTY, lambda r: tuple(r[0:4])),
+    "attitude_setpoint": (4, lambda raw: decode_quaternion_stamped(raw)[1], attitude_values_problem, tuple),
+    "thrust_setpoint": (3, lambda raw: decode_vector3_stamped(raw)[1], thrust_values_problem, lambda r: float(r[2])),
+}
 #: A tick may hold this many different messages of one topic; more, or more than
 #: MAX_ALTERNATIVES in all, and the flight is reported as flooded.
 ALTERNATIVES_PER_TICK = 4
@@ -71,6 +88,8 @@ MAX_ALTERNATIVES = 10_000
 PLANT_STATES = ("running", "ok", "failed")
 STATUS_NODES = ("position_loop", "attitude_loop", "trajectory")
 SETPOINTS = ("attitude_setpoint", "thrust_setpoint")   # published on position ticks only
+SPILL_EVERY_TICKS = 1024   # how often the stores are offered to move the rows left behind to disk
+COMMANDS = ("rotor_command", *SETPOINTS)   # what a node may fail to send for a tick in real time
 
 
 class CrossTalk(Exception):
@@ -99,21 +118,27 @@ class FlightMonitor:
         self.latest_tick = -1       # odometry has arrived for every tick up to this one
         self.skipped_ticks = 0
         self.dropped = 0            # messages refused by stamp or shape
-        self.alternatives: dict[str, dict[int, list[bytes]]] = {}   # store name → tick → other messages
+        self.alternatives: dict[str, dict[int, list[bytes]]] = {}   # store name → row → other messages
         self.n_alternatives = 0
         self.flooded = False
+        self.cross_talk: str | None = None   # found while settling rows that leave memory
+        self.next_spill_tick = SPILL_EVERY_TICKS
 
         def topic(name):
             return f"{self.ns}/{name}"
 
         self.topics = [topic(n) for n in ("odom", "reference", "attitude_setpoint", "thrust_setpoint", "rotor_command")]
         self.scored = "odom" if state_topic == "odom" else "truth"   # the store the samples take the state from
-        # Raw: bytes are kept by tick during the flight and decoded once it is over.
         self.types = {"odom": Odometry, "reference": MultiDOFJointTrajectory, "attitude_setpoint": QuaternionStamped,
                       "thrust_setpoint": Vector3Stamped, "rotor_command": JointState}
         if self.scored == "truth":
             self.types["truth"] = Odometry
-        self.raw: dict[str, dict[int, bytes]] = {name: {} for name in self.types}
+        # One row a tick (a position tick for the setpoints: row k // every), decoded at arrival; the
+        # rows the flight left LOCKSTEP_WINDOW_TICKS behind are settled and go to disk (tick_store).
+        self.step = {name: self.every if name in SETPOINTS else 1 for name in self.types}
+        self.stores = {name: TickStore(STORES[name][0], STORES[name][1],
+                                       -(-LOCKSTEP_WINDOW_TICKS // self.step[name]))
+                       for name in self.types}
         self.topic_of = {name: topic(state_topic if name == "truth" else name) for name in self.types}
         for name, mtype in self.types.items():
             node.create_subscription(mtype, self.topic_of[name], lambda raw, name=name: self._keep(name, raw),
@@ -124,25 +149,38 @@ class FlightMonitor:
                                      lambda msg, name=name: self.on_node_status(name, msg), LATCHED)
 
     def _keep(self, name: str, raw: bytes) -> None:
-        store = self.raw[name]
+        store = self.stores[name]
         k = cdr_tick(raw, self.tick_ns)
         if k < 0 or k > self.latest_tick + LOCKSTEP_WINDOW_TICKS or (name in SETPOINTS and k % self.every):
             self.dropped += 1
             return
-        held = store.get(k)
-        if held is None:
-            store[k] = raw
-            if name == "odom":
-                while self.latest_tick + 1 in store:
-                    self.latest_tick += 1
-        elif held != raw:
-            others = self.alternatives.setdefault(name, {}).setdefault(k, [])
+        row = k // self.step[name]
+        kept = store.put(row, raw)
+        if kept == STALE:
+            self.dropped += 1
+        elif kept == NEW and name == "odom":
+            odom = self.stores["odom"]
+            while odom.has(self.latest_tick + 1):
+                self.latest_tick += 1
+            if self.latest_tick >= self.next_spill_tick:
+                self._spill()
+                self.next_spill_tick = self.latest_tick + SPILL_EVERY_TICKS
+        elif kept == OTHER:
+            others = self.alternatives.setdefault(name, {}).setdefault(row, [])
             if raw not in others:
                 others.append(raw)
                 self.n_alternatives += 1
                 if len(others) > ALTERNATIVES_PER_TICK or self.n_alternatives > MAX_ALTERNATIVES:
                     self.flooded = True
                     others.pop()
+
+    def _spill(self) -> None:
+        """Settle the rows every store's horizon has left behind and move them to disk."""
+        for name, store in self.stores.items():
+            front = self.latest_tick // self.step[name]
+            for start, end in store.blocks_behind(front):
+                self._settle(name, start, end)
+            store.spill(front)
 
     def on_status(self, msg) -> None:
         status = _json_object(msg.data)
@@ -190,17 +228,25 @@ class FlightMonitor:
         say which topic and tick had two (cross-talk) — ``None`` when all is settled."""
         if self.flooded:
             return f"cross-talk: {self.ns or '/'} got more than {ALTERNATIVES_PER_TICK} different messages for a tick"
-        for name, store in self.raw.items():
-            for k, others in sorted(self.alternatives.get(name, {}).items()):
-                meaningful = [raw for raw in [store[k], *others]
-                              if PROBLEM_OF[name](deserialize_message(raw, self.types[name])) is None]
-                if len(meaningful) > 1:
-                    return (f"cross-talk: two different messages on {self.topic_of[name]} for tick {k} (another "
-                            f"publisher in the domain)")
-                if meaningful:
-                    store[k] = meaningful[0]
-        self.alternatives.clear()
-        return None
+        for name in self.stores:
+            self._settle(name, 0, None)
+        return self.cross_talk
+
+    def _settle(self, name: str, start: int, end: int | None) -> None:
+        """Settle store ``name``'s rows in [start, end) that got other messages (the first cross-talk
+        found is kept in ``cross_talk``)."""
+        pending = self.alternatives.get(name, {})
+        store, problem = self.stores[name], STORES[name][2]
+        for row in sorted(r for r in pending if r >= start and (end is None or r < end)):
+            candidates = [store.row(row), *(store.read_row(raw) for raw in pending.pop(row))]
+            meaningful = [c for c in candidates   # checked as Python floats, as the nodes check them
+                          if c is not None and len(c) == store.columns and problem(c.tolist()) is None]
+            if len(meaningful) > 1:
+                self.cross_talk = self.cross_talk or (
+                    f"cross-talk: two different messages on {self.topic_of[name]} for tick {row * self.step[name]} "
+                    f"(another publisher in the domain)")
+            elif meaningful:
+                store.replace(row, meaningful[0].copy())
 
     def connected(self) -> bool:
         """Every topic this monitor reads has a publisher (except odom: the plant starts last)."""
@@ -209,19 +255,17 @@ class FlightMonitor:
     def missing(self, last_tick: int) -> str | None:
         """None when every message of ticks 0..last_tick has arrived, else the first gap per topic."""
         gaps = []
-        for name, step in ((self.scored, 1), ("reference", 1), ("rotor_command", 1),
-                           ("attitude_setpoint", self.every), ("thrust_setpoint", self.every)):
-            store = self.raw[name]
-            lost = [k for k in range(0, last_tick + 1, step) if k not in store]
+        for name in (self.scored, "reference", "rotor_command", "attitude_setpoint", "thrust_setpoint"):
+            lost, first = self.stores[name].absent(last_tick // self.step[name])
             if lost:
-                gaps.append(f"{self.ns}/{name}: {len(lost)} ticks missing from {lost[0]}")
+                gaps.append(f"{self.ns}/{name}: {lost} ticks missing from {first * self.step[name]}")
         return "; ".join(gaps) or None
 
     def recording_floor(self, last_tick: int) -> dict[str, int]:
         """The fewest messages per topic of this vehicle that a complete recording of ticks
         0..last_tick holds: as many as this monitor kept of each topic it reads, and one per tick of
         the plant's other per-tick streams (``imu``, ``rotor_speeds``)."""
-        floor = {self.topic_of[name]: len(store) for name, store in self.raw.items()}
+        floor = {self.topic_of[name]: store.count for name, store in self.stores.items()}
         for name in ("imu", "rotor_speeds"):
             floor[f"{self.ns}/{name}"] = last_tick + 1
         return floor
@@ -236,15 +280,16 @@ class FlightMonitor:
         reason = self.resolve_alternatives()
         if reason is not None:
             raise CrossTalk(reason)
-
-        fields = {name: {k: RAW_FIELDS[name](raw) for k, raw in store.items() if k <= last_tick}
-                  for name, store in self.raw.items()}
-        if not require_all:
+        fields = {}
+        for name, store in self.stores.items():
+            step, (_, _, problem, field) = self.step[name], STORES[name]
+            rows, values = store.rows(last_tick // step)
             # Real time: a node that misses a tick sends nothing for it, so a command another
             # publisher sent for that tick, which the nodes refused, may be the only one there.
             # The tick's command is then unknown: the tick is incomplete, not one with that value.
-            for name, problem in COMMAND_PROBLEM_OF.items():
-                fields[name] = {k: v for k, v in fields[name].items() if problem(v) is None}
+            check = not require_all and name in COMMANDS
+            fields[name] = {int(row) * step: field(v) for row, v in zip(rows, values.tolist())
+                            if not check or problem(v) is None}
         samples, kept, self.skipped_ticks = flight_samples(
             fields[self.scored], fields["reference"], fields["rotor_command"], fields["attitude_setpoint"],
             fields["thrust_setpoint"], tick_s)
