@@ -15,7 +15,7 @@ read from /proc. Printed at the end:
   vehicle, read back with rosbags (an independent reader);
 - (c) flights per second and the output folder's size.
 
-Not run in CI (an hour of real time); the README's guarantees table quotes its figures.
+Not run in CI (an hour of real time); docs/reference.md's guarantees quote its figures.
 """
 
 from __future__ import annotations

@@ -229,3 +229,80 @@ def test_test_files_sit_in_a_package_folder_graph_or_support():
                  if p.parent != TEST_DIR and p.relative_to(TEST_DIR).parts[0] not in allowed]
     assert not misplaced
     assert sorted(p.name for p in TEST_DIR.glob("test_*.py")) == ["test_layout.py", "test_workspace_build.py"]
+
+
+# ------------------------------------------------------------------ the documents stay current
+def architecture_package_table() -> dict[str, list[str]]:
+    """``{package: [module names]}`` of docs/architecture.md's table of packages (its "modules" column)."""
+    rows = re.findall(r"^\| `(rfpid_\w+)` \| [^|]+ \| ([^|]+) \|$", ARCHITECTURE.read_text(encoding="utf-8"), re.M)
+    return {pkg: re.findall(r"`(\w+)`", modules.split(";")[0]) for pkg, modules in rows}
+
+
+def test_the_architecture_document_names_every_module_in_its_package_table_and_no_other():
+    table = architecture_package_table()
+    assert sorted(table) == packages()
+    for pkg in packages():
+        actual = sorted(m.split(".", 1)[1] for m in module_files(pkg) if ".launch." not in m)
+        named = table[pkg]
+        assert len(named) == len(set(named)), f"{pkg}: a module named twice in the package table"
+        missing, gone = sorted(set(actual) - set(named)), sorted(set(named) - set(actual))
+        assert not missing, f"docs/architecture.md's package table does not name {pkg}'s modules {missing}"
+        assert not gone, f"docs/architecture.md's package table names {pkg} modules that do not exist: {gone}"
+
+
+DOCUMENTS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md")), REPO / "examples" / "rfpid_example_controller"
+             / "README.md"]
+
+
+def github_anchor(heading: str) -> str:
+    """The anchor GitHub gives a heading: lower case, backticks and punctuation dropped, spaces to hyphens."""
+    text = re.sub(r"[^\w\- ]", "", heading.strip().lower().replace("`", ""))
+    return text.replace(" ", "-")
+
+
+def anchors(document: Path) -> set[str]:
+    """Every heading anchor of a Markdown file (outside code blocks), with GitHub's -1, -2 for repeats."""
+    seen: dict[str, int] = {}
+    out = set()
+    fenced = False
+    for line in document.read_text(encoding="utf-8").splitlines():
+        if line.startswith("```"):
+            fenced = not fenced
+        elif not fenced and line.startswith("#"):
+            anchor = github_anchor(line.lstrip("#"))
+            n = seen.get(anchor, 0)
+            seen[anchor] = n + 1
+            out.add(anchor if n == 0 else f"{anchor}-{n}")
+    return out
+
+
+def test_github_anchor_matches_githubs_rules_on_hand_made_headings():
+    assert github_anchor(" The `rfpid` command") == "the-rfpid-command"
+    assert github_anchor("Where the paper is silent or wrong — what we chose") == \
+        "where-the-paper-is-silent-or-wrong--what-we-chose"
+    assert github_anchor("Results (headless, 30 paired seeds)") == "results-headless-30-paired-seeds"
+
+
+@pytest.mark.parametrize("document", DOCUMENTS, ids=lambda p: str(p.relative_to(REPO)))
+def test_every_link_of_the_documents_reaches_a_file_and_an_anchor(document):
+    """Relative links (and images) name files that exist; a ``#anchor`` names a heading of that file."""
+    text = re.sub(r"```.*?```", "", document.read_text(encoding="utf-8"), flags=re.S)
+    broken = []
+    for target in re.findall(r"\]\(([^)\s]+)\)", text):
+        if re.match(r"[a-z]+:", target):   # https:, mailto:: not checked offline
+            continue
+        path, _, anchor = target.partition("#")
+        file = (document.parent / path).resolve() if path else document
+        if not file.exists():
+            broken.append(f"{target}: no file {file.relative_to(REPO) if file.is_relative_to(REPO) else file}")
+        elif anchor and file.suffix == ".md" and anchor not in anchors(file):
+            broken.append(f"{target}: no heading #{anchor} in {file.relative_to(REPO)}")
+    assert not broken, broken
+
+
+def test_the_readme_stays_short_and_says_nothing_of_how_the_project_was_made():
+    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    assert len(readme.splitlines()) <= 200
+    for document in DOCUMENTS:
+        text = document.read_text(encoding="utf-8")
+        assert not re.search(r"\bissue[s']?\b|#\d\d\b", text, re.I), f"{document.name} refers to issues"

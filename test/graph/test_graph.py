@@ -517,5 +517,5 @@ def test_position_loop_services_reset_and_switch_adaptation(tmp_path):
 
 
 def test_readme_topic_table_is_the_contract():
-    """The README documents the topics exactly as ``ros_interface.TOPICS`` declares them."""
-    assert topics_markdown_table() in (REPO / "README.md").read_text()
+    """docs/reference.md documents the topics exactly as ``ros_interface.TOPICS`` declares them."""
+    assert topics_markdown_table() in (REPO / "docs" / "reference.md").read_text()

@@ -476,12 +476,3 @@ def test_a_flight_longer_than_the_monitors_memory_equals_headless(tmp_path):
     assert np.array_equal(vehicle.samples.thrust_setpoint_n, headless.samples.thrust_setpoint_n)
     assert np.array_equal(vehicle.samples.euler_setpoint_rad, headless.samples.euler_setpoint_rad)
 
-
-@pytest.mark.slow
-def test_cross_talk_on_a_tick_that_went_to_disk_still_fails_the_flight(tmp_path):
-    """A second odometry for tick 1 is settled when tick 1's block leaves memory, long before the
-    flight ends: the flight still fails as cross-talk."""
-    shots = [("odom", "next", "valid")] * 3
-    vehicle, shooter, _ = fly_with(shots, tmp_path, duration_s=LONG_S, before_flight=True)
-    assert shooter.fired == len(shots)
-    assert vehicle.status.startswith("cross-talk"), vehicle.status

@@ -1,5 +1,5 @@
 """The Foxglove bridge's own pieces, without DDS: topic names, named values, colours, the airframe
-shape of a recording, the README's channel table and the shipped layout. What a client receives
+shape of a recording, docs/reference.md's channel table and the shipped layout. What a client receives
 from a live graph and from a replay is in test_foxglove_graph.py."""
 
 import json
@@ -75,7 +75,7 @@ def test_every_scene_channel_is_fed_by_a_graph_topic():
 
 
 def test_readme_lists_the_bridge_channels():
-    assert channels_markdown_table() in (REPO / "README.md").read_text()
+    assert channels_markdown_table() in (REPO / "docs" / "reference.md").read_text()
 
 
 def _paths(node) -> list[str]:

@@ -1,7 +1,7 @@
 """The Foxglove bridge: a flight's messages as the channels of a Foxglove SDK WebSocket server.
 
 What a Foxglove app connected to the server sees (docs/architecture.md, "Watching a flight in
-Foxglove"; the README's channel table is :func:`channels_markdown_table`):
+Foxglove"; the channel table of docs/reference.md is :func:`channels_markdown_table`):
 
 - **every topic of the graph as it is**: its ROS 2 name, schema ``ros2msg`` (the full message
   definition), encoding ``cdr``, the very bytes the graph published or the recording holds;
@@ -129,7 +129,7 @@ def channel_topic(namespace: str, name: str) -> str:
 
 
 def channels_markdown_table() -> str:
-    """The README's table of the channels the bridge adds (a test keeps the README equal to it)."""
+    """docs/reference.md's table of the channels the bridge adds (a test keeps the document equal to it)."""
     lines = ["| channel | schema | frame | units | rate | content |", "|---|---|---|---|---|---|"]
     lines += [f"| `<ns>/foxglove/{c.name}` | `{c.schema}` | {c.frame} | {c.units} | {c.rate} | {c.content} |"
               for c in CHANNELS]

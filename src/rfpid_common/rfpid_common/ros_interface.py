@@ -138,7 +138,7 @@ _QOS_WORDS = {"reliable": "reliable, volatile", "latched": "reliable, transient 
 
 
 def topics_markdown_table(topics: tuple[Topic, ...] = TOPICS) -> str:
-    """The README's topic table, rendered from the contract (a test keeps the README equal to it)."""
+    """docs/reference.md's topic table, rendered from the contract (a test keeps the document equal to it)."""
     lines = ["| topic | type | publisher | frame | units | rate | QoS | content |", "|---|---|---|---|---|---|---|---|"]
     lines += [f"| `{t.name}` | `{t.type}` | {t.publisher} | {t.frame} | {t.units} | {t.rate} | {_QOS_WORDS[t.qos]} | "
               f"{t.description} |" for t in topics]
