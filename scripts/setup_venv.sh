@@ -2,13 +2,16 @@
 # Create (or update) .venv with the pinned dependencies and install the seven RFPID packages.
 #   scripts/setup_venv.sh         runtime dependencies
 #   scripts/setup_venv.sh --dev   plus the test dependencies (pytest, hypothesis, rosbags, scikit-fuzzy, rotorpy, colcon)
-#                                 and the example controller plug-in of examples/rfpid_example_controller
+#                                 and the example controller plug-in of examples/rfpid_example_controller; the seven
+#                                 packages are installed editable (as colcon's --symlink-install): edits in src/ and
+#                                 config/ take effect at once
 # Needs python3 >= 3.10 with the venv module (Debian/Ubuntu: apt-get install python3-venv).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PYTHON=${PYTHON:-python3}
 REQ=requirements.txt
-[ "${1:-}" = "--dev" ] && REQ=requirements-dev.txt
+EDITABLE=""
+[ "${1:-}" = "--dev" ] && REQ=requirements-dev.txt && EDITABLE="-e"
 
 "$PYTHON" - <<'PY'
 import sys
@@ -42,12 +45,20 @@ install() {  # install ARGS...: uv, else pip
     || { echo "[setup] uv failed; installing with pip"; .venv/bin/python -m pip install --quiet --disable-pip-version-check "$@"; }
 }
 install -r "$REQ"
+# The data-file links of an earlier --dev setup go first, so that no install writes through them into the source tree.
+.venv/bin/python scripts/link_data_files.py .venv --remove
 PACKAGES="rfpid_common rfpid_sim rfpid_control rfpid_trajectory rfpid_recording rfpid_experiments rfpid_bringup"
-echo "[setup] installing $PACKAGES"
+echo "[setup] installing $PACKAGES${EDITABLE:+ (editable)}"
 .venv/bin/uv pip install --python .venv/bin/python --quiet --compile-bytecode --no-deps --no-build-isolation --reinstall \
-  $(for p in $PACKAGES; do echo ./src/$p; done) \
+  ${EDITABLE:+-C editable_mode=compat} $(for p in $PACKAGES; do echo $EDITABLE ./src/$p; done) \
   || .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation --force-reinstall \
-    $(for p in $PACKAGES; do echo ./src/$p; done)
+    ${EDITABLE:+--config-settings editable_mode=compat} $(for p in $PACKAGES; do echo $EDITABLE ./src/$p; done)
+if [ -n "$EDITABLE" ]; then
+  # An editable install installs no data files: link them into .venv/share, as colcon's --symlink-install does.
+  # -C editable_mode=compat: the packages are found through a path entry (.pth), not an import hook, so the test
+  # tree's test/<package>/ folders, which share the packages' names, never shadow them.
+  .venv/bin/python scripts/link_data_files.py .venv
+fi
 if [ "$REQ" = requirements-dev.txt ]; then
   # The example controller plug-in (examples/rfpid_example_controller), which the tests fly through every tool.
   echo "[setup] installing examples/rfpid_example_controller"
@@ -57,6 +68,7 @@ if [ "$REQ" = requirements-dev.txt ]; then
       --force-reinstall ./examples/rfpid_example_controller
 fi
 rm -rf src/*/build src/*/*.egg-info examples/*/build examples/*/*.egg-info   # setuptools' in-tree leftovers
-# The numba kernels compile once, here, into the installed packages' __pycache__ (scripts/compile_kernels.py).
+# The numba kernels compile once, here, into the packages' __pycache__ (the source tree's, for an editable install;
+# scripts/compile_kernels.py).
 .venv/bin/python scripts/compile_kernels.py
 echo "[setup] ready: .venv/bin/rfpid --help"

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from geometry_msgs.msg import QuaternionStamped, Transform, Twist, Vector3Stamped
 from nav_msgs.msg import Odometry
-from ros_graph import Probe
 from rclpy.serialization import serialize_message
+from ros_graph import Probe
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
@@ -38,8 +38,8 @@ def odometry(k: int, x: float) -> bytes:
 
 def reference(k: int) -> bytes:
     msg = MultiDOFJointTrajectory()
-    fill_reference(msg, k * TICK_NS, ReferenceSample(np.array([k * 1e-3, 0.0, 2.0]), np.zeros(3), np.zeros(3), 0.0, 0.0),
-                   MultiDOFJointTrajectoryPoint, Transform, Twist)
+    sample = ReferenceSample(np.array([k * 1e-3, 0.0, 2.0]), np.zeros(3), np.zeros(3), 0.0, 0.0)
+    fill_reference(msg, k * TICK_NS, sample, MultiDOFJointTrajectoryPoint, Transform, Twist)
     return serialize_message(msg)
 
 

@@ -209,11 +209,12 @@ def build_parser() -> argparse.ArgumentParser:
     add_foxglove_arguments(launch, "the flight live")
     _add_common(launch)
 
-    from rfpid_bringup import cli_analyze, cli_bags, cli_controllers, cli_tune
+    from rfpid_bringup import cli_analyze, cli_bags, cli_config, cli_controllers, cli_tune
 
     cli_tune.add_parsers(sub)
     cli_analyze.add_parsers(sub)
     cli_controllers.add_parsers(sub)
+    cli_config.add_parsers(sub)
     cli_bags.add_parsers(sub)
     return parser
 
@@ -552,11 +553,11 @@ def cmd_launch(args) -> int:
 
 
 def _commands() -> dict:
-    from rfpid_bringup import cli_analyze, cli_bags, cli_controllers, cli_tune
+    from rfpid_bringup import cli_analyze, cli_bags, cli_config, cli_controllers, cli_tune
 
     return {"run": cmd_run, "compare": cmd_compare, "launch": cmd_launch, "tune": cli_tune.cmd_tune,
             "analyze": cli_analyze.cmd_analyze, "controllers": cli_controllers.cmd_controllers,
-            **cli_bags.COMMANDS}
+            "config": cli_config.cmd_config, **cli_bags.COMMANDS}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -123,8 +123,8 @@ def add_engine_arguments(p, default: str, why: str) -> None:
                         "own; both call the same kernels and give the same metrics, bit for bit")
     p.add_argument("--dask", default=None, metavar="ADDRESS",
                    help="send the flights, in batches, to the Dask distributed scheduler at ADDRESS (e.g. "
-                        "tcp://host:8786; workers started from the same installation, see docs/user_guide.md) instead of this "
-                        "machine's cores")
+                        "tcp://host:8786; workers started from the same installation, see docs/user_guide.md) "
+                        "instead of this machine's cores")
 
 
 def headless_engine(args) -> str:

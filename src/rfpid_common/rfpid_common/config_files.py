@@ -31,30 +31,44 @@ CONFIG_PACKAGE = "rfpid_bringup"  # the package that installs config/ as share/r
 
 
 def default_config_dir() -> Path:
-    """Where the parameter files are, first match wins.
+    """Where the parameter files are: the first of :func:`config_dir_candidates` that applies."""
+    return config_dir_candidates()[0][0]
+
+
+def config_dir_candidates() -> list[tuple[Path, str]]:
+    """(folder, why) of every place the parameter files may come from, first match first:
 
     1. ``$RFPID_CONFIG_DIR``;
     2. ``share/rfpid_bringup/config`` of the ament index (``AMENT_PREFIX_PATH``, set by a sourced
        ``install/setup.bash`` or a ROS 2 install);
-    3. ``share/rfpid_bringup/config`` of this Python's prefix (the venv pip installed into);
-    4. ``config/`` of the source tree this file lies in.
+    3. ``config/`` of the source checkout this file lies in, when the packages run from it (an
+       editable install, ``scripts/setup_venv.sh --dev``, or colcon's ``--symlink-install``), so that
+       edits there take effect at once;
+    4. ``share/rfpid_bringup/config`` of this Python's prefix (the copy pip installed into the venv);
+    5. when none of these applies, ``config/`` next to this file's package folders (may not exist).
     """
+    found: list[tuple[Path, str]] = []
     env = os.environ.get("RFPID_CONFIG_DIR")
     if env:
-        return Path(env)
+        found.append((Path(env), "$RFPID_CONFIG_DIR"))
     try:
         from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
     except ImportError:  # ament_index_python comes with rclpy; a core-only install may lack it
         pass
     else:
         try:
-            return Path(get_package_share_directory(CONFIG_PACKAGE)) / "config"
+            found.append((Path(get_package_share_directory(CONFIG_PACKAGE)) / "config", "the ament index"))
         except (PackageNotFoundError, OSError):  # not indexed, or AMENT_PREFIX_PATH unset
             pass
+    checkout = Path(__file__).resolve().parents[3]
+    if (checkout / "config").is_dir() and (checkout / "src" / CONFIG_PACKAGE).is_dir():
+        found.append((checkout / "config", "the source checkout the packages run from (editable install)"))
     installed = Path(sys.prefix) / "share" / CONFIG_PACKAGE / "config"
     if installed.is_dir():
-        return installed
-    return Path(__file__).resolve().parents[3] / "config"
+        found.append((installed, "the copy installed into this Python's prefix, which the next setup replaces"))
+    if not found:
+        found.append((checkout / "config", "next to the packages (the last resort)"))
+    return found
 
 
 def installed_copy(config_dir: Path) -> bool:
