@@ -38,10 +38,10 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 
-# The core modules of issue #9 (plant, mixing, PID, loops, fuzzy, RBF, metrics, timing) plus the
+# The core modules (plant, mixing, PID, loops, fuzzy, RBF, metrics, timing) plus the
 # flight envelope (hard landing, leaving the volume).
 CORE_MODULES = {
-    "quadrotor_plant": "rfpid_sim", "rotor_mixing": "rfpid_sim", "sim_timing": "rfpid_sim",
+    "quadrotor_plant": "rfpid_sim", "rotor_mixing": "rfpid_common", "sim_timing": "rfpid_common",
     "flight_envelope": "rfpid_sim", "air_drag": "rfpid_sim",
     "pid_axis": "rfpid_control", "position_loop": "rfpid_control", "attitude_loop": "rfpid_control",
     "membership": "rfpid_control", "fuzzy_scheduler": "rfpid_control", "rbf_compensator": "rfpid_control",
@@ -59,9 +59,9 @@ CORE_TESTS = [
     "test/rfpid_control/test_pid_axis.py",
     "test/rfpid_control/test_attitude_loop.py",
     "test/rfpid_control/test_position_loop.py",
-    "test/rfpid_sim/test_sim_timing.py",
+    "test/rfpid_common/test_sim_timing.py",
     "test/rfpid_control/test_gain_schedule.py",
-    "test/rfpid_sim/test_rotor_mixing.py",
+    "test/rfpid_common/test_rotor_mixing.py",
     "test/rfpid_sim/test_quadrotor_plant.py",
     "test/rfpid_sim/test_air_drag.py",
     "test/rfpid_sim/test_flight_envelope.py",

@@ -19,8 +19,11 @@ import pytest
 from repo_paths import REPO, SRC
 
 # Level of each package; a package may import only packages of a lower level (or its own).
-LEVEL = {"rfpid_common": 0, "rfpid_sim": 1, "rfpid_control": 2, "rfpid_trajectory": 2,
-         "rfpid_recording": 3, "rfpid_experiments": 4, "rfpid_bringup": 5}
+# The simulator, the controllers and the recording stand side by side on common: a controller taken
+# onto a real vehicle brings no simulator (its model of the vehicle, the mixer and the timing are
+# rfpid_common's), and neither needs the recorder.
+LEVEL = {"rfpid_common": 0, "rfpid_sim": 1, "rfpid_control": 1, "rfpid_recording": 1, "rfpid_trajectory": 2,
+         "rfpid_experiments": 3, "rfpid_bringup": 4}
 
 # Import name → the key a package.xml declares for it (ROS package or rosdep key).
 ROSDEP_KEYS = {"numpy": "python3-numpy", "numba": "python3-numba", "yaml": "python3-yaml",

@@ -8,7 +8,6 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rfpid_common</exec_depend>
-  <exec_depend>rfpid_sim</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>

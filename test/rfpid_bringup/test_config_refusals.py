@@ -21,10 +21,10 @@ from obstacle_maps import WALLED_IN_GOAL
 from rfpid_bringup.cli import main
 from rfpid_common.config_files import ConfigFileError
 from rfpid_common.parameter_spec import ConfigError
+from rfpid_common.quadrotor_params import QuadrotorParams
 from rfpid_experiments.headless_run import load_run_setup
 from rfpid_experiments.scenarios import available
 from rfpid_experiments.variants import load_variants
-from rfpid_sim.quadrotor_params import QuadrotorParams
 
 # The shipped airframe by hand: c_T = 1.105e-5 N/(rad/s)^2, 1006.6 rad/s, 1.4 kg, g = 9.81 m/s^2.
 MAX_THRUST_N = 4 * 1.105e-5 * 1006.6 ** 2          # 44.786 N, four rotors at their top speed

@@ -20,6 +20,8 @@ from hypothesis import strategies as st
 from oracles.attitude_loop_reference import ReferenceAttitudeLoop
 from oracles.attitude_loop_reference import wrap_angle as reference_wrap
 
+from rfpid_common.quadrotor_params import QuadrotorParams
+from rfpid_common.rotor_mixing import mixing_matrix
 from rfpid_common.state_estimate import (
     BatchStateEstimate,
     StateEstimate,
@@ -28,8 +30,6 @@ from rfpid_common.state_estimate import (
 )
 from rfpid_control.attitude_loop import AttitudeLoop, AttitudeLoopConfig, BatchAttitudeLoop, wrap_angle
 from rfpid_control.position_loop import AttitudeSetpoint, BatchAttitudeSetpoint
-from rfpid_sim.quadrotor_params import QuadrotorParams
-from rfpid_sim.rotor_mixing import mixing_matrix
 
 AF = QuadrotorParams.from_params({})
 J = (2.11e-2, 2.19e-2, 3.66e-2)            # config/uav.yaml, Table 2

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from repo_paths import CONFIG_DIR
 
+from rfpid_common.rotor_mixing import BatchRotorMixer, RotorMixer
 from rfpid_common.state_estimate import (
     BatchStateEstimate,
     StateEstimate,
@@ -37,7 +38,6 @@ from rfpid_control.se3_position_law import (
     matrix_to_quaternion_array,
 )
 from rfpid_experiments.headless_run import load_run_setup
-from rfpid_sim.rotor_mixing import BatchRotorMixer, RotorMixer
 
 CONFIG = CONFIG_DIR
 N = 40

@@ -6,13 +6,13 @@ from __future__ import annotations
 
 from importlib import metadata
 
+from rfpid_common.quadrotor_params import QuadrotorParams
 from rfpid_control import builtin_controllers
 from rfpid_control.attitude_loop import AttitudeLoop, AttitudeLoopConfig, BatchAttitudeLoop
 from rfpid_control.controller_plugins import ENTRY_POINT_GROUP, LawContext, check_plugin, installed
 from rfpid_control.position_loop import BatchPositionLoop, PositionLoop, PositionLoopConfig
 from rfpid_control.se3_attitude_law import BatchSe3AttitudeLaw, Se3AttitudeGains, Se3AttitudeLaw
 from rfpid_control.se3_position_law import BatchSe3PositionLaw, Se3PositionGains, Se3PositionLaw
-from rfpid_sim.quadrotor_params import QuadrotorParams
 
 AIR = QuadrotorParams.from_params({})
 

@@ -159,7 +159,7 @@ def test_good_outputs_pass_as_the_loops_types_and_telemetry_is_checked_against_i
 def test_a_law_is_built_from_its_context_behind_the_checks():
     from rfpid_example_controller.pd_ff import PdFfLaw
 
-    from rfpid_sim.quadrotor_params import QuadrotorParams
+    from rfpid_common.quadrotor_params import QuadrotorParams
 
     values = {"pd_ff.kp_per_s2": [1.0, 2.0, 3.0], "pd_ff.kd_per_s": [4.0, 5.0, 6.0], "pd_ff.drag_compensation": False}
     context = LawContext("pd_ff", "position", values, PositionLoopConfig.from_params({}),

@@ -27,6 +27,7 @@ from oracles.gain_schedule_reference import ReferenceChannelSchedule
 
 from rfpid_common.config_files import load_parameter_file
 from rfpid_common.parameter_spec import ConfigError
+from rfpid_common.quadrotor_params import QuadrotorParams
 from rfpid_control.gain_schedule import (
     BatchGainSchedule,
     ChannelSchedule,
@@ -37,7 +38,6 @@ from rfpid_control.gain_schedule import (
 from rfpid_control.pid_axis import PidAxis
 from rfpid_control.position_loop import PositionLoop, PositionLoopConfig
 from rfpid_control.rbf_compensator import RbfGainCompensator
-from rfpid_sim.quadrotor_params import QuadrotorParams
 
 DT = 0.02
 ZZ = (2.333333, 0.333333, 0.05)     # rule (Z, Z), see the module docstring

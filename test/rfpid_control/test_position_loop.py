@@ -20,9 +20,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from oracles.position_loop_reference import ReferencePositionLoop
 
+from rfpid_common.quadrotor_params import QuadrotorParams
 from rfpid_common.state_estimate import BatchStateEstimate, StateEstimate, euler_to_quaternion
 from rfpid_control.position_loop import BatchPositionLoop, BatchReference, PositionLoop, PositionLoopConfig
-from rfpid_sim.quadrotor_params import QuadrotorParams
 
 AF = QuadrotorParams.from_params({})
 M, G = 1.4, 9.81

@@ -12,6 +12,8 @@ from oracles.se3_reference import ReferenceSe3AttitudeLaw
 from oracles.se3_reference import attitude_error as reference_attitude_error
 from oracles.se3_reference import quaternion_to_matrix as reference_quaternion_to_matrix
 
+from rfpid_common.quadrotor_params import QuadrotorParams
+from rfpid_common.rotor_mixing import mixing_matrix
 from rfpid_common.state_estimate import BatchStateEstimate, StateEstimate
 from rfpid_control.attitude_loop import AttitudeLoopConfig
 from rfpid_control.position_loop import AttitudeSetpoint, BatchAttitudeSetpoint
@@ -22,8 +24,6 @@ from rfpid_control.se3_attitude_law import (
     attitude_error,
     quaternion_to_matrix,
 )
-from rfpid_sim.quadrotor_params import QuadrotorParams
-from rfpid_sim.rotor_mixing import mixing_matrix
 
 AF = QuadrotorParams.from_params({})
 DT = 0.004

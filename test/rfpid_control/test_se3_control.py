@@ -26,15 +26,15 @@ from hypothesis import strategies as st
 
 from rfpid_common.config_files import ParameterSet
 from rfpid_common.parameter_spec import ConfigError, parse_params
+from rfpid_common.quadrotor_params import QuadrotorParams
+from rfpid_common.rotor_mixing import RotorMixer
 from rfpid_common.state_estimate import StateEstimate
 from rfpid_control.attitude_loop import AttitudeLoop, AttitudeLoopConfig
 from rfpid_control.controller_plugins import LawContext, build_law
 from rfpid_control.position_loop import AttitudeSetpoint, PositionLoop, PositionLoopConfig
 from rfpid_control.se3_attitude_law import Se3AttitudeGains, Se3AttitudeLaw, attitude_error, quaternion_to_matrix
 from rfpid_control.se3_position_law import Se3PositionGains, Se3PositionLaw, matrix_to_quaternion
-from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.quadrotor_plant import QuadrotorPlant
-from rfpid_sim.rotor_mixing import RotorMixer
 
 
 def build_position_law(config, airframe, dt_s, values=None, *, controller="pid"):

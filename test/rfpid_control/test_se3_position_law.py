@@ -16,6 +16,7 @@ from oracles.se3_reference import ReferenceSe3PositionLaw
 from oracles.se3_reference import matrix_to_quaternion as reference_matrix_to_quaternion
 from oracles.se3_reference import quaternion_to_matrix as reference_quaternion_to_matrix
 
+from rfpid_common.quadrotor_params import QuadrotorParams
 from rfpid_common.state_estimate import BatchStateEstimate, StateEstimate
 from rfpid_control.position_loop import BatchReference, PositionLoopConfig
 from rfpid_control.se3_position_law import (
@@ -25,7 +26,6 @@ from rfpid_control.se3_position_law import (
     matrix_to_quaternion,
     matrix_to_quaternion_array,
 )
-from rfpid_sim.quadrotor_params import QuadrotorParams
 
 AF = QuadrotorParams.from_params({})
 DT = 0.02

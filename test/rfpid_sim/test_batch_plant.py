@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from repo_paths import REPO
 
+from rfpid_common.rotor_mixing import RotorMixer
 from rfpid_common.seed_streams import DISTURBANCE, SENSOR_NOISE, stream_seed
 from rfpid_experiments.headless_run import load_run_setup
 from rfpid_sim import odometry_sensor, wind
@@ -27,7 +28,6 @@ from rfpid_sim.model_mismatch import ModelMismatch
 from rfpid_sim.odometry_sensor import NOISE_BLOCK as SENSOR_NOISE_BLOCK
 from rfpid_sim.odometry_sensor import BatchOdometrySensor, SensorConfig
 from rfpid_sim.quadrotor_plant import DRYDEN_STREAM_KEY, BatchQuadrotorPlant, QuadrotorPlant
-from rfpid_sim.rotor_mixing import RotorMixer
 from rfpid_sim.wind import NOISE_BLOCK as WIND_NOISE_BLOCK
 from rfpid_sim.wind import BatchWindField, WindConfig, WindField
 

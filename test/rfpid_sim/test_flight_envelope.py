@@ -6,9 +6,9 @@ import math
 
 import pytest
 
+from rfpid_common.quadrotor_params import QuadrotorParams
 from rfpid_common.state_estimate import euler_to_quaternion
 from rfpid_sim.flight_envelope import FlightEnvelope
-from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.quadrotor_plant import QuadrotorPlant
 
 ENVELOPE = FlightEnvelope.from_params({})

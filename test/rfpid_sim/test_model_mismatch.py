@@ -13,8 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rfpid_common.parameter_spec import ConfigError
+from rfpid_common.quadrotor_params import QuadrotorParams
 from rfpid_sim.model_mismatch import ModelMismatch
-from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.quadrotor_plant import QuadrotorPlant
 
 G = 9.81

@@ -45,10 +45,10 @@ from repo_paths import CONFIG_DIR
 # missing oracle must fail the run rather than skip it.
 from rotorpy.vehicles.multirotor import Multirotor
 
+from rfpid_common.quadrotor_params import QuadrotorParams
+from rfpid_common.rotor_mixing import ROTOR_SPIN, RotorMixer, mixing_matrix
 from rfpid_common.state_estimate import euler_to_quaternion
-from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.quadrotor_plant import QuadrotorPlant
-from rfpid_sim.rotor_mixing import ROTOR_SPIN, RotorMixer, mixing_matrix
 from rfpid_sim.wind import WindConfig
 
 UAV_YAML = CONFIG_DIR / "uav.yaml"

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
+from rfpid_common.quadrotor_params import QuadrotorParams
 from rfpid_common.state_estimate import euler_to_quaternion, quaternion_to_euler
-from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.quadrotor_plant import QuadrotorPlant
 
 G = 9.81

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from scipy.signal import welch
 
 from rfpid_common.parameter_spec import ConfigError
-from rfpid_sim.quadrotor_params import QuadrotorParams
+from rfpid_common.quadrotor_params import QuadrotorParams
 from rfpid_sim.quadrotor_plant import QuadrotorPlant
 from rfpid_sim.wind import WindConfig, WindField, dryden_psd, dryden_scales
 

@@ -12,10 +12,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from rfpid_example_controller.pd_ff import PLUGIN, PdFfLaw, PdFfRows
 
+from rfpid_common.quadrotor_params import QuadrotorParams
 from rfpid_common.state_estimate import BatchStateEstimate, StateEstimate, euler_to_quaternion
 from rfpid_control.controller_plugins import LawContext, check_plugin
 from rfpid_control.position_loop import BatchReference, PositionLoopConfig
-from rfpid_sim.quadrotor_params import QuadrotorParams
 
 AIR = QuadrotorParams.from_params({})          # m = 1.4 kg, g = 9.81 m/s^2, f_max = 44.785 N, c_d in [0.07, 0.075]
 M, G = 1.4, 9.81

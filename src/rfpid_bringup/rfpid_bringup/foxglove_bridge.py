@@ -51,6 +51,7 @@ from foxglove.messages import (
     Vector3,
 )
 
+from rfpid_common import quadrotor_params
 from rfpid_common.cdr_codec import (
     CdrLayoutError,
     decode_joint_state,
@@ -59,7 +60,6 @@ from rfpid_common.cdr_codec import (
     decode_vector3_stamped,
 )
 from rfpid_common.ros_interface import ROTOR_NAMES, TOPIC_BY_NAME, vehicle_frames
-from rfpid_sim import quadrotor_params
 
 _NS = 1_000_000_000
 #: The leaf names of the graph topics the scene reads, longest first (``ground_truth/odom``
@@ -118,7 +118,7 @@ FEEDS = {"odom": ("transforms", "airframe", "trail"), "ground_truth/odom": ("tra
          "position_loop/gains": ("gains",), "position_loop/fuzzy": ("fuzzy",), "position_loop/rbf": ("rbf",),
          "position_loop/telemetry": ("telemetry",), "attitude_loop/telemetry": ("attitude_telemetry",),
          "wind": ("wind",)}
-#: Rotor positions in base_link (FLU) per unit arm length, eq. (3) numbering (rfpid_sim.rotor_mixing).
+#: Rotor positions in base_link (FLU) per unit arm length, eq. (3) numbering (rfpid_common.rotor_mixing).
 _ROTOR_XY = ((1.0, 1.0), (1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0))
 _TRAIL_POINTS_MAX = 5000
 

@@ -23,12 +23,12 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from rfpid_bringup.foxglove_bridge import AirframeShape, BridgeServer
+from rfpid_common import quadrotor_params, sim_timing
 from rfpid_common.parameter_spec import ParamSpec
 from rfpid_common.ros_interface import leading_stamp_ns
 from rfpid_common.ros_node_support import LATCHED, SpecParameters, run_node
 from rfpid_recording.message_definitions import DefinitionNotFoundError, full_type_name, message_class
 from rfpid_recording.recorder_node import EXCLUDED_TOPICS, hidden_topic, stamp_source, subscription_qos
-from rfpid_sim import quadrotor_params, sim_timing
 
 NODE_NAME = "foxglove_bridge"
 DEFAULT_PORT = 8765

@@ -2,7 +2,7 @@
 
     ω_sp = K_Θ ⊙ (Θ_d − Θ)                          eq. (15), yaw error wrapped to (−π, π]
     τ    = J ⊙ PID_ω(e_ω),  e_ω = ω_sp − ω,  ė_ω = −ω̇ (on measurement)   eq. (16)
-    ϖ    = inverse of eq. (3) for (f, τ)            :class:`rfpid_sim.rotor_mixing.RotorMixer`
+    ϖ    = inverse of eq. (3) for (f, τ)            :class:`rfpid_common.rotor_mixing.RotorMixer`
 
 Eq. (15) feeds Euler-angle errors straight to body rates, which is exact only
 near level flight; kept as in the paper, with the rate setpoint bounded by
@@ -11,7 +11,7 @@ they are kp, ki, kd per axis.
 
 The law is one kernel over rows (numba; one row per vehicle): :func:`attitude_loop_rows` (angle P,
 rate PID through :func:`rfpid_control.pid_axis.pid_channel_update`, torque, and the mixer's inverse
-:func:`rfpid_sim.rotor_mixing.rotor_speeds_row`). :class:`BatchAttitudeLoop` runs N vehicles;
+:func:`rfpid_common.rotor_mixing.rotor_speeds_row`). :class:`BatchAttitudeLoop` runs N vehicles;
 :class:`AttitudeLoop` is its one-vehicle user (the node, the headless loop).
 """
 
@@ -26,11 +26,11 @@ from numba import njit
 
 from rfpid_common.float_semantics import py_max, py_min
 from rfpid_common.parameter_spec import ParamSpec, parse_params
+from rfpid_common.quadrotor_params import QuadrotorParams
+from rfpid_common.rotor_mixing import BatchRotorMixer, rotor_speeds_row
 from rfpid_common.state_estimate import BatchStateEstimate, StateEstimate
 from rfpid_control.pid_axis import BatchPid, pid_channel_update
 from rfpid_control.position_loop import AttitudeSetpoint, BatchAttitudeSetpoint, PidChannelView
-from rfpid_sim.quadrotor_params import QuadrotorParams
-from rfpid_sim.rotor_mixing import BatchRotorMixer, rotor_speeds_row
 
 SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("angle_kp", (10.0, 10.0, 3.0), "angle P gain K_Theta for roll, pitch, yaw (eq. 15) [1/s]",
@@ -81,7 +81,7 @@ def attitude_loop_rows(euler_sp, thrust_n, euler, w, last_w, on_ground, dt_s, kp
     """Kernel over rows, eq. (15)-(16) then eq. (3) inverted: ω_sp = clip(K_Θ ⊙ (Θ_d − Θ), ±max_rate)
     (yaw error wrapped), α = PID_ω(ω_sp − ω, −(ω − ω_last)/dt) (gains kp, ki, kd (N, 3), ∫e updated
     in place, frozen where ``on_ground``), τ = J ⊙ α, and the rotor speeds ``out`` (N, 4) [rad/s] of
-    :func:`rfpid_sim.rotor_mixing.rotor_speeds_row` for (thrust, τ) (``saturated`` (N,) per row)."""
+    :func:`rfpid_common.rotor_mixing.rotor_speeds_row` for (thrust, τ) (``saturated`` (N,) per row)."""
     for i in range(euler.shape[0]):
         integrate = not on_ground[i]
         t0 = t1 = t2 = 0.0

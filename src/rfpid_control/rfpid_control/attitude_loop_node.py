@@ -32,10 +32,11 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
-from rfpid_common import tick_profile
+from rfpid_common import quadrotor_params, sim_timing, tick_profile
 from rfpid_common.cdr_codec import JointStateEncoder, decode_odometry, decode_quaternion_stamped, decode_vector3_stamped
 from rfpid_common.message_checks import EMPTY, attitude_values_problem, odometry_values_problem, thrust_values_problem
 from rfpid_common.parameter_spec import ParamSpec
+from rfpid_common.quadrotor_params import QuadrotorParams
 from rfpid_common.ros_interface import ROTOR_NAMES, cdr_tick, tick_ns, tick_of_ns
 from rfpid_common.ros_node_support import (
     CONFLICTING,
@@ -51,15 +52,13 @@ from rfpid_common.ros_node_support import (
     read_raw,
     run_node,
 )
+from rfpid_common.sim_timing import SimTiming
 from rfpid_common.state_estimate import StateEstimate
 from rfpid_common.tick_profile import TickProfile
 from rfpid_control import attitude_loop, controller_plugins
 from rfpid_control.attitude_loop import AttitudeLoopConfig
 from rfpid_control.controller_plugins import LawContext, Measured, PluginError, build_law, law_of
 from rfpid_control.position_loop import AttitudeSetpoint
-from rfpid_sim import quadrotor_params, sim_timing
-from rfpid_sim.quadrotor_params import QuadrotorParams
-from rfpid_sim.sim_timing import SimTiming
 
 NODE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("real_time", False, "use the newest inputs instead of waiting for each tick's"),

@@ -73,7 +73,7 @@ class LawContext:
     ``config``: the loop's limits (:class:`~rfpid_control.position_loop.PositionLoopConfig` or
     :class:`~rfpid_control.attitude_loop.AttitudeLoopConfig`), which every law flies within so
     that laws are compared inside one actuator envelope; ``airframe``: the nominal
-    :class:`~rfpid_sim.quadrotor_params.QuadrotorParams` (the controllers' model; the plant may
+    :class:`~rfpid_common.quadrotor_params.QuadrotorParams` (the controllers' model; the plant may
     differ from it); ``dt_s``: the loop period [s]; ``seed``: the initialisation seed.
     """
 

@@ -42,6 +42,7 @@ from numba import njit
 
 from rfpid_common.float_semantics import py_hypot, py_max, py_min
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_params
+from rfpid_common.quadrotor_params import MIN_THRUST_TO_WEIGHT, QuadrotorParams
 from rfpid_common.state_estimate import (
     BatchStateEstimate,
     StateEstimate,
@@ -50,7 +51,6 @@ from rfpid_common.state_estimate import (
     quaternion_to_euler_array,
 )
 from rfpid_control.pid_axis import BatchPid, pid_channel_update
-from rfpid_sim.quadrotor_params import MIN_THRUST_TO_WEIGHT, QuadrotorParams
 
 SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("position_kp", (3.0, 3.0, 3.0), "position PID kp per axis x, y, z (eq. 10, 13) [1/s]",

@@ -47,7 +47,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from rfpid_common import tick_profile
+from rfpid_common import quadrotor_params, sim_timing, tick_profile
 from rfpid_common.cdr_codec import (
     JointStateEncoder,
     QuaternionStampedEncoder,
@@ -58,6 +58,7 @@ from rfpid_common.cdr_codec import (
 from rfpid_common.config_files import default_config_dir
 from rfpid_common.message_checks import EMPTY, odometry_values_problem, reference_point_problem
 from rfpid_common.parameter_spec import ConfigError, ParamSpec
+from rfpid_common.quadrotor_params import QuadrotorParams
 from rfpid_common.ros_interface import AXES, cdr_tick, reference_point_of, tick_ns, vehicle_frames
 from rfpid_common.ros_node_support import (
     CONFLICTING,
@@ -75,15 +76,13 @@ from rfpid_common.ros_node_support import (
     read_raw,
     run_node,
 )
+from rfpid_common.sim_timing import SimTiming
 from rfpid_common.state_estimate import StateEstimate
 from rfpid_common.tick_profile import TickProfile
 from rfpid_control import controller_plugins, gain_schedule, position_loop
 from rfpid_control.controller_plugins import LawContext, Measured, PluginError, build_law, law_of
 from rfpid_control.gain_schedule import GainScheduleConfig, build_schedules, load_rule_bases
 from rfpid_control.position_loop import AttitudeSetpoint, PositionLoopConfig
-from rfpid_sim import quadrotor_params, sim_timing
-from rfpid_sim.quadrotor_params import QuadrotorParams
-from rfpid_sim.sim_timing import SimTiming
 
 NODE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("config_dir", "", "folder that relative file parameters (fuzzy.rules_file) are taken from; empty: the "

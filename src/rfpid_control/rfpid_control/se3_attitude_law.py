@@ -27,11 +27,11 @@ from numba import njit
 
 from rfpid_common.float_semantics import py_max, py_min
 from rfpid_common.parameter_spec import ParamSpec, parse_section
+from rfpid_common.quadrotor_params import QuadrotorParams
+from rfpid_common.rotor_mixing import BatchRotorMixer, rotor_speeds_row
 from rfpid_common.state_estimate import BatchStateEstimate, StateEstimate
 from rfpid_control.attitude_loop import AttitudeLoopConfig
 from rfpid_control.position_loop import AttitudeSetpoint, BatchAttitudeSetpoint
-from rfpid_sim.quadrotor_params import QuadrotorParams
-from rfpid_sim.rotor_mixing import BatchRotorMixer, rotor_speeds_row
 
 ATTITUDE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("se3.kr_per_s2", (300.0, 300.0, 24.0),
@@ -126,7 +126,7 @@ def se3_torque_rows(q_sp, q, w, params, torque) -> None:
 @njit(cache=True)
 def se3_attitude_rows(q_sp, thrust_n, q, w, params, inverse, max_sq, out, saturated) -> None:
     """Kernel over rows: the torque of :func:`se3_torque_rows` and the rotor speeds ``out`` (N, 4)
-    [rad/s] of :func:`rfpid_sim.rotor_mixing.rotor_speeds_row` for (thrust, torque)."""
+    [rad/s] of :func:`rfpid_common.rotor_mixing.rotor_speeds_row` for (thrust, torque)."""
     r_d, r = np.empty((3, 3)), np.empty((3, 3))
     for i in range(q.shape[0]):
         t0, t1, t2 = _torque_row(q_sp[i], q[i], w[i], params[i], r_d, r)

@@ -34,6 +34,7 @@ from numba import njit
 
 from rfpid_common.float_semantics import py_hypot, py_max, py_min
 from rfpid_common.parameter_spec import ParamSpec, parse_section
+from rfpid_common.quadrotor_params import QuadrotorParams
 from rfpid_common.state_estimate import BatchStateEstimate, StateEstimate, quaternion_to_euler_array
 from rfpid_control.position_loop import (
     GRAVITY,
@@ -52,7 +53,6 @@ from rfpid_control.position_loop import (
     law_parameters,
     yaw_setpoint_row,
 )
-from rfpid_sim.quadrotor_params import QuadrotorParams
 
 POSITION_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("se3.kx_per_s2", (24.0, 24.0, 24.0),

@@ -33,6 +33,8 @@ import numpy as np
 
 from rfpid_common.config_files import ConfigFileError, ParameterSet, default_config_dir
 from rfpid_common.parameter_spec import ConfigError, check_seed, parse_params, reject_unknown, select
+from rfpid_common.quadrotor_params import QuadrotorParams, check_true_vehicle
+from rfpid_common.sim_timing import MAX_FLIGHT_DURATION_S, SimTiming
 from rfpid_control import attitude_loop, controller_plugins, gain_schedule, position_loop
 from rfpid_control.attitude_loop import AttitudeLoopConfig
 from rfpid_control.controller_plugins import LawContext, Measured, PluginError, build_law, law_of
@@ -44,11 +46,10 @@ from rfpid_experiments.flight_metrics import METRIC_KEYS, ActuatorLimits, Flight
 from rfpid_experiments.flight_outcome import judge_flight
 from rfpid_experiments.scenarios import Scenario
 from rfpid_experiments.variants import TunedFile
-from rfpid_sim import disturbances, flight_envelope, quadrotor_params, sim_timing, tracking_envelope
+from rfpid_common import quadrotor_params, sim_timing
+from rfpid_sim import disturbances, flight_envelope, tracking_envelope
 from rfpid_sim.disturbances import Disturbances
 from rfpid_sim.flight_envelope import FlightEnvelope
-from rfpid_sim.quadrotor_params import QuadrotorParams, check_true_vehicle
-from rfpid_sim.sim_timing import MAX_FLIGHT_DURATION_S, SimTiming
 from rfpid_sim.tracking_envelope import TrackingEnvelope
 from rfpid_trajectory import routes
 from rfpid_trajectory.planner import PlanningError

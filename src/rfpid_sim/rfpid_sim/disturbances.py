@@ -12,11 +12,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+from rfpid_common.quadrotor_params import QuadrotorParams
 from rfpid_common.seed_streams import SENSOR_NOISE, stream_seed
 from rfpid_sim import model_mismatch, odometry_sensor, wind
 from rfpid_sim.model_mismatch import ModelMismatch
 from rfpid_sim.odometry_sensor import OdometrySensor, SensorConfig
-from rfpid_sim.quadrotor_params import QuadrotorParams
 from rfpid_sim.quadrotor_plant import QuadrotorPlant
 from rfpid_sim.wind import WindConfig
 

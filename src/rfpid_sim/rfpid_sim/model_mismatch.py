@@ -19,7 +19,7 @@ from functools import cached_property
 from typing import Any, Mapping
 
 from rfpid_common.parameter_spec import ParamSpec, parse_section
-from rfpid_sim.quadrotor_params import QuadrotorParams
+from rfpid_common.quadrotor_params import QuadrotorParams
 
 HEALTHY = (1.0, 1.0, 1.0, 1.0)
 

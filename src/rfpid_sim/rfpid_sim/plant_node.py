@@ -68,6 +68,7 @@ from rfpid_common.cdr_codec import (
 from rfpid_common.message_checks import EMPTY, rotor_command_values_problem
 from rfpid_common.parameter_spec import ParamSpec
 from rfpid_common.period_histogram import PeriodHistogram
+from rfpid_common.quadrotor_params import QuadrotorParams, check_true_vehicle
 from rfpid_common.ros_interface import ODOM_ORIGIN_BOUND_M, ROTOR_NAMES, TOPICS, tick_ns, tick_of_ns, vehicle_frames
 from rfpid_common.ros_node_support import (
     CONFLICTING,
@@ -83,12 +84,12 @@ from rfpid_common.ros_node_support import (
     read_raw,
     run_node,
 )
+from rfpid_common.sim_timing import SimTiming
 from rfpid_common.tick_profile import TickProfile
-from rfpid_sim import disturbances, flight_envelope, quadrotor_params, sim_timing, tracking_envelope
+from rfpid_common import quadrotor_params, sim_timing
+from rfpid_sim import disturbances, flight_envelope, tracking_envelope
 from rfpid_sim.disturbances import Disturbances
 from rfpid_sim.flight_envelope import FlightEnvelope
-from rfpid_sim.quadrotor_params import QuadrotorParams, check_true_vehicle
-from rfpid_sim.sim_timing import SimTiming
 
 NODE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("seed", 0, "seed of the disturbance (air drag, turbulence) and sensor-noise streams", lo=0, hi=2**31 - 1),

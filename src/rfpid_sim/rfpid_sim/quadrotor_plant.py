@@ -9,7 +9,7 @@ State (world ENU, body FLU, SI units), 17 numbers per vehicle in this order::
     ϖ   (4)  rotor speeds [rad/s], rotors numbered as in eq. (3)
 
 Dynamics, eq. (1) written in ENU/FLU (the z-down → z-up conversion is done
-once, in :mod:`rfpid_sim.rotor_mixing`):
+once, in :mod:`rfpid_common.rotor_mixing`):
 
     ṗ = v
     m v̇ = R(q) [0, 0, f]ᵀ − m g e_z − k_d ‖v_a‖ v_a,  v_a = v − v_wind   (air drag, §V, on the
@@ -23,7 +23,7 @@ once, in :mod:`rfpid_sim.rotor_mixing`):
     G_a = −ω × (J_r Ω_r e_z),  Ω_r = Σ s_i ϖ_i          (rotor gyroscopic torque)
     ϖ̇_i = (clip(ϖ_cmd,i, 0, ϖ_max) − ϖ_i) / T_m       (first-order motor lag)
 
-with f, τ from eq. (3) (the rows of :func:`~rfpid_sim.rotor_mixing.mixing_matrix`), each rotor's
+with f, τ from eq. (3) (the rows of :func:`~rfpid_common.rotor_mixing.mixing_matrix`), each rotor's
 share scaled by its effectiveness (1, or a faulty rotor's fraction: :mod:`rfpid_sim.model_mismatch`,
 which also gives the true mass, inertia and motor lag the plant integrates while the controllers
 keep the nominal airframe).
@@ -52,6 +52,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from rfpid_common.quadrotor_params import QuadrotorParams
+from rfpid_common.rotor_mixing import RotorMixer
 from rfpid_common.row_index import check_index
 from rfpid_common.seed_streams import DISTURBANCE, stream_seed
 from rfpid_common.state_estimate import (
@@ -63,8 +65,6 @@ from rfpid_common.state_estimate import (
 from rfpid_sim.air_drag import DragSchedule, draw_index
 from rfpid_sim.flight_envelope import violation_rows
 from rfpid_sim.model_mismatch import ModelMismatch
-from rfpid_sim.quadrotor_params import QuadrotorParams
-from rfpid_sim.rotor_mixing import RotorMixer
 from rfpid_sim.wind import BatchWindField, WindConfig, WindField
 
 # Sub-streams of the disturbance seed (the drag schedule keeps the stream's root).

@@ -80,8 +80,8 @@ import numpy as np
 
 from rfpid_common.config_files import PARAMETER_FILES, ParameterSet
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_params
+from rfpid_common.quadrotor_params import QuadrotorParams
 from rfpid_sim.flight_envelope import FlightEnvelope
-from rfpid_sim.quadrotor_params import QuadrotorParams
 
 from .obstacles import distance_to_boxes_m
 

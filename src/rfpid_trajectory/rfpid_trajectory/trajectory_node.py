@@ -34,7 +34,7 @@ from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
-from rfpid_common import tick_profile
+from rfpid_common import quadrotor_params, sim_timing, tick_profile
 from rfpid_common.cdr_codec import ReferenceEncoder
 from rfpid_common.config_files import ConfigFileError, default_config_dir
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, select
@@ -52,9 +52,8 @@ from rfpid_common.ros_node_support import (
     StartupError,
     run_node,
 )
+from rfpid_common.sim_timing import SimTiming
 from rfpid_common.tick_profile import TickProfile
-from rfpid_sim import quadrotor_params, sim_timing
-from rfpid_sim.sim_timing import SimTiming
 from rfpid_trajectory import route_validation, routes
 from rfpid_trajectory.planner import PlanningError
 

@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import math
 
+from rfpid_common.quadrotor_params import QuadrotorParams
+from rfpid_common.rotor_mixing import ROTOR_SPIN, RotorMixer
 from rfpid_common.seed_streams import DISTURBANCE, stream_seed
 from rfpid_common.state_estimate import euler_to_quaternion, quaternion_to_euler
 from rfpid_sim.air_drag import DragSchedule
 from rfpid_sim.model_mismatch import ModelMismatch
-from rfpid_sim.quadrotor_params import QuadrotorParams
-from rfpid_sim.rotor_mixing import ROTOR_SPIN, RotorMixer
 from rfpid_sim.wind import WindConfig, WindField
 
 # Sub-streams of the disturbance seed (the drag schedule keeps the stream's root).

@@ -1,5 +1,5 @@
 """The inverse of the rotor mixing of eq. (3) with its saturation priority, in plain Python: the oracle of
-rfpid_sim.rotor_mixing's kernel (the pre-kernel RotorMixer.rotor_speeds, arithmetic unchanged).
+rfpid_common.rotor_mixing's kernel (the pre-kernel RotorMixer.rotor_speeds, arithmetic unchanged).
 
 When a squared speed leaves [0, ϖ_max²] the yaw torque is dropped first, then the squared speeds are clipped.
 """

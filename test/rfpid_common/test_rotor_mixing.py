@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from oracles.rotor_mixing_reference import ReferenceRotorMixer
 
-from rfpid_sim.quadrotor_params import QuadrotorParams
-from rfpid_sim.rotor_mixing import BatchRotorMixer, RotorMixer
+from rfpid_common.quadrotor_params import QuadrotorParams
+from rfpid_common.rotor_mixing import BatchRotorMixer, RotorMixer
 
 P = QuadrotorParams.from_params({})
 MIXER = RotorMixer(P.arm_length_m, P.thrust_coefficient, P.torque_coefficient, P.rotor_speed_max_radps)

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from rfpid_common.parameter_spec import ConfigError
+from rfpid_common.sim_timing import SimTiming
 from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
-from rfpid_sim.sim_timing import SimTiming
 
 
 def test_default_dividers():
