@@ -18,8 +18,9 @@ sys.path.insert(0, str(ROOT / "test" / "support"))
 
 from recorded_flight import record_flight  # noqa: E402
 
+from rfpid_control.gain_schedule import CONTROLLERS  # noqa: E402
 from rfpid_experiments.analysis_report import write_report  # noqa: E402
-from rfpid_experiments.headless_run import CONTROLLERS, load_run_setup  # noqa: E402
+from rfpid_experiments.flight_setup import load_run_setup  # noqa: E402
 from rfpid_experiments.run_analysis import analyze, load_flight  # noqa: E402
 
 

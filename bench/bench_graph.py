@@ -24,7 +24,8 @@ from pathlib import Path
 
 from rfpid_bringup.launcher import launch_flight
 from rfpid_common.tick_profile import PHASES
-from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
+from rfpid_experiments.headless_run import ClosedLoop
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
 NODES = ("plant", "attitude_loop", "position_loop", "trajectory")

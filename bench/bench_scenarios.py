@@ -12,7 +12,8 @@ import argparse
 import time
 from pathlib import Path
 
-from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
+from rfpid_experiments.headless_run import ClosedLoop
 from rfpid_experiments.scenarios import available
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"

@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from rfpid_bringup.launcher import LaunchError, launch_flight
-from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
+from rfpid_experiments.headless_run import ClosedLoop
 from rfpid_experiments.scenarios import parse_list
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"

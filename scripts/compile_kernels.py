@@ -16,7 +16,8 @@ import time
 from rfpid_common.config_files import default_config_dir
 from rfpid_experiments import scenarios, variants
 from rfpid_experiments.batch_engine import fly_setups
-from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
+from rfpid_experiments.headless_run import ClosedLoop
 
 DURATION_S = 0.3
 

@@ -309,3 +309,32 @@ def test_the_readme_stays_short_and_says_nothing_of_how_the_project_was_made():
     for document in DOCUMENTS:
         text = document.read_text(encoding="utf-8")
         assert not re.search(r"\bissue[s']?\b|#\d\d\b", text, re.I), f"{document.name} refers to issues"
+
+
+def imported_modules(file: Path) -> set[str]:
+    """Every module ``file`` imports by absolute name (imports inside functions count)."""
+    tree = ast.parse(file.read_text(encoding="utf-8"))
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            out.add(node.module)
+            out.update(f"{node.module}.{alias.name}" for alias in node.names)
+    return out
+
+
+def test_the_launcher_and_the_launch_file_take_the_flight_set_up_without_the_headless_loop():
+    """They start the node graph from rfpid_experiments.flight_setup; the headless loop is another engine."""
+    for module in ("rfpid_bringup.launcher", "rfpid_bringup.graph_description", "rfpid_bringup.launch.rfpid.launch.py"):
+        file = module_files("rfpid_bringup")[module]
+        imported = imported_modules(file)
+        assert "rfpid_experiments.flight_setup" in imported or module == "rfpid_bringup.graph_description", module
+        assert not any(m.startswith("rfpid_experiments.headless_run") for m in imported), module
+
+
+def test_no_controller_module_imports_the_simulator():
+    """A controller taken onto a real vehicle brings no simulator: its model of the vehicle is rfpid_common's."""
+    offenders = [m for m, file in module_files("rfpid_control").items()
+                 if any(i == "rfpid_sim" or i.startswith("rfpid_sim.") for i in imported_modules(file))]
+    assert not offenders

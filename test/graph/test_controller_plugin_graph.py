@@ -21,7 +21,8 @@ from rfpid_bringup.ros_environment import isolated_ros_env
 from rfpid_common.state_estimate import StateEstimate
 from rfpid_control.controller_plugins import LawContext
 from rfpid_experiments.flight_metrics import METRIC_KEYS
-from rfpid_experiments.headless_run import load_run_setup, run_flight
+from rfpid_experiments.flight_setup import load_run_setup
+from rfpid_experiments.headless_run import run_flight
 from rfpid_experiments.run_analysis import load_flight
 
 pytestmark = pytest.mark.graph

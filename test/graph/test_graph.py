@@ -27,7 +27,8 @@ from rfpid_common.ros_interface import (
 )
 from rfpid_common.ros_node_support import RELIABLE
 from rfpid_common.state_estimate import StateEstimate, euler_to_quaternion
-from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
+from rfpid_experiments.headless_run import ClosedLoop
 
 pytestmark = pytest.mark.graph
 

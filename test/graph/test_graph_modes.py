@@ -10,7 +10,8 @@ from ros_graph import CONFIG_DIR
 
 from rfpid_bringup.launcher import launch_flight
 from rfpid_common.tick_profile import PHASES
-from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
+from rfpid_experiments.headless_run import ClosedLoop
 
 pytestmark = pytest.mark.graph
 

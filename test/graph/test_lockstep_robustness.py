@@ -29,7 +29,8 @@ from rfpid_bringup.launcher import launch_flight
 from rfpid_common.ros_interface import fill_odometry, fill_reference, stamp_ns
 from rfpid_common.ros_node_support import LATCHED, OFF_GRID, OUTSIDE_WINDOW, PAST_TICK, RELIABLE
 from rfpid_common.state_estimate import StateEstimate
-from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
+from rfpid_experiments.headless_run import ClosedLoop
 
 pytestmark = pytest.mark.graph
 

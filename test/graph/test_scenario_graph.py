@@ -11,7 +11,8 @@ from bag_helpers import read_all
 from ros_graph import CONFIG_DIR
 
 from rfpid_bringup.launcher import launch_flight
-from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
+from rfpid_experiments.headless_run import ClosedLoop
 from rfpid_experiments.run_analysis import load_flight
 
 pytestmark = pytest.mark.graph

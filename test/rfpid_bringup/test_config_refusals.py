@@ -22,7 +22,7 @@ from rfpid_bringup.cli import main
 from rfpid_common.config_files import ConfigFileError
 from rfpid_common.parameter_spec import ConfigError
 from rfpid_common.quadrotor_params import QuadrotorParams
-from rfpid_experiments.headless_run import load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
 from rfpid_experiments.scenarios import available
 from rfpid_experiments.variants import load_variants
 

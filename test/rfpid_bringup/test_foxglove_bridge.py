@@ -174,7 +174,7 @@ def test_bad_foxglove_arguments_of_launch_are_refused_in_one_line(capsys, tmp_pa
 def test_bad_foxglove_arguments_of_replay_are_refused_in_one_line(capsys, tmp_path, busy_port):
     from recorded_flight import record_flight
 
-    from rfpid_experiments.headless_run import load_run_setup
+    from rfpid_experiments.flight_setup import load_run_setup
 
     bag = tmp_path / "run.mcap"
     record_flight(load_run_setup(REPO / "config", "figure8", "pid", 0, 0.2), bag)

@@ -10,7 +10,10 @@ import pytest
 from hand_metrics import hand_metrics
 
 from rfpid_bringup.cli import main
-from rfpid_experiments.headless_run import actuator_limits, run_flight
+from rfpid_experiments.flight_setup import actuator_limits
+
+# RMSE bounds for plain cascade PID with the paper's structure (no feedforward), set for
+from rfpid_experiments.headless_run import run_flight
 
 # RMSE bounds for plain cascade PID with the paper's structure (no feedforward), set for
 # controller.yaml's untuned gains (the tuned ones of config/tuned/pid.yaml fly closer): the position loop

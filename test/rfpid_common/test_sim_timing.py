@@ -11,7 +11,8 @@ import pytest
 
 from rfpid_common.parameter_spec import ConfigError
 from rfpid_common.sim_timing import SimTiming
-from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
+from rfpid_experiments.headless_run import ClosedLoop
 
 
 def test_default_dividers():

@@ -17,7 +17,8 @@ from fuzzy_oracle import skfuzzy_simulation
 
 from rfpid_control.fuzzy_scheduler import load_rule_base
 from rfpid_control.rbf_compensator import RbfConfig, RbfGainCompensator
-from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
+from rfpid_experiments.headless_run import ClosedLoop
 
 DT = 0.02
 

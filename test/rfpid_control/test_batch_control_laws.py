@@ -37,7 +37,7 @@ from rfpid_control.se3_position_law import (
     matrix_to_quaternion,
     matrix_to_quaternion_array,
 )
-from rfpid_experiments.headless_run import load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
 
 CONFIG = CONFIG_DIR
 N = 40

@@ -22,7 +22,8 @@ from rfpid_control.controller_plugins import (
 )
 from rfpid_control.position_loop import AttitudeSetpoint, PositionLoopConfig
 from rfpid_experiments.batch_engine import fly_setups
-from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
+from rfpid_experiments.headless_run import ClosedLoop
 
 EST = StateEstimate(1.25, (0.0, 0.0, 1.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 

@@ -11,8 +11,9 @@ import pytest
 
 from rfpid_bringup.cli import main
 from rfpid_experiments.batch_engine import fly_batch
+from rfpid_experiments.flight_setup import load_run_setup
 from rfpid_experiments.flights import FlightSpec
-from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
+from rfpid_experiments.headless_run import ClosedLoop
 
 SEEDS = range(10)
 

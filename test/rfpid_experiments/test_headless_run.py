@@ -12,7 +12,7 @@ import pytest
 from repo_paths import REPO
 
 from rfpid_common.config_files import ConfigFileError
-from rfpid_experiments.headless_run import load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
 
 
 @pytest.fixture

@@ -140,7 +140,7 @@ def test_an_injected_infinite_reference_fails_the_recorded_flight_instead_of_rms
 
 def test_launch_summaries_never_carry_a_non_finite_number():
     from rfpid_bringup.launcher import LaunchResult, VehicleResult
-    from rfpid_experiments.headless_run import load_run_setup
+    from rfpid_experiments.flight_setup import load_run_setup
 
     setup = load_run_setup(CONFIG_DIR, "figure8", "pid", 0, 1.0)
     s = hover(10)

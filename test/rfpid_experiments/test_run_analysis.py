@@ -31,7 +31,8 @@ from rfpid_experiments.analysis_report import (
     write_report,
 )
 from rfpid_experiments.flight_metrics import METRIC_KEYS, FlightSamples
-from rfpid_experiments.headless_run import load_run_setup, run_flight
+from rfpid_experiments.flight_setup import load_run_setup
+from rfpid_experiments.headless_run import run_flight
 from rfpid_experiments.run_analysis import analyze, load_flight, overshoot_m, settling_times_s
 from rfpid_recording.mcap_writer import Rosbag2McapWriter
 

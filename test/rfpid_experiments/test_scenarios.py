@@ -15,7 +15,8 @@ import yaml
 
 from rfpid_common.config_files import ConfigFileError
 from rfpid_experiments import scenarios
-from rfpid_experiments.headless_run import ClosedLoop, load_run_setup, run_flight
+from rfpid_experiments.flight_setup import load_run_setup
+from rfpid_experiments.headless_run import ClosedLoop, run_flight
 from rfpid_sim.disturbances import Disturbances
 
 NAMES = ("nominal", "windy", "gusty", "heavy", "motor_fault", "noisy")

@@ -12,7 +12,7 @@ import yaml
 import rfpid_experiments as rx
 from rfpid_common.config_files import ConfigFileError
 from rfpid_experiments import tuning
-from rfpid_experiments.headless_run import load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
 from rfpid_trajectory.routes import TEST_CASES, TRAINING_CASES
 
 SEEDS = (1000,)

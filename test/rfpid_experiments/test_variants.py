@@ -8,7 +8,8 @@ import pytest
 import rfpid_experiments as rx
 from rfpid_common.config_files import ConfigFileError
 from rfpid_common.seed_streams import CONTROLLER_INIT, DISTURBANCE, stream_seed
-from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
+from rfpid_experiments.headless_run import ClosedLoop
 from rfpid_experiments.variants import load_variants
 
 SHORT = 6.0

@@ -20,7 +20,7 @@ from repo_paths import REPO
 
 from rfpid_common.rotor_mixing import RotorMixer
 from rfpid_common.seed_streams import DISTURBANCE, SENSOR_NOISE, stream_seed
-from rfpid_experiments.headless_run import load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
 from rfpid_sim import odometry_sensor, wind
 from rfpid_sim.disturbances import Disturbances
 from rfpid_sim.flight_envelope import FlightEnvelope

@@ -23,7 +23,7 @@ from rfpid_common.parameter_spec import ConfigError
 from rfpid_experiments import flights
 from rfpid_experiments.flight_metrics import ActuatorLimits, FlightSamples
 from rfpid_experiments.flight_outcome import judge_flight
-from rfpid_experiments.headless_run import load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
 from rfpid_sim.tracking_envelope import SPECS, TrackingEnvelope
 
 TICK_S = 0.004

@@ -21,7 +21,8 @@ from rfpid_bringup.cli import main
 from rfpid_common.config_files import ConfigFileError, ParameterSet
 from rfpid_common.parameter_spec import select
 from rfpid_control import position_loop
-from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
+from rfpid_experiments.headless_run import ClosedLoop
 from rfpid_trajectory import route_validation as rv
 from rfpid_trajectory import routes
 from rfpid_trajectory.obstacles import parse_obstacle_map

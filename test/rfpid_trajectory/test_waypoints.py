@@ -21,7 +21,8 @@ from repo_paths import CONFIG_DIR
 from rfpid_bringup.cli import main
 from rfpid_common.config_files import ConfigFileError, ParameterSet
 from rfpid_common.parameter_spec import ConfigError, select
-from rfpid_experiments.headless_run import ClosedLoop, load_run_setup, run_flight
+from rfpid_experiments.flight_setup import load_run_setup
+from rfpid_experiments.headless_run import ClosedLoop, run_flight
 from rfpid_trajectory import routes, waypoints
 from rfpid_trajectory.waypoints import KEY, load_waypoint_file, parse_waypoint_file
 

@@ -47,7 +47,8 @@ from rfpid_common.ros_interface import (
     set_stamp,
 )
 from rfpid_common.state_estimate import StateEstimate, euler_to_quaternion
-from rfpid_experiments.headless_run import ClosedLoop, RunResult, RunSetup, actuator_limits
+from rfpid_experiments.flight_setup import RunSetup, actuator_limits
+from rfpid_experiments.headless_run import ClosedLoop, RunResult
 from rfpid_recording.mcap_writer import TRANSIENT_LOCAL_QOS_YAML, Rosbag2McapWriter
 
 GAIN_NAMES = tuple(f"{a}.{g}" for a in AXES for g in ("kp", "ki", "kd"))

@@ -27,7 +27,7 @@ from launch_ros.actions import Node
 
 from rfpid_bringup.graph_description import DEFAULT_START_SPACING_M, graph_nodes
 from rfpid_common.config_files import default_config_dir
-from rfpid_experiments.headless_run import load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
 
 ARGUMENTS = {  # name: (default, description)
     "case": ("figure8", "reference route: figure8, saddle, urban or a training route train_*"),

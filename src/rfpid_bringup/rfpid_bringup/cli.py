@@ -239,8 +239,8 @@ def _waypoint_overrides(args) -> dict | None:
 
 
 def cmd_run(args) -> int:
+    from rfpid_experiments.flight_setup import replaced_note
     from rfpid_experiments.flights import fly
-    from rfpid_experiments.headless_run import replaced_note
 
     flight = fly(args.case, args.controller, args.seed, init_seed=args.init_seed, duration_s=args.duration,
                  config_dir=args.config_dir, scenario=args.scenario, overrides=_waypoint_overrides(args))
@@ -290,7 +290,7 @@ def compare_specs(args, config_dir: Path) -> list:
 
 
 def cmd_compare(args) -> int:
-    from rfpid_experiments.headless_run import load_run_setup
+    from rfpid_experiments.flight_setup import load_run_setup
 
     if args.seeds < 1:
         raise ConfigFileError(f"seeds: must be at least 1 (got {args.seeds})")
@@ -309,7 +309,7 @@ def cmd_compare(args) -> int:
             setups[spec.case, spec.controller, spec.scenario] = load_run_setup(
                 config_dir, spec.case, spec.controller, spec.seed, spec.duration_s, init_seed=spec.init_seed,
                 scenario=spec.scenario)
-    from rfpid_experiments.headless_run import replaced_note
+    from rfpid_experiments.flight_setup import replaced_note
 
     note = replaced_note(entry for setup in setups.values() for entry in setup.replaced)
     if note:

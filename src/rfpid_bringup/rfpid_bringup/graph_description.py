@@ -35,7 +35,7 @@ import yaml
 from rfpid_common.code_version import code_version
 from rfpid_common.config_files import ConfigFileError, ParameterSet
 from rfpid_common.ros_interface import ODOM_ORIGIN_BOUND_M, tick_ns
-from rfpid_experiments.headless_run import RunSetup, actuator_limits
+from rfpid_experiments.flight_setup import RunSetup, actuator_limits
 
 
 @dataclass(frozen=True)

@@ -73,7 +73,7 @@ from rfpid_common.config_files import ConfigFileError
 from rfpid_common.ros_interface import tick_ns
 from rfpid_experiments.flight_metrics import METRIC_KEYS, FlightSamples
 from rfpid_experiments.flight_outcome import finite_or_none, judge_flight
-from rfpid_experiments.headless_run import RunSetup, actuator_limits, load_run_setup, obstacle_boxes, replaced_note
+from rfpid_experiments.flight_setup import RunSetup, actuator_limits, load_run_setup, obstacle_boxes, replaced_note
 from rfpid_recording.recorder_node import ERROR_PREFIX, EXIT_WRITE_FAILED
 
 #: Wall time from starting the graph's nodes to looking for another graph in the domain [s].

@@ -45,15 +45,9 @@ from rfpid_control.gain_schedule import BatchGainSchedule
 from rfpid_control.position_loop import BatchReference
 from rfpid_experiments.flight_metrics import FlightSamples
 from rfpid_experiments.flight_outcome import judge_flight
+from rfpid_experiments.flight_setup import RunSetup, actuator_limits, load_run_setup, obstacle_boxes
 from rfpid_experiments.flights import Flight, FlightSpec
-from rfpid_experiments.headless_run import (
-    ClosedLoop,
-    RunResult,
-    RunSetup,
-    actuator_limits,
-    load_run_setup,
-    obstacle_boxes,
-)
+from rfpid_experiments.headless_run import ClosedLoop, RunResult
 from rfpid_sim.odometry_sensor import BatchOdometrySensor
 from rfpid_sim.quadrotor_plant import BatchQuadrotorPlant
 from rfpid_trajectory.route_validation import non_finite_field

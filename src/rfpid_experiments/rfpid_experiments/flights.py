@@ -28,7 +28,8 @@ from typing import Any, Callable, Iterable, Mapping
 from rfpid_common.config_files import default_config_dir
 from rfpid_common.parent_death import die_with_parent
 from rfpid_experiments.flight_metrics import FlightSamples
-from rfpid_experiments.headless_run import ClosedLoop, load_run_setup
+from rfpid_experiments.flight_setup import load_run_setup
+from rfpid_experiments.headless_run import ClosedLoop
 
 
 @dataclass(frozen=True)

@@ -39,8 +39,8 @@ from rfpid_common.code_version import code_version
 from rfpid_common.config_files import ConfigFileError, ParameterSet
 from rfpid_common.parent_death import die_with_parent
 from rfpid_experiments import variants as variant_files
+from rfpid_experiments.flight_setup import node_values
 from rfpid_experiments.flights import FlightSpec, fly_summary
-from rfpid_experiments.headless_run import node_values
 from rfpid_trajectory.routes import TEST_CASES, TRAINING_CASES
 
 EFFORT_WEIGHT = 1.0e-3       # m per rad/s of RMS rotor command above hover

@@ -56,7 +56,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 
-from rfpid_common import tick_profile
+from rfpid_common import quadrotor_params, sim_timing, tick_profile
 from rfpid_common.cdr_codec import (
     ClockEncoder,
     ImuEncoder,
@@ -86,7 +86,6 @@ from rfpid_common.ros_node_support import (
 )
 from rfpid_common.sim_timing import SimTiming
 from rfpid_common.tick_profile import TickProfile
-from rfpid_common import quadrotor_params, sim_timing
 from rfpid_sim import disturbances, flight_envelope, tracking_envelope
 from rfpid_sim.disturbances import Disturbances
 from rfpid_sim.flight_envelope import FlightEnvelope
