@@ -191,6 +191,7 @@ def test_live_client_sees_every_topic_and_each_vehicles_scene_channels(live):
             channel = client.channels[f"{ns}/foxglove/{name}"]
             assert channel["schemaName"] == schema
             assert client.messages[f"{ns}/foxglove/{name}"], name
+        assert f"{ns}/foxglove/obstacles" not in client.channels   # the figure-8 has none
 
 
 def test_live_poses_equal_the_odometry_of_the_same_ticks_in_two_separate_frames(live):

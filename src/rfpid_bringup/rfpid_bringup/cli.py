@@ -102,8 +102,6 @@ def _add_flight(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from rfpid_trajectory.routes import TEST_CASES
-
     parser = Parser(
         prog="rfpid",
         description="Quadrotor route tracking with cascade PID, fuzzy PID (FPID) and RBF-fuzzy PID (RFPID), "
@@ -113,6 +111,22 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
 
+    _add_run_parser(sub)
+    _add_compare_parser(sub)
+    _add_launch_parser(sub)
+    from rfpid_bringup import cli_analyze, cli_bags, cli_config, cli_controllers, cli_tune
+
+    cli_tune.add_parsers(sub)
+    cli_analyze.add_parsers(sub)
+    cli_controllers.add_parsers(sub)
+    cli_config.add_parsers(sub)
+    cli_bags.add_parsers(sub)
+    return parser
+
+
+
+
+def _add_run_parser(sub) -> None:
     run = sub.add_parser(
         "run", help="fly one route headless (no DDS) and print its metrics",
         description="Fly one route in the simulator in this process, without ROS 2 communication, and print "
@@ -124,6 +138,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--json", action="store_true",
                      help="print one JSON object on stdout instead of a readable summary")
     _add_common(run)
+
+
+def _add_compare_parser(sub) -> None:
+    from rfpid_trajectory.routes import TEST_CASES
 
     cmp_ = sub.add_parser(
         "compare", help="fly controllers x routes x seeds and write the comparison report",
@@ -166,6 +184,8 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--json", action="store_true", help="print the JSON document instead of the Markdown")
     _add_common(cmp_)
 
+
+def _add_launch_parser(sub) -> None:
     launch = sub.add_parser(
         "launch", help="fly one route through the ROS 2 node graph",
         description="Bring up the plant, trajectory, position-loop and attitude-loop nodes (composed in this "
@@ -208,15 +228,6 @@ def build_parser() -> argparse.ArgumentParser:
                         help="print one JSON object (per vehicle: {\"vehicles\": [...]})")
     add_foxglove_arguments(launch, "the flight live")
     _add_common(launch)
-
-    from rfpid_bringup import cli_analyze, cli_bags, cli_config, cli_controllers, cli_tune
-
-    cli_tune.add_parsers(sub)
-    cli_analyze.add_parsers(sub)
-    cli_controllers.add_parsers(sub)
-    cli_config.add_parsers(sub)
-    cli_bags.add_parsers(sub)
-    return parser
 
 
 def _add_graph_processes(parser) -> None:

@@ -501,6 +501,8 @@ class FoxgloveBridge:
 
     def _obstacles(self, vehicle: _Vehicle, cdr: bytes, type_name: str, log_time_ns: int) -> None:
         markers = self._decode(type_name, cdr).markers
+        if not markers:   # a route without obstacles (the trajectory node still latches its empty array): no channel
+            return
         cubes = [CubePrimitive(pose=Pose(position=_vector((m.pose.position.x, m.pose.position.y, m.pose.position.z)),
                                          orientation=Quaternion(x=m.pose.orientation.x, y=m.pose.orientation.y,
                                                                 z=m.pose.orientation.z, w=m.pose.orientation.w)),

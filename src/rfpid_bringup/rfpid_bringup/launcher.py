@@ -46,7 +46,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 from rfpid_bringup.cli_support import (
     check_domain_id,
@@ -149,251 +149,332 @@ class LaunchResult:
         return out
 
 
-def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, duration_s: float | None = None,
-                  *, init_seed: int | None = None, real_time: bool = False, vehicles: int = 1,
-                  log_dir: Path | None = None,
-                  domain_id: int | None = None, localhost_only: bool = True, progress: bool = True,
-                  record: Path | None = None, startup_timeout_s: float = 30.0, stall_timeout_s: float = 30.0,
-                  on_group=None, scenario: str = "nominal", overrides: dict | None = None,
-                  profile: bool = False, composed: bool = False, start_spacing_m: float = DEFAULT_START_SPACING_M,
-                  start_columns: int | None = None, foxglove: int | None = None,
-                  foxglove_host: str = "127.0.0.1", announce=None) -> LaunchResult:
-    """Run one flight through the node graph; see the module docstring.
+@dataclass(frozen=True)
+class LaunchOptions:
+    """How :func:`launch_flight` flies its flight, beyond what is flown.
 
-    ``record``: MCAP file to record every topic into (a recorder node joins the
-    graph before the plants start; the file is finished before teardown).
-    ``on_group(group, env)`` is called once the graph (without plants) runs. ``scenario``: a
-    file of ``config/scenarios/`` whose disturbances the plant node flies. ``overrides``
-    ({"node.parameter": value}) go on top of the configuration, as in ``rfpid run``. ``profile``:
-    the nodes time their phases (:mod:`rfpid_common.tick_profile`); the result holds their sums
-    (``VehicleResult.profile``) and every process's CPU time during the flight
-    (``LaunchResult.process_cpu_s``, the launcher itself as ``launcher``). ``composed``: the
-    vehicles' nodes run in this process (:mod:`rfpid_bringup.composed_nodes`). ``start_spacing_m`` [m],
-    ``start_columns``: the start grid placing each vehicle's odom frame in ``map``
-    (:func:`~rfpid_bringup.graph_description.start_grid`; one vehicle sits at the origin).
-    ``foxglove``: a TCP port (0: any free one) for a Foxglove bridge on ``foxglove_host``
-    (:mod:`rfpid_bringup.foxglove_bridge_node`, a process of its own); the plants start once it
-    listens, and its URL is in ``LaunchResult.foxglove_url``. ``announce(line)`` is told, as soon
-    as each is known, the domain and log folder and the Foxglove URL (``rfpid launch`` prints them).
+    ``record``: MCAP file to record every topic into (a recorder node joins the graph before the
+    plants start; the file is finished before teardown). ``on_group(group, env)`` is called once
+    the graph (without plants) runs. ``scenario``: a file of ``config/scenarios/`` whose
+    disturbances the plant node flies. ``overrides`` ({"node.parameter": value}) go on top of the
+    configuration, as in ``rfpid run``. ``profile``: the nodes time their phases
+    (:mod:`rfpid_common.tick_profile`); the result holds their sums (``VehicleResult.profile``) and
+    every process's CPU time during the flight (``LaunchResult.process_cpu_s``, the launcher itself
+    as ``launcher``). ``composed``: the vehicles' nodes run in this process
+    (:mod:`rfpid_bringup.composed_nodes`). ``start_spacing_m`` [m], ``start_columns``: the start
+    grid placing each vehicle's odom frame in ``map`` (:func:`~rfpid_bringup.graph_description.start_grid`;
+    one vehicle sits at the origin). ``foxglove``: a TCP port (0: any free one) for a Foxglove
+    bridge on ``foxglove_host`` (:mod:`rfpid_bringup.foxglove_bridge_node`, a process of its own);
+    the plants start once it listens, and its URL is in ``LaunchResult.foxglove_url``.
+    ``announce(line)`` is told, as soon as each is known, the domain and log folder and the
+    Foxglove URL (``rfpid launch`` prints them).
     """
-    import os
 
-    check_vehicles(vehicles, real_time)  # what this machine can run, before anything starts
-    # Every argument is checked before anything starts (each refusal one line, ConfigFileError).
-    start_grid(vehicles, start_spacing_m, start_columns)   # --start-spacing, --start-columns
-    if foxglove is not None:
-        check_foxglove_port(foxglove_host, foxglove)
-    if domain_id is not None:
-        check_domain_id(domain_id)
-    for key, first in (("seed", seed), ("init_seed", seed if init_seed is None else init_seed)):
-        if vehicles > 1 and isinstance(first, int) and first >= 0:  # vehicle i flies seed + i
-            check_seed_run(key, first, vehicles, f"the {vehicles} vehicles' {key}s (--{key.replace('_', '-')} + i)")
-    log_dir = Path(log_dir or Path("runs") / "logs" / time.strftime("%Y%m%dT%H%M%SZ", time.gmtime()))
-    check_output_path(log_dir, "log-dir", folder=True)
-    if record is not None:
-        check_output_path(Path(record), "record", folder=False)
-        if Path(record).exists():
-            raise ConfigFileError(f"record: {record} exists already (one file per run)")
-    setup = load_run_setup(config_dir, case, controller, seed, duration_s, init_seed=init_seed, scenario=scenario,
-                           overrides=overrides)
-    log_dir.mkdir(parents=True, exist_ok=True)
-    domain = pick_domain_id() if domain_id is None else domain_id
-    announce = announce or (lambda line: None)
-    if (note := replaced_note(setup.replaced)) is not None:
-        announce(note)
-    announce(f"graph: ROS_DOMAIN_ID={domain}{' (localhost only)' if localhost_only else ''}, logs in {log_dir}"
-             + (f", recording to {record}" if record is not None else ""))
-    env = isolated_ros_env(domain) if localhost_only else {**os.environ, "ROS_DOMAIN_ID": str(domain)}
-    # Fast DDS publishes from the calling thread: a lockstep hop costs one thread switch less
-    # (measured: real-time factor 3.4 instead of 2.2 on the 20 s figure-8).
-    env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
-    env.setdefault(PROFILES_VARIABLE, str(FASTDDS_PROFILE))   # 100 ms heartbeats: a recording completes at once
-    # Every node's log lines go into the log folder (rcl's file log), not to the terminal: a node
-    # process's output is its log file, and composed nodes log through this process's rcl.
-    env["ROS_LOG_DIR"] = str(log_dir.resolve())
-    ros_keys = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION", "RMW_FASTRTPS_PUBLICATION_MODE",
+    init_seed: int | None = None
+    real_time: bool = False
+    vehicles: int = 1
+    log_dir: Path | None = None
+    domain_id: int | None = None
+    localhost_only: bool = True
+    progress: bool = True
+    record: Path | None = None
+    startup_timeout_s: float = 30.0
+    stall_timeout_s: float = 30.0
+    on_group: Callable | None = None
+    scenario: str = "nominal"
+    overrides: dict | None = None
+    profile: bool = False
+    composed: bool = False
+    start_spacing_m: float = DEFAULT_START_SPACING_M
+    start_columns: int | None = None
+    foxglove: int | None = None
+    foxglove_host: str = "127.0.0.1"
+    announce: Callable[[str], None] | None = None
+
+
+def launch_flight(config_dir: Path, case: str, controller: str, seed: int = 0, duration_s: float | None = None,
+                  **options: Any) -> LaunchResult:
+    """Run one flight through the node graph (the module docstring); ``options`` are
+    :class:`LaunchOptions`' fields. Every argument is checked before anything starts (each refusal
+    one line, ConfigFileError)."""
+    return _Launch(config_dir, case, controller, seed, duration_s, LaunchOptions(**options)).run()
+
+
+# The ROS variables this process sets to join the graph's domain for its monitor (restored at the end).
+ROS_ENV_KEYS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION", "RMW_FASTRTPS_PUBLICATION_MODE",
                 "ROS_LOG_DIR", PROFILES_VARIABLE)
-    saved_env = {key: os.environ.get(key) for key in ros_keys}
-    for key in ros_keys:  # this process joins the graph's domain for the monitor (restored at the end)
-        if key in env:
-            os.environ[key] = env[key]
-        else:
-            os.environ.pop(key, None)
-    import rclpy
-    from rclpy.node import Node
 
-    from rfpid_bringup.composed_nodes import ComposedNodeError, ComposedNodes
-    from rfpid_bringup.flight_monitor import CrossTalk, FlightMonitor
 
-    t0 = time.monotonic()
-    timing = setup.timing
-    if record is not None:
-        record = Path(record)
-        if record.exists():
-            raise ConfigFileError(f"record: {record} exists already (one file per run)")
-        record.parent.mkdir(parents=True, exist_ok=True)
-    graph = graph_nodes(setup, real_time=real_time, vehicles=vehicles, record=record, profile=profile,
-                        start_spacing_m=start_spacing_m, start_columns=start_columns,
-                        foxglove=(foxglove_host, foxglove) if foxglove is not None else None)
-    n_ticks = int(round(setup.duration_s / timing.tick_s))
-    context = rclpy.Context()
-    # Every node of this launch, and its monitor, in one enclave of its own: the graph
-    # introspection tells its nodes from any other graph's, whatever their names.
-    enclave = launch_enclave(os.getpid(), time.monotonic_ns())
-    rclpy.init(args=["--ros-args", "--enclave", enclave, *(["--disable-stdout-logs"] if composed else [])],
-               context=context)
-    node = Node(MONITOR_NODE.lstrip("/"), context=context)
-    recorded = {"count": -1, "since": 0.0, "heard": 0.0}   # the count, when it was first and last heard
-    recorded_per_topic: dict[str, int] = {}
-    if record is not None:
+class _Launch:
+    """One launch, in named steps: :meth:`prepare` (checks, set-up, domain), :meth:`connect` (this
+    process's node and monitors), :meth:`start` (the graph without plants, then the plants),
+    :meth:`fly`, :meth:`collect` (each vehicle's samples and outcome), :meth:`stop_recorder`, and
+    the teardown in :meth:`run`."""
+
+    def __init__(self, config_dir: Path, case: str, controller: str, seed: int, duration_s: float | None,
+                 options: LaunchOptions):
+        self.o = options
+        self.prepare(config_dir, case, controller, seed, duration_s)
+
+    # ---------------------------------------------------------------- prepare
+    def prepare(self, config_dir: Path, case: str, controller: str, seed: int, duration_s: float | None) -> None:
+        o = self.o
+        check_vehicles(o.vehicles, o.real_time)  # what this machine can run, before anything starts
+        start_grid(o.vehicles, o.start_spacing_m, o.start_columns)   # --start-spacing, --start-columns
+        if o.foxglove is not None:
+            check_foxglove_port(o.foxglove_host, o.foxglove)
+        if o.domain_id is not None:
+            check_domain_id(o.domain_id)
+        for key, first in (("seed", seed), ("init_seed", seed if o.init_seed is None else o.init_seed)):
+            if o.vehicles > 1 and isinstance(first, int) and first >= 0:  # vehicle i flies seed + i
+                check_seed_run(key, first, o.vehicles,
+                               f"the {o.vehicles} vehicles' {key}s (--{key.replace('_', '-')} + i)")
+        self.log_dir = Path(o.log_dir or Path("runs") / "logs" / time.strftime("%Y%m%dT%H%M%SZ", time.gmtime()))
+        check_output_path(self.log_dir, "log-dir", folder=True)
+        self.record = Path(o.record) if o.record is not None else None
+        if self.record is not None:
+            check_output_path(self.record, "record", folder=False)
+            if self.record.exists():
+                raise ConfigFileError(f"record: {self.record} exists already (one file per run)")
+        self.setup = load_run_setup(config_dir, case, controller, seed, duration_s, init_seed=o.init_seed,
+                                    scenario=o.scenario, overrides=o.overrides)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        if self.record is not None:
+            self.record.parent.mkdir(parents=True, exist_ok=True)
+        self.domain = pick_domain_id() if o.domain_id is None else o.domain_id
+        self.announce = o.announce or (lambda line: None)
+        if (note := replaced_note(self.setup.replaced)) is not None:
+            self.announce(note)
+        self.announce(f"graph: ROS_DOMAIN_ID={self.domain}{' (localhost only)' if o.localhost_only else ''}, "
+                      f"logs in {self.log_dir}" + (f", recording to {self.record}" if self.record is not None else ""))
+        env = isolated_ros_env(self.domain) if o.localhost_only else {**os.environ, "ROS_DOMAIN_ID": str(self.domain)}
+        # Fast DDS publishes from the calling thread: a lockstep hop costs one thread switch less
+        # (real-time factor 3.4 instead of 2.2 on the 20 s figure-8).
+        env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
+        env.setdefault(PROFILES_VARIABLE, str(FASTDDS_PROFILE))   # 100 ms heartbeats: a recording completes at once
+        # Every node's log lines go into the log folder (rcl's file log), not to the terminal: a node
+        # process's output is its log file, and composed nodes log through this process's rcl.
+        env["ROS_LOG_DIR"] = str(self.log_dir.resolve())
+        self.env = env
+        self.graph = graph_nodes(self.setup, real_time=o.real_time, vehicles=o.vehicles, record=self.record,
+                                 profile=o.profile, start_spacing_m=o.start_spacing_m, start_columns=o.start_columns,
+                                 foxglove=(o.foxglove_host, o.foxglove) if o.foxglove is not None else None)
+        self.n_ticks = int(round(self.setup.duration_s / self.setup.timing.tick_s))
+
+    # ---------------------------------------------------------------- connect
+    def connect(self) -> None:
+        """This process's context, node, monitors and executor, in the graph's enclave (every node of
+        this launch and its monitor share one, so graph introspection tells them from any other graph)."""
+        import rclpy
+        from rclpy.experimental import EventsExecutor
+        from rclpy.node import Node
         from std_msgs.msg import String, UInt64
 
+        from rfpid_bringup.composed_nodes import ComposedNodes
+        from rfpid_bringup.flight_monitor import FlightMonitor
         from rfpid_common.ros_node_support import LATCHED
 
-        def on_recorded(msg) -> None:
-            now = time.monotonic()
-            if msg.data != recorded["count"] or now - recorded["heard"] > RECORDER_HEARTBEAT_GAP_S:
-                recorded.update(count=msg.data, since=now)
-            recorded["heard"] = now
+        o, timing = self.o, self.setup.timing
+        self.context = rclpy.Context()
+        self.enclave = launch_enclave(os.getpid(), time.monotonic_ns())
+        rclpy.init(args=["--ros-args", "--enclave", self.enclave, *(["--disable-stdout-logs"] if o.composed else [])],
+                   context=self.context)
+        node = self.node = Node(MONITOR_NODE.lstrip("/"), context=self.context)
+        self.recorded = {"count": -1, "since": 0.0, "heard": 0.0}   # the count, when it was first and last heard
+        self.recorded_per_topic: dict[str, int] = {}
+        self.bridge_status: dict = {}
+        if self.record is not None:
+            node.create_subscription(UInt64, "/recorder/recorded", self._on_recorded, LATCHED)
+            node.create_subscription(String, "/recorder/recorded_per_topic",
+                                     lambda msg: _update_from_json(self.recorded_per_topic, msg.data), LATCHED)
+        if o.foxglove is not None:
+            node.create_subscription(String, f"{BRIDGE_NODE}/status",
+                                     lambda msg: _update_from_json(self.bridge_status, msg.data), LATCHED)
+        state_topic = "odom" if self.setup.disturbances.sensor.is_ideal else "ground_truth/odom"
+        self.monitors = [FlightMonitor(node, ns, tick_ns(timing.attitude_rate_hz), timing.ticks_per_position_update,
+                                       state_topic) for ns in namespaces(o.vehicles)]
+        # Ctrl-C, SIGTERM and SIGHUP only set a flag, raised between steps (never inside rclpy or a fork)
+        self.interrupt = _Interrupt()
+        self.executor = _Spinner(EventsExecutor(context=self.context), self.interrupt, node)
+        self.executor.executor.add_node(node)
+        self.hosted = ComposedNodes(self.context, self.executor.executor, self.log_dir) if o.composed else None
+        self.executor.hosted = self.hosted
 
-        def on_recorded_per_topic(msg) -> None:
+    def _on_recorded(self, msg) -> None:
+        now = time.monotonic()
+        if msg.data != self.recorded["count"] or now - self.recorded["heard"] > RECORDER_HEARTBEAT_GAP_S:
+            self.recorded.update(count=msg.data, since=now)
+        self.recorded["heard"] = now
+
+    # ---------------------------------------------------------------- start
+    def start(self, group: ProcessGroup) -> None:
+        """The graph without its plants, connected and alone in its domain; then the plants."""
+        o, executor, node = self.o, self.executor, self.node
+        files = [(gn, gn.write_params_file(self.log_dir)) for gn in self.graph]
+        # Composed, every node but the recorder is built here; the rest are processes.
+        composed_here = [(gn, f) for gn, f in files if self.hosted is not None and gn.name not in OWN_PROCESS]
+        argvs = [(gn, _node_argv(gn, f, self.enclave)) for gn, f in files if (gn, f) not in composed_here]
+        deadline = time.monotonic() + o.startup_timeout_s  # starting the processes counts too
+        t_nodes = time.monotonic()
+        # The processes first (the recorder, composed): they start while the composed nodes are built here.
+        _start(executor, group, [a for a in argvs if not a[0].starts_last], deadline, o.startup_timeout_s)
+        for gn, f in composed_here:
+            if not gn.starts_last:
+                self.hosted.add(gn, f)
+        own = {gn.full_name for gn in self.graph if not gn.starts_last} | {MONITOR_NODE}
+
+        def connected() -> bool:
+            return own <= graph_names(node, self.enclave) and all(m.connected() for m in self.monitors)
+        _wait(executor, group, connected, o.startup_timeout_s, "the graph did not connect", deadline=deadline)
+        # Another graph in the domain is seen only once discovery has run (composed, our own
+        # nodes are up at once): Fast DDS announces a new participant 5 times, 100 ms apart.
+        _wait(executor, group, lambda: time.monotonic() - t_nodes >= DISCOVERY_SETTLE_S, o.startup_timeout_s,
+              "discovery did not settle")
+        self.refuse_another_graph()
+        if o.foxglove is not None:   # the plants start once the bridge listens (its status says where)
+            _wait(executor, group, lambda: "url" in self.bridge_status, o.startup_timeout_s,
+                  "the Foxglove bridge did not report its address")
+            self.announce(f"foxglove: {self.bridge_status['url']} (Foxglove: Open connection → Foxglove WebSocket; "
+                          f"layout docs/foxglove_layout.json)")
+        if o.on_group is not None:
+            o.on_group(group, self.env)
+        for gn, f in composed_here:
+            if gn.starts_last:
+                self.hosted.add(gn, f)
+        _start(executor, group, [a for a in argvs if a[0].starts_last], time.monotonic() + o.startup_timeout_s,
+               o.startup_timeout_s)
+
+    def refuse_another_graph(self, publishers: bool = True) -> None:
+        foreign = foreign_graph(self.node, self.graph, self.enclave, publishers)
+        if foreign is not None:
+            raise ConfigFileError(f"domain-id: domain {self.domain} holds another graph ({foreign}); "
+                                  f"use another --domain-id, or none to get a free one")
+
+    # ---------------------------------------------------------------- fly
+    def fly(self, group: ProcessGroup) -> dict[str, float]:
+        """The flight, to every plant's end; the CPU seconds of each process during it (``profile``)."""
+        o = self.o
+        group.sigint_timeout_s, group.sigterm_timeout_s = 5.0, 3.0  # flying: the recorder finishes its file
+        cpu_before = _cpu_times(group) if o.profile else {}   # composed: the nodes are the launcher's CPU
+
+        # Discovery under load can take longer than the start's wait: look for another launch (a node
+        # with one of our names) again during the flight and after it. A foreign publisher joining
+        # mid-flight is cross-talk, which the monitors report as the flight's status.
+        def look_for_another_launch() -> None:
+            self.refuse_another_graph(publishers=False)
+
+        _fly(self.executor, group, self.monitors, self.n_ticks, o.progress, o.stall_timeout_s, o.real_time,
+             look_for_another_launch)
+        look_for_another_launch()
+        cpu_s = {name: cpu - cpu_before[name] for name, cpu in _cpu_times(group).items() if name in cpu_before}
+        self.executor.spin_once(timeout_sec=0.1)  # the nodes' last refusal counts (published within 50 ms)
+        return cpu_s
+
+    # ---------------------------------------------------------------- collect
+    def collect(self, group: ProcessGroup) -> tuple[list[VehicleResult], dict[str, int]]:
+        """Each vehicle's result, and the fewest messages per topic a complete recording holds."""
+        results, recording_floor = [], {}
+        for m in self.monitors:
+            result, floor = self._vehicle_result(group, m)
+            results.append(result)
+            recording_floor.update(floor)
+        return results, recording_floor
+
+    def _vehicle_result(self, group: ProcessGroup, m) -> tuple[VehicleResult, dict[str, int]]:
+        from rfpid_bringup.flight_monitor import CrossTalk
+
+        setup = self.setup
+        state = m.status.get("state")
+        status = "ok" if state == "ok" else m.status.get("reason") or f"plant state {state}"
+        last = m.status.get("tick", self.n_ticks)
+        # The ticks a headless run logs: all of them, or up to the one before the plant's
+        # failure (a failed plant does not publish the tick it failed at).
+        flown = last if state == "ok" else last - 1 if state == "failed" else -1
+        samples, floor = None, {}
+        if flown >= 0:
+            if self.o.real_time:  # the last messages in flight may trail the status by a moment
+                self.executor.spin_once(timeout_sec=0.5)
+            else:
+                _wait(self.executor, group, lambda: m.missing(flown) is None, 10.0,
+                      lambda: f"the monitor did not get every message ({m.missing(flown)})")
+            floor = m.recording_floor(flown)
             try:
-                recorded_per_topic.update(json.loads(msg.data))
-            except (ValueError, TypeError):
-                pass
-        node.create_subscription(UInt64, "/recorder/recorded", on_recorded, LATCHED)
-        node.create_subscription(String, "/recorder/recorded_per_topic", on_recorded_per_topic, LATCHED)
-    bridge_status: dict = {}
-    if foxglove is not None:
-        from std_msgs.msg import String
+                samples = m.samples(flown, setup.timing.tick_s, require_all=not self.o.real_time)
+            except CrossTalk as err:
+                status = str(err)
+        # Lost track and non-finite metrics, judged on the samples as headless and `rfpid
+        # analyze` judge them (rfpid_experiments.flight_outcome); cross-talk overrides all.
+        outcome = judge_flight(status, samples, setup.tracking, actuator_limits(setup), obstacle_boxes(setup.route))
+        status = m.conflict() or outcome.status
+        metrics = outcome.metrics if status == "ok" else {}
+        return VehicleResult(m.ns, status, samples, metrics, dict(m.status), m.skipped_ticks, m.rejected_inputs(),
+                             m.profiles()), floor
 
-        from rfpid_common.ros_node_support import LATCHED
+    # ---------------------------------------------------------------- stop the recorder
+    def stop_recorder(self, group: ProcessGroup, recording_floor: dict[str, int]) -> None:
+        """Let the recorder write what is still in flight, then stop it first (its file is finished)."""
+        _wait(self.executor, group, lambda: recording_short_of(recording_floor, self.recorded_per_topic) is None,
+              30.0, lambda: f"the recorder did not get every message "
+                            f"({recording_short_of(recording_floor, self.recorded_per_topic)})")
+        _wait(self.executor, group, lambda: self.recorded["heard"] - self.recorded["since"] > RECORDER_SETTLE_S,
+              30.0, "the recorder did not settle")
+        group.nodes["recorder"].signal_group(signal.SIGINT)
+        _wait(self.executor, GroupIgnoring(group, "recorder"), lambda: not group.nodes["recorder"].running, 30.0,
+              "the recorder did not finish its file")
 
-        def on_bridge_status(msg) -> None:
-            try:
-                bridge_status.update(json.loads(msg.data))
-            except ValueError:
-                pass
-        node.create_subscription(String, f"{BRIDGE_NODE}/status", on_bridge_status, LATCHED)
-    state_topic = "odom" if setup.disturbances.sensor.is_ideal else "ground_truth/odom"
-    monitors = [FlightMonitor(node, ns, tick_ns(timing.attitude_rate_hz), timing.ticks_per_position_update, state_topic)
-                for ns in namespaces(vehicles)]
-    from rclpy.experimental import EventsExecutor
+    # ---------------------------------------------------------------- the whole launch
+    def run(self) -> LaunchResult:
+        from rfpid_bringup.composed_nodes import ComposedNodeError
 
-    # Ctrl-C, SIGTERM and SIGHUP only set a flag, raised between steps (never inside rclpy or a fork)
-    interrupt = _Interrupt()
-    executor = _Spinner(EventsExecutor(context=context), interrupt, node)
-    executor.executor.add_node(node)
-    hosted = ComposedNodes(context, executor.executor, log_dir) if composed else None
-    executor.hosted = hosted
-    try:
-        # Until the flight starts, teardown is quick (nothing to save yet): SIGINT, 2 s, SIGTERM, 1 s, SIGKILL.
-        with ProcessGroup(log_dir, env=env, sigint_timeout_s=2.0, sigterm_timeout_s=1.0) as group:
-            interrupt.install()   # over the group's SIGTERM / SIGHUP handlers, which raise at once
-            files = [(gn, gn.write_params_file(log_dir)) for gn in graph]
-            # Composed, every node but the recorder is built here; the rest are processes.
-            composed_here = [(gn, f) for gn, f in files if hosted is not None and gn.name not in OWN_PROCESS]
-            argvs = [(gn, _node_argv(gn, f, enclave)) for gn, f in files if (gn, f) not in composed_here]
-            deadline = time.monotonic() + startup_timeout_s  # starting the processes counts too
-            t_nodes = time.monotonic()
-            # The processes first (the recorder, composed): they start while the composed nodes are built here.
-            _start(executor, group, [a for a in argvs if not a[0].starts_last], deadline, startup_timeout_s)
-            for gn, f in composed_here:
-                if not gn.starts_last:
-                    hosted.add(gn, f)
-            own = {gn.full_name for gn in graph if not gn.starts_last} | {MONITOR_NODE}
-            _wait(executor, group, lambda: own <= graph_names(node, enclave) and all(m.connected() for m in monitors),
-                  startup_timeout_s, "the graph did not connect", deadline=deadline)
-            # Another graph in the domain is seen only once discovery has run (composed, our own
-            # nodes are up at once): Fast DDS announces a new participant 5 times, 100 ms apart.
-            _wait(executor, group, lambda: time.monotonic() - t_nodes >= DISCOVERY_SETTLE_S, startup_timeout_s,
-                  "discovery did not settle")
-            def refuse_another_graph(publishers: bool = True) -> None:
-                foreign = foreign_graph(node, graph, enclave, publishers)
-                if foreign is not None:
-                    raise ConfigFileError(f"domain-id: domain {domain} holds another graph ({foreign}); "
-                                          f"use another --domain-id, or none to get a free one")
-            refuse_another_graph()
-            if foxglove is not None:   # the plants start once the bridge listens (its status says where)
-                _wait(executor, group, lambda: "url" in bridge_status, startup_timeout_s,
-                      "the Foxglove bridge did not report its address")
-                announce(f"foxglove: {bridge_status['url']} (Foxglove: Open connection → Foxglove WebSocket; layout "
-                         f"docs/foxglove_layout.json)")
-            if on_group is not None:
-                on_group(group, env)
-            for gn, f in composed_here:
-                if gn.starts_last:
-                    hosted.add(gn, f)
-            _start(executor, group, [a for a in argvs if a[0].starts_last], time.monotonic() + startup_timeout_s,
-                   startup_timeout_s)
-            group.sigint_timeout_s, group.sigterm_timeout_s = 5.0, 3.0  # flying: the recorder finishes its file
-            cpu_before = _cpu_times(group) if profile else {}   # composed: the nodes are the launcher's CPU
+        t0 = time.monotonic()
+        saved_env = {key: os.environ.get(key) for key in ROS_ENV_KEYS}
+        for key in ROS_ENV_KEYS:   # this process joins the graph's domain for its monitor
+            if key in self.env:
+                os.environ[key] = self.env[key]
+            else:
+                os.environ.pop(key, None)
+        self.connect()
+        try:
+            # Until the flight starts, teardown is quick (nothing to save yet): SIGINT, 2 s, SIGTERM, 1 s, SIGKILL.
+            with ProcessGroup(self.log_dir, env=self.env, sigint_timeout_s=2.0, sigterm_timeout_s=1.0) as group:
+                self.interrupt.install()   # over the group's SIGTERM / SIGHUP handlers, which raise at once
+                self.start(group)
+                cpu_s = self.fly(group)
+                results, recording_floor = self.collect(group)
+                if self.record is not None:
+                    self.stop_recorder(group, recording_floor)
+        except ComposedNodeError as err:
+            raise LaunchError(str(err), err.detail) from None
+        finally:
+            self._teardown(saved_env)
+        self.interrupt.check()  # a Ctrl-C after the last step still stops the caller
+        return LaunchResult(self.setup, results, self.log_dir, self.domain, time.monotonic() - t0, self.record,
+                            self.o.composed, cpu_s, self.bridge_status.get("url"))
 
-            # Discovery under load can take longer than the wait above: look for another launch (a node
-            # with one of our names) again during the flight and after it. A foreign publisher joining
-            # mid-flight is cross-talk, which the monitors report as the flight's status.
-            def look():
-                return refuse_another_graph(publishers=False)
+    def _teardown(self, saved_env: dict[str, str | None]) -> None:
+        import rclpy
 
-            _fly(executor, group, monitors, n_ticks, progress, stall_timeout_s, real_time, look)
-            look()
-            cpu_s = {name: cpu - cpu_before[name] for name, cpu in _cpu_times(group).items() if name in cpu_before}
-            executor.spin_once(timeout_sec=0.1)  # the nodes' last refusal counts (published within 50 ms)
-            results = []
-            recording_floor: dict[str, int] = {}
-            for m in monitors:
-                state = m.status.get("state")
-                status = "ok" if state == "ok" else m.status.get("reason") or f"plant state {state}"
-                last = m.status.get("tick", n_ticks)
-                # The ticks a headless run logs: all of them, or up to the one before the plant's
-                # failure (a failed plant does not publish the tick it failed at).
-                flown = last if state == "ok" else last - 1 if state == "failed" else -1
-                samples = None
-                if flown >= 0:
-                    if real_time:  # the last messages in flight may trail the status by a moment
-                        executor.spin_once(timeout_sec=0.5)
-                    else:
-                        _wait(executor, group, lambda: m.missing(flown) is None, 10.0,
-                              lambda: f"the monitor did not get every message ({m.missing(flown)})")
-                    recording_floor.update(m.recording_floor(flown))
-                    try:
-                        samples = m.samples(flown, timing.tick_s, require_all=not real_time)
-                    except CrossTalk as err:
-                        status = str(err)
-                # Lost track and non-finite metrics, judged on the samples as headless and `rfpid
-                # analyze` judge them (rfpid_experiments.flight_outcome); cross-talk overrides all.
-                outcome = judge_flight(status, samples, setup.tracking, actuator_limits(setup),
-                                       obstacle_boxes(setup.route))
-                status = m.conflict() or outcome.status
-                metrics = outcome.metrics if status == "ok" else {}
-                results.append(VehicleResult(m.ns, status, samples, metrics, dict(m.status), m.skipped_ticks,
-                                             m.rejected_inputs(), m.profiles()))
-            if record is not None:  # let the recorder write what is still in flight, then stop it first
-                _wait(executor, group, lambda: recording_short_of(recording_floor, recorded_per_topic) is None, 30.0,
-                      lambda: f"the recorder did not get every message "
-                              f"({recording_short_of(recording_floor, recorded_per_topic)})")
-                _wait(executor, group, lambda: recorded["heard"] - recorded["since"] > RECORDER_SETTLE_S, 30.0,
-                      "the recorder did not settle")
-                group.nodes["recorder"].signal_group(signal.SIGINT)
-                _wait(executor, group_without(group, "recorder"), lambda: not group.nodes["recorder"].running, 30.0,
-                      "the recorder did not finish its file")
-    except ComposedNodeError as err:
-        raise LaunchError(str(err), err.detail) from None
-    finally:
-        if hosted is not None:
-            hosted.close()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-        interrupt.restore()
+        if self.hosted is not None:
+            self.hosted.close()
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        self.interrupt.restore()
         for key, value in saved_env.items():
             if value is None:
                 os.environ.pop(key, None)
             else:
                 os.environ[key] = value
-    interrupt.check()  # a Ctrl-C after the last step still stops the caller
-    return LaunchResult(setup, results, log_dir, domain, time.monotonic() - t0, record, composed, cpu_s,
-                        bridge_status.get("url"))
+
+
+def _update_from_json(target: dict, text: str) -> None:
+    """``target.update`` with the JSON object ``text`` (a status topic); anything else is ignored."""
+    try:
+        value = json.loads(text)
+    except ValueError:
+        return
+    if isinstance(value, dict):
+        target.update(value)
 
 
 def check_foxglove_port(host: str, port: int) -> None:
@@ -604,7 +685,7 @@ def recording_short_of(floor: Mapping[str, int], recorded: Mapping[str, int]) ->
     return None
 
 
-class group_without:
+class GroupIgnoring:
     """A view of a ProcessGroup whose ``exited()`` ignores one node (stopped on purpose)."""
 
     def __init__(self, group: ProcessGroup, name: str):
