@@ -158,3 +158,17 @@ def test_set_parameters_refuses_thrust_bounds_that_leave_no_room_to_hover(tmp_pa
         assert not low.successful and "thrust_max_fraction" in low.reason, low.reason
         (fine,) = set_(Parameter("thrust_max_fraction", value=0.8))
         assert fine.successful, fine.reason
+
+
+@pytest.mark.parametrize("rule, line", [
+    ("controller:=bogus", "error: position_loop: controller: must be one of pid, fpid, rfpid (got 'bogus') "
+                          "(from -p controller:=bogus)"),
+    ("position_kp:=[-1.0,1.0,1.0]", "error: position_loop: position_kp[0]: must be in [0, 100] (got -1.0) "
+                                    "(from -p position_kp:=[-1.0,1.0,1.0])"),
+])
+def test_a_refused_p_rule_names_its_key_once(rule, line):
+    """The node's own check gives the reason with the key in it; the line names the key once."""
+    env = isolated_ros_env()
+    argv = [sys.executable, "-m", NODES["position_loop"], "--ros-args", "-p", rule]
+    proc = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=30)
+    assert one_line(proc) == line

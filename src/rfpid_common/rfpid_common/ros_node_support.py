@@ -139,7 +139,9 @@ class SpecParameters:
                 raise StartupError(f"{node.get_name()}: {name}: wrong type ({err})".splitlines()[0], key=name) from None
             except rclpy.exceptions.InvalidParameterValueException as err:
                 reason = str(err).split("Reason: ", 1)[-1].rsplit(":", 1)[0]
-                raise StartupError(f"{node.get_name()}: {name}: {reason}", key=name) from None
+                if not reason.startswith((f"{name}: ", f"{name}[")):   # our guard's reasons name the key already
+                    reason = f"{name}: {reason}"
+                raise StartupError(f"{node.get_name()}: {reason}", key=name) from None
             try:
                 self.values[name] = spec.check(list(value) if (isinstance(value, (list, tuple))
                                                                or hasattr(value, "tolist")) else value)
