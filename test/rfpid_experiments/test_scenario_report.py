@@ -102,3 +102,22 @@ def test_with_too_few_seeds_the_scenario_sentence_says_so_instead_of_counting_ro
     text = scenario_report.scenario_sentence("windy", cells)
     assert text.startswith("**windy**: FPID vs PID: too few pairs for a verdict.")
     assert "0/1 routes" not in text and "beats PID on" not in text
+
+
+@pytest.mark.parametrize("n_scenarios", [1, 2, 6])
+def test_the_scenario_figure_keeps_its_title_inside_and_its_bars_on_a_linear_axis_from_zero(n_scenarios):
+    """Two scenarios once cut the title off at both edges; a log axis with an arbitrary bottom made
+    small differences look large."""
+    names = ["nominal", "windy", "gusty", "heavy", "motor_fault", "noisy"][:n_scenarios]
+    rows = [{"case": case, "scenario": sc, "controller": ctrl, "rmse_m": (0.01 * (i + 1), 0.002)}
+            for case in ("figure8", "urban") for sc in names for i, ctrl in enumerate(("pid", "fpid", "rfpid"))]
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig = scenario_report.scenario_figure(rows)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    box, title = fig.bbox, fig._suptitle.get_window_extent(renderer)
+    assert box.x0 <= title.x0 and title.x1 <= box.x1 and title.y1 <= box.y1
+    for ax in fig.axes:
+        assert ax.get_yscale() == "linear" and ax.get_ylim()[0] == 0.0

@@ -14,6 +14,7 @@ seed: the same disturbance, the same noise, the same initial network.
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 from typing import Sequence
 
@@ -169,7 +170,16 @@ def scenario_sentence(scenario: str, cells: Sequence[PairedCell]) -> str:
 
 
 def plot_scenarios(rows: Sequence[dict], path: Path, metric: str = "rmse_m") -> Path:
-    """RMSE bars (mean, 95 % interval) per scenario, one bar per controller, one panel per route."""
+    """:func:`scenario_figure` saved to ``path``."""
+    fig = scenario_figure(rows, metric)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+def scenario_figure(rows: Sequence[dict], metric: str = "rmse_m"):
+    """RMSE bars (mean, 95 % interval) per scenario, one bar per controller, one panel per route, on a
+    linear axis from zero; the title wrapped to the figure's width."""
     from matplotlib.figure import Figure
 
     label, scale, unit = METRIC_UNITS[metric]
@@ -182,7 +192,7 @@ def plot_scenarios(rows: Sequence[dict], path: Path, metric: str = "rmse_m") -> 
     for i, case in enumerate(cases):
         ax = fig.add_subplot(len(cases), 1, i + 1)
         for j, ctrl in enumerate(controllers):
-            xs, means, lows, highs = [], [], [], []
+            xs, means, halves = [], [], []
             for k, scenario in enumerate(scenarios):
                 row = next((r for r in rows if (r["case"], r["scenario"], r["controller"]) == (case, scenario, ctrl)),
                            None)
@@ -190,25 +200,20 @@ def plot_scenarios(rows: Sequence[dict], path: Path, metric: str = "rmse_m") -> 
                     continue
                 mean, half = row[metric]
                 xs.append(k - 0.4 + width * (j + 0.5))
-                half = 0.0 if math.isnan(half) else half * scale
                 means.append(mean * scale)
-                lows.append(min(half, 0.9 * mean * scale))   # a log axis cannot show an interval below 0
-                highs.append(half)
-            ax.bar(xs, means, width * 0.92, yerr=[lows, highs], capsize=2, color=colours[ctrl],
-                   label=display_name(ctrl))
+                halves.append(0.0 if math.isnan(half) else half * scale)
+            ax.bar(xs, means, width * 0.92, yerr=halves, capsize=2, color=colours[ctrl], label=display_name(ctrl))
         ax.set_xticks(np.arange(len(scenarios)), scenarios)
         ax.set_ylabel(f"{label} [{unit}]")
-        ax.set_yscale("log")
+        ax.set_ylim(bottom=0.0)   # a linear axis from zero: bar heights compare as the numbers do
         ax.set_title(case, fontsize=10)
         ax.grid(axis="y", which="both", alpha=0.3)
         if i == 0:
             ax.legend(ncol=min(len(controllers), 6), fontsize=8, loc="upper left", frameon=False)
-    fig.suptitle(f"{label} per scenario: mean and 95 % interval over paired seeds (log scale; an interval "
-                 "reaching below zero is drawn to 10 % of the mean)", fontsize=10)
+    title = f"{label} per scenario: mean and 95 % interval over paired seeds"
+    fig.suptitle("\n".join(textwrap.wrap(title, max(30, int(fig.get_figwidth() * 11)))), fontsize=10)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
-    return path
+    return fig
 
 
 def markdown_report(results: Sequence[dict], scenarios: Sequence[Scenario], out: Path | None = None,
