@@ -186,3 +186,11 @@ def test_rotor_names_are_the_four_in_order_or_none():
     assert mc.rotor_command_problem(rotors([300.0] * 4, names=("rotor_1", "rotor_2", "rotor_3"))) == EMPTY
     for n in (0, 3, 5):
         assert mc.rotor_command_problem(rotors([300.0] * n, names=())) == EMPTY, n
+
+
+def test_all_finite_looks_into_every_sequence():
+    from rfpid_common.message_checks import all_finite
+
+    assert all_finite((1.0, -2.0), (3.0,)) and all_finite()
+    assert not all_finite((1.0,), (0.0, math.nan))
+    assert not all_finite((-math.inf,))

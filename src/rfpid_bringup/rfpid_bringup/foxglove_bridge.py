@@ -59,6 +59,7 @@ from rfpid_common.cdr_codec import (
     decode_reference,
     decode_vector3_stamped,
 )
+from rfpid_common.message_checks import all_finite
 from rfpid_common.ros_interface import ROTOR_NAMES, TOPIC_BY_NAME, vehicle_frames
 
 _NS = 1_000_000_000
@@ -214,10 +215,6 @@ def _vector(v) -> Vector3:
 
 def _point(v) -> Point3:
     return Point3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
-
-
-def _finite(*vectors) -> bool:
-    return all(math.isfinite(c) for v in vectors for c in v)
 
 
 def _object(properties, extra: bool = False) -> dict:
@@ -382,7 +379,7 @@ class FoxgloveBridge:
         return True
 
     def _on_state(self, vehicle: _Vehicle, t_ns: int, position, quaternion_wxyz) -> None:
-        if not _finite(position, quaternion_wxyz):
+        if not all_finite(position, quaternion_wxyz):
             self.dropped += 1
             return
         frames = vehicle.frames
@@ -469,7 +466,7 @@ class FoxgloveBridge:
 
     def _reference(self, vehicle: _Vehicle, cdr: bytes, type_name: str, log_time_ns: int) -> None:
         t_ns, point = decode_reference(cdr)
-        if point is None or not _finite(point[0]):
+        if point is None or not all_finite(point[0]):
             self.dropped += 1
             return
         vehicle.references[t_ns] = tuple(point[0])
@@ -488,7 +485,7 @@ class FoxgloveBridge:
 
     def _odom_origin(self, vehicle: _Vehicle, cdr: bytes, type_name: str, log_time_ns: int) -> None:
         p = self._decode(type_name, cdr).pose.position
-        if _finite((p.x, p.y, p.z)):
+        if all_finite((p.x, p.y, p.z)):
             vehicle.origin_m = (float(p.x), float(p.y), float(p.z))
 
     def _route(self, vehicle: _Vehicle, cdr: bytes, type_name: str, log_time_ns: int) -> None:

@@ -37,6 +37,11 @@ OUT_OF_BOUNDS = "value beyond its physical bound"
 EMPTY = "empty or malformed message"
 
 
+def all_finite(*sequences) -> bool:
+    """Is every number of every one of ``sequences`` finite (no NaN, no infinity)?"""
+    return all(math.isfinite(c) for values in sequences for c in values)
+
+
 def _vector_problem(values, bound: float) -> str | None:
     for c in values:
         if not math.isfinite(c):

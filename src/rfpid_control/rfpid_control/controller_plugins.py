@@ -48,6 +48,7 @@ from functools import lru_cache
 from importlib import metadata
 from typing import Any, Callable, Mapping, Sequence
 
+from rfpid_common.message_checks import all_finite
 from rfpid_common.parameter_spec import ConfigError, ParamSpec
 from rfpid_control.position_loop import AttitudeSetpoint
 
@@ -275,10 +276,6 @@ def build_batch_law(loop: str, contexts: Sequence[LawContext]) -> Any:
                           f"{err}") from None   # the words of build_law: every engine fails the flight alike
 
 
-def _finite(values) -> bool:
-    return all(math.isfinite(v) for v in values)
-
-
 def law_failure(name: str, loop: str, what: str) -> str:
     """The line of a law that broke: ``plug-in NAME: LOOP law: WHAT`` (every engine says the same)."""
     return f"plug-in {name}: {loop} law: {what}"
@@ -293,10 +290,10 @@ def bad_output(loop: str, values: Sequence[float] | None, shown: Any, t_s: float
         if values is None or len(values) != 5:
             return (f"update returned {shown}, not an AttitudeSetpoint (quaternion_wxyz: 4 numbers, thrust_n: a "
                     f"number){at}")
-        return None if _finite(values) else f"update returned a non-finite setpoint {list(values)}{at}"
+        return None if all_finite(values) else f"update returned a non-finite setpoint {list(values)}{at}"
     if values is None or len(values) != 4:
         return f"update returned {shown}, not four rotor speeds{at}"
-    return None if _finite(values) else f"update returned non-finite rotor speeds {list(values)}{at}"
+    return None if all_finite(values) else f"update returned non-finite rotor speeds {list(values)}{at}"
 
 
 def _floats(items) -> list[float] | None:

@@ -47,20 +47,20 @@ class FlightOutcome:
                                                  # for a failed flight; {} without samples
 
 
-def _finite(value: Any) -> bool:
+def _finite_throughout(value: Any) -> bool:
     """Is every number in ``value`` (a number, None, or nested lists / dicts of them) finite?"""
     if value is None:
         return True
     if isinstance(value, dict):
-        return all(_finite(v) for v in value.values())
+        return all(_finite_throughout(v) for v in value.values())
     if isinstance(value, (list, tuple)):
-        return all(_finite(v) for v in value)
+        return all(_finite_throughout(v) for v in value)
     return math.isfinite(value)
 
 
 def non_finite_keys(metrics: dict, keys: Sequence[str] = METRIC_KEYS) -> list[str]:
     """The metric keys (in ``keys`` order) whose value holds a NaN or an infinity."""
-    return [k for k in keys if k in metrics and not _finite(metrics[k])]
+    return [k for k in keys if k in metrics and not _finite_throughout(metrics[k])]
 
 
 def first_non_finite_sample(samples: FlightSamples) -> str | None:

@@ -255,6 +255,31 @@ def validate_route(route, limits: VehicleLimits, *, name: str, tick_s: float) ->
     if not (tick_s > 0.0 and math.isfinite(tick_s)):
         raise ValueError(f"tick_s must be a positive number (got {tick_s!r})")
     times = _sample_times(float(duration), tick_s)
+    P, V, A = _sampled(route, times, refuse)
+    # Geometry: the samples, after the take-off step from the origin when the route starts elsewhere.
+    start = P[0]
+    gap = float(np.linalg.norm(start))
+    steps = int(math.ceil(gap / STEP_PATH_SPACING_M)) if gap > 1e-9 else 0
+    step_points = np.outer(np.linspace(0.0, 1.0, steps + 1)[:-1], start) if steps else np.empty((0, 3))
+    points = np.vstack([step_points, P])
+    found = _Violations(times, offset=len(step_points))
+    volume_margin_min = _check_volume(points, limits, found)
+    closest = _check_obstacles(route, points, found)
+    climb_s = float(getattr(route, "takeoff_s", 0.0) or 0.0)
+    flown = times >= climb_s
+    _check_vehicle_limits(V, A, flown, limits, found)
+    first = found.first()
+    if first is not None:
+        raise refuse(first)
+    g, m = limits.gravity_mps2, limits.mass_kg
+    return RouteReport(name=name, samples=len(times), duration_s=float(duration), climb_s=climb_s,
+                       peaks=_peaks(V[flown], A[flown], g, m), climb_peaks=_peaks(V[~flown], A[~flown], g, m),
+                       volume_margin_min_m=volume_margin_min, obstacle_distance_min_m=closest, limits=limits)
+
+
+def _sampled(route, times: np.ndarray, refuse) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(positions, velocities, accelerations) of ``route`` at ``times``, each (n, 3); a sample that
+    raises or is not finite is refused (``refuse(reason)`` makes the exception)."""
     n = len(times)
     P, V, A = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
     Y = np.empty((n, 2))  # yaw, yaw rate
@@ -271,23 +296,35 @@ def validate_route(route, limits: VehicleLimits, *, name: str, tick_s: float) ->
         field_name, values = next((f, x[bad]) for f, x in zip(_FIELDS, fields) if not np.all(np.isfinite(x[bad])))
         shown = values.tolist() if len(values) == 3 else float(values[0])
         raise refuse(f"non-finite {field_name} {shown} at t={times[bad]:.3f} s")
+    return P, V, A
 
-    # Geometry: the samples, after the take-off step from the origin when the route starts elsewhere.
-    start = P[0]
-    gap = float(np.linalg.norm(start))
-    steps = int(math.ceil(gap / STEP_PATH_SPACING_M)) if gap > 1e-9 else 0
-    step_points = np.outer(np.linspace(0.0, 1.0, steps + 1)[:-1], start) if steps else np.empty((0, 3))
-    points = np.vstack([step_points, P])
-    offset = len(step_points)       # points[offset + i] is the sample at times[i]
-    found: list[tuple[int, int, str, str]] = []  # (index into points, check order, what is broken, reason)
 
-    def add(i: int | None, order: int, what: str, reason) -> None:
+class _Violations:
+    """The violations found on a route's points: the take-off step from the origin (the first
+    ``offset`` points), then one point per sample time of ``times``."""
+
+    def __init__(self, times: np.ndarray, offset: int):
+        self.times, self.offset = times, offset
+        self.found: list[tuple[int, int, str, str]] = []  # (index into points, check order, what is broken, reason)
+
+    def add(self, i: int | None, order: int, what: str, reason) -> None:
         """Record a violation at points[i] (none when i is None); ``reason(i)`` words it."""
         if i is not None:
-            at = (" on the take-off step from the origin to the route's first point" if i < offset
-                  else f" at t={times[i - offset]:.3f} s")
-            found.append((i, order, what, reason(i) + at))
+            at = (" on the take-off step from the origin to the route's first point" if i < self.offset
+                  else f" at t={self.times[i - self.offset]:.3f} s")
+            self.found.append((i, order, what, reason(i) + at))
 
+    def first(self) -> str | None:
+        """The earliest violation's words (the check order breaks ties), naming the other kinds found later."""
+        if not self.found:
+            return None
+        found = sorted(self.found, key=lambda item: (item[0], item[1]))
+        later = list(dict.fromkeys(item[2] for item in found[1:] if item[2] != found[0][2]))
+        return found[0][3] + (f" (later also: {', '.join(later)})" if later else "")
+
+
+def _check_volume(points: np.ndarray, limits: VehicleLimits, found: _Violations) -> float:
+    """Every point inside the flight volume less its margin; the smallest distance to its walls [m]."""
     lo = np.array(limits.volume_min_m, dtype=float)
     hi = np.array(limits.volume_max_m, dtype=float)
     margin = limits.volume_margin_m
@@ -296,36 +333,42 @@ def validate_route(route, limits: VehicleLimits, *, name: str, tick_s: float) ->
         i = _first(points[:, k] < low[k] - 1e-9)
         why = ("the floor, envelope.volume_min_m" if k == 2
                else f"envelope.volume_min_m {lo[k]:g} m plus validation.volume_margin_m {margin:g} m")
-        add(i, 1, "flight volume", lambda i: f"position {axis}={points[i, k]:.3f} m is below {low[k]:g} m, "
-                                             f"outside the flight volume ({why})")
+        found.add(i, 1, "flight volume", lambda i: f"position {axis}={points[i, k]:.3f} m is below {low[k]:g} m, "
+                                                   f"outside the flight volume ({why})")
         i = _first(points[:, k] > high[k] + 1e-9)
-        add(i, 1, "flight volume", lambda i: f"position {axis}={points[i, k]:.3f} m is above {high[k]:g} m, outside "
-                                             f"the flight volume (envelope.volume_max_m {hi[k]:g} m less "
-                                             f"validation.volume_margin_m {margin:g} m)")
-    volume_margin_min = float(np.concatenate([points[:, :2] - lo[:2], hi - points], axis=1).min())
+        found.add(i, 1, "flight volume", lambda i: f"position {axis}={points[i, k]:.3f} m is above {high[k]:g} m, "
+                                                   f"outside the flight volume (envelope.volume_max_m {hi[k]:g} m "
+                                                   f"less validation.volume_margin_m {margin:g} m)")
+    return float(np.concatenate([points[:, :2] - lo[:2], hi - points], axis=1).min())
 
+
+def _check_obstacles(route, points: np.ndarray, found: _Violations) -> float | None:
+    """Every point clear of the route's obstacles and inside its map (a route with an
+    ``obstacle_map``); the closest approach [m], None without obstacles."""
     obstacle_map = getattr(route, "obstacle_map", None)
-    closest = None
-    if obstacle_map is not None:
-        clearance = float(getattr(route, "clearance_m", 0.0))
-        dist = obstacle_map.distance_m(points)
-        closest = float(dist.min())
-        i = _first(dist < clearance - 1e-9)
-        if i is not None:
-            per_box = [float(distance_to_boxes_m(points[i], b.min_m, b.max_m)[0]) for b in obstacle_map.boxes]
-            box = obstacle_map.boxes[int(np.argmin(per_box))]
-            where = "inside" if dist[i] == 0.0 else f"{dist[i]:.3f} m from"
-            add(i, 2, "clearance", lambda i: f"position {np.round(points[i], 3).tolist()} is {where} obstacle "
-                                             f"{box.name!r}, closer than the clearance {clearance:g} m "
-                                             f"({obstacle_map.source})")
-        i = _first(~obstacle_map.inside_space(points))
-        add(i, 2, "obstacle map space", lambda i: (
-            f"position {np.round(points[i], 3).tolist()} leaves the obstacle map's space "
-            f"{obstacle_map.space_min_m.tolist()}..{obstacle_map.space_max_m.tolist()} ({obstacle_map.source})"))
+    if obstacle_map is None:
+        return None
+    clearance = float(getattr(route, "clearance_m", 0.0))
+    dist = obstacle_map.distance_m(points)
+    i = _first(dist < clearance - 1e-9)
+    if i is not None:
+        per_box = [float(distance_to_boxes_m(points[i], b.min_m, b.max_m)[0]) for b in obstacle_map.boxes]
+        box = obstacle_map.boxes[int(np.argmin(per_box))]
+        where = "inside" if dist[i] == 0.0 else f"{dist[i]:.3f} m from"
+        found.add(i, 2, "clearance", lambda i: f"position {np.round(points[i], 3).tolist()} is {where} obstacle "
+                                               f"{box.name!r}, closer than the clearance {clearance:g} m "
+                                               f"({obstacle_map.source})")
+    i = _first(~obstacle_map.inside_space(points))
+    found.add(i, 2, "obstacle map space", lambda i: (
+        f"position {np.round(points[i], 3).tolist()} leaves the obstacle map's space "
+        f"{obstacle_map.space_min_m.tolist()}..{obstacle_map.space_max_m.tolist()} ({obstacle_map.source})"))
+    return float(dist.min())
 
-    # Vehicle limits after the climb (the test of TakeoffRoute._evaluate: t >= takeoff_s).
-    climb_s = float(getattr(route, "takeoff_s", 0.0) or 0.0)
-    flown = times >= climb_s
+
+def _check_vehicle_limits(V: np.ndarray, A: np.ndarray, flown: np.ndarray, limits: VehicleLimits,
+                          found: _Violations) -> None:
+    """The samples after the climb (``flown``: the test of TakeoffRoute._evaluate, t >= takeoff_s)
+    inside the position loop's speed, acceleration, tilt and thrust limits."""
     idx = np.flatnonzero(flown)
     v, a = V[idx], A[idx]
     g, m = limits.gravity_mps2, limits.mass_kg
@@ -333,7 +376,7 @@ def validate_route(route, limits: VehicleLimits, *, name: str, tick_s: float) ->
     def add_limit(j: int | None, what: str, reason) -> None:
         """Record a violation of a vehicle limit at v[j], a[j]; ``reason(j)`` words it."""
         if j is not None:
-            add(offset + int(idx[j]), 3, what, lambda _: reason(j))
+            found.add(found.offset + int(idx[j]), 3, what, lambda _: reason(j))
 
     for k, axis in enumerate("xyz"):
         key = "xy" if k < 2 else "z"
@@ -360,11 +403,3 @@ def validate_route(route, limits: VehicleLimits, *, name: str, tick_s: float) ->
     add_limit(j, "thrust_min_fraction", lambda j: (
         f"implied thrust {thrust[j]:.2f} N is below position_loop thrust_min_fraction {limits.thrust_min_fraction:g} "
         f"{of_max} = {limits.thrust_min_n:.2f} N"))
-
-    if found:
-        found.sort(key=lambda item: (item[0], item[1]))
-        later = list(dict.fromkeys(item[2] for item in found[1:] if item[2] != found[0][2]))
-        raise refuse(found[0][3] + (f" (later also: {', '.join(later)})" if later else ""))
-    return RouteReport(name=name, samples=n, duration_s=float(duration), climb_s=climb_s,
-                       peaks=_peaks(V[flown], A[flown], g, m), climb_peaks=_peaks(V[~flown], A[~flown], g, m),
-                       volume_margin_min_m=volume_margin_min, obstacle_distance_min_m=closest, limits=limits)

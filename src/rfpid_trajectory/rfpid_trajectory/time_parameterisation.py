@@ -45,16 +45,18 @@ _CUT = 0.8
 _CORNER_CHECK_POINTS = 33
 
 
-def _g(tau: float) -> float:
+def smootherstep(tau: float) -> float:
+    """The quintic blend g(τ) = 10τ³ − 15τ⁴ + 6τ⁵: g(0) = 0, g(1) = 1, g' and g'' vanish at both ends."""
     return tau * tau * tau * (10.0 + tau * (-15.0 + 6.0 * tau))
 
 
-def _g1(tau: float) -> float:
+def smootherstep_rate(tau: float) -> float:
+    """g'(τ) = 30 τ² (1 − τ)²."""
     return 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau)
 
 
-def _G(tau):
-    """∫₀^τ g = τ⁴ (2.5 − 3τ + τ²); G(1) = 1/2 (τ a float or an array)."""
+def smootherstep_integral(tau):
+    """G(τ) = ∫₀^τ g = τ⁴ (2.5 − 3τ + τ²); G(1) = 1/2 (τ a float or an array)."""
     return tau ** 4 * (2.5 + tau * (-3.0 + tau))
 
 
@@ -71,7 +73,7 @@ def corner_points(waypoint, u_in, u_out, speed_mps: float, max_accel_mps2: float
     d = 0.5 * speed_mps * T
     q = np.asarray(waypoint) - d * np.asarray(u_in)
     taus = np.linspace(0.0, 1.0, n)
-    return q + T * (speed_mps * np.outer(taus, u_in) + np.outer(_G(taus), dv))
+    return q + T * (speed_mps * np.outer(taus, u_in) + np.outer(smootherstep_integral(taus), dv))
 
 
 def _phases_end_m(phases, start_m) -> np.ndarray:
@@ -110,9 +112,9 @@ class TimedPath(Route):
         t0, T, q, va, vb = self.phases[k]
         tau = (t_s - t0) / T
         dv = vb - va
-        p = q + T * (va * tau + dv * _G(tau))
-        v = va + dv * _g(tau)
-        a = dv * (_g1(tau) / T)
+        p = q + T * (va * tau + dv * smootherstep_integral(tau))
+        v = va + dv * smootherstep(tau)
+        a = dv * (smootherstep_rate(tau) / T)
         return ReferenceSample(p, v, a, self.yaw_rad, 0.0)
 
 

@@ -48,7 +48,13 @@ import numpy as np
 from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_section
 
 from .reference import ReferenceSample, Route
-from .time_parameterisation import TimedPath, time_parameterise
+from .time_parameterisation import (
+    TimedPath,
+    smootherstep,
+    smootherstep_integral,
+    smootherstep_rate,
+    time_parameterise,
+)
 
 # Lowest height a training route may fly after its climb [m]: two rotor diameters of the
 # F450, out of the worst of the ground effect.
@@ -96,20 +102,6 @@ LISSAJOUS_SPECS: tuple[ParamSpec, ...] = (
 )
 
 SPECS: tuple[ParamSpec, ...] = STEPS_SPECS + CIRCLE_SPECS + LISSAJOUS_SPECS
-
-
-# The quintic "smootherstep" g(τ) = 10τ³ − 15τ⁴ + 6τ⁵ of time_parameterisation: g(0) = 0,
-# g(1) = 1, g' and g'' vanish at both ends; G is its integral, G(1) = 1/2.
-def _g(tau: float) -> float:
-    return tau * tau * tau * (10.0 + tau * (-15.0 + 6.0 * tau))
-
-
-def _g1(tau: float) -> float:
-    return 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau)
-
-
-def _G(tau: float) -> float:
-    return tau ** 4 * (2.5 + tau * (-3.0 + tau))
 
 
 # ------------------------------------------------------------------ train_steps
@@ -218,11 +210,12 @@ class CircleRoute(Route):
         V, Tr = self._V, self._Tr
         if t_s < Tr:
             tau = t_s / Tr
-            return V * Tr * _G(tau), V * _g(tau), V * _g1(tau) / Tr
+            return V * Tr * smootherstep_integral(tau), V * smootherstep(tau), V * smootherstep_rate(tau) / Tr
         if t_s < self._t_down:
             return V * (0.5 * Tr + (t_s - Tr)), V, 0.0
         tau = min(1.0, (t_s - self._t_down) / Tr)
-        return self._s_down + V * Tr * (tau - _G(tau)), V * (1.0 - _g(tau)), -V * _g1(tau) / Tr
+        return (self._s_down + V * Tr * (tau - smootherstep_integral(tau)), V * (1.0 - smootherstep(tau)),
+                -V * smootherstep_rate(tau) / Tr)
 
     def _evaluate(self, t_s: float) -> ReferenceSample:
         s, v, a_t = self.arc(t_s)
