@@ -444,9 +444,108 @@ def _diverge(r, id_err, keep, fb0, fb1, fb2, e, ei, ed, e_n, y_n, yv, lim, su,
     out[r, O_ID_ERR] = id_err
 
 
+# What _identify tells the row loop (the _diverge calls of its three ways out).
+IDENTIFIED, DIVERGED, DIVERGED_OVER = 0, 1, 2
+
+
+@njit(cache=True)
+def _identify(p, th, dth, fs, ist, yv, dt, m, g, old, diff, d2, inv_b2, h):
+    """Step 1 of a row, the identifier: learn the pair (x(k-1), y_out(k)), eq. (19)-(24), updating
+    θ (``th``), its last step (``dth``) and the over-threshold count (``ist``). Returns
+    (identification error, IDENTIFIED / DIVERGED / DIVERGED_OVER: the error stayed over the
+    divergence threshold for the set number of ticks)."""
+    n_theta = th.shape[0]
+    c0 = 2 * m
+    lim = p[P_INPUT_CLIP]
+    _gaussians(fs, S_X_PREV, th, m, diff, d2, inv_b2, h)
+    y_m = 0.0
+    for j in range(m):
+        y_m += th[j] * h[j]
+    err_v = (yv - fs[S_Y_PREV]) / dt - y_m
+    id_err = dt * err_v
+    if not math.isfinite(id_err):
+        return 0.0, DIVERGED
+    thr = p[P_DIVERGENCE_ERROR]
+    if abs(id_err) > thr:
+        ist[I_OVER] += 1
+        if ist[I_OVER] >= p[P_DIVERGENCE_TICKS]:
+            return id_err, DIVERGED_OVER
+    else:
+        ist[I_OVER] = 0
+    # g = (∂y_m/∂w, ∂y_m/∂b, ∂y_m/∂c), eq. (22)-(24)
+    for j in range(m):
+        whb = th[j] * h[j] * inv_b2[j]
+        g[j] = h[j]
+        g[m + j] = whb * d2[j] * (1.0 / th[m + j])
+        for i in range(N_INPUTS):
+            g[c0 + N_INPUTS * j + i] = whb * diff[N_INPUTS * j + i]
+    norm2 = 0.0
+    for k in range(n_theta):
+        norm2 += g[k] * g[k]
+    mu = p[P_LEARNING_RATE]
+    if mu * norm2 > p[P_MAX_STEP]:
+        mu = p[P_MAX_STEP] / norm2           # normalised step: mu_k |g|^2 <= s < 2
+    fs[S_EFFECTIVE_STEP] = mu * norm2
+    thr_v = thr / dt
+    step = mu * _clip(err_v, -thr_v, thr_v)
+    alpha = p[P_MOMENTUM]
+    for k in range(n_theta):
+        old[k] = th[k]
+        th[k] = th[k] + (step * g[k] + alpha * dth[k])
+    mw = p[P_MIN_WIDTH]
+    for j in range(m, c0):
+        if th[j] < mw:
+            th[j] = mw
+    for k in range(c0, n_theta):
+        if th[k] > lim:
+            th[k] = lim
+        if th[k] < -lim:
+            th[k] = -lim
+    if not math.isfinite(pairwise_sum(th, 0, n_theta)):
+        return id_err, DIVERGED
+    for k in range(n_theta):
+        dth[k] = th[k] - old[k]
+    return id_err, IDENTIFIED
+
+
+@njit(cache=True)
+def _jacobian(th, x, m, su, diff, d2, inv_b2, h):
+    """Step 2, the Jacobian at the current input ``x`` (formed with the gains of the last tick),
+    eq. (25): ξ = (1/3) Σ_{i≤3} Σ_j w_j h_j (c_ji − x_i) / b_j², chain rule through su; not
+    clipped (non-finite: the caller resets the row)."""
+    c0 = 2 * m
+    _gaussians(x, 0, th, m, diff, d2, inv_b2, h)
+    wc = 0.0
+    for j in range(m):
+        h[j] = th[j] * h[j] * inv_b2[j]      # w_j h_j / b_j^2
+        k = c0 + N_INPUTS * j
+        wc += h[j] * (th[k] + th[k + 1] + th[k + 2])
+    xi = wc - pairwise_sum(h, 0, m) * (x[0] + x[1] + x[2])
+    return xi / (3.0 * su)
+
+
+@njit(cache=True)
+def _compensate(p, fs, k0, gp, e_n, xi, x, dt, out_row):
+    """Step 3, the gain compensation of eq. (27): k1 accumulates, leaks and stays bounded; ``gp``
+    the PID gains applied last tick, ``k0`` the fuzzy gains; writes k1 and the gains used."""
+    common = dt * (e_n * p[P_ERROR_SCALE]) * xi * p[P_COMMAND_SCALE]
+    leak = math.exp(-p[P_LEAK] * dt)
+    for n in range(3):
+        gmax = p[P_GAIN_MAX + n]
+        dk = p[P_ETA + n] * common * x[n]
+        if (dk > 0.0 and gp[n] >= gmax) or (dk < 0.0 and gp[n] <= 0.0):
+            dk = 0.0  # no integration further into gain saturation
+        kn = _clip(fs[S_K1 + n] * leak + dk, p[P_K1_MIN + n], p[P_K1_MAX + n])
+        fs[S_K1 + n] = kn
+        out_row[O_K1 + n] = kn
+        out_row[O_GAINS + n] = _clip(k0[n] + kn, 0.0, gmax)
+
+
 @njit(cache=True)
 def rbf_step_rows(inputs, dt, params, theta, dtheta, fstate, istate, theta0, init_row, out):
-    """One tick of every row, kernel over rows (eq. 19-27 as corrected in the module docstring).
+    """One tick of every row, kernel over rows (eq. 19-27 as corrected in the module docstring):
+    the identifier (:func:`_identify`), the Jacobian (:func:`_jacobian`), the compensation
+    (:func:`_compensate`); a row whose numbers diverge is reset (:func:`_diverge`).
 
     ``inputs`` (N, 7): e, ∫e, ė, y_out, kp0, ki0, kd0 (k0 finite: the caller checks); ``dt`` > 0 the
     tick period; ``params`` (N, N_PARAMS) from :func:`param_row`; state, updated in place: ``theta``
@@ -456,7 +555,6 @@ def rbf_step_rows(inputs, dt, params, theta, dtheta, fstate, istate, theta0, ini
     """
     n_theta = theta.shape[1]
     m = n_theta // 7
-    c0 = 2 * m
     work = np.empty(2 * n_theta + 8 * m + N_INPUTS)
     g = work[:n_theta]                              # ∂y_m/∂θ, the layout of θ
     old = work[n_theta:2 * n_theta]                 # θ before the update
@@ -465,10 +563,10 @@ def rbf_step_rows(inputs, dt, params, theta, dtheta, fstate, istate, theta0, ini
     inv_b2 = work[2 * n_theta + 6 * m:2 * n_theta + 7 * m]
     h = work[2 * n_theta + 7 * m:2 * n_theta + 8 * m]
     x = work[2 * n_theta + 8 * m:]
+    gp = np.empty(3)
     for r in range(inputs.shape[0]):
         p = params[r]
         th = theta[r]
-        dth = dtheta[r]
         fs = fstate[r]
         e, ei, ed, yv = inputs[r, 0], inputs[r, 1], inputs[r, 2], inputs[r, 3]
         kp0, ki0, kd0 = inputs[r, 4], inputs[r, 5], inputs[r, 6]
@@ -483,101 +581,29 @@ def rbf_step_rows(inputs, dt, params, theta, dtheta, fstate, istate, theta0, ini
         e_n = _clip(e / se, -lim, lim)
         y_n = _clip(yv / p[P_POSITION_SCALE], -lim, lim)
 
-        # 1. Identifier: learn the pair (x(k-1), y_out(k)), eq. (19)-(24).
         id_err = 0.0
         constant = p[P_CONSTANT] != 0.0
         if istate[r, I_HAS_PREV] != 0 and not constant:
-            _gaussians(fs, S_X_PREV, th, m, diff, d2, inv_b2, h)
-            y_m = 0.0
-            for j in range(m):
-                y_m += th[j] * h[j]
-            err_v = (yv - fs[S_Y_PREV]) / dt - y_m
-            id_err = dt * err_v
-            if not math.isfinite(id_err):
-                _diverge(r, 0.0, False, fb0, fb1, fb2, e, ei, ed, e_n, y_n, yv, lim, su,
+            id_err, outcome = _identify(p, th, dtheta[r], fs, istate[r], yv, dt, m, g, old, diff, d2, inv_b2, h)
+            if outcome != IDENTIFIED:
+                _diverge(r, id_err, outcome == DIVERGED_OVER, fb0, fb1, fb2, e, ei, ed, e_n, y_n, yv, lim, su,
                          theta, dtheta, fstate, istate, theta0, init_row, out)
                 continue
-            thr = p[P_DIVERGENCE_ERROR]
-            if abs(id_err) > thr:
-                istate[r, I_OVER] += 1
-                if istate[r, I_OVER] >= p[P_DIVERGENCE_TICKS]:
-                    _diverge(r, id_err, True, fb0, fb1, fb2, e, ei, ed, e_n, y_n, yv, lim, su,
-                             theta, dtheta, fstate, istate, theta0, init_row, out)
-                    continue
-            else:
-                istate[r, I_OVER] = 0
-            # g = (∂y_m/∂w, ∂y_m/∂b, ∂y_m/∂c), eq. (22)-(24)
-            for j in range(m):
-                whb = th[j] * h[j] * inv_b2[j]
-                g[j] = h[j]
-                g[m + j] = whb * d2[j] * (1.0 / th[m + j])
-                for i in range(N_INPUTS):
-                    g[c0 + N_INPUTS * j + i] = whb * diff[N_INPUTS * j + i]
-            norm2 = 0.0
-            for k in range(n_theta):
-                norm2 += g[k] * g[k]
-            mu = p[P_LEARNING_RATE]
-            if mu * norm2 > p[P_MAX_STEP]:
-                mu = p[P_MAX_STEP] / norm2           # normalised step: mu_k |g|^2 <= s < 2
-            fs[S_EFFECTIVE_STEP] = mu * norm2
-            thr_v = thr / dt
-            step = mu * _clip(err_v, -thr_v, thr_v)
-            alpha = p[P_MOMENTUM]
-            for k in range(n_theta):
-                old[k] = th[k]
-                th[k] = th[k] + (step * g[k] + alpha * dth[k])
-            mw = p[P_MIN_WIDTH]
-            for j in range(m, c0):
-                if th[j] < mw:
-                    th[j] = mw
-            for k in range(c0, n_theta):
-                if th[k] > lim:
-                    th[k] = lim
-                if th[k] < -lim:
-                    th[k] = -lim
-            if not math.isfinite(pairwise_sum(th, 0, n_theta)):
-                _diverge(r, id_err, False, fb0, fb1, fb2, e, ei, ed, e_n, y_n, yv, lim, su,
-                         theta, dtheta, fstate, istate, theta0, init_row, out)
-                continue
-            for k in range(n_theta):
-                dth[k] = th[k] - old[k]
 
-        # 2. Jacobian at the current input, formed with the gains of the last tick (eq. 25):
-        #    xi = (1/3) sum_{i<=3} sum_j w_j h_j (c_ji - x_i) / b_j^2, chain rule through su.
-        k1p, k1i, k1d = fs[S_K1], fs[S_K1 + 1], fs[S_K1 + 2]
-        gp0, gp1, gp2 = _clip(kp0 + k1p, 0.0, gm0), _clip(ki0 + k1i, 0.0, gm1), _clip(kd0 + k1d, 0.0, gm2)
-        _make_x(gp0, gp1, gp2, e, ei, ed, e_n, y_n, lim, su, x, 0)
+        gp[0] = _clip(kp0 + fs[S_K1], 0.0, gm0)
+        gp[1] = _clip(ki0 + fs[S_K1 + 1], 0.0, gm1)
+        gp[2] = _clip(kd0 + fs[S_K1 + 2], 0.0, gm2)
+        _make_x(gp[0], gp[1], gp[2], e, ei, ed, e_n, y_n, lim, su, x, 0)
         if constant:  # the ablation: the identifier bypassed, xi a fixed number
             xi = p[P_CONSTANT_JACOBIAN]
         else:
-            _gaussians(x, 0, th, m, diff, d2, inv_b2, h)
-            wc = 0.0
-            for j in range(m):
-                h[j] = th[j] * h[j] * inv_b2[j]      # w_j h_j / b_j^2
-                k = c0 + N_INPUTS * j
-                wc += h[j] * (th[k] + th[k + 1] + th[k + 2])
-            xi = wc - pairwise_sum(h, 0, m) * (x[0] + x[1] + x[2])
-            xi /= 3.0 * su
+            xi = _jacobian(th, x, m, su, diff, d2, inv_b2, h)
             if not math.isfinite(xi):
                 _diverge(r, id_err, False, fb0, fb1, fb2, e, ei, ed, e_n, y_n, yv, lim, su,
                          theta, dtheta, fstate, istate, theta0, init_row, out)
                 continue
             xi = _clip(xi, p[P_JACOBIAN_LO], p[P_JACOBIAN_MAX])
-
-        # 3. Gain compensation, eq. (27): k1 accumulates, leaks, stays bounded; the PID terms
-        #    are the applied ones, clipped like the network input.
-        common = dt * (e_n * se) * xi * su
-        leak = math.exp(-p[P_LEAK] * dt)
-        for n in range(3):
-            gp = gp0 if n == 0 else gp1 if n == 1 else gp2
-            gmax = p[P_GAIN_MAX + n]
-            dk = p[P_ETA + n] * common * x[n]
-            if (dk > 0.0 and gp >= gmax) or (dk < 0.0 and gp <= 0.0):
-                dk = 0.0  # no integration further into gain saturation
-            kn = _clip(fs[S_K1 + n] * leak + dk, p[P_K1_MIN + n], p[P_K1_MAX + n])
-            fs[S_K1 + n] = kn
-            out[r, O_K1 + n] = kn
-            out[r, O_GAINS + n] = _clip(inputs[r, 4 + n] + kn, 0.0, gmax)
+        _compensate(p, fs, inputs[r, 4:7], gp, e_n, xi, x, dt, out[r])
         out[r, O_XI] = xi
         out[r, O_ID_ERR] = id_err
         _make_x(out[r, O_GAINS], out[r, O_GAINS + 1], out[r, O_GAINS + 2], e, ei, ed, e_n, y_n, lim, su,
