@@ -338,3 +338,31 @@ def test_no_controller_module_imports_the_simulator():
     offenders = [m for m, file in module_files("rfpid_control").items()
                  if any(i == "rfpid_sim" or i.startswith("rfpid_sim.") for i in imported_modules(file))]
     assert not offenders
+
+
+MAX_FUNCTION_LINES = 100
+
+
+def test_no_function_in_src_is_longer_than_a_screenful():
+    """Glue like the core: a long function is split into named steps."""
+    long = []
+    for pkg in packages():
+        for module, file in module_files(pkg).items():
+            for node in ast.walk(ast.parse(file.read_text(encoding="utf-8"))):
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    lines = node.end_lineno - node.lineno + 1
+                    if lines > MAX_FUNCTION_LINES:
+                        long.append(f"{module}.{node.name}: {lines} lines")
+    assert not long, long
+
+
+def test_no_private_name_is_imported_from_another_module():
+    """A name with a leading underscore belongs to its module; another module that needs it needs a public name."""
+    found = []
+    for pkg in packages():
+        for module, file in module_files(pkg).items():
+            for node in ast.walk(ast.parse(file.read_text(encoding="utf-8"))):
+                if isinstance(node, ast.ImportFrom) and (node.level or (node.module or "").startswith("rfpid_")):
+                    found += [f"{module}: {alias.name} from {'.' * node.level}{node.module or ''}"
+                              for alias in node.names if alias.name.startswith("_") and alias.name != "__version__"]
+    assert not found, found

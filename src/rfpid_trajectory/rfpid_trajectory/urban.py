@@ -64,7 +64,7 @@ class UrbanConfig:
         return cls(**parse_section(SPECS, values, "urban"))
 
 
-def _clearance_test(obstacle_map: ObstacleMap, clearance_m: float):
+def clearance_test(obstacle_map: ObstacleMap, clearance_m: float):
     """is_clear(points) for a densely sampled curve: the distance to the boxes is
     1-Lipschitz, so the sampled minimum minus half the largest gap bounds the curve's."""
     def is_clear(points: np.ndarray) -> bool:
@@ -96,7 +96,7 @@ class UrbanRoute(TakeoffRoute):
         grown = config.clearance_m + config.corner_margin_m
         obstacle_map = load_obstacle_map(file, inflation_m=grown)
         waypoints = plan_waypoints(obstacle_map, grown, config.grid_resolution_m)
-        is_clear = _clearance_test(obstacle_map, config.clearance_m)
+        is_clear = clearance_test(obstacle_map, config.clearance_m)
         path = time_parameterise(waypoints, config.max_speed_mps, config.max_accel_mps2,
                                  config.max_jerk_mps3, is_clear)
         # Safety net: the corners were checked with a bound between points, the straight

@@ -50,7 +50,7 @@ from rfpid_common.parameter_spec import ConfigError, ParamSpec, parse_section
 from .obstacles import ObstacleMap, load_obstacle_map
 from .takeoff import TakeoffRoute
 from .time_parameterisation import TimedPath, time_parameterise
-from .urban import _clearance_test
+from .urban import clearance_test
 
 SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("waypoints.file", "waypoints.yaml",
@@ -203,7 +203,7 @@ def make_waypoint_route(values: Mapping[str, Any] | None, config_dir: str | Path
         except ConfigError as err:  # name our parameter, not urban.obstacles_file
             reason = err.reason if err.key == "urban.obstacles_file" else f"{err.key}: {err.reason}"
             raise ConfigError("waypoints.obstacles_file", reason) from None
-    is_clear = _clearance_test(obstacle_map, config.clearance_m) if obstacle_map is not None else None
+    is_clear = clearance_test(obstacle_map, config.clearance_m) if obstacle_map is not None else None
     try:
         path = time_parameterise(spec.points_m, spec.max_speed_mps, spec.max_accel_mps2, spec.max_jerk_mps3, is_clear)
     except (ValueError, ArithmeticError, AssertionError) as err:
