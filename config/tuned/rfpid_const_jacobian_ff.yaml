@@ -1,8 +1,7 @@
 # Tuned by `rfpid tune --controller rfpid_const_jacobian_ff --budget 60 --config-dir config` on the training routes train_circle, train_lissajous, train_steps (never a test route).
 # Written by rfpid_experiments/tuning.py; `rfpid compare` uses it for this variant.
 provenance:
-  command: rfpid tune --controller rfpid_const_jacobian_ff --budget 60 --config-dir
-    /work/i10/config
+  command: rfpid tune --controller rfpid_const_jacobian_ff --budget 60 --config-dir config
   variant: rfpid_const_jacobian_ff
   base: tuned/fpid_ff.yaml
   routes: [train_circle, train_lissajous, train_steps]

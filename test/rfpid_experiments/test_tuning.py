@@ -177,3 +177,16 @@ def test_tune_does_not_write_into_the_installed_configuration_which_setup_replac
                    "which the next setup or build replaces, so the tuned file is not written there; pass "
                    "--config-dir DIR (e.g. the repository's config/) or --out FILE")
     assert not installed.exists()
+
+
+def test_the_shipped_tuned_files_record_no_machine_path():
+    """Provenance is relative to the configuration folder: a file made on one machine names no
+    folder of that machine."""
+    import re
+
+    from repo_paths import REPO
+
+    for path in sorted((REPO / "config" / "tuned").glob("*.yaml")):
+        text = path.read_text(encoding="utf-8")
+        assert not re.search(r"(^|[\s'\"=])/(work|tmp|home|root|Users)/", text, re.M), path.name
+        assert "--config-dir config" in text.split("parameters:")[0], path.name
