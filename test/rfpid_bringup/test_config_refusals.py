@@ -352,3 +352,22 @@ def test_non_utf8_obstacle_and_rule_files_are_one_line_naming_them(tmp_path):
         message = str(err.value)
         assert "\n" not in message and message.startswith(key) and "latin1.yaml" in message
         assert "not UTF-8 text (byte 0xe9 at offset 15;" in message
+
+
+# ------------------------------------------------------------------ results that cannot fit on the disk
+@pytest.mark.process
+@pytest.mark.parametrize("argv, need", [
+    ([], "270 flights need about 1.1 MB"),                      # 3 controllers x 3 routes x 30 seeds, ~4 KB each
+    (["--graph", "--cases", "figure8", "--seeds", "2"], "6 flights need about 27.6 MB"),   # + 24 s recordings
+])
+def test_compare_refuses_results_that_cannot_fit_on_the_disk_of_out(tmp_path, argv, need):
+    """A real 64 KiB tmpfs, mounted in a user and mount namespace of the command's own (no root)."""
+    small = tmp_path / "small"
+    small.mkdir()
+    script = (f"mount -t tmpfs -o size=64k tmpfs {small} && exec {Path(sys.executable).with_name('rfpid')} compare "
+              f"--out {small / 'cmp'} {' '.join(argv)}")
+    proc = subprocess.run(["unshare", "--user", "--map-root-user", "--mount", "sh", "-c", script],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip() == (f"rfpid compare: error: out: the results of {need} in {small / 'cmp'}, which "
+                                   f"has 0.1 MB free")

@@ -20,6 +20,7 @@ from rfpid_bringup.cli_support import (
     add_engine_arguments,
     add_foxglove_arguments,
     check_output_path,
+    check_room,
     check_seed_run,
     headless_engine,
     print_summary,
@@ -265,6 +266,13 @@ def cmd_run(args) -> int:
     return 0 if flight.status == "ok" else EXIT_FLIGHT_FAILED
 
 
+#: What a compare writes, measured: a headless flight's summary in flights.jsonl and comparison.json
+#: (about 2 KB; counted twice over), a graph flight's recording (about 120 KB per sim second) and
+#: its figures and logs (about 1 MB).
+RESULT_BYTES_PER_FLIGHT = 4_000
+RECORDING_BYTES_PER_SIM_S = 150_000
+GRAPH_BYTES_PER_FLIGHT = 1_000_000
+
 #: The most flights one ``rfpid compare`` flies, headless and through the graph. Its results are
 #: held for the paired statistics (~3 KB a flight), and at the batch engine's ~40 ms per figure-8
 #: flight on 2 cores (a recorded graph flight: ~13 s) these grids take about an hour (or 4 hours):
@@ -322,6 +330,11 @@ def cmd_compare(args) -> int:
                 scenario=spec.scenario)
     from rfpid_experiments.flight_setup import replaced_note
 
+    need = len(specs) * RESULT_BYTES_PER_FLIGHT
+    if args.graph:
+        need += sum(GRAPH_BYTES_PER_FLIGHT + RECORDING_BYTES_PER_SIM_S * setups[s.case, s.controller, s.scenario]
+                    .duration_s for s in specs)
+    check_room(out, "out", need, f"the results of {len(specs):,} flights")
     note = replaced_note(entry for setup in setups.values() for entry in setup.replaced)
     if note:
         print(f"rfpid compare: {note}", file=sys.stderr)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 from pathlib import Path
 
 from rfpid_bringup.ros_environment import VALID_DOMAIN_IDS
@@ -34,13 +35,28 @@ def check_output_path(path: Path, key: str, *, folder: bool) -> None:
         if folder and not os.access(path, os.W_OK | os.X_OK):
             raise ConfigFileError(f"{key}: {path}: folder is not writable")
         return
-    parent = path.absolute().parent
-    while not parent.exists():
-        parent = parent.parent
+    parent = nearest_existing(path.absolute().parent)
     if not parent.is_dir():
         raise ConfigFileError(f"{key}: {path}: cannot be created ({parent} is not a folder)")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise ConfigFileError(f"{key}: {path}: cannot be created ({parent} is not writable)")
+
+
+def nearest_existing(path: Path) -> Path:
+    """``path``, or its nearest parent that exists."""
+    path = Path(path).absolute()
+    while not path.exists():
+        path = path.parent
+    return path
+
+
+def check_room(path: Path, key: str, need_bytes: float, what: str) -> None:
+    """Refuse, before anything runs, an output of about ``need_bytes`` that the file system of
+    ``path`` has no room for (ConfigFileError naming ``key``, the need and the free space)."""
+    free = shutil.disk_usage(nearest_existing(path)).free
+    if need_bytes > free:
+        raise ConfigFileError(f"{key}: {what} need about {need_bytes / 1e6:,.1f} MB in {path}, which has "
+                              f"{free / 1e6:,.1f} MB free")
 
 
 def check_domain_id(domain_id: int) -> None:
