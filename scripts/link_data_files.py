@@ -2,10 +2,13 @@
 
 ``scripts/setup_venv.sh --dev`` installs the packages editable, which installs no data files; this
 links every file of each ``setup.py``'s ``data_files`` (the ament index markers, ``package.xml``,
-the parameter files of ``config/``, the launch file) into the prefix, one symbolic link per file,
-so that ``share/rfpid_bringup/launch`` and the ament index hold what a build would install and
-edits in the source tree show through at once. ``--remove`` deletes the links an earlier run made
-(every link under ``share/`` that points into this checkout), so that no install writes through them.
+the launch file) into the prefix, one symbolic link per file, so that the ament index and
+``share/rfpid_bringup/launch`` hold what a build would install and edits show through at once.
+The parameter files are copied instead: the commands of an editable install read the checkout's
+``config/`` itself (rfpid_common.config_files), and the copy in ``share/rfpid_bringup/config`` is
+the configuration as set up, against which ``rfpid run`` names a value a user changed that a
+tuned file replaces. ``--remove`` deletes the links an earlier run made (every link under
+``share/`` that points into this checkout), so that no install writes through them.
 
     python scripts/link_data_files.py PREFIX [--remove]
 """
@@ -13,6 +16,7 @@ edits in the source tree show through at once. ``--remove`` deletes the links an
 from __future__ import annotations
 
 import os
+import shutil
 import sys
 from distutils.core import run_setup
 from pathlib import Path
@@ -47,7 +51,10 @@ def link(prefix: Path) -> int:
                 target.parent.mkdir(parents=True, exist_ok=True)
                 if target.is_symlink() or target.exists():
                     target.unlink()
-                target.symlink_to(source)
+                if Path(destination).parts[:3] == ("share", "rfpid_bringup", "config"):
+                    shutil.copyfile(source, target)
+                else:
+                    target.symlink_to(source)
                 made += 1
     return made
 
@@ -60,7 +67,7 @@ def main(argv: list[str]) -> int:
     if "--remove" in argv[1:]:
         remove_links(prefix)
     else:
-        print(f"[setup] linked {link(prefix)} data files into {prefix}/share")
+        print(f"[setup] linked (config: copied) {link(prefix)} data files into {prefix}/share")
     return 0
 
 

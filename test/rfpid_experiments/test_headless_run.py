@@ -71,3 +71,10 @@ def test_a_value_a_user_set_that_the_variant_replaces_is_named_once_with_its_lay
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["rfpid run: note: the controller variant replaces 1 value set in the configuration files: "
                    f"position_loop.position_kp (controller.yaml: [4.0, 4.0, 4.0] -> tuned/pid.yaml: {tuned!r})"]
+
+
+@pytest.mark.parametrize("controller", ["pid", "fpid", "rfpid", "rfpid_ff", "se3"])
+def test_the_shipped_configuration_names_no_value_of_a_user(controller):
+    """The shipped files set keys a tuned file replaces (rfpid's k1 bounds): they are not a user's edit."""
+    assert load_run_setup(REPO / "config", "figure8", controller, duration_s=1.0).replaced == ()
+

@@ -10,6 +10,7 @@ per process for what they are made of (a compare flies one route with many seeds
 from __future__ import annotations
 
 import math
+import sys
 from collections import OrderedDict
 from dataclasses import dataclass
 from functools import lru_cache
@@ -225,9 +226,10 @@ def _user_values_replaced(params: ParameterSet, layers: range) -> tuple[str, ...
     """``node.key (file: value -> layer: value)`` for each value a user set in a configuration file
     that the variant's overrides or tuned file replace: the edit does not fly, and ``rfpid run`` /
     ``launch`` / ``compare`` say so once. A user's value is one that differs from the shipped
-    configuration (the installed ``config/``, when the flight reads another folder; else the
-    parameter's default)."""
+    configuration (:func:`_shipped_values`); with nothing to compare with, nothing is named."""
     shipped = _shipped_values(params.config_dir)
+    if shipped is None:
+        return ()
     out = []
     for node, groups in NODE_SPECS.items():
         specs = {s.name: s for g in (*SHARED_SPECS, *groups) for s in g}
@@ -235,22 +237,26 @@ def _user_values_replaced(params: ParameterSet, layers: range) -> tuple[str, ...
             spec = specs.get(key)
             if spec is None:
                 continue
-            reference = shipped[node].get(key, spec.default) if shipped is not None else spec.default
-            if spec.check(value) != spec.check(reference):
+            if spec.check(value) != spec.check(shipped[node].get(key, spec.default)):
                 out.append(f"{node}.{key} ({Path(file).name}: {value!r} -> {_short(layer)}: {used!r})")
     return tuple(out)
 
 
 def _shipped_values(config_dir: Path) -> dict[str, dict[str, Any]] | None:
-    """Each node's values in the installed configuration files, or None when ``config_dir`` is that
-    folder (or there is none)."""
-    shipped = default_config_dir()
-    try:
-        if not shipped.is_dir() or shipped.resolve() == Path(config_dir).resolve():
+    """Each node's values in the configuration as installed (the venv's ``share/rfpid_bringup/config``,
+    copied by setup also for an editable install), when the flight reads another folder; None when
+    it reads that copy itself (nothing to compare with) or there is none."""
+    installed = Path(sys.prefix) / "share" / "rfpid_bringup" / "config"
+    candidates = [installed] if installed.is_dir() else []
+    candidates.append(default_config_dir())
+    here = Path(config_dir).resolve()
+    for shipped in candidates:
+        try:
+            if shipped.is_dir() and shipped.resolve() != here:
+                return _read_shipped(str(shipped.resolve()))
+        except (OSError, ConfigFileError):
             return None
-        return _read_shipped(str(shipped.resolve()))
-    except (OSError, ConfigFileError):
-        return None
+    return None
 
 
 @lru_cache(maxsize=4)
