@@ -8,7 +8,7 @@ Every ``--sample-s`` seconds (default 10) the RSS of this process and of every p
 read from /proc. Printed at the end:
 
 - RSS per process: after the first sample past the warm-up (``--warmup-s``, default 60 s; start-up
-  allocations are not growth), at the end, and the growth in % (issue #26's target: < 5 %);
+  allocations are not growth), at the end, and the growth in % (the target: < 5 %);
 - (a) deadline misses per minute, from the plant's ``plant/status`` in the recording (a step that
   starts more than one tick late; flat is healthy);
 - (a), (b) whether the recording is complete: every tick of ``odom`` and ``rotor_command`` of every

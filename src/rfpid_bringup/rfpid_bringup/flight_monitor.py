@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -69,17 +70,16 @@ def _rotor_command_row(raw):
 
 
 # Per store: (columns, raw → row, row → problem (what the nodes check, rfpid_common.message_checks),
-# row → what rfpid_experiments.run_analysis.flight_samples reads).
-_ODOMETRY = (13, _odometry_row, lambda r: odometry_values_problem(r[0:3], r[3:7], r[7:10], r[10:13]),
-             lambda r: (tuple(r[0:3]), tuple(r[3:7])))
+# the columns rfpid_experiments.run_analysis.flight_samples reads).
+_ODOMETRY = (13, _odometry_row, lambda r: odometry_values_problem(r[0:3], r[3:7], r[7:10], r[10:13]), slice(0, 7))
 STORES = {
     "odom": _ODOMETRY, "truth": _ODOMETRY,
     "reference": (16, _reference_row, lambda r: reference_point_problem((r[0:3], r[3:7], r[7:10], r[10:13], r[13:16])),
-                  lambda r: tuple(r[0:3])),
+                  slice(0, 3)),
     "rotor_command": (5, _rotor_command_row,
-                      lambda r: rotor_command_values_problem((), r[0:4]) if r[4] else EMPTY, lambda r: tuple(r[0:4])),
-    "attitude_setpoint": (4, lambda raw: decode_quaternion_stamped(raw)[1], attitude_values_problem, tuple),
-    "thrust_setpoint": (3, lambda raw: decode_vector3_stamped(raw)[1], thrust_values_problem, lambda r: float(r[2])),
+                      lambda r: rotor_command_values_problem((), r[0:4]) if r[4] else EMPTY, slice(0, 4)),
+    "attitude_setpoint": (4, lambda raw: decode_quaternion_stamped(raw)[1], attitude_values_problem, slice(0, 4)),
+    "thrust_setpoint": (3, lambda raw: decode_vector3_stamped(raw)[1], thrust_values_problem, slice(2, 3)),
 }
 #: A tick may hold this many different messages of one topic; more, or more than
 #: MAX_ALTERNATIVES in all, and the flight is reported as flooded.
@@ -280,19 +280,20 @@ class FlightMonitor:
         reason = self.resolve_alternatives()
         if reason is not None:
             raise CrossTalk(reason)
-        fields = {}
+        columns = {}
         for name, store in self.stores.items():
             step, (_, _, problem, field) = self.step[name], STORES[name]
             rows, values = store.rows(last_tick // step)
-            # Real time: a node that misses a tick sends nothing for it, so a command another
-            # publisher sent for that tick, which the nodes refused, may be the only one there.
-            # The tick's command is then unknown: the tick is incomplete, not one with that value.
-            check = not require_all and name in COMMANDS
-            fields[name] = {int(row) * step: field(v) for row, v in zip(rows, values.tolist())
-                            if not check or problem(v) is None}
+            if not require_all and name in COMMANDS:
+                # Real time: a node that misses a tick sends nothing for it, so a command another
+                # publisher sent for that tick, which the nodes refused, may be the only one there.
+                # The tick's command is then unknown: the tick is incomplete, not one with that value.
+                usable = np.array([problem(v) is None for v in values.tolist()], dtype=bool)
+                rows, values = rows[usable], values[usable]
+            columns[name] = (rows * step, values[:, field])
         samples, kept, self.skipped_ticks = flight_samples(
-            fields[self.scored], fields["reference"], fields["rotor_command"], fields["attitude_setpoint"],
-            fields["thrust_setpoint"], tick_s)
+            columns[self.scored], columns["reference"], columns["rotor_command"], columns["attitude_setpoint"],
+            columns["thrust_setpoint"], tick_s)
         if require_all and len(kept) != last_tick + 1:
             raise ValueError(f"{self.ns}: {last_tick + 1 - len(kept)} ticks incomplete")
         return samples

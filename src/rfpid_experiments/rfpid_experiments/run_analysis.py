@@ -65,7 +65,7 @@ from rfpid_common.message_checks import (
 )
 from rfpid_common.parameter_spec import ConfigError
 from rfpid_common.ros_interface import joint_values, odometry_estimate, reference_point, stamp_ns
-from rfpid_common.state_estimate import quaternion_to_euler
+from rfpid_common.state_estimate import quaternion_to_euler_array
 from rfpid_experiments.flight_metrics import ActuatorLimits, FlightSamples, attitude_error_rad, error_ranges
 from rfpid_experiments.flight_outcome import USABLE_STATUSES, finite_or_none, judge_flight
 from rfpid_recording.bag_reader import BagError, check_mcap_file
@@ -373,53 +373,53 @@ def tracking_envelope(path: Path, metadata: Mapping[str, str]) -> TrackingEnvelo
         raise ConfigFileError(f"{path}: metadata 'config_yaml': uav.yaml: {err}") from None
 
 
-def flight_samples(odom: Mapping[int, Any], ref: Mapping[int, Any], rotor: Mapping[int, Any],
-                   att: Mapping[int, Any], thrust: Mapping[int, float], tick_s: float
-                   ) -> tuple[FlightSamples, list[int], int]:
+#: A topic's messages of a flight as flight_samples reads them: (ticks, rows), the ticks a sorted
+#: int array without repeats, rows[i] the values of the message of tick ticks[i].
+Series = tuple[np.ndarray, np.ndarray]
+
+
+def flight_samples(odom: Series, ref: Series, rotor: Series, att: Series, thrust: Series, tick_s: float
+                   ) -> tuple[FlightSamples, np.ndarray, int]:
     """FlightSamples from decoded messages indexed by tick, as a headless run logs them: at each
     odometry tick k, the reference and rotor command of k and the newest setpoint at or before k.
-    The values are ``odom[k] = (position [m], quaternion (w, x, y, z))``, ``ref[k] = position [m]``,
-    ``rotor[k] = rotor speed commands [rad/s]``, ``att[k] = quaternion (w, x, y, z)``,
-    ``thrust[k] = collective thrust [N]`` (:func:`message_fields` of messages, or the CDR decoders
-    of raw bytes). Ticks lacking any of them are skipped. Returns (samples, kept ticks, skipped)."""
-    att_ticks, thrust_ticks = sorted(att), sorted(thrust)
-    log_t, log_p, log_ref, log_eul, log_sp, log_cmd, log_thrust, kept = [], [], [], [], [], [], [], []
-    ia = it = -1
-    skipped = 0
-    for k in sorted(odom):
-        while ia + 1 < len(att_ticks) and att_ticks[ia + 1] <= k:
-            ia += 1
-        while it + 1 < len(thrust_ticks) and thrust_ticks[it + 1] <= k:
-            it += 1
-        if k not in ref or k not in rotor or ia < 0 or it < 0:
-            skipped += 1
-            continue
-        position, quaternion = odom[k]
-        log_t.append(k * tick_s)
-        log_p.append(tuple(position))
-        log_ref.append(tuple(ref[k]))
-        log_eul.append(quaternion_to_euler(*quaternion))
-        log_sp.append(quaternion_to_euler(*att[att_ticks[ia]]))
-        log_cmd.append(tuple(rotor[k]))
-        log_thrust.append(thrust[thrust_ticks[it]])
-        kept.append(k)
+    The rows are ``odom``: position [m], quaternion (w, x, y, z) (7 columns); ``ref``: position [m]
+    (3); ``rotor``: rotor speed commands [rad/s] (4); ``att``: quaternion (w, x, y, z) (4);
+    ``thrust``: collective thrust [N] (1) — :func:`series` of :func:`message_fields`, or a flight
+    monitor's decoded rows. Ticks lacking any of them are skipped. Returns (samples, kept ticks,
+    skipped)."""
+    (odom_k, odom_v), (ref_k, ref_v), (rotor_k, rotor_v), (att_k, att_v), (thrust_k, thrust_v) = (
+        odom, ref, rotor, att, thrust)
+    newest_att = np.searchsorted(att_k, odom_k, side="right") - 1
+    newest_thrust = np.searchsorted(thrust_k, odom_k, side="right") - 1
+    keep = np.isin(odom_k, ref_k) & np.isin(odom_k, rotor_k) & (newest_att >= 0) & (newest_thrust >= 0)
+    kept = odom_k[keep]
     samples = FlightSamples(
-        t_s=np.array(log_t), position_m=np.array(log_p).reshape(-1, 3), reference_m=np.array(log_ref).reshape(-1, 3),
-        euler_rad=np.array(log_eul).reshape(-1, 3), euler_setpoint_rad=np.array(log_sp).reshape(-1, 3),
-        rotor_command_radps=np.array(log_cmd).reshape(-1, 4), thrust_setpoint_n=np.array(log_thrust))
-    return samples, kept, skipped
+        t_s=kept * tick_s, position_m=odom_v[keep, 0:3].reshape(-1, 3),
+        reference_m=ref_v[np.searchsorted(ref_k, kept)].reshape(-1, 3),
+        euler_rad=quaternion_to_euler_array(np.ascontiguousarray(odom_v[keep, 3:7]).reshape(-1, 4)),
+        euler_setpoint_rad=quaternion_to_euler_array(att_v[newest_att[keep]].reshape(-1, 4)),
+        rotor_command_radps=rotor_v[np.searchsorted(rotor_k, kept)].reshape(-1, 4),
+        thrust_setpoint_n=thrust_v[newest_thrust[keep]].reshape(-1))
+    return samples, kept, int(len(odom_k) - len(kept))
 
 
-# What flight_samples reads of each message (by topic, message objects).
+def series(by_tick: Mapping[int, Any], width: int) -> Series:
+    """(ticks, rows) of ``{tick: values}`` (each a sequence of ``width`` numbers), in tick order."""
+    ticks = np.array(sorted(by_tick), dtype=np.int64)
+    return ticks, np.array([by_tick[k] for k in ticks.tolist()], dtype=float).reshape(-1, width)
+
+
+# What flight_samples reads of each message (by topic, message objects), and how many numbers.
 MESSAGE_FIELDS = {
-    "odom": lambda m: ((m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z),
-                       (m.pose.pose.orientation.w, m.pose.pose.orientation.x, m.pose.pose.orientation.y,
-                        m.pose.pose.orientation.z)),
+    "odom": lambda m: (m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z,
+                       m.pose.pose.orientation.w, m.pose.pose.orientation.x, m.pose.pose.orientation.y,
+                       m.pose.pose.orientation.z),
     "reference": lambda m: reference_point(m).position_m,
     "rotor_command": lambda m: tuple(m.velocity),
     "attitude_setpoint": lambda m: (m.quaternion.w, m.quaternion.x, m.quaternion.y, m.quaternion.z),
-    "thrust_setpoint": lambda m: m.vector.z,
+    "thrust_setpoint": lambda m: (m.vector.z,),
 }
+FIELD_WIDTH = {"odom": 7, "reference": 3, "rotor_command": 4, "attitude_setpoint": 4, "thrust_setpoint": 1}
 
 
 def message_fields(kind: str, by_tick: Mapping[int, Any]) -> dict[int, Any]:
@@ -457,8 +457,8 @@ def load_flight(path: str | Path, namespace: str | None = None) -> RecordedFligh
 
     scored = GROUND_TRUTH_TOPIC if msgs[GROUND_TRUTH_TOPIC] else "odom"
     fields = {kind: message_fields(kind, by_tick(scored if kind == "odom" else kind)) for kind in MESSAGE_FIELDS}
-    samples, kept, skipped = flight_samples(fields["odom"], fields["reference"], fields["rotor_command"],
-                                            fields["attitude_setpoint"], fields["thrust_setpoint"], tick / 1e9)
+    samples, kept, skipped = flight_samples(*(series(fields[kind], FIELD_WIDTH[kind]) for kind in (
+        "odom", "reference", "rotor_command", "attitude_setpoint", "thrust_setpoint")), tick / 1e9)
     if len(kept) < 2:
         raise ConfigFileError(f"{path}: fewer than 2 complete ticks (odom with reference, rotor command and "
                               f"an earlier setpoint): {len(kept)} of {len(kept) + skipped} odometry ticks")
@@ -479,8 +479,8 @@ def load_flight(path: str | Path, namespace: str | None = None) -> RecordedFligh
         gains=_named_series(msgs["position_loop/gains"]),
         fuzzy=_named_series(msgs["position_loop/fuzzy"]),
         rbf=_named_series(msgs["position_loop/rbf"]),
-        telemetry={loop: series for loop in ("position", "attitude")
-                   if (series := _named_series(msgs[f"{loop}_loop/telemetry"])) is not None},
+        telemetry={loop: named for loop in ("position", "attitude")
+                   if (named := _named_series(msgs[f"{loop}_loop/telemetry"])) is not None},
         route_m=route, obstacles=obstacles)
 
 
