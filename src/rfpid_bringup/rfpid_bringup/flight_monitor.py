@@ -24,6 +24,7 @@ flight's length (about one byte per tick and topic).
 from __future__ import annotations
 
 import json
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
@@ -69,17 +70,26 @@ def _rotor_command_row(raw):
     return (*speeds, float(not names or names == ROTOR_NAMES)) if len(speeds) == 4 else None
 
 
-# Per store: (columns, raw → row, row → problem (what the nodes check, rfpid_common.message_checks),
-# the columns rfpid_experiments.run_analysis.flight_samples reads).
-_ODOMETRY = (13, _odometry_row, lambda r: odometry_values_problem(r[0:3], r[3:7], r[7:10], r[10:13]), slice(0, 7))
+class StoreLayout(NamedTuple):
+    """How a topic's message is kept as a row of a TickStore."""
+
+    columns: int
+    read: Callable[[bytes], Any]           # raw CDR → the row's values (None: not readable as one)
+    problem: Callable[[Any], str | None]   # row → what the nodes would refuse it for (rfpid_common.message_checks)
+    sampled: slice                         # the columns rfpid_experiments.run_analysis.flight_samples reads
+
+
+_ODOMETRY = StoreLayout(13, _odometry_row, lambda r: odometry_values_problem(r[0:3], r[3:7], r[7:10], r[10:13]),
+                        slice(0, 7))
 STORES = {
     "odom": _ODOMETRY, "truth": _ODOMETRY,
-    "reference": (16, _reference_row, lambda r: reference_point_problem((r[0:3], r[3:7], r[7:10], r[10:13], r[13:16])),
-                  slice(0, 3)),
-    "rotor_command": (5, _rotor_command_row,
-                      lambda r: rotor_command_values_problem((), r[0:4]) if r[4] else EMPTY, slice(0, 4)),
-    "attitude_setpoint": (4, lambda raw: decode_quaternion_stamped(raw)[1], attitude_values_problem, slice(0, 4)),
-    "thrust_setpoint": (3, lambda raw: decode_vector3_stamped(raw)[1], thrust_values_problem, slice(2, 3)),
+    "reference": StoreLayout(16, _reference_row, lambda r: reference_point_problem(
+        (r[0:3], r[3:7], r[7:10], r[10:13], r[13:16])), slice(0, 3)),
+    "rotor_command": StoreLayout(5, _rotor_command_row,
+                                 lambda r: rotor_command_values_problem((), r[0:4]) if r[4] else EMPTY, slice(0, 4)),
+    "attitude_setpoint": StoreLayout(4, lambda raw: decode_quaternion_stamped(raw)[1], attitude_values_problem,
+                                     slice(0, 4)),
+    "thrust_setpoint": StoreLayout(3, lambda raw: decode_vector3_stamped(raw)[1], thrust_values_problem, slice(2, 3)),
 }
 #: A tick may hold this many different messages of one topic; more, or more than
 #: MAX_ALTERNATIVES in all, and the flight is reported as flooded.
@@ -136,7 +146,7 @@ class FlightMonitor:
         # One row a tick (a position tick for the setpoints: row k // every), decoded at arrival; the
         # rows the flight left LOCKSTEP_WINDOW_TICKS behind are settled and go to disk (tick_store).
         self.step = {name: self.every if name in SETPOINTS else 1 for name in self.types}
-        self.stores = {name: TickStore(STORES[name][0], STORES[name][1],
+        self.stores = {name: TickStore(STORES[name].columns, STORES[name].read,
                                        -(-LOCKSTEP_WINDOW_TICKS // self.step[name]))
                        for name in self.types}
         self.topic_of = {name: topic(state_topic if name == "truth" else name) for name in self.types}
@@ -236,7 +246,7 @@ class FlightMonitor:
         """Settle store ``name``'s rows in [start, end) that got other messages (the first cross-talk
         found is kept in ``cross_talk``)."""
         pending = self.alternatives.get(name, {})
-        store, problem = self.stores[name], STORES[name][2]
+        store, problem = self.stores[name], STORES[name].problem
         for row in sorted(r for r in pending if r >= start and (end is None or r < end)):
             candidates = [store.row(row), *(store.read_row(raw) for raw in pending.pop(row))]
             meaningful = [c for c in candidates   # checked as Python floats, as the nodes check them
@@ -282,15 +292,15 @@ class FlightMonitor:
             raise CrossTalk(reason)
         columns = {}
         for name, store in self.stores.items():
-            step, (_, _, problem, field) = self.step[name], STORES[name]
+            step, layout = self.step[name], STORES[name]
             rows, values = store.rows(last_tick // step)
             if not require_all and name in COMMANDS:
                 # Real time: a node that misses a tick sends nothing for it, so a command another
                 # publisher sent for that tick, which the nodes refused, may be the only one there.
                 # The tick's command is then unknown: the tick is incomplete, not one with that value.
-                usable = np.array([problem(v) is None for v in values.tolist()], dtype=bool)
+                usable = np.array([layout.problem(v) is None for v in values.tolist()], dtype=bool)
                 rows, values = rows[usable], values[usable]
-            columns[name] = (rows * step, values[:, field])
+            columns[name] = (rows * step, values[:, layout.sampled])
         samples, kept, self.skipped_ticks = flight_samples(
             columns[self.scored], columns["reference"], columns["rotor_command"], columns["attitude_setpoint"],
             columns["thrust_setpoint"], tick_s)
