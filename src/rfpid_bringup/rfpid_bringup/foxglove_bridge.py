@@ -119,6 +119,9 @@ FEEDS = {"odom": ("transforms", "airframe", "trail"), "ground_truth/odom": ("tra
          "position_loop/gains": ("gains",), "position_loop/fuzzy": ("fuzzy",), "position_loop/rbf": ("rbf",),
          "position_loop/telemetry": ("telemetry",), "attitude_loop/telemetry": ("attitude_telemetry",),
          "wind": ("wind",)}
+#: Scene channels offered only once their topic brings something to show: every route's trajectory
+#: node latches an ``obstacles`` array, empty without obstacles.
+OPENED_ON_CONTENT = frozenset({"obstacles"})
 #: Rotor positions in base_link (FLU) per unit arm length, eq. (3) numbering (rfpid_common.rotor_mixing).
 _ROTOR_XY = ((1.0, 1.0), (1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0))
 _TRAIL_POINTS_MAX = 5000
@@ -330,7 +333,8 @@ class FoxgloveBridge:
             split = split_topic(topic)
             if split is not None:
                 for name in FEEDS.get(split[1], ()):
-                    self._channel(split[0], name)
+                    if name not in OPENED_ON_CONTENT:
+                        self._channel(split[0], name)
         return channel
 
     def resend_latched(self, channel_id: int) -> None:
