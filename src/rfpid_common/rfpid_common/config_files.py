@@ -63,12 +63,17 @@ def config_dir_candidates() -> list[tuple[Path, str]]:
     checkout = Path(__file__).resolve().parents[3]
     if (checkout / "config").is_dir() and (checkout / "src" / CONFIG_PACKAGE).is_dir():
         found.append((checkout / "config", "the source checkout the packages run from (editable install)"))
-    installed = Path(sys.prefix) / "share" / CONFIG_PACKAGE / "config"
+    installed = installed_config_dir()
     if installed.is_dir():
         found.append((installed, "the copy installed into this Python's prefix, which the next setup replaces"))
     if not found:
         found.append((checkout / "config", "next to the packages (the last resort)"))
     return found
+
+
+def installed_config_dir() -> Path:
+    """``share/rfpid_bringup/config`` of this Python's prefix: the copy setup installs into the venv."""
+    return Path(sys.prefix) / "share" / CONFIG_PACKAGE / "config"
 
 
 def installed_copy(config_dir: Path) -> bool:

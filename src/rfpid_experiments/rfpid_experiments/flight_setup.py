@@ -10,7 +10,6 @@ per process for what they are made of (a compare flies one route with many seeds
 from __future__ import annotations
 
 import math
-import sys
 from collections import OrderedDict
 from dataclasses import dataclass
 from functools import lru_cache
@@ -18,7 +17,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from rfpid_common import quadrotor_params, sim_timing
-from rfpid_common.config_files import ConfigFileError, ParameterSet, default_config_dir
+from rfpid_common.config_files import ConfigFileError, ParameterSet, default_config_dir, installed_config_dir
 from rfpid_common.parameter_spec import ConfigError, check_seed, parse_params, reject_unknown, select
 from rfpid_common.quadrotor_params import QuadrotorParams, check_true_vehicle
 from rfpid_common.sim_timing import MAX_FLIGHT_DURATION_S, SimTiming
@@ -246,7 +245,7 @@ def _shipped_values(config_dir: Path) -> dict[str, dict[str, Any]] | None:
     """Each node's values in the configuration as installed (the venv's ``share/rfpid_bringup/config``,
     copied by setup also for an editable install), when the flight reads another folder; None when
     it reads that copy itself (nothing to compare with) or there is none."""
-    installed = Path(sys.prefix) / "share" / "rfpid_bringup" / "config"
+    installed = installed_config_dir()
     candidates = [installed] if installed.is_dir() else []
     candidates.append(default_config_dir())
     here = Path(config_dir).resolve()
