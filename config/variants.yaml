@@ -119,3 +119,38 @@ se3:
     space:
       position_loop.se3.kx_per_s2: {xy: [2.0, 200.0, log], z: [2.0, 200.0, log]}
       position_loop.se3.kv_per_s: {xy: [1.0, 40.0, log], z: [1.0, 40.0, log]}
+
+# The adaptive laws the field flies (docs/architecture.md, "Adaptive baselines"): INDI in both
+# loops (Smeur et al. 2016; Tal and Karaman 2021, on SE(3)'s PD + feed-forward), tuned from scratch
+# on SE(3)'s position gains; L1 adaptive augmentation (Wu et al. 2023) of the tuned PID + ff and of
+# the tuned SE(3), its two parameters tuned on top of them, as FPID is tuned on top of PID.
+indi:
+  controller: pid
+  tuned: indi
+  overrides:
+    position_loop: {law: indi}
+    attitude_loop: {law: indi}
+  tune:
+    base: null
+    space: &se3_space
+      position_loop.se3.kx_per_s2: {xy: [2.0, 200.0, log], z: [2.0, 200.0, log]}
+      position_loop.se3.kv_per_s: {xy: [1.0, 40.0, log], z: [1.0, 40.0, log]}
+
+pid_ff_l1:
+  controller: pid
+  tuned: pid_ff_l1
+  overrides:
+    position_loop: {law: l1, l1.base_law: cascade, velocity_feedforward: true, acceleration_feedforward: true}
+  tune:
+    base: pid_ff
+    space: &l1_space
+      position_loop.l1.predictor_pole_per_s: [0.5, 50.0, log]
+      position_loop.l1.cutoff_radps: [0.5, 50.0, log]
+
+se3_l1:
+  controller: pid
+  tuned: se3_l1
+  overrides:
+    position_loop: {law: l1, l1.base_law: se3}
+    attitude_loop: {law: se3}
+  tune: {base: se3, space: *l1_space}

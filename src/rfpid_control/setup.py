@@ -16,7 +16,9 @@ CONSOLE_SCRIPTS = ['rfpid_position_loop = rfpid_control.position_loop_node:main'
                    'rfpid_attitude_loop = rfpid_control.attitude_loop_node:main']
 # Controller plug-ins (rfpid_control.controller_plugins): ours are registered as anyone's are.
 CONTROLLERS = ['cascade = rfpid_control.builtin_controllers:CASCADE',
-               'se3 = rfpid_control.builtin_controllers:SE3']
+               'se3 = rfpid_control.builtin_controllers:SE3',
+               'indi = rfpid_control.builtin_controllers:INDI',
+               'l1 = rfpid_control.builtin_controllers:L1']
 
 setup(
     name=PACKAGE,

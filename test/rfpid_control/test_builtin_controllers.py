@@ -17,14 +17,17 @@ from rfpid_control.se3_position_law import BatchSe3PositionLaw, Se3PositionGains
 AIR = QuadrotorParams.from_params({})
 
 
-def test_rfpid_control_registers_cascade_and_se3_in_the_entry_point_group():
+def test_rfpid_control_registers_its_four_laws_in_the_entry_point_group():
     eps = {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP) if ep.dist.metadata["Name"] ==
            "rfpid_control"}
     assert {n: ep.value for n, ep in eps.items()} == {"cascade": "rfpid_control.builtin_controllers:CASCADE",
-                                                       "se3": "rfpid_control.builtin_controllers:SE3"}
+                                                       "se3": "rfpid_control.builtin_controllers:SE3",
+                                                       "indi": "rfpid_control.builtin_controllers:INDI",
+                                                       "l1": "rfpid_control.builtin_controllers:L1"}
     assert installed()["cascade"].plugin is builtin_controllers.CASCADE
-    for name, plugin in (("cascade", builtin_controllers.CASCADE), ("se3", builtin_controllers.SE3)):
-        assert check_plugin(name, plugin) is plugin
+    for name in ("cascade", "se3", "indi", "l1"):
+        plugin = getattr(builtin_controllers, name.upper())
+        assert check_plugin(name, plugin) is plugin and installed()[name].plugin is plugin
 
 
 def test_each_builds_the_law_of_its_module_with_the_contexts_parameters():

@@ -50,7 +50,7 @@ def test_a_law_the_loop_cannot_fly_is_refused_on_the_law_parameter():
     with pytest.raises(ConfigError) as err:
         cp.law_of("attitude", "pd_ff")
     assert err.value.key == "law" and str(err.value).startswith("law: plug-in pd_ff has no attitude law (attitude "
-                                                                "laws installed: cascade, se3")
+                                                                "laws installed: cascade, indi, se3)")
     with pytest.raises(ConfigError, match=r"^law: plug-in lqr: not installed \(installed: cascade, "):
         cp.law_of("position", "lqr")
     with pytest.raises(ConfigError, match=r"^law: pd_ff has no scheduled gains; set controller: pid \(got "

@@ -7,7 +7,7 @@ headless run, and rotate the body velocity back to the world frame
 themselves, so both paths do the same arithmetic and give the same flight to
 the last bit.
 
-The conversions are written once, as compiled per-row functions (``_rotate_row``,
+The conversions are written once, as compiled per-row functions (``rotate_row``,
 ``_euler_row``, ``_quaternion_row``): the scalar functions (``rotate_to_world``,
 ``quaternion_to_euler``, ...) call them with one row's numbers, the ``*_array`` kernels over rows
 call them for each of N rows, so the batch engine's :class:`BatchStateEstimate` and the nodes'
@@ -29,11 +29,20 @@ _F3 = "UniTuple(float64, 3)"
 
 
 @njit(_F3 + "(float64, float64, float64, float64, float64, float64, float64)", cache=True)
-def _rotate_row(w, x, y, z, vx, vy, vz):
+def rotate_row(w, x, y, z, vx, vy, vz):
     """R(q) · v for one unit quaternion q = (w, x, y, z) and vector v."""
     return ((1 - 2 * (y * y + z * z)) * vx + 2 * (x * y - w * z) * vy + 2 * (x * z + w * y) * vz,
             2 * (x * y + w * z) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z - w * x) * vz,
             2 * (x * z - w * y) * vx + 2 * (y * z + w * x) * vy + (1 - 2 * (x * x + y * y)) * vz)
+
+
+@njit(_F3 + "(float64, float64, float64, float64)", cache=True)
+def body_z_axis_row(w, x, y, z):
+    """R(q) e_3, the body z axis in the world frame, of quaternion q = (w, x, y, z) normalised on the
+    way (the zero quaternion gives (0, 0, 1), as ``quaternion_to_euler`` reads it as level)."""
+    n2 = w * w + x * x + y * y + z * z
+    s = 2.0 / n2 if n2 > 0.0 else 0.0
+    return s * (x * z + w * y), s * (y * z - w * x), 1.0 - s * (x * x + y * y)
 
 
 @njit(_F3 + "(float64, float64, float64, float64)", cache=True)
@@ -62,14 +71,14 @@ def rotate_to_world(q: tuple[float, float, float, float], v) -> tuple[float, flo
     """R(q) · v for a unit quaternion q = (w, x, y, z), body → world."""
     w, x, y, z = q
     vx, vy, vz = v
-    return _rotate_row(w, x, y, z, vx, vy, vz)
+    return rotate_row(w, x, y, z, vx, vy, vz)
 
 
 def rotate_to_body(q: tuple[float, float, float, float], v) -> tuple[float, float, float]:
     """R(q)ᵀ · v for a unit quaternion q = (w, x, y, z), world → body."""
     w, x, y, z = q
     vx, vy, vz = v
-    return _rotate_row(w, -x, -y, -z, vx, vy, vz)
+    return rotate_row(w, -x, -y, -z, vx, vy, vz)
 
 
 def quaternion_to_euler(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float]:
@@ -90,7 +99,7 @@ def rotate_to_world_array(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     n = q.shape[0]
     out = np.empty((n, 3))
     for i in range(n):
-        out[i, 0], out[i, 1], out[i, 2] = _rotate_row(q[i, 0], q[i, 1], q[i, 2], q[i, 3], v[i, 0], v[i, 1], v[i, 2])
+        out[i, 0], out[i, 1], out[i, 2] = rotate_row(q[i, 0], q[i, 1], q[i, 2], q[i, 3], v[i, 0], v[i, 1], v[i, 2])
     return out
 
 
@@ -100,7 +109,7 @@ def rotate_to_body_array(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     n = q.shape[0]
     out = np.empty((n, 3))
     for i in range(n):
-        out[i, 0], out[i, 1], out[i, 2] = _rotate_row(q[i, 0], -q[i, 1], -q[i, 2], -q[i, 3],
+        out[i, 0], out[i, 1], out[i, 2] = rotate_row(q[i, 0], -q[i, 1], -q[i, 2], -q[i, 3],
                                                       v[i, 0], v[i, 1], v[i, 2])
     return out
 

@@ -76,6 +76,17 @@ ANGLE_KP, MAX_RATE, INERTIA = 0, 3, 6
 
 
 @njit(cache=True)
+def rate_setpoint_row(euler_sp, euler, params, i, j) -> float:
+    """Eq. (15) for axis j of row i: ω_sp = clip(K_Θ (Θ_d − Θ), ±max_rate) [rad/s], the yaw error wrapped."""
+    if j == 2:
+        error = wrap_angle(euler_sp[i, 2] - euler[i, 2])
+    else:
+        error = euler_sp[i, j] - euler[i, j]
+    lim = params[i, MAX_RATE + j]
+    return py_min(py_max(params[i, ANGLE_KP + j] * error, -lim), lim)
+
+
+@njit(cache=True)
 def attitude_loop_rows(euler_sp, thrust_n, euler, w, last_w, on_ground, dt_s, kp, ki, kd, limit, integral_limit,
                        integral, params, inverse, max_sq, out, saturated) -> None:
     """Kernel over rows, eq. (15)-(16) then eq. (3) inverted: ω_sp = clip(K_Θ ⊙ (Θ_d − Θ), ±max_rate)
@@ -86,12 +97,7 @@ def attitude_loop_rows(euler_sp, thrust_n, euler, w, last_w, on_ground, dt_s, kp
         integrate = not on_ground[i]
         t0 = t1 = t2 = 0.0
         for j in range(3):
-            if j == 2:
-                error = wrap_angle(euler_sp[i, 2] - euler[i, 2])
-            else:
-                error = euler_sp[i, j] - euler[i, j]
-            lim = params[i, MAX_RATE + j]
-            w_sp = py_min(py_max(params[i, ANGLE_KP + j] * error, -lim), lim)
+            w_sp = rate_setpoint_row(euler_sp, euler, params, i, j)
             alpha, integral[i, j] = pid_channel_update(w_sp - w[i, j], -(w[i, j] - last_w[i, j]) / dt_s, dt_s,
                                                        integrate, kp[i, j], ki[i, j], kd[i, j], limit[i, j],
                                                        integral_limit[i, j], integral[i, j])

@@ -29,7 +29,8 @@ Stable in version 1 (a plug-in states ``api_version=1``; a later version keeps a
   ``reads`` (what it reads besides the odometry, of :data:`READS`: the plant's ``imu`` and
   ``rotor_speeds`` of the same tick, given to ``update`` as a third argument, :class:`Measured`;
   the loop nodes wait for them as for the odometry; the batch engine flies such a law one flight
-  at a time);
+  at a time), ``batch_key`` (optional: a value of a context that must be equal for two flights to
+  share one ``batch`` object, e.g. a law's choice among base laws);
 - :attr:`ControllerPlugin.tuning_space`: ``rfpid tune --controller NAME``'s search space when
   ``config/variants.yaml`` has no variant of that name.
 
@@ -112,6 +113,7 @@ class ControlLaw:
     batch: Callable[[Sequence[LawContext]], Any] | None = None
     description: str = ""
     reads: tuple[str, ...] = ()      # of READS: then update(est, arg, measured: Measured)
+    batch_key: Callable[[LawContext], Any] | None = None   # flights share one ``batch`` object only if equal
 
 
 @dataclass(frozen=True)

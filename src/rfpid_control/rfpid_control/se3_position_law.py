@@ -35,7 +35,12 @@ from numba import njit
 from rfpid_common.float_semantics import py_hypot, py_max, py_min
 from rfpid_common.parameter_spec import ParamSpec, parse_section
 from rfpid_common.quadrotor_params import QuadrotorParams
-from rfpid_common.state_estimate import BatchStateEstimate, StateEstimate, quaternion_to_euler_array
+from rfpid_common.state_estimate import (
+    BatchStateEstimate,
+    StateEstimate,
+    body_z_axis_row,
+    quaternion_to_euler_array,
+)
 from rfpid_control.position_loop import (
     GRAVITY,
     LAW_COLUMNS,
@@ -155,10 +160,7 @@ def se3_position_rows(p, v, q, euler, p_ref, v_ref, a_ref, ref_yaw, gains, param
         m, g = params[i, MASS], params[i, GRAVITY]
         a0, a1, a2 = _acceleration_row(i, p, v, p_ref, v_ref, a_ref, gains, params)
         f0, f1, f2 = m * a0, m * a1, m * (g + a2)
-        w, x, y, z = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
-        n2 = w * w + x * x + y * y + z * z
-        s = 2.0 / n2 if n2 > 0.0 else 0.0
-        b30, b31, b32 = s * (x * z + w * y), s * (y * z - w * x), 1.0 - s * (x * x + y * y)    # R e_3
+        b30, b31, b32 = body_z_axis_row(q[i, 0], q[i, 1], q[i, 2], q[i, 3])                  # R e_3
         thrust = f0 * b30 + f1 * b31 + f2 * b32                                              # eq. (15)
         f_max = params[i, MAX_THRUST]
         thrust_out[i] = py_min(py_max(thrust, params[i, THRUST_MIN_FRACTION] * f_max),

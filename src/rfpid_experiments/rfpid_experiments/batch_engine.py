@@ -66,8 +66,13 @@ def plant_kind(s: RunSetup) -> tuple:
 
 def controller_kind(s: RunSetup) -> tuple:
     """What must be equal for two flights of a batch to share their controllers' arrays: the control
-    laws, and for FPID/RFPID the scheduled loops, their rule bases and the RBF structure."""
+    laws (with what their ``batch_key`` says must be equal), and for FPID/RFPID the scheduled loops,
+    their rule bases and the RBF structure."""
     key: tuple = (s.position.law, s.attitude.law)
+    for (loop, law), context in zip((("position", s.position.law), ("attitude", s.attitude.law)), law_contexts([s])):
+        batch_key = law_of(loop, law).batch_key
+        if batch_key is not None:
+            key += (loop, batch_key(context[0]))
     if s.mode != "pid":
         loops = s.schedule.scheduled_loops
         key += (s.mode, loops, s.schedule.adaptation_enabled, tuple(s.rule_bases[loop].path for loop in loops))

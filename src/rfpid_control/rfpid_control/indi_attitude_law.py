@@ -1,0 +1,179 @@
+"""Incremental nonlinear dynamic inversion (INDI) of the angular acceleration, the ``law: indi`` attitude loop.
+
+E. J. J. Smeur, Q. P. Chu, G. C. H. E. de Croon, "Adaptive incremental nonlinear dynamic inversion
+for attitude control of micro air vehicles", J. Guidance, Control, and Dynamics 39(3), 2016.
+
+Instead of a model of the whole rotational dynamics, INDI inverts only the control effectiveness
+around the present state: the angular acceleration the vehicle has now, Ω̇, already contains every
+torque acting on it (drag, a weak rotor, the gyroscopic term), so the torque increment that turns
+Ω̇ into the wanted ν is J (ν − Ω̇) (their eq. 9–12). With the measured rotor speeds ϖ (the
+plant's ``rotor_speeds``) and the body rates both passed through the same second-order filter
+(:mod:`rfpid_control.second_order_filter`, their §III.A), per axis::
+
+    ω_sp = clip(K_Θ ⊙ (Θ_d − Θ), ±max_rate)            the cascade's eq. (15), :func:`rate_setpoint_row`
+    ν    = clip(rate_kp ⊙ (ω_sp − Ω), ±max_angular_accel)   virtual control (their eq. 14, a rate P)
+    τ_f  = M_τ ϖ_f²                                     the torque the filtered rotor speeds make, eq. (3)
+    τ    = τ_f + J ⊙ (ν − Ω̇_f)                          the increment (their eq. 12)
+    ϖ    = inverse of eq. (3) for (f, τ)                :func:`rfpid_common.rotor_mixing.rotor_speeds_row`
+
+The gains are the cascade's (``angle_kp``, ``max_rate_radps``, ``rate_kp``,
+``max_angular_accel_radps2``), so the three attitude laws fly at one stiffness; the effectiveness
+(M_τ, J) is the nominal airframe's, as a real vehicle knows only its model. Departures: the thrust
+f is the position law's, not incremented (the position law in ``law: indi`` already closes the
+loop on the measured acceleration, :mod:`rfpid_control.indi_position_law`); and while the vehicle
+rests on the ground (the ground holds the attitude, so Ω̇ = 0 whatever the rotors do) the
+increment would integrate like an unbounded integrator, so there τ = J ⊙ ν (the filters keep
+running). The filters start at the first measurement at rest (y = u, ẏ = 0).
+
+The law is one kernel over rows, :func:`indi_attitude_rows`; :class:`IndiAttitudeLaw` is its
+one-vehicle user (it reads ``rotor_speeds``, so the batch engine flies it one flight at a time).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+from numba import njit
+
+from rfpid_common.float_semantics import py_max, py_min
+from rfpid_common.parameter_spec import ParamSpec, parse_section
+from rfpid_common.quadrotor_params import QuadrotorParams
+from rfpid_common.rotor_mixing import RotorMixer, rotor_speeds_row
+from rfpid_common.state_estimate import StateEstimate
+from rfpid_control.attitude_loop import INERTIA, AttitudeLoopConfig, rate_setpoint_row
+from rfpid_control.position_loop import AttitudeSetpoint
+from rfpid_control.second_order_filter import discretise, filter_rows
+
+FILTER_SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec("indi.filter_cutoff_radps", 50.0,
+              "law indi: natural frequency w_n of the second-order filter of the measurements "
+              "(Smeur et al. 2016 eq. 13: 50) [rad/s]", lo=0.0, lo_open=True, hi=1.0e4),
+    ParamSpec("indi.filter_damping", 0.55, "law indi: damping ratio zeta of that filter (Smeur et al. 2016: 0.55)",
+              lo=0.0, lo_open=True, hi=10.0),
+)
+
+
+@dataclass(frozen=True)
+class IndiFilter:
+    """The ``indi.*`` filter of a loop: natural frequency [rad/s] and damping ratio."""
+
+    filter_cutoff_radps: float
+    filter_damping: float
+
+    @classmethod
+    def from_params(cls, values: Mapping[str, Any] | None = None) -> "IndiFilter":
+        return cls(**parse_section(FILTER_SPECS, values, "indi"))
+
+    def coefficients(self, period_s: float) -> np.ndarray:
+        return discretise(self.filter_cutoff_radps, self.filter_damping, period_s)
+
+
+# Columns of the per-row parameters (``params``, (N, 13)): the cascade attitude loop's nine
+# (ANGLE_KP, MAX_RATE, INERTIA, so rate_setpoint_row reads them), then rate_kp per axis and the
+# angular-acceleration bound.
+RATE_KP, ACCEL_LIMIT = 9, 12
+N_PARAMS = 13
+
+
+def law_row(config: AttitudeLoopConfig, airframe: QuadrotorParams) -> list[float]:
+    """One row of ``params`` (the cascade's gains and limits, the nominal inertia)."""
+    return [float(x) for x in (*config.angle_kp, *config.max_rate_radps, *airframe.inertia_kgm2,
+                               *config.rate_kp, config.max_angular_accel_radps2)]
+
+
+@njit(cache=True)
+def indi_attitude_rows(euler_sp, thrust_n, euler, w, rotor_speeds, on_ground, started, params, coeffs,
+                       rate_filter, rotor_filter, matrix, inverse, max_sq, torque_out, out, saturated) -> None:
+    """Kernel over rows, Smeur et al. 2016 eq. (9)-(14) as the module docstring writes them: filters
+    ``rate_filter`` (N, 3, 2) and ``rotor_filter`` (N, 4, 2) advanced by one sample (started at the
+    first, ``started`` (N,) int64), the torque τ (``torque_out`` (N, 3) [N·m]) and the rotor speeds
+    ``out`` (N, 4) [rad/s] (``saturated`` (N,)); ``matrix``/``inverse`` (N, 4, 4) eq. (3) and its
+    inverse, ``max_sq`` (N,) ϖ_max²."""
+    for i in range(w.shape[0]):
+        if started[i] == 0:
+            started[i] = 1
+            for c in range(3):
+                rate_filter[i, c, 0], rate_filter[i, c, 1] = w[i, c], 0.0
+            for c in range(4):
+                rotor_filter[i, c, 0], rotor_filter[i, c, 1] = rotor_speeds[i, c], 0.0
+    filter_rows(rate_filter, w, coeffs)
+    filter_rows(rotor_filter, rotor_speeds, coeffs)
+    for i in range(w.shape[0]):
+        for j in range(3):
+            lim = params[i, ACCEL_LIMIT]
+            nu = py_min(py_max(params[i, RATE_KP + j] * (rate_setpoint_row(euler_sp, euler, params, i, j) - w[i, j]),
+                               -lim), lim)
+            inertia = params[i, INERTIA + j]
+            if on_ground[i]:
+                torque_out[i, j] = inertia * nu
+            else:
+                tau_f = 0.0
+                for k in range(4):
+                    tau_f += matrix[i, j + 1, k] * (rotor_filter[i, k, 0] * rotor_filter[i, k, 0])
+                torque_out[i, j] = tau_f + inertia * (nu - rate_filter[i, j, 1])
+        saturated[i] = rotor_speeds_row(inverse[i], max_sq[i], thrust_n[i], torque_out[i, 0], torque_out[i, 1],
+                                        torque_out[i, 2], out[i])
+
+
+class IndiAttitudeLaw:
+    """INDI attitude law at ``attitude_rate_hz`` for one vehicle (one row of :func:`indi_attitude_rows`);
+    the attitude-law interface with ``reads = ("rotor_speeds",)``: ``update(est, sp, measured)``."""
+
+    def __init__(self, config: AttitudeLoopConfig, indi: IndiFilter, airframe: QuadrotorParams, dt_s: float):
+        self.airframe, self.dt_s = airframe, float(dt_s)
+        mixer = RotorMixer(airframe.arm_length_m, airframe.thrust_coefficient, airframe.torque_coefficient,
+                           airframe.rotor_speed_max_radps)
+        self._matrix = np.ascontiguousarray(mixer.matrix.reshape(1, 4, 4))
+        self._inverse = np.ascontiguousarray(mixer.inverse.reshape(1, 4, 4))
+        self._max_sq = np.array([mixer.max_sq])
+        self.params = np.zeros((1, N_PARAMS))
+        self.coeffs = np.zeros((1, 6))
+        self.apply_config(config, indi)
+        self._started = np.zeros(1, dtype=np.int64)
+        self.rate_filter = np.zeros((1, 3, 2))
+        self.rotor_filter = np.zeros((1, 4, 2))
+        self._inputs = np.zeros((4, 1, 3))      # setpoint angles, angles, body rates, (unused)
+        self._rotors = np.zeros((1, 4))
+        self._thrust = np.zeros(1)
+        self._on_ground = np.zeros(1, dtype=np.bool_)
+        self.torque = np.zeros((1, 3))
+        self._out = np.zeros((1, 4))
+        self._saturated = np.zeros(1, dtype=np.bool_)
+
+    def apply_config(self, config: AttitudeLoopConfig, indi: IndiFilter | None = None) -> None:
+        """Take the cascade's gains and limits of ``config`` and, if given, a new filter (filter state kept)."""
+        self.config = config
+        self.params[0] = law_row(config, self.airframe)
+        if indi is not None:
+            self.indi = indi
+            self.coeffs[0] = indi.coefficients(self.dt_s)
+
+    def apply_params(self, context) -> None:
+        """The controller-plug-in form of :meth:`apply_config`."""
+        self.apply_config(context.config, IndiFilter.from_params(context.values))
+
+    def reset(self) -> None:
+        """The filters start again at the next measurement."""
+        self._started[0] = 0
+
+    def update(self, est: StateEstimate, sp: AttitudeSetpoint, measured) -> list[float]:
+        """Rotor speed commands [rad/s] for odometry ``est``, setpoint ``sp`` and ``measured.rotor_speeds_radps``."""
+        x = self._inputs
+        x[0, 0], x[1, 0], x[2, 0] = sp.euler_rad, est.euler_rad, est.angular_velocity_radps
+        self._rotors[0] = measured.rotor_speeds_radps
+        self._thrust[0] = sp.thrust_n
+        self._on_ground[0] = est.on_ground
+        indi_attitude_rows(x[0], self._thrust, x[1], x[2], self._rotors, self._on_ground, self._started, self.params,
+                           self.coeffs, self.rate_filter, self.rotor_filter, self._matrix, self._inverse, self._max_sq,
+                           self.torque, self._out, self._saturated)
+        return self._out[0].tolist()
+
+    def telemetry(self) -> list[float]:
+        """The filtered angular acceleration Ω̇_f [rad/s², body FLU] (what the increment is taken from)."""
+        return self.rate_filter[0, :, 1].tolist()
+
+    @property
+    def saturated(self) -> bool:
+        return bool(self._saturated[0])
