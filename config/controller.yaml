@@ -9,8 +9,11 @@ position_loop:
     position_ki: [0.0, 0.0, 0.0]        # [1/s^2]
     position_kd: [0.0, 0.0, 0.0]        # [-]
     position_integral_limit_mps: 1.0
-    max_speed_xy_mps: 5.0
-    max_speed_z_mps: 3.0
+    # Velocity-setpoint bounds above the fastest planned cruise (urban: 5 m/s; its take-off climb peaks
+    # at 5.6 m/s), so a vehicle that falls behind has room to catch up: at a bound equal to the cruise
+    # speed it never can (docs/architecture.md, "Limits that leave the controller room").
+    max_speed_xy_mps: 8.0
+    max_speed_z_mps: 6.0
     # Velocity PID (eq. 12 horizontal, eq. 14 vertical).
     velocity_kp: [8.0, 8.0, 8.0]        # [1/s]
     velocity_ki: [1.0, 1.0, 2.0]        # [1/s^2]
@@ -95,7 +98,12 @@ position_loop:
       # The fuzzy output universes; the schedule raises each to the fuzzy scheduler's own maximum
       # (universe top x *_scale) when that is higher, so RFPID is never clipped where FPID is not.
       gain_max: [7.0, 1.0, 0.1]
-      k1_leak_per_s: 0.5            # k1 decays toward 0 (the fuzzy gains) with this rate [1/s]
+      k1_leak_per_s: 0.5            # k1 decays toward 0 (the fuzzy gains) with this rate [1/s] (sigma-modification)
+      # Leakage of the variants rfpid_sigma / rfpid_emod (0: the paper's update laws): sigma-modification
+      # of the weights, e-modification (a leak rate proportional to the error) of k1 and of the weights.
+      k1_emod_per_m_s: 0.0          # [1/(m s)]
+      weight_leak_per_s: 0.0        # [1/s]
+      weight_emod_per_m: 0.0        # [1/m]
       # Divergence: reset the identifier and fall back to k1 = 0 when the one-tick position
       # prediction error exceeds divergence_error_m for divergence_ticks consecutive ticks.
       divergence_error_m: 0.5

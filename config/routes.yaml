@@ -104,6 +104,19 @@ trajectory:
       altitude_m: 2.0
       # One whole period: every part of the curve is flown once, and it closes at its start.
       duration_s: 16.0
+    train_corners:              # the urban regime without its map: climb into the limits, corners, a step
+      # The take-off climbs 6 m in 2 s to the first point, as the urban route's climb does (5.6 m/s,
+      # 8.7 m/s^2 at its peak: beyond the limits, which bind the planned part only). Then 135 m of
+      # polyline with five corners, two climbs (+4 m, +6 m) and a descent (-8 m), flown like urban.
+      waypoints_m: [4.0, 4.0, 2.0, 28.0, 4.0, 2.0, 28.0, 24.0, 6.0, 8.0, 24.0, 6.0, 8.0, 44.0, 12.0,
+                    32.0, 44.0, 12.0, 32.0, 20.0, 4.0]
+      max_speed_mps: 5.0        # the urban route's limits
+      max_accel_mps2: 2.5
+      max_jerk_mps3: 5.0
+      hold_s: 1.0
+      # A 4.5 m step at once: the velocity setpoint, the acceleration command and the tilt saturate.
+      step_m: [4.0, 0.0, 2.0]
+      step_hold_s: 4.0
     waypoints:                  # your own route: the points and limits of a file (rfpid_trajectory.waypoints)
       # waypoints: [[x, y, z], ...] plus max_speed_mps, max_accel_mps2 (and max_jerk_mps3) in a plain
       # YAML file, relative to this file's folder (`rfpid run --case waypoints --waypoints FILE`

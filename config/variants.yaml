@@ -154,3 +154,39 @@ se3_l1:
     position_loop: {law: l1, l1.base_law: se3}
     attitude_loop: {law: se3}
   tune: {base: se3, space: *l1_space}
+
+# RFPID with leakage (rbf_compensator.py docstring): sigma-modification (a constant leak of the
+# weights and of k1) and e-modification (a leak proportional to the error that drives each update,
+# k1's own constant leak off), the leak rates tuned on top of RFPID's tuned values.
+rfpid_sigma:
+  controller: rfpid
+  tuned: rfpid_sigma
+  tune:
+    base: rfpid
+    space: &sigma_space
+      position_loop.rbf.k1_leak_per_s: [0.01, 10.0, log]
+      position_loop.rbf.weight_leak_per_s: [0.01, 10.0, log]
+
+rfpid_emod:
+  controller: rfpid
+  tuned: rfpid_emod
+  overrides:
+    position_loop: {rbf.k1_leak_per_s: 0.0}
+  tune:
+    base: rfpid
+    space: &emod_space
+      position_loop.rbf.k1_emod_per_m_s: [0.01, 50.0, log]
+      position_loop.rbf.weight_emod_per_m: [0.01, 50.0, log]
+
+rfpid_sigma_ff:
+  controller: rfpid
+  tuned: rfpid_sigma_ff
+  overrides: *ff
+  tune: {base: rfpid_ff, space: *sigma_space}
+
+rfpid_emod_ff:
+  controller: rfpid
+  tuned: rfpid_emod_ff
+  overrides:
+    position_loop: {velocity_feedforward: true, acceleration_feedforward: true, rbf.k1_leak_per_s: 0.0}
+  tune: {base: rfpid_ff, space: *emod_space}

@@ -728,6 +728,8 @@ def _configs(draw, n_rows: int) -> list[RbfConfig]:
             k1_max=tuple(draw(st.floats(0.0, 1.0)) for _ in range(3)),
             gain_max=tuple(draw(st.floats(0.1, 5.0)) for _ in range(3)),
             k1_leak_per_s=draw(st.floats(0.0, 5.0)), divergence_error_m=draw(st.floats(0.001, 1.0)),
+            k1_emod_per_m_s=draw(st.floats(0.0, 20.0)), weight_leak_per_s=draw(st.floats(0.0, 5.0)),
+            weight_emod_per_m=draw(st.floats(0.0, 20.0)),
             divergence_ticks=draw(st.integers(1, 5)), seed=draw(st.integers(0, 2**31))))
     return configs
 
@@ -791,6 +793,9 @@ def _rng_config(rng, m: int, source: str) -> RbfConfig:
         constant_jacobian=rng.uniform(0.0, 1.0), k1_min=tuple(rng.uniform(-1.0, 0.0, 3)),
         k1_max=tuple(rng.uniform(0.0, 1.0, 3)), gain_max=tuple(rng.uniform(0.1, 5.0, 3)),
         k1_leak_per_s=rng.uniform(0.0, 5.0), divergence_error_m=rng.uniform(0.001, 1.0),
+        k1_emod_per_m_s=float(rng.choice([0.0, rng.uniform(0.0, 20.0)])),
+        weight_leak_per_s=float(rng.choice([0.0, rng.uniform(0.0, 5.0)])),
+        weight_emod_per_m=float(rng.choice([0.0, rng.uniform(0.0, 20.0)])),
         divergence_ticks=int(rng.integers(1, 6)), seed=int(rng.integers(0, 2**31)))
 
 
@@ -865,3 +870,55 @@ def test_the_kernel_runs_as_plain_python():
         except StopIteration:
             break
     assert comp.resets > 0
+
+
+# -- leakage: sigma- and e-modification (the rfpid_sigma / rfpid_emod variants) ----------------------
+
+def _k1_after(comp, ticks, e):
+    for _ in range(ticks):
+        r = comp.step(e, 0.0, 0.0, 1.0, (1.0, 0.1, 0.01), DT)
+    return r.k1[0]
+
+
+@pytest.mark.parametrize("sigma, sigma_e, e", [(0.5, 0.0, 0.3), (0.0, 4.0, 0.3), (0.0, 4.0, -0.3), (1.0, 2.0, 0.25)])
+def test_k1_leaks_at_sigma_plus_sigma_e_times_the_error(sigma, sigma_e, e):
+    """No gain step (eta = 0, xi constant): k1 = k1_0 exp(-(sigma + sigma_e |e|) T) per tick, by hand."""
+    comp = make(seed=0, jacobian_source="constant", eta_p=0.0, eta_i=0.0, eta_d=0.0, k1_leak_per_s=sigma,
+                k1_emod_per_m_s=sigma_e)
+    comp._fstate[0, 0] = 0.8                      # kp1 (layout S_K1 = 0), within k1_max = 1
+    got = _k1_after(comp, 25, e)
+    assert got == pytest.approx(0.8 * math.exp(-(sigma + sigma_e * abs(e)) * DT * 25), rel=1e-12)
+
+
+def test_without_leakage_k1_holds_when_no_gain_step_is_taken():
+    comp = make(seed=0, jacobian_source="constant", eta_p=0.0, eta_i=0.0, eta_d=0.0, k1_leak_per_s=0.0)
+    comp._fstate[0, 0] = 0.8
+    assert _k1_after(comp, 25, 0.3) == 0.8
+
+
+def test_sigma_modification_shrinks_the_weights_by_exp_minus_sigma_t_per_tick():
+    """learning_rate 0 and momentum 0: the identifier's step is zero, so w <- w exp(-sigma_w T) exactly
+    (on every tick with a pair, i.e. from the second on); widths and centres do not move."""
+    comp = make(seed=0, learning_rate=0.0, momentum=0.0, weight_leak_per_s=2.0)
+    w0 = np.linspace(-0.01, 0.01, comp.config.hidden_nodes)
+    comp._theta[0, :comp.config.hidden_nodes] = w0
+    widths, centres = comp.widths, comp.centres
+    for _ in range(11):
+        comp.step(0.1, 0.0, 0.0, 1.0, (1.0, 0.1, 0.01), DT)
+    np.testing.assert_allclose(comp.weights, w0 * math.exp(-2.0 * DT) ** 10, rtol=1e-12)
+    assert np.array_equal(comp.widths, widths) and np.array_equal(comp.centres, centres)
+
+
+def test_e_modification_of_the_weights_leaks_only_while_the_identifier_errs():
+    """With y_out still and the weights at 0, y_m = 0 and the identification error is 0: nothing leaks
+    (w stays 0 whatever sigma_e); with y_out moving at 0.5 m/s the clipped error is 0.5 m/s and the
+    zero-step weights shrink by exp(-sigma_e 0.5 T) per tick."""
+    comp = make(seed=0, learning_rate=0.0, momentum=0.0, weight_emod_per_m=3.0)
+    m = comp.config.hidden_nodes
+    w0 = np.full(m, 1e-9)                    # y_m ~ 1e-9: the error is the motion's
+    comp._theta[0, :m] = w0
+    y = 0.0
+    for k in range(11):
+        comp.step(0.1, 0.0, 0.0, y, (1.0, 0.1, 0.01), DT)
+        y += 0.5 * DT
+    np.testing.assert_allclose(comp.weights, w0 * math.exp(-3.0 * 0.5 * DT) ** 10, rtol=1e-6)

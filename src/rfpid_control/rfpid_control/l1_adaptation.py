@@ -15,7 +15,10 @@ piecewise-constant adaptation law of N. Hovakimyan and C. Cao, "L1 Adaptive Cont
 
 and the baseline law flies with its reference acceleration a_ref − u (:mod:`rfpid_control.acceleration_augmentation`),
 so the filtered estimate of the unmodelled acceleration (drag, wind, mass and thrust errors) is
-cancelled within the bandwidth ω_c while the baseline keeps its own stability margins.
+cancelled within the bandwidth ω_c while the baseline keeps its own stability margins. For a
+constant d the estimate settles at e^{−a_s T_s} d (the law's fixed point, ṽ = −Φ d; 0.905 d at
+a_s = 5 s⁻¹ and 50 Hz): the baseline's feedback holds the rest. The predictor is propagated by
+forward Euler, as L1Quad's implementation does (same fixed point as the exact propagation).
 Parameters keep the papers' meanings: ``l1.predictor_pole_per_s`` is −A_s (L1Quad's As_v = −5),
 ``l1.cutoff_radps`` is ω_c of the thrust channel's filter (ctoffq1Thrust).
 

@@ -116,7 +116,18 @@ memoryless cubic function of the error that vanishes at every zero crossing.
 Because e·p = kp·e² ≥ 0, kp1 can only grow under any persistent error; a leak
 k1 ← k1·exp(−σT) (σ = ``k1_leak_per_s``, σ-modification of adaptive control)
 lets the compensation decay back to the fuzzy gains once the disturbance is
-gone. k1 is clipped into [``k1_min``, ``k1_max``] (which contain 0) and does
+gone. The paper's update laws have no leakage; the variants ``rfpid_sigma`` and
+``rfpid_emod`` (config/variants.yaml) add the standard remedies of adaptive control
+to the weights and to k1 (P. A. Ioannou and J. Sun, "Robust Adaptive Control",
+1996, §8.4; K. S. Narendra and A. M. Annaswamy, "A new adaptive law for robust
+adaptation without persistent excitation", IEEE TAC 32(2), 1987):
+
+    σ-modification:  w ← w·exp(−σ_w T) + Δw,        k1 ← k1·exp(−σ T) + Δk1
+    e-modification:  w ← w·exp(−σ_ew |ε| T) + Δw,   k1 ← k1·exp(−σ_e |e| T) + Δk1
+
+with ε the (clipped) identification error of eq. (21) and e the position error; the
+leak shrinks the estimate in proportion to the error that drives it (e-modification),
+or always (σ-modification), so no parameter can drift without bound. k1 is clipped into [``k1_min``, ``k1_max``] (which contain 0) and does
 not integrate further into gain saturation; the gains used are
 clip(k0 + k1, 0, ``gain_max``).
 
@@ -196,7 +207,13 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("rbf.k1_max", (1.0, 0.5, 0.5), "upper bounds of (kp1, ki1, kd1)", lo=0.0, length=3),
     ParamSpec("rbf.gain_max", (5.0, 2.0, 2.0), "maxima of the gains used (kp, ki, kd)",
               lo=0.0, lo_open=True, length=3),
-    ParamSpec("rbf.k1_leak_per_s", 0.5, "leak rate sigma of k1 toward 0 [1/s]", lo=0.0),
+    ParamSpec("rbf.k1_leak_per_s", 0.5, "leak rate sigma of k1 toward 0 (sigma-modification) [1/s]", lo=0.0),
+    ParamSpec("rbf.k1_emod_per_m_s", 0.0,
+              "e-modification of k1: an extra leak rate sigma_e |e| toward 0 (Narendra and Annaswamy 1987) [1/(m s)]",
+              lo=0.0),
+    ParamSpec("rbf.weight_leak_per_s", 0.0, "sigma-modification of the weights w: leak rate toward 0 [1/s]", lo=0.0),
+    ParamSpec("rbf.weight_emod_per_m", 0.0,
+              "e-modification of the weights w: leak rate sigma_e |v_bar - y_m| toward 0 [1/m]", lo=0.0),
     ParamSpec("rbf.divergence_error_m", 0.5, "|identification_error| above this counts toward a reset [m]",
               lo=0.0, lo_open=True),
     ParamSpec("rbf.divergence_ticks", 10, "consecutive ticks above the threshold before a reset", lo=1),
@@ -231,6 +248,9 @@ class RbfConfig:
     k1_max: tuple[float, float, float] = (1.0, 0.5, 0.5)
     gain_max: tuple[float, float, float] = (5.0, 2.0, 2.0)
     k1_leak_per_s: float = 0.5
+    k1_emod_per_m_s: float = 0.0
+    weight_leak_per_s: float = 0.0
+    weight_emod_per_m: float = 0.0
     divergence_error_m: float = 0.5
     divergence_ticks: int = 10
     seed: int = 0
@@ -270,7 +290,8 @@ P_ERROR_SCALE, P_COMMAND_SCALE, P_POSITION_SCALE, P_INPUT_CLIP, P_MIN_WIDTH = 6,
 P_JACOBIAN_MAX, P_JACOBIAN_LO, P_CONSTANT_JACOBIAN, P_CONSTANT = 11, 12, 13, 14
 P_K1_MIN, P_K1_MAX, P_GAIN_MAX = 15, 18, 21   # three each
 P_LEAK, P_DIVERGENCE_ERROR, P_DIVERGENCE_TICKS = 24, 25, 26
-N_PARAMS = 27
+P_K1_EMOD, P_WEIGHT_LEAK, P_WEIGHT_EMOD = 27, 28, 29
+N_PARAMS = 30
 # fstate (N, N_FSTATE): k1 (3), x(k-1) (5), y_out(k-1), the last effective step.
 S_K1, S_X_PREV, S_Y_PREV, S_EFFECTIVE_STEP = 0, 3, 8, 9
 N_FSTATE = 10
@@ -299,6 +320,8 @@ def param_row(cfg: RbfConfig) -> np.ndarray:
     row[P_GAIN_MAX:P_GAIN_MAX + 3] = cfg.gain_max
     row[P_LEAK], row[P_DIVERGENCE_ERROR] = cfg.k1_leak_per_s, cfg.divergence_error_m
     row[P_DIVERGENCE_TICKS] = cfg.divergence_ticks
+    row[P_K1_EMOD], row[P_WEIGHT_LEAK], row[P_WEIGHT_EMOD] = (
+        cfg.k1_emod_per_m_s, cfg.weight_leak_per_s, cfg.weight_emod_per_m)
     return row
 
 
@@ -487,11 +510,14 @@ def _identify(p, th, dth, fs, ist, yv, dt, m, g, old, diff, d2, inv_b2, h):
         mu = p[P_MAX_STEP] / norm2           # normalised step: mu_k |g|^2 <= s < 2
     fs[S_EFFECTIVE_STEP] = mu * norm2
     thr_v = thr / dt
-    step = mu * _clip(err_v, -thr_v, thr_v)
+    err_c = _clip(err_v, -thr_v, thr_v)
+    step = mu * err_c
     alpha = p[P_MOMENTUM]
+    # σ- and e-modification of the weights: w decays at σ_w + σ_e |err| (1.0 exactly without leakage)
+    keep_w = math.exp(-(p[P_WEIGHT_LEAK] + p[P_WEIGHT_EMOD] * abs(err_c)) * dt)
     for k in range(n_theta):
         old[k] = th[k]
-        th[k] = th[k] + (step * g[k] + alpha * dth[k])
+        th[k] = (th[k] * keep_w if k < m else th[k]) + (step * g[k] + alpha * dth[k])
     mw = p[P_MIN_WIDTH]
     for j in range(m, c0):
         if th[j] < mw:
@@ -528,8 +554,9 @@ def _jacobian(th, x, m, su, diff, d2, inv_b2, h):
 def _compensate(p, fs, k0, gp, e_n, xi, x, dt, out_row):
     """Step 3, the gain compensation of eq. (27): k1 accumulates, leaks and stays bounded; ``gp``
     the PID gains applied last tick, ``k0`` the fuzzy gains; writes k1 and the gains used."""
-    common = dt * (e_n * p[P_ERROR_SCALE]) * xi * p[P_COMMAND_SCALE]
-    leak = math.exp(-p[P_LEAK] * dt)
+    e = e_n * p[P_ERROR_SCALE]
+    common = dt * e * xi * p[P_COMMAND_SCALE]
+    leak = math.exp(-(p[P_LEAK] + p[P_K1_EMOD] * abs(e)) * dt)   # σ-modification, plus e-modification
     for n in range(3):
         gmax = p[P_GAIN_MAX + n]
         dk = p[P_ETA + n] * common * x[n]

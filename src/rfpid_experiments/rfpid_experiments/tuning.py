@@ -11,6 +11,11 @@ Every variant of ``config/variants.yaml`` with a ``tune`` section is tuned the s
   with ``FAILURE_COST`` for a failed flight: tracking error, plus a price on rotor activity
   (100 rad/s RMS of rotor command above hover costs 0.1 m) and on time at saturation (a flight
   saturated throughout costs 1 m).
+- **Stable without the clips**: each trial also flies ``LIMITS_CHECK_CASES`` × seeds with the
+  position loop's limits raised (``RAISED_LIMITS``: speed, acceleration, tilt); each of those
+  flights that fails (leaves the flight or tracking envelope) adds ``FAILURE_COST`` / n to the
+  objective, so a candidate that is stable only because the clips hold it loses to one that is
+  stable without them. Their tracking is not scored: they ask only "does it stay stable?".
 - **Seeds**: ``TRAINING_SEEDS`` by default, not the test seeds (0, 1, …), each the disturbance
   and the controller-initialisation seed of its flights.
 - **Optimiser**: optuna's TPE sampler (multivariate, seeded): it spends exactly the trial budget
@@ -47,8 +52,16 @@ EFFORT_WEIGHT = 1.0e-3       # m per rad/s of RMS rotor command above hover
 SATURATION_WEIGHT = 1.0      # m per unit fraction of the flight at saturation
 FAILURE_COST = 10.0          # m: a flight that failed
 TRAINING_SEEDS = (1000, 1001)
+#: The limits of the stability check (about twice the shipped ones; tilt 0.9 rad ~ 52 degrees).
+RAISED_LIMITS = {"position_loop.max_speed_xy_mps": 16.0, "position_loop.max_speed_z_mps": 12.0,
+                 "position_loop.max_accel_xy_mps2": 15.0, "position_loop.max_accel_z_mps2": 15.0,
+                 "position_loop.max_tilt_rad": 0.9}
+#: The training route where the clips bind (a climb into the limits, 5 m/s corners, a step).
+LIMITS_CHECK_CASES = ("train_corners",)
 OBJECTIVE = (f"mean over routes x seeds of rmse_m + {EFFORT_WEIGHT:g} * control_effort_rms_radps + "
-             f"{SATURATION_WEIGHT:g} * saturation_time_s / sim_duration_s; a failed flight costs {FAILURE_COST:g}")
+             f"{SATURATION_WEIGHT:g} * saturation_time_s / sim_duration_s; a failed flight costs {FAILURE_COST:g}; "
+             f"plus {FAILURE_COST:g} x the fraction of {', '.join(LIMITS_CHECK_CASES)} x seeds flights that fail with "
+             "the limits raised (" + ", ".join(f"{k.split('.', 1)[1]} {v:g}" for k, v in RAISED_LIMITS.items()) + ")")
 
 
 def flight_cost(summary: dict) -> float:
@@ -196,9 +209,13 @@ def tune(config_dir: Path, name: str, budget: int, seeds: Sequence[int] = TRAINI
                          for key, value in values.items()}
             specs = [FlightSpec(case, name, seed, seed, None, overrides, str(config_dir), use_tuned=False)
                      for case in cases for seed in seeds]
+            checks = [FlightSpec(case, name, seed, seed, None, {**overrides, **RAISED_LIMITS}, str(config_dir),
+                                 use_tuned=False) for case in LIMITS_CHECK_CASES for seed in seeds]
             flown.update(s.case for s in specs)
-            costs = [flight_cost(summary) for summary in flights.summaries(specs)]
-            value = float(sum(costs) / len(costs))
+            summaries = flights.summaries(specs + checks)
+            costs = [flight_cost(summary) for summary in summaries[:len(specs)]]
+            unstable = sum(summary.get("status") != "ok" for summary in summaries[len(specs):])
+            value = float(sum(costs) / len(costs)) + FAILURE_COST * unstable / max(1, len(checks))
             study.tell(trial, value)
             if n == 0:
                 start_objective = value

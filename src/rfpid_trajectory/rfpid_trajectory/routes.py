@@ -29,7 +29,7 @@ from .takeoff import TakeoffRoute
 from .urban import UrbanConfig, UrbanRoute
 
 TEST_CASES: tuple[str, ...] = ("figure8", "saddle", "urban")
-TRAINING_CASES: tuple[str, ...] = ("train_steps", "train_circle", "train_lissajous")
+TRAINING_CASES: tuple[str, ...] = ("train_steps", "train_circle", "train_lissajous", "train_corners")
 USER_CASES: tuple[str, ...] = ("waypoints",)
 CASES: tuple[str, ...] = TEST_CASES + TRAINING_CASES + USER_CASES
 SPECS: tuple[ParamSpec, ...] = (takeoff.SPECS + stop.SPECS + figure8.SPECS + saddle.SPECS + urban.SPECS

@@ -17,6 +17,11 @@ train_circle        5.00 / 4.35 m/s        2.50 / 2.32 m/s²       urban speed, 
                                                                   centripetal load
 train_lissajous     2.16 / 1.53 m/s        2.24 / 1.61 m/s²       slow, changing
                                                                   curvature, 3-D
+train_corners       5.00 m/s cruise        2.50 m/s² (planned)    the urban regime: a
+                    + a step                                      6 m climb in 2 s into
+                                                                  the limits, 5 m/s with
+                                                                  corners and climbs, a
+                                                                  step into saturation
 ==================  =====================  =====================  ====================
 
 - ``train_steps``: hover points joined by straight rest-to-rest moves, each
@@ -28,6 +33,13 @@ train_lissajous     2.16 / 1.53 m/s        2.24 / 1.61 m/s²       slow, changin
   ramps 0 → speed in ``ramp_s`` and back to 0 at the end by the quintic
   "smootherstep" blend, so the route starts and ends at rest with zero
   acceleration: the take-off climb is a vertical rest-to-rest climb.
+- ``train_corners``: the urban route's regime without its map: the take-off climbs 6 m in
+  2 s to the first corner point (as the urban climb does, beyond the vehicle's limits), then
+  the polyline ``waypoints_m`` is flown like the urban route (``time_parameterise``, 5 m/s,
+  2.5 m/s², 5 m/s³: cruises, rounded corners, climbs and descents); after a hold the reference
+  steps by ``step_m`` at once, a step into the position loop's speed and tilt limits, and holds
+  there for ``step_hold_s``. A tuned controller must be stable out of its clips, not only inside
+  them; this is where the tuning sees them bind.
 - ``train_lissajous``: a 3-D Lissajous curve, x:y:z = 3:2:1 cycles per period
   by default. Eq. (28) (and the x:y of eq. (29)) is 2:1, which is refused. It
   starts at (0, 0, altitude) already moving, as the figure-8 does, so its climb
@@ -101,7 +113,23 @@ LISSAJOUS_SPECS: tuple[ParamSpec, ...] = (
               lo=0.0, lo_open=True),
 )
 
-SPECS: tuple[ParamSpec, ...] = STEPS_SPECS + CIRCLE_SPECS + LISSAJOUS_SPECS
+CORNERS_SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec("train_corners.waypoints_m",
+              [4.0, 4.0, 2.0, 28.0, 4.0, 2.0, 28.0, 24.0, 6.0, 8.0, 24.0, 6.0, 8.0, 44.0, 12.0, 32.0, 44.0, 12.0,
+               32.0, 20.0, 4.0],
+              "Corner points x0, y0, z0, x1, y1, z1, ... in map (ENU) [m], at least two; the take-off climb ends "
+              "at the first, the rest is one polyline flown with rounded corners"),
+    ParamSpec("train_corners.max_speed_mps", 5.0, "Cruise speed limit [m/s] (the urban route's)", lo=0.0,
+              lo_open=True),
+    ParamSpec("train_corners.max_accel_mps2", 2.5, "Acceleration limit [m/s^2]", lo=0.0, lo_open=True),
+    ParamSpec("train_corners.max_jerk_mps3", 5.0, "Jerk limit [m/s^3]", lo=0.0, lo_open=True),
+    ParamSpec("train_corners.hold_s", 1.0, "Hover at the last point before the step [s]", lo=0.0),
+    ParamSpec("train_corners.step_m", [4.0, 0.0, 2.0],
+              "The reference's step after the hold, x, y, z [m] (a step into saturation)", length=3),
+    ParamSpec("train_corners.step_hold_s", 4.0, "Time held after the step [s]", lo=0.0, lo_open=True),
+)
+
+SPECS: tuple[ParamSpec, ...] = STEPS_SPECS + CIRCLE_SPECS + LISSAJOUS_SPECS + CORNERS_SPECS
 
 
 # ------------------------------------------------------------------ train_steps
@@ -279,6 +307,61 @@ class LissajousRoute(Route):
         return ReferenceSample(p, A * w * c, -A * w * w * s, 0.0, 0.0)
 
 
+# ------------------------------------------------------------------ train_corners
+
+@dataclass(frozen=True)
+class CornersConfig:
+    waypoints_m: tuple[float, ...]
+    max_speed_mps: float
+    max_accel_mps2: float
+    max_jerk_mps3: float
+    hold_s: float
+    step_m: tuple[float, float, float]
+    step_hold_s: float
+
+    @classmethod
+    def from_params(cls, values: Mapping[str, Any] | None = None) -> "CornersConfig":
+        """From a ``ros__parameters`` mapping (keys outside ``train_corners.`` are ignored)."""
+        p = parse_section(CORNERS_SPECS, values, "train_corners")
+        key = "train_corners.waypoints_m"
+        flat = p["waypoints_m"]
+        if len(flat) % 3 != 0 or len(flat) < 6:
+            raise ConfigError(key, f"must hold x, y, z of at least two points: a multiple of 3, >= 6 numbers "
+                                   f"(got {len(flat)})")
+        points = np.reshape(flat, (-1, 3))
+        low = np.flatnonzero(points[:, 2] < MIN_HEIGHT_M)
+        if low.size:
+            raise ConfigError(key, f"point {int(low[0])} is at z = {points[low[0], 2]:g} m, below {MIN_HEIGHT_M} m")
+        same = np.flatnonzero(np.linalg.norm(np.diff(points, axis=0), axis=1) <= 1e-6)
+        if same.size:
+            raise ConfigError(key, f"points {int(same[0])} and {int(same[0]) + 1} coincide")
+        if points[-1, 2] + p["step_m"][2] < MIN_HEIGHT_M:
+            raise ConfigError("train_corners.step_m", f"steps the last point to z = "
+                                                      f"{points[-1, 2] + p['step_m'][2]:g} m, below {MIN_HEIGHT_M} m")
+        return cls(**p)
+
+
+class CornersRoute(Route):
+    """The polyline flown as the urban route is (rounded corners), a hold, then a step (yaw 0)."""
+
+    def __init__(self, config: CornersConfig):
+        self.config = config
+        self.path = time_parameterise(np.reshape(config.waypoints_m, (-1, 3)), config.max_speed_mps,
+                                      config.max_accel_mps2, config.max_jerk_mps3)
+        self.step_at_s = self.path.duration_s + config.hold_s
+        self.duration_s = self.step_at_s + config.step_hold_s
+        self._step = np.array(config.step_m, dtype=float)
+
+    def breakpoints_s(self) -> tuple[float, ...]:
+        return self.path.breakpoints_s() + (self.step_at_s, self.duration_s)
+
+    def _evaluate(self, t_s: float) -> ReferenceSample:
+        ref = self.path.sample(t_s)
+        if t_s < self.step_at_s:
+            return ref
+        return ReferenceSample(ref.position_m + self._step, ref.velocity_mps, ref.acceleration_mps2, 0.0, 0.0)
+
+
 def make_training_route(case: str, values: Mapping[str, Any]) -> Route:
     """The route of training ``case`` (without its take-off climb) from parsed parameters."""
     if case == "train_steps":
@@ -287,8 +370,10 @@ def make_training_route(case: str, values: Mapping[str, Any]) -> Route:
         return CircleRoute(CircleConfig.from_params(values))
     if case == "train_lissajous":
         return LissajousRoute(LissajousConfig.from_params(values))
+    if case == "train_corners":
+        return CornersRoute(CornersConfig.from_params(values))
     raise ConfigError("case", f"not a training case: {case!r}")
 
 
-__all__ = ["CircleConfig", "CircleRoute", "LissajousConfig", "LissajousRoute", "MIN_HEIGHT_M", "SPECS",
+__all__ = ["CircleConfig", "CircleRoute", "CornersConfig", "CornersRoute", "LissajousConfig", "LissajousRoute", "MIN_HEIGHT_M", "SPECS",
            "StepsConfig", "StepsRoute", "make_training_route"]

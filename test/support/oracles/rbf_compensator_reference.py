@@ -153,7 +153,10 @@ class ReferenceRbfGainCompensator:
             self.last_effective_step = mu * norm2
             thr_v = thr / dt
             old = theta.copy()
-            theta += (mu * _clip(err_v, -thr_v, thr_v)) * g + cfg.momentum * self._dtheta
+            err_c = _clip(err_v, -thr_v, thr_v)
+            # sigma- and e-modification of the weights (Ioannou and Sun 1996 §8.4; Narendra and Annaswamy 1987)
+            w *= math.exp(-(cfg.weight_leak_per_s + cfg.weight_emod_per_m * abs(err_c)) * dt)
+            theta += (mu * err_c) * g + cfg.momentum * self._dtheta
             np.maximum(b, cfg.min_width, out=b)
             np.minimum(c, lim, out=c)
             np.maximum(c, -lim, out=c)
@@ -184,7 +187,7 @@ class ReferenceRbfGainCompensator:
         # 3. Gain compensation, eq. (27): k1 accumulates, leaks, stays bounded; the PID terms
         #    are the applied ones, clipped like the network input.
         common = dt * (e_n * se) * xi * su
-        leak = math.exp(-cfg.k1_leak_per_s * dt)
+        leak = math.exp(-(cfg.k1_leak_per_s + cfg.k1_emod_per_m_s * abs(e_n * se)) * dt)
         lo, hi = cfg.k1_min, cfg.k1_max
         k1 = []
         gains = []
