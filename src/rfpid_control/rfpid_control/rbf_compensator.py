@@ -127,7 +127,9 @@ adaptation without persistent excitation", IEEE TAC 32(2), 1987):
 
 with ε the (clipped) identification error of eq. (21) and e the position error; the
 leak shrinks the estimate in proportion to the error that drives it (e-modification),
-or always (σ-modification), so no parameter can drift without bound. k1 is clipped into [``k1_min``, ``k1_max``] (which contain 0) and does
+or always (σ-modification), so no parameter can drift without bound.
+
+k1 is clipped into [``k1_min``, ``k1_max``] (which contain 0) and does
 not integrate further into gain saturation; the gains used are
 clip(k0 + k1, 0, ``gain_max``).
 

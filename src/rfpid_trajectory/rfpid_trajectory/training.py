@@ -375,5 +375,6 @@ def make_training_route(case: str, values: Mapping[str, Any]) -> Route:
     raise ConfigError("case", f"not a training case: {case!r}")
 
 
-__all__ = ["CircleConfig", "CircleRoute", "CornersConfig", "CornersRoute", "LissajousConfig", "LissajousRoute", "MIN_HEIGHT_M", "SPECS",
+__all__ = ["CircleConfig", "CircleRoute", "CornersConfig", "CornersRoute", "LissajousConfig", "LissajousRoute",
+           "MIN_HEIGHT_M", "SPECS",
            "StepsConfig", "StepsRoute", "make_training_route"]

@@ -26,7 +26,8 @@ def rotation(q) -> np.ndarray:
 
 def indi_torque(euler_sp, euler, rate, rate_dot_f, rotor_speeds_f, angle_kp, max_rate, rate_kp, accel_limit,
                 inertia, matrix, on_ground: bool) -> np.ndarray:
-    """tau = tau_f + J (nu - Omega_dot_f), nu = clip(rate_kp (omega_sp - Omega)), omega_sp = clip(K (Theta_d - Theta))."""
+    """tau = tau_f + J (nu - Omega_dot_f), nu = clip(rate_kp (omega_sp - Omega)),
+    omega_sp = clip(K (Theta_d - Theta))."""
     err = np.array([euler_sp[0] - euler[0], euler_sp[1] - euler[1], _wrap(euler_sp[2] - euler[2])])
     omega_sp = np.clip(np.asarray(angle_kp) * err, -np.asarray(max_rate), np.asarray(max_rate))
     nu = np.clip(np.asarray(rate_kp) * (omega_sp - np.asarray(rate)), -accel_limit, accel_limit)
