@@ -448,11 +448,14 @@ def _compare(args, engine: str, specs: list, setups: dict, out: Path, config_dir
         sentences, cells = verdicts(results, asked), paired_comparisons(results, asked)
     else:  # where does adaptation pay: scenario x controller
         controllers = list(dict.fromkeys(s.controller for s in specs))
-        cells = scenario_report.paired_cells(results, with_newcomers(scenario_report.SCENARIO_COMPARISONS,
-                                                                     controllers))
+        asked = with_newcomers(scenario_report.SCENARIO_COMPARISONS, controllers)
+        whole, after = (scenario_report.paired_cells(results, asked, metric) for metric in
+                        scenario_report.VERDICT_METRICS)
         report = scenario_report.markdown_report(results, list(flown.values()), out, how=how,
-                                                 preamble=tuning_note(tuned, config_dir), cells=cells)
-        sentences = [scenario_report.scenario_sentence(s, cells) for s in flown]
+                                                 preamble=tuning_note(tuned, config_dir), cells=whole,
+                                                 cells_after_takeoff=after)
+        sentences = [scenario_report.scenario_sentence(s, family) for family in (whole, after) for s in flown]
+        cells = whole + after
     document = {"config_dir": str(config_dir), "vary": args.vary, "mode": "graph" if args.graph else "headless",
                 "engine": engine, "dask": args.dask,
                 "scenarios": {name: s.metadata() for name, s in flown.items()},

@@ -35,7 +35,7 @@ import yaml
 from rfpid_common.code_version import code_version
 from rfpid_common.config_files import ConfigFileError, ParameterSet
 from rfpid_common.ros_interface import ODOM_ORIGIN_BOUND_M, tick_ns
-from rfpid_experiments.flight_setup import RunSetup, actuator_limits
+from rfpid_experiments.flight_setup import RunSetup, actuator_limits, tracking_from_s
 
 
 @dataclass(frozen=True)
@@ -238,6 +238,7 @@ def recording_metadata(setup: RunSetup, real_time: bool, vehicles: int) -> dict[
         "thrust_max_n": repr(limits.thrust_max_n), "hover_rotor_speed_radps": repr(limits.hover_rotor_speed_radps),
         "envelope.max_tracking_error_m": repr(setup.tracking.max_tracking_error_m),
         "envelope.lost_track_after_s": repr(setup.tracking.lost_track_after_s),
+        "tracking_from_s": repr(tracking_from_s(setup.route)),
         "config_dir": str(Path(setup.config_dir).resolve()), "config_yaml": config,
         "code_version": code_version(), "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }

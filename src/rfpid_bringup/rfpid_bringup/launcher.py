@@ -73,7 +73,14 @@ from rfpid_common.config_files import ConfigFileError
 from rfpid_common.ros_interface import tick_ns
 from rfpid_experiments.flight_metrics import METRIC_KEYS, FlightSamples
 from rfpid_experiments.flight_outcome import finite_or_none, judge_flight
-from rfpid_experiments.flight_setup import RunSetup, actuator_limits, load_run_setup, obstacle_boxes, replaced_note
+from rfpid_experiments.flight_setup import (
+    RunSetup,
+    actuator_limits,
+    load_run_setup,
+    obstacle_boxes,
+    replaced_note,
+    tracking_from_s,
+)
 from rfpid_recording.recorder_node import ERROR_PREFIX, EXIT_WRITE_FAILED
 
 #: Wall time from starting the graph's nodes to looking for another graph in the domain [s].
@@ -404,7 +411,8 @@ class _Launch:
                 status = str(err)
         # Lost track and non-finite metrics, judged on the samples as headless and `rfpid
         # analyze` judge them (rfpid_experiments.flight_outcome); cross-talk overrides all.
-        outcome = judge_flight(status, samples, setup.tracking, actuator_limits(setup), obstacle_boxes(setup.route))
+        outcome = judge_flight(status, samples, setup.tracking, actuator_limits(setup), obstacle_boxes(setup.route),
+                               tracking_from_s(setup.route))
         status = m.conflict() or outcome.status
         metrics = outcome.metrics if status == "ok" else {}
         return VehicleResult(m.ns, status, samples, metrics, dict(m.status), m.skipped_ticks, m.rejected_inputs(),

@@ -45,7 +45,7 @@ from rfpid_control.gain_schedule import BatchGainSchedule
 from rfpid_control.position_loop import BatchReference
 from rfpid_experiments.flight_metrics import FlightSamples
 from rfpid_experiments.flight_outcome import judge_flight
-from rfpid_experiments.flight_setup import RunSetup, actuator_limits, load_run_setup, obstacle_boxes
+from rfpid_experiments.flight_setup import RunSetup, actuator_limits, load_run_setup, obstacle_boxes, tracking_from_s
 from rfpid_experiments.flights import Flight, FlightSpec
 from rfpid_experiments.headless_run import ClosedLoop, RunResult
 from rfpid_sim.odometry_sensor import BatchOdometrySensor
@@ -323,7 +323,8 @@ class BatchClosedLoop:
             reference_m=routes.position_m[route_index, :n].copy(), euler_rad=rows[:, 3:6].copy(),
             euler_setpoint_rad=rows[:, 6:9].copy(), rotor_command_radps=rows[:, 9:13].copy(),
             thrust_setpoint_n=rows[:, 13].copy())
-        outcome = judge_flight(plant_status, samples, s.tracking, actuator_limits(s), obstacle_boxes(s.route))
+        outcome = judge_flight(plant_status, samples, s.tracking, actuator_limits(s), obstacle_boxes(s.route),
+                               tracking_from_s(s.route))
         return RunResult(setup=s, status=outcome.status, samples=samples,
                          metrics=outcome.metrics if outcome.status == "ok" else {})
 

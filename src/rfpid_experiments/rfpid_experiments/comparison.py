@@ -39,7 +39,9 @@ from rfpid_experiments.statistics import (
 # ------------------------------------------------------------------ paired comparisons
 
 # How a lower-is-better metric is named and shown in sentences and tables: label, scale, unit.
-METRIC_UNITS = {"rmse_m": ("position RMSE", 1000.0, "mm"), "max_error_m": ("maximum error", 1000.0, "mm"),
+METRIC_UNITS = {"rmse_m": ("position RMSE", 1000.0, "mm"),
+                "rmse_after_takeoff_m": ("RMSE after take-off", 1000.0, "mm"),
+                "max_error_m": ("maximum error", 1000.0, "mm"),
                 "control_effort_rms_radps": ("control effort RMS", 1.0, "rad/s"),
                 "saturation_time_s": ("time at saturation", 1.0, "s")}
 

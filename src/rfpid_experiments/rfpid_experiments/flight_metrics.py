@@ -5,7 +5,9 @@ path length; beside it, the measures a control engineer trusts (docs/architectur
 "Departures from the paper", Table 3 metric): position RMSE per axis and 3-D, maximum error, attitude
 tracking error ranges (Figs. 10, 13: the extremes, and the 1st-99th percentiles beside them),
 control effort and time at saturation. The window is the whole flight, take-off and the smooth stop
-at the end of the route included (the reference comes to rest with a quintic, never a step).
+at the end of the route included (the reference comes to rest with a quintic, never a step);
+``rmse_after_takeoff_m`` is the 3-D RMSE from ``tracking_from_s`` on (the end of the take-off climb
+plus :data:`SETTLE_AFTER_TAKEOFF_S`), the tracking phase alone.
 Both lengths are polylines over the same samples, so their ratio compares like
 with like.
 """
@@ -21,7 +23,8 @@ from rfpid_trajectory.obstacles import distance_to_boxes_m
 
 EULER_NAMES = ("roll", "pitch", "yaw")
 # The metric keys of ``rfpid run --json`` (and of each vehicle of a launch), in order.
-METRIC_KEYS = ("reference_length_m", "flown_length_m", "length_ratio", "rmse_m", "rmse_xyz_m", "max_error_m",
+METRIC_KEYS = ("reference_length_m", "flown_length_m", "length_ratio", "rmse_m", "rmse_after_takeoff_m", "rmse_xyz_m",
+               "max_error_m",
                "attitude_error_range_rad", "attitude_error_p01_p99_rad", "control_effort_rms_radps",
                "saturation_time_s", "min_obstacle_distance_m")
 
@@ -67,14 +70,20 @@ def wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def compute_metrics(s: FlightSamples, limits: ActuatorLimits, obstacle_boxes=None) -> dict:
+#: The tracking phase starts this long after the end of the take-off climb [s] (the climb's transient).
+SETTLE_AFTER_TAKEOFF_S = 2.0
+
+
+def compute_metrics(s: FlightSamples, limits: ActuatorLimits, obstacle_boxes=None,
+                    tracking_from_s: float | None = None) -> dict:
     """The metric set of ``rfpid run --json`` (lengths, errors, attitude, effort).
 
     Time at saturation counts the ticks at which ``limits.saturated`` holds; on
     the ground before take-off the rotors sit at 0 and the thrust at its floor, so
     it includes the spin-up. ``obstacle_boxes`` ((min_m, max_m) corner pairs, urban case):
     adds the closest approach of the flown path to any obstacle (0 inside one), since the
-    reference keeps its clearance but a lagging vehicle cuts corners.
+    reference keeps its clearance but a lagging vehicle cuts corners. ``tracking_from_s``: where
+    ``rmse_after_takeoff_m`` starts (None, or no sample from there on: the metric is None).
 
     ``length_ratio`` is None (JSON ``null``) when the reference has no (finite) length: a flight too
     short for the reference to move (one sample, ``--duration`` below a tick) or a reference at rest. A
@@ -91,6 +100,8 @@ def compute_metrics(s: FlightSamples, limits: ActuatorLimits, obstacle_boxes=Non
         "flown_length_m": flown_len,
         "length_ratio": flown_len / ref_len if 0.0 < ref_len < math.inf else None,
         "rmse_m": float(np.sqrt(np.mean(dist ** 2))),
+        "rmse_after_takeoff_m": (float(np.sqrt(np.mean(dist[s.t_s >= tracking_from_s] ** 2)))
+                                 if tracking_from_s is not None and np.any(s.t_s >= tracking_from_s) else None),
         "rmse_xyz_m": [float(v) for v in np.sqrt(np.mean(err ** 2, axis=0))],
         "max_error_m": float(np.max(dist)),
         "attitude_error_range_rad": error_ranges(attitude_err),

@@ -76,7 +76,7 @@ def first_non_finite_sample(samples: FlightSamples) -> str | None:
 
 
 def judge_flight(plant_status: str, samples: FlightSamples | None, tracking: TrackingEnvelope,
-                 limits: ActuatorLimits, obstacle_boxes=None) -> FlightOutcome:
+                 limits: ActuatorLimits, obstacle_boxes=None, tracking_from_s: float | None = None) -> FlightOutcome:
     """The status and metrics of one flight (see the module docstring).
 
     ``plant_status``: ``"ok"``, ``"unknown"`` or the plant's failure reason; ``samples``: the
@@ -87,7 +87,7 @@ def judge_flight(plant_status: str, samples: FlightSamples | None, tracking: Tra
         return FlightOutcome(status, {})
     lost = tracking.violation(samples.t_s, samples.position_m, samples.reference_m)
     with np.errstate(invalid="ignore", over="ignore"):  # a non-finite sample: reported below, not warned about
-        metrics = compute_metrics(samples, limits, obstacle_boxes)
+        metrics = compute_metrics(samples, limits, obstacle_boxes, tracking_from_s)
     status = lost or plant_status
     if status in USABLE_STATUSES:
         bad = non_finite_keys(metrics)

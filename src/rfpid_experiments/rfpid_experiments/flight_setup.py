@@ -28,7 +28,7 @@ from rfpid_control.fuzzy_scheduler import RuleBase
 from rfpid_control.gain_schedule import GainScheduleConfig, load_rule_bases
 from rfpid_control.position_loop import PositionLoopConfig
 from rfpid_experiments import scenarios, variants
-from rfpid_experiments.flight_metrics import ActuatorLimits
+from rfpid_experiments.flight_metrics import SETTLE_AFTER_TAKEOFF_S, ActuatorLimits
 from rfpid_experiments.scenarios import Scenario
 from rfpid_experiments.variants import TunedFile
 from rfpid_sim import disturbances, flight_envelope, tracking_envelope
@@ -292,6 +292,12 @@ def obstacle_boxes(route) -> list | None:
     """(min, max) corners of the route's obstacles (urban), else None."""
     obstacle_map = getattr(route, "obstacle_map", None)
     return [(b.min_m, b.max_m) for b in obstacle_map.boxes] if obstacle_map is not None else None
+
+
+def tracking_from_s(route) -> float:
+    """Where a flight's tracking phase starts [s]: the end of the route's take-off climb (0 for a route
+    without one) plus :data:`~rfpid_experiments.flight_metrics.SETTLE_AFTER_TAKEOFF_S`."""
+    return float(getattr(route, "takeoff_s", 0.0)) + SETTLE_AFTER_TAKEOFF_S
 
 
 def actuator_limits(s: RunSetup) -> ActuatorLimits:

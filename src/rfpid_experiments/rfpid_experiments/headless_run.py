@@ -34,7 +34,7 @@ from rfpid_control.gain_schedule import build_schedules
 from rfpid_experiments import scenarios
 from rfpid_experiments.flight_metrics import METRIC_KEYS, FlightSamples
 from rfpid_experiments.flight_outcome import judge_flight
-from rfpid_experiments.flight_setup import RunSetup, actuator_limits, load_run_setup, obstacle_boxes
+from rfpid_experiments.flight_setup import RunSetup, actuator_limits, load_run_setup, obstacle_boxes, tracking_from_s
 from rfpid_trajectory.route_validation import non_finite_field
 
 
@@ -100,7 +100,8 @@ class ClosedLoop:
             thrust_setpoint_n=np.array(log_thrust, dtype=float))
         # The plant's status, then lost track and non-finite metrics, judged on the samples as the
         # launcher and `rfpid analyze` judge them (rfpid_experiments.flight_outcome).
-        outcome = judge_flight(status, samples, s.tracking, actuator_limits(s), obstacle_boxes(s.route))
+        outcome = judge_flight(status, samples, s.tracking, actuator_limits(s), obstacle_boxes(s.route),
+                               tracking_from_s(s.route))
         return RunResult(setup=s, status=outcome.status, samples=samples,
                          metrics=outcome.metrics if outcome.status == "ok" else {})
 

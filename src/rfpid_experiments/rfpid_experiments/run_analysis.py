@@ -564,7 +564,8 @@ def analyze(flight: RecordedFlight, *, attitude_split_s: float = ATTITUDE_SPLIT_
         "sim_duration_s": float(s.t_s[-1]), "samples": int(len(s.t_s)), "skipped_ticks": flight.skipped_ticks,
     }
     outcome = judge_flight(flight.status, s, flight.tracking if tracking is None else tracking, flight.limits,
-                           [(b.min_m, b.max_m) for b in flight.obstacles] or None)
+                           [(b.min_m, b.max_m) for b in flight.obstacles] or None,
+                           float(flight.metadata["tracking_from_s"]) if "tracking_from_s" in flight.metadata else None)
     out["status"] = outcome.status
     out.update(outcome.metrics)
     out["attitude_split_s"] = float(attitude_split_s)

@@ -49,12 +49,30 @@ SCENARIO_COMPARISONS: tuple[Comparison, ...] = (
     Comparison("pid_ff", "pid", "does feed-forward help the fixed-gain cascade here?"),
     Comparison("rfpid_ff", "pid_ff", "does RFPID beat the feed-forward cascade once it has feed-forward too?"),
     Comparison("se3", "pid_ff", "does SE(3) control beat the feed-forward cascade here?"),
+    # the adaptive laws the field flies against the best non-adaptive baselines
+    Comparison("indi", "pid_ff", "does INDI beat the feed-forward cascade here?"),
+    Comparison("indi", "se3", "does INDI beat SE(3) control here?"),
+    Comparison("pid_ff_l1", "pid_ff", "does L1 augmentation improve the feed-forward cascade here?"),
+    Comparison("pid_ff_l1", "se3", "does the L1-augmented cascade beat SE(3) control here?"),
+    Comparison("se3_l1", "se3", "does L1 augmentation improve SE(3) control here?"),
+    Comparison("se3_l1", "pid_ff", "does L1-augmented SE(3) beat the feed-forward cascade here?"),
+    Comparison("rfpid_ff", "se3", "does RFPID with feed-forward beat SE(3) control here?"),
+    # leakage against the paper's update laws
+    Comparison("rfpid_sigma", "rfpid", "does sigma-modification improve RFPID here?"),
+    Comparison("rfpid_emod", "rfpid", "does e-modification improve RFPID here?"),
+    Comparison("rfpid_sigma_ff", "rfpid_ff", "does sigma-modification improve RFPID with feed-forward here?"),
+    Comparison("rfpid_emod_ff", "rfpid_ff", "does e-modification improve RFPID with feed-forward here?"),
 )
 # The questions of the per-scenario sentence: the paper's adaptive controllers against the baselines
 # (and RFPID against FPID: does the RBF network add anything to the fuzzy schedule?).
 VERDICT_PAIRS = (("fpid", "pid"), ("rfpid", "pid"), ("rfpid", "fpid"), ("fpid", "pid_ff"), ("rfpid", "pid_ff"),
-                 ("rfpid_ff", "pid_ff"))
-TABLE_METRICS = ("rmse_m", "max_error_m", "control_effort_rms_radps", "saturation_time_s")
+                 ("rfpid_ff", "pid_ff"), ("rfpid_ff", "se3"), ("indi", "pid_ff"), ("indi", "se3"),
+                 ("pid_ff_l1", "pid_ff"), ("pid_ff_l1", "se3"), ("se3_l1", "se3"), ("se3_l1", "pid_ff"),
+                 ("rfpid_sigma", "rfpid"), ("rfpid_emod", "rfpid"), ("rfpid_sigma_ff", "rfpid_ff"),
+                 ("rfpid_emod_ff", "rfpid_ff"))
+TABLE_METRICS = ("rmse_m", "rmse_after_takeoff_m", "max_error_m", "control_effort_rms_radps", "saturation_time_s")
+#: The two windows every verdict is given on: the whole flight, and the tracking phase after the take-off.
+VERDICT_METRICS = ("rmse_m", "rmse_after_takeoff_m")
 SEPARATOR = " · "
 
 
@@ -218,11 +236,15 @@ def scenario_figure(rows: Sequence[dict], metric: str = "rmse_m"):
 
 def markdown_report(results: Sequence[dict], scenarios: Sequence[Scenario], out: Path | None = None,
                     how: str = "Headless flights", preamble: str = "", alpha: float = ALPHA,
-                    cells: Sequence[PairedCell] | None = None) -> str:
+                    cells: Sequence[PairedCell] | None = None,
+                    cells_after_takeoff: Sequence[PairedCell] | None = None) -> str:
     """The report (see the module docstring); with ``out``, the figure is written there too.
-    ``cells``: the :func:`paired_cells` of ``results`` when the caller has them already."""
+    ``cells`` / ``cells_after_takeoff``: the :func:`paired_cells` of ``results`` on the whole-flight
+    RMSE and on the RMSE after take-off, when the caller has them already."""
     rows = aggregate(results)
     cells = paired_cells(results, alpha=alpha) if cells is None else cells
+    if cells_after_takeoff is None:
+        cells_after_takeoff = paired_cells(results, metric="rmse_after_takeoff_m", alpha=alpha)
     units = {(r.get("seed"), r.get("init_seed", r.get("seed"))) for r in results}
     lines = ["# Scenario × controller comparison", "",
              f"{how}, {len(units)} paired seeds per scenario, route and controller: the same seed gives every "
@@ -234,15 +256,18 @@ def markdown_report(results: Sequence[dict], scenarios: Sequence[Scenario], out:
                                                  [[s.name, s.description]
                                                   for s in sorted(scenarios, key=lambda s: scenario_sort_key(s.name))],
                                                  right_from=2), ""]
-    m = cells[0].family_size if cells else 0
-    n_max = max((c.difference.n for c in cells if c.difference), default=0)
-    lines += ["## Verdicts", "",
-              f"A verdict needs a Holm-adjusted Wilcoxon p ≤ {alpha:g} over all {m} paired tests of this report; "
-              "differences are paired means of RMSE (a − b, negative: a tracks better). With n pairs the "
-              f"two-sided exact Wilcoxon p is at least 2/2ⁿ (n = {n_max}: {smallest_wilcoxon_p(n_max):.3g}), so with "
-              f"m = {m} tests a verdict other than \"not distinguishable\" needs at least {pairs_needed(m, alpha)} "
-              "pairs.", ""]
-    lines += [f"- {scenario_sentence(s, cells)}" for s in _scenarios(results)] + [""]
+    for title, window, family in (("Verdicts: the whole flight", "RMSE over the whole flight", cells),
+                                  ("Verdicts: after the take-off", "RMSE from the end of the take-off climb plus "
+                                   "2 s (the tracking phase)", cells_after_takeoff)):
+        m = family[0].family_size if family else 0
+        n_max = max((c.difference.n for c in family if c.difference), default=0)
+        lines += [f"## {title}", "",
+                  f"{window}. A verdict needs a Holm-adjusted Wilcoxon p ≤ {alpha:g} over all {m} paired tests of "
+                  "this window; differences are paired means (a − b, negative: a tracks better). With n pairs the "
+                  f"two-sided exact Wilcoxon p is at least 2/2ⁿ (n = {n_max}: {smallest_wilcoxon_p(n_max):.3g}), so "
+                  f"with m = {m} tests a verdict other than \"not distinguishable\" needs at least "
+                  f"{pairs_needed(m, alpha)} pairs.", ""]
+        lines += [f"- {scenario_sentence(s, family)}" for s in _scenarios(results)] + [""]
     if out is not None:
         figure = plot_scenarios(rows, Path(out) / "scenario_rmse.png")
         lines += ["## Figure", "", f"![RMSE per scenario]({figure.name})", ""]
@@ -253,5 +278,6 @@ def markdown_report(results: Sequence[dict], scenarios: Sequence[Scenario], out:
         lines += ["Failed flights:", ""] + [f"- {r.get('scenario', 'nominal')} {r['case']} "
                                             f"{display_name(r['controller'])} "
                                             f"seed {r['seed']}: {r['status']}" for r in failed] + [""]
-    lines += ["## Paired comparisons", "", "Route column: scenario · route.", "", paired_table(cells), ""]
+    lines += ["## Paired comparisons", "", "Route column: scenario · route. The whole flight:", "", paired_table(cells),
+              "", "After the take-off:", "", paired_table(cells_after_takeoff), ""]
     return "\n".join(lines) + "\n"

@@ -38,7 +38,7 @@ CONFIDENCE = 0.95
 # Statuses whose metrics count: "ok" (a finished flight), "unknown" (a recording without a status).
 USABLE_STATUSES = ("ok", "unknown")
 # Metrics for which lower is better, so "a better than b" means a lower value.
-LOWER_IS_BETTER = ("rmse_m", "max_error_m", "control_effort_rms_radps", "saturation_time_s")
+LOWER_IS_BETTER = ("rmse_m", "rmse_after_takeoff_m", "max_error_m", "control_effort_rms_radps", "saturation_time_s")
 
 BETTER, WORSE, NO_DIFFERENCE, NOT_TESTED = ("better than", "worse than", "no significant difference",
                                             "not tested")
