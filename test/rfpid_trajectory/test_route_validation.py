@@ -32,12 +32,44 @@ TICK_S = 0.004
 G = 9.81
 MASS_KG = 1.4
 MAX_THRUST_N = 4 * 1.105e-5 * 1006.6 ** 2   # eq. (2) at the rotor limit: 44.785 N
+# The velocity-setpoint bounds the speed checks below are computed by hand against, given here
+# explicitly: the position loop's own defaults (position_loop.SPECS). The shipped
+# config/controller.yaml raises them to 8 and 6 m/s (room to catch up behind the urban cruise).
+SPEED_XY_MPS, SPEED_Z_MPS = 5.0, 3.0
+SHIPPED_SPEED_XY_MPS, SHIPPED_SPEED_Z_MPS = 8.0, 6.0
 
 
 @pytest.fixture(scope="module")
 def limits() -> rv.VehicleLimits:
     params = ParameterSet(CONFIG_DIR)
     return rv.vehicle_limits(params.node("plant"), params.node("position_loop"), params.node("trajectory"))
+
+
+@pytest.fixture(scope="module")
+def limits_5_3(limits) -> rv.VehicleLimits:
+    """The shipped limits with the velocity-setpoint bounds of the hand computations (5, 3 m/s)."""
+    return dataclasses.replace(limits, max_speed_xy_mps=SPEED_XY_MPS, max_speed_z_mps=SPEED_Z_MPS)
+
+
+def _config_copy(tmp_path: Path, max_speed_xy_mps: float) -> Path:
+    """config/ copied to tmp_path with controller.yaml's max_speed_xy_mps set to ``max_speed_xy_mps``."""
+    config = tmp_path / "config"
+    shutil.copytree(CONFIG_DIR, config)
+    controller = config / "controller.yaml"
+    text = controller.read_text()
+    shipped = f"max_speed_xy_mps: {SHIPPED_SPEED_XY_MPS}"
+    assert text.count(shipped) == 1, "controller.yaml's max_speed_xy_mps moved"
+    controller.write_text(text.replace(shipped, f"max_speed_xy_mps: {max_speed_xy_mps}"))
+    return config
+
+
+def _figure8_tilt(t: float, speed_up: float) -> float:
+    """The implied tilt of the figure-8 (eq. 28, amplitude 1 m) flown ``speed_up`` times faster, at
+    flight time t (the route starts after the 2 s climb): a_x = −wx² sin wx s, a_y = −wy² sin wy s,
+    wx = speed_up · 10/7, wy = speed_up · 5/7, s = t − 2."""
+    wx, wy = speed_up * 10.0 / 7.0, speed_up * 5.0 / 7.0
+    s = t - 2.0
+    return math.atan2(math.hypot(wx * wx * math.sin(wx * s), wy * wy * math.sin(wy * s)), G) if s >= 0 else 0.0
 
 
 class Motion(Route):
@@ -175,14 +207,23 @@ def test_nan_at_the_first_tick_fails_with_no_samples():
 def test_finding_figure8_four_times_too_fast_is_refused_naming_the_limit():
     """time_scale_s = 2π/4: it used to fly "ok" with a 1.9 m RMSE on a route of 1 m amplitude. By
     hand (eq. 28): v_x = A (20π/7) / T = 40/7 = 5.714 m/s when the route starts (t = takeoff_s =
-    2 s), over max_speed_xy_mps 5; its acceleration A (20π/7 / T)² = 32.7 m/s² later breaks the
-    tilt, acceleration and thrust limits too."""
+    2 s), over max_speed_xy_mps 5 (given here: the shipped controller.yaml has 8); its acceleration
+    A (20π/7 / T)² = 32.7 m/s² later breaks the tilt, acceleration and thrust limits too."""
+    fast = {"trajectory.figure8.time_scale_s": math.pi / 2.0}
     with pytest.raises(ConfigFileError) as err:
-        load_run_setup(CONFIG_DIR, "figure8", "pid", overrides={"trajectory.figure8.time_scale_s": math.pi / 2.0})
+        load_run_setup(CONFIG_DIR, "figure8", "pid", overrides={**fast, "position_loop.max_speed_xy_mps": SPEED_XY_MPS})
     text = str(err.value)
     assert text.startswith("route figure8: velocity v_x +5.714 m/s exceeds position_loop max_speed_xy_mps 5 m/s "
                            "at t=2.000 s"), text
     assert "max_tilt_rad" in text and "max_accel_xy_mps2" in text and "thrust_max_fraction" in text
+    # Under the shipped bound (8 m/s) its 5.714 m/s is within the speed limit, and the route is still
+    # refused: its tilt breaks first, as soon as a_xy leaves atan(a_xy / g) <= 0.6 (a_xy <= 6.72 m/s²).
+    t_first = _first_tick(lambda t: _figure8_tilt(t, 4.0) > 0.6 * (1 + 1e-9), 10.0)
+    with pytest.raises(ConfigFileError) as err:
+        load_run_setup(CONFIG_DIR, "figure8", "pid", overrides=fast)
+    text = str(err.value)
+    assert text.startswith(f"route figure8: implied tilt {_figure8_tilt(t_first, 4.0):.3f} rad"), text
+    assert f"max_tilt_rad 0.6 rad at t={t_first:.3f} s" in text and "max_speed_xy_mps" not in text, text
 
 
 def test_figure8_twice_as_fast_breaks_the_tilt_first():
@@ -203,8 +244,7 @@ def test_figure8_twice_as_fast_breaks_the_tilt_first():
 
 
 def test_the_cli_refuses_with_one_line_and_exit_2(tmp_path, capsys):
-    config = tmp_path / "config"
-    shutil.copytree(CONFIG_DIR, config)
+    config = _config_copy(tmp_path, SPEED_XY_MPS)   # the figure-8 four times too fast breaks 5 m/s first
     routes_yaml = config / "routes.yaml"
     routes_yaml.write_text(routes_yaml.read_text().replace("time_scale_s: 6.283185307179586",
                                                            "time_scale_s: 1.5707963267948966"))
@@ -213,17 +253,20 @@ def test_the_cli_refuses_with_one_line_and_exit_2(tmp_path, capsys):
     assert captured.out == ""
     lines = captured.err.strip().splitlines()
     assert (len(lines) == 1 and lines[0].startswith("rfpid run: error: route figure8: ")
-            and "max_speed_xy_mps" in lines[0])
+            and "max_speed_xy_mps 5 m/s" in lines[0]), lines
 
 
 # ------------------------------------------------------------------ each check, by hand
 
-def test_speed_of_a_straight_segment(limits):
-    """Rest at the origin, 3 m/s² along x: v = 3t passes 5 m/s at t = 5/3 s; the first tick after
-    it is k = 417 (t = 1.668 s, v = 5.004 m/s). No climb: a route without one is checked from t = 0."""
-    text = refusal(Motion(a=(3.0, 0.0, 0.0), duration_s=2.0), limits)
+def test_speed_of_a_straight_segment(limits_5_3, limits):
+    """Rest at the origin, 3 m/s² along x: v = 3t passes 5 m/s (max_speed_xy_mps given as 5) at
+    t = 5/3 s; the first tick after it is k = 417 (t = 1.668 s, v = 5.004 m/s). No climb: a route
+    without one is checked from t = 0."""
+    text = refusal(Motion(a=(3.0, 0.0, 0.0), duration_s=2.0), limits_5_3)
     assert "velocity v_x +5.004 m/s exceeds position_loop max_speed_xy_mps 5 m/s at t=1.668 s" in text
-    report = rv.validate_route(Motion(a=(3.0, 0.0, 0.0), duration_s=1.6), limits, name="ok", tick_s=TICK_S)
+    # The shipped bound (8 m/s) accepts it: at most 3 · 1.996 = 5.988 m/s.
+    rv.validate_route(Motion(a=(3.0, 0.0, 0.0), duration_s=2.0), limits, name="ok", tick_s=TICK_S)
+    report = rv.validate_route(Motion(a=(3.0, 0.0, 0.0), duration_s=1.6), limits_5_3, name="ok", tick_s=TICK_S)
     # At t = duration_s (1.6 s) the route holds its end at rest (Route.sample), so the fastest
     # sample is the tick before: 3 · 1.596 = 4.788 m/s.
     assert report.peaks["speed_xy_mps"] == pytest.approx(4.788)
@@ -232,9 +275,12 @@ def test_speed_of_a_straight_segment(limits):
     assert report.samples == 401                                     # ticks 0 .. 400 (1.6 s)
 
 
-def test_vertical_speed_has_its_own_limit(limits):
-    text = refusal(Motion(p0=(0.0, 0.0, 1.0), v0=(0.0, 0.0, 3.5), duration_s=1.0), limits)
+def test_vertical_speed_has_its_own_limit(limits_5_3, limits):
+    # max_speed_z_mps given as 3 m/s; the 5 m/s of max_speed_xy_mps would pass 3.5 m/s
+    text = refusal(Motion(p0=(0.0, 0.0, 1.0), v0=(0.0, 0.0, 3.5), duration_s=1.0), limits_5_3)
     assert "velocity v_z +3.500 m/s exceeds position_loop max_speed_z_mps 3 m/s at t=0.000 s" in text
+    rv.validate_route(Motion(p0=(0.0, 0.0, 1.0), v0=(0.0, 0.0, 3.5), duration_s=1.0), limits, name="ok",
+                      tick_s=TICK_S)   # the shipped 6 m/s
 
 
 def test_implied_tilt_is_atan_of_a_over_g(limits):
@@ -330,8 +376,10 @@ def test_a_route_that_raises_or_lies_about_its_duration_is_refused(limits):
 
 
 def test_the_first_violation_in_time_is_reported():
-    """Speed breaks at t = 1.668 s (as above), the volume only at x = 99 m much later."""
-    params = ParameterSet(CONFIG_DIR)
+    """Speed breaks at t = 1.668 s (as above, max_speed_xy_mps given as 5 m/s), the volume only at
+    x = 99 m much later (90 + 1.5 t² = 99 at t = 2.449 s)."""
+    params = ParameterSet(CONFIG_DIR, overrides=[("the hand computation's bound",
+                                                  {"position_loop": {"max_speed_xy_mps": SPEED_XY_MPS}})])
     limits = rv.vehicle_limits(params.node("plant"), params.node("position_loop"), params.node("trajectory"))
     text = refusal(Motion(p0=(90.0, 0.0, 5.0), a=(3.0, 0.0, 0.0), duration_s=3.0), limits)
     assert "max_speed_xy_mps" in text.split(" (later also")[0] and "(later also: flight volume)" in text
@@ -359,7 +407,11 @@ def test_limits_follow_the_layers_of_a_flight():
 
 def test_vehicle_limits_from_config_reads_the_files_and_defaults_without_them(tmp_path, limits):
     assert rv.vehicle_limits_from_config(CONFIG_DIR, {}) == limits
-    assert rv.vehicle_limits_from_config(tmp_path, {}) == limits   # no files: the specs' defaults, equal to ours
+    assert (limits.max_speed_xy_mps, limits.max_speed_z_mps) == (SHIPPED_SPEED_XY_MPS, SHIPPED_SPEED_Z_MPS)
+    # No files: the specs' defaults, equal to ours but for the velocity-setpoint bounds, which
+    # controller.yaml raises from the position loop's 5 and 3 m/s.
+    assert rv.vehicle_limits_from_config(tmp_path, {}) == dataclasses.replace(
+        limits, max_speed_xy_mps=SPEED_XY_MPS, max_speed_z_mps=SPEED_Z_MPS)
 
 
 @pytest.mark.parametrize("case", routes.CASES)
@@ -393,9 +445,11 @@ def test_the_urban_climb_asks_more_than_the_tilt_limit_and_is_exempt(limits):
 def test_trajectory_node_alone_refuses_a_route_with_one_line_and_exit_2(tmp_path):
     from ros_graph import nodes
 
-    fast = {"figure8": {"time_scale_s": math.pi / 2.0}, "config_dir": str(CONFIG_DIR)}
+    # the figure-8 four times too fast, against a vehicle whose max_speed_xy_mps is 5 m/s
+    fast = {"figure8": {"time_scale_s": math.pi / 2.0}, "config_dir": str(_config_copy(tmp_path, SPEED_XY_MPS))}
     with nodes(tmp_path, ("trajectory", fast)) as (group, probe):
         exit_ = group.wait_any(timeout_s=30.0)
     assert exit_ is not None and exit_.returncode == 2
     lines = [line for line in exit_.tail if "max_speed_xy_mps" in line]
-    assert len(lines) == 1 and "route figure8" in lines[0] and "error" in lines[0], exit_.tail
+    assert (len(lines) == 1 and "route figure8" in lines[0] and "error" in lines[0]
+            and "max_speed_xy_mps 5 m/s" in lines[0]), exit_.tail

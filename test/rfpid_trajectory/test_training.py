@@ -1,4 +1,5 @@
-"""Training routes (train_steps, train_circle, train_lissajous): shapes, envelope, config, a PID flight.
+"""Training routes (train_steps, train_circle, train_lissajous, train_corners): shapes, envelope, config,
+a PID flight.
 
 The controllers are tuned on these routes and compared on the test routes (figure8, saddle,
 urban), so the training set must cover the test routes' speeds and accelerations without being
@@ -12,6 +13,7 @@ import math
 import numpy as np
 import pytest
 from repo_paths import CONFIG_DIR
+from scipy.optimize import brentq
 
 from rfpid_common.config_files import load_parameter_file
 from rfpid_common.parameter_spec import ConfigError, flatten
@@ -40,8 +42,19 @@ DESIGN = {
     # 1.5 m at 3 and 2 cycles per 16 s, z 1 m at 1 cycle
     "train_lissajous": dict(speed_pk=2.16, speed_rms=1.53, accel_pk=2.24, accel_rms=1.61, jerk_pk=2.56,
                             vz_pk=0.39),
+    # limits 5 m/s, 2.5 m/s^2, 5 m/s^3 (the urban route's): 5 m/s on the first and last legs (the
+    # corners are flown at 4 m/s, test_corners_duration_is_its_parts), 1.875 · 5 / 3.75 = 2.5 m/s^2
+    # starting from rest, the last leg descends 8 m over 25.3 m at 5 m/s: v_z = 5 · 8 / 25.3 = 1.58;
+    # the step moves the reference's position only (its velocity and acceleration stay 0)
+    "train_corners": dict(speed_pk=5.00, speed_rms=3.41, accel_pk=2.50, accel_rms=1.38, jerk_pk=5.0, vz_pk=1.58),
 }
-DURATION_S = {"train_steps": 24.8, "train_circle": 20.0, "train_lissajous": 16.0}
+# Route time after the take-off climb [s]. train_corners: 35.82 s of polyline (derived by hand in
+# test_corners_duration_is_its_parts) + hold_s 1 s + step_hold_s 4 s.
+DURATION_S = {"train_steps": 24.8, "train_circle": 20.0, "train_lissajous": 16.0, "train_corners": 40.82}
+# As long as a test route (15 - 25 s), but train_corners: longer by design (135 m of polyline at up to
+# 5 m/s, then the hold and the step).
+DURATION_RANGE_S = {"train_steps": (15.0, 25.0), "train_circle": (15.0, 25.0), "train_lissajous": (15.0, 25.0),
+                    "train_corners": (35.0, 45.0)}
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +84,7 @@ def envelope(route) -> dict:
 
 def test_cases_are_test_routes_then_training_routes():
     assert TEST_CASES == ("figure8", "saddle", "urban")
-    assert TRAINING_CASES == ("train_steps", "train_circle", "train_lissajous")
+    assert TRAINING_CASES == ("train_steps", "train_circle", "train_lissajous", "train_corners")
     assert CASES == TEST_CASES + TRAINING_CASES + USER_CASES and USER_CASES == ("waypoints",)
     assert not set(TEST_CASES) & set(TRAINING_CASES)
 
@@ -116,6 +129,17 @@ def test_training_specs_name_their_units():
     ("train_lissajous", {"train_lissajous": {"z_cycles": 1.0}}, "train_lissajous.z_cycles"),  # double for an int
     ("train_lissajous", {"train_lissajous": {"altitude_m": 1.2}}, "train_lissajous.altitude_m"),  # 1.2 - 1 < 0.5
     ("train_lissajous", {"train_lissajous": {"period_s": -16.0}}, "train_lissajous.period_s"),
+    ("train_corners", {"train_corners": {"waypoints_m": [4.0, 4.0, 2.0, 28.0, 4.0]}},
+     "train_corners.waypoints_m"),                                           # not a multiple of 3
+    ("train_corners", {"train_corners": {"waypoints_m": [4.0, 4.0, 2.0]}}, "train_corners.waypoints_m"),  # one point
+    ("train_corners", {"train_corners": {"waypoints_m": [4.0, 4.0, 2.0, 28.0, 4.0, 0.4]}},
+     "train_corners.waypoints_m"),                                           # below 0.5 m
+    ("train_corners", {"train_corners": {"waypoints_m": [4.0, 4.0, 2.0, 28.0, 4.0, 2.0, 28.0, 4.0, 2.0]}},
+     "train_corners.waypoints_m"),                                           # points 1 and 2 coincide
+    ("train_corners", {"train_corners": {"step_m": [4.0, 0.0, -3.6]}}, "train_corners.step_m"),  # 4 - 3.6 < 0.5 m
+    ("train_corners", {"train_corners": {"step_m": [4.0, 0.0]}}, "train_corners.step_m"),        # not x, y, z
+    ("train_corners", {"train_corners": {"step_hold_s": 0.0}}, "train_corners.step_hold_s"),
+    ("train_corners", {"train_corners": {"max_speed_mps": 0.0}}, "train_corners.max_speed_mps"),
 ])
 def test_bad_parameters_raise_config_error_naming_the_key(case, params, key):
     with pytest.raises(ConfigError) as err:
@@ -143,11 +167,121 @@ def test_other_values_build_other_routes():
 # ------------------------------------------------------------------ shape and smoothness
 
 @pytest.mark.parametrize("case", TRAINING_CASES)
-def test_duration_is_15_to_25_s_after_the_takeoff(case, routes):
+def test_duration_after_the_takeoff(case, routes):
     route = routes[case]
     assert route.takeoff_s == TAKEOFF_S
     assert route.route.duration_s == pytest.approx(DURATION_S[case], abs=0.05)
-    assert 15.0 <= route.route.duration_s <= 25.0
+    lo, hi = DURATION_RANGE_S[case]
+    assert lo <= route.route.duration_s <= hi
+
+
+def _blend_s(dv: float, amax: float, jmax: float) -> float:
+    """By hand (time_parameterisation's docstring): a smootherstep change of the velocity by |ΔV|
+    peaks at 1.875 |ΔV| / T in acceleration and 5.7735 |ΔV| / T² in jerk, so it takes
+    T = max(1.875 |ΔV| / a_max, sqrt(5.7735 |ΔV| / j_max)) and covers T (V_a + V_b) / 2."""
+    return max(1.875 * dv / amax, math.sqrt(10.0 / math.sqrt(3.0) * dv / jmax))
+
+
+def _polyline_duration_s(points: np.ndarray, corner_speeds, vmax: float, amax: float, jmax: float) -> float:
+    """The time of the polyline flown rest to rest with the given corner speeds, by hand.
+
+    A corner at speed w turning by |u_out − u_in| = k takes T(w k) and covers w T / 2 on each side
+    of its point. A leg of length L between corner speeds w_a and w_b: the room L − half_a − half_b
+    holds a change w_a → c, a cruise at c and a change c → w_b; c = vmax if that fits, else the c at
+    which the two changes fill the room (no cruise), found here by Brent's method."""
+    seg = np.diff(points, axis=0)
+    lengths = np.linalg.norm(seg, axis=1)
+    u = seg / lengths[:, None]
+    w = np.asarray(corner_speeds, dtype=float)
+    kink = np.r_[0.0, np.linalg.norm(u[1:] - u[:-1], axis=1), 0.0]
+    corner = np.array([_blend_s(x * k, amax, jmax) for x, k in zip(w, kink)])
+    half = 0.5 * w * corner
+
+    def change(v1, v2):
+        return 0.5 * (v1 + v2) * _blend_s(abs(v2 - v1), amax, jmax)
+
+    total = 0.0
+    for j, length in enumerate(lengths):
+        room = length - half[j] - half[j + 1]
+
+        def fill(c):
+            return change(w[j], c) + change(c, w[j + 1]) - room
+        c = vmax if fill(vmax) <= 0.0 else brentq(fill, max(w[j], w[j + 1]), vmax, xtol=1e-14)
+        cruise_m = room - change(w[j], c) - change(c, w[j + 1])
+        total += _blend_s(c - w[j], amax, jmax) + cruise_m / c + _blend_s(c - w[j + 1], amax, jmax)
+    return total + float(corner[1:-1].sum())
+
+
+def test_corners_duration_is_its_parts(routes):
+    """The polyline's time by hand, plus the hold before the step and the hold after it.
+
+    Every corner of the default polyline is a right angle (|u_out − u_in| = √2). At 5 m/s a corner
+    takes T = 1.875 · 5√2 / 2.5 = 5.30 s over 13.26 m on each side of its point: two of them (26.5 m)
+    exceed every inner leg (20 - 24 m), so time_parameterise cuts them once by 0.8, to 4 m/s:
+    T = 4.24 s, 8.49 m on each side, 16.97 m <= 20 m (the first and last legs: 6 m from or to rest
+    + 8.49 m <= 24 m)."""
+    cfg = routes["train_corners"].route.config
+    corners = routes["train_corners"].route
+    points = np.reshape(PARAMS["train_corners"]["waypoints_m"], (-1, 3))
+    legs = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    u = np.diff(points, axis=0) / legs[:, None]
+    np.testing.assert_allclose(np.linalg.norm(u[1:] - u[:-1], axis=1), math.sqrt(2.0), atol=1e-12)
+
+    def half_corner_m(w):
+        return 0.5 * w * _blend_s(w * math.sqrt(2.0), cfg.max_accel_mps2, cfg.max_jerk_mps3)
+    assert 2.0 * half_corner_m(5.0) > legs[1:-1].max() and 2.0 * half_corner_m(4.0) <= legs[1:-1].min()
+    speeds = [0.0, 4.0, 4.0, 4.0, 4.0, 4.0, 0.0]
+    np.testing.assert_allclose(corners.path.corner_speeds_mps, speeds, atol=1e-12)
+    polyline_s = _polyline_duration_s(points, speeds, cfg.max_speed_mps, cfg.max_accel_mps2, cfg.max_jerk_mps3)
+    assert polyline_s == pytest.approx(35.822, abs=1e-3)
+    assert corners.path.duration_s == pytest.approx(polyline_s, abs=1e-9)
+    assert (cfg.hold_s, cfg.step_hold_s) == (1.0, 4.0)
+    assert corners.step_at_s == pytest.approx(polyline_s + cfg.hold_s, abs=1e-9)
+    assert corners.duration_s == pytest.approx(polyline_s + cfg.hold_s + cfg.step_hold_s, abs=1e-9)
+    assert corners.duration_s == pytest.approx(DURATION_S["train_corners"], abs=0.005)
+    # no faster than the speed limit allows: the rounded path (shorter than the 134.6 m polyline)
+    # at 5 m/s
+    assert corners.path.reference_length_m() < legs.sum()
+    assert polyline_s > corners.path.reference_length_m() / cfg.max_speed_mps
+
+
+def test_corners_climb_is_the_urban_climb(routes):
+    """6 m in 2 s from the origin to (4, 4, 2), rest to rest, as the urban route starts: the quintic
+    peaks at 1.875 · 6 / 2 = 5.625 m/s and 5.7735 · 6 / 4 = 8.66 m/s^2, beyond the limits that bind
+    the planned part (5 m/s, 2.5 m/s^2)."""
+    peaks = {}
+    for case in ("train_corners", "urban"):
+        route = routes[case]
+        t = np.arange(0.0, route.takeoff_s, 1.0 / RATE_HZ)
+        s = [route.sample(float(x)) for x in t]
+        peaks[case] = (max(np.linalg.norm(x.velocity_mps) for x in s),
+                       max(np.linalg.norm(x.acceleration_mps2) for x in s))
+        np.testing.assert_allclose(route.sample(route.takeoff_s).position_m, (4.0, 4.0, 2.0), atol=1e-12)
+    assert peaks["train_corners"][0] == pytest.approx(1.875 * 6.0 / 2.0, abs=1e-3)
+    assert peaks["train_corners"][1] == pytest.approx(10.0 / math.sqrt(3.0) * 6.0 / 4.0, abs=1e-2)
+    cfg = routes["train_corners"].route.config
+    assert peaks["train_corners"][0] > cfg.max_speed_mps and peaks["train_corners"][1] > cfg.max_accel_mps2
+    np.testing.assert_allclose(peaks["train_corners"], peaks["urban"], atol=1e-9)
+
+
+def test_corners_holds_then_steps_by_step_m(routes):
+    route = routes["train_corners"]
+    corners = route.route
+    points = np.reshape(PARAMS["train_corners"]["waypoints_m"], (-1, 3))
+    step = np.array(PARAMS["train_corners"]["step_m"])
+    path_end_s = TAKEOFF_S + corners.path.duration_s
+    step_s = TAKEOFF_S + corners.step_at_s
+    for t in np.linspace(path_end_s, step_s, 9)[:-1]:          # the hold at the last point
+        s = route.sample(float(t))
+        np.testing.assert_allclose(s.position_m, points[-1], atol=1e-9)
+        np.testing.assert_allclose(s.velocity_mps, 0.0, atol=1e-12)
+    for t in np.linspace(step_s, route.duration_s, 9):         # the step, held to the end
+        s = route.sample(float(t))
+        np.testing.assert_allclose(s.position_m, points[-1] + step, atol=1e-9)
+        np.testing.assert_allclose(s.velocity_mps, 0.0, atol=1e-12)
+        np.testing.assert_allclose(s.acceleration_mps2, 0.0, atol=1e-12)
+    np.testing.assert_allclose(route.final_sample().position_m, points[-1] + step, atol=1e-12)
+    assert np.linalg.norm(step) == pytest.approx(math.sqrt(20.0))   # [4, 0, 2]: 4.47 m at once
 
 
 @pytest.mark.parametrize("case", TRAINING_CASES)
@@ -168,16 +302,26 @@ def test_velocity_and_acceleration_are_derivatives(case, routes):
 @pytest.mark.parametrize("case", TRAINING_CASES)
 def test_continuous_at_every_breakpoint(case, routes):
     # Position, velocity and acceleration join at every piece boundary: the take-off climb's
-    # end, the steps' move and hold phases, the circle's ramps.
+    # end, the steps' move and hold phases, the circle's ramps, the corners' legs and corners.
+    # Except exactly one: train_corners' deliberate step, where the position jumps by step_m (at
+    # rest: velocity and acceleration still join).
     route = routes[case]
     cuts = sorted({b for b in route.breakpoints_s() if 0.0 < b < route.duration_s})
     assert TAKEOFF_S in cuts
-    # climb's end; steps: 5 moves x (speed-up, slow-down) + 5 holds; circle: 2 ramps
-    assert len(cuts) >= {"train_steps": 15, "train_circle": 3, "train_lissajous": 1}[case]
+    # climb's end; steps: 5 moves x (speed-up, slow-down) + 5 holds; circle: 2 ramps; corners:
+    # 5 corners x (entry, exit), the hold, the step
+    assert len(cuts) >= {"train_steps": 15, "train_circle": 3, "train_lissajous": 1, "train_corners": 13}[case]
+    step_s = TAKEOFF_S + route.route.step_at_s if case == "train_corners" else None
+    if step_s is not None:
+        assert step_s in cuts
     eps = 1e-9
     for b in cuts:
         before, after = route.sample(b - eps), route.sample(b)
-        np.testing.assert_allclose(before.position_m, after.position_m, atol=1e-7, err_msg=f"{case} t={b}")
+        if b == step_s:
+            np.testing.assert_allclose(after.position_m - before.position_m, PARAMS["train_corners"]["step_m"],
+                                       atol=1e-7, err_msg=f"{case} t={b}")
+        else:
+            np.testing.assert_allclose(before.position_m, after.position_m, atol=1e-7, err_msg=f"{case} t={b}")
         np.testing.assert_allclose(before.velocity_mps, after.velocity_mps, atol=1e-6, err_msg=f"{case} t={b}")
         np.testing.assert_allclose(before.acceleration_mps2, after.acceleration_mps2, atol=1e-5,
                                    err_msg=f"{case} t={b}")
@@ -190,7 +334,7 @@ def test_starts_at_rest_at_the_origin(case, routes):
         np.testing.assert_allclose(x, 0.0, atol=1e-12)
 
 
-@pytest.mark.parametrize("case", ["train_steps", "train_circle"])
+@pytest.mark.parametrize("case", ["train_steps", "train_circle", "train_corners"])
 def test_ends_at_rest_so_the_hold_joins(case, routes):
     route = routes[case]
     end = route.sample(route.duration_s - 1e-9)
@@ -261,7 +405,7 @@ def test_envelope_is_the_designed_one(case, routes):
     assert got["jerk_pk"] <= want["jerk_pk"] * 1.01, got
 
 
-@pytest.mark.parametrize("case", ["train_steps", "train_circle"])
+@pytest.mark.parametrize("case", ["train_steps", "train_circle", "train_corners"])
 def test_urban_regime_routes_keep_the_urban_limits(case, routes):
     # 5 m/s, 2.5 m/s^2, 5 m/s^3: config/routes.yaml, urban
     got, lim = envelope(routes[case]), PARAMS["urban"]
@@ -344,5 +488,7 @@ def test_pid_flies_each_training_route_ok(case, config_dir):
     assert summary["status"] == "ok", summary["status"]
     # the P position loop (kp = 3 1/s) lags by about v / kp: <= 2 m at the circle's 5 m/s
     assert summary["rmse_m"] < 2.0, summary
+    if case == "train_corners":   # its RMSE includes the step: 4.47 m of error at once
+        assert summary["max_error_m"] >= math.sqrt(20.0) - 0.1, summary
     stop_s = STOP_S if case == "train_lissajous" else 0.0   # the only one that ends moving
     assert summary["sim_duration_s"] == pytest.approx(TAKEOFF_S + DURATION_S[case] + stop_s, abs=0.05)

@@ -248,12 +248,15 @@ def test_a_bad_obstacles_file_names_the_waypoints_parameter(tmp_path):
 
 
 def test_a_route_beyond_the_vehicle_is_refused_like_any_other(tmp_path):
-    """6 m/s along x is over max_speed_xy_mps (5 m/s): refused before the flight, naming it."""
+    """6 m/s along x is over max_speed_xy_mps (given as 5 m/s): refused before the flight, naming it.
+    (The 60 m leg reaches 6 m/s: each 0 <-> 6 m/s change takes 1.875 · 6 / 2 = 5.625 s over 16.9 m.)"""
     path = write(tmp_path, {"waypoints": [[0.0, 0.0, 2.0], [60.0, 0.0, 2.0]], "max_speed_mps": 6.0,
                             "max_accel_mps2": 2.0})
+    file = {"trajectory.waypoints.file": str(path)}
     with pytest.raises(ConfigFileError) as err:
-        load_run_setup(CONFIG_DIR, "waypoints", "pid", overrides={"trajectory.waypoints.file": str(path)})
+        load_run_setup(CONFIG_DIR, "waypoints", "pid", overrides={**file, "position_loop.max_speed_xy_mps": 5.0})
     assert "route waypoints: velocity v_x" in str(err.value) and "max_speed_xy_mps 5 m/s" in str(err.value)
+    load_run_setup(CONFIG_DIR, "waypoints", "pid", overrides=file)   # within the shipped 8 m/s
 
 
 # ------------------------------------------------------------------ the command and flights
