@@ -199,3 +199,21 @@ def test_a_plugins_parameters_change_at_run_time_through_apply_params_or_are_ref
         assert not refused.successful and refused.reason.startswith("pd_ff.kp_per_s2[1]: must be in [0, 1000]")
         assert not fixed.successful and fixed.reason == "fixed_params.gain: cannot change while running"
         assert group.exited() == []
+
+
+@pytest.mark.parametrize("controller, names", [
+    ("indi", ("d_hat.x", "d_hat.y", "d_hat.z")),
+    ("pid_ff_l1", ("sigma_hat.x", "sigma_hat.y", "sigma_hat.z", "u_ad.x", "u_ad.y", "u_ad.z"))])
+def test_the_adaptive_laws_fly_the_graph_as_headless_with_their_estimates_recorded(tmp_path, controller, names):
+    """INDI (it reads the IMU and the rotor speeds) and L1 under the unknown payload: the graph's
+    flight equals `rfpid run`'s bit for bit, and the recorded telemetry is the law's estimate."""
+    path = tmp_path / "run.mcap"
+    launched = launch_flight(CONFIG_DIR, "figure8", controller, seed=1, duration_s=3.0, scenario="heavy", record=path,
+                             progress=False, log_dir=tmp_path / "logs", composed=True)
+    graph = launched.summaries()[0]
+    headless = run_flight(CONFIG_DIR, "figure8", controller, seed=1, duration_s=3.0, scenario="heavy").summary()
+    assert graph["status"] == headless["status"] == "ok"
+    assert {k: graph[k] for k in METRIC_KEYS} == {k: headless[k] for k in METRIC_KEYS}   # bit for bit
+    telemetry = load_flight(path).telemetry["position"]
+    assert telemetry.names == names
+    assert telemetry.values[-1][2] < -0.5   # the payload's downward acceleration is being estimated

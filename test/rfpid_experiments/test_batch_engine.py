@@ -9,12 +9,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rfpid_experiments.batch_engine import controller_kind, fly_batch, load_setups, plant_kind
+from rfpid_experiments.batch_engine import controller_kind, fly_batch, load_setups, per_flight_laws, plant_kind
 from rfpid_experiments.flight_metrics import METRIC_KEYS
 from rfpid_experiments.flights import FlightSpec, fly_spec
 
 DURATION_S = 3.0
-CONTROLLERS = ("pid", "fpid", "rfpid", "se3", "pid_ff", "rfpid_const_jacobian", "rfpid_no_adaptation")
+CONTROLLERS = ("pid", "fpid", "rfpid", "se3", "pid_ff", "rfpid_const_jacobian", "rfpid_no_adaptation", "pid_ff_l1",
+               "se3_l1", "indi", "rfpid_emod")
 SCENARIOS = ("nominal", "windy", "gusty", "heavy", "motor_fault", "noisy")
 CASES = ("figure8", "saddle", "urban")
 
@@ -83,7 +84,8 @@ def test_a_grid_flown_in_one_batch_equals_every_flight_flown_alone(grid_flights)
                      for a in x for b in y}
     setups = load_setups(specs)
     assert len({plant_kind(s) for s in setups}) == 1        # one plant for every flight (late odometry included)
-    assert len({controller_kind(s) for s in setups}) == 6   # pid, fpid, rfpid (two Jacobians), frozen rfpid, se3
+    # pid, fpid, rfpid (two Jacobians), frozen rfpid, se3, L1 on the cascade and on SE(3) (indi flies alone)
+    assert len({controller_kind(s) for s in setups if not per_flight_laws(s)}) == 8
     for spec, flight in zip(specs, flights):
         assert_same_flight(flight.summary, fly_spec(spec, keep_samples=False).summary)
 
