@@ -132,8 +132,8 @@ def test_a_tuned_file_measured_otherwise_or_unreadable_is_kept_unless_forced(con
     tuning.write_tuned(config, _result(0.5, seeds=(1000, 1001)), "rfpid tune", 0)
     kept = tuning.write_tuned(config, _result(0.1), "rfpid tune", 0)   # better, but on other seeds
     assert not kept.written and _recorded(path) == 0.5
-    assert kept.reason.startswith("its objective 0.5000 was measured on routes train_circle, train_lissajous, "
-                                  "train_steps x seeds 1000, 1001") and "cannot be compared" in kept.reason
+    assert kept.reason.startswith("its objective 0.5000 was measured on routes train_circle, train_corners, "
+                                  "train_lissajous, train_steps x seeds 1000, 1001") and "cannot be compared" in kept.reason
     mine = tmp_path / "mine.yaml"
     for text in ("parameters: {}\n", "provenance: {best_objective: fast}\n", "{{{ not yaml\n"):
         mine.write_text(text)
@@ -190,3 +190,19 @@ def test_the_shipped_tuned_files_record_no_machine_path():
         text = path.read_text(encoding="utf-8")
         assert not re.search(r"(^|[\s'\"=])/(work|tmp|home|root|Users)/", text, re.M), path.name
         assert "--config-dir config" in text.split("parameters:")[0], path.name
+
+
+def test_the_tune_help_states_the_protocol_the_code_runs():
+    """`rfpid tune --help` is written by hand (it must not import the engine): it names every training
+    route, the stability-check route and the raised limits of rfpid_experiments.tuning."""
+    from rfpid_bringup.cli_tune import DESCRIPTION
+    from rfpid_experiments.tuning import FAILURE_COST, LIMITS_CHECK_CASES, RAISED_LIMITS
+    from rfpid_trajectory.routes import TRAINING_CASES
+
+    text = " ".join(DESCRIPTION.split())
+    assert f"training routes ({', '.join(TRAINING_CASES)})" in text
+    assert f"also flies {', '.join(LIMITS_CHECK_CASES)} on every seed" in text
+    r = {k.split(".", 1)[1]: v for k, v in RAISED_LIMITS.items()}
+    assert (f"speed {r['max_speed_xy_mps']:g}/{r['max_speed_z_mps']:g} m/s, acceleration {r['max_accel_xy_mps2']:g} "
+            f"m/s^2, tilt {r['max_tilt_rad']:g} rad") in text and r["max_accel_z_mps2"] == r["max_accel_xy_mps2"]
+    assert f"adds {FAILURE_COST:g} / (their number)" in text

@@ -12,11 +12,14 @@ from rfpid_common.config_files import ConfigFileError, default_config_dir, insta
 
 DESCRIPTION = """\
 Tune a controller variant's free parameters (the tune.space of config/variants.yaml) on the
-training routes (train_steps, train_circle, train_lissajous) -- never on the test routes
-figure8, saddle, urban -- with optuna's TPE sampler and the same trial budget for every
+training routes (train_steps, train_circle, train_lissajous, train_corners) -- never on the test
+routes figure8, saddle, urban -- with optuna's TPE sampler and the same trial budget for every
 controller. Objective, lower is better: the mean over routes x seeds of
   rmse_m + 0.001 * control_effort_rms_radps + 1.0 * saturation_time_s / sim_duration_s
-(a failed flight costs 10). A variant with a tune.base starts from that variant's tuned file
+(a failed flight costs 10), plus a stability check: each trial also flies train_corners on every
+seed with the position loop's limits raised (speed 16/12 m/s, acceleration 15 m/s^2, tilt 0.9 rad),
+and each of those flights that fails adds 10 / (their number), so a candidate that is stable only
+while the clips hold it loses. A variant with a tune.base starts from that variant's tuned file
 (fpid from pid, rfpid from fpid): tune those first. Writes config/tuned/<variant>.yaml with the
 parameters and their provenance (command, routes, seeds, objective, budget, code version);
 `rfpid run/launch/compare` then fly the variant with them. A tuned file already there is kept
