@@ -91,7 +91,7 @@ def test_tune_tunes_the_plugin_by_the_protocol_on_its_own_space(tmp_path):
     done = rfpid("tune", "--controller", "pd_ff", "--budget", "3", "--config-dir", str(config))
     assert done.returncode == 0, done.stderr
     tuned = yaml.safe_load((config / "tuned" / "pd_ff.yaml").read_text())
-    assert tuned["provenance"]["routes"] == ["train_circle", "train_lissajous", "train_steps"]
+    assert tuned["provenance"]["routes"] == ["train_circle", "train_corners", "train_lissajous", "train_steps"]
     assert tuned["provenance"]["budget_trials"] == 3
     assert set(tuned["provenance"]["space"]) == {"position_loop.pd_ff.kp_per_s2.xy", "position_loop.pd_ff.kp_per_s2.z",
                                                  "position_loop.pd_ff.kd_per_s.xy", "position_loop.pd_ff.kd_per_s.z"}

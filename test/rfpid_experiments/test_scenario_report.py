@@ -86,6 +86,8 @@ def test_compare_over_scenarios_writes_the_scenario_report(tmp_path, config_dir,
     assert sorted({(r["scenario"], r["controller"]) for r in doc["results"]}) == [
         ("heavy", "fpid"), ("heavy", "pid"), ("nominal", "fpid"), ("nominal", "pid")]
     assert len(doc["verdicts"]) == 2 and doc["verdicts"][0].startswith("**nominal**")
+    assert len(doc["verdicts_after_takeoff"]) == 2 and doc["verdicts_after_takeoff"][1].startswith("**heavy**")
+    assert {c["metric"] for c in doc["paired_comparisons"]} == {"rmse_m", "rmse_after_takeoff_m"}
     assert (out / "scenario_rmse.png").exists()
     assert "# Scenario × controller comparison" in (out / "comparison.md").read_text()
 

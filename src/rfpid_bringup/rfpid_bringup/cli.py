@@ -446,6 +446,7 @@ def _compare(args, engine: str, specs: list, setups: dict, out: Path, config_dir
         asked = with_newcomers(DEFAULT_COMPARISONS, controllers)
         report = markdown_report(results, how=how, preamble=tuning_note(tuned, config_dir), comparisons=asked)
         sentences, cells = verdicts(results, asked), paired_comparisons(results, asked)
+        after_takeoff = None   # one scenario: the paper's report, on the whole flight
     else:  # where does adaptation pay: scenario x controller
         controllers = list(dict.fromkeys(s.controller for s in specs))
         asked = with_newcomers(scenario_report.SCENARIO_COMPARISONS, controllers)
@@ -454,7 +455,8 @@ def _compare(args, engine: str, specs: list, setups: dict, out: Path, config_dir
         report = scenario_report.markdown_report(results, list(flown.values()), out, how=how,
                                                  preamble=tuning_note(tuned, config_dir), cells=whole,
                                                  cells_after_takeoff=after)
-        sentences = [scenario_report.scenario_sentence(s, family) for family in (whole, after) for s in flown]
+        sentences = [scenario_report.scenario_sentence(s, whole) for s in flown]
+        after_takeoff = [scenario_report.scenario_sentence(s, after) for s in flown]
         cells = whole + after
     document = {"config_dir": str(config_dir), "vary": args.vary, "mode": "graph" if args.graph else "headless",
                 "engine": engine, "dask": args.dask,
@@ -462,6 +464,7 @@ def _compare(args, engine: str, specs: list, setups: dict, out: Path, config_dir
                 "seeds": sorted({(s.seed, s.init_seed) for s in specs}),
                 "tuned": {c: str(f.path) if f else None for c, f in tuned.items()},
                 "results": results, "verdicts": sentences, "paired_comparisons": [cell.as_dict() for cell in cells],
+                "verdicts_after_takeoff": after_takeoff,
                 "interrupted": {"finished": len(results), "planned": len(specs)} if interrupted else None}
     if args.graph and not interrupted:  # an interrupted run skips the figures: `rfpid analyze` makes them
         from rfpid_experiments.analysis_report import write_report
