@@ -133,7 +133,8 @@ def test_a_tuned_file_measured_otherwise_or_unreadable_is_kept_unless_forced(con
     kept = tuning.write_tuned(config, _result(0.1), "rfpid tune", 0)   # better, but on other seeds
     assert not kept.written and _recorded(path) == 0.5
     assert kept.reason.startswith("its objective 0.5000 was measured on routes train_circle, train_corners, "
-                                  "train_lissajous, train_steps x seeds 1000, 1001") and "cannot be compared" in kept.reason
+                                  "train_lissajous, train_steps x seeds 1000, 1001")
+    assert "cannot be compared" in kept.reason
     mine = tmp_path / "mine.yaml"
     for text in ("parameters: {}\n", "provenance: {best_objective: fast}\n", "{{{ not yaml\n"):
         mine.write_text(text)
