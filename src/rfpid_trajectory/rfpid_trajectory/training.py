@@ -132,6 +132,22 @@ CORNERS_SPECS: tuple[ParamSpec, ...] = (
 SPECS: tuple[ParamSpec, ...] = STEPS_SPECS + CIRCLE_SPECS + LISSAJOUS_SPECS + CORNERS_SPECS
 
 
+def checked_points(key: str, flat) -> np.ndarray:
+    """(k, 3) points of the flat list ``flat`` (x0, y0, z0, x1, ...) of parameter ``key``: at least
+    two, none below ``MIN_HEIGHT_M``, no two consecutive ones equal (ConfigError naming ``key``)."""
+    if len(flat) % 3 != 0 or len(flat) < 6:
+        raise ConfigError(key, f"must hold x, y, z of at least two points: a multiple of 3, >= 6 numbers "
+                               f"(got {len(flat)})")
+    points = np.reshape(flat, (-1, 3))
+    low = np.flatnonzero(points[:, 2] < MIN_HEIGHT_M)
+    if low.size:
+        raise ConfigError(key, f"point {int(low[0])} is at z = {points[low[0], 2]:g} m, below {MIN_HEIGHT_M} m")
+    same = np.flatnonzero(np.linalg.norm(np.diff(points, axis=0), axis=1) <= 1e-6)
+    if same.size:
+        raise ConfigError(key, f"points {int(same[0])} and {int(same[0]) + 1} coincide")
+    return points
+
+
 # ------------------------------------------------------------------ train_steps
 
 @dataclass(frozen=True)
@@ -146,19 +162,7 @@ class StepsConfig:
     def from_params(cls, values: Mapping[str, Any] | None = None) -> "StepsConfig":
         """From a ``ros__parameters`` mapping (keys outside ``train_steps.`` are ignored)."""
         p = parse_section(STEPS_SPECS, values, "train_steps")
-        key = "train_steps.hover_points_m"
-        flat = p["hover_points_m"]
-        if len(flat) % 3 != 0 or len(flat) < 6:
-            raise ConfigError(key, f"must hold x, y, z of at least two points: a multiple of 3, >= 6 numbers "
-                                   f"(got {len(flat)})")
-        points = np.reshape(flat, (-1, 3))
-        low = np.flatnonzero(points[:, 2] < MIN_HEIGHT_M)
-        if low.size:
-            raise ConfigError(key, f"point {int(low[0])} is at z = {points[low[0], 2]:g} m, below "
-                                   f"{MIN_HEIGHT_M} m")
-        same = np.flatnonzero(np.linalg.norm(np.diff(points, axis=0), axis=1) <= 1e-6)
-        if same.size:
-            raise ConfigError(key, f"points {int(same[0])} and {int(same[0]) + 1} coincide")
+        checked_points("train_steps.hover_points_m", p["hover_points_m"])
         return cls(**p)
 
     @property
@@ -323,18 +327,7 @@ class CornersConfig:
     def from_params(cls, values: Mapping[str, Any] | None = None) -> "CornersConfig":
         """From a ``ros__parameters`` mapping (keys outside ``train_corners.`` are ignored)."""
         p = parse_section(CORNERS_SPECS, values, "train_corners")
-        key = "train_corners.waypoints_m"
-        flat = p["waypoints_m"]
-        if len(flat) % 3 != 0 or len(flat) < 6:
-            raise ConfigError(key, f"must hold x, y, z of at least two points: a multiple of 3, >= 6 numbers "
-                                   f"(got {len(flat)})")
-        points = np.reshape(flat, (-1, 3))
-        low = np.flatnonzero(points[:, 2] < MIN_HEIGHT_M)
-        if low.size:
-            raise ConfigError(key, f"point {int(low[0])} is at z = {points[low[0], 2]:g} m, below {MIN_HEIGHT_M} m")
-        same = np.flatnonzero(np.linalg.norm(np.diff(points, axis=0), axis=1) <= 1e-6)
-        if same.size:
-            raise ConfigError(key, f"points {int(same[0])} and {int(same[0]) + 1} coincide")
+        points = checked_points("train_corners.waypoints_m", p["waypoints_m"])
         if points[-1, 2] + p["step_m"][2] < MIN_HEIGHT_M:
             raise ConfigError("train_corners.step_m", f"steps the last point to z = "
                                                       f"{points[-1, 2] + p['step_m'][2]:g} m, below {MIN_HEIGHT_M} m")
