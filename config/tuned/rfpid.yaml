@@ -1,14 +1,17 @@
-# Tuned by `rfpid tune --controller rfpid --budget 60 --config-dir config` on the training routes train_circle, train_lissajous, train_steps (never a test route).
+# Tuned by `rfpid tune --controller rfpid --budget 40 --force --config-dir config` on the training routes train_circle, train_corners, train_lissajous, train_steps (never a test route).
 # Written by rfpid_experiments/tuning.py; `rfpid compare` uses it for this variant.
 provenance:
-  command: rfpid tune --controller rfpid --budget 60 --config-dir config
+  command: rfpid tune --controller rfpid --budget 40 --force --config-dir config
   variant: rfpid
   base: tuned/fpid.yaml
-  routes: [train_circle, train_lissajous, train_steps]
+  routes: [train_circle, train_corners, train_lissajous, train_steps]
   seeds: [1000, 1001]
   objective: mean over routes x seeds of rmse_m + 0.001 * control_effort_rms_radps
-    + 1 * saturation_time_s / sim_duration_s; a failed flight costs 10
-  budget_trials: 60
+    + 1 * saturation_time_s / sim_duration_s; a failed flight costs 10; plus 10 x
+    the fraction of train_corners x seeds flights that fail with the limits raised
+    (max_speed_xy_mps 16, max_speed_z_mps 12, max_accel_xy_mps2 15, max_accel_z_mps2
+    15, max_tilt_rad 0.9)
+  budget_trials: 40
   optimiser: optuna 5.0.0 TPESampler(seed=0, multivariate=True); trial 0 = the starting
     values
   space:
@@ -18,28 +21,28 @@ provenance:
     position_loop.rbf.k1_max.x: [0.05, 3.0, log]
     position_loop.rbf.k1_min.x: [-3.0, 0.0]
     position_loop.rbf.learning_rate: [0.01, 1.0, log]
-  best: {position_loop.rbf.eta_p: 22.282004615694007, position_loop.rbf.eta_i: 0.8347183438241482,
-    position_loop.rbf.eta_d: 3.8375978206509678, position_loop.rbf.k1_max.x: 2.9578016208604265,
-    position_loop.rbf.k1_min.x: -1.955795256052311, position_loop.rbf.learning_rate: 0.01193776562527212}
-  best_objective: 0.29180169240397935
-  start_objective: 0.29761007207322593
-  wall_s: 276.7
-  code_version: rfpid 0.1.0 (a12abe9)
-  created_utc: '2026-12-15T09:12:35Z'
+  best: {position_loop.rbf.eta_p: 100.7835555260125, position_loop.rbf.eta_i: 16.366340012311028,
+    position_loop.rbf.eta_d: 1.5488879904001853, position_loop.rbf.k1_max.x: 0.06358467511057575,
+    position_loop.rbf.k1_min.x: -2.067224347447415, position_loop.rbf.learning_rate: 0.8637957010667278}
+  best_objective: 0.43495659540563747
+  start_objective: 0.44514269983708865
+  wall_s: 104.0
+  code_version: rfpid 0.1.0 (e62fc2e-dirty)
+  created_utc: '2026-12-25T00:27:02Z'
 parameters:
   position_loop:
-    position_kp: [6.07147778510363, 6.07147778510363, 5.097751581991865]
-    velocity_kp: [3.791600417042741, 3.791600417042741, 9.572265632168493]
-    velocity_ki: [2.4939495409568, 2.4939495409568, 3.0380927107086086]
-    velocity_kd: [0.10827994677913645, 0.10827994677913645, 0.1626259479843655]
-    fuzzy.e_range_m: 2.3138963588361543
-    fuzzy.ec_range_mps: 3.0369940203693275
-    fuzzy.kp_scale: 2.987902176403841
-    fuzzy.ki_scale: 0.22450761553483622
-    fuzzy.kd_scale: 0.3901650581499196
-    rbf.eta_p: 22.282004615694007
-    rbf.eta_i: 0.8347183438241482
-    rbf.eta_d: 3.8375978206509678
-    rbf.k1_max: [2.9578016208604265, 0.2, 0.02]
-    rbf.k1_min: [-1.955795256052311, -0.2, -0.02]
-    rbf.learning_rate: 0.01193776562527212
+    position_kp: [4.7359070641672645, 4.7359070641672645, 2.7051025728597797]
+    velocity_kp: [4.115043536276117, 4.115043536276117, 7.188382972830731]
+    velocity_ki: [2.347315035692041, 2.347315035692041, 1.7825756090916056]
+    velocity_kd: [0.13408707326705002, 0.13408707326705002, 0.015240871964802408]
+    fuzzy.e_range_m: 2.321085727191588
+    fuzzy.ec_range_mps: 1.9012972549904035
+    fuzzy.kp_scale: 2.7558941713333103
+    fuzzy.ki_scale: 1.4387322572881454
+    fuzzy.kd_scale: 2.2327347395529435
+    rbf.eta_p: 100.7835555260125
+    rbf.eta_i: 16.366340012311028
+    rbf.eta_d: 1.5488879904001853
+    rbf.k1_max: [0.06358467511057575, 0.2, 0.02]
+    rbf.k1_min: [-2.067224347447415, -0.2, -0.02]
+    rbf.learning_rate: 0.8637957010667278

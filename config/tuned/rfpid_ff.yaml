@@ -1,14 +1,17 @@
-# Tuned by `rfpid tune --controller rfpid_ff --budget 60 --config-dir config` on the training routes train_circle, train_lissajous, train_steps (never a test route).
+# Tuned by `rfpid tune --controller rfpid_ff --budget 40 --force --config-dir config` on the training routes train_circle, train_corners, train_lissajous, train_steps (never a test route).
 # Written by rfpid_experiments/tuning.py; `rfpid compare` uses it for this variant.
 provenance:
-  command: rfpid tune --controller rfpid_ff --budget 60 --config-dir config
+  command: rfpid tune --controller rfpid_ff --budget 40 --force --config-dir config
   variant: rfpid_ff
   base: tuned/fpid_ff.yaml
-  routes: [train_circle, train_lissajous, train_steps]
+  routes: [train_circle, train_corners, train_lissajous, train_steps]
   seeds: [1000, 1001]
   objective: mean over routes x seeds of rmse_m + 0.001 * control_effort_rms_radps
-    + 1 * saturation_time_s / sim_duration_s; a failed flight costs 10
-  budget_trials: 60
+    + 1 * saturation_time_s / sim_duration_s; a failed flight costs 10; plus 10 x
+    the fraction of train_corners x seeds flights that fail with the limits raised
+    (max_speed_xy_mps 16, max_speed_z_mps 12, max_accel_xy_mps2 15, max_accel_z_mps2
+    15, max_tilt_rad 0.9)
+  budget_trials: 40
   optimiser: optuna 5.0.0 TPESampler(seed=0, multivariate=True); trial 0 = the starting
     values
   space:
@@ -18,28 +21,28 @@ provenance:
     position_loop.rbf.k1_max.x: [0.05, 3.0, log]
     position_loop.rbf.k1_min.x: [-3.0, 0.0]
     position_loop.rbf.learning_rate: [0.01, 1.0, log]
-  best: {position_loop.rbf.eta_p: 171.1545203043733, position_loop.rbf.eta_i: 37.345186399718365,
-    position_loop.rbf.eta_d: 0.27117908583137174, position_loop.rbf.k1_max.x: 0.4151841735941017,
-    position_loop.rbf.k1_min.x: -2.183849079714656, position_loop.rbf.learning_rate: 0.010886102660869928}
-  best_objective: 0.03413429275962835
-  start_objective: 0.034138844176259404
-  wall_s: 751.0
-  code_version: rfpid 0.1.0 (a12abe9)
-  created_utc: '2026-12-15T09:47:57Z'
+  best: {position_loop.rbf.eta_p: 145.09754414311953, position_loop.rbf.eta_i: 41.66986363957709,
+    position_loop.rbf.eta_d: 2.178519993870351, position_loop.rbf.k1_max.x: 0.3282125411245674,
+    position_loop.rbf.k1_min.x: -2.102042416248044, position_loop.rbf.learning_rate: 0.012963879384040604}
+  best_objective: 0.1800217779130828
+  start_objective: 0.18050815290750172
+  wall_s: 93.4
+  code_version: rfpid 0.1.0 (54e9175-dirty)
+  created_utc: '2026-12-25T00:28:38Z'
 parameters:
   position_loop:
-    position_kp: [5.056528472148316, 5.056528472148316, 5.5825980000608]
-    velocity_kp: [8.109349384832717, 8.109349384832717, 7.200969622590471]
-    velocity_ki: [0.6228241868946884, 0.6228241868946884, 1.4098293832780746]
-    velocity_kd: [0.05122042190155683, 0.05122042190155683, 6.70369712706168e-05]
-    fuzzy.e_range_m: 1.5993783676618296
-    fuzzy.ec_range_mps: 0.8179950311152081
-    fuzzy.kp_scale: 2.2378781034469917
-    fuzzy.ki_scale: 1.9273255210020586
-    fuzzy.kd_scale: 1.150324556477333
-    rbf.eta_p: 171.1545203043733
-    rbf.eta_i: 37.345186399718365
-    rbf.eta_d: 0.27117908583137174
-    rbf.k1_max: [0.4151841735941017, 0.2, 0.02]
-    rbf.k1_min: [-2.183849079714656, -0.2, -0.02]
-    rbf.learning_rate: 0.010886102660869928
+    position_kp: [1.997226354094819, 1.997226354094819, 3.1670048887055695]
+    velocity_kp: [10.266430612465639, 10.266430612465639, 13.074003188910226]
+    velocity_ki: [0.5075838683507979, 0.5075838683507979, 0.07528766726443162]
+    velocity_kd: [0.07541083288405188, 0.07541083288405188, 0.0016394388365197174]
+    fuzzy.e_range_m: 0.5027871534261705
+    fuzzy.ec_range_mps: 0.42008770785325755
+    fuzzy.kp_scale: 0.7756210207261025
+    fuzzy.ki_scale: 0.13800269153036926
+    fuzzy.kd_scale: 2.551282508057257
+    rbf.eta_p: 145.09754414311953
+    rbf.eta_i: 41.66986363957709
+    rbf.eta_d: 2.178519993870351
+    rbf.k1_max: [0.3282125411245674, 0.2, 0.02]
+    rbf.k1_min: [-2.102042416248044, -0.2, -0.02]
+    rbf.learning_rate: 0.012963879384040604

@@ -1,14 +1,17 @@
-# Tuned by `rfpid tune --controller se3 --budget 60 --config-dir config` on the training routes train_circle, train_lissajous, train_steps (never a test route).
+# Tuned by `rfpid tune --controller se3 --budget 40 --force --config-dir config` on the training routes train_circle, train_corners, train_lissajous, train_steps (never a test route).
 # Written by rfpid_experiments/tuning.py; `rfpid compare` uses it for this variant.
 provenance:
-  command: rfpid tune --controller se3 --budget 60 --config-dir config
+  command: rfpid tune --controller se3 --budget 40 --force --config-dir config
   variant: se3
   base: null
-  routes: [train_circle, train_lissajous, train_steps]
+  routes: [train_circle, train_corners, train_lissajous, train_steps]
   seeds: [1000, 1001]
   objective: mean over routes x seeds of rmse_m + 0.001 * control_effort_rms_radps
-    + 1 * saturation_time_s / sim_duration_s; a failed flight costs 10
-  budget_trials: 60
+    + 1 * saturation_time_s / sim_duration_s; a failed flight costs 10; plus 10 x
+    the fraction of train_corners x seeds flights that fail with the limits raised
+    (max_speed_xy_mps 16, max_speed_z_mps 12, max_accel_xy_mps2 15, max_accel_z_mps2
+    15, max_tilt_rad 0.9)
+  budget_trials: 40
   optimiser: optuna 5.0.0 TPESampler(seed=0, multivariate=True); trial 0 = the starting
     values
   space:
@@ -16,14 +19,14 @@ provenance:
     position_loop.se3.kx_per_s2.z: [2.0, 200.0, log]
     position_loop.se3.kv_per_s.xy: [1.0, 40.0, log]
     position_loop.se3.kv_per_s.z: [1.0, 40.0, log]
-  best: {position_loop.se3.kx_per_s2.xy: 51.27614195605006, position_loop.se3.kx_per_s2.z: 65.67561443446422,
-    position_loop.se3.kv_per_s.xy: 8.706656645559962, position_loop.se3.kv_per_s.z: 10.717283119244234}
-  best_objective: 0.031761480837835844
-  start_objective: 0.04006608364781058
-  wall_s: 115.2
-  code_version: rfpid 0.1.0 (07b90da-dirty)
-  created_utc: '2026-12-15T11:09:15Z'
+  best: {position_loop.se3.kx_per_s2.xy: 27.2023794905358, position_loop.se3.kx_per_s2.z: 29.85618268373033,
+    position_loop.se3.kv_per_s.xy: 12.974306688096238, position_loop.se3.kv_per_s.z: 8.520957855424069}
+  best_objective: 0.18268530838738237
+  start_objective: 0.18663953985799853
+  wall_s: 120.9
+  code_version: rfpid 0.1.0 (77d644c-dirty)
+  created_utc: '2026-12-25T00:15:48Z'
 parameters:
   position_loop:
-    se3.kx_per_s2: [51.27614195605006, 51.27614195605006, 65.67561443446422]
-    se3.kv_per_s: [8.706656645559962, 8.706656645559962, 10.717283119244234]
+    se3.kx_per_s2: [27.2023794905358, 27.2023794905358, 29.85618268373033]
+    se3.kv_per_s: [12.974306688096238, 12.974306688096238, 8.520957855424069]

@@ -1,0 +1,32 @@
+# Tuned by `rfpid tune --controller indi --budget 40 --force --config-dir config` on the training routes train_circle, train_corners, train_lissajous, train_steps (never a test route).
+# Written by rfpid_experiments/tuning.py; `rfpid compare` uses it for this variant.
+provenance:
+  command: rfpid tune --controller indi --budget 40 --force --config-dir config
+  variant: indi
+  base: null
+  routes: [train_circle, train_corners, train_lissajous, train_steps]
+  seeds: [1000, 1001]
+  objective: mean over routes x seeds of rmse_m + 0.001 * control_effort_rms_radps
+    + 1 * saturation_time_s / sim_duration_s; a failed flight costs 10; plus 10 x
+    the fraction of train_corners x seeds flights that fail with the limits raised
+    (max_speed_xy_mps 16, max_speed_z_mps 12, max_accel_xy_mps2 15, max_accel_z_mps2
+    15, max_tilt_rad 0.9)
+  budget_trials: 40
+  optimiser: optuna 5.0.0 TPESampler(seed=0, multivariate=True); trial 0 = the starting
+    values
+  space:
+    position_loop.se3.kx_per_s2.xy: [2.0, 200.0, log]
+    position_loop.se3.kx_per_s2.z: [2.0, 200.0, log]
+    position_loop.se3.kv_per_s.xy: [1.0, 40.0, log]
+    position_loop.se3.kv_per_s.z: [1.0, 40.0, log]
+  best: {position_loop.se3.kx_per_s2.xy: 22.753544054939262, position_loop.se3.kx_per_s2.z: 64.52674689514834,
+    position_loop.se3.kv_per_s.xy: 12.533125115663896, position_loop.se3.kv_per_s.z: 23.599138574640026}
+  best_objective: 0.1774468461566804
+  start_objective: 0.1841534300117456
+  wall_s: 208.7
+  code_version: rfpid 0.1.0 (f7d69a6-dirty)
+  created_utc: '2026-12-25T00:19:19Z'
+parameters:
+  position_loop:
+    se3.kx_per_s2: [22.753544054939262, 22.753544054939262, 64.52674689514834]
+    se3.kv_per_s: [12.533125115663896, 12.533125115663896, 23.599138574640026]
