@@ -217,3 +217,26 @@ def test_the_adaptive_laws_fly_the_graph_as_headless_with_their_estimates_record
     telemetry = load_flight(path).telemetry["position"]
     assert telemetry.names == names
     assert telemetry.values[-1][2] < -0.5   # the payload's downward acceleration is being estimated
+
+
+def test_l1_takes_its_rates_at_run_time_but_not_another_base_law(tmp_path):
+    """The position loop with law l1 on the feed-forward cascade: SetParameters takes a new cutoff
+    (apply_params) and refuses l1.base_law in one line (ControlLaw.fixed), and the node flies on."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    from ros_graph import nodes
+
+    with nodes(tmp_path, ("position_loop", {"law": "l1", "acceleration_feedforward": True})) as (group, probe):
+        def set_on(name: str, value):
+            client = probe.node.create_client(SetParameters, "/position_loop/set_parameters")
+            assert client.wait_for_service(timeout_sec=30.0)
+            future = client.call_async(SetParameters.Request(parameters=[Parameter(name, value=value)
+                                                                         .to_parameter_msg()]))
+            probe.spin_until(future.done, 10.0, "SetParameters")
+            return future.result().results[0]
+
+        taken = set_on("l1.cutoff_radps", 20.0)
+        fixed = set_on("l1.base_law", "se3")
+        assert taken.successful, taken.reason
+        assert not fixed.successful and fixed.reason == "l1.base_law: cannot change while running"
+        assert group.exited() == []

@@ -249,3 +249,11 @@ def test_a_law_that_reads_the_imu_and_rotor_speeds_gets_the_plants_values_of_eac
     assert result.status == batch.status == "ok" and len(seen) == 51
     assert seen[0] == (0.0, 0.0, 9.81, 0.0, 0.0, 0.0, 0.0)
     assert seen[30][3:] != (0.0, 0.0, 0.0, 0.0) and (result.samples.position_m == batch.samples.position_m).all()
+
+
+def test_a_fixed_parameter_must_be_one_of_the_laws_own():
+    law = cp.ControlLaw(build=lambda c: None, specs=(ParamSpec("mine.k", 1.0, "k", lo=0.0),), fixed=("mine.other",))
+    with pytest.raises(cp.PluginError, match=r"plug-in mine: position fixed must be a tuple of its own parameters"):
+        cp.check_plugin("mine", cp.ControllerPlugin("mine", cp.API_VERSION, position=law))
+    ok = cp.ControlLaw(build=lambda c: None, specs=(ParamSpec("mine.k", 1.0, "k", lo=0.0),), fixed=("mine.k",))
+    assert cp.check_plugin("mine", cp.ControllerPlugin("mine", cp.API_VERSION, position=ok)).position.fixed == ("mine.k",)

@@ -89,6 +89,7 @@ INDI = ControllerPlugin(
                 "2021 (position, on SE(3)'s PD + feed-forward)",
     position=ControlLaw(
         build=_indi_position, specs=indi_position_law.SPECS, reads=("imu", "rotor_speeds"),
+        fixed=("indi.base_law",),
         telemetry=tuple(f"d_hat.{a}" for a in _XYZ),
         description="Tal and Karaman eq. (28): the base law's reference acceleration less the filtered "
                     "unexplained acceleration"),
@@ -118,7 +119,8 @@ L1 = ControllerPlugin(
     description="L1 adaptive augmentation (Wu et al. 2023, L1Quad) of the cascade with feed-forward or of SE(3)",
     position=ControlLaw(
         build=_l1_position, batch=_l1_rows, batch_key=lambda c: L1Config.from_params(c.values).base_law,
-        specs=L1_SPECS, telemetry=tuple(f"sigma_hat.{a}" for a in _XYZ) + tuple(f"u_ad.{a}" for a in _XYZ),
+        specs=L1_SPECS, fixed=("l1.base_law",),
+        telemetry=tuple(f"sigma_hat.{a}" for a in _XYZ) + tuple(f"u_ad.{a}" for a in _XYZ),
         description="the base law's reference acceleration less the low-passed piecewise-constant estimate"),
     tuning_space={"position_loop.l1.predictor_pole_per_s": [0.5, 50.0, "log"],
                   "position_loop.l1.cutoff_radps": [0.5, 50.0, "log"]},

@@ -30,7 +30,8 @@ Stable in version 1 (a plug-in states ``api_version=1``; a later version keeps a
   ``rotor_speeds`` of the same tick, given to ``update`` as a third argument, :class:`Measured`;
   the loop nodes wait for them as for the odometry; the batch engine flies such a law one flight
   at a time), ``batch_key`` (optional: a value of a context that must be equal for two flights to
-  share one ``batch`` object, e.g. a law's choice among base laws);
+  share one ``batch`` object, e.g. a law's choice among base laws), ``fixed`` (optional: those of
+  its parameters a node refuses to change at run time although the law has ``apply_params``);
 - :attr:`ControllerPlugin.tuning_space`: ``rfpid tune --controller NAME``'s search space when
   ``config/variants.yaml`` has no variant of that name.
 
@@ -114,6 +115,7 @@ class ControlLaw:
     description: str = ""
     reads: tuple[str, ...] = ()      # of READS: then update(est, arg, measured: Measured)
     batch_key: Callable[[LawContext], Any] | None = None   # flights share one ``batch`` object only if equal
+    fixed: tuple[str, ...] = ()      # of its specs: fixed for a run even though it has apply_params
 
 
 @dataclass(frozen=True)
@@ -177,6 +179,8 @@ def check_plugin(name: str, plugin: Any) -> ControllerPlugin:
             raise PluginError(f"{where}: {loop} gain_sources must be some of {', '.join(GAIN_SOURCES)}")
         if not isinstance(law.reads, tuple) or set(law.reads) - set(READS):
             raise PluginError(f"{where}: {loop} reads must be a tuple of some of {', '.join(READS)}")
+        if not isinstance(law.fixed, tuple) or set(law.fixed) - {s.name for s in law.specs}:
+            raise PluginError(f"{where}: {loop} fixed must be a tuple of its own parameters' names")
     if not isinstance(plugin.tuning_space, Mapping):
         raise PluginError(f"{where}: tuning_space must be a mapping of node.parameter to bounds")
     return plugin

@@ -134,7 +134,7 @@ class IndiAttitudeLaw:
         self._started = np.zeros(1, dtype=np.int64)
         self.rate_filter = np.zeros((1, 3, 2))
         self.rotor_filter = np.zeros((1, 4, 2))
-        self._inputs = np.zeros((4, 1, 3))      # setpoint angles, angles, body rates, (unused)
+        self._inputs = np.zeros((3, 1, 3))      # setpoint angles, angles, body rates
         self._rotors = np.zeros((1, 4))
         self._thrust = np.zeros(1)
         self._on_ground = np.zeros(1, dtype=np.bool_)

@@ -126,6 +126,7 @@ class PositionLoopNode(Node):
             raise StartupError(f"position_loop: {err}") from None
         if not callable(getattr(self.loop.law, "apply_params", None)):   # the law keeps its parameters for the run
             self.params.read_only |= {s.name for s in law_of("position", config.law).specs}
+        self.params.read_only |= set(law_of("position", config.law).fixed)
         self.schedules = {}
         # A law with PID gains to schedule (the cascade) publishes them; FPID/RFPID schedule them.
         self.scheduled_law = "fpid" in law_of("position", config.law).gain_sources
