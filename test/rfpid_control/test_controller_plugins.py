@@ -256,4 +256,5 @@ def test_a_fixed_parameter_must_be_one_of_the_laws_own():
     with pytest.raises(cp.PluginError, match=r"plug-in mine: position fixed must be a tuple of its own parameters"):
         cp.check_plugin("mine", cp.ControllerPlugin("mine", cp.API_VERSION, position=law))
     ok = cp.ControlLaw(build=lambda c: None, specs=(ParamSpec("mine.k", 1.0, "k", lo=0.0),), fixed=("mine.k",))
-    assert cp.check_plugin("mine", cp.ControllerPlugin("mine", cp.API_VERSION, position=ok)).position.fixed == ("mine.k",)
+    checked = cp.check_plugin("mine", cp.ControllerPlugin("mine", cp.API_VERSION, position=ok))
+    assert checked.position.fixed == ("mine.k",)
