@@ -389,10 +389,7 @@ def _compare(args, engine: str, specs: list, setups: dict, out: Path, config_dir
     """The flights of a compare and its report (:func:`cmd_compare`, which checked every input)."""
     from tqdm import tqdm
 
-    from rfpid_experiments import scenario_report
-    from rfpid_experiments.comparison import markdown_report, verdicts
     from rfpid_experiments.flights import GridInterrupted
-    from rfpid_experiments.statistics import DEFAULT_COMPARISONS, paired_comparisons, with_newcomers
     from rfpid_experiments.variants import tuning_note
 
     interrupted = False  # Ctrl-C, SIGTERM, SIGHUP: stop at once, report the flights that finished
@@ -439,25 +436,9 @@ def _compare(args, engine: str, specs: list, setups: dict, out: Path, config_dir
                 f"{len(specs)} flights: only those are in this report")
     tuned = {ctrl: setup.tuned for (_, ctrl, _), setup in setups.items()}
     flown = {s.scenario.name: s.scenario for s in setups.values()}
-    if len(flown) == 1:  # the paper's experiment, in one scenario
-        only = next(iter(flown.values()))
-        how += f"; scenario {only.name}: {only.description.rstrip('.')}"
-        controllers = list(dict.fromkeys(s.controller for s in specs))
-        asked = with_newcomers(DEFAULT_COMPARISONS, controllers)
-        report = markdown_report(results, how=how, preamble=tuning_note(tuned, config_dir), comparisons=asked)
-        sentences, cells = verdicts(results, asked), paired_comparisons(results, asked)
-        after_takeoff = None   # one scenario: the paper's report, on the whole flight
-    else:  # where does adaptation pay: scenario x controller
-        controllers = list(dict.fromkeys(s.controller for s in specs))
-        asked = with_newcomers(scenario_report.SCENARIO_COMPARISONS, controllers)
-        whole, after = (scenario_report.paired_cells(results, asked, metric) for metric in
-                        scenario_report.VERDICT_METRICS)
-        report = scenario_report.markdown_report(results, list(flown.values()), out, how=how,
-                                                 preamble=tuning_note(tuned, config_dir), cells=whole,
-                                                 cells_after_takeoff=after)
-        sentences = [scenario_report.scenario_sentence(s, whole) for s in flown]
-        after_takeoff = [scenario_report.scenario_sentence(s, after) for s in flown]
-        cells = whole + after
+    controllers = list(dict.fromkeys(s.controller for s in specs))
+    report, sentences, after_takeoff, cells = _report(results, flown, controllers, out, how,
+                                                      tuning_note(tuned, config_dir))
     document = {"config_dir": str(config_dir), "vary": args.vary, "mode": "graph" if args.graph else "headless",
                 "engine": engine, "dask": args.dask,
                 "scenarios": {name: s.metadata() for name, s in flown.items()},
@@ -487,6 +468,28 @@ def _compare(args, engine: str, specs: list, setups: dict, out: Path, config_dir
         return stop.code
     print(f"rfpid compare: wrote {out / 'comparison.md'} and {out / 'comparison.json'}", file=sys.stderr)
     return 0
+
+
+def _report(results: list[dict], flown: dict, controllers: list[str], out: Path, how: str, preamble: str) -> tuple:
+    """(report markdown, verdict sentences, after-take-off sentences or None, paired cells) of a compare:
+    the paper's report in one scenario, the scenario report (both RMSE windows) over several."""
+    from rfpid_experiments import scenario_report
+    from rfpid_experiments.comparison import markdown_report, verdicts
+    from rfpid_experiments.statistics import DEFAULT_COMPARISONS, paired_comparisons, with_newcomers
+
+    if len(flown) == 1:  # the paper's experiment, in one scenario
+        only = next(iter(flown.values()))
+        how += f"; scenario {only.name}: {only.description.rstrip('.')}"
+        asked = with_newcomers(DEFAULT_COMPARISONS, controllers)
+        report = markdown_report(results, how=how, preamble=preamble, comparisons=asked)
+        return report, verdicts(results, asked), None, paired_comparisons(results, asked)
+    # where does adaptation pay: scenario x controller
+    asked = with_newcomers(scenario_report.SCENARIO_COMPARISONS, controllers)
+    whole, after = (scenario_report.paired_cells(results, asked, metric) for metric in scenario_report.VERDICT_METRICS)
+    report = scenario_report.markdown_report(results, list(flown.values()), out, how=how, preamble=preamble,
+                                             cells=whole, cells_after_takeoff=after)
+    return (report, [scenario_report.scenario_sentence(s, whole) for s in flown],
+            [scenario_report.scenario_sentence(s, after) for s in flown], whole + after)
 
 
 def _fly_headless(specs, engine: str, args, bar, stream: "_FlightStream"):
