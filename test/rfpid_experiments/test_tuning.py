@@ -207,3 +207,19 @@ def test_the_tune_help_states_the_protocol_the_code_runs():
     assert (f"speed {r['max_speed_xy_mps']:g}/{r['max_speed_z_mps']:g} m/s, acceleration {r['max_accel_xy_mps2']:g} "
             f"m/s^2, tilt {r['max_tilt_rad']:g} rad") in text and r["max_accel_z_mps2"] == r["max_accel_xy_mps2"]
     assert f"adds {FAILURE_COST:g} / (their number)" in text
+
+
+@pytest.mark.process
+def test_a_candidate_stable_only_inside_the_clips_is_penalised(config):
+    """The stability check: with the plant's tilt envelope at 0.7 rad (the shipped limits keep the
+    vehicle below 0.6 rad), controller.yaml's PID flies train_steps and train_corners; with the limits
+    raised (tilt 0.9 rad) it leaves the envelope on train_corners. So trial 0's objective is the
+    training cost plus FAILURE_COST x 1/1 (one check flight, failed)."""
+    uav = config / "uav.yaml"
+    uav.write_text(uav.read_text().replace("max_tilt_rad: 1.5707963267948966", "max_tilt_rad: 0.7"))
+    raised = rx.fly("train_corners", "pid", 1000, config_dir=config, overrides=dict(tuning.RAISED_LIMITS)).summary
+    assert raised["status"].startswith("lost attitude")
+    assert rx.fly("train_corners", "pid", 1000, config_dir=config).summary["status"] == "ok"
+    result = tuning.tune(config, "pid", budget=1, seeds=SEEDS, cases=("train_steps",), workers=1)
+    steps = hand_cost(rx.fly("train_steps", "pid", 1000, config_dir=config).summary)
+    assert result.start_objective == pytest.approx(steps + 10.0, rel=1e-12)
