@@ -84,8 +84,10 @@ def test_a_grid_flown_in_one_batch_equals_every_flight_flown_alone(grid_flights)
                      for a in x for b in y}
     setups = load_setups(specs)
     assert len({plant_kind(s) for s in setups}) == 1        # one plant for every flight (late odometry included)
-    # pid, fpid, rfpid (two Jacobians), frozen rfpid, se3, L1 on the cascade and on SE(3) (indi flies alone)
-    assert len({controller_kind(s) for s in setups if not per_flight_laws(s)}) == 8
+    # pid, fpid, rfpid (two Jacobians), frozen rfpid, se3, L1 on the cascade and on SE(3), INDI (it reads
+    # the IMU and rotor speeds, which the batch engine gives its rows)
+    assert not any(per_flight_laws(s) for s in setups)
+    assert len({controller_kind(s) for s in setups}) == 9
     for spec, flight in zip(specs, flights):
         assert_same_flight(flight.summary, fly_spec(spec, keep_samples=False).summary)
 

@@ -12,8 +12,7 @@ base law is an installed position law (``cascade`` or ``se3``) built from the sa
 so its gains are its own parameters (the cascade's ``position_kp``, …; SE(3)'s ``se3.*``).
 
 :class:`AugmentedPositionLaw` is one vehicle (the nodes, the headless loop);
-:class:`BatchAugmentedPositionLaw` is N rows of one base law (the batch engine; only for an
-estimate that reads no more than the odometry: L1).
+:class:`BatchAugmentedPositionLaw` is N rows of one base law (the batch engine).
 """
 
 from __future__ import annotations
@@ -93,15 +92,18 @@ class AugmentedPositionLaw:
 
 
 class BatchAugmentedPositionLaw:
-    """N rows of one base law, each flown with a_ref − d̂ of its row (``estimate`` over the same rows)."""
+    """N rows of one base law, each flown with a_ref − d̂ of its row (``estimate`` over the same rows:
+    ``offset_of(est, measured)``, and ``flown(thrust_n)`` if it has one)."""
 
     def __init__(self, base: Any, estimate: Any):
         self.base, self.estimate = base, estimate
 
-    def update(self, est, ref: BatchReference):
-        d = self.estimate.offset(est.velocity_world_mps, est.quaternion_wxyz, est.on_ground)
+    def update(self, est, ref: BatchReference, measured=None):
+        d = self.estimate.offset_of(est, measured)
         sp = self.base.update(est, dataclasses.replace(ref, acceleration_mps2=ref.acceleration_mps2 - d))
-        self.estimate.flown(sp.thrust_n)
+        flown = getattr(self.estimate, "flown", None)
+        if flown is not None:
+            flown(sp.thrust_n)
         return sp
 
     def take(self, index: np.ndarray) -> None:

@@ -29,7 +29,7 @@ from rfpid_control.acceleration_augmentation import (
 )
 from rfpid_control.attitude_loop import AttitudeLoop, BatchAttitudeLoop
 from rfpid_control.controller_plugins import API_VERSION, GAIN_SOURCES, ControlLaw, ControllerPlugin
-from rfpid_control.indi_attitude_law import FILTER_SPECS, IndiAttitudeLaw, IndiFilter
+from rfpid_control.indi_attitude_law import FILTER_SPECS, BatchIndiAttitudeLaw, IndiAttitudeLaw, IndiFilter
 from rfpid_control.l1_adaptation import SPECS as L1_SPECS
 from rfpid_control.l1_adaptation import BatchL1Adaptation, L1Adaptation, L1Config
 from rfpid_control.position_loop import BatchPositionLoop, PositionLoop
@@ -83,18 +83,27 @@ def _indi_position(c):
                                 base)
 
 
+def _indi_position_rows(cs):
+    configs = [indi_position_law.position_config(c.values) for c in cs]
+    return BatchAugmentedPositionLaw(
+        build_base_rows(cs, configs[0][1]),
+        indi_position_law.BatchIndiAcceleration([f for f, _ in configs], [c.airframe for c in cs], cs[0].dt_s))
+
+
 INDI = ControllerPlugin(
     name="indi", api_version=API_VERSION,
     description="incremental nonlinear dynamic inversion: Smeur, Chu, de Croon 2016 (attitude); Tal, Karaman "
                 "2021 (position, on SE(3)'s PD + feed-forward)",
     position=ControlLaw(
-        build=_indi_position, specs=indi_position_law.SPECS, reads=("imu", "rotor_speeds"),
-        fixed=("indi.base_law",),
+        build=_indi_position, batch=_indi_position_rows, specs=indi_position_law.SPECS, reads=("imu", "rotor_speeds"),
+        fixed=("indi.base_law",), batch_key=lambda c: indi_position_law.position_config(c.values)[1],
         telemetry=tuple(f"d_hat.{a}" for a in _XYZ),
         description="Tal and Karaman eq. (28): the base law's reference acceleration less the filtered "
                     "unexplained acceleration"),
     attitude=ControlLaw(
         build=lambda c: IndiAttitudeLaw(c.config, IndiFilter.from_params(c.values), c.airframe, c.dt_s),
+        batch=lambda cs: BatchIndiAttitudeLaw([c.config for c in cs], [IndiFilter.from_params(c.values) for c in cs],
+                                              [c.airframe for c in cs], cs[0].dt_s),
         specs=FILTER_SPECS, reads=("rotor_speeds",), telemetry=tuple(f"omega_dot_f.{a}" for a in _XYZ),
         description="Smeur et al. eq. (9)-(14): tau = tau_f + J (nu - Omega_dot_f), the cascade's gains"),
     tuning_space={"position_loop.se3.kx_per_s2": {"xy": [2.0, 200.0, "log"], "z": [2.0, 200.0, "log"]},

@@ -28,10 +28,11 @@ Stable in version 1 (a plug-in states ``api_version=1``; a later version keeps a
   N rows for the batch engine; without one, the flights of the law are flown one by one),
   ``reads`` (what it reads besides the odometry, of :data:`READS`: the plant's ``imu`` and
   ``rotor_speeds`` of the same tick, given to ``update`` as a third argument, :class:`Measured`;
-  the loop nodes wait for them as for the odometry; the batch engine flies such a law one flight
-  at a time), ``batch_key`` (optional: a value of a context that must be equal for two flights to
-  share one ``batch`` object, e.g. a law's choice among base laws), ``fixed`` (optional: those of
-  its parameters a node refuses to change at run time although the law has ``apply_params``);
+  the loop nodes wait for them as for the odometry; the batch engine gives the ``batch`` form a
+  ``Measured`` of the rows' arrays, (N, 3) and (N, 4)), ``batch_key`` (optional: a value of a
+  context that must be equal for two flights to share one ``batch`` object, e.g. a law's choice
+  among base laws), ``fixed`` (optional: those of its parameters a node refuses to change at run
+  time although the law has ``apply_params``);
 - :attr:`ControllerPlugin.tuning_space`: ``rfpid tune --controller NAME``'s search space when
   ``config/variants.yaml`` has no variant of that name.
 
@@ -97,7 +98,8 @@ class LawContext:
 class Measured:
     """What a law that reads more than the odometry gets as ``update``'s third argument: of the
     same tick, the IMU's specific force [m/s², body FLU] (``imu`` in its ``reads``) and the
-    measured rotor speeds [rad/s, eq. (3) numbering] (``rotor_speeds``); None where not read."""
+    measured rotor speeds [rad/s, eq. (3) numbering] (``rotor_speeds``); None where not read. A
+    law's ``batch`` form gets them as (N, 3) and (N, 4) arrays, one row per vehicle."""
 
     specific_force_body_mps2: tuple[float, float, float] | None = None
     rotor_speeds_radps: tuple[float, float, float, float] | None = None

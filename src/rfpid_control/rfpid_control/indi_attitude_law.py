@@ -25,14 +25,15 @@ rests on the ground (the ground holds the attitude, so Ω̇ = 0 whatever the rot
 increment would integrate like an unbounded integrator, so there τ = J ⊙ ν (the filters keep
 running). The filters start at the first measurement at rest (y = u, ẏ = 0).
 
-The law is one kernel over rows, :func:`indi_attitude_rows`; :class:`IndiAttitudeLaw` is its
-one-vehicle user (it reads ``rotor_speeds``, so the batch engine flies it one flight at a time).
+The law is one kernel over rows, :func:`indi_attitude_rows`; :class:`BatchIndiAttitudeLaw` runs N
+vehicles (the batch engine gives it the rows' measured rotor speeds), :class:`IndiAttitudeLaw` is its
+one-vehicle user.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 from numba import njit
@@ -40,10 +41,10 @@ from numba import njit
 from rfpid_common.float_semantics import py_max, py_min
 from rfpid_common.parameter_spec import ParamSpec, parse_section
 from rfpid_common.quadrotor_params import QuadrotorParams
-from rfpid_common.rotor_mixing import RotorMixer, rotor_speeds_row
-from rfpid_common.state_estimate import StateEstimate
+from rfpid_common.rotor_mixing import BatchRotorMixer, mixing_matrix, rotor_speeds_row
+from rfpid_common.state_estimate import BatchStateEstimate, StateEstimate
 from rfpid_control.attitude_loop import INERTIA, AttitudeLoopConfig, rate_setpoint_row
-from rfpid_control.position_loop import AttitudeSetpoint
+from rfpid_control.position_loop import AttitudeSetpoint, BatchAttitudeSetpoint
 from rfpid_control.second_order_filter import discretise, filter_rows
 
 FILTER_SPECS: tuple[ParamSpec, ...] = (
@@ -117,46 +118,91 @@ def indi_attitude_rows(euler_sp, thrust_n, euler, w, rotor_speeds, on_ground, st
                                         torque_out[i, 2], out[i])
 
 
+class BatchIndiAttitudeLaw:
+    """The INDI attitude law over N rows (one vehicle each, its configuration, filter and nominal airframe)."""
+
+    def __init__(self, configs: Sequence[AttitudeLoopConfig], indis: Sequence[IndiFilter],
+                 airframes: Sequence[QuadrotorParams], dt_s: float):
+        n = len(configs)
+        self.dt_s, self.airframes = float(dt_s), list(airframes)
+        self.matrix = np.ascontiguousarray(np.array(
+            [mixing_matrix(a.arm_length_m, a.thrust_coefficient, a.torque_coefficient) for a in airframes],
+            dtype=float).reshape(n, 4, 4))
+        self.mixer = BatchRotorMixer(airframes)
+        self.params = np.zeros((n, N_PARAMS))
+        self.coeffs = np.zeros((n, 6))
+        for i, (config, indi, airframe) in enumerate(zip(configs, indis, airframes)):
+            self.configure(i, config, airframe, indi)
+        self.started = np.zeros(n, dtype=np.int64)
+        self.rate_filter = np.zeros((n, 3, 2))
+        self.rotor_filter = np.zeros((n, 4, 2))
+        self.torque = np.zeros((n, 3))
+
+    def configure(self, i: int, config: AttitudeLoopConfig, airframe: QuadrotorParams,
+                  indi: IndiFilter | None = None) -> None:
+        """Row ``i`` takes the cascade's gains and limits of ``config`` and, if given, a new filter."""
+        self.params[i] = law_row(config, airframe)
+        if indi is not None:
+            self.coeffs[i] = indi.coefficients(self.dt_s)
+
+    def take(self, index: np.ndarray) -> None:
+        self.matrix, self.params, self.coeffs = self.matrix[index], self.params[index], self.coeffs[index]
+        self.started, self.torque = self.started[index], self.torque[index]
+        self.rate_filter, self.rotor_filter = self.rate_filter[index], self.rotor_filter[index]
+        self.mixer.take(index)
+
+    def reset(self) -> None:
+        """The filters start again at the next measurement."""
+        self.started[:] = 0
+
+    def step(self, euler_sp, thrust_n, euler, w, rotor_speeds, on_ground) -> np.ndarray:
+        """(N, 4) rotor speeds [rad/s] for setpoint angles (N, 3) and thrust (N,), the vehicle's angles and
+        body rates (N, 3), the measured rotor speeds (N, 4) and ``on_ground`` (N,)."""
+        out = np.empty((len(self.params), 4))
+        rows = (np.ascontiguousarray(a, dtype=np.float64) for a in (euler_sp, thrust_n, euler, w, rotor_speeds))
+        indi_attitude_rows(*rows, np.ascontiguousarray(on_ground, dtype=np.bool_), self.started, self.params,
+                           self.coeffs, self.rate_filter, self.rotor_filter, self.matrix, self.mixer.inverse,
+                           self.mixer.max_sq, self.torque, out, self.mixer.saturated)
+        return out
+
+    def update(self, est: BatchStateEstimate, sp: BatchAttitudeSetpoint, measured) -> np.ndarray:
+        """(N, 4) rotor speed commands; ``measured.rotor_speeds_radps`` (N, 4)."""
+        return self.step(sp.euler_rad, sp.thrust_n, est.euler_rad, est.angular_velocity_radps,
+                         measured.rotor_speeds_radps, est.on_ground)
+
+
 class IndiAttitudeLaw:
-    """INDI attitude law at ``attitude_rate_hz`` for one vehicle (one row of :func:`indi_attitude_rows`);
+    """INDI attitude law at ``attitude_rate_hz`` for one vehicle (a one-row :class:`BatchIndiAttitudeLaw`);
     the attitude-law interface with ``reads = ("rotor_speeds",)``: ``update(est, sp, measured)``."""
 
     def __init__(self, config: AttitudeLoopConfig, indi: IndiFilter, airframe: QuadrotorParams, dt_s: float):
         self.airframe, self.dt_s = airframe, float(dt_s)
-        mixer = RotorMixer(airframe.arm_length_m, airframe.thrust_coefficient, airframe.torque_coefficient,
-                           airframe.rotor_speed_max_radps)
-        self._matrix = np.ascontiguousarray(mixer.matrix.reshape(1, 4, 4))
-        self._inverse = np.ascontiguousarray(mixer.inverse.reshape(1, 4, 4))
-        self._max_sq = np.array([mixer.max_sq])
-        self.params = np.zeros((1, N_PARAMS))
-        self.coeffs = np.zeros((1, 6))
-        self.apply_config(config, indi)
-        self._started = np.zeros(1, dtype=np.int64)
-        self.rate_filter = np.zeros((1, 3, 2))
-        self.rotor_filter = np.zeros((1, 4, 2))
+        self.rows = BatchIndiAttitudeLaw([config], [indi], [airframe], dt_s)
+        self.config, self.indi = config, indi
         self._inputs = np.zeros((3, 1, 3))      # setpoint angles, angles, body rates
         self._rotors = np.zeros((1, 4))
         self._thrust = np.zeros(1)
         self._on_ground = np.zeros(1, dtype=np.bool_)
-        self.torque = np.zeros((1, 3))
-        self._out = np.zeros((1, 4))
-        self._saturated = np.zeros(1, dtype=np.bool_)
+
+    # the row's filter states, coefficients and last torque [N m] (views)
+    rate_filter = property(lambda self: self.rows.rate_filter)
+    rotor_filter = property(lambda self: self.rows.rotor_filter)
+    coeffs = property(lambda self: self.rows.coeffs)
+    torque = property(lambda self: self.rows.torque)
 
     def apply_config(self, config: AttitudeLoopConfig, indi: IndiFilter | None = None) -> None:
         """Take the cascade's gains and limits of ``config`` and, if given, a new filter (filter state kept)."""
         self.config = config
-        self.params[0] = law_row(config, self.airframe)
         if indi is not None:
             self.indi = indi
-            self.coeffs[0] = indi.coefficients(self.dt_s)
+        self.rows.configure(0, config, self.airframe, indi)
 
     def apply_params(self, context) -> None:
         """The controller-plug-in form of :meth:`apply_config`."""
         self.apply_config(context.config, IndiFilter.from_params(context.values))
 
     def reset(self) -> None:
-        """The filters start again at the next measurement."""
-        self._started[0] = 0
+        self.rows.reset()
 
     def update(self, est: StateEstimate, sp: AttitudeSetpoint, measured) -> list[float]:
         """Rotor speed commands [rad/s] for odometry ``est``, setpoint ``sp`` and ``measured.rotor_speeds_radps``."""
@@ -165,15 +211,12 @@ class IndiAttitudeLaw:
         self._rotors[0] = measured.rotor_speeds_radps
         self._thrust[0] = sp.thrust_n
         self._on_ground[0] = est.on_ground
-        indi_attitude_rows(x[0], self._thrust, x[1], x[2], self._rotors, self._on_ground, self._started, self.params,
-                           self.coeffs, self.rate_filter, self.rotor_filter, self._matrix, self._inverse, self._max_sq,
-                           self.torque, self._out, self._saturated)
-        return self._out[0].tolist()
+        return self.rows.step(x[0], self._thrust, x[1], x[2], self._rotors, self._on_ground)[0].tolist()
 
     def telemetry(self) -> list[float]:
         """The filtered angular acceleration Ω̇_f [rad/s², body FLU] (what the increment is taken from)."""
-        return self.rate_filter[0, :, 1].tolist()
+        return self.rows.rate_filter[0, :, 1].tolist()
 
     @property
     def saturated(self) -> bool:
-        return bool(self._saturated[0])
+        return bool(self.rows.mixer.saturated[0])

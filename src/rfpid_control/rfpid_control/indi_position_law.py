@@ -24,8 +24,8 @@ m are the nominal airframe's. While the vehicle rests on the ground the ground's
 and no thrust model explains it: there the filter is held at zero, so the correction starts from
 nothing at lift-off.
 
-One kernel over rows, :func:`indi_acceleration_rows`; :class:`IndiAcceleration` is one vehicle's
-(the law reads ``imu`` and ``rotor_speeds``, so the batch engine flies it one flight at a time).
+One kernel over rows, :func:`indi_acceleration_rows`; :class:`BatchIndiAcceleration` holds N rows
+(the batch engine gives it the rows' ``imu`` and ``rotor_speeds``), :class:`IndiAcceleration` one.
 """
 
 from __future__ import annotations
@@ -74,29 +74,61 @@ def indi_acceleration_rows(q, specific_force, rotor_speeds, on_ground, thrust_pe
             d_out[i, j] = state[i, j, 0]
 
 
+class BatchIndiAcceleration:
+    """The measured-acceleration correction d̂ of N rows (:func:`indi_acceleration_rows`)."""
+
+    def __init__(self, indis, airframes, period_s: float):
+        self.period_s = float(period_s)
+        self.thrust_per_mass = np.array([a.thrust_coefficient / a.mass_kg for a in airframes], dtype=float)
+        self.coeffs = np.zeros((len(indis), 6))
+        for i, indi in enumerate(indis):
+            self.configure(i, indi)
+        self.state = np.zeros((len(indis), 3, 2))
+        self.d = np.zeros((len(indis), 3))
+
+    def configure(self, i: int, indi: IndiFilter) -> None:
+        self.coeffs[i] = indi.coefficients(self.period_s)
+
+    def take(self, index: np.ndarray) -> None:
+        self.thrust_per_mass, self.coeffs = self.thrust_per_mass[index], self.coeffs[index]
+        self.state, self.d = self.state[index], self.d[index]
+
+    def reset(self) -> None:
+        self.state[:] = 0.0
+
+    def offset(self, q, specific_force, rotor_speeds, on_ground) -> np.ndarray:
+        """(N, 3) d̂ [m/s², world ENU] of the measured attitudes (N, 4), the ``imu`` specific forces (N, 3)
+        and the rotor speeds (N, 4)."""
+        rows = (np.ascontiguousarray(a, dtype=np.float64) for a in (q, specific_force, rotor_speeds))
+        indi_acceleration_rows(*rows, np.ascontiguousarray(on_ground, dtype=np.bool_), self.thrust_per_mass,
+                               self.coeffs, self.state, self.d)
+        return self.d
+
+    def offset_of(self, est, measured) -> np.ndarray:
+        """:meth:`offset` of a BatchStateEstimate and the rows' Measured arrays."""
+        return self.offset(est.quaternion_wxyz, measured.specific_force_body_mps2, measured.rotor_speeds_radps,
+                           est.on_ground)
+
+
 class IndiAcceleration:
-    """The measured-acceleration correction d̂ of one vehicle (one row of :func:`indi_acceleration_rows`)."""
+    """The measured-acceleration correction d̂ of one vehicle (a one-row :class:`BatchIndiAcceleration`)."""
 
     def __init__(self, indi: IndiFilter, airframe: QuadrotorParams, period_s: float):
-        self.period_s = float(period_s)
-        self.thrust_per_mass = np.array([airframe.thrust_coefficient / airframe.mass_kg])
-        self.coeffs = np.zeros((1, 6))
-        self.configure(indi)
-        self.state = np.zeros((1, 3, 2))
+        self.rows = BatchIndiAcceleration([indi], [airframe], period_s)
         self._q = np.zeros((1, 4))
         self._sf = np.zeros((1, 3))
         self._rotors = np.zeros((1, 4))
         self._on_ground = np.zeros(1, dtype=np.bool_)
-        self.d = np.zeros((1, 3))
 
-    def configure(self, indi: IndiFilter) -> None:
-        self.coeffs[0] = indi.coefficients(self.period_s)
+    # the row's filter state and coefficients (views)
+    state = property(lambda self: self.rows.state)
+    coeffs = property(lambda self: self.rows.coeffs)
 
     def configure_from(self, context) -> None:
-        self.configure(position_config(context.values)[0])
+        self.rows.configure(0, position_config(context.values)[0])
 
     def reset(self) -> None:
-        self.state[:] = 0.0
+        self.rows.reset()
 
     def offset(self, est, measured) -> np.ndarray:
         """(1, 3) d̂ [m/s², world ENU] of odometry ``est`` and the ``imu`` and ``rotor_speeds`` reads."""
@@ -104,9 +136,7 @@ class IndiAcceleration:
         self._sf[0] = measured.specific_force_body_mps2
         self._rotors[0] = measured.rotor_speeds_radps
         self._on_ground[0] = est.on_ground
-        indi_acceleration_rows(self._q, self._sf, self._rotors, self._on_ground, self.thrust_per_mass, self.coeffs,
-                               self.state, self.d)
-        return self.d
+        return self.rows.offset(self._q, self._sf, self._rotors, self._on_ground)
 
     def telemetry(self) -> list[float]:
-        return self.d[0].tolist()
+        return self.rows.d[0].tolist()

@@ -157,6 +157,10 @@ class BatchL1Adaptation:
                            self.started, out)
         return out
 
+    def offset_of(self, est, measured=None) -> np.ndarray:
+        """:meth:`offset` of a BatchStateEstimate (L1 reads nothing but the odometry)."""
+        return self.offset(est.velocity_world_mps, est.quaternion_wxyz, est.on_ground)
+
     def flown(self, thrust_n) -> None:
         """The thrust [N] the base law commanded this tick (the predictor's next input)."""
         self.state[:, F_LAST] = thrust_n

@@ -40,7 +40,15 @@ from rfpid_common.config_files import ConfigFileError, default_config_dir
 from rfpid_common.parameter_spec import ConfigError, check_seed
 from rfpid_common.seed_streams import SENSOR_NOISE, stream_seed
 from rfpid_common.state_estimate import BatchStateEstimate, quaternion_to_euler_array
-from rfpid_control.controller_plugins import LawContext, PluginError, bad_output, build_batch_law, law_failure, law_of
+from rfpid_control.controller_plugins import (
+    LawContext,
+    Measured,
+    PluginError,
+    bad_output,
+    build_batch_law,
+    law_failure,
+    law_of,
+)
 from rfpid_control.gain_schedule import BatchGainSchedule
 from rfpid_control.position_loop import BatchReference
 from rfpid_experiments.flight_metrics import FlightSamples
@@ -92,11 +100,10 @@ def law_contexts(setups: Sequence[RunSetup]) -> tuple[list[LawContext], list[Law
 
 
 def per_flight_laws(s: RunSetup) -> list[str]:
-    """The laws of ``s`` that have no form over rows (a plug-in without ``batch``, or one that reads
-    the IMU or rotor speeds, which the batch engine does not give): its flights are flown one by one,
-    by the scalar engine, inside a batch run."""
+    """The laws of ``s`` that have no form over rows (a plug-in without ``batch``): its flights are
+    flown one by one, by the scalar engine, inside a batch run."""
     return [f"{law} ({loop})" for loop, law in (("position", s.position.law), ("attitude", s.attitude.law))
-            if law_of(loop, law).batch is None or law_of(loop, law).reads]
+            if law_of(loop, law).batch is None]
 
 
 class _ControllerGroup:
@@ -108,6 +115,8 @@ class _ControllerGroup:
         s0 = setups[0]
         position, attitude = law_contexts(setups)
         self.names = (s0.position.law, s0.attitude.law)
+        # What each law reads besides the odometry (ControlLaw.reads): given as Measured of arrays.
+        self.reads = (bool(law_of("position", s0.position.law).reads), bool(law_of("attitude", s0.attitude.law).reads))
         self.setpoint, self.broken = None, None
         try:
             self._build(setups, position, attitude)
@@ -125,21 +134,25 @@ class _ControllerGroup:
             self.position_loop.velocity_gain_schedule = schedules.get("velocity")
         self.attitude_loop = build_batch_law("attitude", attitude)
 
-    def update(self, k: int, every: int, t_s: float, est: BatchStateEstimate, ref: BatchReference) -> tuple:
+    def update(self, k: int, every: int, t_s: float, est: BatchStateEstimate, ref: BatchReference,
+               measured: Measured | None = None) -> tuple:
         """(rotor commands (n, 4), {group row: why it failed}) of tick k: the position law on a position
-        tick, then the attitude law; a law that raises fails every row, a row whose output is not
-        finite fails alone (controller_plugins.bad_output: the scalar engine's words)."""
+        tick, then the attitude law (a law that reads the IMU or the rotor speeds gets ``measured``, the
+        rows' arrays); a law that raises fails every row, a row whose output is not finite fails alone
+        (controller_plugins.bad_output: the scalar engine's words)."""
         n = len(self.rows)
         if self.broken is not None:
             return None, dict.fromkeys(range(n), self.broken)
         loop, failed = "position", {}
         try:
             if k % every == 0:
-                sp = self.setpoint = self.position_loop.update(est, ref)
+                sp = self.setpoint = self.position_loop.update(est, ref, *((measured,) if self.reads[0] else ()))
                 out = np.concatenate([np.reshape(sp.quaternion_wxyz, (n, 4)), np.reshape(sp.thrust_n, (n, 1))], 1)
                 failed = self._non_finite(loop, out, t_s)
             loop = "attitude"
-            cmd = np.reshape(np.asarray(self.attitude_loop.update(est, self.setpoint), dtype=float), (n, 4))
+            cmd = np.reshape(np.asarray(self.attitude_loop.update(est, self.setpoint,
+                                                                  *((measured,) if self.reads[1] else ())),
+                                        dtype=float), (n, 4))
         except Exception as err:  # noqa: BLE001 - a law's failure, reported in one line for its flights
             line = law_failure(self.names[loop == "attitude"], loop, f"update raised {type(err).__name__}: {err}")
             return None, {**dict.fromkeys(range(n), line), **failed}
@@ -247,6 +260,9 @@ class BatchClosedLoop:
             position, quaternion, velocity_body, rate = self.plant.estimate_arrays()
             measured = self.sensor.measure(k * tick_s, position, quaternion, velocity_body, rate, self.plant.on_ground)
             ref = routes.at(route_rows, k)
+            # what the plant node publishes on imu and rotor_speeds at this tick, for laws that read them
+            reads = (self.plant.specific_force_arrays(), self.plant.x[:, 13:17].copy()) if any(
+                any(g.reads) for g in self.groups if g.broken is None) else None
             cmd = np.empty((len(alive), 4))
             row = log[k]
             broken: dict[int, str] = {}        # batch row -> why its law broke at this tick
@@ -254,7 +270,8 @@ class BatchClosedLoop:
                 rows = group.rows
                 whole = len(self.groups) == 1
                 est = BatchStateEstimate(*(m if whole else m[rows] for m in measured))
-                out, failed = group.update(k, every, k * tick_s, est, ref if whole else ref.take(rows))
+                given = None if reads is None else Measured(*(r if whole else r[rows] for r in reads))
+                out, failed = group.update(k, every, k * tick_s, est, ref if whole else ref.take(rows), given)
                 broken.update((int(rows[r]), why) for r, why in failed.items())
                 if out is None:
                     continue

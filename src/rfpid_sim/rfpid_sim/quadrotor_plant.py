@@ -59,6 +59,7 @@ from rfpid_common.seed_streams import DISTURBANCE, stream_seed
 from rfpid_common.state_estimate import (
     StateEstimate,
     quaternion_to_euler,
+    rotate_row,
     rotate_to_body,
     rotate_to_body_array,
 )
@@ -169,6 +170,23 @@ def rk4_rows(x, cmd, wind, drag_k, eff, mix, air, h):
 def state_derivative(s, cmd, wind, drag_k, eff, mix, air, out):
     """:func:`derivative_row` of one vehicle's state ``s`` under row 0 of the inputs, callable from Python."""
     derivative_row(s, 0, cmd, wind, drag_k, eff, mix, air, out)
+
+
+@njit(cache=True)
+def specific_force_rows(x, wind, drag_k, eff, mix, air, on_ground, out):
+    """Kernel over rows: what an ideal accelerometer reads, ``out`` (N, 3) [m/s², body FLU] =
+    R(q)ᵀ (v̇ + g e_z) with v̇ of eq. (1) at each row's state, wind, drag and rotor effectiveness
+    (the rotors' present speeds make the thrust; the command only drives the motor lag, which does
+    not enter v̇); at rest on the ground v̇ = 0 (the ground carries the weight): it reads +g up."""
+    d = np.empty(STATE_SIZE)
+    no_cmd = np.zeros((x.shape[0], 4))
+    for i in range(x.shape[0]):
+        a0 = a1 = a2 = 0.0
+        if not on_ground[i]:
+            derivative_row(x[i], i, no_cmd, wind, drag_k, eff, mix, air, d)
+            a0, a1, a2 = d[3], d[4], d[5]
+        out[i, 0], out[i, 1], out[i, 2] = rotate_row(x[i, 6], -x[i, 7], -x[i, 8], -x[i, 9], a0, a1,
+                                                     a2 + air[i, GRAVITY])
 
 
 @njit(cache=True)
@@ -434,17 +452,14 @@ class QuadrotorPlant:
         """Measured rotor speeds ϖ_1..ϖ_4 [rad/s], eq. (3) numbering."""
         return self._x[0, 13:17].tolist()
 
-    def specific_force_body(self, rotor_cmd_radps) -> tuple[float, float, float]:
-        """What an ideal accelerometer reads [m/s^2, body FLU]: R(q)ᵀ (v̇ + g e_z), with v̇ of eq. (1)
-        at the current state (the thrust of the rotors' present speeds; ``rotor_cmd_radps`` only
-        drives the motor lag, which does not enter v̇) and the current drag; at rest on the ground
-        v̇ = 0 (the ground carries the weight), so it reads +g up."""
-        x = self._x[0].tolist()
-        if self.on_ground:
-            acc = (0.0, 0.0, 0.0)
-        else:
-            acc = self.derivative(x, list(rotor_cmd_radps), self.drag.coefficient(self.t_s))[3:6]
-        return rotate_to_body((x[6], x[7], x[8], x[9]), (acc[0], acc[1], acc[2] + self.params.gravity_mps2))
+    def specific_force_body(self, rotor_cmd_radps=None) -> tuple[float, float, float]:
+        """What an ideal accelerometer reads [m/s^2, body FLU] now (:func:`specific_force_rows` of
+        this vehicle, with the drag of the current time); ``rotor_cmd_radps`` is not needed (the
+        command does not enter v̇) and is kept for callers that pass it."""
+        self._drag_k[0] = self.drag.coefficient(self.t_s)
+        out = np.empty((1, 3))
+        specific_force_rows(self._x, self._wind, self._drag_k, self._eff, self._mix, self._air, self._on_ground, out)
+        return (float(out[0, 0]), float(out[0, 1]), float(out[0, 2]))
 
     def set_state(self, position_m=None, velocity_mps=None, quaternion_wxyz=None,
                   angular_velocity_radps=None, rotor_speed_radps=None) -> None:
@@ -633,10 +648,18 @@ class BatchQuadrotorPlant:
             self.step_count += 1
             ground_contact_rows(self._x, xy_before, self._eff, self._mix, self._air, self.on_ground,
                                 self.touchdown_speed_mps, self.airborne_once)
+        # The state of the new time, for observers (IMU) until the next step: drag, wind, faults.
+        self._update_drag(self.t_s)
         if wind is not None:
             self._set_wind(self.t_s)
         if self.t_s >= self._next_fault_s:
             self._update_faults(self.t_s)
+
+    def specific_force_arrays(self) -> np.ndarray:
+        """(N, 3) what an ideal accelerometer reads [m/s², body FLU] now (QuadrotorPlant.specific_force_body)."""
+        out = np.empty((self.n, 3))
+        specific_force_rows(self._x, self._wind, self.drag_k, self._eff, self._mix, self._air, self.on_ground, out)
+        return out
 
     # ------------------------------------------------------------------ failure checks
     def _envelope_arrays(self, envelopes: Sequence) -> tuple:
