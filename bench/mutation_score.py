@@ -3,8 +3,9 @@
     .venv/bin/python bench/mutation_score.py [--modules quadrotor_plant pid_axis ...] [--workdir DIR] [--max-children N]
 
 Prints killed / total per module and in all, and lists every surviving mutant (its name and
-diff) so each one can be killed by a unit test or explained. A benchmark, not part of CI: a
-full run takes tens of minutes on 2 cores.
+diff) so each one can be killed by a unit test or explained. A benchmark, not part of CI, and a
+long one: some 10 000 mutants; with one parallel child (``--max-children 1``) the plant modules
+alone ran 1 306 of their 3 836 mutants in 49 minutes (docs/mutation_survivors.md).
 
 Why mutmut (3.x): it mutates each function through a trampoline and runs, per mutant, only
 the tests that call that function (found by a first, instrumented run), forking from one
@@ -27,6 +28,7 @@ the kernels are written to keep.
 from __future__ import annotations
 
 import argparse
+import configparser
 import json
 import os
 import re
@@ -52,6 +54,10 @@ CORE_MODULES = {
 # A numba decorator line (``@njit`` with or without arguments).
 NJIT_LINE = re.compile(r"^\s*@(numba\.)?njit\b.*$\n", re.MULTILINE)
 
+# Only the tests of the core marker: test/conftest.py gives it to every test not marked graph or
+# process; the few graph tests in CORE_TESTS files need a ROS graph and take tens of seconds.
+CORE_ONLY = "not graph and not process"
+
 # The fast core tests (no DDS, no subprocesses, no grid of closed-loop flights): what a mutant of a
 # core module must fail. test_controllers.py (30 closed-loop flights per controller) is left out:
 # a mutant that only it can see is a gap of the unit tests.
@@ -76,6 +82,10 @@ CORE_TESTS = [
     "test/rfpid_sim/test_wind.py",
     "test/rfpid_sim/test_odometry_sensor.py",
     "test/rfpid_common/test_state_estimate.py",
+    # The row classes (N vehicles) live in the core modules since the kernels (issue #23): their tests.
+    "test/rfpid_sim/test_batch_plant.py",
+    "test/rfpid_control/test_batch_control_laws.py",
+    "test/rfpid_control/test_batch_schedulers.py",
 ]
 
 
@@ -103,10 +113,15 @@ def prepare(workdir: Path, modules: list[str]) -> None:
         f"source_paths = [\"src\"]\n"
         f"only_mutate = {toml_list(paths)}\n"
         f"pytest_add_cli_args_test_selection = {toml_list(tests)}\n"
-        "pytest_add_cli_args = [\"-p\", \"no:cacheprovider\", \"-q\"]\n"
+        f"pytest_add_cli_args = {toml_list(['-p', 'no:cacheprovider', '-q', '-m', CORE_ONLY])}\n"
         "also_copy = [\"test\", \"config\"]\n"
         "use_git_change_detection = false\n")
-    (workdir / "pytest.ini").write_text("[pytest]\ntestpaths = test\npythonpath = test/support\n")
+    # The repository's markers (graph, process, ...), so that ``-m`` can leave out the tests that
+    # start DDS graphs or processes (a core test file may hold a few: test_se3_control.py).
+    ini = configparser.ConfigParser(interpolation=None)
+    ini.read(REPO / "pytest.ini")
+    markers = "".join(f"\n    {line}" for line in ini.get("pytest", "markers").splitlines() if line.strip())
+    (workdir / "pytest.ini").write_text(f"[pytest]\ntestpaths = test\npythonpath = test/support\nmarkers ={markers}\n")
 
 
 def read_results(workdir: Path) -> dict[str, dict[str, int | None]]:
