@@ -4,8 +4,8 @@
 
 Prints killed / total per module and in all, and lists every surviving mutant (its name and
 diff) so each one can be killed by a unit test or explained. A benchmark, not part of CI, and a
-long one: some 10 000 mutants; with one parallel child (``--max-children 1``) the plant modules
-alone ran 1 306 of their 3 836 mutants in 49 minutes (docs/mutation_survivors.md).
+long one: with one parallel child (``--max-children 1``) the plant modules alone ran 1 306 of their
+3 836 mutants in 49 minutes (docs/mutation_survivors.md).
 
 Why mutmut (3.x): it mutates each function through a trampoline and runs, per mutant, only
 the tests that call that function (found by a first, instrumented run), forking from one
