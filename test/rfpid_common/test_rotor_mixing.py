@@ -1,5 +1,6 @@
 """Eq. (3) mixing and its inverse."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -190,3 +191,17 @@ def test_rows_equal_the_oracle_bit_for_bit(wrenches):
     for i, wrench in enumerate(wrenches):
         assert got[i].tolist() == REFERENCE.rotor_speeds(*wrench)
         assert bool(batch.saturated[i]) == REFERENCE.saturated
+
+
+def test_batch_mixer_take_keeps_the_chosen_rows_and_its_flags_select_them():
+    """take() keeps the vehicles asked for, in that order, with their own bounds; ``saturated`` is a
+    boolean mask over the rows. 30 N without torque needs ϖ² = 30 / (4 c_T) on every rotor
+    (ϖ ≈ 824 rad/s): within the default ϖ_max = 1006.6 rad/s, beyond an airframe limited to 700."""
+    slow = dataclasses.replace(P, rotor_speed_max_radps=700.0)
+    batch = BatchRotorMixer([P, slow, P])
+    batch.take(np.array([1, 2]))
+    out = batch.rotor_speeds(np.array([30.0, 30.0]), np.zeros((2, 3)))
+    assert out[0].tolist() == [700.0] * 4
+    assert out[1] == pytest.approx([math.sqrt(30.0 / (4.0 * P.thrust_coefficient))] * 4, rel=1e-12)
+    assert out[batch.saturated].tolist() == [[700.0] * 4]      # the flags index the rows
+    assert out[~batch.saturated] == pytest.approx(out[1:])

@@ -1,5 +1,6 @@
 """Plant core (eq. 1-5): hover, free fall and ground, torque response, RK4 order."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -611,6 +612,7 @@ from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from oracles.quadrotor_plant_reference import ReferencePlant  # noqa: E402
 
+from rfpid_sim.flight_envelope import FlightEnvelope  # noqa: E402
 from rfpid_sim.model_mismatch import ModelMismatch  # noqa: E402
 from rfpid_sim.quadrotor_plant import BatchQuadrotorPlant  # noqa: E402
 from rfpid_sim.wind import WindConfig  # noqa: E402
@@ -698,3 +700,121 @@ def test_a_batch_row_is_the_one_vehicle_plant_bit_for_bit():
             plant.advance(cmd[i], 0.004)
             assert batch.x[i].tolist() == plant.x
             assert bool(batch.on_ground[i]) == plant.on_ground
+
+
+# ------------------------------------------------------------------ the batch plant's own bookkeeping
+def calm_batch(n: int = 1, params: QuadrotorParams | None = None, **kw) -> BatchQuadrotorPlant:
+    p = params or QuadrotorParams.from_params({})
+    return BatchQuadrotorPlant([p] * n, kw.pop("rate", 1000.0), range(n), kw.pop("winds", [WindConfig()] * n),
+                               kw.pop("mismatches", [ModelMismatch()] * n))
+
+
+@pytest.mark.parametrize("rate", [0.0, -100.0, math.inf, -math.inf, math.nan])
+def test_the_batch_plant_refuses_a_rate_that_is_not_positive_and_finite(rate):
+    with pytest.raises(ValueError, match=r"physics_rate_hz must be positive and finite \(got "):
+        calm_batch(rate=rate)
+
+
+def test_the_batch_plant_accepts_any_positive_finite_rate_and_refuses_lists_of_other_lengths():
+    assert calm_batch(rate=0.5).dt_s == 2.0
+    p = QuadrotorParams.from_params({})
+    with pytest.raises(ValueError, match=r"^BatchQuadrotorPlant: 2 airframes, 1 seeds, 2 winds, 2 mismatches$"):
+        BatchQuadrotorPlant([p, p], 1000.0, [0], [WindConfig()] * 2, [ModelMismatch()] * 2)
+    with pytest.raises(ValueError, match=r"^violations: 1 envelopes for 2 vehicles$"):
+        calm_batch(2).violations([FlightEnvelope.from_params({})])
+
+
+AIRBORNE = [0.0, 0.0, 10.0, 8.0, -3.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # p, v, q, ω (rotors added)
+
+
+def fly_against_the_oracle(batch: BatchQuadrotorPlant, oracles: list, holds: int, steps: int, cmd: np.ndarray,
+                           start=AIRBORNE):
+    """Put every row and its ReferencePlant in the air at ``start`` with rotors at ``cmd`` and fly
+    ``holds`` holds of ``steps`` physics steps each; each row must equal its oracle to the last bit
+    after every hold."""
+    for i, oracle in enumerate(oracles):
+        x = [*start, *cmd[i]]
+        batch.x[i] = x
+        batch.on_ground[i] = False
+        oracle.set_state(x[0:3], x[3:6], x[6:10], x[10:13], x[13:17])
+        oracle.on_ground = False
+    for k in range(holds):
+        batch.advance(cmd, steps)
+        for i, oracle in enumerate(oracles):
+            oracle.advance(list(cmd[i]), steps * oracle.dt_s)
+            assert batch.x[i].tolist() == oracle.x, (i, k)
+            assert batch.touchdown_speed_mps[i] == oracle.touchdown_speed_mps
+            assert bool(batch.on_ground[i]) == oracle.on_ground
+        assert batch.step_count == (k + 1) * steps
+
+
+def test_holds_across_drag_redraws_fly_each_step_with_its_own_draw():
+    """Calm vehicles held 4 steps at a time, their drag (k_d in [0.05, 0.5]) redrawn every 10.5 ms,
+    so a hold sometimes ends on a new draw (steps 8-11: the draw changes at its last step), and
+    past the 8 draws made at a time: each is the readable plant to the last bit. The second
+    vehicle's drag is redrawn every 4 ms, on its own clock; the third's every 0.1 ms, 10 draws
+    per physics step (more than the 8 drawn at a time)."""
+    p = QuadrotorParams.from_params({"drag_redraw_interval_s": 0.0105, "drag_coefficient_range": [0.05, 0.5]})
+    frames = [p] + [dataclasses.replace(p, drag_redraw_interval_s=t) for t in (0.004, 1e-4)]
+    batch = BatchQuadrotorPlant(frames, 1000.0, [0, 1, 2], [WindConfig()] * 3, [ModelMismatch()] * 3)
+    oracles = [ReferencePlant(a, 1000.0, seed=i) for i, a in enumerate(frames)]
+    w = p.hover_rotor_speed_radps
+    fly_against_the_oracle(batch, oracles, 60, 4, np.full((3, 4), w))
+
+
+def test_a_fault_starting_at_the_last_step_of_a_hold_acts_from_that_step():
+    """Rotor 2 loses half its thrust at 7 ms, the last step of the hold of steps 4-7."""
+    p = QuadrotorParams.from_params({})
+    fault = ModelMismatch(fault_rotor=2, fault_thrust_fraction=0.5, fault_start_s=0.007)
+    batch = calm_batch(1, p, mismatches=[fault])
+    w = p.hover_rotor_speed_radps
+    fly_against_the_oracle(batch, [ReferencePlant(p, 1000.0, seed=0, mismatch=fault)], 5, 4, np.full((1, 4), w))
+
+
+def test_a_touchdown_within_a_hold_keeps_its_speed():
+    """A calm vehicle 5 cm up, sinking at 1 m/s with its rotors stopped, lands within its first hold."""
+    p = QuadrotorParams.from_params({})
+    batch = calm_batch(1, p)
+    start = [0.0, 0.0, 0.05, 0.0, 0.0, -1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    fly_against_the_oracle(batch, [ReferencePlant(p, 1000.0, seed=0)], 3, 100, np.zeros((1, 4)), start)
+    assert batch.on_ground[0] and batch.touchdown_speed_mps[0] > 1.0
+
+
+def test_a_batch_advance_defaults_to_one_step_and_never_takes_fewer_than_one():
+    batch = calm_batch(1)
+    batch.advance(np.zeros((1, 4)))
+    assert batch.step_count == 1
+    batch.advance(np.zeros((1, 4)), 1)
+    assert batch.step_count == 2
+    batch.advance(np.zeros((1, 4)), 0)
+    assert batch.step_count == 3
+
+
+def test_take_keeps_the_true_airframes_and_a_fault_still_to_come():
+    """After take() the kept vehicle has its own true airframe (mass × 1.3) and its rotor-2 fault,
+    due at 20 ms, still starts then."""
+    p = QuadrotorParams.from_params({})
+    faulty = ModelMismatch(mass_factor=1.3, fault_rotor=2, fault_thrust_fraction=0.5, fault_start_s=0.02)
+    batch = calm_batch(2, p, mismatches=[ModelMismatch(), faulty])
+    batch.take(np.array([1]))
+    assert batch.n == 1 and [a.mass_kg for a in batch.airframes] == [pytest.approx(1.4 * 1.3, rel=1e-15)]
+    batch.advance(np.zeros((1, 4)), 10)
+    assert batch.rotor_effectiveness.tolist() == [[1.0, 1.0, 1.0, 1.0]]
+    batch.advance(np.zeros((1, 4)), 10)
+    assert batch.rotor_effectiveness.tolist() == [[1.0, 0.5, 1.0, 1.0]]
+
+
+def test_the_batch_wind_before_the_first_step_is_the_wind_at_t_0():
+    """A gust from 0.5 s to 1.5 s (4 m/s peak at 1 s) does not blow yet at t = 0."""
+    gust = WindConfig(gust_start_s=(0.5,), gust_length_s=(1.0,), gust_amplitude_mps=(4.0,), gust_azimuth_rad=(0.0,))
+    assert calm_batch(1, winds=[gust]).wind_mps.tolist() == [[0.0, 0.0, 0.0]]
+
+
+def test_the_batch_plants_ground_flags_select_the_grounded_vehicles():
+    """on_ground is a boolean mask over the rows: vehicle 1 lifts off at full throttle, 0 stays."""
+    batch = calm_batch(2)
+    top = QuadrotorParams.from_params({}).rotor_speed_max_radps
+    batch.advance(np.array([[0.0] * 4, [top] * 4]), 200)
+    assert batch.x[batch.on_ground, 2].tolist() == [0.0]
+    assert batch.x[~batch.on_ground, 2][0] > 0.0
+    assert batch.x[batch.airborne_once, 2].tolist() == batch.x[~batch.on_ground, 2].tolist()
