@@ -50,6 +50,8 @@ CORE_MODULES = {
     "gain_schedule": "rfpid_control", "se3_position_law": "rfpid_control", "se3_attitude_law": "rfpid_control",
     "wind": "rfpid_sim", "odometry_sensor": "rfpid_sim", "state_estimate": "rfpid_common",
     "flight_metrics": "rfpid_experiments",
+    "second_order_filter": "rfpid_control", "indi_attitude_law": "rfpid_control", "indi_position_law": "rfpid_control",
+    "l1_adaptation": "rfpid_control", "acceleration_augmentation": "rfpid_control",
 }
 # A numba decorator line (``@njit`` with or without arguments).
 NJIT_LINE = re.compile(r"^\s*@(numba\.)?njit\b.*$\n", re.MULTILINE)
@@ -86,6 +88,10 @@ CORE_TESTS = [
     "test/rfpid_sim/test_batch_plant.py",
     "test/rfpid_control/test_batch_control_laws.py",
     "test/rfpid_control/test_batch_schedulers.py",
+    # the adaptive baselines' kernels (INDI, L1, the measurement filter)
+    "test/rfpid_control/test_second_order_filter.py",
+    "test/rfpid_control/test_indi_laws.py",
+    "test/rfpid_control/test_l1_adaptation.py",
 ]
 
 
