@@ -338,7 +338,8 @@ def test_batch_plant_flies_like_each_scalar_plant(airframe):
             if p.wind is not None and p.wind.turbulent:   # bitwise: it depends on the state only through the bins
                 assert np.array_equal(batch.wind.turbulence_mps[i], p.wind.turbulence_mps), what
             assert tuple(batch.rotor_effectiveness[i]) == p.rotor_effectiveness, what
-            close(batch.drag_k[i], p.drag.coefficient((p.step_count - 1) * p.dt_s), f"drag coefficient of {what}")
+            # after a step, drag_k is the coefficient of the new time (what the accelerometer reads then)
+            close(batch.drag_k[i], p.drag.coefficient(p.step_count * p.dt_s), f"drag coefficient of {what}")
         expected = [(i, r) for i, r in ((i, e.violation(p)) for i, (e, p) in enumerate(zip(envelopes, scalars))) if r]
         assert batch.violations(envelopes) == expected, f"tick {k + 1}"
         reasons |= {r.split(":")[0] for _, r in expected}
