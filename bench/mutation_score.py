@@ -84,7 +84,7 @@ CORE_TESTS = [
     "test/rfpid_sim/test_wind.py",
     "test/rfpid_sim/test_odometry_sensor.py",
     "test/rfpid_common/test_state_estimate.py",
-    # The row classes (N vehicles) live in the core modules since the kernels (issue #23): their tests.
+    # The row classes (N vehicles) live in the core modules since the kernels: their tests.
     "test/rfpid_sim/test_batch_plant.py",
     "test/rfpid_control/test_batch_control_laws.py",
     "test/rfpid_control/test_batch_schedulers.py",
