@@ -64,12 +64,12 @@ def test_accelerometer_reads_g_up_in_hover_and_at_rest_and_zero_in_free_fall():
     hover = QuadrotorPlant(p, 1000.0, initial_position_m=(0.0, 0.0, 5.0))
     hover.set_state(rotor_speed_radps=[w] * 4)
     hover.on_ground = False
-    assert np.allclose(hover.specific_force_body([w] * 4), [0.0, 0.0, G], atol=1e-9)
+    assert np.allclose(hover.specific_force_body(), [0.0, 0.0, G], atol=1e-9)
     falling = QuadrotorPlant(p, 1000.0, initial_position_m=(0.0, 0.0, 5.0))
     falling.on_ground = False
-    assert np.allclose(falling.specific_force_body([0.0] * 4), 0.0, atol=1e-12)
+    assert np.allclose(falling.specific_force_body(), 0.0, atol=1e-12)
     resting = QuadrotorPlant(p, 1000.0)
-    assert resting.on_ground and np.allclose(resting.specific_force_body([0.0] * 4), [0.0, 0.0, G])
+    assert resting.on_ground and np.allclose(resting.specific_force_body(), [0.0, 0.0, G])
     assert resting.rotor_speeds_radps == [0.0] * 4
 
 
@@ -598,13 +598,13 @@ def test_accelerometer_reads_thrust_over_mass_along_body_z_at_any_attitude():
     f_over_m = 4.0 * p.thrust_coefficient * w * w / 1.4
     plant = QuadrotorPlant(p, 1000.0, initial_position_m=(0.0, 0.0, 20.0))
     plant.set_state(quaternion_wxyz=q, rotor_speed_radps=[w] * 4)
-    assert plant.specific_force_body([w] * 4) == pytest.approx([0.0, 0.0, f_over_m], abs=1e-12)
+    assert plant.specific_force_body() == pytest.approx([0.0, 0.0, f_over_m], abs=1e-12)
     dragged = QuadrotorPlant(QuadrotorParams.from_params({"drag_coefficient_range": [0.07, 0.07]}), 1000.0,
                              initial_position_m=(0.0, 0.0, 20.0))
     v = np.array([3.0, -4.0, 1.0])
     dragged.set_state(quaternion_wxyz=q, velocity_mps=v, rotor_speed_radps=[w] * 4)
     expected = np.array([0.0, 0.0, f_over_m]) - r.T @ (0.07 * np.linalg.norm(v) * v / 1.4)
-    assert dragged.specific_force_body([w] * 4) == pytest.approx(list(expected), abs=1e-12)
+    assert dragged.specific_force_body() == pytest.approx(list(expected), abs=1e-12)
 
 
 # ------------------------------------------------------------------ the kernels against the readable oracle

@@ -106,8 +106,6 @@ INDI = ControllerPlugin(
                                               [c.airframe for c in cs], cs[0].dt_s),
         specs=FILTER_SPECS, reads=("rotor_speeds",), telemetry=tuple(f"omega_dot_f.{a}" for a in _XYZ),
         description="Smeur et al. eq. (9)-(14): tau = tau_f + J (nu - Omega_dot_f), the cascade's gains"),
-    tuning_space={"position_loop.se3.kx_per_s2": {"xy": [2.0, 200.0, "log"], "z": [2.0, 200.0, "log"]},
-                  "position_loop.se3.kv_per_s": {"xy": [1.0, 40.0, "log"], "z": [1.0, 40.0, "log"]}},
 )
 
 
@@ -131,6 +129,4 @@ L1 = ControllerPlugin(
         specs=L1_SPECS, fixed=("l1.base_law",),
         telemetry=tuple(f"sigma_hat.{a}" for a in _XYZ) + tuple(f"u_ad.{a}" for a in _XYZ),
         description="the base law's reference acceleration less the low-passed piecewise-constant estimate"),
-    tuning_space={"position_loop.l1.predictor_pole_per_s": [0.5, 50.0, "log"],
-                  "position_loop.l1.cutoff_radps": [0.5, 50.0, "log"]},
 )

@@ -124,7 +124,7 @@ class BatchIndiAttitudeLaw:
     def __init__(self, configs: Sequence[AttitudeLoopConfig], indis: Sequence[IndiFilter],
                  airframes: Sequence[QuadrotorParams], dt_s: float):
         n = len(configs)
-        self.dt_s, self.airframes = float(dt_s), list(airframes)
+        self.dt_s = float(dt_s)
         self.matrix = np.ascontiguousarray(np.array(
             [mixing_matrix(a.arm_length_m, a.thrust_coefficient, a.torque_coefficient) for a in airframes],
             dtype=float).reshape(n, 4, 4))
@@ -178,7 +178,6 @@ class IndiAttitudeLaw:
     def __init__(self, config: AttitudeLoopConfig, indi: IndiFilter, airframe: QuadrotorParams, dt_s: float):
         self.airframe, self.dt_s = airframe, float(dt_s)
         self.rows = BatchIndiAttitudeLaw([config], [indi], [airframe], dt_s)
-        self.config, self.indi = config, indi
         self._inputs = np.zeros((3, 1, 3))      # setpoint angles, angles, body rates
         self._rotors = np.zeros((1, 4))
         self._thrust = np.zeros(1)
@@ -192,9 +191,6 @@ class IndiAttitudeLaw:
 
     def apply_config(self, config: AttitudeLoopConfig, indi: IndiFilter | None = None) -> None:
         """Take the cascade's gains and limits of ``config`` and, if given, a new filter (filter state kept)."""
-        self.config = config
-        if indi is not None:
-            self.indi = indi
         self.rows.configure(0, config, self.airframe, indi)
 
     def apply_params(self, context) -> None:

@@ -119,7 +119,7 @@ class ClosedLoop:
             truth = plant.estimate()
             est = self.sensor.measure(truth, plant.on_ground)
             if reads:   # what the plant node publishes on imu and rotor_speeds at this tick
-                measured = (Measured(plant.specific_force_body(cmd) if "imu" in reads else None,
+                measured = (Measured(plant.specific_force_body() if "imu" in reads else None,
                                      tuple(plant.rotor_speeds_radps) if "rotor_speeds" in reads else None),)
             ref = self.route.sample(t_k)
             bad = non_finite_field(ref)

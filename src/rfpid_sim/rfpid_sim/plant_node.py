@@ -230,7 +230,7 @@ class PlantNode(Node):
         if self.pub_clock is not None and self.k % self.params.values["clock_every_ticks"] == 0:
             self.pub_clock.publish(enc.clock.encode(t_ns))
         t = profile.lap("publish", t)
-        specific = self.plant.specific_force_body(self.last_command)
+        specific = self.plant.specific_force_body()
         t = profile.lap("compute", t)
         imu = enc.imu.encode(t_ns, est.quaternion_wxyz, est.angular_velocity_radps, specific)
         rotors = enc.rotors.encode(t_ns, self.plant.rotor_speeds_radps)

@@ -452,10 +452,9 @@ class QuadrotorPlant:
         """Measured rotor speeds ϖ_1..ϖ_4 [rad/s], eq. (3) numbering."""
         return self._x[0, 13:17].tolist()
 
-    def specific_force_body(self, rotor_cmd_radps=None) -> tuple[float, float, float]:
+    def specific_force_body(self) -> tuple[float, float, float]:
         """What an ideal accelerometer reads [m/s^2, body FLU] now (:func:`specific_force_rows` of
-        this vehicle, with the drag of the current time); ``rotor_cmd_radps`` is not needed (the
-        command does not enter v̇) and is kept for callers that pass it."""
+        this vehicle, with the drag of the current time; the rotor command does not enter v̇)."""
         self._drag_k[0] = self.drag.coefficient(self.t_s)
         out = np.empty((1, 3))
         specific_force_rows(self._x, self._wind, self._drag_k, self._eff, self._mix, self._air, self._on_ground, out)
